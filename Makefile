@@ -1,0 +1,35 @@
+# Everything a fresh machine needs: `make demo` and `make test` create .venv themselves.
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+AUVID  := $(VENV)/bin/auvid
+STAMP  := $(VENV)/.installed
+
+.PHONY: venv test demo bench lint sample-logs clean
+
+venv: $(STAMP)
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+test: $(STAMP)
+	$(PY) -m pytest
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check auvid tests bench
+	$(VENV)/bin/mypy
+
+demo: $(STAMP)
+	$(AUVID) design sample_logs/vt475-nominal.model.json --f0 0.5 --out reports/vt475-nominal.design.json
+
+bench: $(STAMP)
+	$(PY) bench/bench_fit.py
+
+sample-logs: $(STAMP)
+	$(PY) sample_logs/make_sample_logs.py
+
+clean:
+	rm -rf $(VENV) reports .pytest_cache .mypy_cache .ruff_cache

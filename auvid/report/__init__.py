@@ -1,0 +1,1 @@
+"""Reports: JSON assembly and schema, terminal summaries, plots (drawing only), HTML."""

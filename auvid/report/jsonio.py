@@ -1,0 +1,58 @@
+"""JSON reports: the envelope every report carries and atomic writing.
+
+JSON has no infinity or NaN: they are written as null (the schemas say where).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from auvid.errors import AuvidError
+
+__all__ = ["envelope", "to_json", "write_json_atomic", "clean"]
+
+
+def clean(obj: Any) -> Any:
+    """Recursively replace inf/NaN floats by None and numpy scalars by Python numbers."""
+    if isinstance(obj, dict):
+        return {str(k): clean(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [clean(v) for v in obj]
+    if hasattr(obj, "item") and not isinstance(obj, str | bytes):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def envelope(kind: str, body: dict[str, Any]) -> dict[str, Any]:
+    """Add ``schema`` and ``auvid_version`` to a report body."""
+    from auvid import __version__
+
+    return {"schema": f"auvid.{kind}/1", "auvid_version": __version__, **body}
+
+
+def to_json(report: dict[str, Any]) -> str:
+    return json.dumps(clean(report), indent=2, allow_nan=False) + "\n"
+
+
+def write_json_atomic(path: str | Path, report: dict[str, Any]) -> Path:
+    """Write to a temporary file beside ``path`` and rename: never a half-written report."""
+    p = Path(path)
+    text = to_json(report)
+    try:
+        p.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", dir=p.parent)
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, p)
+    except OSError as e:
+        raise AuvidError(
+            f"{p}: cannot write the report ({e.strerror}); choose another --out"
+        ) from None
+    return p

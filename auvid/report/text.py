@@ -1,0 +1,159 @@
+"""Terminal summaries (rich). Formatting only: every number comes from a report dict."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from rich.console import Console, Group
+from rich.markup import escape
+from rich.table import Table
+from rich.text import Text
+
+__all__ = [
+    "design_summary",
+    "identifiability_summary",
+    "stability_summary",
+    "print_renderable",
+]
+
+GAIN_SETS = {"nominal": "nominal (19)", "robust": "robust (21)", "given": "given"}
+
+
+def _f(x: Any, fmt: str = ".3f", none: str = "inf") -> str:
+    return none if x is None else format(x, fmt)
+
+
+def _poles(poles: list[list[float]]) -> str:
+    parts = []
+    for re, im in poles:
+        parts.append(f"{re:.3f}" if abs(im) < 1e-12 else f"{re:.3f}{im:+.3f}j")
+    return ", ".join(parts)
+
+
+def design_summary(d: dict[str, Any]) -> Group:
+    """Gains, margins (the paper's Table 2 layout), the error model and the checks."""
+    s = d["settings"]
+    head = Text.assemble(
+        ("auvid design", "bold"),
+        f"  f0 = {s['f0_hz']:g} Hz, D = {s['damping']:.4f}, safety = {s['safety']:g}",
+        f"   model: {d.get('model', {}).get('source', '')}",
+    )
+    gains = Table(title="PD gains  (delta = -(Kp theta + Kd q))", title_justify="left")
+    for c in ("gain set", "Kp [rad/rad]", "Kd [s]", "gamma_p", "gamma_d"):
+        gains.add_column(c, justify="right" if c != "gain set" else "left")
+    gains.add_row("nominal (19)", _f(d["nominal"]["Kp"]), _f(d["nominal"]["Kd"]), "", "")
+    rb = d.get("robust")
+    if rb and rb["Kp"] is not None:
+        gains.add_row(
+            "robust (21)", _f(rb["Kp"]), _f(rb["Kd"]), _f(rb["gamma_p"]), _f(rb["gamma_d"])
+        )
+    if d.get("given"):
+        gains.add_row("given", _f(d["given"]["Kp"]), _f(d["given"]["Kd"]), "", "")
+
+    table = Table(
+        title="Margins of the open loop Gc G  (PM deg / fa Hz / GM dB / peak |S|)",
+        title_justify="left",
+    )
+    table.add_column("gains")
+    models = [m for m in ("second_order", "third_order") if m in d["margins"]["nominal"]]
+    for m in models:
+        table.add_column(m.replace("_", "-") + " model", justify="right")
+    for name, per in d["margins"].items():
+        cells = []
+        for m in models:
+            mm = per[m]
+            flag = "" if mm["closed_loop_stable"] else "  UNSTABLE"
+            cells.append(
+                f"{_f(mm['phase_margin_deg'], '.2f')} / {_f(mm['actuator_bandwidth_hz'])} / "
+                f"{_f(mm['gain_margin_db'], '.1f')} / {mm['peak_sensitivity']:.3f}{flag}"
+            )
+        table.add_row(GAIN_SETS.get(name, name), *cells)
+
+    parts: list[Any] = [head, gains, table]
+    em = d.get("error_model")
+    if em:
+        parts.append(
+            Text(
+                f"error model (7): dA33 = {em['dA33']:.3f}, dA34 = {em['dA34']:.3f}, "
+                f"dB31 = {em['dB31']:.3f}, pe = {em['pe']:.3f}, ze = {em['ze']:.3f}"
+            )
+        )
+    l2 = d.get("l2")
+    if l2:
+        parts.append(
+            Text(
+                f"L2 (40): ||G0|| = {_f(l2['G0'])}, ||G3|| = {_f(l2['G3'])}, "
+                f"Delta(G0, G3) = {_f(l2['delta'], '.4f')}"
+            )
+        )
+    if rb:
+        ok = "feasible" if rb["feasible"] else "NOT feasible"
+        parts.append(
+            Text(
+                f"robust design: {ok} (Proposition 6.1)", style="green" if rb["feasible"] else "red"
+            )
+        )
+        for msg in rb["messages"]:
+            parts.append(Text(f"  - {msg}", style="yellow"))
+    for name, v in d.get("verification", {}).items():
+        r = v["routh"]
+        parts.append(
+            Text(
+                f"third-order check, {name} gains: Routh k2={r['k2']:.3f} k1={r['k1']:.3f} "
+                f"k0={r['k0']:.3f} -> {'stable' if v['stable'] else 'UNSTABLE'}; "
+                f"poles {_poles(v['closed_loop_poles'])}"
+            )
+        )
+    for w in d.get("warnings", []):
+        parts.append(Text(f"warning: {w}", style="bold yellow"))
+    return Group(*parts)
+
+
+def identifiability_summary(results: list[dict[str, Any]]) -> Group:
+    t = Table(
+        title=escape("Local identifiability of p = [a22 a23 a32 a33 a34 b21 b31] (15)"),
+        title_justify="left",
+    )
+    for c in ("outputs", "rank", "identifiable", "singular values (relative)"):
+        t.add_column(c)
+    parts: list[Any] = [t]
+    for r in results:
+        t.add_row(
+            ", ".join(r["outputs"]),
+            f"{r['rank']} of {r['n_parameters']}",
+            "yes" if r["identifiable"] else "no",
+            " ".join(f"{s:.3g}" for s in r["singular_values"]),
+        )
+        for d in r["unidentifiable_directions"]:
+            terms = " ".join(
+                f"{c:+.3f} {n}" for c, n in zip(d, r["parameters"], strict=True) if abs(c) > 1e-6
+            )
+            parts.append(Text(f"  unidentifiable from {', '.join(r['outputs'])}: {terms}"))
+    return Group(*parts)
+
+
+def stability_summary(s: dict[str, Any]) -> Group:
+    parts: list[Any] = [
+        Text(
+            f"third-order poles: {_poles(s['poles'])} -> {'stable' if s['stable'] else 'UNSTABLE'}"
+        ),
+        Text(
+            f"truncated second-order poles: {_poles(s['truncated_poles'])} -> "
+            f"{'stable' if s['truncated_stable'] else 'UNSTABLE'}"
+        ),
+        Text(f"a32 = {s['a32']:.4f} 1/s^2; critical a32 = {_f(s['a32_critical'], '.4f', 'none')}"),
+    ]
+    if s.get("speed_ms") is not None:
+        cross = [
+            f"{'stable' if c['stable_above'] else 'UNSTABLE'} above {c['speed_ms']:.3f} m/s"
+            for c in s["speed_crossings"]
+        ]
+        crit_txt = "; ".join(cross) if cross else "no change of stability from 0.05 to 20 m/s"
+        parts.append(Text(f"speed V0 = {s['speed_ms']:.3f} m/s; {crit_txt}"))
+    for w in s["warnings"]:
+        parts.append(Text(f"warning: {w}", style="bold yellow"))
+    return Group(*parts)
+
+
+def print_renderable(obj: Any, stderr: bool = False) -> None:
+    Console(stderr=stderr, highlight=False).print(obj)

@@ -1,0 +1,24 @@
+"""Shared fixtures: the paper's printed models and paths."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from auvid.models import SecondOrderModel, ThirdOrderModel
+
+ROOT = Path(__file__).resolve().parents[1]
+REAL_DATA = ROOT.parent / "shared" / "data" / "real"
+
+
+@pytest.fixture
+def g0_paper() -> SecondOrderModel:
+    """Second-order fit (34)/(35) of the nominal VT475."""
+    return SecondOrderModel(A33=-0.91, A34=-0.27, B31=-1.84)
+
+
+@pytest.fixture
+def g3_paper() -> ThirdOrderModel:
+    """Third-order fit (37) of the nominal VT475."""
+    return ThirdOrderModel.from_tf([-1.35, -2.77], [1.0, 2.30, 1.74, 0.35])
