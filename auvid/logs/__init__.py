@@ -1,0 +1,70 @@
+"""Flight logs in: MCAP (ROS 2, JSON) and CSV readers -> one conditioned FlightLog."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from auvid.config import LogConfig, load_log_config, parse_log_config
+from auvid.errors import LogError
+from auvid.logs.condition import condition
+from auvid.logs.flightlog import FlightLog, RawLog
+
+__all__ = ["FlightLog", "RawLog", "read_raw", "read_log", "detect_format"]
+
+MCAP_MAGIC = b"\x89MCAP"
+
+
+def detect_format(path: Path) -> str:
+    if not path.exists():
+        raise LogError(f"{path}: no such log file; check the path")
+    if not path.is_file():
+        raise LogError(f"{path}: is not a file")
+    try:
+        with path.open("rb") as f:
+            head = f.read(4096)
+    except OSError as e:
+        raise LogError(f"{path}: cannot be read ({e.strerror})") from None
+    if head.startswith(MCAP_MAGIC):
+        return "mcap"
+    if not head:
+        raise LogError(f"{path}: the file is empty")
+    if path.suffix.lower() == ".mcap":
+        raise LogError(f"{path}: named .mcap but does not start with the MCAP magic bytes")
+    if b"\x00" in head:
+        raise LogError(f"{path}: neither an MCAP nor a CSV file (binary content)")
+    return "csv"
+
+
+def read_raw(
+    path: str | Path, config: LogConfig | None, salvage: bool = False
+) -> tuple[RawLog, LogConfig, str]:
+    """Read a log; returns the raw signals, the config used and which config that was."""
+    p = Path(path)
+    fmt = detect_format(p)
+    if fmt == "mcap":
+        from auvid.logs.mcaplog import read_mcap
+
+        raw = read_mcap(p, config, salvage)
+        if config is None:
+            assert raw.embedded_config is not None
+            config = parse_log_config(raw.embedded_config, f"{p} (embedded config)")
+            used = f"embedded in {p.name}"
+        else:
+            used = config.source
+            if raw.embedded_config is not None:
+                used += f" (overrides the config embedded in {p.name})"
+        return raw, config, used
+    if config is None:
+        raise LogError(f"{p}: a CSV log needs --config configs/<vehicle>.toml to map its columns")
+    from auvid.logs.csvlog import read_csv
+
+    return read_csv(p, config), config, config.source
+
+
+def read_log(
+    path: str | Path, config: str | Path | LogConfig | None = None, salvage: bool = False
+) -> tuple[FlightLog, LogConfig]:
+    """Read and condition a flight log; ``config`` is a path, a LogConfig or None (embedded)."""
+    cfg = load_log_config(config) if isinstance(config, str | Path) else config
+    raw, cfg, used = read_raw(path, cfg, salvage)
+    return condition(raw, cfg, used), cfg

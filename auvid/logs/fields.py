@@ -1,0 +1,103 @@
+"""Field paths into decoded messages (``orientation.y``, ``data[2]``) and signal transforms."""
+
+from __future__ import annotations
+
+import math
+import re
+from typing import Any
+
+from auvid.errors import LogError
+
+__all__ = ["parse_path", "resolve", "field_names", "pitch_from_quaternion", "to_float"]
+
+_TOKEN = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)|\[(\d+)\]")
+
+
+def parse_path(path: str) -> list[str | int]:
+    """``"pose.orientation.y"`` -> ["pose", "orientation", "y"]; ``"data[2]"`` -> ["data", 2]."""
+    out: list[str | int] = []
+    for part in path.split("."):
+        pos = 0
+        for m in _TOKEN.finditer(part):
+            if m.start() != pos:
+                raise LogError(f"field path {path!r}: cannot parse {part!r}")
+            out.append(m.group(1) if m.group(1) else int(m.group(2)))
+            pos = m.end()
+        if pos != len(part) or not part:
+            raise LogError(f"field path {path!r}: cannot parse {part!r}; use a.b[2].c")
+    return out
+
+
+def field_names(obj: Any) -> list[str]:
+    """The fields an object (ROS 2 message, dict) has, for error messages."""
+    if isinstance(obj, dict):
+        return [str(k) for k in obj]
+    slots = getattr(obj, "__slots__", None)
+    if slots:
+        return [s.lstrip("_") for s in slots]
+    return [k for k in vars(obj) if not k.startswith("_")] if hasattr(obj, "__dict__") else []
+
+
+def resolve(obj: Any, tokens: list[str | int], where: str) -> Any:
+    """Walk ``tokens`` into ``obj``; a missing step names the fields that exist there."""
+    cur = obj
+    walked = ""
+    for tok in tokens:
+        if isinstance(tok, int):
+            try:
+                cur = cur[tok]
+            except (IndexError, TypeError, KeyError):
+                size = len(cur) if hasattr(cur, "__len__") else 0
+                raise LogError(
+                    f"{where}: {walked or 'message'}[{tok}] is out of range (length {size})"
+                ) from None
+            walked += f"[{tok}]"
+            continue
+        if isinstance(cur, dict):
+            found = tok in cur
+            nxt = cur.get(tok)
+        else:
+            found = hasattr(cur, tok)
+            nxt = getattr(cur, tok, None)
+        if not found:
+            names = field_names(cur)
+            raise LogError(
+                f"{where}: no field {tok!r} in {walked or 'the message'}; it has: "
+                f"{', '.join(names) if names else '(no fields)'}"
+            )
+        cur = nxt
+        walked = f"{walked}.{tok}" if walked else tok
+    return cur
+
+
+def _get(obj: Any, name: str) -> Any:
+    return obj[name] if isinstance(obj, dict) else getattr(obj, name)
+
+
+def pitch_from_quaternion(qt: Any, where: str) -> float:
+    """ZYX Euler pitch of a quaternion (x, y, z, w): asin(2 (w y - z x)), rad."""
+    try:
+        x, y, z, w = (float(_get(qt, k)) for k in ("x", "y", "z", "w"))
+    except (KeyError, AttributeError, TypeError, ValueError):
+        raise LogError(
+            f"{where}: pitch_from_quaternion needs a quaternion with x, y, z, w; point the "
+            "source at it, e.g. '/imu/data:orientation'"
+        ) from None
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    if n == 0:
+        return math.nan
+    s = 2.0 * (w * y - z * x) / (n * n)
+    return math.asin(max(-1.0, min(1.0, s)))
+
+
+def to_float(value: Any, where: str) -> float:
+    if isinstance(value, bool):
+        return float(value)
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        kind = type(value).__name__
+        raise LogError(
+            f"{where}: value {str(value)[:40]!r} ({kind}) is not a number; point the source at a "
+            "numeric field"
+        ) from None

@@ -1,0 +1,111 @@
+"""Synthetic flight logs from a known model: commanded-pitch profiles, noise, deterministic.
+
+Used by ``auvid simulate``, the sample logs, the tests and the benchmark, so all of them
+exercise the same generator. The closed loop is simulated noise-free by
+:func:`auvid.simulate.simulate`; measurement noise is then added to theta, q and delta.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from auvid.errors import AuvidError
+from auvid.models import SecondOrderModel, ThirdOrderModel
+from auvid.simulate import Controller, simulate
+
+__all__ = ["PROFILES", "profile", "SyntheticLog", "synthesize"]
+
+Array = NDArray[np.float64]
+PROFILES = ("steps", "doublet", "3211", "chirp", "multisine")
+
+
+def profile(
+    kind: str, t: Array, amplitude_rad: float, period_s: float, rng: np.random.Generator
+) -> Array:
+    """Commanded pitch theta_r(t), rad.
+
+    steps: random +-amplitude levels held for period_s; doublet: +a, -a each period_s/2, then
+    rest, repeated; 3211: +a 3T, -a 2T, +a T, -a T with T = period_s / 7, repeated; chirp: sine
+    sweeping 0.02 to 0.5 Hz over the log; multisine: 8 random-phase sines from 1/period_s on.
+    """
+    a, T = amplitude_rad, period_s
+    if kind == "steps":
+        n = int(math.ceil(t[-1] / T)) + 1
+        levels = a * rng.choice([-1.0, -0.5, 0.5, 1.0], size=n)
+        levels[0] = 0.0
+        return levels[np.minimum((t // T).astype(int), n - 1)]
+    if kind == "doublet":
+        ph = (t % (2 * T)) / T
+        return np.where(ph < 0.5, a, np.where(ph < 1.0, -a, 0.0))
+    if kind == "3211":
+        u = T / 7.0
+        ph = (t % (2 * T)) / u
+        return np.select([ph < 3, ph < 5, ph < 6, ph < 7], [a, -a, a, -a], 0.0)
+    if kind == "chirp":
+        f0, f1 = 0.02, 0.5
+        k = (f1 - f0) / max(t[-1], 1e-9)
+        return a * np.sin(2 * np.pi * (f0 * t + 0.5 * k * t**2))
+    if kind == "multisine":
+        freqs = np.arange(1, 9) / T
+        ph = rng.uniform(0, 2 * np.pi, freqs.size)
+        s = np.sum(np.sin(2 * np.pi * freqs[:, None] * t[None, :] + ph[:, None]), axis=0)
+        return a * s / np.max(np.abs(s))
+    raise AuvidError(f"profile {kind!r}: use one of {', '.join(PROFILES)}")
+
+
+@dataclass(frozen=True)
+class SyntheticLog:
+    """A simulated flight, rad and rad/s, on a uniform grid."""
+
+    t: Array
+    theta: Array
+    q: Array
+    delta: Array
+    theta_r: Array
+    rate_hz: float
+
+
+def synthesize(
+    model: SecondOrderModel | ThirdOrderModel,
+    controller: Controller,
+    *,
+    kind: str = "steps",
+    amplitude_rad: float = math.radians(10.0),
+    period_s: float = 15.0,
+    duration_s: float = 180.0,
+    rate_hz: float = 50.0,
+    noise_rad: tuple[float, float, float] = (
+        math.radians(0.2),
+        math.radians(0.5),
+        math.radians(0.3),
+    ),
+    theta0_rad: float = math.radians(3.0),
+    seed: int = 0,
+) -> SyntheticLog:
+    """Fly ``model`` under ``controller`` through a theta_r profile; noise on theta, q, delta.
+
+    The vehicle starts off trim (theta0) and at rest otherwise. ``noise_rad`` are the standard
+    deviations of white measurement noise on theta (rad), q (rad/s) and delta (rad).
+    """
+    if not controller.closed_loop:
+        raise AuvidError("synthesize flies a closed loop: give a controller with gains")
+    rng = np.random.default_rng(seed)
+    n = int(round(duration_s * rate_hz)) + 1
+    t = np.arange(n) / rate_hz
+    theta_r = profile(kind, t, amplitude_rad, period_s, rng)
+    ss = model.state_space()
+    x0 = np.zeros(ss.A.shape[0] + (1 if controller.ki != 0.0 else 0))
+    x0[ss.A.shape[0] - 1] = theta0_rad  # theta is the last plant state of every auvid model
+    if controller.ki != 0.0:
+        # Start the integrator where delta(0) is the trim command for theta0 (delta = 0).
+        x0[-1] = -controller.kp * theta0_rad / controller.ki
+    y = simulate(ss, controller, theta_r, x0, 1.0 / rate_hz)
+    if y is None:
+        raise AuvidError("this model and controller give an unstable closed loop; no log made")
+    sd = np.asarray(noise_rad, dtype=float)
+    noisy = y + sd[:, None] * rng.standard_normal(y.shape)
+    return SyntheticLog(t, noisy[0], noisy[1], noisy[2], theta_r, rate_hz)
