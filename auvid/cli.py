@@ -166,6 +166,147 @@ def analyze_stability(
     _emit(report, out, as_json, stability_summary(s))
 
 
+def _config_arg(config: Path | None) -> Any:
+    from auvid.config import load_log_config
+
+    return load_log_config(config) if config is not None else None
+
+
+@app.command()
+@_friendly
+def fit(
+    log: Annotated[Path, typer.Argument(help="Flight log: MCAP (ROS 2 or JSON) or CSV.")],
+    config: Annotated[
+        Path | None, typer.Option("--config", help="Log config TOML (default: embedded in MCAP).")
+    ] = None,
+    out: Annotated[
+        Path | None, typer.Option("--out", help="JSON report (default reports/<stem>.fit.json).")
+    ] = None,
+    plots: Annotated[Path | None, typer.Option("--plots", help="Write PNG plots here.")] = None,
+    validate: Annotated[
+        float | None, typer.Option("--validate", help="Hold out this final fraction, e.g. 0.3.")
+    ] = None,
+    salvage: Annotated[
+        bool, typer.Option("--salvage", help="Use the intact part of a damaged MCAP.")
+    ] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print only the JSON report.")] = False,
+) -> None:
+    """Identify second- and third-order pitch models by closed-loop simulation (J of (32)).
+
+    Example: auvid fit sample_logs/vt475-nominal.mcap --plots reports/plots
+    """
+    import time
+
+    from auvid.fit import controller_from_config, fit_log
+    from auvid.logs import read_log
+    from auvid.report.fitreport import fit_report
+    from auvid.report.text import fit_summary
+
+    t0 = time.perf_counter()
+    flog, cfg = read_log(log, _config_arg(config), salvage)
+    t_read = time.perf_counter() - t0
+    v = cfg.fit.validate if validate is None else validate
+    if not 0 <= v < 0.9:
+        from auvid.errors import FitError
+
+        raise FitError(f"--validate {v}: give the held-out fraction, 0 <= v < 0.9 (e.g. 0.3)")
+    result = fit_log(flog, controller_from_config(cfg.controller), cfg.fit.tau_s, cfg.fit.starts, v)
+    timing = {"read_s": t_read, "fit_s": result.fit_s, "total_s": time.perf_counter() - t0}
+    report = fit_report(flog, cfg, result, timing)
+    if plots is not None:
+        from auvid.report.plots import fit_plots
+
+        report["plots"] = [str(p) for p in fit_plots(report, flog, result, plots)]
+    out = out if out is not None else Path("reports") / f"{log.stem}.fit.json"
+    _emit(report, out, as_json, fit_summary(report))
+
+
+@app.command()
+@_friendly
+def inspect(
+    log: Annotated[Path, typer.Argument(help="Flight log: MCAP (ROS 2 or JSON) or CSV.")],
+    config: Annotated[
+        Path | None, typer.Option("--config", help="Log config TOML (default: embedded in MCAP).")
+    ] = None,
+    salvage: Annotated[
+        bool, typer.Option("--salvage", help="Use the intact part of a damaged MCAP.")
+    ] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print only the JSON report.")] = False,
+) -> None:
+    """What is in a log and whether it is ready to fit: topics, rates, ranges, excitation.
+
+    Example: auvid inspect sample_logs/vt475-nominal.mcap
+    """
+    from auvid.logs import read_log
+    from auvid.report.inspectreport import inspect_report
+    from auvid.report.text import inspect_summary
+
+    flog, cfg = read_log(log, _config_arg(config), salvage)
+    report = inspect_report(flog, cfg)
+    _emit(report, None, as_json, inspect_summary(report))
+
+
+@app.command()
+@_friendly
+def simulate(
+    model: Annotated[Path, typer.Argument(help="Model JSON or fit report.")],
+    out: Annotated[Path, typer.Option("--out", help="Log to write: .mcap or .csv.")],
+    order: Annotated[int, typer.Option("--order", help="Fly the 2nd or 3rd order model.")] = 3,
+    kp: Annotated[float, typer.Option("--kp", help="Controller kp, rad/rad.")] = -2.0,
+    kd: Annotated[float, typer.Option("--kd", help="Controller kd, s.")] = -1.0,
+    ki: Annotated[float, typer.Option("--ki", help="Controller ki, 1/s.")] = 0.0,
+    profile: Annotated[
+        str, typer.Option("--profile", help="steps, doublet, 3211, chirp or multisine.")
+    ] = "steps",
+    amplitude: Annotated[float, typer.Option("--amplitude", help="theta_r amplitude, deg.")] = 10.0,
+    period: Annotated[float, typer.Option("--period", help="Profile period, s.")] = 15.0,
+    duration: Annotated[float, typer.Option("--duration", help="Log length, s.")] = 180.0,
+    rate: Annotated[float, typer.Option("--rate", help="Sample rate, Hz.")] = 50.0,
+    noise: Annotated[
+        str, typer.Option("--noise", help="Noise SD of theta (deg), q (deg/s), delta (deg).")
+    ] = "0.2,0.5,0.3",
+    encoding: Annotated[
+        str, typer.Option("--encoding", help="MCAP messages: ros2 (Imu, Float64) or json.")
+    ] = "ros2",
+    seed: Annotated[int, typer.Option("--seed", help="Random seed (deterministic).")] = 0,
+) -> None:
+    """Make a flight log from a model, a PD/PID controller and a commanded-pitch profile.
+
+    Example: auvid simulate sample_logs/vt475-nominal.model.json --out /tmp/sim.mcap --seed 1
+    """
+    from auvid.errors import AuvidError
+    from auvid.logs.writers import write_log
+    from auvid.modelfile import load_model_file
+    from auvid.simulate import Controller
+    from auvid.synth import synthesize
+
+    pair = load_model_file(model)
+    plant = pair.third_order if order == 3 else pair.second_order
+    if plant is None or order not in (2, 3):
+        raise AuvidError(f"--order {order}: {model} has no such model; use --order 2 or 3")
+    try:
+        sd = tuple(math.radians(float(x)) for x in noise.split(","))
+    except ValueError:
+        sd = ()
+    if len(sd) != 3 or min(sd) < 0:
+        raise AuvidError(f"--noise {noise!r}: give three SDs theta,q,delta, e.g. 0.2,0.5,0.3")
+    ctl = Controller(kp=kp, kd=kd, ki=ki)
+    log = synthesize(
+        plant,
+        ctl,
+        kind=profile,
+        amplitude_rad=math.radians(amplitude),
+        period_s=period,
+        duration_s=duration,
+        rate_hz=rate,
+        noise_rad=sd,
+        seed=seed,
+    )
+    controller = {"kp": kp, "kd": kd, "ki": ki}
+    path = write_log(out, log, out.stem, controller, encoding, seed)
+    typer.echo(f"wrote {path} ({log.t.size} samples at {rate:g} Hz, profile {profile})")
+
+
 @app.callback(invoke_without_command=True)
 def _root(
     version: Annotated[bool, typer.Option("--version", help="Print the version.")] = False,

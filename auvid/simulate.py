@@ -97,6 +97,34 @@ def _discretise(A: Array, B: Array, h: float) -> tuple[Array, Array]:
     return E[:n, :n], E[:n, n:]
 
 
+def _charpoly(A: Array) -> Array:
+    """Characteristic polynomial by Faddeev-LeVerrier: n small real matrix products, which
+    for the 2-4 states here is several times cheaper than eigenvalues and np.poly."""
+    n = A.shape[0]
+    c = np.empty(n + 1)
+    c[0] = 1.0
+    M = np.zeros_like(A)
+    eye = np.eye(n)
+    for k in range(1, n + 1):
+        M = A @ M + c[k - 1] * eye
+        c[k] = -np.trace(A @ M) / k
+    return c
+
+
+def _hurwitz_stable(c: Array) -> bool:
+    """All roots of the monic polynomial c in the open left half plane (Routh-Hurwitz)."""
+    n = c.size - 1
+    if np.any(c[1:] <= 0):
+        return False
+    if n <= 2:
+        return True
+    if n == 3:
+        return bool(c[1] * c[2] > c[3])
+    if n == 4:
+        return bool(c[1] * c[2] * c[3] > c[3] ** 2 + c[1] ** 2 * c[4])
+    return bool(np.all(np.roots(c).real < 0))
+
+
 def simulate_linear(sys: ClosedLoop, u: Array, x0: Array, h: float) -> Array | None:
     """Outputs (p x N) at the sample times for input ``u`` (N, held) from state ``x0``.
 
@@ -105,12 +133,11 @@ def simulate_linear(sys: ClosedLoop, u: Array, x0: Array, h: float) -> Array | N
     """
     from scipy.signal import lfilter
 
-    eig = np.linalg.eigvals(sys.A)
-    if not np.all(eig.real < 0):
+    if not _hurwitz_stable(_charpoly(sys.A)):
         return None
     Ad, Bd = _discretise(sys.A, sys.B, h)
     n = Ad.shape[0]
-    den = np.real(np.poly(np.exp(eig * h)))
+    den = _charpoly(Ad)
     # Controllability matrix [Bd, Ad Bd, ...] and Markov parameters of every output.
     ctrb = np.empty((n, n))
     v = Bd[:, 0]

@@ -81,7 +81,7 @@ def _plausibility(name: str, v: Array, unit: str, where: str) -> None:
     if unit == "rad" and name != "q" and np.nanmax(np.abs(v)) > 2 * math.pi:
         raise LogError(
             f"{where}: {name} reaches {np.nanmax(np.abs(v)):.1f} rad, more than a full turn; "
-            "the log is probably in degrees: set [signals] unit = \"deg\""
+            'the log is probably in degrees: set [signals] unit = "deg"'
         )
 
 

@@ -60,7 +60,5 @@ def read_csv(path: Path, config: LogConfig) -> RawLog:
             )
         v = column(spec.source, f"[signals] {s}")
         signals[s] = RawSignal(s, spec.source, t, spec.scale * v + spec.offset)
-    sources = tuple(
-        SourceInfo(c, str(df[c].dtype), int(df[c].notna().sum()), rate) for c in cols
-    )
+    sources = tuple(SourceInfo(c, str(df[c].dtype), int(df[c].notna().sum()), rate) for c in cols)
     return RawLog(str(path), "csv", signals, sources)

@@ -19,8 +19,17 @@ import numpy as np
 from auvid.errors import AuvidError
 from auvid.synth import SyntheticLog
 
-__all__ = ["write_csv", "write_mcap_ros2", "write_mcap_json", "ros2_config", "json_config",
-           "csv_config", "IMU_MSGDEF", "FLOAT64_MSGDEF"]
+__all__ = [
+    "write_csv",
+    "write_mcap_ros2",
+    "write_mcap_json",
+    "ros2_config",
+    "json_config",
+    "csv_config",
+    "write_log",
+    "IMU_MSGDEF",
+    "FLOAT64_MSGDEF",
+]
 
 IMU_MSGDEF = """std_msgs/Header header
 geometry_msgs/Quaternion orientation
@@ -58,6 +67,7 @@ def _atomic(path: Path, write: Callable[[IO[bytes]], None]) -> Path:
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+        os.chmod(tmp, 0o644)
         try:
             with os.fdopen(fd, "wb") as f:
                 write(f)
@@ -73,8 +83,14 @@ def _atomic(path: Path, write: Callable[[IO[bytes]], None]) -> Path:
 def csv_config(name: str, controller: dict[str, Any]) -> dict[str, Any]:
     return {
         "name": name,
-        "signals": {"unit": "deg", "time": "t", "theta": "theta", "q": "q", "delta": "delta",
-                    "theta_r": "theta_r"},
+        "signals": {
+            "unit": "deg",
+            "time": "t",
+            "theta": "theta",
+            "q": "q",
+            "delta": "delta",
+            "theta_r": "theta_r",
+        },
         "controller": controller,
     }
 
@@ -87,8 +103,11 @@ def ros2_config(name: str, controller: dict[str, Any]) -> dict[str, Any]:
         "signals": {
             "unit": "rad",
             "time": "t",
-            "theta": {"source": "/imu/data:orientation", "transform": "pitch_from_quaternion",
-                      "scale": -1.0},
+            "theta": {
+                "source": "/imu/data:orientation",
+                "transform": "pitch_from_quaternion",
+                "scale": -1.0,
+            },
             "q": {"source": "/imu/data:angular_velocity.y", "scale": -1.0},
             "delta": "/fin/elevator:data",
             "theta_r": "/guidance/pitch_ref:data",
@@ -100,9 +119,14 @@ def ros2_config(name: str, controller: dict[str, Any]) -> dict[str, Any]:
 def json_config(name: str, controller: dict[str, Any]) -> dict[str, Any]:
     return {
         "name": name,
-        "signals": {"unit": "deg", "time": "t", "theta": "/pitch_axis:theta_deg",
-                    "q": "/pitch_axis:q_dps", "delta": "/pitch_axis:fin_deg[0]",
-                    "theta_r": "/pitch_axis:theta_ref_deg"},
+        "signals": {
+            "unit": "deg",
+            "time": "t",
+            "theta": "/pitch_axis:theta_deg",
+            "q": "/pitch_axis:q_dps",
+            "delta": "/pitch_axis:fin_deg[0]",
+            "theta_r": "/pitch_axis:theta_ref_deg",
+        },
         "controller": controller,
     }
 
@@ -116,7 +140,11 @@ def write_csv(path: Path, log: SyntheticLog) -> Path:
             f"{d(log.theta_r[k]):.6f}"
         )
     data = ("\n".join(lines) + "\n").encode()
-    return _atomic(path, lambda f: f.write(data) and None)
+
+    def write(f: IO[bytes]) -> None:
+        f.write(data)
+
+    return _atomic(path, write)
 
 
 def _log_times(log: SyntheticLog, jitter_s: float, seed: int) -> np.ndarray:
@@ -139,7 +167,7 @@ def write_mcap_ros2(
     cov = [0.0] * 9
 
     def write(f: IO[bytes]) -> None:
-        w = Writer(f)
+        w = Writer(f, chunk_size=64 * 1024)  # small chunks: a damaged file loses little
         imu = w.register_msgdef("sensor_msgs/msg/Imu", IMU_MSGDEF)
         f64 = w.register_msgdef("std_msgs/msg/Float64", FLOAT64_MSGDEF)
         for k in range(log.t.size):
@@ -147,8 +175,10 @@ def write_mcap_ros2(
             half = -0.5 * float(log.theta[k])
             stamp = int(ns[k])
             msg = {
-                "header": {"stamp": {"sec": stamp // 10**9, "nanosec": stamp % 10**9},
-                           "frame_id": "base_link"},
+                "header": {
+                    "stamp": {"sec": stamp // 10**9, "nanosec": stamp % 10**9},
+                    "frame_id": "base_link",
+                },
                 "orientation": {"x": 0.0, "y": math.sin(half), "z": 0.0, "w": math.cos(half)},
                 "orientation_covariance": cov,
                 "angular_velocity": {"x": 0.0, "y": -float(log.q[k]), "z": 0.0},
@@ -159,8 +189,9 @@ def write_mcap_ros2(
             w.write_message("/imu/data", imu, msg, log_time=stamp, publish_time=stamp)
             tk = int(T0_NS + round(log.t[k] * 1e9))
             w.write_message("/fin/elevator", f64, {"data": float(log.delta[k])}, log_time=tk)
-            w.write_message("/guidance/pitch_ref", f64, {"data": float(log.theta_r[k])},
-                            log_time=tk)
+            w.write_message(
+                "/guidance/pitch_ref", f64, {"data": float(log.theta_r[k])}, log_time=tk
+            )
         w.add_metadata("auvid", {"config": json.dumps(config)})
         w.finish()
 
@@ -174,25 +205,61 @@ def write_mcap_json(path: Path, log: SyntheticLog, config: dict[str, Any]) -> Pa
     ns = _log_times(log, 0.0, 0)
 
     def write(f: IO[bytes]) -> None:
-        w = Writer(f)
+        w = Writer(f, chunk_size=64 * 1024)  # small chunks: a damaged file loses little
         w.start(profile="", library="auvid")
         schema = w.register_schema(
             name="auvid.PitchAxis",
             encoding="jsonschema",
-            data=json.dumps({"type": "object", "properties": {
-                "theta_deg": {"type": "number"}, "q_dps": {"type": "number"},
-                "fin_deg": {"type": "array", "items": {"type": "number"}},
-                "theta_ref_deg": {"type": "number"}}}).encode(),
+            data=json.dumps(
+                {
+                    "type": "object",
+                    "properties": {
+                        "theta_deg": {"type": "number"},
+                        "q_dps": {"type": "number"},
+                        "fin_deg": {"type": "array", "items": {"type": "number"}},
+                        "theta_ref_deg": {"type": "number"},
+                    },
+                }
+            ).encode(),
         )
         ch = w.register_channel(topic="/pitch_axis", message_encoding="json", schema_id=schema)
         d = math.degrees
         for k in range(log.t.size):
-            body = {"theta_deg": round(d(log.theta[k]), 6), "q_dps": round(d(log.q[k]), 6),
-                    "fin_deg": [round(d(log.delta[k]), 6), 0.0],
-                    "theta_ref_deg": round(d(log.theta_r[k]), 6)}
-            w.add_message(channel_id=ch, log_time=int(ns[k]), publish_time=int(ns[k]),
-                          data=json.dumps(body).encode(), sequence=k)
+            body = {
+                "theta_deg": round(d(log.theta[k]), 6),
+                "q_dps": round(d(log.q[k]), 6),
+                "fin_deg": [round(d(log.delta[k]), 6), 0.0],
+                "theta_ref_deg": round(d(log.theta_r[k]), 6),
+            }
+            w.add_message(
+                channel_id=ch,
+                log_time=int(ns[k]),
+                publish_time=int(ns[k]),
+                data=json.dumps(body).encode(),
+                sequence=k,
+            )
         w.add_metadata("auvid", {"config": json.dumps(config)})
         w.finish()
 
     return _atomic(path, write)
+
+
+def write_log(
+    path: Path,
+    log: SyntheticLog,
+    name: str,
+    controller: dict[str, Any],
+    encoding: str = "ros2",
+    seed: int = 0,
+) -> Path:
+    """Write ``log`` by the file's suffix: .csv, or .mcap with ROS 2 or JSON messages."""
+    suffix = path.suffix.lower()
+    if suffix == ".csv":
+        return write_csv(path, log)
+    if suffix != ".mcap":
+        raise AuvidError(f"--out {path}: name the log .mcap or .csv")
+    if encoding == "ros2":
+        return write_mcap_ros2(path, log, ros2_config(name, controller), seed=seed)
+    if encoding == "json":
+        return write_mcap_json(path, log, json_config(name, controller))
+    raise AuvidError(f"--encoding {encoding!r}: use ros2 or json")

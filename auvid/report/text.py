@@ -40,7 +40,7 @@ def design_summary(d: dict[str, Any]) -> Group:
     )
     gains = Table(title="PD gains  (delta = -(Kp theta + Kd q))", title_justify="left")
     for c in ("gain set", "Kp [rad/rad]", "Kd [s]", "gamma_p", "gamma_d"):
-        gains.add_column(c, justify="right" if c != "gain set" else "left")
+        gains.add_column(escape(c), justify="right" if c != "gain set" else "left")
     gains.add_row("nominal (19)", _f(d["nominal"]["Kp"]), _f(d["nominal"]["Kd"]), "", "")
     rb = d.get("robust")
     if rb and rb["Kp"] is not None:
@@ -157,3 +157,127 @@ def stability_summary(s: dict[str, Any]) -> Group:
 
 def print_renderable(obj: Any, stderr: bool = False) -> None:
     Console(stderr=stderr, highlight=False).print(obj)
+
+
+def fit_summary(r: dict[str, Any]) -> Group:
+    """The paper's Table 1 layout for both models, the error model and the verdict."""
+    lg = r["log"]
+    head = Text.assemble(
+        ("auvid fit", "bold"),
+        f"  {lg['file']} ({lg['format']}, "
+        f"{lg['samples']} samples at {lg['rate_hz']:g} Hz, "
+        f"{lg['duration_s']:.1f} s); config: {lg['config_source']}",
+    )
+    s, t = r["second_order"], r["third_order"]
+    tab = Table(title="RMS errors (33) and cost J (32)", title_justify="left")
+    tab.add_column("")
+    tab.add_column("second order", justify="right")
+    tab.add_column("third order", justify="right")
+    for key, label in (
+        ("theta", "theta_rms [deg]"),
+        ("q", "q_rms [deg/s]"),
+        ("delta", "delta_rms [deg]"),
+    ):
+        if key in s["rms"]:
+            tab.add_row(escape(label), f"{s['rms'][key]:.4f}", f"{t['rms'][key]:.4f}")
+    tab.add_row(escape("J [deg]"), f"{s['J']:.4f}", f"{t['J']:.4f}")
+    se = (s.get("uncertainty") or {}).get("stderr") or {}
+    models = Text(
+        f"G0: A33 = {s['A33']:.4f} (+-{se.get('A33', float('nan')):.2g}), "
+        f"A34 = {s['A34']:.4f} (+-{se.get('A34', float('nan')):.2g}), "
+        f"B31 = {s['B31']:.4f} (+-{se.get('B31', float('nan')):.2g})\n"
+        f"G3: ({t['num'][0]:.4f} s + {t['num'][1]:.4f}) / (s^3 + {t['den'][1]:.4f} s^2 + "
+        f"{t['den'][2]:.4f} s + {t['den'][3]:.4f})"
+    )
+    parts: list[Any] = [head, tab, models]
+    em = r.get("error_model")
+    if em:
+        parts.append(
+            Text(
+                f"error model (7): dA33 = {em['dA33']:.3f}, dA34 = {em['dA34']:.3f}, "
+                f"dB31 = {em['dB31']:.3f}, pe = {em['pe']:.3f}, ze = {em['ze']:.3f}"
+            )
+        )
+    l2 = r["l2"]
+    parts.append(
+        Text(
+            f"L2 (40): ||G0|| = {_f(l2['G0'])}, ||G3|| = {_f(l2['G3'])}, "
+            f"Delta = {_f(l2['delta'], '.4f')}"
+        )
+    )
+    parts.append(Text(f"verdict: {r['verdict']}", style="bold"))
+    for fl in r["flags"]:
+        parts.append(Text(f"flag: {fl}", style="yellow"))
+    v = r.get("validation")
+    if v:
+        parts.append(
+            Text(
+                f"hold-out ({100 * v['fraction']:.0f} % of the log): J2 = "
+                f"{_f((v['second_order'] or {}).get('J'))}, J3 = "
+                f"{_f((v['third_order'] or {}).get('J'))} deg"
+            )
+        )
+    tm = r["timing"]
+    parts.append(
+        Text(
+            f"time: read {tm['read_s']:.2f} s, fit {tm['fit_s']:.2f} s, "
+            f"total {tm['total_s']:.2f} s",
+            style="dim",
+        )
+    )
+    return Group(*parts)
+
+
+def inspect_summary(r: dict[str, Any]) -> Group:
+    lg = r["log"]
+    head = Text.assemble(
+        ("auvid inspect", "bold"),
+        f"  {lg['file']} ({lg['format']}), {lg['duration_s']:.1f} s; config: {lg['config_source']}",
+    )
+    src = Table(title="topics / columns", title_justify="left")
+    for c in ("name", "type", "count", "rate [Hz]"):
+        src.add_column(escape(c))
+    for s in r["sources"]:
+        src.add_row(
+            escape(s["name"]), escape(s["type"]), str(s["count"]), _f(s["rate_hz"], ".2f", "-")
+        )
+    sig = Table(
+        title=f"signals on the {lg['rate_hz']:g} Hz grid ({lg['samples']} samples)",
+        title_justify="left",
+    )
+    for c in ("signal", "min [deg]", "max [deg]", "mean [deg]", "rate found [Hz]", "notes"):
+        sig.add_column(escape(c))
+    cond = lg["conditioning"]["signals"]
+    for name, v in r["signals"].items():
+        c = cond.get(name, {})
+        note = f"{c['filled_nan']} NaN bridged" if c.get("filled_nan") else ""
+        sig.add_row(
+            name,
+            f"{v['min_deg']:.2f}",
+            f"{v['max_deg']:.2f}",
+            f"{v['mean_deg']:.2f}",
+            _f(c.get("rate_hz"), ".2f", "-"),
+            note,
+        )
+    ex = r["excitation"]
+    band = ex.get("band_hz")
+    parts: list[Any] = [
+        head,
+        src,
+        sig,
+        Text(
+            f"excitation in theta_r: {ex['steps']} steps, range {ex['range_deg']:.1f} deg"
+            + (f", 90 % of its power in {band[0]:.3f}-{band[1]:.3f} Hz" if band else "")
+        ),
+    ]
+    for n in lg["conditioning"].get("notes", []):
+        parts.append(Text(f"note: {n}"))
+    for w in r["warnings"]:
+        parts.append(Text(f"warning: {w}", style="yellow"))
+    parts.append(
+        Text(
+            "ready to fit" if r["ready_to_fit"] else "NOT ready to fit",
+            style="bold green" if r["ready_to_fit"] else "bold red",
+        )
+    )
+    return Group(*parts)

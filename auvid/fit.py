@@ -1,0 +1,511 @@
+"""Identification by closed-loop simulation (paper section 7, equations (32)/(33), Figure 9).
+
+A candidate model is flown, in simulation, by the logged commanded pitch theta_r through the
+controller that flew; the simulated theta, q and delta are compared with the logged ones:
+
+    J = theta_rms + tau q_rms + delta_rms      (degrees, deg/s; tau in s)
+
+J is minimised with Nelder-Mead, first for the second-order model (A33, A34, B31), then for
+the five canonical third-order coefficients, from several starts. Open-loop logs
+(controller type "none") are simulated from the logged delta and J = theta_rms + tau q_rms.
+
+Thresholds of the verdict (documented in the README too):
+  * ``REL_DELTA_SUFFICES``: Delta(G0, G3) / ||G0|| at or below it -> second order suffices;
+  * ``REL_DJ_NEGLIGIBLE``: (J2 - J3) / J2 below it -> the log cannot tell the models apart;
+  * ``CANCELLATION``: |zero - nearest pole| / |pole| below it -> G3 has a near cancellation.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from auvid.analysis.error_model import ErrorModel, Realization, error_model, realization
+from auvid.analysis.l2 import L2Distance, l2_report
+from auvid.errors import FitError
+from auvid.logs.flightlog import FlightLog
+from auvid.models import SecondOrderModel, StateSpaceMatrices, ThirdOrderModel
+from auvid.simulate import Controller, closed_loop, simulate_linear, simulate_saturated
+
+__all__ = [
+    "CostFunction",
+    "ModelFit",
+    "FitResult",
+    "fit_second_order",
+    "fit_third_order",
+    "fit_log",
+    "controller_from_config",
+    "REL_DELTA_SUFFICES",
+    "REL_DJ_NEGLIGIBLE",
+    "CANCELLATION",
+]
+
+Array = NDArray[np.float64]
+DEG = 180.0 / math.pi
+REL_DELTA_SUFFICES = 0.25
+REL_DJ_NEGLIGIBLE = 0.02
+CANCELLATION = 0.1
+MIN_DURATION_S = 10.0
+
+
+def _ss_second(p: Array) -> StateSpaceMatrices:
+    A33, A34, B31 = p
+    return StateSpaceMatrices(
+        A=np.array([[A33, A34], [1.0, 0.0]]),
+        B=np.array([[B31], [0.0]]),
+        C=np.eye(2),
+        D=np.zeros((2, 1)),
+    )
+
+
+def _ss_third(p: Array) -> StateSpaceMatrices:
+    b1, b0, a2, a1, a0 = p
+    return StateSpaceMatrices(
+        A=np.array([[-a2, -a1, -a0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]),
+        B=np.array([[b0 - a2 * b1], [b1], [0.0]]),
+        C=np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]),
+        D=np.zeros((2, 1)),
+    )
+
+
+def controller_from_config(ctl: Any) -> Controller:
+    """A :class:`Controller` from ``[controller]`` of a log config."""
+    lim = ctl.fin_limit_deg
+    return Controller(
+        kp=ctl.kp,
+        kd=ctl.kd,
+        ki=ctl.ki,
+        closed_loop=ctl.closed_loop,
+        fin_limit_rad=None if lim is None else math.radians(lim),
+    )
+
+
+def _local_fit(t: Array, y: Array, span_s: float) -> tuple[float, float]:
+    """Value and slope at t[0] of a quadratic fitted over the first ``span_s`` seconds."""
+    m = max(5, int(np.searchsorted(t, t[0] + span_s)))
+    tt = t[:m] - t[0]
+    c = np.polyfit(tt, y[:m], 2)
+    return float(c[2]), float(c[1])
+
+
+class CostFunction:
+    """J of a candidate model on one log (optionally on samples [0, n_fit) only).
+
+    ``order`` is 2 (p = [A33, A34, B31]) or 3 (p = [b1, b0, a2, a1, a0]). Unstable or
+    overflowing candidates cost inf, silently.
+    """
+
+    def __init__(
+        self, log: FlightLog, controller: Controller, tau_s: float = 1.0, n_fit: int | None = None
+    ) -> None:
+        self.log = log
+        self.ctl = controller
+        self.tau_s = tau_s
+        self.h = log.dt
+        n = log.n if n_fit is None else n_fit
+        self.n = n
+        self.u = (log.theta_r if controller.closed_loop else log.delta)[:n].copy()
+        rows = [log.theta[:n], log.q[:n]] + ([log.delta[:n]] if controller.closed_loop else [])
+        self.measured = np.array(rows)
+        self.weights = np.array([1.0, tau_s, 1.0][: len(rows)]) * DEG
+        self.theta0, _ = _local_fit(log.t, log.theta, 0.3)
+        self.q0, self.qdot0 = _local_fit(log.t, log.q, 0.3)
+        self.delta0, _ = _local_fit(log.t, log.delta, 0.3)
+        self.nfev = 0
+
+    def x0(self, order: int, p: Array) -> Array:
+        plant = (
+            [self.q0, self.theta0]
+            if order == 2
+            else [self.qdot0 - p[0] * self.delta0, self.q0, self.theta0]
+        )
+        c = self.ctl
+        if c.closed_loop and c.ki != 0.0:
+            e0 = self.theta0 - float(self.log.theta_r[0])
+            plant.append(-(self.delta0 + c.kp * e0 + c.kd * self.q0) / c.ki)
+        return np.array(plant)
+
+    def outputs(self, order: int, p: Array) -> Array | None:
+        """Simulated [theta, q(, delta)] (rows) for parameters ``p``; None if unusable."""
+        ss = _ss_second(p) if order == 2 else _ss_third(p)
+        u = self.u
+        x0 = self.x0(order, p)
+        y = simulate_linear(closed_loop(ss, self.ctl), u, x0, self.h)
+        if self.ctl.closed_loop and self.ctl.fin_limit_rad is not None:
+            if y is None or np.max(np.abs(y[2])) > self.ctl.fin_limit_rad:
+                y = simulate_saturated(ss, self.ctl, u, x0, self.h)
+        if y is None or not np.all(np.isfinite(y)):
+            return None
+        return y
+
+    def rms(self, order: int, p: Array) -> Array | None:
+        """RMS errors of theta (deg), q (deg/s) and delta (deg) on the fitted samples."""
+        y = self.outputs(order, p)
+        if y is None:
+            return None
+        d = y - self.measured
+        return np.sqrt(np.einsum("ij,ij->i", d, d) / self.n) * DEG
+
+    def __call__(self, order: int, p: Array) -> float:
+        self.nfev += 1
+        y = self.outputs(order, p)
+        if y is None:
+            return math.inf
+        d = y - self.measured
+        r = np.sqrt(np.einsum("ij,ij->i", d, d) / self.n)
+        J = float(r @ self.weights)
+        return J if math.isfinite(J) else math.inf
+
+
+@dataclass(frozen=True)
+class ModelFit:
+    """One identified model with its cost, per-signal RMS errors and search record."""
+
+    order: int
+    params: tuple[float, ...]
+    J: float
+    rms: tuple[float, ...]
+    nfev: int
+    converged: bool
+    start_costs: tuple[float, ...]
+    stderr: tuple[float, ...] | None = None
+
+    @property
+    def model(self) -> SecondOrderModel | ThirdOrderModel:
+        if self.order == 2:
+            return SecondOrderModel(*self.params)
+        return ThirdOrderModel(*self.params)
+
+    def rms_dict(self) -> dict[str, float]:
+        names = ("theta", "q", "delta")
+        return {k: float(v) for k, v in zip(names, self.rms, strict=False)}
+
+
+def _nm(f: Callable[[Array], float], x0: Array, maxfev: int, adaptive: bool, fatol: float) -> Any:
+    from scipy.optimize import minimize
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return minimize(
+            f,
+            x0,
+            method="Nelder-Mead",
+            options={"xatol": 1e-7, "fatol": fatol, "maxfev": maxfev, "adaptive": adaptive},
+        )
+
+
+def _search(
+    f: Callable[[Array], float], starts: list[Array], adaptive: bool, maxfev: int
+) -> tuple[Array, float, bool, tuple[float, ...]]:
+    """Every start is explored coarsely; the best is polished, restarting Nelder-Mead from its
+    own optimum until a restart no longer improves (a simplex can stall on a ridge)."""
+    coarse = []
+    for x0 in starts:
+        x0 = np.asarray(x0, float)
+        if not math.isfinite(f(x0)):
+            coarse.append((x0, math.inf))
+            continue
+        r = _nm(f, x0, maxfev // 4, adaptive, 1e-5)
+        coarse.append((np.asarray(r.x, float), float(r.fun)))
+    best_x, best_f = min(coarse, key=lambda c: c[1])
+    ok = False
+    if math.isfinite(best_f):
+        for _ in range(4):
+            r = _nm(f, best_x, maxfev, adaptive, 1e-10)
+            gain = best_f - float(r.fun)
+            if float(r.fun) <= best_f:
+                best_x, best_f = np.asarray(r.x, float), float(r.fun)
+            ok = bool(r.success)
+            if gain < 1e-9 * max(1.0, abs(best_f)):
+                break
+    return best_x, best_f, ok, tuple(c[1] for c in coarse)
+
+
+def _integrals(log: FlightLog, n: int) -> dict[str, Array]:
+    from scipy.integrate import cumulative_trapezoid as ct
+
+    t = log.t[:n]
+    out: dict[str, Array] = {}
+    for name in ("theta", "q", "delta"):
+        v = getattr(log, name)[:n]
+        i1 = ct(v, t, initial=0.0)
+        out[name + "1"] = i1
+        out[name + "2"] = ct(i1, t, initial=0.0)
+    out["t"] = t - t[0]
+    return out
+
+
+def _equation_error_second(log: FlightLog, n: int) -> Array:
+    """q - q(0) = A33 int q + A34 int theta + B31 int delta, by least squares."""
+    I = _integrals(log, n)
+    M = np.column_stack([I["q1"], I["theta1"], I["delta1"], np.ones(n)])
+    c, *_ = np.linalg.lstsq(M, log.q[:n], rcond=None)
+    return np.asarray(c[:3], dtype=float)
+
+
+def _equation_error_third(log: FlightLog, n: int) -> Array:
+    """q + a2 int q + a1 iint q + a0 iint theta = b1 int delta + b0 iint delta + c0 + c1 t."""
+    I = _integrals(log, n)
+    M = np.column_stack(
+        [-I["q1"], -I["q2"], -I["theta2"], I["delta1"], I["delta2"], np.ones(n), I["t"]]
+    )
+    c, *_ = np.linalg.lstsq(M, log.q[:n], rcond=None)
+    a2, a1, a0, b1, b0 = c[:5]
+    return np.array([b1, b0, a2, a1, a0], dtype=float)
+
+
+def _stderr_second(cost: CostFunction, p: Array) -> tuple[float, ...] | None:
+    """Standard errors from the Jacobian of the channel-normalised residuals at the optimum.
+
+    Assumes white residuals; coloured residuals (unmodelled dynamics) make them optimistic.
+    """
+    y = cost.outputs(2, p)
+    if y is None:
+        return None
+    sd = np.sqrt(np.mean((y - cost.measured) ** 2, axis=1))
+    sd = np.where(sd > 0, sd, 1.0)
+    cols = []
+    for k in range(3):
+        step = 1e-6 * max(1.0, abs(p[k]))
+        hi, lo = p.copy(), p.copy()
+        hi[k] += step
+        lo[k] -= step
+        yh, yl = cost.outputs(2, hi), cost.outputs(2, lo)
+        if yh is None or yl is None:
+            return None
+        cols.append((((yh - yl) / (2 * step)) / sd[:, None]).ravel())
+    Jm = np.column_stack(cols)
+    try:
+        cov = np.linalg.inv(Jm.T @ Jm)
+    except np.linalg.LinAlgError:
+        return None
+    return tuple(float(math.sqrt(max(v, 0.0))) for v in np.diag(cov))
+
+
+def fit_second_order(cost: CostFunction, starts: int = 3) -> ModelFit:
+    """Nelder-Mead on (A33, A34, B31) from the equation-error estimate and perturbations."""
+    f0 = cost.nfev
+    guess = _equation_error_second(cost.log, cost.n)
+    cands = [guess, np.array([-1.0, -0.5, -1.0 * np.sign(guess[2] or -1.0)])]
+    rng = np.random.default_rng(0)
+    for _ in range(max(0, starts - 2)):
+        cands.append(guess * rng.uniform(0.5, 1.5, 3))
+    x, J, ok, start_costs = _search(lambda p: cost(2, p), cands, False, 1500)
+    if not math.isfinite(J):
+        raise FitError(
+            f"{cost.log.path}: no stable second-order model reproduces this flight under the "
+            "configured controller; check [controller] kp, kd, ki (signs: delta = -(kp e + kd q))"
+        )
+    rms = cost.rms(2, x)
+    assert rms is not None
+    return ModelFit(
+        order=2,
+        params=tuple(float(v) for v in x),
+        J=J,
+        rms=tuple(float(v) for v in rms),
+        nfev=cost.nfev - f0,
+        converged=ok,
+        start_costs=start_costs,
+        stderr=_stderr_second(cost, x),
+    )
+
+
+def _third_from_second(g0: Array, pe: float) -> Array:
+    """G0 (s - ze)/(s - pe) (pe/ze) with ze = 2 pe: G0's DC gain, a mode at pe."""
+    A33, A34, B31 = g0
+    ze = 2.0 * pe
+    b1 = B31 * pe / ze
+    den = np.polymul([1.0, -A33, -A34], [1.0, -pe])
+    return np.array([b1, -b1 * ze, den[1], den[2], den[3]])
+
+
+def fit_third_order(cost: CostFunction, second: ModelFit, starts: int = 4) -> ModelFit:
+    """Nelder-Mead on (b1, b0, a2, a1, a0) from the second-order result and other starts."""
+    f0 = cost.nfev
+    g0 = np.array(second.params)
+    poles = np.abs(SecondOrderModel(*g0).poles())
+    scale = float(np.max(poles)) if poles.size else 1.0
+    pes = [-0.3 * scale, -1.5 * scale, -0.05 * scale, -5.0 * scale][: max(1, starts)]
+    cands = [_third_from_second(g0, pe) for pe in pes]
+    cands.append(_equation_error_third(cost.log, cost.n))
+    x, J, ok, start_costs = _search(lambda p: cost(3, p), cands, True, 3000)
+    if not math.isfinite(J):
+        raise FitError(f"{cost.log.path}: the third-order search found no stable model")
+    rms = cost.rms(3, x)
+    assert rms is not None
+    return ModelFit(
+        order=3,
+        params=tuple(float(v) for v in x),
+        J=J,
+        rms=tuple(float(v) for v in rms),
+        nfev=cost.nfev - f0,
+        converged=ok,
+        start_costs=start_costs,
+    )
+
+
+@dataclass(frozen=True)
+class FitResult:
+    """Both fits, what lies between them, and how far to trust them."""
+
+    second: ModelFit
+    third: ModelFit
+    error_model: ErrorModel | None
+    realization: Realization | None
+    l2: L2Distance
+    verdict: str
+    flags: tuple[str, ...]
+    validation: dict[str, Any] | None
+    tau_s: float
+    fit_s: float
+    extras: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        s, t = self.second, self.third
+        g3 = t.model
+        assert isinstance(g3, ThirdOrderModel)
+        se = dict(zip(("A33", "A34", "B31"), s.stderr, strict=True)) if s.stderr else None
+        return {
+            "second_order": {
+                **s.model.to_dict(),
+                "J": s.J,
+                "rms": s.rms_dict(),
+                "uncertainty": {
+                    "stderr": se,
+                    "method": "Jacobian of channel-normalised residuals at the optimum; "
+                    "assumes white residuals",
+                },
+                "search": {
+                    "nfev": s.nfev,
+                    "converged": s.converged,
+                    "start_costs": list(s.start_costs),
+                },
+            },
+            "third_order": {
+                **g3.to_dict(),
+                "J": t.J,
+                "rms": t.rms_dict(),
+                "poles": [[float(z.real), float(z.imag)] for z in g3.poles()],
+                "zeros": [[float(z.real), float(z.imag)] for z in g3.zeros()],
+                "realization": self.realization.to_dict() if self.realization else None,
+                "search": {
+                    "nfev": t.nfev,
+                    "converged": t.converged,
+                    "start_costs": list(t.start_costs),
+                },
+            },
+            "error_model": self.error_model.to_dict() if self.error_model else None,
+            "l2": self.l2.to_dict(),
+            "verdict": self.verdict,
+            "flags": list(self.flags),
+            "validation": self.validation,
+            "tau_s": self.tau_s,
+        }
+
+
+def _verdict(J2: float, J3: float, l2: L2Distance) -> str:
+    rel_d = l2.delta / l2.G0 if l2.G0 and math.isfinite(l2.delta) else math.inf
+    rel_j = (J2 - J3) / J2 if J2 > 0 else 0.0
+    facts = f"Delta/||G0|| = {rel_d:.2f}, J improves {100 * rel_j:.1f} % ({J2:.3f} -> {J3:.3f} deg)"
+    if rel_d <= REL_DELTA_SUFFICES:
+        return f"second-order model suffices: G0 is close to G3 in L2 ({facts})"
+    if rel_j < REL_DJ_NEGLIGIBLE:
+        return (
+            f"models differ but the flight cannot tell them apart ({facts}): fly the robust "
+            "gains, which cover the error model, or log a richer manoeuvre"
+        )
+    return (
+        f"second-order model does not suffice ({facts}): design on the error model (robust "
+        "gains) and check the third-order margins"
+    )
+
+
+def fit_log(
+    log: FlightLog,
+    controller: Controller,
+    tau_s: float = 1.0,
+    starts: int = 4,
+    validate: float = 0.0,
+) -> FitResult:
+    """Fit both models to ``log``; ``validate`` > 0 holds out that final fraction."""
+    if log.duration_s < MIN_DURATION_S:
+        raise FitError(
+            f"{log.path}: {log.duration_s:.1f} s of usable data; a fit needs at least "
+            f"{MIN_DURATION_S:.0f} s (the paper fits 180 s)"
+        )
+    u = log.theta_r if controller.closed_loop else log.delta
+    if np.ptp(u) < 1e-6:
+        name = "theta_r" if controller.closed_loop else "delta"
+        raise FitError(
+            f"{log.path}: {name} is constant: the flight has no excitation to identify from; "
+            "fly steps or a doublet in commanded pitch"
+        )
+    t0 = time.perf_counter()
+    n_fit = log.n if validate <= 0 else int(round(log.n * (1.0 - validate)))
+    cost = CostFunction(log, controller, tau_s, n_fit)
+    with np.errstate(all="ignore"):  # overflowing candidates are rejected, not reported
+        second = fit_second_order(cost)
+        third = fit_third_order(cost, second, starts)
+    fit_s = time.perf_counter() - t0
+    g0, g3 = second.model, third.model
+    assert isinstance(g0, SecondOrderModel) and isinstance(g3, ThirdOrderModel)
+    flags = []
+    em: ErrorModel | None
+    try:
+        em = error_model(g3, g0)
+        real = realization(em, 1.0)
+    except Exception:
+        em, real = None, None
+        flags.append("third-order model has no finite zero: no error model")
+    poles, zeros = g3.poles(), g3.zeros()
+    if zeros.size and poles.size:
+        gap = float(np.min(np.abs(poles - zeros[0])) / max(np.min(np.abs(poles)), 1e-12))
+        if gap < CANCELLATION:
+            flags.append(
+                f"near pole-zero cancellation in G3 (zero {zeros[0].real:.3f}, gap {gap:.3f}): "
+                "the third mode is not identifiable from this log and says nothing new"
+            )
+    if not second.converged or not third.converged:
+        flags.append("a Nelder-Mead search stopped at its evaluation limit")
+    if not g3.is_stable():
+        flags.append("identified third-order model is unstable")
+    l2 = l2_report(g0, g3)
+    validation = None
+    if validate > 0:
+        full = CostFunction(log, controller, tau_s)
+        hold: dict[str, Any] = {
+            "fraction": validate,
+            "fit_samples": n_fit,
+            "holdout_samples": log.n - n_fit,
+        }
+        for name, mf in (("second_order", second), ("third_order", third)):
+            y = full.outputs(mf.order, np.array(mf.params))
+            if y is None:
+                hold[name] = None
+                continue
+            d = (y - full.measured)[:, n_fit:]
+            r = np.sqrt(np.mean(d**2, axis=1)) * DEG
+            hold[name] = {
+                "J": float(r @ (full.weights / DEG)),
+                "rms": dict(zip(("theta", "q", "delta"), map(float, r), strict=False)),
+            }
+        validation = hold
+    return FitResult(
+        second=second,
+        third=third,
+        error_model=em,
+        realization=real,
+        l2=l2,
+        verdict=_verdict(second.J, third.J, l2),
+        flags=tuple(flags),
+        validation=validation,
+        tau_s=tau_s,
+        fit_s=fit_s,
+    )

@@ -1,0 +1,75 @@
+"""Make the sample logs (`make sample-logs`): three payload configurations, simulated.
+
+Deterministic: the same seeds give byte-identical CSV and JSON-MCAP files (ROS 2 MCAP files
+carry the writer library's name and chunk layout, also fixed for a given version).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+from auvid.analysis.error_model import ErrorModel
+from auvid.logs.writers import (
+    csv_config,
+    json_config,
+    ros2_config,
+    write_csv,
+    write_mcap_json,
+    write_mcap_ros2,
+)
+from auvid.models import SecondOrderModel, ThirdOrderModel
+from auvid.simulate import Controller
+from auvid.synth import synthesize
+
+HERE = Path(__file__).resolve().parent
+CONFIGS = HERE.parent / "configs"
+
+# The mild PD controller that "flew" every sample log: delta = -(kp (theta - theta_r) + kd q).
+CONTROLLER = {"kp": -1.0, "kd": -0.5, "ki": 0.0}
+
+NOMINAL = ThirdOrderModel.from_tf([-1.35, -2.77], [1.0, 2.30, 1.74, 0.35])  # the paper's (37)
+_G0 = SecondOrderModel(A33=-0.91, A34=-0.27, B31=-1.84)
+# Forward-looking sonar: a slow extra mode (pe, ze near the origin) -> a large L2 gap.
+SONAR = ErrorModel(dA33=-0.3, dA34=-0.1, dB31=0.2, pe=-0.12, ze=-0.3, nominal=_G0).third_order()
+# Towed sensor array: a fast extra mode, nearly cancelled -> a small L2 gap.
+TSA = ErrorModel(dA33=-0.2, dA34=-0.05, dB31=0.1, pe=-3.0, ze=-3.6, nominal=_G0).third_order()
+
+PAYLOADS = {"vt475-nominal": (NOMINAL, 1), "vt475-sonar": (SONAR, 2), "vt475-tsa": (TSA, 3)}
+
+
+def main() -> None:
+    ctl = Controller(**CONTROLLER)
+    for name, (g3, seed) in PAYLOADS.items():
+        log = synthesize(g3, ctl, kind="steps", seed=seed)
+        write_mcap_ros2(HERE / f"{name}.mcap", log, ros2_config(name, CONTROLLER), seed=seed)
+        write_mcap_json(HERE / f"{name}.json.mcap", log, json_config(name, CONTROLLER))
+        write_csv(HERE / f"{name}.csv", log)
+        (HERE / f"{name}.truth.json").write_text(
+            json.dumps(
+                {
+                    "description": f"the model {name} was simulated from",
+                    "third_order": g3.to_dict(),
+                },
+                indent=2,
+            )
+            + "\n"
+        )
+        cfg = csv_config(name, CONTROLLER)
+        lines = [
+            f"# {name}: CSV sample log, columns in degrees; the controller that flew.",
+            f'name = "{name}"',
+            "",
+            "[signals]",
+        ]
+        lines += [f'{k} = "{v}"' for k, v in cfg["signals"].items()]
+        lines += ["", "[controller]", 'type = "pid"']
+        lines += [f"{k} = {v}" for k, v in CONTROLLER.items()]
+        (CONFIGS / f"{name}.toml").write_text("\n".join(lines) + "\n")
+        fin = math.degrees(abs(log.delta).max())
+        print(f"wrote {name}: {log.t.size} samples, {fin:.1f} deg max fin")
+
+
+if __name__ == "__main__":
+    main()

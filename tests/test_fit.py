@@ -1,0 +1,118 @@
+"""Identification on logs simulated from known models (PAPER.md section 7)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from auvid.analysis.l2 import l2_distance, l2_norm
+from auvid.cli import app
+from auvid.errors import FitError
+from auvid.fit import CostFunction, controller_from_config, fit_log
+from auvid.logs import read_log
+from auvid.models import ThirdOrderModel
+
+from .conftest import ROOT
+
+S = ROOT / "sample_logs"
+TRUE_G3 = ThirdOrderModel.from_tf([-1.35, -2.77], [1.0, 2.30, 1.74, 0.35])
+
+
+@pytest.fixture(scope="module")
+def nominal():
+    log, cfg = read_log(S / "vt475-nominal.json.mcap")
+    ctl = controller_from_config(cfg.controller)
+    return log, ctl, fit_log(log, ctl)
+
+
+def test_third_order_fit_reaches_the_cost_of_the_true_model(nominal):
+    """J3 within 0.5 % of J at the true model (39): it can be lower, by fitting the noise."""
+    log, ctl, r = nominal
+    j_true = CostFunction(log, ctl)(3, np.array([-1.35, -2.77, 2.30, 1.74, 0.35]))
+    assert r.third.J <= 1.005 * j_true
+    assert r.third.J >= 0.95 * j_true  # not absurdly below: the noise floor holds
+
+
+def test_recovered_third_order_model_is_close_to_the_truth(nominal):
+    """Delta(G3 fit, G3 true) within 10 % of ||G3 true|| under 0.2 deg / 0.5 deg/s noise."""
+    _, _, r = nominal
+    assert l2_distance(r.third.model, TRUE_G3) < 0.10 * l2_norm(TRUE_G3)
+
+
+def test_second_order_fit_matches_a_dense_multistart_reference(nominal):
+    """J2 within 0.2 % of the best of 12 random Nelder-Mead starts."""
+    from scipy.optimize import minimize
+
+    log, ctl, r = nominal
+    cost = CostFunction(log, ctl)
+    rng = np.random.default_rng(5)
+    best = np.inf
+    for _ in range(12):
+        x0 = np.array([rng.uniform(-3, -0.1), rng.uniform(-2, -0.05), rng.uniform(-4, -0.5)])
+        res = minimize(
+            lambda p: cost(2, p),
+            x0,
+            method="Nelder-Mead",
+            options={"xatol": 1e-8, "fatol": 1e-10, "maxfev": 4000},
+        )
+        best = min(best, res.fun)
+    assert r.second.J <= 1.002 * best
+
+
+def test_report_holds_error_model_l2_and_uncertainty(nominal):
+    _, _, r = nominal
+    d = r.to_dict()
+    assert set(d["error_model"]) == {"dA33", "dA34", "dB31", "pe", "ze"}
+    assert d["second_order"]["uncertainty"]["stderr"]["B31"] > 0
+    assert d["third_order"]["realization"]["c_alpha"] == 1.0
+    assert d["verdict"]
+
+
+def test_same_log_as_mcap_and_csv_gives_the_same_models(nominal):
+    _, _, r = nominal
+    log, cfg = read_log(S / "vt475-nominal.csv", ROOT / "configs" / "vt475-nominal.toml")
+    r2 = fit_log(log, controller_from_config(cfg.controller))
+    assert np.allclose(r.second.params, r2.second.params, rtol=1e-5)
+    assert abs(r.third.J - r2.third.J) < 1e-6
+
+
+def test_fit_cli_is_deterministic_and_validates_schema(tmp_path):
+    import jsonschema
+
+    out1, out2 = tmp_path / "a.json", tmp_path / "b.json"
+    for out in (out1, out2):
+        res = CliRunner().invoke(
+            app, ["fit", str(S / "vt475-tsa.json.mcap"), "--out", str(out), "--validate", "0.3"]
+        )
+        assert res.exit_code == 0, res.output
+    a, b = json.loads(out1.read_text()), json.loads(out2.read_text())
+    schema = json.loads((ROOT / "auvid" / "report" / "schema" / "fit.schema.json").read_text())
+    jsonschema.validate(a, schema)
+    a.pop("timing"), b.pop("timing")
+    assert a == b
+    assert a["validation"]["third_order"]["J"] > 0
+    # auvid design reads the fit report as its MODEL
+    res = CliRunner().invoke(app, ["design", str(out1), "--json"])
+    assert res.exit_code == 0 and json.loads(res.stdout)["robust"] is not None
+
+
+def test_constant_theta_r_is_refused(nominal):
+    log, ctl, _ = nominal
+    from dataclasses import replace
+
+    flat = replace(log, theta_r=np.zeros_like(log.theta_r))
+    with pytest.raises(FitError, match="no excitation"):
+        fit_log(flat, ctl)
+
+
+def test_open_loop_log_is_fitted_from_logged_delta(nominal):
+    log, ctl, r = nominal
+    from dataclasses import replace
+
+    open_ctl = replace(ctl, closed_loop=False)
+    ro = fit_log(log, open_ctl)
+    assert len(ro.second.rms) == 2
+    assert l2_distance(ro.third.model, TRUE_G3) < 0.25 * l2_norm(TRUE_G3)
