@@ -196,7 +196,7 @@ class FitSettings:
     """``[fit]``: tau_s weights q_rms in J; starts: third-order starting points; validate."""
 
     tau_s: float = 1.0
-    starts: int = 4
+    starts: int = 3
     validate: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
@@ -305,7 +305,7 @@ def parse_log_config(data: dict[str, Any], source: str) -> LogConfig:
     _check_keys(f"{w} [fit]", fit_t, [f.name for f in fields(FitSettings)])
     fit = FitSettings(
         tau_s=_number(f"{w} [fit]", "tau_s", fit_t.get("tau_s", 1.0)),
-        starts=int(_number(f"{w} [fit]", "starts", fit_t.get("starts", 4))),
+        starts=int(_number(f"{w} [fit]", "starts", fit_t.get("starts", 3))),
         validate=_number(f"{w} [fit]", "validate", fit_t.get("validate", 0.0)),
     )
     if fit.tau_s < 0 or fit.starts < 1 or not 0 <= fit.validate < 0.9:

@@ -116,16 +116,15 @@ class CostFunction:
         self.measured = np.array(rows)
         self.weights = np.array([1.0, tau_s, 1.0][: len(rows)]) * DEG
         self.theta0, _ = _local_fit(log.t, log.theta, 0.3)
-        self.q0, self.qdot0 = _local_fit(log.t, log.q, 0.3)
+        self.q0, _ = _local_fit(log.t, log.q, 0.3)
         self.delta0, _ = _local_fit(log.t, log.delta, 0.3)
         self.nfev = 0
 
     def x0(self, order: int, p: Array) -> Array:
-        plant = (
-            [self.q0, self.theta0]
-            if order == 2
-            else [self.qdot0 - p[0] * self.delta0, self.q0, self.theta0]
-        )
+        """Initial state from the first samples: theta, q measured (local quadratic fits); the
+        third-order model's unmeasured state starts at 0 and is estimated in :meth:`outputs`;
+        the integrator is set so that the controller's output matches the logged delta."""
+        plant = [self.q0, self.theta0] if order == 2 else [0.0, self.q0, self.theta0]
         c = self.ctl
         if c.closed_loop and c.ki != 0.0:
             e0 = self.theta0 - float(self.log.theta_r[0])
@@ -137,7 +136,23 @@ class CostFunction:
         ss = _ss_second(p) if order == 2 else _ss_third(p)
         u = self.u
         x0 = self.x0(order, p)
-        y = simulate_linear(closed_loop(ss, self.ctl), u, x0, self.h)
+        sys = closed_loop(ss, self.ctl)
+        if order == 3:
+            # The unmeasured state enters linearly: its initial value by weighted least squares.
+            e = np.zeros((1, x0.size))
+            e[0, 0] = 1.0
+            both = simulate_linear(sys, u, x0, self.h, free=e)
+            if both is None:
+                return None
+            base, phi = both[0], both[1]
+            w2 = (self.weights / DEG) ** 2
+            r = self.measured - base
+            den = float(w2 @ np.einsum("ij,ij->i", phi, phi))
+            c = float(w2 @ np.einsum("ij,ij->i", r, phi)) / den if den > 0 else 0.0
+            x0 = x0 + c * e[0]
+            y: Array | None = base + c * phi
+        else:
+            y = simulate_linear(sys, u, x0, self.h)
         if self.ctl.closed_loop and self.ctl.fin_limit_rad is not None:
             if y is None or np.max(np.abs(y[2])) > self.ctl.fin_limit_rad:
                 y = simulate_saturated(ss, self.ctl, u, x0, self.h)
@@ -188,7 +203,9 @@ class ModelFit:
         return {k: float(v) for k, v in zip(names, self.rms, strict=False)}
 
 
-def _nm(f: Callable[[Array], float], x0: Array, maxfev: int, adaptive: bool, fatol: float) -> Any:
+def _nm(
+    f: Callable[[Array], float], x0: Array, maxfev: int, adaptive: bool, xatol: float, fatol: float
+) -> Any:
     from scipy.optimize import minimize
 
     with warnings.catch_warnings():
@@ -197,7 +214,7 @@ def _nm(f: Callable[[Array], float], x0: Array, maxfev: int, adaptive: bool, fat
             f,
             x0,
             method="Nelder-Mead",
-            options={"xatol": 1e-7, "fatol": fatol, "maxfev": maxfev, "adaptive": adaptive},
+            options={"xatol": xatol, "fatol": fatol, "maxfev": maxfev, "adaptive": adaptive},
         )
 
 
@@ -212,13 +229,13 @@ def _search(
         if not math.isfinite(f(x0)):
             coarse.append((x0, math.inf))
             continue
-        r = _nm(f, x0, maxfev // 4, adaptive, 1e-5)
+        r = _nm(f, x0, maxfev // 4, adaptive, 1e-3, 1e-4)
         coarse.append((np.asarray(r.x, float), float(r.fun)))
     best_x, best_f = min(coarse, key=lambda c: c[1])
     ok = False
     if math.isfinite(best_f):
         for _ in range(4):
-            r = _nm(f, best_x, maxfev, adaptive, 1e-10)
+            r = _nm(f, best_x, maxfev, adaptive, 1e-6, 1e-8)
             gain = best_f - float(r.fun)
             if float(r.fun) <= best_f:
                 best_x, best_f = np.asarray(r.x, float), float(r.fun)
@@ -326,13 +343,13 @@ def _third_from_second(g0: Array, pe: float) -> Array:
     return np.array([b1, -b1 * ze, den[1], den[2], den[3]])
 
 
-def fit_third_order(cost: CostFunction, second: ModelFit, starts: int = 4) -> ModelFit:
+def fit_third_order(cost: CostFunction, second: ModelFit, starts: int = 3) -> ModelFit:
     """Nelder-Mead on (b1, b0, a2, a1, a0) from the second-order result and other starts."""
     f0 = cost.nfev
     g0 = np.array(second.params)
     poles = np.abs(SecondOrderModel(*g0).poles())
     scale = float(np.max(poles)) if poles.size else 1.0
-    pes = [-0.3 * scale, -1.5 * scale, -0.05 * scale, -5.0 * scale][: max(1, starts)]
+    pes = [-1.5 * scale, -0.3 * scale, -5.0 * scale, -0.05 * scale][: max(1, starts - 1)]
     cands = [_third_from_second(g0, pe) for pe in pes]
     cands.append(_equation_error_third(cost.log, cost.n))
     x, J, ok, start_costs = _search(lambda p: cost(3, p), cands, True, 3000)
@@ -431,7 +448,7 @@ def fit_log(
     log: FlightLog,
     controller: Controller,
     tau_s: float = 1.0,
-    starts: int = 4,
+    starts: int = 3,
     validate: float = 0.0,
 ) -> FitResult:
     """Fit both models to ``log``; ``validate`` > 0 holds out that final fraction."""

@@ -18,10 +18,14 @@ the controller sampled at the log rate.
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
+
+import math
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import NDArray
 
 from auvid.models import StateSpaceMatrices
@@ -88,56 +92,71 @@ def closed_loop(plant: StateSpaceMatrices, ctl: Controller) -> ClosedLoop:
     return ClosedLoop(A, B, C, D)
 
 
+@functools.cache
+def _lfilter() -> Callable[..., Any]:
+    """scipy.signal.lfilter, imported once: scipy.signal costs ~0.5 s to import (kept off the
+    paths that never simulate), and a function-level ``from scipy.signal import`` would pay
+    scipy's lazy-module lookup, ~0.5 ms, on every cost evaluation."""
+    from scipy.signal import lfilter
+
+    return lfilter  # type: ignore[no-any-return]
+
+
+def expm_small(M: Array) -> Array:
+    """exp(M) for the small matrices of a sampled pitch loop: scaling and squaring with a
+    degree-14 Taylor polynomial (Horner).
+
+    With ||M / 2^s||_1 <= 1/2 the truncation error is below 0.5^15 / 15! ~ 2e-17, so the result
+    matches scipy.linalg.expm to rounding; it avoids that function's per-call overhead, which
+    dominates for a 4 x 4 matrix evaluated thousands of times in a fit.
+    """
+    norm = float(np.max(np.sum(np.abs(M), axis=0)))
+    s = max(0, int(math.ceil(math.log2(norm / 0.5)))) if norm > 0.5 else 0
+    X = M / (2.0**s)
+    eye = np.eye(M.shape[0])
+    E = eye + X / 14.0
+    for k in range(13, 0, -1):
+        E = eye + (X @ E) / k
+    for _ in range(s):
+        E = E @ E
+    return E
+
+
 def _discretise(A: Array, B: Array, h: float) -> tuple[Array, Array]:
     n = A.shape[0]
     M = np.zeros((n + 1, n + 1))
     M[:n, :n] = A * h
     M[:n, n:] = B * h
-    E = scipy.linalg.expm(M)
+    E = expm_small(M)
     return E[:n, :n], E[:n, n:]
 
 
-def _charpoly(A: Array) -> Array:
-    """Characteristic polynomial by Faddeev-LeVerrier: n small real matrix products, which
-    for the 2-4 states here is several times cheaper than eigenvalues and np.poly."""
-    n = A.shape[0]
-    c = np.empty(n + 1)
-    c[0] = 1.0
-    M = np.zeros_like(A)
-    eye = np.eye(n)
-    for k in range(1, n + 1):
-        M = A @ M + c[k - 1] * eye
-        c[k] = -np.trace(A @ M) / k
-    return c
+def _poly_from_roots(roots: NDArray[np.complex128]) -> Array:
+    """Monic polynomial with these roots (a conjugate-closed set), real coefficients."""
+    c = [1.0 + 0j]
+    for r in roots:
+        c = [a - r * b for a, b in zip([*c, 0j], [0j, *c], strict=True)]
+    return np.array([v.real for v in c])
 
 
-def _hurwitz_stable(c: Array) -> bool:
-    """All roots of the monic polynomial c in the open left half plane (Routh-Hurwitz)."""
-    n = c.size - 1
-    if np.any(c[1:] <= 0):
-        return False
-    if n <= 2:
-        return True
-    if n == 3:
-        return bool(c[1] * c[2] > c[3])
-    if n == 4:
-        return bool(c[1] * c[2] * c[3] > c[3] ** 2 + c[1] ** 2 * c[4])
-    return bool(np.all(np.roots(c).real < 0))
-
-
-def simulate_linear(sys: ClosedLoop, u: Array, x0: Array, h: float) -> Array | None:
+def simulate_linear(
+    sys: ClosedLoop, u: Array, x0: Array, h: float, free: Array | None = None
+) -> Array | None:
     """Outputs (p x N) at the sample times for input ``u`` (N, held) from state ``x0``.
+
+    With ``free`` (k x n states), also the free responses (zero input) from each of those
+    initial states, in the same pass: the result is then (1 + k) x p x N. A fit uses them to
+    estimate unmeasured initial states by least squares.
 
     Returns None when the system is unstable or the initial state cannot be represented (a
     numerically uncontrollable candidate): a fit gives such candidates an infinite cost.
     """
-    from scipy.signal import lfilter
-
-    if not _hurwitz_stable(_charpoly(sys.A)):
+    eig = np.linalg.eigvals(sys.A)
+    if not np.all(eig.real < 0):
         return None
     Ad, Bd = _discretise(sys.A, sys.B, h)
     n = Ad.shape[0]
-    den = _charpoly(Ad)
+    den = _poly_from_roots(np.exp(eig * h))  # the poles of Ad are exp(lambda h)
     # Controllability matrix [Bd, Ad Bd, ...] and Markov parameters of every output.
     ctrb = np.empty((n, n))
     v = Bd[:, 0]
@@ -148,7 +167,8 @@ def simulate_linear(sys: ClosedLoop, u: Array, x0: Array, h: float) -> Array | N
     num = np.zeros_like(markov)
     for m in range(n + 1):  # num = den * H, truncated at degree n in z^-1
         num[:, m] = markov[:, : m + 1] @ den[m::-1]
-    # Initial state -> history w[-1..-n] of the all-pole filter (state of the canonical form).
+    # Initial states -> histories w[-1..-n] of the all-pole filter (the canonical form's
+    # state): x = ctrb ctrb_canon^-1 xi, since both forms have the same transfer function.
     g = np.zeros(n)  # impulse response of 1/den
     g[0] = 1.0
     for k in range(1, n):
@@ -156,18 +176,29 @@ def simulate_linear(sys: ClosedLoop, u: Array, x0: Array, h: float) -> Array | N
     ctrb_canon = np.zeros((n, n))
     for i in range(n):
         ctrb_canon[i, i:] = g[: n - i]
+    X0 = x0[None, :] if free is None else np.vstack([x0, free])
     try:
-        hist = ctrb_canon @ np.linalg.solve(ctrb, x0)
+        hist = np.linalg.solve(ctrb, X0.T).T @ ctrb_canon.T  # rows: w[-1], ..., w[-n]
     except np.linalg.LinAlgError:
         return None
     if not np.all(np.isfinite(hist)):
         return None
     # Transposed direct form II state of lfilter from the history (w[-l] = hist[l - 1]).
-    zi = np.array([-den[i + 1 :] @ hist[: n - i] for i in range(n)])
-    w = lfilter([1.0], den, u, zi=zi)[0]
-    w_ext = np.concatenate([hist[::-1], w])
-    # y_j[k] = sum_m num_j[m] w[k - m]: a "valid" convolution per output.
-    return np.array([np.convolve(w_ext, num[j], "valid") for j in range(num.shape[0])])
+    zi = np.empty_like(hist)
+    for i in range(n):
+        zi[:, i] = -hist[:, : n - i] @ den[i + 1 :]
+    if free is None:
+        w = _lfilter()([1.0], den, u, zi=zi[0])[0]
+        w_ext = np.concatenate([hist[0, ::-1], w])
+        # y_j[k] = sum_m num_j[m] w[k - m]: a "valid" convolution per output.
+        return np.array([np.convolve(w_ext, num[j], "valid") for j in range(num.shape[0])])
+    U = np.zeros((hist.shape[0], u.size))
+    U[0] = u
+    W = _lfilter()([1.0], den, U, axis=-1, zi=zi)[0]
+    W_ext = np.concatenate([hist[:, ::-1], W], axis=1)
+    return np.array(
+        [[np.convolve(row, num[j], "valid") for j in range(num.shape[0])] for row in W_ext]
+    )
 
 
 def simulate_saturated(

@@ -31,10 +31,11 @@ CONTROLLER = {"kp": -1.0, "kd": -0.5, "ki": 0.0}
 
 NOMINAL = ThirdOrderModel.from_tf([-1.35, -2.77], [1.0, 2.30, 1.74, 0.35])  # the paper's (37)
 _G0 = SecondOrderModel(A33=-0.91, A34=-0.27, B31=-1.84)
-# Forward-looking sonar: a slow extra mode (pe, ze near the origin) -> a large L2 gap.
-SONAR = ErrorModel(dA33=-0.3, dA34=-0.1, dB31=0.2, pe=-0.12, ze=-0.3, nominal=_G0).third_order()
-# Towed sensor array: a fast extra mode, nearly cancelled -> a small L2 gap.
-TSA = ErrorModel(dA33=-0.2, dA34=-0.05, dB31=0.1, pe=-3.0, ze=-3.6, nominal=_G0).third_order()
+# Forward-looking sonar: a lightly damped pitch mode that the flying controller hides; the
+# second-order fit lands near the paper's Delta = 2.34 while J barely improves.
+SONAR = ErrorModel(dA33=0.36, dA34=0.0, dB31=0.0, pe=-0.5, ze=-1.0, nominal=_G0).third_order()
+# Towed sensor array: a slow extra mode with its zero near it; Delta near the paper's 0.23.
+TSA = ErrorModel(dA33=-0.3, dA34=-0.1, dB31=0.2, pe=-0.1, ze=-0.22, nominal=_G0).third_order()
 
 PAYLOADS = {"vt475-nominal": (NOMINAL, 1), "vt475-sonar": (SONAR, 2), "vt475-tsa": (TSA, 3)}
 

@@ -29,17 +29,17 @@ def nominal():
 
 
 def test_third_order_fit_reaches_the_cost_of_the_true_model(nominal):
-    """J3 within 0.5 % of J at the true model (39): it can be lower, by fitting the noise."""
+    """J3 within 0.5 % of J at the true model (39); lower is possible only by fitting noise,
+    which five parameters on 9000 samples barely can (0.1 % here)."""
     log, ctl, r = nominal
     j_true = CostFunction(log, ctl)(3, np.array([-1.35, -2.77, 2.30, 1.74, 0.35]))
-    assert r.third.J <= 1.005 * j_true
-    assert r.third.J >= 0.95 * j_true  # not absurdly below: the noise floor holds
+    assert abs(r.third.J - j_true) <= 0.005 * j_true
 
 
 def test_recovered_third_order_model_is_close_to_the_truth(nominal):
-    """Delta(G3 fit, G3 true) within 10 % of ||G3 true|| under 0.2 deg / 0.5 deg/s noise."""
+    """Delta(G3 fit, G3 true) within 2 % of ||G3 true|| (0.3 % on this log, noise 0.2 deg)."""
     _, _, r = nominal
-    assert l2_distance(r.third.model, TRUE_G3) < 0.10 * l2_norm(TRUE_G3)
+    assert l2_distance(r.third.model, TRUE_G3) < 0.02 * l2_norm(TRUE_G3)
 
 
 def test_second_order_fit_matches_a_dense_multistart_reference(nominal):
