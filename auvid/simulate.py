@@ -19,11 +19,10 @@ the controller sampled at the log rate.
 from __future__ import annotations
 
 import functools
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
-
-import math
 
 import numpy as np
 from numpy.typing import NDArray
@@ -99,7 +98,7 @@ def _lfilter() -> Callable[..., Any]:
     scipy's lazy-module lookup, ~0.5 ms, on every cost evaluation."""
     from scipy.signal import lfilter
 
-    return lfilter  # type: ignore[no-any-return]
+    return lfilter
 
 
 def expm_small(M: Array) -> Array:
