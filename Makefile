@@ -23,7 +23,8 @@ lint: $(STAMP)
 	$(VENV)/bin/mypy
 
 demo: $(STAMP)
-	$(AUVID) design sample_logs/vt475-nominal.model.json --f0 0.5 --out reports/vt475-nominal.design.json
+	$(AUVID) fit sample_logs/vt475-nominal.mcap --plots reports/plots
+	$(AUVID) design reports/vt475-nominal.fit.json --f0 0.5 --out reports/vt475-nominal.design.json
 
 bench: $(STAMP)
 	$(PY) bench/bench_fit.py

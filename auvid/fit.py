@@ -229,7 +229,7 @@ def _search(
         if not math.isfinite(f(x0)):
             coarse.append((x0, math.inf))
             continue
-        r = _nm(f, x0, maxfev // 4, adaptive, 1e-3, 1e-4)
+        r = _nm(f, x0, maxfev // 6, adaptive, 1e-2, 1e-3)
         coarse.append((np.asarray(r.x, float), float(r.fun)))
     best_x, best_f = min(coarse, key=lambda c: c[1])
     ok = False
@@ -245,16 +245,20 @@ def _search(
     return best_x, best_f, ok, tuple(c[1] for c in coarse)
 
 
-def _integrals(log: FlightLog, n: int) -> dict[str, Array]:
-    from scipy.integrate import cumulative_trapezoid as ct
+def _cumtrapz(v: Array, t: Array) -> Array:
+    """Running trapezoidal integral from t[0] (numpy: scipy.integrate costs 0.2 s to import)."""
+    out = np.zeros_like(v)
+    np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t), out=out[1:])
+    return out
 
+
+def _integrals(log: FlightLog, n: int) -> dict[str, Array]:
     t = log.t[:n]
     out: dict[str, Array] = {}
     for name in ("theta", "q", "delta"):
-        v = getattr(log, name)[:n]
-        i1 = ct(v, t, initial=0.0)
+        i1 = _cumtrapz(getattr(log, name)[:n], t)
         out[name + "1"] = i1
-        out[name + "2"] = ct(i1, t, initial=0.0)
+        out[name + "2"] = _cumtrapz(i1, t)
     out["t"] = t - t[0]
     return out
 

@@ -191,13 +191,23 @@ def simulate_linear(
         w_ext = np.concatenate([hist[0, ::-1], w])
         # y_j[k] = sum_m num_j[m] w[k - m]: a "valid" convolution per output.
         return np.array([np.convolve(w_ext, num[j], "valid") for j in range(num.shape[0])])
-    U = np.zeros((hist.shape[0], u.size))
-    U[0] = u
-    W = _lfilter()([1.0], den, U, axis=-1, zi=zi)[0]
-    W_ext = np.concatenate([hist[:, ::-1], W], axis=1)
-    return np.array(
-        [[np.convolve(row, num[j], "valid") for j in range(num.shape[0])] for row in W_ext]
-    )
+    lf = _lfilter()
+    out = np.zeros((hist.shape[0], num.shape[0], u.size))
+    w = lf([1.0], den, u, zi=zi[0])[0]
+    w_ext = np.concatenate([hist[0, ::-1], w])
+    for j in range(num.shape[0]):
+        out[0, j] = np.convolve(w_ext, num[j], "valid")
+    # Free responses decay as the slowest closed-loop pole; past 1e-17 of their start they are
+    # zero to double precision. Stopping there matters: decaying further, they would turn
+    # subnormal, and subnormal arithmetic is ~100 times slower on common CPUs.
+    rho = float(np.max(np.exp(eig.real * h)))
+    k = u.size if rho >= 1.0 else min(u.size, int(math.ceil(-39.0 / math.log(rho))) + n + 1)
+    W = lf([1.0], den, np.zeros((hist.shape[0] - 1, k)), axis=-1, zi=zi[1:])[0]
+    W_ext = np.concatenate([hist[1:, ::-1], W], axis=1)
+    for r in range(W_ext.shape[0]):
+        for j in range(num.shape[0]):
+            out[r + 1, j, :k] = np.convolve(W_ext[r], num[j], "valid")
+    return out
 
 
 def simulate_saturated(

@@ -126,8 +126,31 @@ def _has(obj: Any, name: str) -> bool:
     return name in obj if isinstance(obj, dict) else hasattr(obj, name)
 
 
+def _decoded(scan: McapScan, topic: str, where: str, cache: dict[str, list[Any]]) -> list[Any]:
+    """Every message of ``topic`` decoded, once per read even when several signals share it."""
+    if topic not in cache:
+        channel = next(c for c in scan.channels.values() if c.topic == topic)
+        decode = _decoder(scan, channel, where)
+        out = []
+        for i, m in enumerate(scan.messages.get(topic, [])):
+            try:
+                out.append(decode(m.data))
+            except Exception as e:
+                raise LogError(
+                    f"{where}: topic {topic!r} message {i} cannot be decoded ({e})"
+                ) from None
+        cache[topic] = out
+    return cache[topic]
+
+
 def _signal(
-    scan: McapScan, name: str, spec: SignalSpec, time_mode: str, where: str, t_ref_ns: int
+    scan: McapScan,
+    name: str,
+    spec: SignalSpec,
+    time_mode: str,
+    where: str,
+    t_ref_ns: int,
+    cache: dict[str, list[Any]],
 ) -> RawSignal:
     """Times are seconds after ``t_ref_ns``, taken in integer nanoseconds first: float seconds
     since the epoch would lose the sub-microsecond resolution that the grid relies on."""
@@ -149,16 +172,11 @@ def _signal(
             f"e.g. '{topic}:data'"
         )
     tokens = parse_path(spec.field_path) if spec.field_path else []
-    channel = next(c for c in scan.channels.values() if c.topic == topic)
-    decode = _decoder(scan, channel, where)
+    objs = _decoded(scan, topic, where, cache)
     t = np.empty(len(msgs))
     v = np.empty(len(msgs))
     label = f"{where}: [signals] {name} = {spec.source!r}"
-    for i, m in enumerate(msgs):
-        try:
-            obj = decode(m.data)
-        except Exception as e:
-            raise LogError(f"{label}: message {i} cannot be decoded ({e})") from None
+    for i, (m, obj) in enumerate(zip(msgs, objs, strict=True)):
         raw = resolve(obj, tokens, label)
         if spec.transform == "pitch_from_quaternion":
             val = pitch_from_quaternion(raw, label)
@@ -172,8 +190,23 @@ def _signal(
     return RawSignal(name, spec.source, t, spec.scale * v + spec.offset)
 
 
-def embedded_config(scan: McapScan) -> dict[str, Any] | None:
-    md = scan.metadata.get(METADATA_NAME)
+def _indexed_metadata(path: Path) -> dict[str, dict[str, str]] | None:
+    """Metadata through the summary section (a seek, no scan); None when there is no usable
+    summary (damaged or unindexed files), and the caller scans instead."""
+    from mcap.reader import make_reader
+
+    try:
+        with path.open("rb") as f:
+            reader = make_reader(f)
+            if reader.get_summary() is None:
+                return None
+            return {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+    except Exception:  # any damage: fall back to the linear scan, which reports it
+        return None
+
+
+def embedded_config(metadata: dict[str, dict[str, str]]) -> dict[str, Any] | None:
+    md = metadata.get(METADATA_NAME)
     if md is None or "config" not in md:
         return None
     try:
@@ -203,10 +236,15 @@ def read_mcap(path: Path, config: LogConfig | None, salvage: bool = False) -> Ra
     """Read the four signals of ``config`` (or, when None, of the embedded config)."""
     from auvid.config import parse_log_config
 
-    first = scan_mcap(path, keep_topics=None if config is None else _topics(config))
-    notes = _check_damage(path, first, salvage)
-    embedded = embedded_config(first)
+    indexed = _indexed_metadata(path)
     cfg = config
+    if cfg is None and indexed is not None:
+        found = embedded_config(indexed)
+        if found is not None:
+            cfg = parse_log_config(found, f"{path} (embedded config)")
+    first = scan_mcap(path, keep_topics=None if cfg is None else _topics(cfg))
+    notes = _check_damage(path, first, salvage)
+    embedded = embedded_config(first.metadata if indexed is None else indexed)
     scan = first
     if cfg is None:
         if embedded is None:
@@ -217,8 +255,9 @@ def read_mcap(path: Path, config: LogConfig | None, salvage: bool = False) -> Ra
         cfg = parse_log_config(embedded, f"{path} (embedded config)")
         scan = scan_mcap(path, keep_topics=_topics(cfg))
     t_ref = min((a for a, _ in scan.first_last.values()), default=0)
+    cache: dict[str, list[Any]] = {}
     signals = {
-        s: _signal(scan, s, cfg.signals.spec(s), cfg.signals.time, str(path), t_ref)
+        s: _signal(scan, s, cfg.signals.spec(s), cfg.signals.time, str(path), t_ref, cache)
         for s in SIGNALS
     }
     sources = []
