@@ -307,6 +307,95 @@ def simulate(
     typer.echo(f"wrote {path} ({log.t.size} samples at {rate:g} Hz, profile {profile})")
 
 
+@app.command()
+@_friendly
+def batch(
+    inputs: Annotated[
+        list[Path],
+        typer.Argument(help="A manifest (TOML with [[configuration]]) or log configs with logs."),
+    ],
+    out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("reports/batch"),
+    jobs: Annotated[
+        int | None, typer.Option("--jobs", help="Parallel configurations (default: cores).")
+    ] = None,
+    junit: Annotated[Path | None, typer.Option("--junit", help="Also write JUnit XML.")] = None,
+    min_phase_margin: Annotated[
+        float | None,
+        typer.Option("--min-phase-margin", help="Gate: PM (deg), flown gains on G3."),
+    ] = None,
+    max_delta: Annotated[
+        float | None, typer.Option("--max-delta", help="Gate: largest Delta(G0, G3).")
+    ] = None,
+    require_robust_feasible: Annotated[
+        bool | None,
+        typer.Option("--require-robust-feasible", help="Gate: Proposition 6.1 must hold."),
+    ] = None,
+    f0: Annotated[float | None, typer.Option("--f0", help="Design f0, Hz.")] = None,
+    damping: Annotated[float | None, typer.Option("--damping", help="Design damping D.")] = None,
+    safety: Annotated[float | None, typer.Option("--safety", help="Robust safety factor.")] = None,
+    executor: Annotated[
+        str, typer.Option("--executor", help="process (this machine) or dask (a cluster).")
+    ] = "process",
+    scheduler: Annotated[
+        str | None, typer.Option("--scheduler", help="Dask scheduler address (with dask).")
+    ] = None,
+) -> None:
+    """Fit and design every payload configuration in parallel, gate the margins, summarise.
+
+    Exit codes: 0 all ran and passed the gates; 1 some configuration failed to run;
+    3 some gate failed. Writes <name>.fit.json, <name>.design.json, summary.json,
+    summary.csv and summary.md to --out.
+
+    Example: auvid batch configs/payloads.toml --out reports/batch --junit reports/junit.xml
+    """
+    from auvid.batch import (
+        load_manifest,
+        manifest_from_configs,
+        run_batch,
+        with_overrides,
+        write_outputs,
+    )
+    from auvid.batch import exit_code as batch_exit
+    from auvid.config import read_toml
+    from auvid.report.batchprogress import BatchProgress
+
+    if len(inputs) == 1 and "configuration" in read_toml(inputs[0]):
+        manifest = load_manifest(inputs[0])
+    else:
+        manifest = manifest_from_configs(inputs)
+    design_over = {
+        k: v for k, v in (("f0_hz", f0), ("damping", damping), ("safety", safety)) if v is not None
+    }
+    gate_over: dict[str, Any] = {}
+    if min_phase_margin is not None:
+        gate_over["min_phase_margin_deg"] = min_phase_margin
+    if max_delta is not None:
+        gate_over["max_delta"] = max_delta
+    if require_robust_feasible is not None:
+        gate_over["require_robust_feasible"] = require_robust_feasible
+    manifest = with_overrides(manifest, design_over, gate_over)
+    with BatchProgress(len(manifest.jobs)) as progress:
+        results = run_batch(
+            manifest, jobs, executor, scheduler, progress.started, progress.finished
+        )
+    write_outputs(results, manifest, out, junit)
+    code = batch_exit(results)
+    typer.echo(
+        f"wrote {out}/summary.md, summary.csv, summary.json" + (f" and {junit}" if junit else "")
+    )
+    for r in results:
+        if not r["ok"]:
+            typer.echo(f"failed: {r['name']}: {r['error']}", err=True)
+        for g in r["gates"]:
+            if not g["passed"]:
+                typer.echo(
+                    f"gate failed: {r['name']}: {g['gate']} = {g['value']} "
+                    f"(limit {g['limit']}, {g['detail']})",
+                    err=True,
+                )
+    raise typer.Exit(code=code)
+
+
 @app.callback(invoke_without_command=True)
 def _root(
     version: Annotated[bool, typer.Option("--version", help="Print the version.")] = False,

@@ -225,6 +225,7 @@ class LogConfig:
     conditioning: ConditioningConfig = field(default_factory=ConditioningConfig)
     fit: FitSettings = field(default_factory=FitSettings)
     design: DesignSettings = field(default_factory=DesignSettings)
+    logs: tuple[str, ...] = ()
     source: str = "defaults"
 
     def to_dict(self) -> dict[str, Any]:
@@ -236,10 +237,11 @@ class LogConfig:
             "conditioning": self.conditioning.to_dict(),
             "fit": self.fit.to_dict(),
             "design": self.design.to_dict(),
+            "logs": list(self.logs),
         }
 
 
-TOP_KEYS = ("name", "signals", "controller", "conditioning", "fit", "design")
+TOP_KEYS = ("name", "logs", "signals", "controller", "conditioning", "fit", "design")
 
 
 def _table(where: str, data: dict[str, Any], key: str) -> dict[str, Any]:
@@ -258,11 +260,20 @@ def _numbers(where: str, t: dict[str, Any], cls: type, optional: tuple[str, ...]
     return cls(**kw)
 
 
-def parse_log_config(data: dict[str, Any], source: str) -> LogConfig:
-    """Validate a parsed log config (from TOML or an MCAP ``auvid`` metadata record)."""
+def parse_log_config(data: dict[str, Any], source: str, base_dir: Path | None = None) -> LogConfig:
+    """Validate a parsed log config (from TOML or an MCAP ``auvid`` metadata record).
+
+    ``logs`` paths are taken relative to ``base_dir`` (the config file's folder).
+    """
     w = source
     _check_keys(w, data, TOP_KEYS)
     name = _string(w, "name", data.get("name", Path(source).stem))
+    raw_logs = data.get("logs", [])
+    if isinstance(raw_logs, str):
+        raw_logs = [raw_logs]
+    if not isinstance(raw_logs, list) or not all(isinstance(x, str) for x in raw_logs):
+        raise ConfigError(f"{w}: logs = {raw_logs!r} must be a list of file paths")
+    logs = tuple(str((base_dir or Path(".")) / x) if base_dir else x for x in raw_logs)
 
     sig = _table(w, data, "signals")
     _check_keys(f"{w} [signals]", sig, ("unit", "time", *SIGNALS))
@@ -321,13 +332,14 @@ def parse_log_config(data: dict[str, Any], source: str) -> LogConfig:
         conditioning=cond,
         fit=fit,
         design=des,
+        logs=logs,
         source=source,
     )
 
 
 def load_log_config(path: str | Path) -> LogConfig:
     """Read and validate a log config TOML file."""
-    return parse_log_config(read_toml(path), str(path))
+    return parse_log_config(read_toml(path), str(path), Path(path).parent)
 
 
 def load_vehicle(path: str | Path) -> tuple[str, VehicleParameters]:

@@ -41,6 +41,8 @@ __all__ = [
     "fit_second_order",
     "fit_third_order",
     "fit_log",
+    "fit_logs",
+    "JointCost",
     "controller_from_config",
     "REL_DELTA_SUFFICES",
     "REL_DJ_NEGLIGIBLE",
@@ -95,7 +97,38 @@ def _local_fit(t: Array, y: Array, span_s: float) -> tuple[float, float]:
     return float(c[2]), float(c[1])
 
 
-class CostFunction:
+class _Cost:
+    """What both costs share: J and the RMS errors from :meth:`outputs` against ``measured``."""
+
+    log: FlightLog
+    n: int
+    measured: Array
+    weights: Array
+    nfev: int
+
+    def outputs(self, order: int, p: Array) -> Array | None:
+        raise NotImplementedError
+
+    def rms(self, order: int, p: Array) -> Array | None:
+        """RMS errors of theta (deg), q (deg/s) and delta (deg) on the fitted samples."""
+        y = self.outputs(order, p)
+        if y is None:
+            return None
+        d = y - self.measured
+        return np.sqrt(np.einsum("ij,ij->i", d, d) / self.n) * DEG
+
+    def __call__(self, order: int, p: Array) -> float:
+        self.nfev += 1
+        y = self.outputs(order, p)
+        if y is None:
+            return math.inf
+        d = y - self.measured
+        r = np.sqrt(np.einsum("ij,ij->i", d, d) / self.n)
+        J = float(r @ self.weights)
+        return J if math.isfinite(J) else math.inf
+
+
+class CostFunction(_Cost):
     """J of a candidate model on one log (optionally on samples [0, n_fit) only).
 
     ``order`` is 2 (p = [A33, A34, B31]) or 3 (p = [b1, b0, a2, a1, a0]). Unstable or
@@ -160,23 +193,27 @@ class CostFunction:
             return None
         return y
 
-    def rms(self, order: int, p: Array) -> Array | None:
-        """RMS errors of theta (deg), q (deg/s) and delta (deg) on the fitted samples."""
-        y = self.outputs(order, p)
-        if y is None:
-            return None
-        d = y - self.measured
-        return np.sqrt(np.einsum("ij,ij->i", d, d) / self.n) * DEG
 
-    def __call__(self, order: int, p: Array) -> float:
-        self.nfev += 1
-        y = self.outputs(order, p)
-        if y is None:
-            return math.inf
-        d = y - self.measured
-        r = np.sqrt(np.einsum("ij,ij->i", d, d) / self.n)
-        J = float(r @ self.weights)
-        return J if math.isfinite(J) else math.inf
+class JointCost(_Cost):
+    """J over several logs of one configuration: RMS errors pooled over all their samples
+    (T in (33) is then the total duration). Each log keeps its own initial state."""
+
+    def __init__(self, costs: list[CostFunction]) -> None:
+        self.costs = costs
+        self.log = max(costs, key=lambda c: c.n).log  # the equation-error starts use this one
+        self.n = sum(c.n for c in costs)
+        self.measured = np.hstack([c.measured for c in costs])
+        self.weights = costs[0].weights
+        self.nfev = 0
+
+    def outputs(self, order: int, p: Array) -> Array | None:
+        ys = []
+        for c in self.costs:
+            y = c.outputs(order, p)
+            if y is None:
+                return None
+            ys.append(y)
+        return np.hstack(ys)
 
 
 @dataclass(frozen=True)
@@ -282,7 +319,7 @@ def _equation_error_third(log: FlightLog, n: int) -> Array:
     return np.array([b1, b0, a2, a1, a0], dtype=float)
 
 
-def _stderr_second(cost: CostFunction, p: Array) -> tuple[float, ...] | None:
+def _stderr_second(cost: _Cost, p: Array) -> tuple[float, ...] | None:
     """Standard errors from the Jacobian of the channel-normalised residuals at the optimum.
 
     Assumes white residuals; coloured residuals (unmodelled dynamics) make them optimistic.
@@ -310,10 +347,10 @@ def _stderr_second(cost: CostFunction, p: Array) -> tuple[float, ...] | None:
     return tuple(float(math.sqrt(max(v, 0.0))) for v in np.diag(cov))
 
 
-def fit_second_order(cost: CostFunction, starts: int = 3) -> ModelFit:
+def fit_second_order(cost: _Cost, starts: int = 3) -> ModelFit:
     """Nelder-Mead on (A33, A34, B31) from the equation-error estimate and perturbations."""
     f0 = cost.nfev
-    guess = _equation_error_second(cost.log, cost.n)
+    guess = _equation_error_second(cost.log, min(cost.n, cost.log.n))
     cands = [guess, np.array([-1.0, -0.5, -1.0 * np.sign(guess[2] or -1.0)])]
     rng = np.random.default_rng(0)
     for _ in range(max(0, starts - 2)):
@@ -347,7 +384,7 @@ def _third_from_second(g0: Array, pe: float) -> Array:
     return np.array([b1, -b1 * ze, den[1], den[2], den[3]])
 
 
-def fit_third_order(cost: CostFunction, second: ModelFit, starts: int = 3) -> ModelFit:
+def fit_third_order(cost: _Cost, second: ModelFit, starts: int = 3) -> ModelFit:
     """Nelder-Mead on (b1, b0, a2, a1, a0) from the second-order result and other starts."""
     f0 = cost.nfev
     g0 = np.array(second.params)
@@ -355,7 +392,7 @@ def fit_third_order(cost: CostFunction, second: ModelFit, starts: int = 3) -> Mo
     scale = float(np.max(poles)) if poles.size else 1.0
     pes = [-1.5 * scale, -0.3 * scale, -5.0 * scale, -0.05 * scale][: max(1, starts - 1)]
     cands = [_third_from_second(g0, pe) for pe in pes]
-    cands.append(_equation_error_third(cost.log, cost.n))
+    cands.append(_equation_error_third(cost.log, min(cost.n, cost.log.n)))
     x, J, ok, start_costs = _search(lambda p: cost(3, p), cands, True, 3000)
     if not math.isfinite(J):
         raise FitError(f"{cost.log.path}: the third-order search found no stable model")
@@ -456,6 +493,10 @@ def fit_log(
     validate: float = 0.0,
 ) -> FitResult:
     """Fit both models to ``log``; ``validate`` > 0 holds out that final fraction."""
+    return fit_logs([log], controller, tau_s, starts, validate)
+
+
+def _check_usable(log: FlightLog, controller: Controller) -> None:
     if log.duration_s < MIN_DURATION_S:
         raise FitError(
             f"{log.path}: {log.duration_s:.1f} s of usable data; a fit needs at least "
@@ -468,9 +509,30 @@ def fit_log(
             f"{log.path}: {name} is constant: the flight has no excitation to identify from; "
             "fly steps or a doublet in commanded pitch"
         )
+
+
+def fit_logs(
+    logs: list[FlightLog],
+    controller: Controller,
+    tau_s: float = 1.0,
+    starts: int = 3,
+    validate: float = 0.0,
+) -> FitResult:
+    """Fit both models to one or several logs of the same configuration, jointly."""
+    if not logs:
+        raise FitError("no logs to fit")
+    for lg in logs:
+        _check_usable(lg, controller)
+    if validate > 0 and len(logs) > 1:
+        raise FitError("--validate holds out the end of one log; give one log, not several")
+    log = logs[0]
     t0 = time.perf_counter()
     n_fit = log.n if validate <= 0 else int(round(log.n * (1.0 - validate)))
-    cost = CostFunction(log, controller, tau_s, n_fit)
+    cost: _Cost
+    if len(logs) == 1:
+        cost = CostFunction(log, controller, tau_s, n_fit)
+    else:
+        cost = JointCost([CostFunction(lg, controller, tau_s) for lg in logs])
     with np.errstate(all="ignore"):  # overflowing candidates are rejected, not reported
         second = fit_second_order(cost)
         third = fit_third_order(cost, second, starts)

@@ -108,12 +108,16 @@ def main() -> None:
     slow_eval = per_eval(LsimCost(log, ctl), 3, p3, 60)
     print(f"log: {log.n} samples at {log.rate_hz:g} Hz, read (ROS 2 MCAP) in {read_s:.2f} s")
     print(f"auvid fit (both models): {t_fast:.3f} s, {n_eval} cost evaluations")
-    print(f"one third-order cost evaluation: auvid {1e6 * fast_eval:.0f} us, "
-          f"lsim {1e6 * slow_eval:.0f} us, ratio {slow_eval / fast_eval:.1f}x")
+    print(
+        f"one third-order cost evaluation: auvid {1e6 * fast_eval:.0f} us, "
+        f"lsim {1e6 * slow_eval:.0f} us, ratio {slow_eval / fast_eval:.1f}x"
+    )
     if not args.quick:
         r_slow, t_slow = fit_with(LsimCost, log, ctl)
-        print(f"straightforward fit (lsim): {t_slow:.1f} s; ratio {t_slow / t_fast:.1f}x; "
-              f"J3 {r_fast.third.J:.6f} vs {r_slow.third.J:.6f} deg")
+        print(
+            f"straightforward fit (lsim): {t_slow:.1f} s; ratio {t_slow / t_fast:.1f}x; "
+            f"J3 {r_fast.third.J:.6f} vs {r_slow.third.J:.6f} deg"
+        )
 
     g3 = ThirdOrderModel.from_tf([-1.35, -2.77], [1.0, 2.30, 1.74, 0.35])
     pd = Controller(kp=-1.0, kd=-0.5)
@@ -121,20 +125,26 @@ def main() -> None:
     print("scaling with log length (auvid fit, per-evaluation cost and whole fit):")
     for mult in (1, 4, 16):
         s = synthesize(g3, pd, duration_s=180.0 * mult, seed=1)
-        fl = FlightLog("bench", "sim", s.t, s.theta, s.q, s.delta, s.theta_r, s.rate_hz,
-                       "bench", "bench")
+        fl = FlightLog(
+            "bench", "sim", s.t, s.theta, s.q, s.delta, s.theta_r, s.rate_hz, "bench", "bench"
+        )
         ev = per_eval(CostFunction(fl, pd), 3, p3, 100)
         base = base or ev
         r, t = fit_with(CostFunction, replace(fl), pd)
-        print(f"  {mult:2d}x ({fl.n:6d} samples): {1e6 * ev:7.0f} us per evaluation "
-              f"({ev / base:5.2f}x), fit {t:6.2f} s, {r.second.nfev + r.third.nfev} evaluations")
+        print(
+            f"  {mult:2d}x ({fl.n:6d} samples): {1e6 * ev:7.0f} us per evaluation "
+            f"({ev / base:5.2f}x), fit {t:6.2f} s, {r.second.nfev + r.third.nfev} evaluations"
+        )
 
     auvid = str(Path(sys.executable).parent / "auvid")
-    e2e = wall([auvid, "fit", "sample_logs/vt475-nominal.mcap", "--out",
-                "reports/bench.fit.json"], 3)
+    e2e = wall(
+        [auvid, "fit", "sample_logs/vt475-nominal.mcap", "--out", "reports/bench.fit.json"], 3
+    )
     help_s = wall([auvid, "--help"], 5)
-    print(f"end to end: auvid fit on the ROS 2 sample log {e2e:.2f} s wall; "
-          f"auvid --help {help_s:.2f} s wall")
+    print(
+        f"end to end: auvid fit on the ROS 2 sample log {e2e:.2f} s wall; "
+        f"auvid --help {help_s:.2f} s wall"
+    )
 
 
 if __name__ == "__main__":

@@ -61,6 +61,7 @@ def main() -> None:
         lines = [
             f"# {name}: CSV sample log, columns in degrees; the controller that flew.",
             f'name = "{name}"',
+            f'logs = ["../sample_logs/{name}.csv"]  # for `auvid batch configs/{name}.toml`',
             "",
             "[signals]",
         ]

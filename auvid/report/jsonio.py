@@ -14,7 +14,7 @@ from typing import Any
 
 from auvid.errors import AuvidError
 
-__all__ = ["envelope", "to_json", "write_json_atomic", "clean"]
+__all__ = ["envelope", "to_json", "write_json_atomic", "write_text_atomic", "clean"]
 
 
 def clean(obj: Any) -> Any:
@@ -41,19 +41,25 @@ def to_json(report: dict[str, Any]) -> str:
     return json.dumps(clean(report), indent=2, allow_nan=False) + "\n"
 
 
-def write_json_atomic(path: str | Path, report: dict[str, Any]) -> Path:
-    """Write to a temporary file beside ``path`` and rename: never a half-written report."""
+def write_text_atomic(path: str | Path, text: str) -> Path:
+    """Write to a temporary file beside ``path`` and rename: never a half-written file."""
     p = Path(path)
-    text = to_json(report)
     try:
         p.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", dir=p.parent)
         os.chmod(tmp, 0o644)
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.replace(tmp, p)
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as f:
+                f.write(text)
+            os.replace(tmp, p)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
     except OSError as e:
-        raise AuvidError(
-            f"{p}: cannot write the report ({e.strerror}); choose another --out"
-        ) from None
+        raise AuvidError(f"{p}: cannot write ({e.strerror}); choose another --out") from None
     return p
+
+
+def write_json_atomic(path: str | Path, report: dict[str, Any]) -> Path:
+    """A JSON report, written atomically."""
+    return write_text_atomic(path, to_json(report))

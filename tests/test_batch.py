@@ -1,0 +1,141 @@
+"""auvid batch: parallel runs over payload configurations, outputs, gates, exit codes."""
+
+from __future__ import annotations
+
+import csv
+import json
+import xml.etree.ElementTree as ET
+
+import pytest
+from typer.testing import CliRunner
+
+from auvid.batch import load_manifest, run_batch
+from auvid.cli import app
+
+from .conftest import ROOT
+
+runner = CliRunner()
+S = ROOT / "sample_logs"
+
+
+def _manifest(tmp_path, entries, gates="min_phase_margin_deg = 45.0\nmax_delta = 3.0\n"):
+    text = "[design]\nf0_hz = 0.5\n\n[gates]\n" + gates + "\n"
+    for name, log, cfg in entries:
+        text += f'[[configuration]]\nname = "{name}"\nlogs = ["{log}"]\n'
+        if cfg:
+            text += f'config = "{cfg}"\n'
+    p = tmp_path / "m.toml"
+    p.write_text(text)
+    return p
+
+
+@pytest.fixture(scope="module")
+def two(tmp_path_factory):
+    d = tmp_path_factory.mktemp("batch")
+    return _manifest(
+        d,
+        [
+            ("nominal", S / "vt475-nominal.json.mcap", None),
+            ("tsa", S / "vt475-tsa.csv", ROOT / "configs" / "vt475-tsa.toml"),
+        ],
+    )
+
+
+def _strip(summary):
+    out = json.loads(json.dumps(summary))
+    for c in out["configurations"]:
+        c.pop("seconds")
+    for r in out["rows"]:
+        r.pop("seconds")
+    return out
+
+
+def test_batch_writes_every_output_and_exits_0(two, tmp_path):
+    out = tmp_path / "out"
+    r = runner.invoke(
+        app,
+        ["batch", str(two), "--out", str(out), "--jobs", "2", "--junit", str(out / "junit.xml")],
+    )
+    assert r.exit_code == 0, r.output
+    names = {p.name for p in out.iterdir()}
+    assert {
+        "nominal.fit.json",
+        "nominal.design.json",
+        "tsa.fit.json",
+        "tsa.design.json",
+        "summary.json",
+        "summary.csv",
+        "summary.md",
+        "junit.xml",
+    } <= names
+    rows = list(csv.DictReader((out / "summary.csv").open()))
+    assert [row["name"] for row in rows] == ["nominal", "tsa"]
+    assert float(rows[1]["delta"]) == pytest.approx(0.232, abs=0.01)  # sample_logs/README.md
+    md = (out / "summary.md").read_text()
+    assert "| nominal | ok |" in md and "| tsa | ok |" in md
+    suite = ET.parse(out / "junit.xml").getroot()
+    assert suite.get("tests") == "6" and suite.get("failures") == "0"  # run + 2 gates each
+
+
+def test_results_do_not_depend_on_jobs(two, tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert runner.invoke(app, ["batch", str(two), "--out", str(a), "--jobs", "1"]).exit_code == 0
+    assert runner.invoke(app, ["batch", str(two), "--out", str(b), "--jobs", "2"]).exit_code == 0
+    sa = _strip(json.loads((a / "summary.json").read_text()))
+    sb = _strip(json.loads((b / "summary.json").read_text()))
+    assert sa == sb
+
+
+def test_a_broken_entry_is_reported_and_the_others_still_run(tmp_path):
+    m = _manifest(
+        tmp_path,
+        [
+            ("good", S / "vt475-nominal.json.mcap", None),
+            ("broken", tmp_path / "missing.mcap", None),
+        ],
+    )
+    out = tmp_path / "out"
+    r = runner.invoke(app, ["batch", str(m), "--out", str(out), "--junit", str(out / "j.xml")])
+    assert r.exit_code == 1
+    assert "broken" in r.stderr and "missing.mcap" in r.stderr
+    s = json.loads((out / "summary.json").read_text())
+    status = {c["name"]: c["ok"] for c in s["configurations"]}
+    assert status == {"good": True, "broken": False}
+    assert (out / "good.fit.json").exists() and not (out / "broken.fit.json").exists()
+    assert ET.parse(out / "j.xml").getroot().get("failures") == "1"
+
+
+def test_a_gate_above_reach_exits_3_and_names_the_configuration(two, tmp_path):
+    out = tmp_path / "out"
+    r = runner.invoke(app, ["batch", str(two), "--out", str(out), "--min-phase-margin", "84"])
+    assert r.exit_code == 3
+    # nominal reaches ~79 deg (robust gains, G3); tsa ~86 deg
+    assert "gate failed: nominal: min_phase_margin_deg" in r.stderr
+    assert "gate failed: tsa" not in r.stderr
+    assert "**FAIL** min_phase_margin_deg" in (out / "summary.md").read_text()
+
+
+def test_log_configs_listing_their_logs_work_without_a_manifest(tmp_path):
+    out = tmp_path / "out"
+    r = runner.invoke(app, ["batch", str(ROOT / "configs" / "vt475-tsa.toml"), "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    assert (
+        json.loads((out / "summary.json").read_text())["configurations"][0]["name"] == "vt475-tsa"
+    )
+
+
+def test_dask_local_cluster_gives_the_same_summary(two):
+    pytest.importorskip("dask.distributed")
+    m = load_manifest(two)
+    local = run_batch(m, jobs=2, executor="process")
+    dask = run_batch(m, jobs=2, executor="dask")
+    for a, b in zip(local, dask, strict=True):
+        assert a["fit"]["second_order"] == b["fit"]["second_order"]
+        assert a["design"]["robust"] == b["design"]["robust"]
+        assert a["gates"] == b["gates"]
+
+
+def test_shipped_manifest_lists_the_three_sample_configurations():
+    m = load_manifest(ROOT / "configs" / "payloads.toml")
+    assert [j.name for j in m.jobs] == ["vt475-nominal", "vt475-sonar", "vt475-tsa"]
+    assert m.gates.min_phase_margin_deg == 45.0
