@@ -409,9 +409,9 @@ def _markdown(results: list[dict[str, Any]], manifest: Manifest) -> str:
         "",
         f"Manifest: `{manifest.source}`. Gates: {_gate_text(manifest.gates)}.",
         "",
-        "| configuration | status | J2 / J3 [deg] | Delta | A33, A34, B31 | dA33, dA34, dB31, pe, ze "
-        "| nominal Kp, Kd | robust gamma_p, gamma_d / Kp, Kd | PM [deg] / fa [Hz] nominal G0, G3 "
-        "| PM [deg] / fa [Hz] robust G0, G3 | gates |",
+        "| configuration | status | J2 / J3 [deg] | Delta | A33, A34, B31 "
+        "| dA33, dA34, dB31, pe, ze | nominal Kp, Kd | robust gamma_p, gamma_d / Kp, Kd "
+        "| PM [deg] / fa [Hz] nominal G0, G3 | PM [deg] / fa [Hz] robust G0, G3 | gates |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r, row in zip(results, summary_rows(results), strict=True):
@@ -419,7 +419,7 @@ def _markdown(results: list[dict[str, Any]], manifest: Manifest) -> str:
             lines.append(f"| {r['name']} | **failed** | {r['error']} | | | | | | | | |")
             continue
 
-        def pf(tag: str) -> str:
+        def pf(tag: str, row: dict[str, Any] = row) -> str:
             return f"{_num(row[f'pm_deg_{tag}'], '.1f')} / {_num(row[f'fa_hz_{tag}'], '.2f')}"
 
         em = ", ".join(_num(row[k], ".3f") for k in ("dA33", "dA34", "dB31", "pe", "ze"))

@@ -348,6 +348,7 @@ def batch(
 
     Example: auvid batch configs/payloads.toml --out reports/batch --junit reports/junit.xml
     """
+    from auvid.batch import exit_code as batch_exit
     from auvid.batch import (
         load_manifest,
         manifest_from_configs,
@@ -355,7 +356,6 @@ def batch(
         with_overrides,
         write_outputs,
     )
-    from auvid.batch import exit_code as batch_exit
     from auvid.config import read_toml
     from auvid.report.batchprogress import BatchProgress
 
