@@ -214,9 +214,13 @@ def fit(
     timing = {"read_s": t_read, "fit_s": result.fit_s, "total_s": time.perf_counter() - t0}
     report = fit_report(flog, cfg, result, timing)
     if plots is not None:
-        from auvid.report.plots import fit_plots
+        from auvid.report.html import fit_figures
+        from auvid.report.jsonio import write_bytes_atomic
 
-        report["plots"] = [str(p) for p in fit_plots(report, flog, result, plots)]
+        report["plots"] = [
+            str(write_bytes_atomic(plots / f"{log.stem}.{name}", png))
+            for name, png in fit_figures(report).items()
+        ]
     out = out if out is not None else Path("reports") / f"{log.stem}.fit.json"
     _emit(report, out, as_json, fit_summary(report))
 
@@ -394,6 +398,30 @@ def batch(
                     err=True,
                 )
     raise typer.Exit(code=code)
+
+
+@app.command()
+@_friendly
+def report(
+    report_file: Annotated[
+        Path, typer.Argument(help="A fit, design, batch (summary.json) or stability report.")
+    ],
+    html: Annotated[
+        Path | None, typer.Option("--html", help="HTML file (default: beside the report).")
+    ] = None,
+) -> None:
+    """One self-contained HTML page (plots embedded, no network needed) for a report.
+
+    Example: auvid report reports/batch/summary.json --html reports/batch/index.html
+    """
+    from auvid.report.html import load_report, render
+    from auvid.report.jsonio import write_text_atomic
+
+    data = load_report(report_file)
+    page = render(data, report_file.parent)
+    out = html if html is not None else report_file.with_suffix(".html")
+    write_text_atomic(out, page)
+    typer.echo(f"wrote {out} ({len(page) // 1024} KiB)")
 
 
 @app.callback(invoke_without_command=True)

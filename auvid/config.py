@@ -229,16 +229,23 @@ class LogConfig:
     source: str = "defaults"
 
     def to_dict(self) -> dict[str, Any]:
-        return {
-            "name": self.name,
-            "source": self.source,
-            "signals": self.signals.to_dict(),
-            "controller": self.controller.to_dict(),
-            "conditioning": self.conditioning.to_dict(),
-            "fit": self.fit.to_dict(),
-            "design": self.design.to_dict(),
-            "logs": list(self.logs),
-        }
+        """The config as the tables of its file (parse_log_config reads it back; unset
+        optional keys are left out, as TOML has no null)."""
+        return _drop_none(
+            {
+                "name": self.name,
+                "signals": self.signals.to_dict(),
+                "controller": self.controller.to_dict(),
+                "conditioning": self.conditioning.to_dict(),
+                "fit": self.fit.to_dict(),
+                "design": self.design.to_dict(),
+                "logs": list(self.logs),
+            }
+        )
+
+
+def _drop_none(d: dict[str, Any]) -> dict[str, Any]:
+    return {k: _drop_none(v) if isinstance(v, dict) else v for k, v in d.items() if v is not None}
 
 
 TOP_KEYS = ("name", "logs", "signals", "controller", "conditioning", "fit", "design")

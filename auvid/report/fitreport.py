@@ -18,6 +18,7 @@ def fit_report(
     body = result.to_dict()
     body["log"] = {**log.to_dict(), "sources": [s.to_dict() for s in log.sources]}
     body["controller"] = config.controller.to_dict()
+    body["config"] = config.to_dict()
     body["thresholds"] = {
         "rel_delta_suffices": REL_DELTA_SUFFICES,
         "rel_dJ_negligible": REL_DJ_NEGLIGIBLE,

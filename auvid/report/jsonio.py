@@ -14,7 +14,14 @@ from typing import Any
 
 from auvid.errors import AuvidError
 
-__all__ = ["envelope", "to_json", "write_json_atomic", "write_text_atomic", "clean"]
+__all__ = [
+    "envelope",
+    "to_json",
+    "write_json_atomic",
+    "write_text_atomic",
+    "write_bytes_atomic",
+    "clean",
+]
 
 
 def clean(obj: Any) -> Any:
@@ -43,14 +50,19 @@ def to_json(report: dict[str, Any]) -> str:
 
 def write_text_atomic(path: str | Path, text: str) -> Path:
     """Write to a temporary file beside ``path`` and rename: never a half-written file."""
+    return write_bytes_atomic(path, text.encode("utf-8"))
+
+
+def write_bytes_atomic(path: str | Path, data: bytes) -> Path:
+    """Write to a temporary file beside ``path`` and rename: never a half-written file."""
     p = Path(path)
     try:
         p.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", dir=p.parent)
         os.chmod(tmp, 0o644)
         try:
-            with os.fdopen(fd, "w", encoding="utf-8") as f:
-                f.write(text)
+            with os.fdopen(fd, "wb") as f:
+                f.write(data)
             os.replace(tmp, p)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)

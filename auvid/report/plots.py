@@ -1,85 +1,138 @@
-"""Plots, drawing only: every number comes from a report, a log or a fit result.
+"""Plots, drawing only: every number comes from :mod:`auvid.report.figures` or a report.
 
-matplotlib is imported here, with the Agg backend, only when plots are asked for.
+matplotlib is imported here, with the Agg backend, only when a plot is asked for. Each
+function returns PNG bytes.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
+import io
 from typing import Any
 
 import numpy as np
 
-__all__ = ["fit_plots"]
+from auvid.report.figures import Traces
+
+__all__ = ["traces_png", "models_png", "loop_png", "root_locus_png"]
 
 
-def fit_plots(report: dict[str, Any], log: Any, result: Any, directory: Path) -> list[Path]:
-    """Logged vs simulated theta and delta for both models (Figures 10/11); Bode and
-    pole-zero maps of both models (Figure 12)."""
+def _plt() -> Any:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from auvid.fit import CostFunction, controller_from_config
-    from auvid.models import SecondOrderModel, ThirdOrderModel
+    return plt
 
-    directory.mkdir(parents=True, exist_ok=True)
-    ctl = controller_from_config(_Ctl(report["controller"]))
-    cost = CostFunction(log, ctl, report["tau_s"])
-    out = []
-    stem = Path(log.path).stem
-    for mf, label in ((result.second, "second-order"), (result.third, "third-order")):
-        y = cost.outputs(mf.order, np.array(mf.params))
-        if y is None:
-            continue
-        fig, ax = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
-        ax[0].plot(log.t, np.degrees(log.theta), color="0.6", lw=1, label="logged")
-        ax[0].plot(log.t, np.degrees(y[0]), color="k", lw=1, label="simulated")
-        ax[0].set_ylabel("theta [deg]")
-        ax[0].legend(loc="upper right")
-        ax[1].plot(log.t, np.degrees(log.delta), color="0.6", lw=1)
-        if y.shape[0] > 2:
-            ax[1].plot(log.t, np.degrees(y[2]), color="k", lw=1)
-        ax[1].set_ylabel("delta [deg]")
-        ax[1].set_xlabel("time [s]")
-        fig.suptitle(f"{stem}: {label} model, J = {mf.J:.3f} deg")
-        p = directory / f"{stem}.{label}.png"
-        fig.savefig(p, dpi=90)
-        plt.close(fig)
-        out.append(p)
-    so, to = report["second_order"], report["third_order"]
-    g0 = SecondOrderModel(so["A33"], so["A34"], so["B31"])
-    g3 = ThirdOrderModel.from_tf(to["num"], to["den"])
-    w = np.geomspace(1e-2, 1e2, 400)
+
+def _png(fig: Any) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90)
+    _plt().close(fig)
+    return buf.getvalue()
+
+
+def traces_png(tr: Traces, model: str) -> bytes:
+    """Logged (grey) and simulated (black) theta and delta (Figures 10 and 11)."""
+    plt = _plt()
+    theta, delta, J = tr.sim[model]
+    fig, ax = plt.subplots(2, 1, figsize=(9, 4.6), sharex=True)
+    ax[0].plot(tr.t, tr.theta, color="0.65", lw=1.0, label="logged")
+    ax[0].plot(tr.t, theta, color="k", lw=0.9, label="simulated")
+    ax[0].set_ylabel("theta [deg]")
+    ax[0].legend(loc="upper right", fontsize=8)
+    ax[1].plot(tr.t, tr.delta, color="0.65", lw=1.0)
+    if delta is not None:
+        ax[1].plot(tr.t, delta, color="k", lw=0.9)
+    ax[1].set_ylabel("delta [deg]")
+    ax[1].set_xlabel("time [s]")
+    fig.suptitle(f"{model} model, J = {J:.3f} deg")
+    fig.tight_layout()
+    return _png(fig)
+
+
+def models_png(fr: dict[str, Any]) -> bytes:
+    """Bode and pole-zero maps of G0 and G3 (Figure 12)."""
+    plt = _plt()
     fig, ax = plt.subplots(1, 3, figsize=(13, 4))
-    for g, name, st in ((g0, "G0", "--"), (g3, "G3", "-")):
-        H = np.polyval(g.num, 1j * w) / np.polyval(g.den, 1j * w)
-        ax[0].semilogx(w / (2 * np.pi), 20 * np.log10(np.abs(H)), st, label=name)
-        ax[1].semilogx(w / (2 * np.pi), np.degrees(np.unwrap(np.angle(H))), st, label=name)
-        ax[2].plot(g.poles().real, g.poles().imag, "x", ms=9, label=f"{name} poles")
-        if g.zeros().size:
-            ax[2].plot(g.zeros().real, g.zeros().imag, "o", mfc="none", ms=9, label=f"{name} zeros")
+    for name, m in fr["models"].items():
+        style = "--" if name == "G0" else "-"
+        ax[0].semilogx(fr["f_hz"], m["mag_db"], style, label=name)
+        ax[1].semilogx(fr["f_hz"], m["phase_deg"], style, label=name)
+        ax[2].plot(m["poles"].real, m["poles"].imag, "x", ms=9, label=f"{name} poles")
+        if m["zeros"].size:
+            ax[2].plot(
+                m["zeros"].real, m["zeros"].imag, "o", mfc="none", ms=9, label=f"{name} zeros"
+            )
     ax[0].set_ylabel("|G| [dB]")
     ax[1].set_ylabel("phase [deg]")
     for a in ax[:2]:
         a.set_xlabel("f [Hz]")
-        a.legend()
+        a.grid(True, which="both", alpha=0.3)
+        a.legend(fontsize=8)
     ax[2].axvline(0, color="0.8")
-    ax[2].set_xlabel("Re")
-    ax[2].set_ylabel("Im")
+    ax[2].set_xlabel("Re [1/s]")
+    ax[2].set_ylabel("Im [1/s]")
     ax[2].legend(fontsize=8)
-    fig.suptitle(f"{stem}: Bode and pole-zero maps (Figure 12)")
+    fig.suptitle("fin to pitch: Bode and pole-zero maps")
     fig.tight_layout()
-    p = directory / f"{stem}.bode-pz.png"
-    fig.savefig(p, dpi=90)
-    plt.close(fig)
-    out.append(p)
-    return out
+    return _png(fig)
 
 
-class _Ctl:
-    def __init__(self, d: dict[str, Any]) -> None:
-        self.kp, self.kd, self.ki = d["kp"], d["kd"], d["ki"]
-        self.fin_limit_deg = d["fin_limit_deg"]
-        self.closed_loop = d["type"] == "pid"
+def loop_png(lf: dict[str, Any], what: str) -> bytes:
+    """``what`` = "open" (|Gc G| and phase, Figure 15) or "sensitivity" (|S|, Figure 16)."""
+    plt = _plt()
+    colours = {"nominal": "tab:blue", "robust": "tab:red", "given": "tab:green"}
+    if what == "open":
+        fig, ax = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
+    else:
+        fig, one = plt.subplots(1, 1, figsize=(8, 3.6))
+        ax = [one]
+    for (gname, mname), c in lf["curves"].items():
+        style = "--" if mname == "G0" else "-"
+        label = f"{gname} gains, {mname}"
+        if what == "open":
+            ax[0].semilogx(lf["f_hz"], c["mag_db"], style, color=colours[gname], label=label)
+            ax[1].semilogx(lf["f_hz"], c["phase_deg"], style, color=colours[gname])
+        else:
+            ax[0].semilogx(lf["f_hz"], c["sens_db"], style, color=colours[gname], label=label)
+    if what == "open":
+        ax[0].axhline(0, color="0.5", lw=0.8)
+        ax[0].set_ylabel("|Gc G| [dB]")
+        ax[1].axhline(-180, color="0.5", lw=0.8)
+        ax[1].set_ylabel("phase [deg]")
+        title = "open loop Gc G"
+    else:
+        ax[0].axhline(0, color="0.5", lw=0.8)
+        ax[0].set_ylabel("|S| [dB]")
+        title = "sensitivity S = 1 / (1 + Gc G)"
+    ax[-1].set_xlabel("f [Hz]")
+    for a in ax:
+        a.grid(True, which="both", alpha=0.3)
+    ax[0].legend(fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return _png(fig)
+
+
+def root_locus_png(stability: dict[str, Any]) -> bytes:
+    """Poles of the third-order plant as a32 varies (Figure 6)."""
+    plt = _plt()
+    rl = stability["root_locus"]
+    a32 = np.asarray(rl["a32"])
+    poles = np.array([[complex(*z) for z in row] for row in rl["poles"]])
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    sc = None
+    for k in range(poles.shape[1]):
+        sc = ax.scatter(poles[:, k].real, poles[:, k].imag, c=a32, s=9, cmap="viridis")
+    now = np.array([complex(*z) for z in stability["poles"]])
+    ax.plot(now.real, now.imag, "rx", ms=10, label=f"a32 = {stability['a32']:.3f}")
+    ax.axvline(0, color="0.6")
+    ax.set_xlabel("Re [1/s]")
+    ax.set_ylabel("Im [1/s]")
+    ax.legend(fontsize=8)
+    if sc is not None:
+        fig.colorbar(sc, ax=ax, label="a32 [1/s^2]")
+    ax.set_title("root locus in a32")
+    fig.tight_layout()
+    return _png(fig)

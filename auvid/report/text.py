@@ -10,6 +10,9 @@ from rich.table import Table
 from rich.text import Text
 
 __all__ = [
+    "g3_text",
+    "fit_summary",
+    "inspect_summary",
     "design_summary",
     "identifiability_summary",
     "stability_summary",
@@ -159,6 +162,20 @@ def print_renderable(obj: Any, stderr: bool = False) -> None:
     Console(stderr=stderr, highlight=False).print(obj)
 
 
+def g3_text(num: list[float], den: list[float], html: bool = False) -> str:
+    """(b1 s + b0) / (s^3 + a2 s^2 + a1 s + a0) with the signs written properly."""
+    p2, p3 = ("<sup>2</sup>", "<sup>3</sup>") if html else ("^2", "^3")
+    return (
+        (
+            f"({num[0]:.4f} s {num[1]:+.4f}) / (s{p3} {den[1]:+.4f} s{p2} {den[2]:+.4f} s "
+            f"{den[3]:+.4f})"
+        )
+        .replace("+", "+ ")
+        .replace("-", "- ")
+        .replace("(- ", "(-")
+    )
+
+
 def fit_summary(r: dict[str, Any]) -> Group:
     """The paper's Table 1 layout for both models, the error model and the verdict."""
     lg = r["log"]
@@ -186,8 +203,7 @@ def fit_summary(r: dict[str, Any]) -> Group:
         f"G0: A33 = {s['A33']:.4f} (+-{se.get('A33', float('nan')):.2g}), "
         f"A34 = {s['A34']:.4f} (+-{se.get('A34', float('nan')):.2g}), "
         f"B31 = {s['B31']:.4f} (+-{se.get('B31', float('nan')):.2g})\n"
-        f"G3: ({t['num'][0]:.4f} s + {t['num'][1]:.4f}) / (s^3 + {t['den'][1]:.4f} s^2 + "
-        f"{t['den'][2]:.4f} s + {t['den'][3]:.4f})"
+        f"G3: {g3_text(t['num'], t['den'])}"
     )
     parts: list[Any] = [head, tab, models]
     em = r.get("error_model")
