@@ -241,12 +241,16 @@ def inspect(
 
     Example: auvid inspect sample_logs/vt475-nominal.mcap
     """
-    from auvid.logs import read_log
-    from auvid.report.inspectreport import inspect_report
+    from auvid.logs import read_raw
+    from auvid.logs.condition import condition
+    from auvid.report.inspectreport import inspect_report, partial_inspect_report
     from auvid.report.text import inspect_summary
 
-    flog, cfg = read_log(log, _config_arg(config), salvage)
-    report = inspect_report(flog, cfg)
+    raw, cfg, used = read_raw(log, _config_arg(config), salvage, partial=True)
+    if cfg is not None and not raw.missing:
+        report = inspect_report(condition(raw, cfg, used), cfg)
+    else:
+        report = partial_inspect_report(raw, cfg, used)
     _emit(report, None, as_json, inspect_summary(report))
 
 

@@ -135,3 +135,123 @@ def test_public_names_are_exported():
 
     for name in auvid.__all__:
         assert getattr(auvid, name) is not None
+
+
+SAMPLES = sorted((ROOT / "sample_logs").glob("*.mcap"))
+
+
+@pytest.mark.parametrize("log", SAMPLES, ids=[p.name for p in SAMPLES])
+def test_inspect_every_sample_log_is_ready_to_fit(log):
+    r = runner.invoke(app, ["inspect", str(log), "--json"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    assert d["ready_to_fit"] is True and d["log"]["rate_hz"] == 50.0
+    assert d["excitation"]["steps"] >= 5
+    assert -15 < d["signals"]["theta"]["min_deg"] < -5
+
+
+def test_inspect_the_real_bag_shows_pitch_and_what_is_missing():
+    bag = ROOT.parent / "shared" / "data" / "real" / "cub_stabilize_2025_11_13.mcap"
+    if not bag.exists():
+        pytest.skip("../shared/data/real is not present in this clone")
+    r = runner.invoke(
+        app, ["inspect", str(bag), "--config", str(ROOT / "configs" / "cub-pose.toml"), "--json"]
+    )
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    th = d["signals"]["theta"]
+    assert th["samples"] == 19703
+    assert th["min_deg"] == pytest.approx(-11.662, abs=1e-3)
+    assert th["max_deg"] == pytest.approx(14.690, abs=1e-3)
+    assert set(d["missing"]) == {"q", "delta", "theta_r"} and d["ready_to_fit"] is False
+    topics = {s["name"] for s in d["sources"]}
+    assert topics == {"/cub1/pose", "/cub1/joy_serial_status"}
+
+
+def test_constant_theta_r_warns_in_inspect_and_fails_fit(tmp_path):
+    rows = ["t,theta,q,delta,theta_r"] + [f"{k * 0.02:.2f},1.0,0.0,0.5,2.0" for k in range(1500)]
+    p = tmp_path / "flat.csv"
+    p.write_text("\n".join(rows) + "\n")
+    cfg = str(ROOT / "configs" / "vt475-nominal.toml")
+    r = runner.invoke(app, ["inspect", str(p), "--config", cfg, "--json"])
+    d = json.loads(r.stdout)
+    assert r.exit_code == 0 and d["ready_to_fit"] is False
+    assert any("no excitation" in w for w in d["warnings"])
+    out = tmp_path / "flat.fit.json"
+    r = runner.invoke(app, ["fit", str(p), "--config", cfg, "--out", str(out)])
+    assert r.exit_code == 2 and "no excitation" in r.stderr and not out.exists()
+
+
+def test_simulate_is_deterministic_for_a_seed(tmp_path):
+    outs = []
+    for name in ("a.csv", "b.csv", "c.csv"):
+        seed = "3" if name != "c.csv" else "4"
+        r = runner.invoke(
+            app,
+            [
+                "simulate",
+                MODEL,
+                "--out",
+                str(tmp_path / name),
+                "--seed",
+                seed,
+                "--duration",
+                "30",
+                "--profile",
+                "3211",
+            ],
+        )
+        assert r.exit_code == 0, r.output
+        outs.append((tmp_path / name).read_bytes())
+    assert outs[0] == outs[1] and outs[0] != outs[2]
+
+
+def test_simulated_ros2_log_fits_back_to_its_model(tmp_path):
+    out = tmp_path / "sim.mcap"
+    r = runner.invoke(
+        app,
+        [
+            "simulate",
+            MODEL,
+            "--out",
+            str(out),
+            "--order",
+            "2",
+            "--seed",
+            "1",
+            "--profile",
+            "doublet",
+            "--duration",
+            "120",
+            "--kp=-1.5",
+        ],
+    )
+    assert r.exit_code == 0, r.output
+    d = json.loads(
+        runner.invoke(app, ["fit", str(out), "--json", "--out", str(tmp_path / "f.json")]).stdout
+    )
+    so = d["second_order"]
+    # true G0 (35); noise 0.2 deg / 0.5 deg/s: within 3 standard errors and 2 %
+    for k, v in (("A33", -0.91), ("A34", -0.27), ("B31", -1.84)):
+        assert so[k] == pytest.approx(v, rel=0.02)
+    assert d["controller"]["kp"] == -1.5
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["simulate", MODEL, "--out", "x.txt"], "--out"),
+        (["simulate", MODEL, "--out", "x.csv", "--noise", "1,2"], "--noise"),
+        (["simulate", MODEL, "--out", "x.csv", "--profile", "sawtooth"], "sawtooth"),
+        (["fit", "nope.mcap"], "nope.mcap"),
+        (["inspect", "nope.csv"], "nope.csv"),
+        (["batch", "nope.toml"], "nope.toml"),
+        (["report", "nope.json"], "nope.json"),
+    ],
+)
+def test_more_user_mistakes_give_one_line_and_exit_2(args, needle, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    r = runner.invoke(app, args)
+    assert r.exit_code == 2, r.output
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and needle in lines[0]

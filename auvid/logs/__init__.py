@@ -36,17 +36,22 @@ def detect_format(path: Path) -> str:
 
 
 def read_raw(
-    path: str | Path, config: LogConfig | None, salvage: bool = False
-) -> tuple[RawLog, LogConfig, str]:
-    """Read a log; returns the raw signals, the config used and which config that was."""
+    path: str | Path, config: LogConfig | None, salvage: bool = False, partial: bool = False
+) -> tuple[RawLog, LogConfig | None, str]:
+    """Read a log; returns the raw signals, the config used and which config that was.
+
+    ``partial`` (for inspection) records unreadable signals in ``RawLog.missing`` instead of
+    raising; the config is then None when an MCAP log has none and none was given.
+    """
     p = Path(path)
     fmt = detect_format(p)
     if fmt == "mcap":
         from auvid.logs.mcaplog import read_mcap
 
-        raw = read_mcap(p, config, salvage)
+        raw = read_mcap(p, config, salvage, partial)
         if config is None:
-            assert raw.embedded_config is not None
+            if raw.embedded_config is None:
+                return raw, None, "none"
             config = parse_log_config(raw.embedded_config, f"{p} (embedded config)")
             used = f"embedded in {p.name}"
         else:
@@ -58,7 +63,7 @@ def read_raw(
         raise LogError(f"{p}: a CSV log needs --config configs/<vehicle>.toml to map its columns")
     from auvid.logs.csvlog import read_csv
 
-    return read_csv(p, config), config, config.source
+    return read_csv(p, config, partial), config, config.source
 
 
 def read_log(
@@ -66,5 +71,6 @@ def read_log(
 ) -> tuple[FlightLog, LogConfig]:
     """Read and condition a flight log; ``config`` is a path, a LogConfig or None (embedded)."""
     cfg = load_log_config(config) if isinstance(config, str | Path) else config
-    raw, cfg, used = read_raw(path, cfg, salvage)
-    return condition(raw, cfg, used), cfg
+    raw, used_cfg, used = read_raw(path, cfg, salvage)
+    assert used_cfg is not None  # a full read raises when there is no config
+    return condition(raw, used_cfg, used), used_cfg

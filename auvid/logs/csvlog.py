@@ -20,7 +20,7 @@ def _rate(t: np.ndarray) -> float | None:
     return float(1.0 / np.median(d)) if d.size else None
 
 
-def read_csv(path: Path, config: LogConfig) -> RawLog:
+def read_csv(path: Path, config: LogConfig, partial: bool = False) -> RawLog:
     import pandas as pd
 
     try:
@@ -51,6 +51,7 @@ def read_csv(path: Path, config: LogConfig) -> RawLog:
     t = column(config.signals.time, "time ([signals] time)")
     rate = _rate(t)
     signals = {}
+    missing = {}
     for s in SIGNALS:
         spec = config.signals.spec(s)
         if spec.transform is not None:
@@ -58,7 +59,13 @@ def read_csv(path: Path, config: LogConfig) -> RawLog:
                 f"{config.source} [signals] {s}: transform {spec.transform!r} applies to MCAP "
                 "messages; a CSV column is already a number"
             )
-        v = column(spec.source, f"[signals] {s}")
+        try:
+            v = column(spec.source, f"[signals] {s}")
+        except LogError as e:
+            if not partial:
+                raise
+            missing[s] = str(e)
+            continue
         signals[s] = RawSignal(s, spec.source, t, spec.scale * v + spec.offset)
     sources = tuple(SourceInfo(c, str(df[c].dtype), int(df[c].notna().sum()), rate) for c in cols)
-    return RawLog(str(path), "csv", signals, sources)
+    return RawLog(str(path), "csv", signals, sources, missing=missing)

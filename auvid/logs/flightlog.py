@@ -46,6 +46,7 @@ class RawLog:
     sources: tuple[SourceInfo, ...]
     notes: tuple[str, ...] = ()
     embedded_config: dict[str, Any] | None = None
+    missing: dict[str, str] = field(default_factory=dict)  # signal -> why (partial reads)
 
 
 @dataclass(frozen=True)

@@ -232,8 +232,14 @@ def _check_damage(path: Path, scan: McapScan, salvage: bool) -> tuple[str, ...]:
     return (f"damaged MCAP: used the intact part only ({where}); {scan.error}",)
 
 
-def read_mcap(path: Path, config: LogConfig | None, salvage: bool = False) -> RawLog:
-    """Read the four signals of ``config`` (or, when None, of the embedded config)."""
+def read_mcap(
+    path: Path, config: LogConfig | None, salvage: bool = False, partial: bool = False
+) -> RawLog:
+    """Read the four signals of ``config`` (or, when None, of the embedded config).
+
+    ``partial``: for inspection, a signal that cannot be read is recorded in ``missing``
+    instead of raising, and a log with no config at all still lists its topics.
+    """
     from auvid.config import parse_log_config
 
     indexed = _indexed_metadata(path)
@@ -247,6 +253,16 @@ def read_mcap(path: Path, config: LogConfig | None, salvage: bool = False) -> Ra
     embedded = embedded_config(first.metadata if indexed is None else indexed)
     scan = first
     if cfg is None:
+        if embedded is None and partial:
+            return RawLog(
+                str(path),
+                "mcap",
+                {},
+                _sources(scan),
+                notes,
+                None,
+                {s: "no config: pass --config to map the signals" for s in SIGNALS},
+            )
         if embedded is None:
             raise LogError(
                 f"{path}: no --config given and the log has no '{METADATA_NAME}' metadata "
@@ -256,16 +272,27 @@ def read_mcap(path: Path, config: LogConfig | None, salvage: bool = False) -> Ra
         scan = scan_mcap(path, keep_topics=_topics(cfg))
     t_ref = min((a for a, _ in scan.first_last.values()), default=0)
     cache: dict[str, list[Any]] = {}
-    signals = {
-        s: _signal(scan, s, cfg.signals.spec(s), cfg.signals.time, str(path), t_ref, cache)
-        for s in SIGNALS
-    }
-    sources = []
+    signals = {}
+    missing = {}
+    for s in SIGNALS:
+        try:
+            signals[s] = _signal(
+                scan, s, cfg.signals.spec(s), cfg.signals.time, str(path), t_ref, cache
+            )
+        except LogError as e:
+            if not partial:
+                raise
+            missing[s] = str(e)
+    return RawLog(str(path), "mcap", signals, _sources(scan), notes, embedded, missing)
+
+
+def _sources(scan: McapScan) -> tuple[SourceInfo, ...]:
+    out = []
     for topic, count in sorted(scan.counts.items()):
         a, b = scan.first_last.get(topic, (0, 0))
         rate = (count - 1) / ((b - a) * 1e-9) if count > 1 and b > a else None
-        sources.append(SourceInfo(topic, scan.topic_type(topic), count, rate))
-    return RawLog(str(path), "mcap", signals, tuple(sources), notes, embedded)
+        out.append(SourceInfo(topic, scan.topic_type(topic), count, rate))
+    return tuple(out)
 
 
 def _topics(cfg: LogConfig) -> set[str]:

@@ -9,10 +9,10 @@ import numpy as np
 
 from auvid.config import LogConfig
 from auvid.fit import MIN_DURATION_S
-from auvid.logs.flightlog import FlightLog
+from auvid.logs.flightlog import FlightLog, RawLog
 from auvid.report.jsonio import clean, envelope
 
-__all__ = ["inspect_report"]
+__all__ = ["inspect_report", "partial_inspect_report"]
 
 
 def _excitation(t: np.ndarray, r: np.ndarray) -> dict[str, Any]:
@@ -68,6 +68,44 @@ def inspect_report(log: FlightLog, config: LogConfig) -> dict[str, Any]:
                 "fin_saturation_fraction": sat,
                 "warnings": warnings + problems,
                 "ready_to_fit": not problems,
+            },
+        )
+    )
+
+
+def partial_inspect_report(raw: RawLog, config: LogConfig | None, used: str) -> dict[str, Any]:
+    """What can be said of a log whose four signals are not all there (or not mapped)."""
+    scale = 180.0 / math.pi if config is None or config.signals.unit == "rad" else 1.0
+    sig: dict[str, Any] = {}
+    for name, s in raw.signals.items():
+        v = s.values[np.isfinite(s.values)] * scale  # q in deg/s
+        dur = float(s.t[-1] - s.t[0]) if s.t.size > 1 else 0.0
+        sig[name] = {
+            "source": s.source,
+            "samples": int(s.t.size),
+            "rate_hz": (s.t.size - 1) / dur if dur > 0 else None,
+            "duration_s": dur,
+            "min_deg": float(v.min()) if v.size else None,
+            "max_deg": float(v.max()) if v.size else None,
+            "mean_deg": float(v.mean()) if v.size else None,
+        }
+    return clean(
+        envelope(
+            "inspect",
+            {
+                "log": {
+                    "file": raw.path,
+                    "format": raw.format,
+                    "config_source": used,
+                    "notes": list(raw.notes),
+                },
+                "sources": [s.to_dict() for s in raw.sources],
+                "config": config.to_dict() if config is not None else None,
+                "signals": sig,
+                "missing": raw.missing,
+                "excitation": None,
+                "warnings": [f"{k}: {v}" for k, v in raw.missing.items()],
+                "ready_to_fit": False,
             },
         )
     )

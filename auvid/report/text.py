@@ -246,6 +246,8 @@ def fit_summary(r: dict[str, Any]) -> Group:
 
 def inspect_summary(r: dict[str, Any]) -> Group:
     lg = r["log"]
+    if r.get("excitation") is None:
+        return _partial_inspect_summary(r)
     head = Text.assemble(
         ("auvid inspect", "bold"),
         f"  {lg['file']} ({lg['format']}), {lg['duration_s']:.1f} s; config: {lg['config_source']}",
@@ -296,4 +298,55 @@ def inspect_summary(r: dict[str, Any]) -> Group:
             style="bold green" if r["ready_to_fit"] else "bold red",
         )
     )
+    return Group(*parts)
+
+
+def _sources_table(r: dict[str, Any]) -> Table:
+    src = Table(title="topics / columns", title_justify="left")
+    for c in ("name", "type", "count", "rate [Hz]"):
+        src.add_column(escape(c))
+    for s in r["sources"]:
+        src.add_row(
+            escape(s["name"]), escape(s["type"]), str(s["count"]), _f(s["rate_hz"], ".2f", "-")
+        )
+    return src
+
+
+def _partial_inspect_summary(r: dict[str, Any]) -> Group:
+    lg = r["log"]
+    parts: list[Any] = [
+        Text.assemble(
+            ("auvid inspect", "bold"),
+            f"  {lg['file']} ({lg['format']}); config: {lg['config_source']}",
+        ),
+        _sources_table(r),
+    ]
+    if r["signals"]:
+        sig = Table(title="signals found (not all four: no common grid)", title_justify="left")
+        for c in (
+            "signal",
+            "source",
+            "samples",
+            "rate [Hz]",
+            "min [deg]",
+            "max [deg]",
+            "mean [deg]",
+        ):
+            sig.add_column(escape(c))
+        for name, v in r["signals"].items():
+            sig.add_row(
+                name,
+                escape(v["source"]),
+                str(v["samples"]),
+                _f(v["rate_hz"], ".2f", "-"),
+                _f(v["min_deg"], ".3f", "-"),
+                _f(v["max_deg"], ".3f", "-"),
+                _f(v["mean_deg"], ".3f", "-"),
+            )
+        parts.append(sig)
+    for n in lg.get("notes", []):
+        parts.append(Text(f"note: {n}"))
+    for k, why in r["missing"].items():
+        parts.append(Text(f"missing {k}: {why}", style="yellow"))
+    parts.append(Text("NOT ready to fit", style="bold red"))
     return Group(*parts)
