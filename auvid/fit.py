@@ -32,7 +32,7 @@ from auvid.analysis.l2 import L2Distance, l2_report
 from auvid.errors import FitError
 from auvid.logs.flightlog import FlightLog
 from auvid.models import SecondOrderModel, StateSpaceMatrices, ThirdOrderModel
-from auvid.simulate import Controller, closed_loop, simulate_linear, simulate_saturated
+from auvid.simulate import Controller, closed_loop, sampled_loop, simulate_saturated
 
 __all__ = [
     "CostFunction",
@@ -109,22 +109,25 @@ class _Cost:
     def outputs(self, order: int, p: Array) -> Array | None:
         raise NotImplementedError
 
-    def rms(self, order: int, p: Array) -> Array | None:
-        """RMS errors of theta (deg), q (deg/s) and delta (deg) on the fitted samples."""
+    def sse(self, order: int, p: Array) -> Array | None:
+        """Sums of squared errors per output (rad^2) over the fitted samples; None if unusable."""
         y = self.outputs(order, p)
         if y is None:
             return None
         d = y - self.measured
-        return np.sqrt(np.einsum("ij,ij->i", d, d) / self.n) * DEG
+        return np.einsum("ij,ij->i", d, d)
+
+    def rms(self, order: int, p: Array) -> Array | None:
+        """RMS errors of theta (deg), q (deg/s) and delta (deg) on the fitted samples."""
+        e = self.sse(order, p)
+        return None if e is None else np.sqrt(np.maximum(e, 0.0) / self.n) * DEG
 
     def __call__(self, order: int, p: Array) -> float:
         self.nfev += 1
-        y = self.outputs(order, p)
-        if y is None:
+        e = self.sse(order, p)
+        if e is None:
             return math.inf
-        d = y - self.measured
-        r = np.sqrt(np.einsum("ij,ij->i", d, d) / self.n)
-        J = float(r @ self.weights)
+        J = float(np.sqrt(np.maximum(e, 0.0) / self.n) @ self.weights)
         return J if math.isfinite(J) else math.inf
 
 
@@ -148,6 +151,7 @@ class CostFunction(_Cost):
         rows = [log.theta[:n], log.q[:n]] + ([log.delta[:n]] if controller.closed_loop else [])
         self.measured = np.array(rows)
         self.weights = np.array([1.0, tau_s, 1.0][: len(rows)]) * DEG
+        self.w2 = (self.weights / DEG) ** 2  # least-squares weights of the unmeasured state
         self.theta0, _ = _local_fit(log.t, log.theta, 0.3)
         self.q0, _ = _local_fit(log.t, log.q, 0.3)
         self.delta0, _ = _local_fit(log.t, log.delta, 0.3)
@@ -164,34 +168,69 @@ class CostFunction(_Cost):
             plant.append(-(self.delta0 + c.kp * e0 + c.kd * self.q0) / c.ki)
         return np.array(plant)
 
+    def _linear(self, order: int, p: Array) -> tuple[Array, Array | None, float, Array] | None:
+        """The linear closed loop's outputs from the measured initial state, and for the third
+        order the free response phi of its unmeasured state (first samples only) with the
+        least-squares coefficient c: outputs = base + c phi. None if unusable."""
+        ss = _ss_second(p) if order == 2 else _ss_third(p)
+        x0 = self.x0(order, p)
+        loop = sampled_loop(closed_loop(ss, self.ctl), self.h)
+        if loop is None:
+            return None
+        if order == 2:
+            hist = loop.history(x0[None, :])
+            if hist is None:
+                return None
+            return loop.run(self.u, hist[0]), None, 0.0, x0
+        e = np.zeros(x0.size)
+        e[0] = 1.0  # the unmeasured state enters the response linearly
+        hist = loop.history(np.vstack([x0, e]))
+        if hist is None:
+            return None
+        base = loop.run(self.u, hist[0])
+        k = loop.free_length(self.n)
+        phi = loop.run(np.zeros(k), hist[1])
+        r = self.measured[:, :k] - base[:, :k]
+        pp = float(self.w2 @ np.einsum("ij,ij->i", phi, phi))
+        c = float(self.w2 @ np.einsum("ij,ij->i", r, phi)) / pp if pp > 0 else 0.0
+        return base, phi, c, x0 + c * e
+
     def outputs(self, order: int, p: Array) -> Array | None:
         """Simulated [theta, q(, delta)] (rows) for parameters ``p``; None if unusable."""
-        ss = _ss_second(p) if order == 2 else _ss_third(p)
-        u = self.u
-        x0 = self.x0(order, p)
-        sys = closed_loop(ss, self.ctl)
-        if order == 3:
-            # The unmeasured state enters linearly: its initial value by weighted least squares.
-            e = np.zeros((1, x0.size))
-            e[0, 0] = 1.0
-            both = simulate_linear(sys, u, x0, self.h, free=e)
-            if both is None:
-                return None
-            base, phi = both[0], both[1]
-            w2 = (self.weights / DEG) ** 2
-            r = self.measured - base
-            den = float(w2 @ np.einsum("ij,ij->i", phi, phi))
-            c = float(w2 @ np.einsum("ij,ij->i", r, phi)) / den if den > 0 else 0.0
-            x0 = x0 + c * e[0]
-            y: Array | None = base + c * phi
+        lin = self._linear(order, p)
+        if lin is None:
+            y = None
         else:
-            y = simulate_linear(sys, u, x0, self.h)
+            y, phi, c, x0 = lin
+            if phi is not None:
+                y = y.copy()
+                y[:, : phi.shape[1]] += c * phi
         if self.ctl.closed_loop and self.ctl.fin_limit_rad is not None:
             if y is None or np.max(np.abs(y[2])) > self.ctl.fin_limit_rad:
-                y = simulate_saturated(ss, self.ctl, u, x0, self.h)
+                ss = _ss_second(p) if order == 2 else _ss_third(p)
+                x_init = lin[3] if lin is not None else self.x0(order, p)
+                y = simulate_saturated(ss, self.ctl, self.u, x_init, self.h)
         if y is None or not np.all(np.isfinite(y)):
             return None
         return y
+
+    def sse(self, order: int, p: Array) -> Array | None:
+        """Sums of squared errors per output, rad^2. For the linear loop they follow from the
+        base response and phi without forming the corrected outputs:
+        |r - c phi|^2 = |r|^2 - 2 c <r, phi> + c^2 |phi|^2."""
+        if self.ctl.fin_limit_rad is not None:
+            return super().sse(order, p)
+        lin = self._linear(order, p)
+        if lin is None:
+            return None
+        base, phi, c, _ = lin
+        r = self.measured - base
+        out = np.einsum("ij,ij->i", r, r)
+        if phi is not None:
+            k = phi.shape[1]
+            out = out - 2 * c * np.einsum("ij,ij->i", r[:, :k], phi)
+            out = out + c * c * np.einsum("ij,ij->i", phi, phi)
+        return out if np.all(np.isfinite(out)) else None
 
 
 class JointCost(_Cost):
@@ -241,17 +280,35 @@ class ModelFit:
 
 
 def _nm(
-    f: Callable[[Array], float], x0: Array, maxfev: int, adaptive: bool, xatol: float, fatol: float
+    f: Callable[[Array], float],
+    x0: Array,
+    maxfev: int,
+    adaptive: bool,
+    xatol: float,
+    fatol: float,
+    step: float = 0.05,
 ) -> Any:
+    """scipy's Nelder-Mead from a simplex that moves each coordinate by ``step`` (relative;
+    absolute 0.00025 for a zero coordinate, as scipy does)."""
     from scipy.optimize import minimize
 
+    x0 = np.asarray(x0, float)
+    simplex = np.tile(x0, (x0.size + 1, 1))
+    for k in range(x0.size):
+        simplex[k + 1, k] = x0[k] * (1 + step) if x0[k] != 0 else 0.00025
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return minimize(
             f,
             x0,
             method="Nelder-Mead",
-            options={"xatol": xatol, "fatol": fatol, "maxfev": maxfev, "adaptive": adaptive},
+            options={
+                "xatol": xatol,
+                "fatol": fatol,
+                "maxfev": maxfev,
+                "adaptive": adaptive,
+                "initial_simplex": simplex,
+            },
         )
 
 
@@ -271,8 +328,10 @@ def _search(
     best_x, best_f = min(coarse, key=lambda c: c[1])
     ok = False
     if math.isfinite(best_f):
-        for _ in range(4):
-            r = _nm(f, best_x, maxfev, adaptive, 1e-6, 1e-8)
+        # Polish from a smaller simplex (the coarse optimum is close), then restart from ever
+        # smaller ones: each restart is a fresh check that the simplex had not stalled.
+        for i, step in enumerate((0.02, 0.005, 0.005, 0.005)):
+            r = _nm(f, best_x, maxfev, adaptive, 1e-5 if i == 0 else 1e-4, 1e-8, step)
             gain = best_f - float(r.fun)
             if float(r.fun) <= best_f:
                 best_x, best_f = np.asarray(r.x, float), float(r.fun)

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import scipy.linalg
 from numpy.typing import NDArray
 
 from auvid.models import StateSpaceMatrices
@@ -33,6 +34,8 @@ __all__ = [
     "Controller",
     "ClosedLoop",
     "closed_loop",
+    "SampledLoop",
+    "sampled_loop",
     "simulate_linear",
     "simulate_saturated",
     "simulate",
@@ -101,32 +104,12 @@ def _lfilter() -> Callable[..., Any]:
     return lfilter
 
 
-def expm_small(M: Array) -> Array:
-    """exp(M) for the small matrices of a sampled pitch loop: scaling and squaring with a
-    degree-14 Taylor polynomial (Horner).
-
-    With ||M / 2^s||_1 <= 1/2 the truncation error is below 0.5^15 / 15! ~ 2e-17, so the result
-    matches scipy.linalg.expm to rounding; it avoids that function's per-call overhead, which
-    dominates for a 4 x 4 matrix evaluated thousands of times in a fit.
-    """
-    norm = float(np.max(np.sum(np.abs(M), axis=0)))
-    s = max(0, int(math.ceil(math.log2(norm / 0.5)))) if norm > 0.5 else 0
-    X = M / (2.0**s)
-    eye = np.eye(M.shape[0])
-    E = eye + X / 14.0
-    for k in range(13, 0, -1):
-        E = eye + (X @ E) / k
-    for _ in range(s):
-        E = E @ E
-    return E
-
-
 def _discretise(A: Array, B: Array, h: float) -> tuple[Array, Array]:
     n = A.shape[0]
     M = np.zeros((n + 1, n + 1))
     M[:n, :n] = A * h
     M[:n, n:] = B * h
-    E = expm_small(M)
+    E = scipy.linalg.expm(M)
     return E[:n, :n], E[:n, n:]
 
 
@@ -138,76 +121,86 @@ def _poly_from_roots(roots: NDArray[np.complex128]) -> Array:
     return np.array([v.real for v in c])
 
 
-def simulate_linear(
-    sys: ClosedLoop, u: Array, x0: Array, h: float, free: Array | None = None
-) -> Array | None:
-    """Outputs (p x N) at the sample times for input ``u`` (N, held) from state ``x0``.
+@functools.cache
+def _toeplitz_index(n: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """Index arrays into [den..., 0...] for the (n+1)x(n+1) upper-triangular Toeplitz matrix
+    T[i, m] = den[m - i] and the n x n Hankel matrix H[l, i] = den[i + 1 + l] (0 past the end)."""
+    i, m = np.indices((n + 1, n + 1))
+    toe = np.where(m >= i, m - i, 2 * n + 1)
+    l, k = np.indices((n, n))
+    hank = np.where(l + k + 1 <= n, l + k + 1, 2 * n + 1)
+    return toe, hank
 
-    With ``free`` (k x n states), also the free responses (zero input) from each of those
-    initial states, in the same pass: the result is then (1 + k) x p x N. A fit uses them to
-    estimate unmeasured initial states by least squares.
+
+class SampledLoop:
+    """The sampled closed loop as an all-pole recursion plus one short FIR per output.
+
+    With den(z) the characteristic polynomial of Ad and num_j = den * H_j truncated, every
+    output is y_j = num_j(z) / den(z) u; ``w = u / den`` runs in ``lfilter`` and each y_j is a
+    "valid" convolution of w with num_j. An initial state x0 becomes the history of w: in the
+    canonical form x = ctrb T^-1 [w[-1] .. w[-n]] (T: Toeplitz of den), so one solve gives it.
+    """
+
+    def __init__(self, sys: ClosedLoop, h: float, eig: NDArray[Any]) -> None:
+        Ad, Bd = _discretise(sys.A, sys.B, h)
+        n = Ad.shape[0]
+        den = _poly_from_roots(np.exp(eig * h))  # the poles of Ad are exp(lambda h)
+        ctrb = np.empty((n, n))
+        v = Bd[:, 0]
+        for k in range(n):
+            ctrb[:, k] = v
+            v = Ad @ v
+        markov = np.hstack([sys.D, sys.C @ ctrb])  # h0 = D, hk = C Ad^(k-1) Bd
+        toe, hank = _toeplitz_index(n)
+        padded = np.concatenate([den, np.zeros(n + 1)])
+        T = padded[toe]
+        self.n, self.den, self.num = n, den, markov @ T  # num = den * H, degree n in z^-1
+        self.hist_map = ctrb @ T[:n, :n]  # x0 = hist_map @ [w[-1] .. w[-n]]
+        self.zi_map = -padded[1:][hank - 1]  # zi = hist @ zi_map (lfilter's TDF-II state)
+        self.rho = float(np.max(np.exp(eig.real * h)))  # slowest decay per sample
+
+    def history(self, X0: Array) -> Array | None:
+        """Rows of w-history for the initial states in the rows of X0; None if degenerate."""
+        try:
+            hist = np.linalg.solve(self.hist_map, X0.T).T
+        except np.linalg.LinAlgError:
+            return None
+        return hist if np.all(np.isfinite(hist)) else None
+
+    def run(self, u: Array, hist: Array) -> Array:
+        """Outputs (p x len(u)) for input u from the state with w-history ``hist``."""
+        w = _lfilter()([1.0], self.den, u, zi=hist @ self.zi_map)[0]
+        w_ext = np.concatenate([hist[::-1], w])
+        return np.array([np.convolve(w_ext, b, "valid") for b in self.num])
+
+    def free_length(self, n_max: int) -> int:
+        """Samples until a free response has decayed below 1e-17 of its start. Stopping there
+        matters: decaying further it would turn subnormal, and subnormal arithmetic is ~100
+        times slower on common CPUs."""
+        if self.rho >= 1.0:
+            return n_max
+        return min(n_max, int(math.ceil(-39.0 / math.log(self.rho))) + self.n + 1)
+
+
+def sampled_loop(sys: ClosedLoop, h: float) -> SampledLoop | None:
+    """The :class:`SampledLoop` of a stable closed loop; None when it is unstable."""
+    eig = np.linalg.eigvals(sys.A)
+    if not np.all(eig.real < 0):
+        return None
+    return SampledLoop(sys, h, eig)
+
+
+def simulate_linear(sys: ClosedLoop, u: Array, x0: Array, h: float) -> Array | None:
+    """Outputs (p x N) at the sample times for input ``u`` (N, held) from state ``x0``.
 
     Returns None when the system is unstable or the initial state cannot be represented (a
     numerically uncontrollable candidate): a fit gives such candidates an infinite cost.
     """
-    eig = np.linalg.eigvals(sys.A)
-    if not np.all(eig.real < 0):
+    loop = sampled_loop(sys, h)
+    if loop is None:
         return None
-    Ad, Bd = _discretise(sys.A, sys.B, h)
-    n = Ad.shape[0]
-    den = _poly_from_roots(np.exp(eig * h))  # the poles of Ad are exp(lambda h)
-    # Controllability matrix [Bd, Ad Bd, ...] and Markov parameters of every output.
-    ctrb = np.empty((n, n))
-    v = Bd[:, 0]
-    for k in range(n):
-        ctrb[:, k] = v
-        v = Ad @ v
-    markov = np.hstack([sys.D, sys.C @ ctrb])  # p x (n + 1): h0 = D, hk = C Ad^(k-1) Bd
-    num = np.zeros_like(markov)
-    for m in range(n + 1):  # num = den * H, truncated at degree n in z^-1
-        num[:, m] = markov[:, : m + 1] @ den[m::-1]
-    # Initial states -> histories w[-1..-n] of the all-pole filter (the canonical form's
-    # state): x = ctrb ctrb_canon^-1 xi, since both forms have the same transfer function.
-    g = np.zeros(n)  # impulse response of 1/den
-    g[0] = 1.0
-    for k in range(1, n):
-        g[k] = -den[1 : k + 1] @ g[k - 1 :: -1]
-    ctrb_canon = np.zeros((n, n))
-    for i in range(n):
-        ctrb_canon[i, i:] = g[: n - i]
-    X0 = x0[None, :] if free is None else np.vstack([x0, free])
-    try:
-        hist = np.linalg.solve(ctrb, X0.T).T @ ctrb_canon.T  # rows: w[-1], ..., w[-n]
-    except np.linalg.LinAlgError:
-        return None
-    if not np.all(np.isfinite(hist)):
-        return None
-    # Transposed direct form II state of lfilter from the history (w[-l] = hist[l - 1]).
-    zi = np.empty_like(hist)
-    for i in range(n):
-        zi[:, i] = -hist[:, : n - i] @ den[i + 1 :]
-    if free is None:
-        w = _lfilter()([1.0], den, u, zi=zi[0])[0]
-        w_ext = np.concatenate([hist[0, ::-1], w])
-        # y_j[k] = sum_m num_j[m] w[k - m]: a "valid" convolution per output.
-        return np.array([np.convolve(w_ext, num[j], "valid") for j in range(num.shape[0])])
-    lf = _lfilter()
-    out = np.zeros((hist.shape[0], num.shape[0], u.size))
-    w = lf([1.0], den, u, zi=zi[0])[0]
-    w_ext = np.concatenate([hist[0, ::-1], w])
-    for j in range(num.shape[0]):
-        out[0, j] = np.convolve(w_ext, num[j], "valid")
-    # Free responses decay as the slowest closed-loop pole; past 1e-17 of their start they are
-    # zero to double precision. Stopping there matters: decaying further, they would turn
-    # subnormal, and subnormal arithmetic is ~100 times slower on common CPUs.
-    rho = float(np.max(np.exp(eig.real * h)))
-    k = u.size if rho >= 1.0 else min(u.size, int(math.ceil(-39.0 / math.log(rho))) + n + 1)
-    W = lf([1.0], den, np.zeros((hist.shape[0] - 1, k)), axis=-1, zi=zi[1:])[0]
-    W_ext = np.concatenate([hist[1:, ::-1], W], axis=1)
-    for r in range(W_ext.shape[0]):
-        for j in range(num.shape[0]):
-            out[r + 1, j, :k] = np.convolve(W_ext[r], num[j], "valid")
-    return out
+    hist = loop.history(x0[None, :])
+    return None if hist is None else loop.run(u, hist[0])
 
 
 def simulate_saturated(
