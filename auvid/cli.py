@@ -263,6 +263,9 @@ def simulate(
     kp: Annotated[float, typer.Option("--kp", help="Controller kp, rad/rad.")] = -2.0,
     kd: Annotated[float, typer.Option("--kd", help="Controller kd, s.")] = -1.0,
     ki: Annotated[float, typer.Option("--ki", help="Controller ki, 1/s.")] = 0.0,
+    fin_limit: Annotated[
+        float | None, typer.Option("--fin-limit", help="Fin saturation, deg (none: no limit).")
+    ] = None,
     profile: Annotated[
         str, typer.Option("--profile", help="steps, doublet, 3211, chirp or multisine.")
     ] = "steps",
@@ -298,7 +301,11 @@ def simulate(
         sd = ()
     if len(sd) != 3 or min(sd) < 0:
         raise AuvidError(f"--noise {noise!r}: give three SDs theta,q,delta, e.g. 0.2,0.5,0.3")
-    ctl = Controller(kp=kp, kd=kd, ki=ki)
+    if fin_limit is not None and not fin_limit > 0:
+        raise AuvidError(f"--fin-limit {fin_limit}: the fin limit must be > 0 deg")
+    ctl = Controller(
+        kp=kp, kd=kd, ki=ki, fin_limit_rad=None if fin_limit is None else math.radians(fin_limit)
+    )
     log = synthesize(
         plant,
         ctl,
@@ -310,7 +317,9 @@ def simulate(
         noise_rad=sd,
         seed=seed,
     )
-    controller = {"kp": kp, "kd": kd, "ki": ki}
+    controller: dict[str, Any] = {"kp": kp, "kd": kd, "ki": ki}
+    if fin_limit is not None:
+        controller["fin_limit_deg"] = fin_limit
     path = write_log(out, log, out.stem, controller, encoding, seed)
     typer.echo(f"wrote {path} ({log.t.size} samples at {rate:g} Hz, profile {profile})")
 

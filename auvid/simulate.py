@@ -169,9 +169,17 @@ class SampledLoop:
 
     def run(self, u: Array, hist: Array) -> Array:
         """Outputs (p x len(u)) for input u from the state with w-history ``hist``."""
+        return self.run_w(u, hist)[0]
+
+    def run_w(self, u: Array, hist: Array) -> tuple[Array, Array]:
+        """Outputs and w_ext = [w[-n] .. w[-1], w[0] .. w[N-1]], from which any state follows."""
         w = _lfilter()([1.0], self.den, u, zi=hist @ self.zi_map)[0]
         w_ext = np.concatenate([hist[::-1], w])
-        return np.array([np.convolve(w_ext, b, "valid") for b in self.num])
+        return np.array([np.convolve(w_ext, b, "valid") for b in self.num]), w_ext
+
+    def state_at(self, w_ext: Array, j: int) -> Array:
+        """The state x at sample j of a run: x_j = hist_map [w[j-1] .. w[j-n]]."""
+        return self.hist_map @ w_ext[j : j + self.n][::-1]
 
     def free_length(self, n_max: int) -> int:
         """Samples until a free response has decayed below 1e-17 of its start. Stopping there
@@ -206,27 +214,59 @@ def simulate_linear(sys: ClosedLoop, u: Array, x0: Array, h: float) -> Array | N
 def simulate_saturated(
     plant: StateSpaceMatrices, ctl: Controller, u: Array, x0: Array, h: float
 ) -> Array | None:
-    """Closed loop with fin saturation, controller sampled at the log rate (delta held).
+    """Closed loop with fin saturation; outputs [theta, q, delta] (3 x N) or None.
+
+    Two linear regimes, each simulated with the fast sampled filters: the closed loop while
+    |delta| stays within the limit, and the plant under a constant +-limit fin (the integrator,
+    if any, keeps integrating) while the controller asks for more. A regime ends at the first
+    sample past its condition, so switching times are rounded to the samples; the state carries
+    over exactly. Cost: one pass over the rest of the log per switch.
 
     x0 is the plant state followed by the integrator state when ki != 0.
     """
-    Ad, Bd = _discretise(plant.A, plant.B, h)
-    cq, cth = plant.C[0], plant.C[1]
     lim = ctl.fin_limit_rad if ctl.fin_limit_rad is not None else np.inf
-    n = Ad.shape[0]
-    x = np.array(x0[:n], dtype=float)
-    xi = float(x0[n]) if ctl.ki != 0.0 and len(x0) > n else 0.0
-    out = np.empty((3, u.size))
-    for k in range(u.size):
-        th, q = float(cth @ x), float(cq @ x)
-        e = th - u[k]
-        d = -(ctl.kp * e + ctl.kd * q + ctl.ki * xi)
-        d = min(max(d, -lim), lim)
-        out[:, k] = th, q, d
-        x = Ad @ x + Bd[:, 0] * d
-        xi += e * h
-        if not np.isfinite(x).all() or np.abs(x).max() > 1e6:
+    loop = sampled_loop(closed_loop(plant, ctl), h)
+    cq, cth = plant.C[0:1], plant.C[1:2]
+    popen = ClosedLoop(plant.A, plant.B, np.vstack([cth, cq]), np.zeros((2, 1)))
+    ploop = SampledLoop(popen, h, np.linalg.eigvals(plant.A))
+    if loop is None:
+        return None
+    n, N = plant.A.shape[0], u.size
+    has_i = ctl.ki != 0.0
+    out = np.empty((3, N))
+    z = np.array(x0, dtype=float)
+    k = 0
+    while k < N:
+        hist = loop.history(z[None, :])
+        if hist is None:
             return None
+        y, w_ext = loop.run_w(u[k:], hist[0])
+        over = np.flatnonzero(np.abs(y[2]) > lim)
+        j = int(over[0]) if over.size else N - k
+        out[:, k : k + j] = y[:, :j]
+        if not over.size:
+            break
+        z = loop.state_at(w_ext, j)
+        k += j
+        fin = math.copysign(lim, y[2, j])
+        hp = ploop.history(z[None, :n])
+        if hp is None:
+            return None
+        yp, wp_ext = ploop.run_w(np.full(N - k, fin), hp[0])
+        th, q = yp[0], yp[1]
+        e = th - u[k:]
+        xi = (z[n] if has_i else 0.0) + h * np.concatenate([[0.0], np.cumsum(e[:-1])])
+        asked = -(ctl.kp * e + ctl.kd * q + ctl.ki * xi)
+        back = np.flatnonzero(np.abs(asked[1:]) <= lim) + 1
+        j = int(back[0]) if back.size else N - k
+        out[0, k : k + j], out[1, k : k + j], out[2, k : k + j] = th[:j], q[:j], fin
+        if not np.all(np.isfinite(out[:2, k : k + j])) or np.abs(out[:2, k : k + j]).max() > 1e6:
+            return None
+        if not back.size:
+            break
+        xp = ploop.state_at(wp_ext, j)
+        z = np.concatenate([xp, [xi[j]]]) if has_i else xp
+        k += j
     return out
 
 

@@ -39,6 +39,10 @@ DEG = 180 / math.pi
 class LsimCost(CostFunction):
     """J evaluated with scipy.signal.lsim (zero-order hold on theta_r, exact for that input)."""
 
+    def sse(self, order, p):  # type: ignore[no-untyped-def]
+        # residuals of the simulated outputs, as written from the paper (no closed forms)
+        return fitmod._Cost.sse(self, order, p)
+
     def outputs(self, order, p):  # type: ignore[no-untyped-def]
         from scipy.signal import lsim
 

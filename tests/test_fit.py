@@ -116,3 +116,25 @@ def test_open_loop_log_is_fitted_from_logged_delta(nominal):
     ro = fit_log(log, open_ctl)
     assert len(ro.second.rms) == 2
     assert l2_distance(ro.third.model, TRUE_G3) < 0.25 * l2_norm(TRUE_G3)
+
+
+def test_fin_saturation_is_simulated_when_configured(tmp_path):
+    """A log whose fin saturates at 6 deg: fitted with the limit configured, the true model's
+    J is the noise floor and the fit reaches it; the fit ignoring the limit is worse."""
+    import math
+    from dataclasses import replace
+
+    from auvid.logs.flightlog import FlightLog
+    from auvid.simulate import Controller
+    from auvid.synth import synthesize
+
+    ctl = Controller(kp=-2.0, kd=-1.0, fin_limit_rad=math.radians(6.0))
+    s = synthesize(TRUE_G3, ctl, duration_s=120.0, seed=4)
+    log = FlightLog("sat", "sim", s.t, s.theta, s.q, s.delta, s.theta_r, 50.0, "sat", "sat")
+    assert np.mean(np.abs(np.degrees(s.delta)) > 5.5) > 0.03  # it saturates
+    r = fit_log(log, ctl)
+    j_true = CostFunction(log, ctl)(3, np.array([-1.35, -2.77, 2.30, 1.74, 0.35]))
+    assert abs(r.third.J - j_true) <= 0.005 * j_true
+    assert l2_distance(r.third.model, TRUE_G3) < 0.05 * l2_norm(TRUE_G3)
+    unlimited = fit_log(log, replace(ctl, fin_limit_rad=None))
+    assert unlimited.third.J > 1.2 * r.third.J

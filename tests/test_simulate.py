@@ -1,0 +1,82 @@
+"""The closed-loop simulator against independent references."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from auvid.models import SecondOrderModel, ThirdOrderModel
+from auvid.simulate import Controller, closed_loop, simulate, simulate_linear
+
+G3 = ThirdOrderModel.from_tf([-1.35, -2.77], [1.0, 2.30, 1.74, 0.35])
+H = 0.02
+
+
+def _steps(n=4000, seed=0):
+    rng = np.random.default_rng(seed)
+    return np.repeat(rng.choice([-0.17, -0.08, 0.08, 0.17], n // 250 + 1), 250)[:n]
+
+
+@pytest.mark.parametrize("ki", [0.0, -0.3])
+@pytest.mark.parametrize("model", [G3, SecondOrderModel(-0.91, -0.27, -1.84)], ids=["G3", "G0"])
+def test_linear_simulation_matches_lsim_with_zero_order_hold(model, ki):
+    """scipy.signal.lsim (interp=False) is exact for a held input. Agreement to 1e-7 of the
+    signal: the all-pole form with four poles near z = 1 (PID) loses about eight digits; with
+    three (PD) the error is ~1e-11."""
+    from scipy.signal import lsim
+
+    ctl = Controller(kp=-2.0, kd=-1.0, ki=ki)
+    sys = closed_loop(model.state_space(), ctl)
+    u = _steps()
+    x0 = np.r_[np.linspace(0.01, 0.05, sys.A.shape[0] - (1 if ki else 0)), [0.1] if ki else []]
+    y = simulate_linear(sys, u, x0, H)
+    _, yl, _ = lsim((sys.A, sys.B, sys.C, sys.D), u, np.arange(u.size) * H, X0=x0, interp=False)
+    assert_allclose(y.T, yl, rtol=0, atol=1e-7 * np.abs(yl).max())
+
+
+def test_unstable_closed_loop_gives_none():
+    sys = closed_loop(G3.state_space(), Controller(kp=2.0, kd=1.0))  # wrong signs
+    assert simulate_linear(sys, _steps(), np.zeros(3), H) is None
+
+
+def _substepped(plant, ctl, u, x0, h, m):
+    """Reference: the continuous controller evaluated m times per sample, fin clipped."""
+    import scipy.linalg
+
+    n = plant.A.shape[0]
+    M = np.zeros((n + 1, n + 1))
+    M[:n, :n], M[:n, n:] = plant.A * h / m, plant.B * h / m
+    E = scipy.linalg.expm(M)
+    Ad, Bd = E[:n, :n], E[:n, n]
+    x, xi = np.array(x0[:n], float), float(x0[n]) if len(x0) > n else 0.0
+    out = np.empty((3, u.size))
+    lim = ctl.fin_limit_rad
+    for k in range(u.size):
+        for s in range(m):
+            th, q = plant.C[1] @ x, plant.C[0] @ x
+            d = float(np.clip(-(ctl.kp * (th - u[k]) + ctl.kd * q + ctl.ki * xi), -lim, lim))
+            if s == 0:
+                out[:, k] = th, q, d
+            x = Ad @ x + Bd * d
+            xi += (th - u[k]) * h / m
+    return out
+
+
+@pytest.mark.parametrize("ki", [0.0, -0.2])
+def test_saturated_simulation_converges_to_the_continuous_reference(ki):
+    """Fin limited to 6 deg against steps that ask for 20, against a reference that evaluates
+    the controller 40 times per sample. Switching is rounded to the samples and the saturated
+    integrator is summed per sample, so agreement is to 1e-4 deg RMS (PD) and 4e-3 deg (PID),
+    not to rounding; the tolerance, 0.01 deg, sits above both."""
+    ctl = Controller(kp=-2.0, kd=-1.0, ki=ki, fin_limit_rad=math.radians(6.0))
+    u = _steps(3000)
+    x0 = np.array([0.0, 0.0, 0.05] + ([0.0] if ki else []))
+    y = simulate(G3.state_space(), ctl, u, x0, H)
+    ref = _substepped(G3.state_space(), ctl, u, x0, H, 40)
+    assert np.max(np.abs(y[2])) <= ctl.fin_limit_rad + 1e-12
+    assert np.mean(np.abs(y[2]) >= ctl.fin_limit_rad - 1e-9) > 0.05  # it did saturate
+    rms = np.sqrt(np.mean((y - ref) ** 2, axis=1))
+    assert np.all(np.degrees(rms) < 0.01), np.degrees(rms)
