@@ -185,3 +185,33 @@ def test_every_config_key_is_documented():
     for cls in (SignalsConfig, ControllerConfig, ConditioningConfig, FitSettings, DesignSettings):
         for f in fields(cls):
             assert f"`{f.name}`" in doc, f.name
+
+
+def test_semicolon_csv_with_extra_columns_and_a_window(tmp_path):
+    rows = ["time;theta;q;delta;theta_r;battery"] + [
+        f"{k * 0.02:.2f};{np.sin(k / 50):.5f};0.1;0.2;{1.0 if (k // 200) % 2 else -1.0};12.1"
+        for k in range(3000)
+    ]
+    p = tmp_path / "semi.csv"
+    p.write_text("\n".join(rows) + "\n")
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(
+        '[signals]\ntime = "time"\n[controller]\nkp = -1.0\n'
+        "[conditioning]\nstart_s = 10.0\nend_s = 40.0\nrate_hz = 25.0\n"
+    )
+    log, _ = read_log(p, cfg)
+    assert log.rate_hz == 25.0 and log.n == 751
+    assert log.conditioning["window_s"] == pytest.approx([10.0, 40.0])
+    # theta is interpolated onto the 25 Hz grid from the 50 Hz column
+    assert_allclose(log.theta, np.radians(np.sin((10.0 + log.t) / 1.0)), atol=1e-6)
+
+
+def test_corrupt_mcap_is_reported_not_a_traceback(tmp_path):
+    data = bytearray((S / "vt475-nominal.json.mcap").read_bytes())
+    at = int(0.3 * len(data))
+    data[at : at + 64] = b"\xff" * 64  # garbage inside a compressed chunk: its CRC catches it
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    with pytest.raises(LogError, match="truncated or corrupt|not a readable MCAP") as e:
+        read_log(bad, ROOT / "configs" / "vt475-json.toml")
+    assert str(bad) in str(e.value)

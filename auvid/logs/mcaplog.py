@@ -58,7 +58,8 @@ def scan_mcap(path: Path, keep_topics: set[str] | None = None) -> McapScan:
     keep = keep_topics or set()
     with path.open("rb") as f:
         try:
-            reader = StreamReader(f, record_size_limit=max(scan.size, 1 << 20))
+            # CRCs checked: damage inside a compressed chunk must not pass as data.
+            reader = StreamReader(f, validate_crcs=True, record_size_limit=max(scan.size, 1 << 20))
             for rec in reader.records:
                 if isinstance(rec, Message):
                     ch = scan.channels.get(rec.channel_id)
