@@ -215,7 +215,7 @@ def fit(
     report = fit_report(flog, cfg, result, timing)
     if plots is not None:
         from auvid.report.html import fit_figures
-        from auvid.report.jsonio import write_bytes_atomic
+        from auvid.files import write_bytes_atomic
 
         report["plots"] = [
             str(write_bytes_atomic(plots / f"{log.stem}.{name}", png))

@@ -420,18 +420,7 @@ def fit_second_order(cost: _Cost, starts: int = 3) -> ModelFit:
             f"{cost.log.path}: no stable second-order model reproduces this flight under the "
             "configured controller; check [controller] kp, kd, ki (signs: delta = -(kp e + kd q))"
         )
-    rms = cost.rms(2, x)
-    assert rms is not None
-    return ModelFit(
-        order=2,
-        params=tuple(float(v) for v in x),
-        J=J,
-        rms=tuple(float(v) for v in rms),
-        nfev=cost.nfev - f0,
-        converged=ok,
-        start_costs=start_costs,
-        stderr=_stderr_second(cost, x),
-    )
+    return _model_fit(cost, 2, x, J, ok, start_costs, f0, _stderr_second(cost, x))
 
 
 def _third_from_second(g0: Array, pe: float) -> Array:
@@ -455,16 +444,30 @@ def fit_third_order(cost: _Cost, second: ModelFit, starts: int = 3) -> ModelFit:
     x, J, ok, start_costs = _search(lambda p: cost(3, p), cands, True, 3000)
     if not math.isfinite(J):
         raise FitError(f"{cost.log.path}: the third-order search found no stable model")
-    rms = cost.rms(3, x)
-    assert rms is not None
+    return _model_fit(cost, 3, x, J, ok, start_costs, f0, None)
+
+
+def _model_fit(
+    cost: _Cost,
+    order: int,
+    x: Array,
+    J: float,
+    ok: bool,
+    start_costs: tuple[float, ...],
+    nfev_before: int,
+    stderr: tuple[float, ...] | None,
+) -> ModelFit:
+    rms = cost.rms(order, x)
+    assert rms is not None  # x has a finite cost
     return ModelFit(
-        order=3,
+        order=order,
         params=tuple(float(v) for v in x),
         J=J,
         rms=tuple(float(v) for v in rms),
-        nfev=cost.nfev - f0,
+        nfev=cost.nfev - nfev_before,
         converged=ok,
         start_costs=start_costs,
+        stderr=stderr,
     )
 
 

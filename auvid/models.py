@@ -66,8 +66,40 @@ def _sorted_roots(coeffs: Array) -> NDArray[np.complex128]:
     return r[np.lexsort((r.imag, r.real))]
 
 
+class _TransferFunction:
+    """Poles, zeros and python-control conversions from ``num``/``den`` and ``state_space``."""
+
+    @property
+    def num(self) -> Array:
+        raise NotImplementedError
+
+    @property
+    def den(self) -> Array:
+        raise NotImplementedError
+
+    def state_space(self) -> StateSpaceMatrices:
+        raise NotImplementedError
+
+    def poles(self) -> NDArray[np.complex128]:
+        return _sorted_roots(self.den)
+
+    def zeros(self) -> NDArray[np.complex128]:
+        return _sorted_roots(self.num)
+
+    def is_stable(self) -> bool:
+        return bool(np.all(self.poles().real < 0))
+
+    def to_tf(self) -> control.TransferFunction:
+        import control
+
+        return control.tf(self.num, self.den)
+
+    def to_ss(self) -> control.StateSpace:
+        return self.state_space().to_control()
+
+
 @dataclass(frozen=True)
-class SecondOrderModel:
+class SecondOrderModel(_TransferFunction):
     """Second-order pitch model (5): q' = A33 q + A34 theta + B31 delta, theta' = q.
 
     G0(s) = B31 / (s^2 - A33 s - A34). Units: A33 in 1/s, A34 in 1/s^2, B31 in 1/s^2
@@ -98,29 +130,12 @@ class SecondOrderModel:
             D=np.zeros((2, 1)),
         )
 
-    def poles(self) -> NDArray[np.complex128]:
-        return _sorted_roots(self.den)
-
-    def zeros(self) -> NDArray[np.complex128]:
-        return np.zeros(0, dtype=complex)
-
-    def is_stable(self) -> bool:
-        return bool(np.all(self.poles().real < 0))
-
-    def to_tf(self) -> control.TransferFunction:
-        import control
-
-        return control.tf(self.num, self.den)
-
-    def to_ss(self) -> control.StateSpace:
-        return self.state_space().to_control()
-
     def to_dict(self) -> dict[str, float]:
         return asdict(self)
 
 
 @dataclass(frozen=True)
-class ThirdOrderModel:
+class ThirdOrderModel(_TransferFunction):
     """Canonical third-order pitch model (3): G3(s) = (b1 s + b0) / (s^3 + a2 s^2 + a1 s + a0).
 
     The five coefficients are the identifiable ones (16). q = s theta.
@@ -179,23 +194,6 @@ class ThirdOrderModel:
         B = np.array([[self.b0 - self.a2 * self.b1], [self.b1], [0.0]])
         C = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
         return StateSpaceMatrices(A=A, B=B, C=C, D=np.zeros((2, 1)))
-
-    def poles(self) -> NDArray[np.complex128]:
-        return _sorted_roots(self.den)
-
-    def zeros(self) -> NDArray[np.complex128]:
-        return _sorted_roots(self.num)
-
-    def is_stable(self) -> bool:
-        return bool(np.all(self.poles().real < 0))
-
-    def to_tf(self) -> control.TransferFunction:
-        import control
-
-        return control.tf(self.num, self.den)
-
-    def to_ss(self) -> control.StateSpace:
-        return self.state_space().to_control()
 
     def to_dict(self) -> dict[str, Any]:
         return {"num": self.num.tolist(), "den": self.den.tolist()}

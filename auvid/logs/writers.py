@@ -8,15 +8,13 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
-from collections.abc import Callable
 from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
 
 from auvid.errors import AuvidError
+from auvid.files import write_atomic, write_bytes_atomic
 from auvid.synth import SyntheticLog
 
 __all__ = [
@@ -61,23 +59,6 @@ float64 z
 FLOAT64_MSGDEF = "float64 data\n"
 
 T0_NS = 1_765_000_000_000_000_000  # log times start at a fixed epoch: deterministic files
-
-
-def _atomic(path: Path, write: Callable[[IO[bytes]], None]) -> Path:
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-        os.chmod(tmp, 0o644)
-        try:
-            with os.fdopen(fd, "wb") as f:
-                write(f)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-    except OSError as e:
-        raise AuvidError(f"{path}: cannot write ({e.strerror}); choose another --out") from None
-    return path
 
 
 def csv_config(name: str, controller: dict[str, Any]) -> dict[str, Any]:
@@ -140,11 +121,7 @@ def write_csv(path: Path, log: SyntheticLog) -> Path:
             f"{d(log.theta_r[k]):.6f}"
         )
     data = ("\n".join(lines) + "\n").encode()
-
-    def write(f: IO[bytes]) -> None:
-        f.write(data)
-
-    return _atomic(path, write)
+    return write_bytes_atomic(path, data)
 
 
 def _log_times(log: SyntheticLog, jitter_s: float, seed: int) -> np.ndarray:
@@ -195,7 +172,7 @@ def write_mcap_ros2(
         w.add_metadata("auvid", {"config": json.dumps(config)})
         w.finish()
 
-    return _atomic(path, write)
+    return write_atomic(path, write)
 
 
 def write_mcap_json(path: Path, log: SyntheticLog, config: dict[str, Any]) -> Path:
@@ -241,7 +218,7 @@ def write_mcap_json(path: Path, log: SyntheticLog, config: dict[str, Any]) -> Pa
         w.add_metadata("auvid", {"config": json.dumps(config)})
         w.finish()
 
-    return _atomic(path, write)
+    return write_atomic(path, write)
 
 
 def write_log(

@@ -7,12 +7,10 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
-from auvid.errors import AuvidError
+from auvid.files import write_bytes_atomic
 
 __all__ = [
     "envelope",
@@ -49,27 +47,8 @@ def to_json(report: dict[str, Any]) -> str:
 
 
 def write_text_atomic(path: str | Path, text: str) -> Path:
-    """Write to a temporary file beside ``path`` and rename: never a half-written file."""
+    """Write text atomically: never a half-written file."""
     return write_bytes_atomic(path, text.encode("utf-8"))
-
-
-def write_bytes_atomic(path: str | Path, data: bytes) -> Path:
-    """Write to a temporary file beside ``path`` and rename: never a half-written file."""
-    p = Path(path)
-    try:
-        p.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", dir=p.parent)
-        os.chmod(tmp, 0o644)
-        try:
-            with os.fdopen(fd, "wb") as f:
-                f.write(data)
-            os.replace(tmp, p)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-    except OSError as e:
-        raise AuvidError(f"{p}: cannot write ({e.strerror}); choose another --out") from None
-    return p
 
 
 def write_json_atomic(path: str | Path, report: dict[str, Any]) -> Path:
