@@ -214,8 +214,8 @@ def fit(
     timing = {"read_s": t_read, "fit_s": result.fit_s, "total_s": time.perf_counter() - t0}
     report = fit_report(flog, cfg, result, timing)
     if plots is not None:
-        from auvid.report.html import fit_figures
         from auvid.files import write_bytes_atomic
+        from auvid.report.html import fit_figures
 
         report["plots"] = [
             str(write_bytes_atomic(plots / f"{log.stem}.{name}", png))

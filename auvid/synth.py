@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auvid.errors import AuvidError
+from auvid.logs.flightlog import FlightLog
 from auvid.models import SecondOrderModel, ThirdOrderModel
 from auvid.simulate import Controller, simulate
 
@@ -67,6 +68,21 @@ class SyntheticLog:
     delta: Array
     theta_r: Array
     rate_hz: float
+
+    def flight_log(self, name: str = "simulated") -> FlightLog:
+        """The same flight as a conditioned FlightLog, as a reader would return it."""
+        return FlightLog(
+            name,
+            "simulated",
+            self.t,
+            self.theta,
+            self.q,
+            self.delta,
+            self.theta_r,
+            self.rate_hz,
+            name,
+            "simulated",
+        )
 
 
 def synthesize(

@@ -17,7 +17,6 @@ import statistics
 import subprocess
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +27,6 @@ sys.path.insert(0, str(ROOT))
 from auvid import fit as fitmod  # noqa: E402
 from auvid.fit import CostFunction, controller_from_config, fit_log  # noqa: E402
 from auvid.logs import read_log  # noqa: E402
-from auvid.logs.flightlog import FlightLog  # noqa: E402
 from auvid.models import ThirdOrderModel  # noqa: E402
 from auvid.simulate import Controller, closed_loop  # noqa: E402
 from auvid.synth import synthesize  # noqa: E402
@@ -129,12 +127,10 @@ def main() -> None:
     print("scaling with log length (auvid fit, per-evaluation cost and whole fit):")
     for mult in (1, 4, 16):
         s = synthesize(g3, pd, duration_s=180.0 * mult, seed=1)
-        fl = FlightLog(
-            "bench", "sim", s.t, s.theta, s.q, s.delta, s.theta_r, s.rate_hz, "bench", "bench"
-        )
+        fl = s.flight_log("bench")
         ev = per_eval(CostFunction(fl, pd), 3, p3, 100)
         base = base or ev
-        r, t = fit_with(CostFunction, replace(fl), pd)
+        r, t = fit_with(CostFunction, fl, pd)
         print(
             f"  {mult:2d}x ({fl.n:6d} samples): {1e6 * ev:7.0f} us per evaluation "
             f"({ev / base:5.2f}x), fit {t:6.2f} s, {r.second.nfev + r.third.nfev} evaluations"

@@ -124,13 +124,12 @@ def test_fin_saturation_is_simulated_when_configured(tmp_path):
     import math
     from dataclasses import replace
 
-    from auvid.logs.flightlog import FlightLog
     from auvid.simulate import Controller
     from auvid.synth import synthesize
 
     ctl = Controller(kp=-2.0, kd=-1.0, fin_limit_rad=math.radians(6.0))
     s = synthesize(TRUE_G3, ctl, duration_s=120.0, seed=4)
-    log = FlightLog("sat", "sim", s.t, s.theta, s.q, s.delta, s.theta_r, 50.0, "sat", "sat")
+    log = s.flight_log("sat")
     assert np.mean(np.abs(np.degrees(s.delta)) > 5.5) > 0.03  # it saturates
     r = fit_log(log, ctl)
     j_true = CostFunction(log, ctl)(3, np.array([-1.35, -2.77, 2.30, 1.74, 0.35]))

@@ -252,13 +252,7 @@ def inspect_summary(r: dict[str, Any]) -> Group:
         ("auvid inspect", "bold"),
         f"  {lg['file']} ({lg['format']}), {lg['duration_s']:.1f} s; config: {lg['config_source']}",
     )
-    src = Table(title="topics / columns", title_justify="left")
-    for c in ("name", "type", "count", "rate [Hz]"):
-        src.add_column(escape(c))
-    for s in r["sources"]:
-        src.add_row(
-            escape(s["name"]), escape(s["type"]), str(s["count"]), _f(s["rate_hz"], ".2f", "-")
-        )
+    src = _sources_table(r)
     sig = Table(
         title=f"signals on the {lg['rate_hz']:g} Hz grid ({lg['samples']} samples)",
         title_justify="left",
