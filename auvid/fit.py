@@ -328,17 +328,35 @@ def _search(
     best_x, best_f = min(coarse, key=lambda c: c[1])
     ok = False
     if math.isfinite(best_f):
-        # Polish from a smaller simplex (the coarse optimum is close), then restart from ever
-        # smaller ones: each restart is a fresh check that the simplex had not stalled.
-        for i, step in enumerate((0.02, 0.005, 0.005, 0.005)):
-            r = _nm(f, best_x, maxfev, adaptive, 1e-5 if i == 0 else 1e-4, 1e-8, step)
-            gain = best_f - float(r.fun)
+        # Polish from a smaller simplex (the coarse optimum is close). A simplex can stall on a
+        # ridge, so the optimum is then probed along every axis; any improvement found there
+        # restarts Nelder-Mead from it (cheaper than a blind restart, which costs ~200 calls).
+        for i in range(4):
+            r = _nm(f, best_x, maxfev, adaptive, 1e-5, 1e-8, 0.02 if i == 0 else 0.005)
             if float(r.fun) <= best_f:
                 best_x, best_f = np.asarray(r.x, float), float(r.fun)
             ok = bool(r.success)
-            if gain < 1e-9 * max(1.0, abs(best_f)):
+            probe = _probe(f, best_x, best_f)
+            if probe is None:
                 break
+            best_x, best_f = probe
     return best_x, best_f, ok, tuple(c[1] for c in coarse)
+
+
+def _probe(
+    f: Callable[[Array], float], x: Array, fx: float, rel: float = 1e-3
+) -> tuple[Array, float] | None:
+    """A better point among x +- rel |x_k| e_k, or None when x is optimal along every axis."""
+    tol = 1e-10 * max(1.0, abs(fx))
+    for k in range(x.size):
+        step = rel * max(abs(x[k]), 1e-3)
+        for sgn in (1.0, -1.0):
+            y = x.copy()
+            y[k] += sgn * step
+            fy = f(y)
+            if fy < fx - tol:
+                return y, fy
+    return None
 
 
 def _cumtrapz(v: Array, t: Array) -> Array:
