@@ -1,7 +1,7 @@
 """Make the sample logs (`make sample-logs`): three payload configurations, simulated.
 
-Deterministic: the same seeds give byte-identical CSV and JSON-MCAP files (ROS 2 MCAP files
-carry the writer library's name and chunk layout, also fixed for a given version).
+Deterministic: the same seeds give byte-identical files (a test checks it). Usage:
+``python make_sample_logs.py [LOGS_DIR [CONFIGS_DIR]]`` (default: here and ../configs).
 """
 
 from __future__ import annotations
@@ -40,14 +40,14 @@ TSA = ErrorModel(dA33=-0.3, dA34=-0.1, dB31=0.2, pe=-0.1, ze=-0.22, nominal=_G0)
 PAYLOADS = {"vt475-nominal": (NOMINAL, 1), "vt475-sonar": (SONAR, 2), "vt475-tsa": (TSA, 3)}
 
 
-def main() -> None:
+def main(logs_dir: Path = HERE, configs_dir: Path = CONFIGS) -> None:
     ctl = Controller(**CONTROLLER)
     for name, (g3, seed) in PAYLOADS.items():
         log = synthesize(g3, ctl, kind="steps", seed=seed)
-        write_mcap_ros2(HERE / f"{name}.mcap", log, ros2_config(name, CONTROLLER), seed=seed)
-        write_mcap_json(HERE / f"{name}.json.mcap", log, json_config(name, CONTROLLER))
-        write_csv(HERE / f"{name}.csv", log)
-        (HERE / f"{name}.truth.json").write_text(
+        write_mcap_ros2(logs_dir / f"{name}.mcap", log, ros2_config(name, CONTROLLER), seed=seed)
+        write_mcap_json(logs_dir / f"{name}.json.mcap", log, json_config(name, CONTROLLER))
+        write_csv(logs_dir / f"{name}.csv", log)
+        (logs_dir / f"{name}.truth.json").write_text(
             json.dumps(
                 {
                     "description": f"the model {name} was simulated from",
@@ -68,10 +68,12 @@ def main() -> None:
         lines += [f'{k} = "{v}"' for k, v in cfg["signals"].items()]
         lines += ["", "[controller]", 'type = "pid"']
         lines += [f"{k} = {v}" for k, v in CONTROLLER.items()]
-        (CONFIGS / f"{name}.toml").write_text("\n".join(lines) + "\n")
+        (configs_dir / f"{name}.toml").write_text("\n".join(lines) + "\n")
         fin = math.degrees(abs(log.delta).max())
         print(f"wrote {name}: {log.t.size} samples, {fin:.1f} deg max fin")
 
 
 if __name__ == "__main__":
-    main()
+    import sys
+
+    main(*(Path(a) for a in sys.argv[1:3]))

@@ -215,3 +215,28 @@ def test_corrupt_mcap_is_reported_not_a_traceback(tmp_path):
     with pytest.raises(LogError, match="truncated or corrupt|not a readable MCAP") as e:
         read_log(bad, ROOT / "configs" / "vt475-json.toml")
     assert str(bad) in str(e.value)
+
+
+def test_sample_logs_are_deterministic_and_match_the_committed_ones(tmp_path):
+    """`make sample-logs` twice gives the same bytes; and the committed logs hold what the
+    script makes now, to the CSV's printed precision (1e-6 deg; code changes may move the
+    last bits of the simulation, which the compressed MCAP bytes would show)."""
+    import importlib.util
+
+    import pandas as pd
+
+    spec = importlib.util.spec_from_file_location("make_sample_logs", S / "make_sample_logs.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    runs = []
+    for k in range(2):
+        logs, cfgs = tmp_path / f"logs{k}", tmp_path / f"cfg{k}"
+        logs.mkdir()
+        cfgs.mkdir()
+        mod.main(logs, cfgs)
+        runs.append({p.name: p.read_bytes() for p in [*logs.iterdir(), *cfgs.iterdir()]})
+    assert len(runs[0]) == 15 and runs[0] == runs[1]
+    for name in ("vt475-nominal.csv", "vt475-sonar.csv", "vt475-tsa.csv"):
+        made = pd.read_csv(tmp_path / "logs0" / name)
+        committed = pd.read_csv(S / name)
+        assert_allclose(made.to_numpy(), committed.to_numpy(), rtol=0, atol=2e-6)
