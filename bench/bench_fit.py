@@ -77,11 +77,15 @@ def fit_with(cost_cls, log, ctl):  # type: ignore[no-untyped-def]
 
 
 def per_eval(cost, order, p, n):  # type: ignore[no-untyped-def]
+    """Seconds per evaluation: the best of three batches (this machine is shared and noisy)."""
     cost(order, p)
-    t0 = time.perf_counter()
-    for _ in range(n):
-        cost(order, p)
-    return (time.perf_counter() - t0) / n
+    best = math.inf
+    for _ in range(3):
+        t0 = time.perf_counter()
+        for _ in range(max(1, n // 3)):
+            cost(order, p)
+        best = min(best, (time.perf_counter() - t0) / max(1, n // 3))
+    return best
 
 
 def wall(cmd: list[str], repeat: int) -> float:
@@ -103,7 +107,7 @@ def main() -> None:
     read_s = time.perf_counter() - t0
     ctl = controller_from_config(cfg.controller)
     fit_log(log, ctl)  # warm up imports
-    r_fast, t_fast = fit_with(CostFunction, log, ctl)
+    r_fast, t_fast = min((fit_with(CostFunction, log, ctl) for _ in range(3)), key=lambda rt: rt[1])
     n_eval = r_fast.second.nfev + r_fast.third.nfev
     p3 = np.array(r_fast.third.params)
     fast_eval = per_eval(CostFunction(log, ctl), 3, p3, 300)
@@ -130,7 +134,7 @@ def main() -> None:
         fl = s.flight_log("bench")
         ev = per_eval(CostFunction(fl, pd), 3, p3, 100)
         base = base or ev
-        r, t = fit_with(CostFunction, fl, pd)
+        r, t = min((fit_with(CostFunction, fl, pd) for _ in range(2)), key=lambda rt: rt[1])
         print(
             f"  {mult:2d}x ({fl.n:6d} samples): {1e6 * ev:7.0f} us per evaluation "
             f"({ev / base:5.2f}x), fit {t:6.2f} s, {r.second.nfev + r.third.nfev} evaluations"
