@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -97,6 +98,7 @@ class FlightLog:
     def to_dict(self) -> dict[str, Any]:
         return {
             "file": self.path,
+            "file_resolved": str(Path(self.path).resolve()),
             "format": self.format,
             "config": self.config_name,
             "config_source": self.config_source,

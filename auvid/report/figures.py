@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -52,7 +53,10 @@ def fit_traces(report: dict[str, Any]) -> Traces:
     from auvid.logs import read_log
 
     cfg = parse_log_config(report["config"], report["log"]["config_source"])
-    log, _ = read_log(report["log"]["file"], cfg)
+    # The path as given works from the folder the fit ran in; the resolved one from anywhere.
+    lg = report["log"]
+    path = lg["file"] if Path(lg["file"]).exists() else lg.get("file_resolved", lg["file"])
+    log, _ = read_log(path, cfg)
     cost = CostFunction(log, controller_from_config(cfg.controller), report.get("tau_s", 1.0))
     sim = {}
     so, to = report["second_order"], report["third_order"]
