@@ -264,3 +264,19 @@ def test_design_report_validates_against_its_schema():
     for args in ([], ["--gains=-6.40,-4.28"]):
         d = json.loads(runner.invoke(app, ["design", MODEL, "--json", *args]).stdout)
         jsonschema.validate(d, schema)
+
+
+def test_help_does_not_import_the_heavy_libraries():
+    """`auvid --help` stays fast by importing no scipy, pandas, matplotlib, control or mcap
+    (checked by module names, not by timing: these machines are noisy)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; from typer.testing import CliRunner; from auvid.cli import app; "
+        "CliRunner().invoke(app, ['--help']); "
+        "print(','.join(m for m in ('scipy', 'pandas', 'matplotlib', 'control', 'mcap') "
+        "if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == ""

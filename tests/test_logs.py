@@ -240,3 +240,20 @@ def test_sample_logs_are_deterministic_and_match_the_committed_ones(tmp_path):
         made = pd.read_csv(tmp_path / "logs0" / name)
         committed = pd.read_csv(S / name)
         assert_allclose(made.to_numpy(), committed.to_numpy(), rtol=0, atol=2e-6)
+
+
+def test_time_gaps_and_window_trimming_are_reported(tmp_path):
+    keep = [k for k in range(1500) if not 400 <= k < 410]  # 0.2 s of missing samples
+    rows = ["t,theta,q,delta,theta_r"] + [
+        f"{k * 0.02:.2f},{np.sin(k / 50):.5f},0.1,0.2,{1.0 if (k // 200) % 2 else -1.0}"
+        for k in keep
+    ]
+    p = tmp_path / "gap.csv"
+    p.write_text("\n".join(rows) + "\n")
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[controller]\nkp = -1.0\n[conditioning]\nstart_s = 2.0\n")
+    log, _ = read_log(p, cfg)
+    th = log.conditioning["signals"]["theta"]
+    assert th["gaps_filled"] == 1 and th["gap_time_s"] == pytest.approx(0.22, abs=1e-6)
+    assert th["dropped_outside_window"] == 100  # the first 2 s
+    assert any("filled 1 gap" in n for n in log.conditioning["notes"])

@@ -24,10 +24,14 @@ MIN_SAMPLES = 10
 
 
 def _rate(t: Array) -> float:
-    """Mean rate over the span (robust to jitter), snapped to a whole Hz within 0.2 %."""
+    """The sampling rate, snapped to a whole Hz within 0.2 %: one over the mean interval,
+    leaving out gaps (intervals over 1.5 medians). The mean, unlike the median, is not
+    thrown off by jittered stamps; leaving out the gaps keeps missing samples from biasing it."""
     if t.size < 2 or t[-1] <= t[0]:
         return math.nan
-    r = (t.size - 1) / float(t[-1] - t[0])
+    d = np.diff(t)
+    d = d[d <= 1.5 * np.median(d)]
+    r = 1.0 / float(np.mean(d)) if d.size and np.mean(d) > 0 else math.nan
     whole = round(r)
     return float(whole) if whole > 0 and abs(r - whole) <= 2e-3 * r else r
 
@@ -72,8 +76,13 @@ def _clean(sig: RawSignal, where: str, max_gap_s: float) -> tuple[Array, Array, 
             "start_s/end_s to leave the gap out"
         )
     info["rate_hz"] = _rate(t)
-    jitter = np.std(np.diff(t)) * info["rate_hz"] if t.size > 2 else 0.0
-    info["jitter"] = float(jitter)
+    d = np.diff(t)
+    info["jitter"] = float(np.std(d) * info["rate_hz"]) if t.size > 2 else 0.0
+    # Missing samples (intervals over 1.5 periods) shorter than max_gap_s are interpolated over.
+    missing = d > 1.5 / info["rate_hz"] if t.size > 2 and np.isfinite(info["rate_hz"]) else []
+    if np.any(missing):
+        info["gaps_filled"] = int(np.sum(missing))
+        info["gap_time_s"] = float(np.sum(d[missing]))
     return t, v, info
 
 
@@ -100,6 +109,10 @@ def condition(raw: RawLog, config: LogConfig, config_source: str) -> FlightLog:
         report["signals"][s] = info
         if info.get("filled_nan"):
             report["notes"].append(f"{s}: bridged {info['filled_nan']} NaN/inf sample(s)")
+        if info.get("gaps_filled"):
+            report["notes"].append(
+                f"{s}: filled {info['gaps_filled']} gap(s) in time, {info['gap_time_s']:.3f} s"
+            )
     scale = math.pi / 180.0 if config.signals.unit == "deg" else 1.0
     t_start = max(cleaned[s][0][0] for s in SIGNALS)
     t_end = min(cleaned[s][0][-1] for s in SIGNALS)
@@ -116,7 +129,9 @@ def condition(raw: RawLog, config: LogConfig, config_source: str) -> FlightLog:
             f"{where}: the signals share no time span (or the window start_s/end_s is empty); "
             "check that all four come from the same flight"
         )
-    n = int(math.floor((t_end - t_start) * rate + 1e-9)) + 1
+    n = (
+        int(math.floor((t_end - t_start) * rate + 1e-6)) + 1
+    )  # rounding must not drop the last sample
     if n < MIN_SAMPLES:
         raise LogError(
             f"{where}: only {n} samples on the common time grid; the log is too short to use"
@@ -125,6 +140,8 @@ def condition(raw: RawLog, config: LogConfig, config_source: str) -> FlightLog:
     out: dict[str, Array] = {}
     for s in SIGNALS:
         t, v = cleaned[s]
+        outside = int(np.sum((t < grid[0] - 0.5 / rate) | (t > grid[-1] + 0.5 / rate)))
+        report["signals"][s]["dropped_outside_window"] = outside
         if s in MEASURED:
             out[s] = np.interp(grid, t, v) * scale
         else:
