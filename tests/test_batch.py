@@ -139,3 +139,20 @@ def test_shipped_manifest_lists_the_three_sample_configurations():
     m = load_manifest(ROOT / "configs" / "payloads.toml")
     assert [j.name for j in m.jobs] == ["vt475-nominal", "vt475-sonar", "vt475-tsa"]
     assert m.gates.min_phase_margin_deg == 45.0
+
+
+def test_dask_executor_without_dask_says_how_to_get_it(two, monkeypatch):
+    import builtins
+
+    real = builtins.__import__
+
+    def no_dask(name, *args, **kwargs):
+        if name.startswith(("dask", "distributed")):
+            raise ImportError(name)
+        return real(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_dask)
+    from auvid.errors import AuvidError
+
+    with pytest.raises(AuvidError, match=r"pip install 'auvid\[dask\]'"):
+        run_batch(load_manifest(two), jobs=1, executor="dask")

@@ -141,3 +141,12 @@ def test_page_renders_in_headless_chromium(reports, tmp_path):
     px = mpimg.imread(shot)
     dark = np.mean(px[..., :3].mean(axis=-1) < 0.5)
     assert px.shape[0] >= 2000 and 0.005 < dark < 0.5  # text and plots, not a blank page
+
+
+def test_stability_page_has_the_root_locus(tmp_path):
+    rep = tmp_path / "stab.json"
+    vehicle = str(ROOT / "configs" / "vt475-vehicle.toml")
+    assert runner.invoke(app, ["analyze", "stability", vehicle, "--out", str(rep)]).exit_code == 0
+    assert runner.invoke(app, ["report", str(rep)]).exit_code == 0
+    page = (tmp_path / "stab.html").read_text()
+    assert "critical a32" in page and len(_images(page)) == 1
