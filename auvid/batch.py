@@ -249,7 +249,14 @@ def _run(job: Job) -> dict[str, Any]:
         cfg = cfg or used  # every log of a configuration is read with the same config
     assert cfg is not None
     t_read = time.perf_counter() - t0
-    result = fit_logs(logs, controller_from_config(cfg.controller), cfg.fit.tau_s, cfg.fit.starts)
+    result = fit_logs(
+        logs,
+        controller_from_config(cfg.controller),
+        cfg.fit.tau_s,
+        cfg.fit.starts,
+        0.0,
+        cfg.fit.estimate_trim,
+    )
     timing = {"read_s": t_read, "fit_s": result.fit_s, "total_s": time.perf_counter() - t0}
     fit_rep = fit_report(logs[0], cfg, result, timing)
     fit_rep["logs"] = [lg.to_dict() for lg in logs]

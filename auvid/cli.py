@@ -210,7 +210,14 @@ def fit(
         from auvid.errors import FitError
 
         raise FitError(f"--validate {v}: give the held-out fraction, 0 <= v < 0.9 (e.g. 0.3)")
-    result = fit_log(flog, controller_from_config(cfg.controller), cfg.fit.tau_s, cfg.fit.starts, v)
+    result = fit_log(
+        flog,
+        controller_from_config(cfg.controller),
+        cfg.fit.tau_s,
+        cfg.fit.starts,
+        v,
+        cfg.fit.estimate_trim,
+    )
     timing = {"read_s": t_read, "fit_s": result.fit_s, "total_s": time.perf_counter() - t0}
     report = fit_report(flog, cfg, result, timing)
     if plots is not None:
@@ -279,6 +286,9 @@ def simulate(
     encoding: Annotated[
         str, typer.Option("--encoding", help="MCAP messages: ros2 (Imu, Float64) or json.")
     ] = "ros2",
+    trim: Annotated[
+        float, typer.Option("--trim", help="Constant fin offset the plant sees, deg.")
+    ] = 0.0,
     seed: Annotated[int, typer.Option("--seed", help="Random seed (deterministic).")] = 0,
 ) -> None:
     """Make a flight log from a model, a PD/PID controller and a commanded-pitch profile.
@@ -315,6 +325,7 @@ def simulate(
         duration_s=duration,
         rate_hz=rate,
         noise_rad=sd,
+        trim_rad=math.radians(trim),
         seed=seed,
     )
     controller: dict[str, Any] = {"kp": kp, "kd": kd, "ki": ki}

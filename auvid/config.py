@@ -70,6 +70,12 @@ def _number(where: str, key: str, value: Any) -> float:
     return v
 
 
+def _boolean(where: str, key: str, value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise ConfigError(f"{where}: {key} = {value!r} must be true or false")
+    return value
+
+
 def _string(where: str, key: str, value: Any) -> str:
     if not isinstance(value, str) or not value:
         raise ConfigError(f"{where}: {key} = {value!r} must be a non-empty string")
@@ -193,11 +199,13 @@ class ConditioningConfig:
 
 @dataclass(frozen=True)
 class FitSettings:
-    """``[fit]``: tau_s weights q_rms in J; starts: third-order starting points; validate."""
+    """``[fit]``: tau_s weights q_rms in J; starts: third-order starting points; validate:
+    held-out fraction; estimate_trim: also fit a constant fin offset."""
 
     tau_s: float = 1.0
     starts: int = 3
     validate: float = 0.0
+    estimate_trim: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         return {k.name: getattr(self, k.name) for k in fields(self)}
@@ -325,6 +333,7 @@ def parse_log_config(data: dict[str, Any], source: str, base_dir: Path | None = 
         tau_s=_number(f"{w} [fit]", "tau_s", fit_t.get("tau_s", 1.0)),
         starts=int(_number(f"{w} [fit]", "starts", fit_t.get("starts", 3))),
         validate=_number(f"{w} [fit]", "validate", fit_t.get("validate", 0.0)),
+        estimate_trim=_boolean(f"{w} [fit]", "estimate_trim", fit_t.get("estimate_trim", False)),
     )
     if fit.tau_s < 0 or fit.starts < 1 or not 0 <= fit.validate < 0.9:
         raise ConfigError(

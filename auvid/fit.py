@@ -32,7 +32,13 @@ from auvid.analysis.l2 import L2Distance, l2_report
 from auvid.errors import FitError
 from auvid.logs.flightlog import FlightLog
 from auvid.models import SecondOrderModel, StateSpaceMatrices, ThirdOrderModel
-from auvid.simulate import Controller, closed_loop, sampled_loop, simulate_saturated
+from auvid.simulate import (
+    Controller,
+    closed_loop,
+    sampled_loop,
+    simulate_saturated,
+    trim_input,
+)
 
 __all__ = [
     "CostFunction",
@@ -109,6 +115,10 @@ class _Cost:
     def outputs(self, order: int, p: Array) -> Array | None:
         raise NotImplementedError
 
+    def trims(self, order: int, p: Array) -> list[float] | None:
+        """Fitted fin offsets (rad), one per log; None when not estimated."""
+        return None
+
     def sse(self, order: int, p: Array) -> Array | None:
         """Sums of squared errors per output (rad^2) over the fitted samples; None if unusable."""
         y = self.outputs(order, p)
@@ -139,9 +149,15 @@ class CostFunction(_Cost):
     """
 
     def __init__(
-        self, log: FlightLog, controller: Controller, tau_s: float = 1.0, n_fit: int | None = None
+        self,
+        log: FlightLog,
+        controller: Controller,
+        tau_s: float = 1.0,
+        n_fit: int | None = None,
+        estimate_trim: bool = False,
     ) -> None:
         self.log = log
+        self.estimate_trim = estimate_trim
         self.ctl = controller
         self.tau_s = tau_s
         self.h = log.dt
@@ -168,69 +184,94 @@ class CostFunction(_Cost):
             plant.append(-(self.delta0 + c.kp * e0 + c.kd * self.q0) / c.ki)
         return np.array(plant)
 
-    def _linear(self, order: int, p: Array) -> tuple[Array, Array | None, float, Array] | None:
-        """The linear closed loop's outputs from the measured initial state, and for the third
-        order the free response phi of its unmeasured state (first samples only) with the
-        least-squares coefficient c: outputs = base + c phi. None if unusable."""
+    def _linear(self, order: int, p: Array) -> _Linear | None:
+        """The linear closed loop's outputs from the measured initial state, plus responses
+        that enter linearly with coefficients fitted by weighted least squares for every
+        candidate: the third-order model's unmeasured initial state (its free response phi,
+        first samples only) and, with ``estimate_trim``, a constant fin offset (the step
+        response psi). outputs = base + sum(coef * regressor). None if unusable."""
         ss = _ss_second(p) if order == 2 else _ss_third(p)
         x0 = self.x0(order, p)
-        loop = sampled_loop(closed_loop(ss, self.ctl), self.h)
+        extra = trim_input(ss, self.ctl) if self.estimate_trim else None
+        loop = sampled_loop(closed_loop(ss, self.ctl), self.h, extra)
         if loop is None:
             return None
-        if order == 2:
-            hist = loop.history(x0[None, :])
-            if hist is None:
-                return None
-            return loop.run(self.u, hist[0]), None, 0.0, x0
         e = np.zeros(x0.size)
-        e[0] = 1.0  # the unmeasured state enters the response linearly
-        hist = loop.history(np.vstack([x0, e]))
+        e[0] = 1.0  # the third-order model's unmeasured state
+        hist = loop.history(x0[None, :] if order == 2 else np.vstack([x0, e]))
         if hist is None:
             return None
         base = loop.run(self.u, hist[0])
-        k = loop.free_length(self.n)
-        phi = loop.run(np.zeros(k), hist[1])
-        r = self.measured[:, :k] - base[:, :k]
-        pp = float(self.w2 @ np.einsum("ij,ij->i", phi, phi))
-        c = float(self.w2 @ np.einsum("ij,ij->i", r, phi)) / pp if pp > 0 else 0.0
-        return base, phi, c, x0 + c * e
+        regs = []
+        if order == 3:
+            regs.append(loop.run(np.zeros(loop.free_length(self.n)), hist[1]))
+        if self.estimate_trim:
+            regs.append(loop.step_extra(self.n))
+        if not regs:
+            return _Linear(base, [], np.zeros(0), x0, None)
+        r = self.measured - base
+        m = len(regs)
+        rR = np.array([np.einsum("ij,ij->i", r[:, : R.shape[1]], R) for R in regs])
+        RR = np.empty((m, m, r.shape[0]))
+        for i in range(m):
+            for j in range(i, m):
+                k = min(regs[i].shape[1], regs[j].shape[1])
+                RR[i, j] = RR[j, i] = np.einsum("ij,ij->i", regs[i][:, :k], regs[j][:, :k])
+        try:
+            coef = np.asarray(np.linalg.solve(RR @ self.w2, rR @ self.w2), dtype=float)
+        except np.linalg.LinAlgError:
+            return None
+        x_fit = x0 + coef[0] * e if order == 3 else x0
+        return _Linear(base, regs, coef, x_fit, (np.einsum("ij,ij->i", r, r), rR, RR))
+
+    def trims(self, order: int, p: Array) -> list[float] | None:
+        """The fitted constant fin offset, rad (None unless ``estimate_trim``)."""
+        lin = self._linear(order, p) if self.estimate_trim else None
+        return [float(lin.coef[-1])] if lin is not None else None
 
     def outputs(self, order: int, p: Array) -> Array | None:
         """Simulated [theta, q(, delta)] (rows) for parameters ``p``; None if unusable."""
         lin = self._linear(order, p)
-        if lin is None:
-            y = None
-        else:
-            y, phi, c, x0 = lin
-            if phi is not None:
-                y = y.copy()
-                y[:, : phi.shape[1]] += c * phi
+        y = None
+        if lin is not None:
+            y = lin.base.copy()
+            for c, R in zip(lin.coef, lin.regs, strict=True):
+                y[:, : R.shape[1]] += c * R
         if self.ctl.closed_loop and self.ctl.fin_limit_rad is not None:
             if y is None or np.max(np.abs(y[2])) > self.ctl.fin_limit_rad:
                 ss = _ss_second(p) if order == 2 else _ss_third(p)
-                x_init = lin[3] if lin is not None else self.x0(order, p)
+                x_init = lin.x0 if lin is not None else self.x0(order, p)
                 y = simulate_saturated(ss, self.ctl, self.u, x_init, self.h)
         if y is None or not np.all(np.isfinite(y)):
             return None
         return y
 
     def sse(self, order: int, p: Array) -> Array | None:
-        """Sums of squared errors per output, rad^2. For the linear loop they follow from the
-        base response and phi without forming the corrected outputs:
-        |r - c phi|^2 = |r|^2 - 2 c <r, phi> + c^2 |phi|^2."""
+        """Sums of squared errors per output, rad^2. For the linear loop they follow from inner
+        products without forming the corrected outputs:
+        |r - sum c_a R_a|^2 = |r|^2 - 2 sum c_a <r, R_a> + sum c_a c_b <R_a, R_b>."""
         if self.ctl.fin_limit_rad is not None:
             return super().sse(order, p)
         lin = self._linear(order, p)
         if lin is None:
             return None
-        base, phi, c, _ = lin
-        r = self.measured - base
-        out = np.einsum("ij,ij->i", r, r)
-        if phi is not None:
-            k = phi.shape[1]
-            out = out - 2 * c * np.einsum("ij,ij->i", r[:, :k], phi)
-            out = out + c * c * np.einsum("ij,ij->i", phi, phi)
+        if lin.products is None:
+            r = self.measured - lin.base
+            out = np.einsum("ij,ij->i", r, r)
+        else:
+            rr, rR, RR = lin.products
+            c = lin.coef
+            out = rr - 2 * (c @ rR) + np.einsum("a,b,abj->j", c, c, RR)
         return out if np.all(np.isfinite(out)) else None
+
+
+@dataclass(frozen=True)
+class _Linear:
+    base: Array
+    regs: list[Array]
+    coef: Array
+    x0: Array
+    products: tuple[Array, Array, Array] | None
 
 
 class JointCost(_Cost):
@@ -244,6 +285,15 @@ class JointCost(_Cost):
         self.measured = np.hstack([c.measured for c in costs])
         self.weights = costs[0].weights
         self.nfev = 0
+
+    def trims(self, order: int, p: Array) -> list[float] | None:
+        out: list[float] = []
+        for c in self.costs:
+            t = c.trims(order, p)
+            if t is None:
+                return None
+            out += t
+        return out
 
     def outputs(self, order: int, p: Array) -> Array | None:
         ys = []
@@ -267,6 +317,7 @@ class ModelFit:
     converged: bool
     start_costs: tuple[float, ...]
     stderr: tuple[float, ...] | None = None
+    trim_deg: tuple[float, ...] | None = None  # fitted fin offset per log, with estimate_trim
 
     @property
     def model(self) -> SecondOrderModel | ThirdOrderModel:
@@ -477,6 +528,7 @@ def _model_fit(
 ) -> ModelFit:
     rms = cost.rms(order, x)
     assert rms is not None  # x has a finite cost
+    trims = cost.trims(order, x)
     return ModelFit(
         order=order,
         params=tuple(float(v) for v in x),
@@ -486,6 +538,7 @@ def _model_fit(
         converged=ok,
         start_costs=start_costs,
         stderr=stderr,
+        trim_deg=None if trims is None else tuple(math.degrees(t) for t in trims),
     )
 
 
@@ -515,6 +568,7 @@ class FitResult:
                 **s.model.to_dict(),
                 "J": s.J,
                 "rms": s.rms_dict(),
+                "trim_deg": _trim_value(s),
                 "uncertainty": {
                     "stderr": se,
                     "method": "Jacobian of channel-normalised residuals at the optimum; "
@@ -530,6 +584,7 @@ class FitResult:
                 **g3.to_dict(),
                 "J": t.J,
                 "rms": t.rms_dict(),
+                "trim_deg": _trim_value(t),
                 "poles": [[float(z.real), float(z.imag)] for z in g3.poles()],
                 "zeros": [[float(z.real), float(z.imag)] for z in g3.zeros()],
                 "realization": self.realization.to_dict() if self.realization else None,
@@ -546,6 +601,13 @@ class FitResult:
             "validation": self.validation,
             "tau_s": self.tau_s,
         }
+
+
+def _trim_value(m: ModelFit) -> float | list[float] | None:
+    """One number for one log, a list for several, None when the trim was not estimated."""
+    if m.trim_deg is None:
+        return None
+    return m.trim_deg[0] if len(m.trim_deg) == 1 else list(m.trim_deg)
 
 
 def _verdict(J2: float, J3: float, l2: L2Distance) -> str:
@@ -571,9 +633,10 @@ def fit_log(
     tau_s: float = 1.0,
     starts: int = 3,
     validate: float = 0.0,
+    estimate_trim: bool = False,
 ) -> FitResult:
     """Fit both models to ``log``; ``validate`` > 0 holds out that final fraction."""
-    return fit_logs([log], controller, tau_s, starts, validate)
+    return fit_logs([log], controller, tau_s, starts, validate, estimate_trim)
 
 
 def _check_usable(log: FlightLog, controller: Controller) -> None:
@@ -597,10 +660,20 @@ def fit_logs(
     tau_s: float = 1.0,
     starts: int = 3,
     validate: float = 0.0,
+    estimate_trim: bool = False,
 ) -> FitResult:
-    """Fit both models to one or several logs of the same configuration, jointly."""
+    """Fit both models to one or several logs of the same configuration, jointly.
+
+    ``estimate_trim``: also fit a constant fin offset per log (the fin angle that holds the
+    vehicle level, from buoyancy and centre-of-gravity offsets), by least squares.
+    """
     if not logs:
         raise FitError("no logs to fit")
+    if estimate_trim and controller.fin_limit_rad is not None:
+        raise FitError(
+            "[fit] estimate_trim and [controller] fin_limit_deg do not combine yet: with "
+            "saturation the offset no longer enters linearly; drop one of them"
+        )
     for lg in logs:
         _check_usable(lg, controller)
     if validate > 0 and len(logs) > 1:
@@ -610,9 +683,9 @@ def fit_logs(
     n_fit = log.n if validate <= 0 else int(round(log.n * (1.0 - validate)))
     cost: _Cost
     if len(logs) == 1:
-        cost = CostFunction(log, controller, tau_s, n_fit)
+        cost = CostFunction(log, controller, tau_s, n_fit, estimate_trim)
     else:
-        cost = JointCost([CostFunction(lg, controller, tau_s) for lg in logs])
+        cost = JointCost([CostFunction(lg, controller, tau_s, None, estimate_trim) for lg in logs])
     with np.errstate(all="ignore"):  # overflowing candidates are rejected, not reported
         second = fit_second_order(cost)
         third = fit_third_order(cost, second, starts)
@@ -642,7 +715,7 @@ def fit_logs(
     l2 = l2_report(g0, g3)
     validation = None
     if validate > 0:
-        full = CostFunction(log, controller, tau_s)
+        full = CostFunction(log, controller, tau_s, None, estimate_trim)
         hold: dict[str, Any] = {
             "fraction": validate,
             "fit_samples": n_fit,

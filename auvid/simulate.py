@@ -37,6 +37,7 @@ __all__ = [
     "SampledLoop",
     "sampled_loop",
     "simulate_linear",
+    "trim_input",
     "simulate_saturated",
     "simulate",
 ]
@@ -105,8 +106,9 @@ def _lfilter() -> Callable[..., Any]:
 
 
 def _discretise(A: Array, B: Array, h: float) -> tuple[Array, Array]:
-    n = A.shape[0]
-    M = np.zeros((n + 1, n + 1))
+    """Ad = e^(A h) and Bd = int_0^h e^(A s) ds B (zero-order hold), B with any columns."""
+    n, m = A.shape[0], B.shape[1]
+    M = np.zeros((n + m, n + m))
     M[:n, :n] = A * h
     M[:n, n:] = B * h
     E = scipy.linalg.expm(M)
@@ -141,8 +143,13 @@ class SampledLoop:
     canonical form x = ctrb T^-1 [w[-1] .. w[-n]] (T: Toeplitz of den), so one solve gives it.
     """
 
-    def __init__(self, sys: ClosedLoop, h: float, eig: NDArray[Any]) -> None:
-        Ad, Bd = _discretise(sys.A, sys.B, h)
+    def __init__(
+        self, sys: ClosedLoop, h: float, eig: NDArray[Any], B_extra: Array | None = None
+    ) -> None:
+        Ad, Bd_all = _discretise(
+            sys.A, sys.B if B_extra is None else np.hstack([sys.B, B_extra]), h
+        )
+        Bd = Bd_all[:, :1]
         n = Ad.shape[0]
         den = _poly_from_roots(np.exp(eig * h))  # the poles of Ad are exp(lambda h)
         ctrb = np.empty((n, n))
@@ -158,6 +165,21 @@ class SampledLoop:
         self.hist_map = ctrb @ T[:n, :n]  # x0 = hist_map @ [w[-1] .. w[-n]]
         self.zi_map = -padded[1:][hank - 1]  # zi = hist @ zi_map (lfilter's TDF-II state)
         self.rho = float(np.max(np.exp(eig.real * h)))  # slowest decay per sample
+        self.num_extra = None
+        if B_extra is not None:  # a second input (no feedthrough): same den, its own FIRs
+            v = Bd_all[:, 1]
+            for k in range(n):
+                ctrb[:, k] = v
+                v = Ad @ v
+            extra = np.hstack([np.zeros((sys.C.shape[0], 1)), sys.C @ ctrb])
+            self.num_extra = extra @ T
+
+    def step_extra(self, N: int) -> Array:
+        """Outputs (p x N) for a unit step on the second input, from rest."""
+        assert self.num_extra is not None
+        w = _lfilter()([1.0], self.den, np.ones(N))
+        w_ext = np.concatenate([np.zeros(self.n), w])
+        return np.array([np.convolve(w_ext, b, "valid") for b in self.num_extra])
 
     def history(self, X0: Array) -> Array | None:
         """Rows of w-history for the initial states in the rows of X0; None if degenerate."""
@@ -190,12 +212,20 @@ class SampledLoop:
         return min(n_max, int(math.ceil(-39.0 / math.log(self.rho))) + self.n + 1)
 
 
-def sampled_loop(sys: ClosedLoop, h: float) -> SampledLoop | None:
+def sampled_loop(sys: ClosedLoop, h: float, B_extra: Array | None = None) -> SampledLoop | None:
     """The :class:`SampledLoop` of a stable closed loop; None when it is unstable."""
     eig = np.linalg.eigvals(sys.A)
     if not np.all(eig.real < 0):
         return None
-    return SampledLoop(sys, h, eig)
+    return SampledLoop(sys, h, eig, B_extra)
+
+
+def trim_input(plant: StateSpaceMatrices, ctl: Controller) -> Array:
+    """Where a constant fin offset (trim, rad) enters the closed loop's state: the plant's fin
+    input; the integrator, if any, does not see it. The logged delta is the controller's
+    command, without the offset."""
+    extra = 1 if (ctl.closed_loop and ctl.ki != 0.0) else 0
+    return np.vstack([plant.B, np.zeros((extra, 1))])
 
 
 def simulate_linear(sys: ClosedLoop, u: Array, x0: Array, h: float) -> Array | None:

@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from auvid.errors import AuvidError
 from auvid.logs.flightlog import FlightLog
 from auvid.models import SecondOrderModel, ThirdOrderModel
-from auvid.simulate import Controller, simulate
+from auvid.simulate import Controller, closed_loop, sampled_loop, simulate, trim_input
 
 __all__ = ["PROFILES", "profile", "SyntheticLog", "synthesize"]
 
@@ -100,12 +100,15 @@ def synthesize(
         math.radians(0.3),
     ),
     theta0_rad: float = math.radians(3.0),
+    trim_rad: float = 0.0,
     seed: int = 0,
 ) -> SyntheticLog:
     """Fly ``model`` under ``controller`` through a theta_r profile; noise on theta, q, delta.
 
     The vehicle starts off trim (theta0) and at rest otherwise. ``noise_rad`` are the standard
     deviations of white measurement noise on theta (rad), q (rad/s) and delta (rad).
+    ``trim_rad``: a constant fin offset the plant sees on top of the logged command (what
+    buoyancy and centre-of-gravity offsets amount to).
     """
     if not controller.closed_loop:
         raise AuvidError("synthesize flies a closed loop: give a controller with gains")
@@ -122,6 +125,12 @@ def synthesize(
     y = simulate(ss, controller, theta_r, x0, 1.0 / rate_hz)
     if y is None:
         raise AuvidError("this model and controller give an unstable closed loop; no log made")
+    if trim_rad != 0.0:
+        if controller.fin_limit_rad is not None:
+            raise AuvidError("a fin trim offset together with a fin limit is not simulated yet")
+        loop = sampled_loop(closed_loop(ss, controller), 1.0 / rate_hz, trim_input(ss, controller))
+        assert loop is not None  # the closed loop was just simulated
+        y = y + trim_rad * loop.step_extra(n)
     sd = np.asarray(noise_rad, dtype=float)
     noisy = y + sd[:, None] * rng.standard_normal(y.shape)
     return SyntheticLog(t, noisy[0], noisy[1], noisy[2], theta_r, rate_hz)

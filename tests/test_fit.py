@@ -137,3 +137,24 @@ def test_fin_saturation_is_simulated_when_configured(tmp_path):
     assert l2_distance(r.third.model, TRUE_G3) < 0.05 * l2_norm(TRUE_G3)
     unlimited = fit_log(log, replace(ctl, fin_limit_rad=None))
     assert unlimited.third.J > 1.2 * r.third.J
+
+
+def test_fin_trim_offset_is_estimated_when_asked():
+    """The plant sees the logged fin plus 2 deg (a buoyancy / CG offset). With estimate_trim
+    the fit finds the offset within 0.05 deg and the model within 2 % in L2; without it the
+    second-order fit is biased and explains the flight worse."""
+    import math
+
+    from auvid.simulate import Controller
+    from auvid.synth import synthesize
+
+    ctl = Controller(kp=-1.0, kd=-0.5)
+    log = synthesize(TRUE_G3, ctl, trim_rad=math.radians(2.0), seed=6).flight_log("trim")
+    r = fit_log(log, ctl, estimate_trim=True)
+    assert r.third.trim_deg[0] == pytest.approx(2.0, abs=0.05)
+    assert r.second.trim_deg[0] == pytest.approx(2.0, abs=0.05)
+    assert l2_distance(r.third.model, TRUE_G3) < 0.02 * l2_norm(TRUE_G3)
+    plain = fit_log(log, ctl)
+    assert plain.second.trim_deg is None
+    assert plain.second.J > 2 * r.second.J  # 4.07 vs 1.05 deg here
+    assert r.to_dict()["third_order"]["trim_deg"] == pytest.approx(r.third.trim_deg[0])

@@ -206,6 +206,17 @@ def fit_summary(r: dict[str, Any]) -> Group:
         f"G3: {g3_text(t['num'], t['den'])}"
     )
     parts: list[Any] = [head, tab, models]
+    if s.get("trim_deg") is not None:
+
+        def deg(v: Any) -> str:
+            return ", ".join(f"{x:.3f}" for x in (v if isinstance(v, list) else [v]))
+
+        parts.append(
+            Text(
+                f"fin trim offset: {deg(s['trim_deg'])} deg (second order), "
+                f"{deg(t['trim_deg'])} deg (third order)"
+            )
+        )
     em = r.get("error_model")
     if em:
         parts.append(
