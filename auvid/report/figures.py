@@ -57,7 +57,13 @@ def fit_traces(report: dict[str, Any]) -> Traces:
     lg = report["log"]
     path = lg["file"] if Path(lg["file"]).exists() else lg.get("file_resolved", lg["file"])
     log, _ = read_log(path, cfg)
-    cost = CostFunction(log, controller_from_config(cfg.controller), report.get("tau_s", 1.0))
+    cost = CostFunction(
+        log,
+        controller_from_config(cfg.controller),
+        report.get("tau_s", 1.0),
+        None,
+        cfg.fit.estimate_trim,
+    )
     sim = {}
     so, to = report["second_order"], report["third_order"]
     for key, order, p in (
