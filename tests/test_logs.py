@@ -257,3 +257,37 @@ def test_time_gaps_and_window_trimming_are_reported(tmp_path):
     assert th["gaps_filled"] == 1 and th["gap_time_s"] == pytest.approx(0.22, abs=1e-6)
     assert th["dropped_outside_window"] == 100  # the first 2 s
     assert any("filled 1 gap" in n for n in log.conditioning["notes"])
+
+
+def test_protobuf_mcap_is_read_through_mcap_protobuf_support(tmp_path):
+    pytest.importorskip("mcap_protobuf")
+    from google.protobuf.wrappers_pb2 import DoubleValue
+    from mcap_protobuf.writer import Writer
+
+    path = tmp_path / "pb.mcap"
+    with path.open("wb") as f:
+        w = Writer(f)
+        for k in range(1000):
+            t = 1_000_000_000 + k * 20_000_000
+            for topic, v in (
+                ("theta", np.sin(k / 50)),
+                ("q", np.cos(k / 50) / 50 * 50),
+                ("delta", 0.1),
+                ("theta_r", 1.0 if (k // 100) % 2 else -1.0),
+            ):
+                w.write_message(
+                    f"/pb/{topic}", DoubleValue(value=float(v)), log_time=t, publish_time=t
+                )
+        w.finish()
+    cfg = tmp_path / "pb.toml"
+    cfg.write_text(
+        '[signals]\nunit = "deg"\n'
+        + "".join(f'{s} = "/pb/{s}:value"\n' for s in ("theta", "q", "delta", "theta_r"))
+        + "[controller]\nkp = -1.0\n"
+    )
+    log, _ = read_log(path, cfg)
+    assert log.n == 1000 and log.rate_hz == 50.0
+    assert_allclose(np.degrees(log.theta), np.sin(np.arange(1000) / 50), atol=1e-12)
+    cfg.write_text(cfg.read_text().replace("/pb/q:value", "/pb/q:val"))
+    with pytest.raises(LogError, match="it has: value"):
+        read_log(path, cfg)

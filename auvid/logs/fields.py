@@ -32,6 +32,9 @@ def field_names(obj: Any) -> list[str]:
     """The fields an object (ROS 2 message, dict) has, for error messages."""
     if isinstance(obj, dict):
         return [str(k) for k in obj]
+    descriptor = getattr(obj, "DESCRIPTOR", None)  # protobuf messages
+    if descriptor is not None and hasattr(descriptor, "fields"):
+        return [f.name for f in descriptor.fields]
     slots = getattr(obj, "__slots__", None)
     if slots:
         return [s.lstrip("_") for s in slots]
