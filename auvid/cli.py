@@ -21,7 +21,8 @@ __all__ = ["app", "main"]
 
 app = typer.Typer(
     name="auvid",
-    help="Identify AUV pitch-axis models from flight logs and design PD pitch controllers.",
+    help="Identify AUV pitch-axis models from flight logs and design PD pitch controllers."
+    "\n\nExample: auvid fit sample_logs/vt475-nominal.mcap && auvid design --f0 0.5",
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,

@@ -37,7 +37,7 @@ def _commands(group: typer.Typer, prefix=()):
 def test_every_command_has_help_with_an_example():
     cmds = _commands(app)
     assert ("design",) in cmds and ("analyze", "stability") in cmds
-    for path in cmds:
+    for path in [(), *cmds]:
         r = runner.invoke(app, [*path, "--help"])
         assert r.exit_code == 0, path
         assert "Example: auvid" in r.output, path
