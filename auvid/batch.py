@@ -310,6 +310,8 @@ def run_batch(
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
+        if os.name == "posix":
+            _warm_imports()  # forked workers inherit them instead of importing each its own
         ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
         with ProcessPoolExecutor(max_workers=min(n, len(todo)), mp_context=ctx) as pool:
             futs = {}
@@ -320,6 +322,18 @@ def run_batch(
             for f in as_completed(futs):
                 done(f.result())
     return [results[j.name] for j in todo]
+
+
+def _warm_imports() -> None:
+    """Import what every job needs (about 2 s of scipy, python-control, mcap) once."""
+    import control  # noqa: F401
+    import mcap_ros2.decoder  # noqa: F401
+    import scipy.optimize  # noqa: F401
+    import scipy.signal  # noqa: F401
+
+    import auvid.design  # noqa: F401
+    import auvid.fit  # noqa: F401
+    import auvid.logs.mcaplog  # noqa: F401
 
 
 def _run_dask(
