@@ -291,3 +291,46 @@ def test_protobuf_mcap_is_read_through_mcap_protobuf_support(tmp_path):
     cfg.write_text(cfg.read_text().replace("/pb/q:value", "/pb/q:val"))
     with pytest.raises(LogError, match="it has: value"):
         read_log(path, cfg)
+
+
+@pytest.mark.parametrize("time_mode", ["t", "header.stamp"])
+def test_ros2_fast_path_gives_exactly_what_full_decoding_gives(time_mode, tmp_path, monkeypatch):
+    import auvid.logs.mcaplog as mcaplog
+
+    cfg = tmp_path / "c.toml"
+    text = (ROOT / "configs" / "vt475-ros2.toml").read_text()
+    if time_mode == "header.stamp":
+        # header.stamp exists only on the IMU: map all four signals to it
+        text = text.replace(
+            'delta = "/fin/elevator:data"', 'delta = "/imu/data:linear_acceleration.z"'
+        )
+        text = text.replace(
+            'theta_r = "/guidance/pitch_ref:data"', 'theta_r = "/imu/data:orientation.w"'
+        )
+        text = text.replace("[signals]\n", '[signals]\ntime = "header.stamp"\n')
+    cfg.write_text(text)
+    from auvid.logs import read_raw
+
+    fast, _, _ = read_raw(S / "vt475-nominal.mcap", load_log_config(cfg))
+    monkeypatch.setattr(mcaplog, "_fast_signal", lambda *a, **k: None)
+    full, _, _ = read_raw(S / "vt475-nominal.mcap", load_log_config(cfg))
+    for name in ("theta", "q", "delta", "theta_r"):
+        assert_allclose(fast.signals[name].values, full.signals[name].values, rtol=0, atol=1e-15)
+        assert np.array_equal(fast.signals[name].t, full.signals[name].t)
+
+
+def test_fast_path_declines_messages_whose_layout_varies():
+    import struct
+
+    from auvid.logs.cdrfast import fast_numeric_field
+
+    datas = [b"\x00\x01\x00\x00" + b"x" * (k % 3) + struct.pack("<d", float(k)) for k in range(64)]
+    assert fast_numeric_field(datas, lambda i: float(i)) is None  # lengths differ
+    # CDR: 4-byte header, an int32 and its padding, then the double at payload offset 8
+    same = [
+        b"\x00\x01\x00\x00" + struct.pack("<i", 7) + b"\x00" * 4 + struct.pack("<d", float(k))
+        for k in range(64)
+    ]
+    assert_allclose(fast_numeric_field(same, lambda i: float(i)), np.arange(64.0))
+    # a decoder that disagrees with the bytes is never overruled
+    assert fast_numeric_field(same, lambda i: 1.5 * i) is None

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from auvid.config import SIGNALS, LogConfig, SignalSpec
 from auvid.errors import LogError
@@ -173,10 +174,14 @@ def _signal(
             f"e.g. '{topic}:data'"
         )
     tokens = parse_path(spec.field_path) if spec.field_path else []
+    label = f"{where}: [signals] {name} = {spec.source!r}"
+    fast = _fast_signal(scan, topic, msgs, tokens, spec, time_mode, label, t_ref_ns, cache)
+    if fast is not None:
+        t_fast, v_fast = fast
+        return RawSignal(name, spec.source, t_fast, spec.scale * v_fast + spec.offset)
     objs = _decoded(scan, topic, where, cache)
     t = np.empty(len(msgs))
     v = np.empty(len(msgs))
-    label = f"{where}: [signals] {name} = {spec.source!r}"
     for i, (m, obj) in enumerate(zip(msgs, objs, strict=True)):
         raw = resolve(obj, tokens, label)
         if spec.transform == "pitch_from_quaternion":
@@ -189,6 +194,58 @@ def _signal(
         else:
             t[i] = (m.log_time - t_ref_ns) * 1e-9
     return RawSignal(name, spec.source, t, spec.scale * v + spec.offset)
+
+
+def _fast_signal(
+    scan: McapScan,
+    topic: str,
+    msgs: list[Any],
+    tokens: list[str | int],
+    spec: SignalSpec,
+    time_mode: str,
+    label: str,
+    t_ref_ns: int,
+    cache: dict[str, list[Any]],
+) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+    """Times and values of a ROS 2 signal by :mod:`auvid.logs.cdrfast`, or None (decode all)."""
+    channel = next(c for c in scan.channels.values() if c.topic == topic)
+    if channel.message_encoding != "cdr" or topic in cache:
+        return None
+    from auvid.logs.cdrfast import fast_numeric_field
+
+    decode = _decoder(scan, channel, label)
+    datas = [m.data for m in msgs]
+
+    def column(path: list[str | int]) -> NDArray[np.float64] | None:
+        def value_of(i: int) -> Any:
+            try:
+                return resolve(decode(datas[i]), path, label)
+            except LogError:
+                return None
+
+        return fast_numeric_field(datas, value_of)
+
+    if spec.transform == "pitch_from_quaternion":
+        q = [column([*tokens, c]) for c in ("x", "y", "z", "w")]
+        if any(c is None for c in q):
+            return None
+        x, y, z, w = (np.asarray(c, dtype=float) for c in q)
+        n2 = x * x + y * y + z * z + w * w
+        with np.errstate(invalid="ignore", divide="ignore"):
+            v = np.asarray(np.arcsin(np.clip(2.0 * (w * y - z * x) / n2, -1.0, 1.0)), dtype=float)
+    else:
+        col = column(tokens)
+        if col is None:
+            return None
+        v = col
+    if time_mode == "header.stamp":
+        sec, nsec = column(["header", "stamp", "sec"]), column(["header", "stamp", "nanosec"])
+        if sec is None or nsec is None:
+            return None
+        t_ns = sec.astype(np.int64) * 10**9 + nsec.astype(np.int64) - t_ref_ns
+    else:
+        t_ns = np.array([m.log_time for m in msgs], dtype=np.int64) - t_ref_ns
+    return np.asarray(t_ns * 1e-9, dtype=float), v
 
 
 def _indexed_metadata(path: Path) -> dict[str, dict[str, str]] | None:

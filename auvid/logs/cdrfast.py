@@ -1,0 +1,75 @@
+"""A fast path for numeric fields of ROS 2 (CDR) messages whose layout does not change.
+
+Decoding every message in Python (mcap-ros2-support) costs ~30 us for an Imu message. When
+all messages of a topic have the same length and byte order, a numeric field sits at the same
+byte offset in each; the offset is found by matching the decoded value of the first message
+against the raw bytes, the whole column is then read with numpy, and the result is checked
+against the full decoder on a spread of messages. Anything ambiguous or inconsistent returns
+None, and the caller decodes every message as before: the fast path never changes a value.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["fast_numeric_field"]
+
+# (numpy code, size) per Python type of the decoded value; CDR aligns a primitive of size s to
+# a multiple of s counted from the end of the 4-byte encapsulation header.
+_FLOAT_TYPES = (("f8", 8), ("f4", 4))
+_INT_TYPES = (
+    ("i4", 4),
+    ("u4", 4),
+    ("i8", 8),
+    ("u8", 8),
+    ("i2", 2),
+    ("u2", 2),
+    ("i1", 1),
+    ("u1", 1),
+)
+N_CHECK = 16
+
+
+def _column(raw: NDArray[np.uint8], offset: int, size: int, dtype: str) -> NDArray[Any]:
+    return raw[:, offset : offset + size].copy().view(dtype).ravel()
+
+
+def fast_numeric_field(
+    datas: list[bytes], value_of: Callable[[int], Any]
+) -> NDArray[np.float64] | None:
+    """Values of one numeric field in every message, or None to decode them all instead.
+
+    ``value_of(i)`` fully decodes message i and returns the field (used on a few messages).
+    """
+    count = len(datas)
+    if count < 2 * N_CHECK:
+        return None
+    length = len(datas[0])
+    if length < 8 or any(len(d) != length for d in datas):
+        return None
+    raw = np.frombuffer(b"".join(datas), dtype=np.uint8).reshape(count, length)
+    if np.any(raw[:, 1] != raw[0, 1]) or raw[0, 1] not in (0, 1):
+        return None
+    order = "<" if raw[0, 1] == 1 else ">"
+    v0 = value_of(0)
+    if isinstance(v0, bool) or not isinstance(v0, int | float):
+        return None
+    types = _FLOAT_TYPES if isinstance(v0, float) else _INT_TYPES
+    found: list[NDArray[Any]] = []
+    for code, size in types:
+        dt = order + code
+        for off in range(4, length - size + 1, size):
+            if np.frombuffer(raw[0, off : off + size].tobytes(), dtype=dt)[0] == v0:
+                found.append(_column(raw, off, size, dt))
+    if not found:
+        return None
+    check = np.unique(np.linspace(0, count - 1, N_CHECK).astype(int))
+    truth = np.array([value_of(int(i)) for i in check], dtype=float)
+    same = [c for c in found if np.array_equal(c[check].astype(float), truth, equal_nan=True)]
+    if not same or any(not np.array_equal(same[0], c, equal_nan=True) for c in same[1:]):
+        return None  # no offset, or several that disagree: decode everything instead
+    return np.asarray(same[0], dtype=float)
