@@ -163,7 +163,8 @@ class ControllerConfig:
 
     delta = -(kp (theta - theta_r) + kd q + ki int(theta - theta_r) dt), rad/rad, s, 1/s.
     ``type = "none"`` marks an open-loop log: the logged delta drives the model.
-    ``fin_limit_deg``: fin saturation, simulated when set.
+    ``fin_limit_deg``: fin saturation, simulated when set; ``anti_windup``: the integrator
+    holds while the fin is saturated.
     """
 
     type: str = "pid"
@@ -171,6 +172,7 @@ class ControllerConfig:
     kd: float = 0.0
     ki: float = 0.0
     fin_limit_deg: float | None = None
+    anti_windup: bool = False
 
     @property
     def closed_loop(self) -> bool:
@@ -320,6 +322,7 @@ def parse_log_config(data: dict[str, Any], source: str, base_dir: Path | None = 
         kd=_number(wc, "kd", ctl.get("kd", 0.0)),
         ki=_number(wc, "ki", ctl.get("ki", 0.0)),
         fin_limit_deg=None if lim is None else float(lim),
+        anti_windup=_boolean(wc, "anti_windup", ctl.get("anti_windup", False)),
     )
 
     cond = _numbers(f"{w} [conditioning]", _table(w, data, "conditioning"), ConditioningConfig)

@@ -92,6 +92,7 @@ def controller_from_config(ctl: Any) -> Controller:
         ki=ctl.ki,
         closed_loop=ctl.closed_loop,
         fin_limit_rad=None if lim is None else math.radians(lim),
+        anti_windup=getattr(ctl, "anti_windup", False),
     )
 
 

@@ -54,6 +54,7 @@ class Controller:
     ki: float = 0.0
     closed_loop: bool = True
     fin_limit_rad: float | None = None
+    anti_windup: bool = False  # integrator held while the fin is saturated
 
 
 @dataclass(frozen=True)
@@ -250,7 +251,8 @@ def simulate_saturated(
     |delta| stays within the limit, and the plant under a constant +-limit fin (the integrator,
     if any, keeps integrating) while the controller asks for more. A regime ends at the first
     sample past its condition, so switching times are rounded to the samples; the state carries
-    over exactly. Cost: one pass over the rest of the log per switch.
+    over exactly. Cost: one pass over the rest of the log per switch. With ``anti_windup`` the
+    integrator holds while saturated.
 
     x0 is the plant state followed by the integrator state when ki != 0.
     """
@@ -285,7 +287,11 @@ def simulate_saturated(
         yp, wp_ext = ploop.run_w(np.full(N - k, fin), hp[0])
         th, q = yp[0], yp[1]
         e = th - u[k:]
-        xi = (z[n] if has_i else 0.0) + h * np.concatenate([[0.0], np.cumsum(e[:-1])])
+        xi0 = z[n] if has_i else 0.0
+        if ctl.anti_windup:  # conditional integration: the integrator waits for the fin
+            xi = np.full(e.size, xi0)
+        else:
+            xi = xi0 + h * np.concatenate([[0.0], np.cumsum(e[:-1])])
         asked = -(ctl.kp * e + ctl.kd * q + ctl.ki * xi)
         back = np.flatnonzero(np.abs(asked[1:]) <= lim) + 1
         j = int(back[0]) if back.size else N - k

@@ -57,21 +57,25 @@ def _substepped(plant, ctl, u, x0, h, m):
     for k in range(u.size):
         for s in range(m):
             th, q = plant.C[1] @ x, plant.C[0] @ x
-            d = float(np.clip(-(ctl.kp * (th - u[k]) + ctl.kd * q + ctl.ki * xi), -lim, lim))
+            asked = -(ctl.kp * (th - u[k]) + ctl.kd * q + ctl.ki * xi)
+            d = float(np.clip(asked, -lim, lim))
             if s == 0:
                 out[:, k] = th, q, d
             x = Ad @ x + Bd * d
-            xi += (th - u[k]) * h / m
+            if not (ctl.anti_windup and abs(asked) > lim):
+                xi += (th - u[k]) * h / m
     return out
 
 
-@pytest.mark.parametrize("ki", [0.0, -0.2])
-def test_saturated_simulation_converges_to_the_continuous_reference(ki):
+@pytest.mark.parametrize(("ki", "anti_windup"), [(0.0, False), (-0.2, False), (-0.2, True)])
+def test_saturated_simulation_converges_to_the_continuous_reference(ki, anti_windup):
     """Fin limited to 6 deg against steps that ask for 20, against a reference that evaluates
     the controller 40 times per sample. Switching is rounded to the samples and the saturated
     integrator is summed per sample, so agreement is to 1e-4 deg RMS (PD) and 4e-3 deg (PID),
     not to rounding; the tolerance, 0.01 deg, sits above both."""
-    ctl = Controller(kp=-2.0, kd=-1.0, ki=ki, fin_limit_rad=math.radians(6.0))
+    ctl = Controller(
+        kp=-2.0, kd=-1.0, ki=ki, fin_limit_rad=math.radians(6.0), anti_windup=anti_windup
+    )
     u = _steps(3000)
     x0 = np.array([0.0, 0.0, 0.05] + ([0.0] if ki else []))
     y = simulate(G3.state_space(), ctl, u, x0, H)
