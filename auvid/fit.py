@@ -448,23 +448,25 @@ def _equation_error_third(log: FlightLog, n: int) -> Array:
     return np.array([b1, b0, a2, a1, a0], dtype=float)
 
 
-def _stderr_second(cost: _Cost, p: Array) -> tuple[float, ...] | None:
+def _stderr(cost: _Cost, order: int, p: Array) -> tuple[float, ...] | None:
     """Standard errors from the Jacobian of the channel-normalised residuals at the optimum.
 
     Assumes white residuals; coloured residuals (unmodelled dynamics) make them optimistic.
+    The third-order model's unmeasured initial state (and a fitted trim) is re-fitted at each
+    perturbed point, so it counts as a nuisance parameter.
     """
-    y = cost.outputs(2, p)
+    y = cost.outputs(order, p)
     if y is None:
         return None
     sd = np.sqrt(np.mean((y - cost.measured) ** 2, axis=1))
     sd = np.where(sd > 0, sd, 1.0)
     cols = []
-    for k in range(3):
+    for k in range(p.size):
         step = 1e-6 * max(1.0, abs(p[k]))
         hi, lo = p.copy(), p.copy()
         hi[k] += step
         lo[k] -= step
-        yh, yl = cost.outputs(2, hi), cost.outputs(2, lo)
+        yh, yl = cost.outputs(order, hi), cost.outputs(order, lo)
         if yh is None or yl is None:
             return None
         cols.append((((yh - yl) / (2 * step)) / sd[:, None]).ravel())
@@ -490,7 +492,7 @@ def fit_second_order(cost: _Cost, starts: int = 3) -> ModelFit:
             f"{cost.log.path}: no stable second-order model reproduces this flight under the "
             "configured controller; check [controller] kp, kd, ki (signs: delta = -(kp e + kd q))"
         )
-    return _model_fit(cost, 2, x, J, ok, start_costs, f0, _stderr_second(cost, x))
+    return _model_fit(cost, 2, x, J, ok, start_costs, f0, _stderr(cost, 2, x))
 
 
 def _third_from_second(g0: Array, pe: float) -> Array:
@@ -514,7 +516,7 @@ def fit_third_order(cost: _Cost, second: ModelFit, starts: int = 3) -> ModelFit:
     x, J, ok, start_costs = _search(lambda p: cost(3, p), cands, True, 3000)
     if not math.isfinite(J):
         raise FitError(f"{cost.log.path}: the third-order search found no stable model")
-    return _model_fit(cost, 3, x, J, ok, start_costs, f0, None)
+    return _model_fit(cost, 3, x, J, ok, start_costs, f0, _stderr(cost, 3, x))
 
 
 def _model_fit(
@@ -564,17 +566,16 @@ class FitResult:
         g3 = t.model
         assert isinstance(g3, ThirdOrderModel)
         se = dict(zip(("A33", "A34", "B31"), s.stderr, strict=True)) if s.stderr else None
+        names3 = ("b1", "b0", "a2", "a1", "a0")
+        se3 = dict(zip(names3, t.stderr, strict=True)) if t.stderr else None
+        method = "Jacobian of channel-normalised residuals at the optimum; assumes white residuals"
         return {
             "second_order": {
                 **s.model.to_dict(),
                 "J": s.J,
                 "rms": s.rms_dict(),
                 "trim_deg": _trim_value(s),
-                "uncertainty": {
-                    "stderr": se,
-                    "method": "Jacobian of channel-normalised residuals at the optimum; "
-                    "assumes white residuals",
-                },
+                "uncertainty": {"stderr": se, "method": method},
                 "search": {
                     "nfev": s.nfev,
                     "converged": s.converged,
@@ -589,6 +590,7 @@ class FitResult:
                 "poles": [[float(z.real), float(z.imag)] for z in g3.poles()],
                 "zeros": [[float(z.real), float(z.imag)] for z in g3.zeros()],
                 "realization": self.realization.to_dict() if self.realization else None,
+                "uncertainty": {"stderr": se3, "method": method},
                 "search": {
                     "nfev": t.nfev,
                     "converged": t.converged,

@@ -158,3 +158,13 @@ def test_fin_trim_offset_is_estimated_when_asked():
     assert plain.second.trim_deg is None
     assert plain.second.J > 2 * r.second.J  # 4.07 vs 1.05 deg here
     assert r.to_dict()["third_order"]["trim_deg"] == pytest.approx(r.third.trim_deg[0])
+
+
+def test_third_order_standard_errors_cover_the_truth(nominal):
+    """The true coefficients lie within 4 standard errors of the fit (2.2 at most here): the
+    Jacobian errors are of the right size, if on the optimistic side (white residuals)."""
+    _, _, r = nominal
+    se = np.array(r.third.stderr)
+    truth = np.array([-1.35, -2.77, 2.30, 1.74, 0.35])
+    assert np.all(se > 0)
+    assert np.all(np.abs(np.array(r.third.params) - truth) < 4 * se)
