@@ -83,94 +83,39 @@ def _parse_gains(text: str) -> Any:
     return Gains(Kp=kp, Kd=kd)
 
 
-@app.command()
-@_friendly
-def design(
-    model: Annotated[
-        Path | None,
-        typer.Argument(help="Model JSON or fit report. Default: the newest reports/*.fit.json."),
-    ] = None,
-    f0: Annotated[float, typer.Option("--f0", help="Closed-loop natural frequency f0, Hz.")] = 0.5,
-    damping: Annotated[float, typer.Option("--damping", help="Closed-loop damping ratio D.")] = 1
-    / math.sqrt(2),
-    gains: Annotated[
-        str | None,
-        typer.Option("--gains", help="Also report margins of these gains: Kp,Kd (rad/rad, s)."),
-    ] = None,
-    safety: Annotated[
-        float, typer.Option("--safety", help="Factor >= 1 on gamma_p, gamma_d of (23).")
-    ] = 1.0,
-    out: Annotated[Path | None, typer.Option("--out", help="Write the JSON report here.")] = None,
-    as_json: Annotated[bool, typer.Option("--json", help="Print only the JSON report.")] = False,
-) -> None:
-    """Design nominal and robust PD pitch gains and report their margins on both models.
-
-    Example: auvid design sample_logs/vt475-nominal.model.json --f0 0.5 --gains=-5.22,-1.91
-    """
-    from auvid.design import design as run_design
-    from auvid.modelfile import load_model_file, newest_fit_report
-    from auvid.report.jsonio import envelope
-    from auvid.report.text import design_summary
-
-    given = _parse_gains(gains) if gains is not None else None
-    if model is None:
-        model = newest_fit_report()
-        typer.echo(f"using the newest fit report: {model}", err=True)
-    pair = load_model_file(model)
-    d = run_design(pair.second_order, pair.third_order, f0, damping, safety, given)
-    report = envelope("design", {"model": pair.to_dict(), **d.to_dict()})
-    _emit(report, out, as_json, design_summary(report))
-
-
-@analyze_app.command("identifiability")
-@_friendly
-def analyze_identifiability(
-    vehicle: Annotated[Path, typer.Argument(help="Vehicle parameter file (TOML, [vehicle]).")],
-    out: Annotated[Path | None, typer.Option("--out", help="Write the JSON report here.")] = None,
-    as_json: Annotated[bool, typer.Option("--json", help="Print only the JSON report.")] = False,
-) -> None:
-    """Rank of the Markov-parameter Jacobian (15) for outputs (q, theta) and (alpha, q, theta).
-
-    Example: auvid analyze identifiability configs/vt475-vehicle.toml
-    """
-    from auvid.analysis.identifiability import OUTPUTS, identifiability
-    from auvid.config import load_vehicle
-    from auvid.report.jsonio import envelope
-    from auvid.report.text import identifiability_summary
-
-    name, vp = load_vehicle(vehicle)
-    model = vp.model()
-    results = [identifiability(model, o).to_dict() for o in OUTPUTS]
-    report = envelope("identifiability", {"vehicle": name, "results": results})
-    _emit(report, out, as_json, identifiability_summary(results))
-
-
-@analyze_app.command("stability")
-@_friendly
-def analyze_stability(
-    vehicle: Annotated[Path, typer.Argument(help="Vehicle parameter file (TOML, [vehicle]).")],
-    out: Annotated[Path | None, typer.Option("--out", help="Write the JSON report here.")] = None,
-    as_json: Annotated[bool, typer.Option("--json", help="Print only the JSON report.")] = False,
-) -> None:
-    """Inherent stability (17): poles, critical a32 and critical speed V0, root locus in a32.
-
-    Example: auvid analyze stability configs/vt475-vehicle.toml --out reports/stability.json
-    """
-    from auvid.analysis.stability import stability_analysis
-    from auvid.config import load_vehicle
-    from auvid.report.jsonio import envelope
-    from auvid.report.text import stability_summary
-
-    name, vp = load_vehicle(vehicle)
-    s = stability_analysis(vp.model(), vp).to_dict()
-    report = envelope("stability", {"vehicle": name, "vehicle_parameters": vp.to_dict(), **s})
-    _emit(report, out, as_json, stability_summary(s))
-
-
 def _config_arg(config: Path | None) -> Any:
     from auvid.config import load_log_config
 
     return load_log_config(config) if config is not None else None
+
+
+@app.command()
+@_friendly
+def inspect(
+    log: Annotated[Path, typer.Argument(help="Flight log: MCAP (ROS 2 or JSON) or CSV.")],
+    config: Annotated[
+        Path | None, typer.Option("--config", help="Log config TOML (default: embedded in MCAP).")
+    ] = None,
+    salvage: Annotated[
+        bool, typer.Option("--salvage", help="Use the intact part of a damaged MCAP.")
+    ] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print only the JSON report.")] = False,
+) -> None:
+    """What is in a log and whether it is ready to fit: topics, rates, ranges, excitation.
+
+    Example: auvid inspect sample_logs/vt475-nominal.mcap
+    """
+    from auvid.logs import read_raw
+    from auvid.logs.condition import condition
+    from auvid.report.inspectreport import inspect_report, partial_inspect_report
+    from auvid.report.text import inspect_summary
+
+    raw, cfg, used = read_raw(log, _config_arg(config), salvage, partial=True)
+    if cfg is not None and not raw.missing:
+        report = inspect_report(condition(raw, cfg, used), cfg)
+    else:
+        report = partial_inspect_report(raw, cfg, used)
+    _emit(report, None, as_json, inspect_summary(report))
 
 
 @app.command()
@@ -235,105 +180,41 @@ def fit(
 
 @app.command()
 @_friendly
-def inspect(
-    log: Annotated[Path, typer.Argument(help="Flight log: MCAP (ROS 2 or JSON) or CSV.")],
-    config: Annotated[
-        Path | None, typer.Option("--config", help="Log config TOML (default: embedded in MCAP).")
+def design(
+    model: Annotated[
+        Path | None,
+        typer.Argument(help="Model JSON or fit report. Default: the newest reports/*.fit.json."),
     ] = None,
-    salvage: Annotated[
-        bool, typer.Option("--salvage", help="Use the intact part of a damaged MCAP.")
-    ] = False,
+    f0: Annotated[float, typer.Option("--f0", help="Closed-loop natural frequency f0, Hz.")] = 0.5,
+    damping: Annotated[float, typer.Option("--damping", help="Closed-loop damping ratio D.")] = 1
+    / math.sqrt(2),
+    gains: Annotated[
+        str | None,
+        typer.Option("--gains", help="Also report margins of these gains: Kp,Kd (rad/rad, s)."),
+    ] = None,
+    safety: Annotated[
+        float, typer.Option("--safety", help="Factor >= 1 on gamma_p, gamma_d of (23).")
+    ] = 1.0,
+    out: Annotated[Path | None, typer.Option("--out", help="Write the JSON report here.")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print only the JSON report.")] = False,
 ) -> None:
-    """What is in a log and whether it is ready to fit: topics, rates, ranges, excitation.
+    """Design nominal and robust PD pitch gains and report their margins on both models.
 
-    Example: auvid inspect sample_logs/vt475-nominal.mcap
+    Example: auvid design sample_logs/vt475-nominal.model.json --f0 0.5 --gains=-5.22,-1.91
     """
-    from auvid.logs import read_raw
-    from auvid.logs.condition import condition
-    from auvid.report.inspectreport import inspect_report, partial_inspect_report
-    from auvid.report.text import inspect_summary
+    from auvid.design import design as run_design
+    from auvid.modelfile import load_model_file, newest_fit_report
+    from auvid.report.jsonio import envelope
+    from auvid.report.text import design_summary
 
-    raw, cfg, used = read_raw(log, _config_arg(config), salvage, partial=True)
-    if cfg is not None and not raw.missing:
-        report = inspect_report(condition(raw, cfg, used), cfg)
-    else:
-        report = partial_inspect_report(raw, cfg, used)
-    _emit(report, None, as_json, inspect_summary(report))
-
-
-@app.command()
-@_friendly
-def simulate(
-    model: Annotated[Path, typer.Argument(help="Model JSON or fit report.")],
-    out: Annotated[Path, typer.Option("--out", help="Log to write: .mcap or .csv.")],
-    order: Annotated[int, typer.Option("--order", help="Fly the 2nd or 3rd order model.")] = 3,
-    kp: Annotated[float, typer.Option("--kp", help="Controller kp, rad/rad.")] = -2.0,
-    kd: Annotated[float, typer.Option("--kd", help="Controller kd, s.")] = -1.0,
-    ki: Annotated[float, typer.Option("--ki", help="Controller ki, 1/s.")] = 0.0,
-    fin_limit: Annotated[
-        float | None, typer.Option("--fin-limit", help="Fin saturation, deg (none: no limit).")
-    ] = None,
-    profile: Annotated[
-        str, typer.Option("--profile", help="steps, doublet, 3211, chirp or multisine.")
-    ] = "steps",
-    amplitude: Annotated[float, typer.Option("--amplitude", help="theta_r amplitude, deg.")] = 10.0,
-    period: Annotated[float, typer.Option("--period", help="Profile period, s.")] = 15.0,
-    duration: Annotated[float, typer.Option("--duration", help="Log length, s.")] = 180.0,
-    rate: Annotated[float, typer.Option("--rate", help="Sample rate, Hz.")] = 50.0,
-    noise: Annotated[
-        str, typer.Option("--noise", help="Noise SD of theta (deg), q (deg/s), delta (deg).")
-    ] = "0.2,0.5,0.3",
-    encoding: Annotated[
-        str, typer.Option("--encoding", help="MCAP messages: ros2 (Imu, Float64) or json.")
-    ] = "ros2",
-    trim: Annotated[
-        float, typer.Option("--trim", help="Constant fin offset the plant sees, deg.")
-    ] = 0.0,
-    seed: Annotated[int, typer.Option("--seed", help="Random seed (deterministic).")] = 0,
-) -> None:
-    """Make a flight log from a model, a PD/PID controller and a commanded-pitch profile.
-
-    Example: auvid simulate sample_logs/vt475-nominal.model.json --out /tmp/sim.mcap --seed 1
-    """
-    from auvid.errors import AuvidError
-    from auvid.logs.writers import write_log
-    from auvid.modelfile import load_model_file
-    from auvid.simulate import Controller
-    from auvid.synth import synthesize
-
+    given = _parse_gains(gains) if gains is not None else None
+    if model is None:
+        model = newest_fit_report()
+        typer.echo(f"using the newest fit report: {model}", err=True)
     pair = load_model_file(model)
-    plant = pair.third_order if order == 3 else pair.second_order
-    if plant is None or order not in (2, 3):
-        raise AuvidError(f"--order {order}: {model} has no such model; use --order 2 or 3")
-    try:
-        sd = tuple(math.radians(float(x)) for x in noise.split(","))
-    except ValueError:
-        sd = ()
-    if len(sd) != 3 or min(sd) < 0:
-        raise AuvidError(f"--noise {noise!r}: give three SDs theta,q,delta, e.g. 0.2,0.5,0.3")
-    if fin_limit is not None and not fin_limit > 0:
-        raise AuvidError(f"--fin-limit {fin_limit}: the fin limit must be > 0 deg")
-    ctl = Controller(
-        kp=kp, kd=kd, ki=ki, fin_limit_rad=None if fin_limit is None else math.radians(fin_limit)
-    )
-    log = synthesize(
-        plant,
-        ctl,
-        kind=profile,
-        amplitude_rad=math.radians(amplitude),
-        period_s=period,
-        duration_s=duration,
-        rate_hz=rate,
-        noise_rad=sd,
-        trim_rad=math.radians(trim),
-        seed=seed,
-    )
-    controller: dict[str, Any] = {"kp": kp, "kd": kd, "ki": ki}
-    if fin_limit is not None:
-        controller["fin_limit_deg"] = fin_limit
-    path = write_log(out, log, out.stem, controller, encoding, seed)
-    typer.echo(f"wrote {path} ({log.t.size} samples at {rate:g} Hz, profile {profile})")
+    d = run_design(pair.second_order, pair.third_order, f0, damping, safety, given)
+    report = envelope("design", {"model": pair.to_dict(), **d.to_dict()})
+    _emit(report, out, as_json, design_summary(report))
 
 
 @app.command()
@@ -447,6 +328,125 @@ def report(
     out = html if html is not None else report_file.with_suffix(".html")
     write_text_atomic(out, page)
     typer.echo(f"wrote {out} ({len(page) // 1024} KiB)")
+
+
+@app.command()
+@_friendly
+def simulate(
+    model: Annotated[Path, typer.Argument(help="Model JSON or fit report.")],
+    out: Annotated[Path, typer.Option("--out", help="Log to write: .mcap or .csv.")],
+    order: Annotated[int, typer.Option("--order", help="Fly the 2nd or 3rd order model.")] = 3,
+    kp: Annotated[float, typer.Option("--kp", help="Controller kp, rad/rad.")] = -2.0,
+    kd: Annotated[float, typer.Option("--kd", help="Controller kd, s.")] = -1.0,
+    ki: Annotated[float, typer.Option("--ki", help="Controller ki, 1/s.")] = 0.0,
+    fin_limit: Annotated[
+        float | None, typer.Option("--fin-limit", help="Fin saturation, deg (none: no limit).")
+    ] = None,
+    profile: Annotated[
+        str, typer.Option("--profile", help="steps, doublet, 3211, chirp or multisine.")
+    ] = "steps",
+    amplitude: Annotated[float, typer.Option("--amplitude", help="theta_r amplitude, deg.")] = 10.0,
+    period: Annotated[float, typer.Option("--period", help="Profile period, s.")] = 15.0,
+    duration: Annotated[float, typer.Option("--duration", help="Log length, s.")] = 180.0,
+    rate: Annotated[float, typer.Option("--rate", help="Sample rate, Hz.")] = 50.0,
+    noise: Annotated[
+        str, typer.Option("--noise", help="Noise SD of theta (deg), q (deg/s), delta (deg).")
+    ] = "0.2,0.5,0.3",
+    encoding: Annotated[
+        str, typer.Option("--encoding", help="MCAP messages: ros2 (Imu, Float64) or json.")
+    ] = "ros2",
+    trim: Annotated[
+        float, typer.Option("--trim", help="Constant fin offset the plant sees, deg.")
+    ] = 0.0,
+    seed: Annotated[int, typer.Option("--seed", help="Random seed (deterministic).")] = 0,
+) -> None:
+    """Make a flight log from a model, a PD/PID controller and a commanded-pitch profile.
+
+    Example: auvid simulate sample_logs/vt475-nominal.model.json --out /tmp/sim.mcap --seed 1
+    """
+    from auvid.errors import AuvidError
+    from auvid.logs.writers import write_log
+    from auvid.modelfile import load_model_file
+    from auvid.simulate import Controller
+    from auvid.synth import synthesize
+
+    pair = load_model_file(model)
+    plant = pair.third_order if order == 3 else pair.second_order
+    if plant is None or order not in (2, 3):
+        raise AuvidError(f"--order {order}: {model} has no such model; use --order 2 or 3")
+    try:
+        sd = tuple(math.radians(float(x)) for x in noise.split(","))
+    except ValueError:
+        sd = ()
+    if len(sd) != 3 or min(sd) < 0:
+        raise AuvidError(f"--noise {noise!r}: give three SDs theta,q,delta, e.g. 0.2,0.5,0.3")
+    if fin_limit is not None and not fin_limit > 0:
+        raise AuvidError(f"--fin-limit {fin_limit}: the fin limit must be > 0 deg")
+    ctl = Controller(
+        kp=kp, kd=kd, ki=ki, fin_limit_rad=None if fin_limit is None else math.radians(fin_limit)
+    )
+    log = synthesize(
+        plant,
+        ctl,
+        kind=profile,
+        amplitude_rad=math.radians(amplitude),
+        period_s=period,
+        duration_s=duration,
+        rate_hz=rate,
+        noise_rad=sd,
+        trim_rad=math.radians(trim),
+        seed=seed,
+    )
+    controller: dict[str, Any] = {"kp": kp, "kd": kd, "ki": ki}
+    if fin_limit is not None:
+        controller["fin_limit_deg"] = fin_limit
+    path = write_log(out, log, out.stem, controller, encoding, seed)
+    typer.echo(f"wrote {path} ({log.t.size} samples at {rate:g} Hz, profile {profile})")
+
+
+@analyze_app.command("identifiability")
+@_friendly
+def analyze_identifiability(
+    vehicle: Annotated[Path, typer.Argument(help="Vehicle parameter file (TOML, [vehicle]).")],
+    out: Annotated[Path | None, typer.Option("--out", help="Write the JSON report here.")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print only the JSON report.")] = False,
+) -> None:
+    """Rank of the Markov-parameter Jacobian (15) for outputs (q, theta) and (alpha, q, theta).
+
+    Example: auvid analyze identifiability configs/vt475-vehicle.toml
+    """
+    from auvid.analysis.identifiability import OUTPUTS, identifiability
+    from auvid.config import load_vehicle
+    from auvid.report.jsonio import envelope
+    from auvid.report.text import identifiability_summary
+
+    name, vp = load_vehicle(vehicle)
+    model = vp.model()
+    results = [identifiability(model, o).to_dict() for o in OUTPUTS]
+    report = envelope("identifiability", {"vehicle": name, "results": results})
+    _emit(report, out, as_json, identifiability_summary(results))
+
+
+@analyze_app.command("stability")
+@_friendly
+def analyze_stability(
+    vehicle: Annotated[Path, typer.Argument(help="Vehicle parameter file (TOML, [vehicle]).")],
+    out: Annotated[Path | None, typer.Option("--out", help="Write the JSON report here.")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print only the JSON report.")] = False,
+) -> None:
+    """Inherent stability (17): poles, critical a32 and critical speed V0, root locus in a32.
+
+    Example: auvid analyze stability configs/vt475-vehicle.toml --out reports/stability.json
+    """
+    from auvid.analysis.stability import stability_analysis
+    from auvid.config import load_vehicle
+    from auvid.report.jsonio import envelope
+    from auvid.report.text import stability_summary
+
+    name, vp = load_vehicle(vehicle)
+    s = stability_analysis(vp.model(), vp).to_dict()
+    report = envelope("stability", {"vehicle": name, "vehicle_parameters": vp.to_dict(), **s})
+    _emit(report, out, as_json, stability_summary(s))
 
 
 @app.callback(invoke_without_command=True)
