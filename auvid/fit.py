@@ -12,7 +12,9 @@ the five canonical third-order coefficients, from several starts. Open-loop logs
 Thresholds of the verdict (documented in the README too):
   * ``REL_DELTA_SUFFICES``: Delta(G0, G3) / ||G0|| at or below it -> second order suffices;
   * ``REL_DJ_NEGLIGIBLE``: (J2 - J3) / J2 below it -> the log cannot tell the models apart;
-  * ``CANCELLATION``: |zero - nearest pole| / |pole| below it -> G3 has a near cancellation.
+  * ``CANCELLATION``: |zero - nearest pole| / |pole| below it -> G3 has a near cancellation;
+  * ``POOR_FIT``: a signal whose RMS error exceeds half its RMS is flagged (a wrong sign or
+    unit in the config is the usual cause).
 """
 
 from __future__ import annotations
@@ -60,6 +62,7 @@ DEG = 180.0 / math.pi
 REL_DELTA_SUFFICES = 0.25
 REL_DJ_NEGLIGIBLE = 0.02
 CANCELLATION = 0.1
+POOR_FIT = 0.5
 MIN_DURATION_S = 10.0
 
 
@@ -603,6 +606,7 @@ class FitResult:
             "flags": list(self.flags),
             "validation": self.validation,
             "tau_s": self.tau_s,
+            "explained": self.extras.get("explained"),
         }
 
 
@@ -611,6 +615,17 @@ def _trim_value(m: ModelFit) -> float | list[float] | None:
     if m.trim_deg is None:
         return None
     return m.trim_deg[0] if len(m.trim_deg) == 1 else list(m.trim_deg)
+
+
+def _explained(cost: _Cost, fit: ModelFit) -> dict[str, float]:
+    """Per signal, 1 - RMS error / RMS of the signal about its mean: the share of the logged
+    motion the model reproduces (1 is perfect, 0 no better than a constant)."""
+    names = ("theta", "q", "delta")
+    out = {}
+    for i, err in enumerate(fit.rms):
+        sig = float(np.std(cost.measured[i])) * DEG
+        out[names[i]] = float(1.0 - err / sig) if sig > 0 else 0.0
+    return out
 
 
 def _verdict(J2: float, J3: float, l2: L2Distance) -> str:
@@ -715,6 +730,14 @@ def fit_logs(
         flags.append("a Nelder-Mead search stopped at its evaluation limit")
     if not g3.is_stable():
         flags.append("identified third-order model is unstable")
+    quality = _explained(cost, third)
+    poor = [k for k, v in quality.items() if v < POOR_FIT]
+    if poor:
+        flags.append(
+            f"the third-order model explains little of {', '.join(poor)} (under "
+            f"{100 * POOR_FIT:.0f} % of its RMS): check the controller's gains, their signs and "
+            "units in [controller], and the signals' units and signs in [signals]"
+        )
     l2 = l2_report(g0, g3)
     validation = None
     if validate > 0:
@@ -747,4 +770,5 @@ def fit_logs(
         validation=validation,
         tau_s=tau_s,
         fit_s=fit_s,
+        extras={"explained": quality},
     )

@@ -168,3 +168,15 @@ def test_third_order_standard_errors_cover_the_truth(nominal):
     truth = np.array([-1.35, -2.77, 2.30, 1.74, 0.35])
     assert np.all(se > 0)
     assert np.all(np.abs(np.array(r.third.params) - truth) < 4 * se)
+
+
+def test_wrong_controller_signs_are_flagged(nominal):
+    """Flip the flying controller's signs: no model explains the logged fin, and the report
+    says where to look instead of handing out confident gains silently."""
+    from dataclasses import replace
+
+    log, ctl, r = nominal
+    assert min(r.extras["explained"].values()) > 0.7 and not r.flags
+    wrong = fit_log(log, replace(ctl, kp=-ctl.kp, kd=-ctl.kd))
+    assert wrong.extras["explained"]["delta"] < 0.5
+    assert any("[controller]" in f for f in wrong.flags)
