@@ -232,6 +232,9 @@ def fit_summary(r: dict[str, Any]) -> Group:
             f"Delta = {_f(l2['delta'], '.4f')}"
         )
     )
+    if r.get("explained"):
+        share = ", ".join(f"{k} {100 * v:.0f} %" for k, v in r["explained"].items())
+        parts.append(Text(f"motion explained by the third-order model: {share}"))
     parts.append(Text(f"verdict: {r['verdict']}", style="bold"))
     for fl in r["flags"]:
         parts.append(Text(f"flag: {fl}", style="yellow"))
