@@ -36,6 +36,18 @@ app.add_typer(analyze_app, name="analyze")
 
 F = TypeVar("F", bound=Callable[..., Any])
 
+# Options several commands share.
+LogArg = Annotated[Path, typer.Argument(help="Flight log: MCAP (ROS 2, JSON, protobuf) or CSV.")]
+ConfigOpt = Annotated[
+    Path | None, typer.Option("--config", help="Log config TOML (default: embedded in MCAP).")
+]
+SalvageOpt = Annotated[
+    bool, typer.Option("--salvage", help="Use the intact part of a damaged MCAP.")
+]
+JsonOpt = Annotated[bool, typer.Option("--json", help="Print only the JSON report.")]
+OutOpt = Annotated[Path | None, typer.Option("--out", help="Write the JSON report here.")]
+VehicleArg = Annotated[Path, typer.Argument(help="Vehicle parameter file (TOML, [vehicle]).")]
+
 
 def _friendly(fn: F) -> F:
     """Turn an AuvidError into ``auvid: error: ...`` and exit code 2."""
@@ -92,14 +104,10 @@ def _config_arg(config: Path | None) -> Any:
 @app.command()
 @_friendly
 def inspect(
-    log: Annotated[Path, typer.Argument(help="Flight log: MCAP (ROS 2 or JSON) or CSV.")],
-    config: Annotated[
-        Path | None, typer.Option("--config", help="Log config TOML (default: embedded in MCAP).")
-    ] = None,
-    salvage: Annotated[
-        bool, typer.Option("--salvage", help="Use the intact part of a damaged MCAP.")
-    ] = False,
-    as_json: Annotated[bool, typer.Option("--json", help="Print only the JSON report.")] = False,
+    log: LogArg,
+    config: ConfigOpt = None,
+    salvage: SalvageOpt = False,
+    as_json: JsonOpt = False,
 ) -> None:
     """What is in a log and whether it is ready to fit: topics, rates, ranges, excitation.
 
@@ -121,10 +129,8 @@ def inspect(
 @app.command()
 @_friendly
 def fit(
-    log: Annotated[Path, typer.Argument(help="Flight log: MCAP (ROS 2 or JSON) or CSV.")],
-    config: Annotated[
-        Path | None, typer.Option("--config", help="Log config TOML (default: embedded in MCAP).")
-    ] = None,
+    log: LogArg,
+    config: ConfigOpt = None,
     out: Annotated[
         Path | None, typer.Option("--out", help="JSON report (default reports/<stem>.fit.json).")
     ] = None,
@@ -132,10 +138,8 @@ def fit(
     validate: Annotated[
         float | None, typer.Option("--validate", help="Hold out this final fraction, e.g. 0.3.")
     ] = None,
-    salvage: Annotated[
-        bool, typer.Option("--salvage", help="Use the intact part of a damaged MCAP.")
-    ] = False,
-    as_json: Annotated[bool, typer.Option("--json", help="Print only the JSON report.")] = False,
+    salvage: SalvageOpt = False,
+    as_json: JsonOpt = False,
 ) -> None:
     """Identify second- and third-order pitch models by closed-loop simulation (J of (32)).
 
@@ -195,8 +199,8 @@ def design(
     safety: Annotated[
         float, typer.Option("--safety", help="Factor >= 1 on gamma_p, gamma_d of (23).")
     ] = 1.0,
-    out: Annotated[Path | None, typer.Option("--out", help="Write the JSON report here.")] = None,
-    as_json: Annotated[bool, typer.Option("--json", help="Print only the JSON report.")] = False,
+    out: OutOpt = None,
+    as_json: JsonOpt = False,
 ) -> None:
     """Design nominal and robust PD pitch gains and report their margins on both models.
 
@@ -407,9 +411,9 @@ def simulate(
 @analyze_app.command("identifiability")
 @_friendly
 def analyze_identifiability(
-    vehicle: Annotated[Path, typer.Argument(help="Vehicle parameter file (TOML, [vehicle]).")],
-    out: Annotated[Path | None, typer.Option("--out", help="Write the JSON report here.")] = None,
-    as_json: Annotated[bool, typer.Option("--json", help="Print only the JSON report.")] = False,
+    vehicle: VehicleArg,
+    out: OutOpt = None,
+    as_json: JsonOpt = False,
 ) -> None:
     """Rank of the Markov-parameter Jacobian (15) for outputs (q, theta) and (alpha, q, theta).
 
@@ -430,9 +434,9 @@ def analyze_identifiability(
 @analyze_app.command("stability")
 @_friendly
 def analyze_stability(
-    vehicle: Annotated[Path, typer.Argument(help="Vehicle parameter file (TOML, [vehicle]).")],
-    out: Annotated[Path | None, typer.Option("--out", help="Write the JSON report here.")] = None,
-    as_json: Annotated[bool, typer.Option("--json", help="Print only the JSON report.")] = False,
+    vehicle: VehicleArg,
+    out: OutOpt = None,
+    as_json: JsonOpt = False,
 ) -> None:
     """Inherent stability (17): poles, critical a32 and critical speed V0, root locus in a32.
 
