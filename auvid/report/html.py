@@ -121,6 +121,14 @@ def _fit_section(r: dict[str, Any]) -> str:
         f"<p>L2 (40): ||G0|| = {_f(l2['G0'])}, ||G3|| = {_f(l2['G3'])}, "
         f"Delta(G0, G3) = {_f(l2['delta'], '.4f')}</p>"
     )
+    if r.get("explained"):
+        share = ", ".join(f"{k} {100 * v:.0f} %" for k, v in r["explained"].items())
+        parts.append(f"<p>Motion explained by the third-order model: {share}.</p>")
+    if s.get("trim_deg") is not None:
+        parts.append(
+            f"<p>Fin trim offset: {s['trim_deg']} deg (second order), "
+            f"{t['trim_deg']} deg (third order).</p>"
+        )
     parts.append(f"<p><b>Verdict:</b> {escape(r['verdict'])}</p>")
     for fl in r.get("flags", []):
         parts.append(f'<p class="bad">flag: {escape(fl)}</p>')
