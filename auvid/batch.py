@@ -415,6 +415,7 @@ def summary_rows(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
                     row[f"fa_hz_{tag}"] = mm.get("actuator_bandwidth_hz")
             row["flown"] = r["flown"]
             row["verdict"] = f["verdict"]
+            row["flags"] = "; ".join(f.get("flags", []))
         row["gates"] = "; ".join(
             f"{g['gate']} {'pass' if g['passed'] else 'FAIL'} ({g['value']} vs {g['limit']})"
             for g in r["gates"]
@@ -464,6 +465,7 @@ def _markdown(results: list[dict[str, Any]], manifest: Manifest) -> str:
     for r in results:
         if r["ok"]:
             lines.append(f"- **{r['name']}**: {r['fit']['verdict']}")
+            lines += [f"  - flag: {flag}" for flag in r["fit"].get("flags", [])]
     return "\n".join(lines) + "\n"
 
 
