@@ -8,7 +8,6 @@ exercise the same generator. The closed loop is simulated noise-free by
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -18,7 +17,7 @@ from auvid.logs.flightlog import FlightLog
 from auvid.models import SecondOrderModel, ThirdOrderModel
 from auvid.simulate import Controller, closed_loop, sampled_loop, simulate, trim_input
 
-__all__ = ["PROFILES", "profile", "SyntheticLog", "synthesize"]
+__all__ = ["PROFILES", "profile", "synthesize"]
 
 Array = NDArray[np.float64]
 PROFILES = ("steps", "doublet", "3211", "chirp", "multisine")
@@ -58,33 +57,6 @@ def profile(
     raise AuvidError(f"profile {kind!r}: use one of {', '.join(PROFILES)}")
 
 
-@dataclass(frozen=True)
-class SyntheticLog:
-    """A simulated flight, rad and rad/s, on a uniform grid."""
-
-    t: Array
-    theta: Array
-    q: Array
-    delta: Array
-    theta_r: Array
-    rate_hz: float
-
-    def flight_log(self, name: str = "simulated") -> FlightLog:
-        """The same flight as a conditioned FlightLog, as a reader would return it."""
-        return FlightLog(
-            name,
-            "simulated",
-            self.t,
-            self.theta,
-            self.q,
-            self.delta,
-            self.theta_r,
-            self.rate_hz,
-            name,
-            "simulated",
-        )
-
-
 def synthesize(
     model: SecondOrderModel | ThirdOrderModel,
     controller: Controller,
@@ -102,8 +74,10 @@ def synthesize(
     theta0_rad: float = math.radians(3.0),
     trim_rad: float = 0.0,
     seed: int = 0,
-) -> SyntheticLog:
+) -> FlightLog:
     """Fly ``model`` under ``controller`` through a theta_r profile; noise on theta, q, delta.
+
+    Returns the flight as a FlightLog (rad, rad/s on a uniform grid), as a reader would.
 
     The vehicle starts off trim (theta0) and at rest otherwise. ``noise_rad`` are the standard
     deviations of white measurement noise on theta (rad), q (rad/s) and delta (rad).
@@ -133,4 +107,7 @@ def synthesize(
         y = y + trim_rad * loop.step_extra(n)
     sd = np.asarray(noise_rad, dtype=float)
     noisy = y + sd[:, None] * rng.standard_normal(y.shape)
-    return SyntheticLog(t, noisy[0], noisy[1], noisy[2], theta_r, rate_hz)
+    name = f"simulated-{kind}-seed{seed}"
+    return FlightLog(
+        name, "simulated", t, noisy[0], noisy[1], noisy[2], theta_r, rate_hz, name, "simulated"
+    )

@@ -131,7 +131,7 @@ def main() -> None:
     print("scaling with log length (auvid fit, per-evaluation cost and whole fit):")
     for mult in (1, 4, 16):
         s = synthesize(g3, pd, duration_s=180.0 * mult, seed=1)
-        fl = s.flight_log("bench")
+        fl = s
         ev = per_eval(CostFunction(fl, pd), 3, p3, 100)
         base = base or ev
         r, t = min((fit_with(CostFunction, fl, pd) for _ in range(2)), key=lambda rt: rt[1])

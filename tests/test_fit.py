@@ -129,7 +129,7 @@ def test_fin_saturation_is_simulated_when_configured(tmp_path):
 
     ctl = Controller(kp=-2.0, kd=-1.0, fin_limit_rad=math.radians(6.0))
     s = synthesize(TRUE_G3, ctl, duration_s=120.0, seed=4)
-    log = s.flight_log("sat")
+    log = s
     assert np.mean(np.abs(np.degrees(s.delta)) > 5.5) > 0.03  # it saturates
     r = fit_log(log, ctl)
     j_true = CostFunction(log, ctl)(3, np.array([-1.35, -2.77, 2.30, 1.74, 0.35]))
@@ -149,7 +149,7 @@ def test_fin_trim_offset_is_estimated_when_asked():
     from auvid.synth import synthesize
 
     ctl = Controller(kp=-1.0, kd=-0.5)
-    log = synthesize(TRUE_G3, ctl, trim_rad=math.radians(2.0), seed=6).flight_log("trim")
+    log = synthesize(TRUE_G3, ctl, trim_rad=math.radians(2.0), seed=6)
     r = fit_log(log, ctl, estimate_trim=True)
     assert r.third.trim_deg[0] == pytest.approx(2.0, abs=0.05)
     assert r.second.trim_deg[0] == pytest.approx(2.0, abs=0.05)

@@ -15,7 +15,7 @@ import numpy as np
 
 from auvid.errors import AuvidError
 from auvid.files import write_atomic, write_bytes_atomic
-from auvid.synth import SyntheticLog
+from auvid.logs.flightlog import FlightLog
 
 __all__ = [
     "write_csv",
@@ -112,7 +112,7 @@ def json_config(name: str, controller: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def write_csv(path: Path, log: SyntheticLog) -> Path:
+def write_csv(path: Path, log: FlightLog) -> Path:
     d = math.degrees
     lines = ["t,theta,q,delta,theta_r"]
     for k in range(log.t.size):
@@ -124,7 +124,7 @@ def write_csv(path: Path, log: SyntheticLog) -> Path:
     return write_bytes_atomic(path, data)
 
 
-def _log_times(log: SyntheticLog, jitter_s: float, seed: int) -> np.ndarray:
+def _log_times(log: FlightLog, jitter_s: float, seed: int) -> np.ndarray:
     rng = np.random.default_rng(seed + 7919)
     t = log.t + rng.uniform(-jitter_s, jitter_s, log.t.size) if jitter_s > 0 else log.t
     ns = T0_NS + np.round(t * 1e9).astype(np.int64)
@@ -134,7 +134,7 @@ def _log_times(log: SyntheticLog, jitter_s: float, seed: int) -> np.ndarray:
 
 
 def write_mcap_ros2(
-    path: Path, log: SyntheticLog, config: dict[str, Any], jitter_s: float = 0.002, seed: int = 0
+    path: Path, log: FlightLog, config: dict[str, Any], jitter_s: float = 0.002, seed: int = 0
 ) -> Path:
     """sensor_msgs/msg/Imu on /imu/data, std_msgs/msg/Float64 on /fin/elevator and
     /guidance/pitch_ref; IMU stamps jittered by up to ``jitter_s``."""
@@ -175,7 +175,7 @@ def write_mcap_ros2(
     return write_atomic(path, write)
 
 
-def write_mcap_json(path: Path, log: SyntheticLog, config: dict[str, Any]) -> Path:
+def write_mcap_json(path: Path, log: FlightLog, config: dict[str, Any]) -> Path:
     """One JSON topic /pitch_axis with theta_deg, q_dps, fin_deg (an array) and theta_ref_deg."""
     from mcap.writer import Writer
 
@@ -223,7 +223,7 @@ def write_mcap_json(path: Path, log: SyntheticLog, config: dict[str, Any]) -> Pa
 
 def write_log(
     path: Path,
-    log: SyntheticLog,
+    log: FlightLog,
     name: str,
     controller: dict[str, Any],
     encoding: str = "ros2",
