@@ -31,9 +31,16 @@ from numpy.typing import NDArray
 
 from auvid.analysis.error_model import ErrorModel, Realization, error_model, realization
 from auvid.analysis.l2 import L2Distance, l2_report
-from auvid.errors import FitError
+from auvid.config import ControllerConfig
+from auvid.errors import FitError, ModelError
 from auvid.logs.flightlog import FlightLog
-from auvid.models import SecondOrderModel, StateSpaceMatrices, ThirdOrderModel
+from auvid.models import (
+    SecondOrderModel,
+    StateSpaceMatrices,
+    ThirdOrderModel,
+    second_order_matrices,
+    third_order_matrices,
+)
 from auvid.simulate import (
     Controller,
     closed_loop,
@@ -66,27 +73,12 @@ POOR_FIT = 0.5
 MIN_DURATION_S = 10.0
 
 
-def _ss_second(p: Array) -> StateSpaceMatrices:
-    A33, A34, B31 = p
-    return StateSpaceMatrices(
-        A=np.array([[A33, A34], [1.0, 0.0]]),
-        B=np.array([[B31], [0.0]]),
-        C=np.eye(2),
-        D=np.zeros((2, 1)),
-    )
+def _matrices(order: int, p: Array) -> StateSpaceMatrices:
+    """The candidate's state space: p = [A33, A34, B31] or [b1, b0, a2, a1, a0]."""
+    return second_order_matrices(*p) if order == 2 else third_order_matrices(*p)
 
 
-def _ss_third(p: Array) -> StateSpaceMatrices:
-    b1, b0, a2, a1, a0 = p
-    return StateSpaceMatrices(
-        A=np.array([[-a2, -a1, -a0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]),
-        B=np.array([[b0 - a2 * b1], [b1], [0.0]]),
-        C=np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]),
-        D=np.zeros((2, 1)),
-    )
-
-
-def controller_from_config(ctl: Any) -> Controller:
+def controller_from_config(ctl: ControllerConfig) -> Controller:
     """A :class:`Controller` from ``[controller]`` of a log config."""
     lim = ctl.fin_limit_deg
     return Controller(
@@ -95,16 +87,14 @@ def controller_from_config(ctl: Any) -> Controller:
         ki=ctl.ki,
         closed_loop=ctl.closed_loop,
         fin_limit_rad=None if lim is None else math.radians(lim),
-        anti_windup=getattr(ctl, "anti_windup", False),
+        anti_windup=ctl.anti_windup,
     )
 
 
-def _local_fit(t: Array, y: Array, span_s: float) -> tuple[float, float]:
-    """Value and slope at t[0] of a quadratic fitted over the first ``span_s`` seconds."""
+def _local_fit(t: Array, y: Array, span_s: float) -> float:
+    """Value at t[0] of a quadratic fitted over the first ``span_s`` seconds (filters noise)."""
     m = max(5, int(np.searchsorted(t, t[0] + span_s)))
-    tt = t[:m] - t[0]
-    c = np.polyfit(tt, y[:m], 2)
-    return float(c[2]), float(c[1])
+    return float(np.polyfit(t[:m] - t[0], y[:m], 2)[2])
 
 
 class _Cost:
@@ -171,10 +161,10 @@ class CostFunction(_Cost):
         rows = [log.theta[:n], log.q[:n]] + ([log.delta[:n]] if controller.closed_loop else [])
         self.measured = np.array(rows)
         self.weights = np.array([1.0, tau_s, 1.0][: len(rows)]) * DEG
-        self.w2 = (self.weights / DEG) ** 2  # least-squares weights of the unmeasured state
-        self.theta0, _ = _local_fit(log.t, log.theta, 0.3)
-        self.q0, _ = _local_fit(log.t, log.q, 0.3)
-        self.delta0, _ = _local_fit(log.t, log.delta, 0.3)
+        self.w2 = (self.weights / DEG) ** 2  # weights of the least-squares coefficients
+        self.theta0 = _local_fit(log.t, log.theta, 0.3)
+        self.q0 = _local_fit(log.t, log.q, 0.3)
+        self.delta0 = _local_fit(log.t, log.delta, 0.3)
         self.nfev = 0
 
     def x0(self, order: int, p: Array) -> Array:
@@ -194,7 +184,7 @@ class CostFunction(_Cost):
         candidate: the third-order model's unmeasured initial state (its free response phi,
         first samples only) and, with ``estimate_trim``, a constant fin offset (the step
         response psi). outputs = base + sum(coef * regressor). None if unusable."""
-        ss = _ss_second(p) if order == 2 else _ss_third(p)
+        ss = _matrices(order, p)
         x0 = self.x0(order, p)
         extra = trim_input(ss, self.ctl) if self.estimate_trim else None
         loop = sampled_loop(closed_loop(ss, self.ctl), self.h, extra)
@@ -243,7 +233,7 @@ class CostFunction(_Cost):
                 y[:, : R.shape[1]] += c * R
         if self.ctl.closed_loop and self.ctl.fin_limit_rad is not None:
             if y is None or np.max(np.abs(y[2])) > self.ctl.fin_limit_rad:
-                ss = _ss_second(p) if order == 2 else _ss_third(p)
+                ss = _matrices(order, p)
                 x_init = lin.x0 if lin is not None else self.x0(order, p)
                 y = simulate_saturated(ss, self.ctl, self.u, x_init, self.h)
         if y is None or not np.all(np.isfinite(y)):
@@ -298,6 +288,16 @@ class JointCost(_Cost):
                 return None
             out += t
         return out
+
+    def sse(self, order: int, p: Array) -> Array | None:
+        """Squared errors add up over the logs (each log's in closed form where it can)."""
+        total = np.zeros(self.measured.shape[0])
+        for c in self.costs:
+            e = c.sse(order, p)
+            if e is None:
+                return None
+            total += e
+        return total
 
     def outputs(self, order: int, p: Array) -> Array | None:
         ys = []
@@ -370,8 +370,8 @@ def _nm(
 def _search(
     f: Callable[[Array], float], starts: list[Array], adaptive: bool, maxfev: int
 ) -> tuple[Array, float, bool, tuple[float, ...]]:
-    """Every start is explored coarsely; the best is polished, restarting Nelder-Mead from its
-    own optimum until a restart no longer improves (a simplex can stall on a ridge)."""
+    """Every start is explored coarsely; the best is polished, then probed along every axis
+    (a simplex can stall on a ridge), an improvement there restarting Nelder-Mead from it."""
     coarse = []
     for x0 in starts:
         x0 = np.asarray(x0, float)
@@ -562,7 +562,7 @@ class FitResult:
     validation: dict[str, Any] | None
     tau_s: float
     fit_s: float
-    extras: dict[str, Any] = field(default_factory=dict)
+    explained: dict[str, float] = field(default_factory=dict)  # share of each signal's motion
 
     def to_dict(self) -> dict[str, Any]:
         s, t = self.second, self.third
@@ -606,7 +606,7 @@ class FitResult:
             "flags": list(self.flags),
             "validation": self.validation,
             "tau_s": self.tau_s,
-            "explained": self.extras.get("explained"),
+            "explained": self.explained,
         }
 
 
@@ -715,7 +715,7 @@ def fit_logs(
     try:
         em = error_model(g3, g0)
         real = realization(em, 1.0)
-    except Exception:
+    except ModelError:  # b1 = 0: G3 has no finite zero
         em, real = None, None
         flags.append("third-order model has no finite zero: no error model")
     poles, zeros = g3.poles(), g3.zeros()
@@ -770,5 +770,5 @@ def fit_logs(
         validation=validation,
         tau_s=tau_s,
         fit_s=fit_s,
-        extras={"explained": quality},
+        explained=quality,
     )

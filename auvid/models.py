@@ -26,6 +26,8 @@ if TYPE_CHECKING:
     import control
 
 __all__ = [
+    "second_order_matrices",
+    "third_order_matrices",
     "SecondOrderModel",
     "ThirdOrderModel",
     "PhysicalModel",
@@ -64,6 +66,29 @@ def _sorted_roots(coeffs: Array) -> NDArray[np.complex128]:
         return np.zeros(0, dtype=complex)
     r = np.roots(c).astype(complex)
     return r[np.lexsort((r.imag, r.real))]
+
+
+def second_order_matrices(A33: float, A34: float, B31: float) -> StateSpaceMatrices:
+    """States [q, theta] of (5); no validation, for the fit's inner loop."""
+    return StateSpaceMatrices(
+        A=np.array([[A33, A34], [1.0, 0.0]]),
+        B=np.array([[B31], [0.0]]),
+        C=np.eye(2),
+        D=np.zeros((2, 1)),
+    )
+
+
+def third_order_matrices(
+    b1: float, b0: float, a2: float, a1: float, a0: float
+) -> StateSpaceMatrices:
+    """States [x, q, theta] of (3) with x = q' - b1 delta; then theta' = q,
+    q' = x + b1 delta and x' = -a2 x - a1 q - a0 theta + (b0 - a2 b1) delta."""
+    return StateSpaceMatrices(
+        A=np.array([[-a2, -a1, -a0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]),
+        B=np.array([[b0 - a2 * b1], [b1], [0.0]]),
+        C=np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]),
+        D=np.zeros((2, 1)),
+    )
 
 
 class _TransferFunction:
@@ -123,12 +148,7 @@ class SecondOrderModel(_TransferFunction):
         return np.array([1.0, -self.A33, -self.A34])
 
     def state_space(self) -> StateSpaceMatrices:
-        return StateSpaceMatrices(
-            A=np.array([[self.A33, self.A34], [1.0, 0.0]]),
-            B=np.array([[self.B31], [0.0]]),
-            C=np.eye(2),
-            D=np.zeros((2, 1)),
-        )
+        return second_order_matrices(self.A33, self.A34, self.B31)
 
     def to_dict(self) -> dict[str, float]:
         return asdict(self)
@@ -185,15 +205,8 @@ class ThirdOrderModel(_TransferFunction):
         return np.array([self.a0, self.a1, self.a2, self.b0, self.b1])
 
     def state_space(self) -> StateSpaceMatrices:
-        """A realisation whose outputs are [q, theta] and whose second/third states are q, theta.
-
-        States [x, q, theta] with x = q' - b1 delta; then theta' = q,
-        q' = x + b1 delta and x' = -a2 x - a1 q - a0 theta + (b0 - a2 b1) delta.
-        """
-        A = np.array([[-self.a2, -self.a1, -self.a0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
-        B = np.array([[self.b0 - self.a2 * self.b1], [self.b1], [0.0]])
-        C = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
-        return StateSpaceMatrices(A=A, B=B, C=C, D=np.zeros((2, 1)))
+        """A realisation whose outputs are [q, theta] and whose last two states are q, theta."""
+        return third_order_matrices(self.b1, self.b0, self.a2, self.a1, self.a0)
 
     def to_dict(self) -> dict[str, Any]:
         return {"num": self.num.tolist(), "den": self.den.tolist()}

@@ -7,13 +7,13 @@ A pitch model (outputs q, theta) under the flight controller
 is one linear system from theta_r to [theta, q, delta]. The logged theta_r is held constant
 between samples (zero-order hold), so the exact discretisation expm([[A, B], [0, 0]] h) gives
 the sampled response without approximation. The recursion runs as one all-pole
-``scipy.signal.lfilter`` pass in C, and the outputs are a short FIR (a matrix product) over
-its result; the initial state enters as the filter's initial history. That is what makes a
-cost evaluation on a 9000-sample log take tens of microseconds.
+``scipy.signal.lfilter`` pass in C, and each output is a short FIR (a "valid" convolution)
+over its result; the initial state enters as the filter's initial history. That is what makes
+a cost evaluation on a 9000-sample log take a few hundred microseconds.
 
 Open-loop logs (``closed_loop=False``): the logged delta drives the model and the outputs are
-[theta, q]. With fin limits the loop is not linear; :func:`simulate_saturated` steps it with
-the controller sampled at the log rate.
+[theta, q]. With fin limits the loop is not linear; :func:`simulate_saturated` switches
+between two linear regimes (fin free, fin at its limit) at the samples.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -116,6 +116,16 @@ def _discretise(A: Array, B: Array, h: float) -> tuple[Array, Array]:
     return E[:n, :n], E[:n, n:]
 
 
+def _ctrb(Ad: Array, b: Array) -> Array:
+    """Controllability matrix [b, Ad b, .., Ad^(n-1) b]."""
+    n = Ad.shape[0]
+    out = np.empty((n, n))
+    for k in range(n):
+        out[:, k] = b
+        b = Ad @ b
+    return out
+
+
 def _poly_from_roots(roots: NDArray[np.complex128]) -> Array:
     """Monic polynomial with these roots (a conjugate-closed set), real coefficients."""
     c = [1.0 + 0j]
@@ -150,14 +160,9 @@ class SampledLoop:
         Ad, Bd_all = _discretise(
             sys.A, sys.B if B_extra is None else np.hstack([sys.B, B_extra]), h
         )
-        Bd = Bd_all[:, :1]
         n = Ad.shape[0]
         den = _poly_from_roots(np.exp(eig * h))  # the poles of Ad are exp(lambda h)
-        ctrb = np.empty((n, n))
-        v = Bd[:, 0]
-        for k in range(n):
-            ctrb[:, k] = v
-            v = Ad @ v
+        ctrb = _ctrb(Ad, Bd_all[:, 0])
         markov = np.hstack([sys.D, sys.C @ ctrb])  # h0 = D, hk = C Ad^(k-1) Bd
         toe, hank = _toeplitz_index(n)
         padded = np.concatenate([den, np.zeros(n + 1)])
@@ -168,11 +173,7 @@ class SampledLoop:
         self.rho = float(np.max(np.exp(eig.real * h)))  # slowest decay per sample
         self.num_extra = None
         if B_extra is not None:  # a second input (no feedthrough): same den, its own FIRs
-            v = Bd_all[:, 1]
-            for k in range(n):
-                ctrb[:, k] = v
-                v = Ad @ v
-            extra = np.hstack([np.zeros((sys.C.shape[0], 1)), sys.C @ ctrb])
+            extra = np.hstack([np.zeros((sys.C.shape[0], 1)), sys.C @ _ctrb(Ad, Bd_all[:, 1])])
             self.num_extra = extra @ T
 
     def step_extra(self, N: int) -> Array:
@@ -258,11 +259,11 @@ def simulate_saturated(
     """
     lim = ctl.fin_limit_rad if ctl.fin_limit_rad is not None else np.inf
     loop = sampled_loop(closed_loop(plant, ctl), h)
-    cq, cth = plant.C[0:1], plant.C[1:2]
-    popen = ClosedLoop(plant.A, plant.B, np.vstack([cth, cq]), np.zeros((2, 1)))
-    ploop = SampledLoop(popen, h, np.linalg.eigvals(plant.A))
     if loop is None:
         return None
+    # The plant alone under the fin (no stability required: the fin is held, not fed back).
+    popen = closed_loop(plant, replace(ctl, closed_loop=False))
+    ploop = SampledLoop(popen, h, np.linalg.eigvals(plant.A))
     n, N = plant.A.shape[0], u.size
     has_i = ctl.ki != 0.0
     out = np.empty((3, N))

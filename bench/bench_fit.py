@@ -44,7 +44,7 @@ class LsimCost(CostFunction):
     def outputs(self, order, p):  # type: ignore[no-untyped-def]
         from scipy.signal import lsim
 
-        ss = fitmod._ss_second(p) if order == 2 else fitmod._ss_third(p)
+        ss = fitmod._matrices(order, p)
         sys_ = closed_loop(ss, self.ctl)
         if not np.all(np.linalg.eigvals(sys_.A).real < 0):
             return None

@@ -176,7 +176,7 @@ def test_wrong_controller_signs_are_flagged(nominal):
     from dataclasses import replace
 
     log, ctl, r = nominal
-    assert min(r.extras["explained"].values()) > 0.7 and not r.flags
+    assert min(r.explained.values()) > 0.7 and not r.flags
     wrong = fit_log(log, replace(ctl, kp=-ctl.kp, kd=-ctl.kd))
-    assert wrong.extras["explained"]["delta"] < 0.5
+    assert wrong.explained["delta"] < 0.5
     assert any("[controller]" in f for f in wrong.flags)

@@ -101,7 +101,6 @@ def _rows(n=600, f=lambda k: (k * 0.02, 1.0, 0.0, 0.5, 2.0 if (k // 100) % 2 els
     ("content", "needle"),
     [
         (_rows().replace("theta_r", "theta_ref"), "did you mean 'theta_ref'"),
-        (_rows().replace("\n10.0,", "\nx,", 1) + "", None),
         (_rows(f=lambda k: (k * 0.02, "abc" if k == 7 else 1.0, 0, 0, 1)), "row 9"),
         (_rows(f=lambda k: (k * 0.02, "nan" if 100 < k < 200 else 1.0, 0, 0, 1)), "NaN"),
         (_rows(f=lambda k: ((k if k != 50 else 48) * 0.02, 1, 0, 0, 1)), "backwards"),
@@ -110,8 +109,6 @@ def _rows(n=600, f=lambda k: (k * 0.02, 1.0, 0.0, 0.5, 2.0 if (k // 100) % 2 els
     ],
 )
 def test_bad_csv_input_is_named(tmp_path, content, needle):
-    if needle is None:
-        return
     with pytest.raises(LogError, match=needle):
         read_log(_csv(tmp_path, content), NOMINAL_CFG)
 
