@@ -2,9 +2,15 @@
 
 The method is Petrich and Stilwell's: fit second- and third-order pitch models by simulating
 the closed loop against the logged flight, quantify what the second-order model leaves out,
-and design nominal and robust PD gains with their margins.
+and design nominal and robust PD gains with their margins::
 
-Public names are imported on first use, so ``auvid --help`` does not pay for scipy.
+    import auvid
+    log = auvid.read_log("sample_logs/vt475-nominal.mcap")
+    run = auvid.fit(log)
+    d = auvid.design(run, f0_hz=0.5)
+
+Public names are imported on first use, so ``auvid --help`` does not pay for scipy. No
+module of auvid is named like a public name, so importing any module never hides one.
 """
 
 from __future__ import annotations
@@ -14,25 +20,60 @@ from typing import Any
 
 __version__ = "0.1.0"
 
+# Each public name and the module that defines it (and documents it).
 _WHERE = {
-    "AuvidError": "auvid.errors",
+    # the pipeline
+    "read_log": "auvid.logs",
+    "fit": "auvid.pipeline.fitrun",
+    "design": "auvid.pipeline.designrun",
+    "run_batch": "auvid.batch.runner",
+    "load_manifest": "auvid.config.manifest",
+    # what it takes and gives
+    "FlightLog": "auvid.logs.flightlog",
+    "Conditioning": "auvid.logs.flightlog",
+    "LogConfig": "auvid.config.logconfig",
+    "FitSettings": "auvid.config.logconfig",
+    "DesignSettings": "auvid.config.logconfig",
+    "load_log_config": "auvid.config.logconfig",
+    "Controller": "auvid.controller",
+    "FitRun": "auvid.pipeline.fitrun",
+    "Timing": "auvid.pipeline.fitrun",
+    "FitResult": "auvid.identify.result",
+    "ModelFit": "auvid.identify.result",
+    "Validation": "auvid.identify.result",
+    "Design": "auvid.pipeline.designrun",
+    "Manifest": "auvid.config.manifest",
+    "JobResult": "auvid.batch.runner",
+    "GateResult": "auvid.batch.gates",
+    # models
     "SecondOrderModel": "auvid.models",
     "ThirdOrderModel": "auvid.models",
     "PhysicalModel": "auvid.models",
     "VehicleParameters": "auvid.models",
-    "ErrorModel": "auvid.analysis.error_model",
-    "Realization": "auvid.analysis.error_model",
-    "error_model": "auvid.analysis.error_model",
-    "realization": "auvid.analysis.error_model",
+    "ModelPair": "auvid.models",
+    "load_model_file": "auvid.modelfile",
+    # analysis
+    "ErrorModel": "auvid.analysis.decomposition",
+    "Realization": "auvid.analysis.decomposition",
+    "error_model": "auvid.analysis.decomposition",
+    "realization": "auvid.analysis.decomposition",
+    "L2Distance": "auvid.analysis.l2",
     "l2_norm": "auvid.analysis.l2",
     "l2_distance": "auvid.analysis.l2",
-    "identifiability": "auvid.analysis.identifiability",
+    "identifiability": "auvid.analysis.markov",
     "stability_analysis": "auvid.analysis.stability",
-    "Gains": "auvid.design",
-    "design": "auvid.design",
-    "margins": "auvid.design",
-    "nominal_gains": "auvid.design",
-    "robust_gains": "auvid.design",
+    # gains
+    "Gains": "auvid.gains.laws",
+    "RobustDesign": "auvid.gains.laws",
+    "nominal_gains": "auvid.gains.laws",
+    "robust_gains": "auvid.gains.laws",
+    "Margins": "auvid.gains.continuous",
+    "MarginTable": "auvid.gains.continuous",
+    "margins": "auvid.gains.continuous",
+    # simulated flights
+    "synthesize": "auvid.synth",
+    # errors
+    "AuvidError": "auvid.errors",
 }
 
 __all__ = ["__version__", *_WHERE]

@@ -49,6 +49,11 @@ OutOpt = Annotated[Path | None, typer.Option("--out", help="Write the JSON repor
 VehicleArg = Annotated[Path, typer.Argument(help="Vehicle parameter file (TOML, [vehicle]).")]
 
 
+# The library names a bad setting as the Python API and the config files spell it; these are
+# the flags that set them here.
+FLAGS = {"f0_hz": "--f0", "damping": "--damping", "safety": "--safety", "validate": "--validate"}
+
+
 def _friendly(fn: F) -> F:
     """Turn an AuvidError into ``auvid: error: ...`` and exit code 2."""
 
@@ -57,7 +62,8 @@ def _friendly(fn: F) -> F:
         try:
             return fn(*args, **kwargs)
         except AuvidError as e:
-            msg = " ".join(str(e).split())
+            text = e.with_flag(FLAGS[e.param]) if e.param in FLAGS else str(e)
+            msg = " ".join(text.split())
             typer.echo(f"auvid: error: {msg}", err=True)
             raise typer.Exit(code=2) from None
 
@@ -66,11 +72,11 @@ def _friendly(fn: F) -> F:
 
 def _emit(report: dict[str, Any], out: Path | None, as_json: bool, summary: Any) -> None:
     """Write ``report`` to ``out`` (atomically), print JSON alone or the human summary."""
-    from auvid.report.jsonio import to_json, write_json_atomic
+    from auvid.output import to_json, write_json
     from auvid.report.text import print_renderable
 
     if out is not None:
-        write_json_atomic(out, report)
+        write_json(out, report)
     if as_json:
         sys.stdout.write(to_json(report))
     else:
@@ -80,8 +86,8 @@ def _emit(report: dict[str, Any], out: Path | None, as_json: bool, summary: Any)
 
 
 def _parse_gains(text: str) -> Any:
-    from auvid.design import Gains
     from auvid.errors import DesignError
+    from auvid.gains import Gains
 
     parts = text.split(",")
     try:
@@ -145,38 +151,19 @@ def fit(
 
     Example: auvid fit sample_logs/vt475-nominal.mcap --plots reports/plots
     """
-    import time
-
-    from auvid.fit import controller_from_config, fit_log
-    from auvid.logs import read_log
-    from auvid.report.fitreport import fit_report
+    from auvid.pipeline import fit as run_fit
     from auvid.report.text import fit_summary
 
-    t0 = time.perf_counter()
-    flog, cfg = read_log(log, _config_arg(config), salvage)
-    t_read = time.perf_counter() - t0
-    v = cfg.fit.validate if validate is None else validate
-    if not 0 <= v < 0.9:
-        from auvid.errors import FitError
-
-        raise FitError(f"--validate {v}: give the held-out fraction, 0 <= v < 0.9 (e.g. 0.3)")
-    result = fit_log(
-        flog,
-        controller_from_config(cfg.controller),
-        cfg.fit.tau_s,
-        cfg.fit.starts,
-        v,
-        cfg.fit.estimate_trim,
-    )
-    timing = {"read_s": t_read, "fit_s": result.fit_s, "total_s": time.perf_counter() - t0}
-    report = fit_report(flog, cfg, result, timing)
+    run = run_fit(log, _config_arg(config), salvage=salvage, validate=validate)
+    report = run.to_dict()
     if plots is not None:
-        from auvid.files import write_bytes_atomic
+        from auvid.output import write_bytes
+        from auvid.report.figures import run_traces
         from auvid.report.html import fit_figures
 
+        figs = fit_figures(run_traces(run), run.models)
         report["plots"] = [
-            str(write_bytes_atomic(plots / f"{log.stem}.{name}", png))
-            for name, png in fit_figures(report).items()
+            str(write_bytes(plots / f"{log.stem}.{name}", png)) for name, png in figs.items()
         ]
     out = out if out is not None else Path("reports") / f"{log.stem}.fit.json"
     _emit(report, out, as_json, fit_summary(report))
@@ -206,18 +193,16 @@ def design(
 
     Example: auvid design sample_logs/vt475-nominal.model.json --f0 0.5 --gains=-5.22,-1.91
     """
-    from auvid.design import design as run_design
-    from auvid.modelfile import load_model_file, newest_fit_report
-    from auvid.report.jsonio import envelope
+    from auvid.modelfile import newest_fit_report
+    from auvid.pipeline import design as run_design
     from auvid.report.text import design_summary
 
     given = _parse_gains(gains) if gains is not None else None
     if model is None:
         model = newest_fit_report()
         typer.echo(f"using the newest fit report: {model}", err=True)
-    pair = load_model_file(model)
-    d = run_design(pair.second_order, pair.third_order, f0, damping, safety, given)
-    report = envelope("design", {"model": pair.to_dict(), **d.to_dict()})
+    d = run_design(model, f0_hz=f0, damping=damping, safety=safety, given=given)
+    report = d.to_dict()
     _emit(report, out, as_json, design_summary(report))
 
 
@@ -262,8 +247,8 @@ def batch(
 
     Example: auvid batch configs/payloads.toml --out reports/batch --junit reports/junit.xml
     """
-    from auvid.batch import exit_code as batch_exit
     from auvid.batch import (
+        exit_code,
         load_manifest,
         manifest_from_configs,
         run_batch,
@@ -293,18 +278,17 @@ def batch(
             manifest, jobs, executor, scheduler, progress.started, progress.finished
         )
     write_outputs(results, manifest, out, junit)
-    code = batch_exit(results)
+    code = exit_code(results)
     typer.echo(
         f"wrote {out}/summary.md, summary.csv, summary.json" + (f" and {junit}" if junit else "")
     )
     for r in results:
-        if not r["ok"]:
-            typer.echo(f"failed: {r['name']}: {r['error']}", err=True)
-        for g in r["gates"]:
-            if not g["passed"]:
+        if not r.ok:
+            typer.echo(f"failed: {r.name}: {r.error}", err=True)
+        for g in r.gates:
+            if not g.passed:
                 typer.echo(
-                    f"gate failed: {r['name']}: {g['gate']} = {g['value']} "
-                    f"(limit {g['limit']}, {g['detail']})",
+                    f"gate failed: {r.name}: {g.gate} = {g.value} (limit {g.limit}, {g.detail})",
                     err=True,
                 )
     raise typer.Exit(code=code)
@@ -324,13 +308,14 @@ def report(
 
     Example: auvid report reports/batch/summary.json --html reports/batch/index.html
     """
-    from auvid.report.html import load_report, render
-    from auvid.report.jsonio import write_text_atomic
+    from auvid.output import write_text
+    from auvid.report.html import render
+    from auvid.report.schemas import load_report
 
     data = load_report(report_file)
     page = render(data, report_file.parent)
     out = html if html is not None else report_file.with_suffix(".html")
-    write_text_atomic(out, page)
+    write_text(out, page)
     typer.echo(f"wrote {out} ({len(page) // 1024} KiB)")
 
 
@@ -368,10 +353,10 @@ def simulate(
 
     Example: auvid simulate sample_logs/vt475-nominal.model.json --out /tmp/sim.mcap --seed 1
     """
+    from auvid.controller import Controller
     from auvid.errors import AuvidError
     from auvid.logs.writers import write_log
     from auvid.modelfile import load_model_file
-    from auvid.simulate import Controller
     from auvid.synth import synthesize
 
     pair = load_model_file(model)
@@ -419,16 +404,15 @@ def analyze_identifiability(
 
     Example: auvid analyze identifiability configs/vt475-vehicle.toml
     """
-    from auvid.analysis.identifiability import OUTPUTS, identifiability
+    from auvid.analysis.markov import OUTPUTS, identifiability
     from auvid.config import load_vehicle
-    from auvid.report.jsonio import envelope
+    from auvid.report.analysisreport import identifiability_report
     from auvid.report.text import identifiability_summary
 
     name, vp = load_vehicle(vehicle)
     model = vp.model()
-    results = [identifiability(model, o).to_dict() for o in OUTPUTS]
-    report = envelope("identifiability", {"vehicle": name, "results": results})
-    _emit(report, out, as_json, identifiability_summary(results))
+    report = identifiability_report(name, [identifiability(model, o) for o in OUTPUTS])
+    _emit(report, out, as_json, identifiability_summary(report["results"]))
 
 
 @analyze_app.command("stability")
@@ -444,13 +428,12 @@ def analyze_stability(
     """
     from auvid.analysis.stability import stability_analysis
     from auvid.config import load_vehicle
-    from auvid.report.jsonio import envelope
+    from auvid.report.analysisreport import stability_report
     from auvid.report.text import stability_summary
 
     name, vp = load_vehicle(vehicle)
-    s = stability_analysis(vp.model(), vp).to_dict()
-    report = envelope("stability", {"vehicle": name, "vehicle_parameters": vp.to_dict(), **s})
-    _emit(report, out, as_json, stability_summary(s))
+    report = stability_report(name, vp, stability_analysis(vp.model(), vp))
+    _emit(report, out, as_json, stability_summary(report))
 
 
 @app.callback(invoke_without_command=True)

@@ -9,33 +9,17 @@ A fit report (``reports/*.fit.json``) has the same two keys, so either works as 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from auvid.errors import ModelError
-from auvid.models import SecondOrderModel, ThirdOrderModel
+from auvid.models import ModelPair, SecondOrderModel, ThirdOrderModel
 
-__all__ = ["ModelPair", "load_model_file", "parse_models", "newest_fit_report"]
-
-
-@dataclass(frozen=True)
-class ModelPair:
-    """The second-order model and, when known, the third-order model of one vehicle."""
-
-    second_order: SecondOrderModel
-    third_order: ThirdOrderModel | None
-    source: str
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "source": self.source,
-            "second_order": self.second_order.to_dict(),
-            "third_order": self.third_order.to_dict() if self.third_order else None,
-        }
+__all__ = ["load_model_file", "parse_models", "newest_fit_report"]
 
 
 def parse_models(data: Any, source: str) -> ModelPair:
+    """The models in a parsed model file or fit report, every coefficient checked."""
     if not isinstance(data, dict):
         raise ModelError(f"{source}: expected a JSON object with 'second_order'")
     so = data.get("second_order")

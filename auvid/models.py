@@ -33,6 +33,9 @@ __all__ = [
     "PhysicalModel",
     "VehicleParameters",
     "StateSpaceMatrices",
+    "ModelPair",
+    "physical_matrices",
+    "PHYSICAL_OUTPUTS",
 ]
 
 Array = NDArray[np.float64]
@@ -89,6 +92,25 @@ def third_order_matrices(
         C=np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]),
         D=np.zeros((2, 1)),
     )
+
+
+PHYSICAL_OUTPUTS = ("q,theta", "alpha,q,theta")
+
+
+def physical_matrices(p: Any, outputs: str = "q,theta") -> StateSpaceMatrices:
+    """Equation (1) for p = [a22 a23 a32 a33 a34 b21 b31], real or complex (the
+    identifiability analysis differentiates through it by complex step); no validation."""
+    a22, a23, a32, a33, a34, b21, b31 = p
+    z = 0.0 * a22
+    A = np.array([[a22, a23, z], [a32, a33, a34], [z, z + 1.0, z]])
+    B = np.array([[b21], [b31], [z]])
+    if outputs == "q,theta":
+        C = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    elif outputs == "alpha,q,theta":
+        C = np.eye(3)
+    else:
+        raise ModelError(f"outputs {outputs!r}: use one of {', '.join(PHYSICAL_OUTPUTS)}")
+    return StateSpaceMatrices(A=A, B=B, C=C, D=np.zeros((C.shape[0], 1)))
 
 
 class _TransferFunction:
@@ -199,11 +221,6 @@ class ThirdOrderModel(_TransferFunction):
     def den(self) -> Array:
         return np.array([1.0, self.a2, self.a1, self.a0])
 
-    @property
-    def coefficients(self) -> Array:
-        """pc = [a0, a1, a2, b0, b1], the identifiable parameters (16)."""
-        return np.array([self.a0, self.a1, self.a2, self.b0, self.b1])
-
     def state_space(self) -> StateSpaceMatrices:
         """A realisation whose outputs are [q, theta] and whose last two states are q, theta."""
         return third_order_matrices(self.b1, self.b0, self.a2, self.a1, self.a0)
@@ -241,15 +258,7 @@ class PhysicalModel:
 
     def state_space(self, outputs: str = "q,theta") -> StateSpaceMatrices:
         """Equation (1). ``outputs`` is "q,theta" (the sensors) or "alpha,q,theta" (C = I)."""
-        A = np.array([[self.a22, self.a23, 0.0], [self.a32, self.a33, self.a34], [0.0, 1.0, 0.0]])
-        B = np.array([[self.b21], [self.b31], [0.0]])
-        if outputs == "q,theta":
-            C = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
-        elif outputs == "alpha,q,theta":
-            C = np.eye(3)
-        else:
-            raise ModelError(f"outputs {outputs!r}: use 'q,theta' or 'alpha,q,theta'")
-        return StateSpaceMatrices(A=A, B=B, C=C, D=np.zeros((C.shape[0], 1)))
+        return physical_matrices(self.vector, outputs)
 
     def canonical(self) -> ThirdOrderModel:
         """Equation (4): the canonical coefficients of theta/delta."""
@@ -333,3 +342,20 @@ class VehicleParameters:
 
     def to_dict(self) -> dict[str, float]:
         return asdict(self)
+
+
+@dataclass(frozen=True)
+class ModelPair:
+    """The second-order model and, when known, the third-order model of one vehicle, with
+    where they came from (a model file, a fit report, a fit)."""
+
+    second_order: SecondOrderModel
+    third_order: ThirdOrderModel | None
+    source: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "source": self.source,
+            "second_order": self.second_order.to_dict(),
+            "third_order": self.third_order.to_dict() if self.third_order else None,
+        }

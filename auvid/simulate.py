@@ -28,10 +28,10 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
+from auvid.controller import Controller
 from auvid.models import StateSpaceMatrices
 
 __all__ = [
-    "Controller",
     "ClosedLoop",
     "closed_loop",
     "SampledLoop",
@@ -43,18 +43,6 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
-
-
-@dataclass(frozen=True)
-class Controller:
-    """The controller that flew: kp (rad/rad), kd (s), ki (1/s); fin limit in rad or None."""
-
-    kp: float = 0.0
-    kd: float = 0.0
-    ki: float = 0.0
-    closed_loop: bool = True
-    fin_limit_rad: float | None = None
-    anti_windup: bool = False  # integrator held while the fin is saturated
 
 
 @dataclass(frozen=True)

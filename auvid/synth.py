@@ -12,10 +12,12 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from auvid.config import LogConfig
+from auvid.controller import Controller
 from auvid.errors import AuvidError
 from auvid.logs.flightlog import FlightLog
 from auvid.models import SecondOrderModel, ThirdOrderModel
-from auvid.simulate import Controller, closed_loop, sampled_loop, simulate, trim_input
+from auvid.simulate import closed_loop, sampled_loop, simulate, trim_input
 
 __all__ = ["PROFILES", "profile", "synthesize"]
 
@@ -77,7 +79,8 @@ def synthesize(
 ) -> FlightLog:
     """Fly ``model`` under ``controller`` through a theta_r profile; noise on theta, q, delta.
 
-    Returns the flight as a FlightLog (rad, rad/s on a uniform grid), as a reader would.
+    Returns the flight as a FlightLog (rad, rad/s on a uniform grid), as a reader would; its
+    config names the controller that flew, so :func:`auvid.fit` needs nothing more.
 
     The vehicle starts off trim (theta0) and at rest otherwise. ``noise_rad`` are the standard
     deviations of white measurement noise on theta (rad), q (rad/s) and delta (rad).
@@ -109,5 +112,14 @@ def synthesize(
     noisy = y + sd[:, None] * rng.standard_normal(y.shape)
     name = f"simulated-{kind}-seed{seed}"
     return FlightLog(
-        name, "simulated", t, noisy[0], noisy[1], noisy[2], theta_r, rate_hz, name, "simulated"
+        path=name,
+        format="simulated",
+        t=t,
+        theta=noisy[0],
+        q=noisy[1],
+        delta=noisy[2],
+        theta_r=theta_r,
+        rate_hz=rate_hz,
+        config=LogConfig(name=name, controller=controller, source="simulated"),
+        config_source="simulated",
     )

@@ -24,8 +24,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from auvid import fit as fitmod  # noqa: E402
 from auvid.fit import CostFunction, controller_from_config, fit_log  # noqa: E402
+
+from auvid import fit as fitmod  # noqa: E402
 from auvid.logs import read_log  # noqa: E402
 from auvid.models import ThirdOrderModel  # noqa: E402
 from auvid.simulate import Controller, closed_loop  # noqa: E402

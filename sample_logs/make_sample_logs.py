@@ -10,7 +10,7 @@ import json
 import math
 from pathlib import Path
 
-from auvid.analysis.error_model import ErrorModel
+from auvid.analysis.decomposition import ErrorModel
 from auvid.logs.writers import (
     csv_config,
     json_config,
@@ -20,7 +20,7 @@ from auvid.logs.writers import (
     write_mcap_ros2,
 )
 from auvid.models import SecondOrderModel, ThirdOrderModel
-from auvid.simulate import Controller
+from auvid.controller import Controller
 from auvid.synth import synthesize
 
 HERE = Path(__file__).resolve().parent

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from auvid.analysis.identifiability import identifiability, markov_parameters
+from auvid.analysis.markov import identifiability, markov_parameters
 from auvid.analysis.stability import (
     critical_a32,
     critical_speed,

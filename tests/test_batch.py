@@ -130,9 +130,9 @@ def test_dask_local_cluster_gives_the_same_summary(two):
     local = run_batch(m, jobs=2, executor="process")
     dask = run_batch(m, jobs=2, executor="dask")
     for a, b in zip(local, dask, strict=True):
-        assert a["fit"]["second_order"] == b["fit"]["second_order"]
-        assert a["design"]["robust"] == b["design"]["robust"]
-        assert a["gates"] == b["gates"]
+        assert a.run.to_dict()["second_order"] == b.run.to_dict()["second_order"]
+        assert a.design.to_dict()["robust"] == b.design.to_dict()["robust"]
+        assert a.gates == b.gates
 
 
 def test_shipped_manifest_lists_the_three_sample_configurations():

@@ -10,10 +10,11 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from auvid.analysis.error_model import ErrorModel, error_model
-from auvid.design import Gains, design, margins, nominal_gains, robust_gains, routh_check
+from auvid.analysis.decomposition import ErrorModel, error_model
 from auvid.errors import DesignError
+from auvid.gains import Gains, margins, nominal_gains, robust_gains, routh_check
 from auvid.models import SecondOrderModel
+from auvid.pipeline import design
 
 D = 1 / math.sqrt(2)
 
@@ -61,7 +62,7 @@ def test_table_2_to_its_last_digit_with_printed_gains(gains, model, pm, fa, g0_p
 
 def test_table_2_with_computed_gains(g0_paper, g3_paper):
     """PAPER.md: 69.4/0.67, 59.0/0.56, 86.0/1.27, 79.3/0.98; tolerance 0.5 deg and 0.02 Hz."""
-    d = design(g0_paper, g3_paper, 0.5, D)
+    d = design(g0_paper, g3_paper, f0_hz=0.5, damping=D)
     expect = {
         ("nominal", "second_order"): (69.4, 0.67),
         ("nominal", "third_order"): (59.0, 0.56),
@@ -69,11 +70,11 @@ def test_table_2_with_computed_gains(g0_paper, g3_paper):
         ("robust", "third_order"): (79.3, 0.98),
     }
     for (g, m), (pm, fa) in expect.items():
-        mm = d.margins[g][m]
+        mm = getattr(getattr(d.margins, g), m)
         assert abs(mm.phase_margin_deg - pm) < 0.5
         assert abs(mm.actuator_bandwidth_hz - fa) < 0.02
     # The paper's Table 2 values themselves are within the same tolerance.
-    assert abs(d.margins["robust"]["third_order"].phase_margin_deg - 79.2) < 0.5
+    assert abs(d.margins.robust.third_order.phase_margin_deg - 79.2) < 0.5
 
 
 def test_routh_coefficients_match_the_closed_loop_poles(g0_paper, g3_paper):
@@ -110,7 +111,7 @@ def test_condition_22_failure_reports_the_damping_and_f0_that_fix_it(g0_paper, g
 def test_failed_assumption_is_named_and_stability_still_verified(g0_paper):
     em = ErrorModel(dA33=-0.5, dA34=-0.2, dB31=0.3, pe=0.4, ze=-2.0, nominal=g0_paper)
     g3 = em.third_order()
-    d = design(g0_paper, g3, 0.5, D)
+    d = design(g0_paper, g3, f0_hz=0.5, damping=D)
     assert not d.robust.feasible
     assert any("pe" in m for m in d.robust.messages)
     assert "robust" in d.verification and "nominal" in d.verification

@@ -7,7 +7,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from auvid.analysis.error_model import error_model, realization
+from auvid.analysis.decomposition import error_model, realization
 from auvid.models import SecondOrderModel
 
 
@@ -59,7 +59,7 @@ def test_realization_transfer_function_equals_g3(g0_paper, g3_paper):
 )
 def test_error_model_round_trips(A33, A34, B31, dA33, dA34, kb, pe, ze):
     """Building G3 from an error model and decomposing it again gives the same errors."""
-    from auvid.analysis.error_model import ErrorModel
+    from auvid.analysis.decomposition import ErrorModel
 
     g0 = SecondOrderModel(A33, A34, B31)
     em = ErrorModel(dA33, dA34, B31 * (kb - 1), pe, ze, g0)

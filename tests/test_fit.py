@@ -11,9 +11,10 @@ from typer.testing import CliRunner
 from auvid.analysis.l2 import l2_distance, l2_norm
 from auvid.cli import app
 from auvid.errors import FitError
-from auvid.fit import CostFunction, controller_from_config, fit_log
+from auvid.identify import CostFunction
 from auvid.logs import read_log
 from auvid.models import ThirdOrderModel
+from auvid.pipeline import fit
 
 from .conftest import ROOT
 
@@ -23,9 +24,8 @@ TRUE_G3 = ThirdOrderModel.from_tf([-1.35, -2.77], [1.0, 2.30, 1.74, 0.35])
 
 @pytest.fixture(scope="module")
 def nominal():
-    log, cfg = read_log(S / "vt475-nominal.json.mcap")
-    ctl = controller_from_config(cfg.controller)
-    return log, ctl, fit_log(log, ctl)
+    log = read_log(S / "vt475-nominal.json.mcap")
+    return log, log.config.controller, fit(log)
 
 
 def test_third_order_fit_reaches_the_cost_of_the_true_model(nominal):
@@ -73,8 +73,7 @@ def test_report_holds_error_model_l2_and_uncertainty(nominal):
 
 def test_same_log_as_mcap_and_csv_gives_the_same_models(nominal):
     _, _, r = nominal
-    log, cfg = read_log(S / "vt475-nominal.csv", ROOT / "configs" / "vt475-nominal.toml")
-    r2 = fit_log(log, controller_from_config(cfg.controller))
+    r2 = fit(S / "vt475-nominal.csv", ROOT / "configs" / "vt475-nominal.toml")
     assert np.allclose(r.second.params, r2.second.params, rtol=1e-5)
     assert abs(r.third.J - r2.third.J) < 1e-6
 
@@ -105,7 +104,7 @@ def test_constant_theta_r_is_refused(nominal):
 
     flat = replace(log, theta_r=np.zeros_like(log.theta_r))
     with pytest.raises(FitError, match="no excitation"):
-        fit_log(flat, ctl)
+        fit(flat, controller=ctl)
 
 
 def test_open_loop_log_is_fitted_from_logged_delta(nominal):
@@ -113,7 +112,7 @@ def test_open_loop_log_is_fitted_from_logged_delta(nominal):
     from dataclasses import replace
 
     open_ctl = replace(ctl, closed_loop=False)
-    ro = fit_log(log, open_ctl)
+    ro = fit(log, controller=open_ctl)
     assert len(ro.second.rms) == 2
     assert l2_distance(ro.third.model, TRUE_G3) < 0.25 * l2_norm(TRUE_G3)
 
@@ -124,18 +123,18 @@ def test_fin_saturation_is_simulated_when_configured(tmp_path):
     import math
     from dataclasses import replace
 
-    from auvid.simulate import Controller
+    from auvid.controller import Controller
     from auvid.synth import synthesize
 
     ctl = Controller(kp=-2.0, kd=-1.0, fin_limit_rad=math.radians(6.0))
     s = synthesize(TRUE_G3, ctl, duration_s=120.0, seed=4)
     log = s
     assert np.mean(np.abs(np.degrees(s.delta)) > 5.5) > 0.03  # it saturates
-    r = fit_log(log, ctl)
+    r = fit(log, controller=ctl)
     j_true = CostFunction(log, ctl)(3, np.array([-1.35, -2.77, 2.30, 1.74, 0.35]))
     assert abs(r.third.J - j_true) <= 0.005 * j_true
     assert l2_distance(r.third.model, TRUE_G3) < 0.05 * l2_norm(TRUE_G3)
-    unlimited = fit_log(log, replace(ctl, fin_limit_rad=None))
+    unlimited = fit(log, controller=replace(ctl, fin_limit_rad=None))
     assert unlimited.third.J > 1.2 * r.third.J
 
 
@@ -145,16 +144,16 @@ def test_fin_trim_offset_is_estimated_when_asked():
     second-order fit is biased and explains the flight worse."""
     import math
 
-    from auvid.simulate import Controller
+    from auvid.controller import Controller
     from auvid.synth import synthesize
 
     ctl = Controller(kp=-1.0, kd=-0.5)
     log = synthesize(TRUE_G3, ctl, trim_rad=math.radians(2.0), seed=6)
-    r = fit_log(log, ctl, estimate_trim=True)
+    r = fit(log, controller=ctl, estimate_trim=True)
     assert r.third.trim_deg[0] == pytest.approx(2.0, abs=0.05)
     assert r.second.trim_deg[0] == pytest.approx(2.0, abs=0.05)
     assert l2_distance(r.third.model, TRUE_G3) < 0.02 * l2_norm(TRUE_G3)
-    plain = fit_log(log, ctl)
+    plain = fit(log, controller=ctl)
     assert plain.second.trim_deg is None
     assert plain.second.J > 2 * r.second.J  # 4.07 vs 1.05 deg here
     assert r.to_dict()["third_order"]["trim_deg"] == pytest.approx(r.third.trim_deg[0])
@@ -177,6 +176,6 @@ def test_wrong_controller_signs_are_flagged(nominal):
 
     log, ctl, r = nominal
     assert min(r.explained.values()) > 0.7 and not r.flags
-    wrong = fit_log(log, replace(ctl, kp=-ctl.kp, kd=-ctl.kd))
+    wrong = fit(log, controller=replace(ctl, kp=-ctl.kp, kd=-ctl.kd))
     assert wrong.explained["delta"] < 0.5
     assert any("[controller]" in f for f in wrong.flags)

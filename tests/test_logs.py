@@ -19,9 +19,9 @@ NOMINAL_CFG = ROOT / "configs" / "vt475-nominal.toml"
 
 
 def test_ros2_json_and_csv_samples_give_the_same_signals():
-    ros, _ = read_log(S / "vt475-nominal.mcap")
-    js, _ = read_log(S / "vt475-nominal.json.mcap")
-    csv, _ = read_log(S / "vt475-nominal.csv", NOMINAL_CFG)
+    ros = read_log(S / "vt475-nominal.mcap")
+    js = read_log(S / "vt475-nominal.json.mcap")
+    csv = read_log(S / "vt475-nominal.csv", NOMINAL_CFG)
     # CSV and JSON hold 6 decimals of degrees: 1e-6 deg = 1.7e-8 rad.
     for name in ("theta", "q", "delta", "theta_r"):
         assert_allclose(getattr(js, name), getattr(csv, name), atol=2e-8)
@@ -30,7 +30,7 @@ def test_ros2_json_and_csv_samples_give_the_same_signals():
     n = min(ros.n, csv.n)
     assert np.max(
         np.abs(
-            ros.theta[:n] - np.interp(ros.t[:n] + ros.conditioning["window_s"][0], csv.t, csv.theta)
+            ros.theta[:n] - np.interp(ros.t[:n] + ros.conditioning.window_s[0], csv.t, csv.theta)
         )
     ) < math.radians(0.3)
     assert ros.rate_hz == 50.0 and ros.config_source.startswith("embedded")
@@ -43,8 +43,8 @@ def test_explicit_config_wins_over_embedded_and_says_so(tmp_path):
         'q = "/pitch_axis:q_dps"\ndelta = "/pitch_axis:fin_deg[0]"\n'
         'theta_r = "/pitch_axis:theta_ref_deg"\n[controller]\nkp = -1.0\nkd = -0.5\n'
     )
-    log, c = read_log(S / "vt475-nominal.json.mcap", cfg)
-    assert c.name == "mine" and "overrides" in log.config_source
+    log = read_log(S / "vt475-nominal.json.mcap", cfg)
+    assert log.config.name == "mine" and "overrides" in log.config_source
 
 
 def test_real_ros2_bag_pitch_from_pose():
@@ -115,8 +115,8 @@ def test_bad_csv_input_is_named(tmp_path, content, needle):
 
 def test_short_nan_gap_is_bridged_and_reported(tmp_path):
     p = _csv(tmp_path, _rows(f=lambda k: (k * 0.02, "nan" if k in (40, 41) else 1.0, 0, 0, 1)))
-    log, _ = read_log(p, NOMINAL_CFG)
-    assert log.conditioning["signals"]["theta"]["filled_nan"] == 2
+    log = read_log(p, NOMINAL_CFG)
+    assert log.conditioning.signals["theta"].filled_nan == 2
     assert np.all(np.isfinite(log.theta))
 
 
@@ -148,9 +148,9 @@ def test_truncated_mcap_says_how_far_and_salvage_reads_the_rest(tmp_path):
     assert "truncated or corrupt" in str(e.value) and "bytes" in str(e.value)
     # The auvid metadata record sits at the end, so the salvaged read needs --config.
     cfg = ROOT / "configs" / "vt475-json.toml"
-    log, _ = read_log(cut, cfg, salvage=True)
+    log = read_log(cut, cfg, salvage=True)
     assert 50 < log.duration_s < 170
-    assert any("intact part" in n for n in log.conditioning["notes"])
+    assert any("intact part" in n for n in log.conditioning.notes)
 
 
 def test_field_path_that_does_not_resolve_lists_fields(tmp_path):
@@ -172,14 +172,16 @@ def test_every_config_key_is_documented():
 
     from auvid.config import (
         ConditioningConfig,
-        ControllerConfig,
         DesignSettings,
         FitSettings,
         SignalsConfig,
     )
+    from auvid.controller import Controller
 
     doc = (ROOT / "configs" / "README.md").read_text()
-    for cls in (SignalsConfig, ControllerConfig, ConditioningConfig, FitSettings, DesignSettings):
+    for key in Controller().to_dict():
+        assert f"`{key}`" in doc, key
+    for cls in (SignalsConfig, ConditioningConfig, FitSettings, DesignSettings):
         for f in fields(cls):
             assert f"`{f.name}`" in doc, f.name
 
@@ -196,9 +198,9 @@ def test_semicolon_csv_with_extra_columns_and_a_window(tmp_path):
         '[signals]\ntime = "time"\n[controller]\nkp = -1.0\n'
         "[conditioning]\nstart_s = 10.0\nend_s = 40.0\nrate_hz = 25.0\n"
     )
-    log, _ = read_log(p, cfg)
+    log = read_log(p, cfg)
     assert log.rate_hz == 25.0 and log.n == 751
-    assert log.conditioning["window_s"] == pytest.approx([10.0, 40.0])
+    assert log.conditioning.window_s == pytest.approx((10.0, 40.0))
     # theta is interpolated onto the 25 Hz grid from the 50 Hz column
     assert_allclose(log.theta, np.radians(np.sin((10.0 + log.t) / 1.0)), atol=1e-6)
 
@@ -249,11 +251,11 @@ def test_time_gaps_and_window_trimming_are_reported(tmp_path):
     p.write_text("\n".join(rows) + "\n")
     cfg = tmp_path / "c.toml"
     cfg.write_text("[controller]\nkp = -1.0\n[conditioning]\nstart_s = 2.0\n")
-    log, _ = read_log(p, cfg)
-    th = log.conditioning["signals"]["theta"]
-    assert th["gaps_filled"] == 1 and th["gap_time_s"] == pytest.approx(0.22, abs=1e-6)
-    assert th["dropped_outside_window"] == 100  # the first 2 s
-    assert any("filled 1 gap" in n for n in log.conditioning["notes"])
+    log = read_log(p, cfg)
+    th = log.conditioning.signals["theta"]
+    assert th.gaps_filled == 1 and th.gap_time_s == pytest.approx(0.22, abs=1e-6)
+    assert th.dropped_outside_window == 100  # the first 2 s
+    assert any("filled 1 gap" in n for n in log.conditioning.notes)
 
 
 def test_protobuf_mcap_is_read_through_mcap_protobuf_support(tmp_path):
@@ -282,7 +284,7 @@ def test_protobuf_mcap_is_read_through_mcap_protobuf_support(tmp_path):
         + "".join(f'{s} = "/pb/{s}:value"\n' for s in ("theta", "q", "delta", "theta_r"))
         + "[controller]\nkp = -1.0\n"
     )
-    log, _ = read_log(path, cfg)
+    log = read_log(path, cfg)
     assert log.n == 1000 and log.rate_hz == 50.0
     assert_allclose(np.degrees(log.theta), np.sin(np.arange(1000) / 50), atol=1e-12)
     cfg.write_text(cfg.read_text().replace("/pb/q:value", "/pb/q:val"))

@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auvid.models import PhysicalModel, VehicleParameters
+from auvid.output import complex_pairs
 
 __all__ = [
     "StabilityAnalysis",
@@ -108,14 +109,11 @@ class StabilityAnalysis:
         return out
 
     def to_dict(self) -> dict[str, object]:
-        def cplx(z: complex) -> list[float]:
-            return [float(z.real), float(z.imag)]
-
         return {
             "model": self.model.to_dict(),
-            "poles": [cplx(z) for z in self.poles],
+            "poles": complex_pairs(self.poles),
             "stable": self.stable,
-            "truncated_poles": [cplx(z) for z in self.truncated_poles],
+            "truncated_poles": complex_pairs(self.truncated_poles),
             "truncated_stable": self.truncated_stable,
             "a32": self.model.a32,
             "a32_critical": self.a32_critical,
@@ -126,7 +124,7 @@ class StabilityAnalysis:
             ],
             "root_locus": {
                 "a32": list(self.locus_a32),
-                "poles": [[cplx(z) for z in row] for row in self.locus_poles],
+                "poles": [complex_pairs(row) for row in self.locus_poles],
             },
             "warnings": self.warnings,
         }

@@ -1,15 +1,27 @@
-"""Flight logs in: MCAP (ROS 2, JSON) and CSV readers -> one conditioned FlightLog."""
+"""Flight logs in: MCAP (ROS 2, JSON, protobuf) and CSV readers -> one conditioned FlightLog.
+
+:func:`read_log` is the entry point: a path (and a config, unless the MCAP file embeds one)
+in, a :class:`FlightLog` on a uniform grid out, carrying the config it was read with.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from auvid.config import LogConfig, load_log_config, parse_log_config
+from auvid.config import LogConfig, load_log_config
 from auvid.errors import LogError
 from auvid.logs.condition import condition
-from auvid.logs.flightlog import FlightLog, RawLog
+from auvid.logs.flightlog import Conditioning, FlightLog, RawLog, SignalConditioning
 
-__all__ = ["FlightLog", "RawLog", "read_raw", "read_log", "detect_format"]
+__all__ = [
+    "FlightLog",
+    "RawLog",
+    "Conditioning",
+    "SignalConditioning",
+    "read_raw",
+    "read_log",
+    "detect_format",
+]
 
 MCAP_MAGIC = b"\x89MCAP"
 
@@ -48,17 +60,7 @@ def read_raw(
     if fmt == "mcap":
         from auvid.logs.mcaplog import read_mcap
 
-        raw = read_mcap(p, config, salvage, partial)
-        if config is None:
-            if raw.embedded_config is None:
-                return raw, None, "none"
-            config = parse_log_config(raw.embedded_config, f"{p} (embedded config)")
-            used = f"embedded in {p.name}"
-        else:
-            used = config.source
-            if raw.embedded_config is not None:
-                used += f" (overrides the config embedded in {p.name})"
-        return raw, config, used
+        return read_mcap(p, config, salvage, partial)
     if config is None:
         raise LogError(f"{p}: a CSV log needs --config configs/<vehicle>.toml to map its columns")
     from auvid.logs.csvlog import read_csv
@@ -68,9 +70,15 @@ def read_raw(
 
 def read_log(
     path: str | Path, config: str | Path | LogConfig | None = None, salvage: bool = False
-) -> tuple[FlightLog, LogConfig]:
-    """Read and condition a flight log; ``config`` is a path, a LogConfig or None (embedded)."""
+) -> FlightLog:
+    """Read and condition a flight log.
+
+    ``config`` is a log config file, a :class:`LogConfig`, or None to use the config embedded
+    in an MCAP file. ``salvage`` reads the intact part of a damaged MCAP file. The log
+    carries the config it was read with (``log.config``) and which one that was
+    (``log.config_source``).
+    """
     cfg = load_log_config(config) if isinstance(config, str | Path) else config
     raw, used_cfg, used = read_raw(path, cfg, salvage)
     assert used_cfg is not None  # a full read raises when there is no config
-    return condition(raw, used_cfg, used), used_cfg
+    return condition(raw, used_cfg, used)

@@ -2,36 +2,51 @@
 
 Measured signals (theta, q) are interpolated linearly onto the grid; commanded ones (delta,
 theta_r) are held piecewise constant from their last sample, as the vehicle held them.
+theta_r may be absent when the log is open loop (the logged delta drives the model).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from auvid.config import SIGNALS, LogConfig
+from auvid.config import SIGNALS, ConditioningConfig, LogConfig, SignalsConfig
+from auvid.controller import Controller
 from auvid.errors import LogError
-from auvid.logs.flightlog import FlightLog, RawLog, RawSignal
+from auvid.logs.flightlog import (
+    Conditioning,
+    FlightLog,
+    RawLog,
+    RawSignal,
+    SignalConditioning,
+)
 
-__all__ = ["condition", "MIN_SAMPLES"]
+__all__ = ["condition", "condition_arrays", "sample_rate", "MIN_SAMPLES"]
 
 Array = NDArray[np.float64]
 MEASURED = ("theta", "q")
+HELD = ("delta", "theta_r")
 MIN_SAMPLES = 10
 
 
-def _rate(t: Array) -> float:
+def sample_rate(t: Array) -> float:
     """The sampling rate, snapped to a whole Hz within 0.2 %: one over the mean interval,
     leaving out gaps (intervals over 1.5 medians). The mean, unlike the median, is not
-    thrown off by jittered stamps; leaving out the gaps keeps missing samples from biasing it."""
+    thrown off by jittered stamps; leaving out the gaps keeps missing samples from biasing it.
+    NaN when it cannot be told (fewer than two increasing stamps)."""
+    t = t[np.isfinite(t)]
     if t.size < 2 or t[-1] <= t[0]:
         return math.nan
     d = np.diff(t)
+    d = d[d > 0]
     d = d[d <= 1.5 * np.median(d)]
     r = 1.0 / float(np.mean(d)) if d.size and np.mean(d) > 0 else math.nan
+    if not math.isfinite(r):
+        return math.nan
     whole = round(r)
     return float(whole) if whole > 0 and abs(r - whole) <= 2e-3 * r else r
 
@@ -75,7 +90,7 @@ def _clean(sig: RawSignal, where: str, max_gap_s: float) -> tuple[Array, Array, 
             f"{t[i + 1]:.3f} s, longer than max_gap_s = {max_gap_s} s; set [conditioning] "
             "start_s/end_s to leave the gap out"
         )
-    info["rate_hz"] = _rate(t)
+    info["rate_hz"] = sample_rate(t)
     d = np.diff(t)
     info["jitter"] = float(np.std(d) * info["rate_hz"]) if t.size > 2 else 0.0
     # Missing samples (intervals over 1.5 periods) shorter than max_gap_s are interpolated over.
@@ -98,63 +113,68 @@ def condition(raw: RawLog, config: LogConfig, config_source: str) -> FlightLog:
     """Check, convert to radians and resample ``raw`` onto one uniform grid."""
     where = raw.path
     cc = config.conditioning
+    names = [s for s in SIGNALS if s in raw.signals]
+    if "theta_r" not in raw.signals and config.controller.closed_loop:
+        raise LogError(
+            f"{where}: no theta_r: a closed-loop log needs the commanded pitch; map it in "
+            '[signals] theta_r, or set [controller] type = "none" for an open-loop log'
+        )
     cleaned = {}
-    report: dict[str, Any] = {"signals": {}, "notes": list(raw.notes), "warnings": []}
-    for s in SIGNALS:
+    infos: dict[str, dict[str, Any]] = {}
+    notes = list(raw.notes)
+    for s in names:
         t, v, info = _clean(raw.signals[s], where, cc.max_gap_s)
         if t.size < 2:
             raise LogError(f"{where}: {s} has {t.size} usable sample(s); a fit needs a flight")
         _plausibility(s, v, config.signals.unit, where)
         cleaned[s] = (t, v)
-        report["signals"][s] = info
+        infos[s] = info
         if info.get("filled_nan"):
-            report["notes"].append(f"{s}: bridged {info['filled_nan']} NaN/inf sample(s)")
+            notes.append(f"{s}: bridged {info['filled_nan']} NaN/inf sample(s)")
         if info.get("gaps_filled"):
-            report["notes"].append(
+            notes.append(
                 f"{s}: filled {info['gaps_filled']} gap(s) in time, {info['gap_time_s']:.3f} s"
             )
     scale = math.pi / 180.0 if config.signals.unit == "deg" else 1.0
-    t_start = max(cleaned[s][0][0] for s in SIGNALS)
-    t_end = min(cleaned[s][0][-1] for s in SIGNALS)
-    t_first = min(cleaned[s][0][0] for s in SIGNALS)
+    t_start = max(cleaned[s][0][0] for s in names)
+    t_end = min(cleaned[s][0][-1] for s in names)
+    t_first = min(cleaned[s][0][0] for s in names)
     if cc.start_s is not None:
         t_start = max(t_start, t_first + cc.start_s)
     if cc.end_s is not None:
         t_end = min(t_end, t_first + cc.end_s)
-    rate = cc.rate_hz if cc.rate_hz is not None else report["signals"]["theta"]["rate_hz"]
+    rate = cc.rate_hz if cc.rate_hz is not None else infos["theta"]["rate_hz"]
     if not (rate > 0 and math.isfinite(rate)):
         raise LogError(f"{where}: cannot tell the rate of theta; set [conditioning] rate_hz")
     if t_end <= t_start:
         raise LogError(
             f"{where}: the signals share no time span (or the window start_s/end_s is empty); "
-            "check that all four come from the same flight"
+            "check that all of them come from the same flight"
         )
-    n = (
-        int(math.floor((t_end - t_start) * rate + 1e-6)) + 1
-    )  # rounding must not drop the last sample
+    n = int(math.floor((t_end - t_start) * rate + 1e-6)) + 1  # rounding must not drop the last
     if n < MIN_SAMPLES:
         raise LogError(
             f"{where}: only {n} samples on the common time grid; the log is too short to use"
         )
     grid = t_start + np.arange(n) / rate
     out: dict[str, Array] = {}
-    for s in SIGNALS:
+    for s in names:
         t, v = cleaned[s]
         outside = int(np.sum((t < grid[0] - 0.5 / rate) | (t > grid[-1] + 0.5 / rate)))
-        report["signals"][s]["dropped_outside_window"] = outside
+        infos[s]["dropped_outside_window"] = outside
         if s in MEASURED:
             out[s] = np.interp(grid, t, v) * scale
         else:
             i = np.clip(np.searchsorted(t, grid + 1e-9 / rate, side="right") - 1, 0, t.size - 1)
             out[s] = v[i] * scale
-    report.update(
-        {
-            "grid_rate_hz": rate,
-            "window_s": [float(grid[0] - t_first), float(grid[-1] - t_first)],
-            "interpolated": list(MEASURED),
-            "held": ["delta", "theta_r"],
-            "unit_in": config.signals.unit,
-        }
+    report = Conditioning(
+        signals={s: SignalConditioning(**infos[s]) for s in names},
+        grid_rate_hz=float(rate),
+        window_s=(float(grid[0] - t_first), float(grid[-1] - t_first)),
+        unit_in=config.signals.unit,
+        interpolated=MEASURED,
+        held=tuple(s for s in HELD if s in names),
+        notes=tuple(notes),
     )
     return FlightLog(
         path=raw.path,
@@ -163,10 +183,55 @@ def condition(raw: RawLog, config: LogConfig, config_source: str) -> FlightLog:
         theta=out["theta"],
         q=out["q"],
         delta=out["delta"],
-        theta_r=out["theta_r"],
+        theta_r=out.get("theta_r"),
         rate_hz=float(rate),
-        config_name=config.name,
+        config=config,
         config_source=config_source,
         conditioning=report,
         sources=raw.sources,
     )
+
+
+def condition_arrays(
+    *,
+    t: Any,
+    signals: dict[str, Any],
+    unit: str,
+    name: str,
+    conditioning: ConditioningConfig | None,
+) -> FlightLog:
+    """A FlightLog from arrays (see :meth:`FlightLog.from_arrays`); the result carries no
+    config, since the arrays say nothing of the controller that flew."""
+    if unit not in ("deg", "rad"):
+        raise LogError(f'{name}: unit = {unit!r}; use "deg" or "rad"')
+    tt = _array(name, "t", t)
+    raw: dict[str, RawSignal] = {}
+    for key, values in signals.items():
+        if values is None:
+            continue
+        v = _array(name, key, values)
+        if v.size != tt.size:
+            raise LogError(f"{name}: {key} has {v.size} samples but t has {tt.size}")
+        raw[key] = RawSignal(key, key, tt, v)
+    for key in ("theta", "q", "delta"):
+        if key not in raw:
+            raise LogError(f"{name}: {key} is required")
+    cfg = LogConfig(
+        name=name,
+        signals=SignalsConfig(unit=unit),
+        controller=Controller(closed_loop="theta_r" in raw),
+        conditioning=conditioning or ConditioningConfig(),
+        source="arrays",
+    )
+    log = condition(RawLog(name, "arrays", raw, ()), cfg, "arrays")
+    return replace(log, config=None, config_source="arrays")
+
+
+def _array(name: str, key: str, values: Any) -> Array:
+    try:
+        a = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise LogError(f"{name}: {key} must be an array of numbers") from None
+    if a.ndim != 1:
+        raise LogError(f"{name}: {key} must be one-dimensional (got shape {a.shape})")
+    return a

@@ -3,21 +3,17 @@
 from __future__ import annotations
 
 import difflib
+import math
 from pathlib import Path
 
 import numpy as np
 
 from auvid.config import SIGNALS, LogConfig
 from auvid.errors import LogError
+from auvid.logs.condition import sample_rate
 from auvid.logs.flightlog import RawLog, RawSignal, SourceInfo
 
 __all__ = ["read_csv"]
-
-
-def _rate(t: np.ndarray) -> float | None:
-    d = np.diff(t[np.isfinite(t)])
-    d = d[d > 0]
-    return float(1.0 / np.median(d)) if d.size else None
 
 
 def read_csv(path: Path, config: LogConfig, partial: bool = False) -> RawLog:
@@ -49,7 +45,8 @@ def read_csv(path: Path, config: LogConfig, partial: bool = False) -> RawLog:
         return values
 
     t = column(config.signals.time, "time ([signals] time)")
-    rate = _rate(t)
+    found = sample_rate(t)
+    rate = found if math.isfinite(found) else None
     signals = {}
     missing = {}
     for s in SIGNALS:

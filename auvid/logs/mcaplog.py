@@ -292,42 +292,43 @@ def _check_damage(path: Path, scan: McapScan, salvage: bool) -> tuple[str, ...]:
 
 def read_mcap(
     path: Path, config: LogConfig | None, salvage: bool = False, partial: bool = False
-) -> RawLog:
-    """Read the four signals of ``config`` (or, when None, of the embedded config).
+) -> tuple[RawLog, LogConfig | None, str]:
+    """Read the four signals of ``config`` or, when None, of the embedded config; returns the
+    raw log, the config used and which config that was.
 
     ``partial``: for inspection, a signal that cannot be read is recorded in ``missing``
-    instead of raising, and a log with no config at all still lists its topics.
+    instead of raising, and a log with no config at all still lists its topics (the config
+    returned is then None).
     """
     from auvid.config import parse_log_config
 
+    label = f"{path} (embedded config)"
     indexed = _indexed_metadata(path)
+    embedded = embedded_config(indexed) if indexed is not None else None
     cfg = config
-    if cfg is None and indexed is not None:
-        found = embedded_config(indexed)
-        if found is not None:
-            cfg = parse_log_config(found, f"{path} (embedded config)")
-    first = scan_mcap(path, keep_topics=None if cfg is None else _topics(cfg))
-    notes = _check_damage(path, first, salvage)
-    embedded = embedded_config(first.metadata if indexed is None else indexed)
-    scan = first
+    if cfg is None and embedded is not None:
+        cfg = parse_log_config(embedded, label)
+    scan = scan_mcap(path, keep_topics=None if cfg is None else _topics(cfg))
+    notes = _check_damage(path, scan, salvage)
+    if indexed is None:  # no summary section: the metadata came with the linear scan
+        embedded = embedded_config(scan.metadata)
+        if cfg is None and embedded is not None:
+            cfg = parse_log_config(embedded, label)
+            scan = scan_mcap(path, keep_topics=_topics(cfg))
     if cfg is None:
-        if embedded is None and partial:
-            return RawLog(
-                str(path),
-                "mcap",
-                {},
-                _sources(scan),
-                notes,
-                None,
-                {s: "no config: pass --config to map the signals" for s in SIGNALS},
-            )
-        if embedded is None:
+        if not partial:
             raise LogError(
                 f"{path}: no --config given and the log has no '{METADATA_NAME}' metadata "
                 "record; pass --config configs/<vehicle>.toml"
             )
-        cfg = parse_log_config(embedded, f"{path} (embedded config)")
-        scan = scan_mcap(path, keep_topics=_topics(cfg))
+        missing = {s: "no config: pass --config to map the signals" for s in SIGNALS}
+        return RawLog(str(path), "mcap", {}, _sources(scan), notes, None, missing), None, "none"
+    if config is None:
+        used = f"embedded in {path.name}"
+    else:
+        used = config.source
+        if embedded is not None:
+            used += f" (overrides the config embedded in {path.name})"
     t_ref = min((a for a, _ in scan.first_last.values()), default=0)
     cache: dict[str, list[Any]] = {}
     signals = {}
@@ -341,7 +342,8 @@ def read_mcap(
             if not partial:
                 raise
             missing[s] = str(e)
-    return RawLog(str(path), "mcap", signals, _sources(scan), notes, embedded, missing)
+    raw = RawLog(str(path), "mcap", signals, _sources(scan), notes, embedded, missing)
+    return raw, cfg, used
 
 
 def _sources(scan: McapScan) -> tuple[SourceInfo, ...]:

@@ -14,8 +14,8 @@ from typing import IO, Any
 import numpy as np
 
 from auvid.errors import AuvidError
-from auvid.files import write_atomic, write_bytes_atomic
 from auvid.logs.flightlog import FlightLog
+from auvid.output import write_atomic, write_bytes
 
 __all__ = [
     "write_csv",
@@ -112,16 +112,23 @@ def json_config(name: str, controller: dict[str, Any]) -> dict[str, Any]:
     }
 
 
+def _theta_r(log: FlightLog) -> np.ndarray:
+    if log.theta_r is None:
+        raise AuvidError(f"{log.path}: has no theta_r; the log writers write closed-loop logs")
+    return log.theta_r
+
+
 def write_csv(path: Path, log: FlightLog) -> Path:
     d = math.degrees
+    theta_r = _theta_r(log)
     lines = ["t,theta,q,delta,theta_r"]
     for k in range(log.t.size):
         lines.append(
             f"{log.t[k]:.4f},{d(log.theta[k]):.6f},{d(log.q[k]):.6f},{d(log.delta[k]):.6f},"
-            f"{d(log.theta_r[k]):.6f}"
+            f"{d(theta_r[k]):.6f}"
         )
     data = ("\n".join(lines) + "\n").encode()
-    return write_bytes_atomic(path, data)
+    return write_bytes(path, data)
 
 
 def _log_times(log: FlightLog, jitter_s: float, seed: int) -> np.ndarray:
@@ -141,6 +148,7 @@ def write_mcap_ros2(
     from mcap_ros2.writer import Writer
 
     ns = _log_times(log, jitter_s, seed)
+    theta_r = _theta_r(log)
     cov = [0.0] * 9
 
     def write(f: IO[bytes]) -> None:
@@ -166,9 +174,7 @@ def write_mcap_ros2(
             w.write_message("/imu/data", imu, msg, log_time=stamp, publish_time=stamp)
             tk = int(T0_NS + round(log.t[k] * 1e9))
             w.write_message("/fin/elevator", f64, {"data": float(log.delta[k])}, log_time=tk)
-            w.write_message(
-                "/guidance/pitch_ref", f64, {"data": float(log.theta_r[k])}, log_time=tk
-            )
+            w.write_message("/guidance/pitch_ref", f64, {"data": float(theta_r[k])}, log_time=tk)
         w.add_metadata("auvid", {"config": json.dumps(config)})
         w.finish()
 
@@ -180,6 +186,7 @@ def write_mcap_json(path: Path, log: FlightLog, config: dict[str, Any]) -> Path:
     from mcap.writer import Writer
 
     ns = _log_times(log, 0.0, 0)
+    theta_r = _theta_r(log)
 
     def write(f: IO[bytes]) -> None:
         w = Writer(f, chunk_size=64 * 1024)  # small chunks: a damaged file loses little
@@ -206,7 +213,7 @@ def write_mcap_json(path: Path, log: FlightLog, config: dict[str, Any]) -> Path:
                 "theta_deg": round(d(log.theta[k]), 6),
                 "q_dps": round(d(log.q[k]), 6),
                 "fin_deg": [round(d(log.delta[k]), 6), 0.0],
-                "theta_ref_deg": round(d(log.theta_r[k]), 6),
+                "theta_ref_deg": round(d(theta_r[k]), 6),
             }
             w.add_message(
                 channel_id=ch,

@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import time
 from types import TracebackType
-from typing import Any
+from typing import TYPE_CHECKING
 
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+if TYPE_CHECKING:
+    from auvid.batch.runner import JobResult
 
 __all__ = ["BatchProgress"]
 
@@ -44,11 +47,11 @@ class BatchProgress:
         self.running[name] = time.perf_counter()
         self._describe()
 
-    def finished(self, result: dict[str, Any]) -> None:
-        self.running.pop(result["name"], None)
-        mark = "ok" if result["ok"] else "FAILED"
-        if result["ok"] and not result["gates_passed"]:
+    def finished(self, result: JobResult) -> None:
+        self.running.pop(result.name, None)
+        mark = "ok" if result.ok else "FAILED"
+        if result.ok and not result.gates_passed:
             mark = "gate failed"
-        self.progress.console.print(f"  {result['name']}: {mark} in {result['seconds']:.1f} s")
+        self.progress.console.print(f"  {result.name}: {mark} in {result.seconds:.1f} s")
         self.progress.advance(self.task)
         self._describe()

@@ -1,26 +1,35 @@
-"""The numbers behind each figure, computed from reports (and, for time series, the log).
+"""The numbers behind each figure: flown traces of a fit, frequency responses of models and
+loops. Kept apart from :mod:`auvid.report.plots`, which only draws what this module returns.
 
-Kept apart from :mod:`auvid.report.plots`, which only draws what this module returns.
+A fit's traces come from the run in memory (``auvid fit --plots``) or, for a report read
+back from its file (``auvid report``), from its log re-read at the path resolved when the
+report was written.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from auvid.models import SecondOrderModel, ThirdOrderModel
+from auvid.controller import Controller
+from auvid.logs.flightlog import FlightLog
+from auvid.modelfile import parse_models
+from auvid.models import ModelPair
+
+if TYPE_CHECKING:
+    from auvid.pipeline import FitRun
 
 __all__ = [
     "Traces",
     "fit_traces",
+    "run_traces",
+    "report_traces",
     "model_frequency_response",
     "loop_frequency_response",
-    "models_of",
 ]
 
 Array = NDArray[np.float64]
@@ -38,49 +47,68 @@ class Traces:
     sim: dict[str, tuple[Array, Array | None, float]]  # model -> (theta, delta, J)
 
 
-def models_of(report: dict[str, Any]) -> tuple[SecondOrderModel, ThirdOrderModel | None]:
-    so = report["second_order"]
-    g0 = SecondOrderModel(so["A33"], so["A34"], so["B31"])
-    to = report.get("third_order")
-    g3 = ThirdOrderModel.from_tf(to["num"], to["den"]) if to else None
-    return g0, g3
+def fit_traces(
+    log: FlightLog,
+    controller: Controller,
+    models: ModelPair,
+    costs: tuple[float, float],
+    tau_s: float = 1.0,
+    estimate_trim: bool = False,
+) -> Traces:
+    """Fly both fitted models on ``log`` as the fit did; ``costs`` are their J (deg)."""
+    from auvid.identify import CostFunction
 
-
-def fit_traces(report: dict[str, Any]) -> Traces:
-    """Re-read the fitted log with the report's config and fly both fitted models on it."""
-    from auvid.config import parse_log_config
-    from auvid.fit import CostFunction, controller_from_config
-    from auvid.logs import read_log
-
-    cfg = parse_log_config(report["config"], report["log"]["config_source"])
-    # The path as given works from the folder the fit ran in; the resolved one from anywhere.
-    lg = report["log"]
-    path = lg["file"] if Path(lg["file"]).exists() else lg.get("file_resolved", lg["file"])
-    log, _ = read_log(path, cfg)
-    cost = CostFunction(
-        log,
-        controller_from_config(cfg.controller),
-        report.get("tau_s", 1.0),
-        None,
-        cfg.fit.estimate_trim,
-    )
+    cost = CostFunction(log, controller, tau_s, None, estimate_trim)
+    g0, g3 = models.second_order, models.third_order
     sim = {}
-    so, to = report["second_order"], report["third_order"]
-    for key, order, p in (
-        ("second-order", 2, [so["A33"], so["A34"], so["B31"]]),
-        ("third-order", 3, [to["num"][0], to["num"][1], to["den"][1], to["den"][2], to["den"][3]]),
-    ):
+    cands: list[tuple[str, int, list[float], float]] = [
+        ("second-order", 2, [g0.A33, g0.A34, g0.B31], costs[0])
+    ]
+    if g3 is not None:
+        cands.append(("third-order", 3, [g3.b1, g3.b0, g3.a2, g3.a1, g3.a0], costs[1]))
+    for key, order, p, J in cands:
         y = cost.outputs(order, np.array(p))
         if y is None:
             continue
         d = np.degrees(y[2]) if y.shape[0] > 2 else None
-        sim[key] = (np.degrees(y[0]), d, so["J"] if order == 2 else to["J"])
+        sim[key] = (np.degrees(y[0]), d, J)
     return Traces(
-        name=str(report["log"]["file"]),
+        name=str(log.path),
         t=log.t,
         theta=np.degrees(log.theta),
         delta=np.degrees(log.delta),
         sim=sim,
+    )
+
+
+def run_traces(run: FitRun) -> Traces:
+    """The traces of a fit in memory (its first log)."""
+    st = run.config.fit
+    return fit_traces(
+        run.log,
+        run.controller,
+        run.models,
+        (run.second.J, run.third.J),
+        st.tau_s,
+        st.estimate_trim,
+    )
+
+
+def report_traces(report: dict[str, Any]) -> Traces:
+    """The traces of a fit report: its log re-read with the report's config."""
+    from auvid.config import parse_log_config
+    from auvid.logs import read_log
+
+    cfg = parse_log_config(report["config"], report["log"]["config_source"])
+    log = read_log(report["log"]["file_resolved"], cfg)
+    so, to = report["second_order"], report["third_order"]
+    return fit_traces(
+        log,
+        cfg.controller,
+        parse_models(report, report["log"]["file"]),
+        (so["J"], to["J"]),
+        report.get("tau_s", 1.0),
+        cfg.fit.estimate_trim,
     )
 
 
@@ -89,11 +117,10 @@ def _response(num: Array, den: Array, f_hz: Array) -> NDArray[np.complex128]:
     return np.polyval(num, s) / np.polyval(den, s)
 
 
-def model_frequency_response(report: dict[str, Any]) -> dict[str, Any]:
+def model_frequency_response(models: ModelPair) -> dict[str, Any]:
     """Bode data and poles/zeros of G0 and G3 (Figure 12)."""
-    g0, g3 = models_of(report)
     out: dict[str, Any] = {"f_hz": FREQ_HZ, "models": {}}
-    for name, g in (("G0", g0), ("G3", g3)):
+    for name, g in (("G0", models.second_order), ("G3", models.third_order)):
         if g is None:
             continue
         H = _response(g.num, g.den, FREQ_HZ)
@@ -109,7 +136,7 @@ def model_frequency_response(report: dict[str, Any]) -> dict[str, Any]:
 def loop_frequency_response(design: dict[str, Any]) -> dict[str, Any]:
     """Open loop Gc G (Figure 15) and sensitivity 1 / (1 + Gc G) (Figure 16) for every gain
     set of a design report on both models."""
-    g0, g3 = models_of(design)
+    pair = parse_models(design, "design report")
     sets = {"nominal": design["nominal"]}
     if design.get("robust") and design["robust"].get("Kp") is not None:
         sets["robust"] = {"Kp": design["robust"]["Kp"], "Kd": design["robust"]["Kd"]}
@@ -117,7 +144,7 @@ def loop_frequency_response(design: dict[str, Any]) -> dict[str, Any]:
         sets["given"] = design["given"]
     curves = {}
     for gname, k in sets.items():
-        for mname, g in (("G0", g0), ("G3", g3)):
+        for mname, g in (("G0", pair.second_order), ("G3", pair.third_order)):
             if g is None:
                 continue
             L = _response(np.polymul([k["Kd"], k["Kp"]], g.num), g.den, FREQ_HZ)

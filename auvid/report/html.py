@@ -8,15 +8,28 @@ network. Numbers come from the reports; figures from :mod:`auvid.report.figures`
 from __future__ import annotations
 
 import base64
-import json
 from html import escape
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from auvid.errors import AuvidError
+from auvid.modelfile import parse_models
+from auvid.models import ModelPair
+from auvid.report.fmt import num
+from auvid.report.schemas import load_report, report_kind
 from auvid.report.text import g3_text
 
-__all__ = ["render", "fit_figures", "design_figures", "load_report"]
+if TYPE_CHECKING:
+    from auvid.report.figures import Traces
+
+__all__ = [
+    "render",
+    "fit_figures",
+    "report_fit_figures",
+    "design_figures",
+    "fit_section",
+    "design_section",
+]
 
 CSS = """
 body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:2em auto;
@@ -33,27 +46,12 @@ summary{cursor:pointer;font-weight:600}
 """
 
 
-def load_report(path: Path) -> dict[str, Any]:
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise AuvidError(
-            f"{path}: no such report; give a *.fit.json, *.design.json, "
-            "summary.json or stability report"
-        ) from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise AuvidError(f"{path}: not a JSON report ({e})") from None
-    if not isinstance(data, dict) or not str(data.get("schema", "")).startswith("auvid."):
-        raise AuvidError(f"{path}: not an auvid report (no 'schema' key starting with 'auvid.')")
-    return data
-
-
 def _img(png: bytes, alt: str) -> str:
     return f'<img alt="{escape(alt)}" src="data:image/png;base64,{base64.b64encode(png).decode()}">'
 
 
 def _f(x: Any, fmt: str = ".3f", none: str = "&infin;") -> str:
-    return none if x is None else format(x, fmt)
+    return num(x, fmt, none)
 
 
 def _table(head: list[str], rows: list[list[str]]) -> str:
@@ -62,15 +60,21 @@ def _table(head: list[str], rows: list[list[str]]) -> str:
     return f"<table><thead><tr>{h}</tr></thead><tbody>{body}</tbody></table>"
 
 
-def fit_figures(report: dict[str, Any]) -> dict[str, bytes]:
-    """PNG figures of a fit report: both models' trajectories, Bode and pole-zero maps."""
-    from auvid.report.figures import fit_traces, model_frequency_response
+def fit_figures(traces: Traces, models: ModelPair) -> dict[str, bytes]:
+    """PNG figures of a fit: both models' trajectories, Bode and pole-zero maps."""
+    from auvid.report.figures import model_frequency_response
     from auvid.report.plots import models_png, traces_png
 
-    tr = fit_traces(report)
-    figs = {f"{m}.png": traces_png(tr, m) for m in tr.sim}
-    figs["bode-pz.png"] = models_png(model_frequency_response(report))
+    figs = {f"{m}.png": traces_png(traces, m) for m in traces.sim}
+    figs["bode-pz.png"] = models_png(model_frequency_response(models))
     return figs
+
+
+def report_fit_figures(report: dict[str, Any]) -> dict[str, bytes]:
+    """The figures of a fit report read back from its file (the log is re-read)."""
+    from auvid.report.figures import report_traces
+
+    return fit_figures(report_traces(report), parse_models(report, str(report["log"]["file"])))
 
 
 def design_figures(report: dict[str, Any]) -> dict[str, bytes]:
@@ -82,7 +86,7 @@ def design_figures(report: dict[str, Any]) -> dict[str, bytes]:
     return {"open-loop.png": loop_png(lf, "open"), "sensitivity.png": loop_png(lf, "sensitivity")}
 
 
-def _fit_section(r: dict[str, Any]) -> str:
+def fit_section(r: dict[str, Any]) -> str:
     s, t = r["second_order"], r["third_order"]
     lg = r["log"]
     rows = []
@@ -135,7 +139,7 @@ def _fit_section(r: dict[str, Any]) -> str:
     return "\n".join(parts)
 
 
-def _design_section(d: dict[str, Any]) -> str:
+def design_section(d: dict[str, Any]) -> str:
     rows = [["nominal (19)", _f(d["nominal"]["Kp"]), _f(d["nominal"]["Kd"]), "", ""]]
     rb = d.get("robust")
     if rb and rb.get("Kp") is not None:
@@ -197,12 +201,12 @@ def _page(title: str, body: str) -> str:
 def render(report: dict[str, Any], base_dir: Path) -> str:
     """The HTML page for ``report``; batch summaries find their per-configuration reports in
     ``base_dir``."""
-    kind = str(report["schema"]).split("/")[0].removeprefix("auvid.")
+    kind = report_kind(report)
     if kind == "fit":
-        body = _fit_section(report) + "<h2>Figures</h2>" + _figs_html(fit_figures(report))
+        body = fit_section(report) + "<h2>Figures</h2>" + _figs_html(report_fit_figures(report))
         return _page(f"auvid fit: {Path(report['log']['file']).name}", body)
     if kind == "design":
-        body = _design_section(report) + "<h2>Figures</h2>" + _figs_html(design_figures(report))
+        body = design_section(report) + "<h2>Figures</h2>" + _figs_html(design_figures(report))
         return _page("auvid design", body)
     if kind == "stability":
         from auvid.report.plots import root_locus_png
@@ -290,8 +294,8 @@ def _batch_body(report: dict[str, Any], base_dir: Path) -> str:
         des = load_report(base_dir / c["design_report"])
         parts.append(
             f"<details open><summary>{escape(c['name'])}</summary>"
-            f"<h3>Fit</h3>{_fit_section(fit)}{_figs_html(fit_figures(fit))}"
-            f"<h3>Design</h3>{_design_section(des)}{_figs_html(design_figures(des))}"
+            f"<h3>Fit</h3>{fit_section(fit)}{_figs_html(report_fit_figures(fit))}"
+            f"<h3>Design</h3>{design_section(des)}{_figs_html(design_figures(des))}"
             "</details>"
         )
     return "\n".join(parts)

@@ -8,9 +8,10 @@ from typing import Any
 import numpy as np
 
 from auvid.config import LogConfig
-from auvid.fit import MIN_DURATION_S
+from auvid.identify import MIN_DURATION_S
 from auvid.logs.flightlog import FlightLog, RawLog
-from auvid.report.jsonio import clean, envelope
+from auvid.output import clean
+from auvid.report.schemas import envelope
 
 __all__ = ["inspect_report", "partial_inspect_report"]
 
@@ -37,15 +38,17 @@ def _excitation(t: np.ndarray, r: np.ndarray) -> dict[str, Any]:
 def inspect_report(log: FlightLog, config: LogConfig) -> dict[str, Any]:
     sig = {}
     for name in ("theta", "q", "delta", "theta_r"):
+        if getattr(log, name) is None:
+            continue
         v = np.degrees(getattr(log, name))
         sig[name] = {
             "min_deg": float(v.min()),
             "max_deg": float(v.max()),
             "mean_deg": float(v.mean()),
         }
-    warnings = list(log.conditioning.get("warnings", []))
+    warnings = list(log.conditioning.warnings) if log.conditioning else []
     problems = []
-    exc = _excitation(log.t, log.theta_r)
+    exc = _excitation(log.t, log.theta_r if log.theta_r is not None else log.delta)
     if config.controller.closed_loop and exc["changes"] == 0:
         problems.append("theta_r is constant: no excitation, the fit will refuse this log")
     if log.duration_s < MIN_DURATION_S:

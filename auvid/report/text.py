@@ -9,6 +9,8 @@ from rich.markup import escape
 from rich.table import Table
 from rich.text import Text
 
+from auvid.report.fmt import num, poles_text
+
 __all__ = [
     "g3_text",
     "fit_summary",
@@ -23,14 +25,7 @@ GAIN_SETS = {"nominal": "nominal (19)", "robust": "robust (21)", "given": "given
 
 
 def _f(x: Any, fmt: str = ".3f", none: str = "inf") -> str:
-    return none if x is None else format(x, fmt)
-
-
-def _poles(poles: list[list[float]]) -> str:
-    parts = []
-    for re, im in poles:
-        parts.append(f"{re:.3f}" if abs(im) < 1e-12 else f"{re:.3f}{im:+.3f}j")
-    return ", ".join(parts)
+    return num(x, fmt, none)
 
 
 def design_summary(d: dict[str, Any]) -> Group:
@@ -104,7 +99,7 @@ def design_summary(d: dict[str, Any]) -> Group:
             Text(
                 f"third-order check, {name} gains: Routh k2={r['k2']:.3f} k1={r['k1']:.3f} "
                 f"k0={r['k0']:.3f} -> {'stable' if v['stable'] else 'UNSTABLE'}; "
-                f"poles {_poles(v['closed_loop_poles'])}"
+                f"poles {poles_text(v['closed_loop_poles'])}"
             )
         )
     for w in d.get("warnings", []):
@@ -138,10 +133,11 @@ def identifiability_summary(results: list[dict[str, Any]]) -> Group:
 def stability_summary(s: dict[str, Any]) -> Group:
     parts: list[Any] = [
         Text(
-            f"third-order poles: {_poles(s['poles'])} -> {'stable' if s['stable'] else 'UNSTABLE'}"
+            f"third-order poles: {poles_text(s['poles'])} -> "
+            f"{'stable' if s['stable'] else 'UNSTABLE'}"
         ),
         Text(
-            f"truncated second-order poles: {_poles(s['truncated_poles'])} -> "
+            f"truncated second-order poles: {poles_text(s['truncated_poles'])} -> "
             f"{'stable' if s['truncated_stable'] else 'UNSTABLE'}"
         ),
         Text(f"a32 = {s['a32']:.4f} 1/s^2; critical a32 = {_f(s['a32_critical'], '.4f', 'none')}"),

@@ -9,37 +9,28 @@ polynomial in p.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from auvid.errors import ModelError
-from auvid.models import PhysicalModel
+from auvid.models import PHYSICAL_OUTPUTS, PhysicalModel, physical_matrices
 
-__all__ = ["Identifiability", "markov_parameters", "markov_jacobian", "identifiability"]
+__all__ = [
+    "OUTPUTS",
+    "Identifiability",
+    "markov_parameters",
+    "markov_jacobian",
+    "identifiability",
+]
 
 Array = NDArray[np.float64]
-OUTPUTS = ("q,theta", "alpha,q,theta")
-
-
-def _matrices(p: Any, outputs: str) -> tuple[Any, Any, Any]:
-    a22, a23, a32, a33, a34, b21, b31 = p
-    z = 0.0 * a22
-    A = np.array([[a22, a23, z], [a32, a33, a34], [z, z + 1.0, z]])
-    B = np.array([[b21], [b31], [z]])
-    if outputs == "q,theta":
-        C = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
-    elif outputs == "alpha,q,theta":
-        C = np.eye(3)
-    else:
-        raise ModelError(f"outputs {outputs!r}: use one of {', '.join(OUTPUTS)}")
-    return A, B, C
+OUTPUTS = PHYSICAL_OUTPUTS
 
 
 def markov_parameters(p: Array, outputs: str = "q,theta") -> Array:
     """G(p) of (14): g_1 .. g_{2n-1} stacked into one vector (g0 = D = 0 is left out)."""
-    A, B, C = _matrices(p, outputs)
+    ss = physical_matrices(p, outputs)
+    A, B, C = ss.A, ss.B, ss.C
     n = A.shape[0]
     out = []
     v = B

@@ -1,0 +1,107 @@
+"""Gates: what a configuration's design must reach, and the exit code of a batch.
+
+Exit codes (:func:`exit_code`): 0 all ran and passed, 1 a configuration failed to run, 3 a
+gate failed (1 wins when both happen).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+from auvid.config.manifest import Gates
+
+if TYPE_CHECKING:
+    from auvid.batch.runner import JobResult
+    from auvid.pipeline import Design
+
+__all__ = [
+    "GateResult",
+    "evaluate_gates",
+    "flown_gains",
+    "exit_code",
+    "EXIT_OK",
+    "EXIT_RUN_FAILED",
+    "EXIT_GATE_FAILED",
+]
+
+EXIT_OK, EXIT_RUN_FAILED, EXIT_GATE_FAILED = 0, 1, 3
+
+
+@dataclass(frozen=True)
+class GateResult:
+    """One gate on one configuration: the value reached against the limit."""
+
+    gate: str
+    limit: float | bool
+    value: float | bool | None
+    passed: bool
+    detail: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "gate": self.gate,
+            "limit": self.limit,
+            "value": self.value,
+            "passed": self.passed,
+            "detail": self.detail,
+        }
+
+
+def flown_gains(design: Design, wanted: str) -> str:
+    """The gain set that would be flown: ``wanted``, or nominal when there are no robust gains."""
+    if wanted == "robust" and (design.robust is None or design.robust.gains is None):
+        return "nominal"
+    return wanted
+
+
+def evaluate_gates(design: Design, gates: Gates) -> tuple[str, list[GateResult]]:
+    """The flown gain set and each gate's result."""
+    flown = flown_gains(design, gates.flown)
+    row = design.margins.robust if flown == "robust" else design.margins.nominal
+    assert row is not None  # flown_gains picks a set that exists
+    model = "third_order" if row.third_order is not None else "second_order"
+    m = row.third_order or row.second_order
+    out = []
+    if gates.min_phase_margin_deg is not None:
+        pm = m.phase_margin_deg
+        ok = pm is not None and pm >= gates.min_phase_margin_deg
+        out.append(
+            GateResult(
+                "min_phase_margin_deg",
+                gates.min_phase_margin_deg,
+                pm,
+                bool(ok and m.stable),
+                f"{flown} gains on the {model.replace('_', '-')} model",
+            )
+        )
+    if gates.max_delta is not None:
+        d = design.l2.delta if design.l2 is not None else None
+        d = d if d is not None and math.isfinite(d) else None
+        out.append(
+            GateResult(
+                "max_delta",
+                gates.max_delta,
+                d,
+                d is not None and d <= gates.max_delta,
+                "Delta(G0, G3), L2 (40)",
+            )
+        )
+    if gates.require_robust_feasible:
+        f = bool(design.robust is not None and design.robust.feasible)
+        out.append(
+            GateResult(
+                "require_robust_feasible", True, f, f, "Proposition 6.1 assumptions and (22)"
+            )
+        )
+    return flown, out
+
+
+def exit_code(results: Sequence[JobResult]) -> int:
+    if any(not r.ok for r in results):
+        return EXIT_RUN_FAILED
+    if any(not r.gates_passed for r in results):
+        return EXIT_GATE_FAILED
+    return EXIT_OK

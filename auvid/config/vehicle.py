@@ -1,0 +1,34 @@
+"""Vehicle files: the physical parameters of equation (2) under ``[vehicle]``."""
+
+from __future__ import annotations
+
+from dataclasses import fields
+from pathlib import Path
+
+from auvid.config.validate import check_keys, number, read_toml
+from auvid.errors import AuvidError, ConfigError
+from auvid.models import VehicleParameters
+
+__all__ = ["load_vehicle"]
+
+
+def load_vehicle(path: str | Path) -> tuple[str, VehicleParameters]:
+    """Read ``[vehicle]`` of a vehicle file; returns (name, parameters)."""
+    data = read_toml(path)
+    check_keys(str(path), data, ("name", "vehicle"))
+    if "vehicle" not in data or not isinstance(data["vehicle"], dict):
+        raise ConfigError(f"{path}: missing the [vehicle] table of physical parameters")
+    t = data["vehicle"]
+    names = [f.name for f in fields(VehicleParameters)]
+    where = f"{path} [vehicle]"
+    check_keys(where, t, names)
+    missing = [n for n in names if n not in t]
+    if missing:
+        raise ConfigError(f"{where}: missing {', '.join(missing)}")
+    try:
+        vp = VehicleParameters(**{k: number(where, k, t[k]) for k in names})
+    except ConfigError:
+        raise
+    except AuvidError as e:  # ModelError from the parameters' own checks
+        raise ConfigError(f"{where}: {e}") from None
+    return str(data.get("name", Path(path).stem)), vp

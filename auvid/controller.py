@@ -1,0 +1,53 @@
+"""The controller that flew (Figure 9): one type from the config file to the simulation.
+
+    delta = -(kp (theta - theta_r) + kd q + ki int(theta - theta_r) dt)
+
+Gains in rad/rad (kp), s (kd), 1/s (ki). Inside auvid angles are radians; the config file
+gives the fin limit in degrees, and :meth:`Controller.to_dict` writes it back that way.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+__all__ = ["Controller"]
+
+
+@dataclass(frozen=True)
+class Controller:
+    """PID gains of the flight controller, or an open loop (``closed_loop=False``: the logged
+    delta drives the model). ``fin_limit_rad``: fin saturation, simulated when set;
+    ``anti_windup``: the integrator holds while the fin is saturated."""
+
+    kp: float = 0.0
+    kd: float = 0.0
+    ki: float = 0.0
+    closed_loop: bool = True
+    fin_limit_rad: float | None = None
+    anti_windup: bool = False
+
+    @property
+    def type(self) -> str:
+        """The config file's ``type``: "pid" (closed loop) or "none" (open loop)."""
+        return "pid" if self.closed_loop else "none"
+
+    @property
+    def fin_limit_deg(self) -> float | None:
+        """The limit in degrees, rounded to 12 digits so that a config's 25 deg reads back as 25
+        (degrees -> radians -> degrees is not exact in floating point)."""
+        if self.fin_limit_rad is None:
+            return None
+        return float(f"{math.degrees(self.fin_limit_rad):.12g}")
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``[controller]`` table (fin limit in degrees, as in the file)."""
+        return {
+            "type": self.type,
+            "kp": self.kp,
+            "kd": self.kd,
+            "ki": self.ki,
+            "fin_limit_deg": self.fin_limit_deg,
+            "anti_windup": self.anti_windup,
+        }

@@ -1,0 +1,29 @@
+"""PD gains from identified models: the paper's laws (19), (21)-(23), the Routh check (26)
+and the margins of every gain set (Table 2)."""
+
+from auvid.gains.continuous import Margins, MarginTable, PlantMargins, margins
+from auvid.gains.laws import (
+    Gains,
+    Proposition61,
+    RobustDesign,
+    RouthCheck,
+    Verification,
+    nominal_gains,
+    robust_gains,
+    routh_check,
+)
+
+__all__ = [
+    "Gains",
+    "Proposition61",
+    "RobustDesign",
+    "RouthCheck",
+    "Verification",
+    "nominal_gains",
+    "robust_gains",
+    "routh_check",
+    "Margins",
+    "PlantMargins",
+    "MarginTable",
+    "margins",
+]

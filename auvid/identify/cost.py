@@ -1,0 +1,256 @@
+"""The cost J of a candidate model (paper section 7, equations (32)/(33), Figure 9).
+
+A candidate is flown, in simulation, by the logged commanded pitch theta_r through the
+controller that flew; the simulated theta, q and delta are compared with the logged ones:
+
+    J = theta_rms + tau q_rms + delta_rms      (degrees, deg/s; tau in s)
+
+Open-loop logs (controller type "none") are simulated from the logged delta and
+J = theta_rms + tau q_rms. ``order`` is 2 (p = [A33, A34, B31]) or 3 (p = [b1, b0, a2, a1,
+a0]); unstable or overflowing candidates cost inf, silently.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from auvid.controller import Controller
+from auvid.logs.flightlog import FlightLog
+from auvid.models import StateSpaceMatrices, second_order_matrices, third_order_matrices
+from auvid.simulate import closed_loop, sampled_loop, simulate_saturated, trim_input
+
+__all__ = ["DEG", "Cost", "CostFunction", "JointCost", "model_matrices", "loop_input"]
+
+Array = NDArray[np.float64]
+DEG = 180.0 / math.pi
+
+
+def model_matrices(order: int, p: Array) -> StateSpaceMatrices:
+    """The candidate's state space: p = [A33, A34, B31] or [b1, b0, a2, a1, a0]."""
+    return second_order_matrices(*p) if order == 2 else third_order_matrices(*p)
+
+
+def loop_input(log: FlightLog, controller: Controller) -> Array:
+    """What drives the simulated loop: theta_r closed loop, the logged delta open loop."""
+    if not controller.closed_loop:
+        return log.delta
+    assert log.theta_r is not None  # a closed-loop log without theta_r is refused on reading
+    return log.theta_r
+
+
+def _local_fit(t: Array, y: Array, span_s: float) -> float:
+    """Value at t[0] of a quadratic fitted over the first ``span_s`` seconds (filters noise)."""
+    m = max(5, int(np.searchsorted(t, t[0] + span_s)))
+    return float(np.polyfit(t[:m] - t[0], y[:m], 2)[2])
+
+
+class Cost:
+    """What every cost shares: J and the RMS errors from :meth:`sse` against ``measured``."""
+
+    log: FlightLog
+    n: int
+    measured: Array
+    weights: Array
+    nfev: int
+
+    def outputs(self, order: int, p: Array) -> Array | None:
+        raise NotImplementedError
+
+    def trims(self, order: int, p: Array) -> list[float] | None:
+        """Fitted fin offsets (rad), one per log; None when not estimated."""
+        return None
+
+    def sse(self, order: int, p: Array) -> Array | None:
+        """Sums of squared errors per output (rad^2) over the fitted samples; None if unusable."""
+        y = self.outputs(order, p)
+        if y is None:
+            return None
+        d = y - self.measured
+        return np.einsum("ij,ij->i", d, d)
+
+    def rms(self, order: int, p: Array) -> Array | None:
+        """RMS errors of theta (deg), q (deg/s) and delta (deg) on the fitted samples."""
+        e = self.sse(order, p)
+        return None if e is None else np.sqrt(np.maximum(e, 0.0) / self.n) * DEG
+
+    def __call__(self, order: int, p: Array) -> float:
+        self.nfev += 1
+        e = self.sse(order, p)
+        if e is None:
+            return math.inf
+        J = float(np.sqrt(np.maximum(e, 0.0) / self.n) @ self.weights)
+        return J if math.isfinite(J) else math.inf
+
+
+@dataclass(frozen=True)
+class _Linear:
+    base: Array
+    regs: list[Array]
+    coef: Array
+    x0: Array
+    products: tuple[Array, Array, Array] | None
+
+
+class CostFunction(Cost):
+    """J of a candidate model on one log (optionally on samples [0, n_fit) only)."""
+
+    def __init__(
+        self,
+        log: FlightLog,
+        controller: Controller,
+        tau_s: float = 1.0,
+        n_fit: int | None = None,
+        estimate_trim: bool = False,
+    ) -> None:
+        self.log = log
+        self.estimate_trim = estimate_trim
+        self.ctl = controller
+        self.tau_s = tau_s
+        self.h = log.dt
+        n = log.n if n_fit is None else n_fit
+        self.n = n
+        self.u = loop_input(log, controller)[:n].copy()
+        rows = [log.theta[:n], log.q[:n]] + ([log.delta[:n]] if controller.closed_loop else [])
+        self.measured = np.array(rows)
+        self.weights = np.array([1.0, tau_s, 1.0][: len(rows)]) * DEG
+        self.w2 = (self.weights / DEG) ** 2  # weights of the least-squares coefficients
+        self.theta0 = _local_fit(log.t, log.theta, 0.3)
+        self.q0 = _local_fit(log.t, log.q, 0.3)
+        self.delta0 = _local_fit(log.t, log.delta, 0.3)
+        self.nfev = 0
+
+    def x0(self, order: int, p: Array) -> Array:
+        """Initial state from the first samples: theta, q measured (local quadratic fits); the
+        third-order model's unmeasured state starts at 0 and is estimated in :meth:`outputs`;
+        the integrator is set so that the controller's output matches the logged delta."""
+        plant = [self.q0, self.theta0] if order == 2 else [0.0, self.q0, self.theta0]
+        c = self.ctl
+        if c.closed_loop and c.ki != 0.0:
+            e0 = self.theta0 - float(self.u[0])
+            plant.append(-(self.delta0 + c.kp * e0 + c.kd * self.q0) / c.ki)
+        return np.array(plant)
+
+    def _linear(self, order: int, p: Array) -> _Linear | None:
+        """The linear closed loop's outputs from the measured initial state, plus responses
+        that enter linearly with coefficients fitted by weighted least squares for every
+        candidate: the third-order model's unmeasured initial state (its free response phi,
+        first samples only) and, with ``estimate_trim``, a constant fin offset (the step
+        response psi). outputs = base + sum(coef * regressor). None if unusable."""
+        ss = model_matrices(order, p)
+        x0 = self.x0(order, p)
+        extra = trim_input(ss, self.ctl) if self.estimate_trim else None
+        loop = sampled_loop(closed_loop(ss, self.ctl), self.h, extra)
+        if loop is None:
+            return None
+        e = np.zeros(x0.size)
+        e[0] = 1.0  # the third-order model's unmeasured state
+        hist = loop.history(x0[None, :] if order == 2 else np.vstack([x0, e]))
+        if hist is None:
+            return None
+        base = loop.run(self.u, hist[0])
+        regs = []
+        if order == 3:
+            regs.append(loop.run(np.zeros(loop.free_length(self.n)), hist[1]))
+        if self.estimate_trim:
+            regs.append(loop.step_extra(self.n))
+        if not regs:
+            return _Linear(base, [], np.zeros(0), x0, None)
+        r = self.measured - base
+        m = len(regs)
+        rR = np.array([np.einsum("ij,ij->i", r[:, : R.shape[1]], R) for R in regs])
+        RR = np.empty((m, m, r.shape[0]))
+        for i in range(m):
+            for j in range(i, m):
+                k = min(regs[i].shape[1], regs[j].shape[1])
+                RR[i, j] = RR[j, i] = np.einsum("ij,ij->i", regs[i][:, :k], regs[j][:, :k])
+        try:
+            coef = np.asarray(np.linalg.solve(RR @ self.w2, rR @ self.w2), dtype=float)
+        except np.linalg.LinAlgError:
+            return None
+        x_fit = x0 + coef[0] * e if order == 3 else x0
+        return _Linear(base, regs, coef, x_fit, (np.einsum("ij,ij->i", r, r), rR, RR))
+
+    def trims(self, order: int, p: Array) -> list[float] | None:
+        """The fitted constant fin offset, rad (None unless ``estimate_trim``)."""
+        lin = self._linear(order, p) if self.estimate_trim else None
+        return [float(lin.coef[-1])] if lin is not None else None
+
+    def outputs(self, order: int, p: Array) -> Array | None:
+        """Simulated [theta, q(, delta)] (rows) for parameters ``p``; None if unusable."""
+        lin = self._linear(order, p)
+        y = None
+        if lin is not None:
+            y = lin.base.copy()
+            for c, R in zip(lin.coef, lin.regs, strict=True):
+                y[:, : R.shape[1]] += c * R
+        if self.ctl.closed_loop and self.ctl.fin_limit_rad is not None:
+            if y is None or np.max(np.abs(y[2])) > self.ctl.fin_limit_rad:
+                ss = model_matrices(order, p)
+                x_init = lin.x0 if lin is not None else self.x0(order, p)
+                y = simulate_saturated(ss, self.ctl, self.u, x_init, self.h)
+        if y is None or not np.all(np.isfinite(y)):
+            return None
+        return y
+
+    def sse(self, order: int, p: Array) -> Array | None:
+        """Sums of squared errors per output, rad^2. For the linear loop they follow from inner
+        products without forming the corrected outputs:
+        |r - sum c_a R_a|^2 = |r|^2 - 2 sum c_a <r, R_a> + sum c_a c_b <R_a, R_b>."""
+        if self.ctl.fin_limit_rad is not None:
+            return super().sse(order, p)
+        lin = self._linear(order, p)
+        if lin is None:
+            return None
+        if lin.products is None:
+            r = self.measured - lin.base
+            out = np.einsum("ij,ij->i", r, r)
+        else:
+            rr, rR, RR = lin.products
+            c = lin.coef
+            out = rr - 2 * (c @ rR) + np.einsum("a,b,abj->j", c, c, RR)
+        return out if np.all(np.isfinite(out)) else None
+
+
+class JointCost(Cost):
+    """J over several logs of one configuration: RMS errors pooled over all their samples
+    (T in (33) is then the total duration). Each log keeps its own initial state."""
+
+    def __init__(self, costs: list[CostFunction]) -> None:
+        self.costs = costs
+        self.log = max(costs, key=lambda c: c.n).log  # the equation-error starts use this one
+        self.n = sum(c.n for c in costs)
+        self.measured = np.hstack([c.measured for c in costs])
+        self.weights = costs[0].weights
+        self.nfev = 0
+
+    def trims(self, order: int, p: Array) -> list[float] | None:
+        out: list[float] = []
+        for c in self.costs:
+            t = c.trims(order, p)
+            if t is None:
+                return None
+            out += t
+        return out
+
+    def sse(self, order: int, p: Array) -> Array | None:
+        """Squared errors add up over the logs (each log's in closed form where it can)."""
+        total = np.zeros(self.measured.shape[0])
+        for c in self.costs:
+            e = c.sse(order, p)
+            if e is None:
+                return None
+            total += e
+        return total
+
+    def outputs(self, order: int, p: Array) -> Array | None:
+        ys = []
+        for c in self.costs:
+            y = c.outputs(order, p)
+            if y is None:
+                return None
+            ys.append(y)
+        return np.hstack(ys)

@@ -1,0 +1,213 @@
+"""The identification itself: the second-order model, then the third-order model, by
+multi-start search of J on one log or several logs of one configuration, jointly."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from numpy.typing import NDArray
+
+from auvid.analysis.decomposition import ErrorModel, Realization, error_model, realization
+from auvid.analysis.l2 import l2_report
+from auvid.config import FitSettings
+from auvid.controller import Controller
+from auvid.errors import FitError, ModelError
+from auvid.identify.cost import DEG, Cost, CostFunction, JointCost, loop_input
+from auvid.identify.result import (
+    SIGNAL_NAMES,
+    FitResult,
+    HoldoutScore,
+    ModelFit,
+    Validation,
+    explained,
+    model_flags,
+    verdict,
+)
+from auvid.identify.search import multistart
+from auvid.identify.starts import equation_error_second, equation_error_third, third_from_second
+from auvid.identify.uncertainty import jacobian_stderr
+from auvid.logs.flightlog import FlightLog
+from auvid.models import SecondOrderModel, ThirdOrderModel
+
+__all__ = ["MIN_DURATION_S", "fit_second_order", "fit_third_order", "fit_logs", "check_usable"]
+
+Array = NDArray[np.float64]
+MIN_DURATION_S = 10.0
+
+
+def fit_second_order(cost: Cost, starts: int = 3) -> ModelFit:
+    """Nelder-Mead on (A33, A34, B31) from the equation-error estimate and perturbations."""
+    f0 = cost.nfev
+    guess = equation_error_second(cost.log, min(cost.n, cost.log.n))
+    cands = [guess, np.array([-1.0, -0.5, -1.0 * np.sign(guess[2] or -1.0)])]
+    rng = np.random.default_rng(0)
+    for _ in range(max(0, starts - 2)):
+        cands.append(guess * rng.uniform(0.5, 1.5, 3))
+    s = multistart(lambda p: cost(2, p), cands, False, 1500)
+    if not math.isfinite(s.fun):
+        raise FitError(
+            f"{cost.log.path}: no stable second-order model reproduces this flight under the "
+            "configured controller; check [controller] kp, kd, ki (signs: delta = -(kp e + kd q))"
+        )
+    return _model_fit(cost, 2, s.x, s.fun, s.converged, s.start_costs, f0)
+
+
+def fit_third_order(cost: Cost, second: ModelFit, starts: int = 3) -> ModelFit:
+    """Nelder-Mead on (b1, b0, a2, a1, a0) from the second-order result and other starts."""
+    f0 = cost.nfev
+    g0 = np.array(second.params)
+    poles = np.abs(SecondOrderModel(*g0).poles())
+    scale = float(np.max(poles)) if poles.size else 1.0
+    pes = [-1.5 * scale, -0.3 * scale, -5.0 * scale, -0.05 * scale][: max(1, starts - 1)]
+    cands = [third_from_second(g0, pe) for pe in pes]
+    cands.append(equation_error_third(cost.log, min(cost.n, cost.log.n)))
+    s = multistart(lambda p: cost(3, p), cands, True, 3000)
+    if not math.isfinite(s.fun):
+        raise FitError(f"{cost.log.path}: the third-order search found no stable model")
+    return _model_fit(cost, 3, s.x, s.fun, s.converged, s.start_costs, f0)
+
+
+def _model_fit(
+    cost: Cost,
+    order: int,
+    x: Array,
+    J: float,
+    ok: bool,
+    start_costs: tuple[float, ...],
+    nfev_before: int,
+) -> ModelFit:
+    nfev = cost.nfev - nfev_before
+    stderr = jacobian_stderr(cost, order, x)
+    rms = cost.rms(order, x)
+    assert rms is not None  # x has a finite cost
+    trims = cost.trims(order, x)
+    return ModelFit(
+        order=order,
+        params=tuple(float(v) for v in x),
+        J=J,
+        rms=tuple(float(v) for v in rms),
+        nfev=nfev,
+        converged=ok,
+        start_costs=start_costs,
+        stderr=stderr,
+        trim_deg=None if trims is None else tuple(math.degrees(t) for t in trims),
+    )
+
+
+def check_usable(log: FlightLog, controller: Controller) -> None:
+    """Refuse a log that cannot identify anything: too short, or without excitation."""
+    if log.duration_s < MIN_DURATION_S:
+        raise FitError(
+            f"{log.path}: {log.duration_s:.1f} s of usable data; a fit needs at least "
+            f"{MIN_DURATION_S:.0f} s (the paper fits 180 s)"
+        )
+    if controller.closed_loop and log.theta_r is None:
+        raise FitError(
+            f"{log.path}: has no theta_r, so it cannot be flown closed loop; map theta_r in "
+            '[signals], or fit it open loop ([controller] type = "none")'
+        )
+    if np.ptp(loop_input(log, controller)) < 1e-6:
+        name = "theta_r" if controller.closed_loop else "delta"
+        raise FitError(
+            f"{log.path}: {name} is constant: the flight has no excitation to identify from; "
+            "fly steps or a doublet in commanded pitch"
+        )
+
+
+def fit_logs(
+    logs: list[FlightLog], controller: Controller, settings: FitSettings | None = None
+) -> FitResult:
+    """Fit both models to one or several logs of the same configuration, jointly.
+
+    ``settings.estimate_trim``: also fit a constant fin offset per log (the fin angle that
+    holds the vehicle level, from buoyancy and centre-of-gravity offsets), by least squares.
+    ``settings.validate`` > 0 holds out that final fraction of a single log.
+    """
+    st = settings or FitSettings()
+    if not logs:
+        raise FitError("no logs to fit")
+    if st.estimate_trim and controller.fin_limit_rad is not None:
+        raise FitError(
+            "[fit] estimate_trim and [controller] fin_limit_deg do not combine yet: with "
+            "saturation the offset no longer enters linearly; drop one of them"
+        )
+    for lg in logs:
+        check_usable(lg, controller)
+    if st.validate > 0 and len(logs) > 1:
+        raise FitError.bad_value(
+            "validate", st.validate, "hold-out validation uses the end of one log; give one log"
+        )
+    log = logs[0]
+    t0 = time.perf_counter()
+    n_fit = log.n if st.validate <= 0 else int(round(log.n * (1.0 - st.validate)))
+    cost: Cost
+    if len(logs) == 1:
+        cost = CostFunction(log, controller, st.tau_s, n_fit, st.estimate_trim)
+    else:
+        cost = JointCost(
+            [CostFunction(lg, controller, st.tau_s, None, st.estimate_trim) for lg in logs]
+        )
+    with np.errstate(all="ignore"):  # overflowing candidates are rejected, not reported
+        second = fit_second_order(cost, st.starts)
+        third = fit_third_order(cost, second, st.starts)
+    fit_s = time.perf_counter() - t0
+    g0, g3 = second.model, third.model
+    assert isinstance(g0, SecondOrderModel) and isinstance(g3, ThirdOrderModel)
+    em: ErrorModel | None
+    real: Realization | None
+    try:
+        em = error_model(g3, g0)
+        real = realization(em, 1.0)
+    except ModelError:  # b1 = 0: G3 has no finite zero
+        em, real = None, None
+    quality = explained(cost, third)
+    l2 = l2_report(g0, g3)
+    validation = None
+    if st.validate > 0:
+        validation = _validate(log, controller, st, n_fit, second, third)
+    return FitResult(
+        second=second,
+        third=third,
+        error_model=em,
+        realization=real,
+        l2=l2,
+        verdict=verdict(second.J, third.J, l2),
+        flags=tuple(model_flags(second, third, quality, em is not None)),
+        validation=validation,
+        tau_s=st.tau_s,
+        fit_s=fit_s,
+        explained=quality,
+    )
+
+
+def _validate(
+    log: FlightLog,
+    controller: Controller,
+    st: FitSettings,
+    n_fit: int,
+    second: ModelFit,
+    third: ModelFit,
+) -> Validation:
+    """J of both models on the samples after ``n_fit``."""
+    full = CostFunction(log, controller, st.tau_s, None, st.estimate_trim)
+    scores: dict[str, HoldoutScore | None] = {}
+    for name, mf in (("second_order", second), ("third_order", third)):
+        y = full.outputs(mf.order, np.array(mf.params))
+        if y is None:
+            scores[name] = None
+            continue
+        d = (y - full.measured)[:, n_fit:]
+        r = np.sqrt(np.mean(d**2, axis=1)) * DEG
+        scores[name] = HoldoutScore(
+            J=float(r @ (full.weights / DEG)),
+            rms=dict(zip(SIGNAL_NAMES, map(float, r), strict=False)),
+        )
+    return Validation(
+        fraction=st.validate,
+        fit_samples=n_fit,
+        holdout_samples=log.n - n_fit,
+        second_order=scores["second_order"],
+        third_order=scores["third_order"],
+    )

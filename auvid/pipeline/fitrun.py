@@ -1,0 +1,203 @@
+"""``auvid.fit``: logs in, both models out, as one :class:`FitRun`.
+
+The same function serves the command line, batch runs and a notebook::
+
+    log = auvid.read_log("sample_logs/vt475-nominal.mcap")
+    run = auvid.fit(log)                       # or auvid.fit("x.csv", config="cfg.toml")
+    run.second.model, run.third.model, run.verdict, run.flags
+    run.to_dict()                              # the fit report
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+from auvid.analysis.decomposition import ErrorModel, Realization
+from auvid.analysis.l2 import L2Distance
+from auvid.config import LogConfig, load_log_config
+from auvid.controller import Controller
+from auvid.errors import FitError
+from auvid.identify import FitResult, ModelFit, Validation, fit_logs
+from auvid.logs import FlightLog, read_log
+from auvid.models import ModelPair, SecondOrderModel, ThirdOrderModel
+
+__all__ = ["Timing", "FitRun", "fit"]
+
+LogInput = FlightLog | str | Path
+
+
+@dataclass(frozen=True)
+class Timing:
+    """Wall-clock seconds: reading the logs, the fit's compute, and the whole call."""
+
+    read_s: float
+    fit_s: float
+    total_s: float
+
+    def to_dict(self) -> dict[str, float]:
+        return {"read_s": self.read_s, "fit_s": self.fit_s, "total_s": self.total_s}
+
+
+@dataclass(frozen=True, eq=False)
+class FitRun:
+    """One fit: the logs (fitted jointly when several), the config that applied (with any
+    settings given to :func:`fit`), the result and how long it took."""
+
+    logs: tuple[FlightLog, ...]
+    config: LogConfig
+    result: FitResult
+    timing: Timing
+
+    @property
+    def name(self) -> str:
+        return self.config.name
+
+    @property
+    def log(self) -> FlightLog:
+        """The first (or only) log."""
+        return self.logs[0]
+
+    @property
+    def controller(self) -> Controller:
+        return self.config.controller
+
+    @property
+    def second(self) -> ModelFit:
+        return self.result.second
+
+    @property
+    def third(self) -> ModelFit:
+        return self.result.third
+
+    @property
+    def models(self) -> ModelPair:
+        g0, g3 = self.second.model, self.third.model
+        assert isinstance(g0, SecondOrderModel) and isinstance(g3, ThirdOrderModel)
+        return ModelPair(g0, g3, f"{self.name} fit")
+
+    @property
+    def verdict(self) -> str:
+        return self.result.verdict
+
+    @property
+    def flags(self) -> tuple[str, ...]:
+        return self.result.flags
+
+    @property
+    def error_model(self) -> ErrorModel | None:
+        return self.result.error_model
+
+    @property
+    def realization(self) -> Realization | None:
+        return self.result.realization
+
+    @property
+    def l2(self) -> L2Distance:
+        return self.result.l2
+
+    @property
+    def explained(self) -> dict[str, float]:
+        return self.result.explained
+
+    @property
+    def validation(self) -> Validation | None:
+        return self.result.validation
+
+    def to_dict(self) -> dict[str, Any]:
+        """The fit report (schema ``auvid.fit/1``)."""
+        from auvid.report.fitreport import fit_report
+
+        return fit_report(self)
+
+    def __repr__(self) -> str:
+        return (
+            f"<FitRun {self.name}: J2 = {self.second.J:.4f}, J3 = {self.third.J:.4f} deg, "
+            f"Delta = {self.l2.delta:.4f}; {self.verdict.split(':')[0]}"
+            f"{f'; {len(self.flags)} flag(s)' if self.flags else ''}>"
+        )
+
+    def _repr_markdown_(self) -> str:
+        from auvid.report.notebook import fit_markdown
+
+        return fit_markdown(self.to_dict())
+
+    def _repr_html_(self) -> str:
+        from auvid.report.notebook import fit_html
+
+        return fit_html(self.to_dict())
+
+
+def _read(
+    inputs: Sequence[LogInput], config: LogConfig | None, salvage: bool
+) -> tuple[list[FlightLog], LogConfig | None]:
+    """Read the paths among ``inputs``; every log of a configuration is read with one config
+    (the given one, or else the first log's embedded one)."""
+    logs = []
+    cfg = config
+    for item in inputs:
+        if isinstance(item, FlightLog):
+            logs.append(item)
+            continue
+        log = read_log(item, cfg, salvage)
+        cfg = cfg or log.config
+        logs.append(log)
+    return logs, cfg
+
+
+def fit(
+    logs: LogInput | Sequence[LogInput],
+    config: str | Path | LogConfig | None = None,
+    *,
+    controller: Controller | None = None,
+    salvage: bool = False,
+    tau_s: float | None = None,
+    starts: int | None = None,
+    validate: float | None = None,
+    estimate_trim: bool | None = None,
+) -> FitRun:
+    """Identify second- and third-order pitch models from one log, or several logs of one
+    configuration jointly, by simulating the closed loop that flew against J (32).
+
+    ``logs``: a :class:`FlightLog` or a path (MCAP, CSV), or a list of them. ``config``: the
+    log config (a path or :class:`LogConfig`) to read paths with and take the controller and
+    ``[fit]`` settings from; by default each log's own (the MCAP-embedded one). ``controller``
+    replaces the config's (a log made with :meth:`FlightLog.from_arrays` needs one). The
+    keyword settings replace the config's ``[fit]`` values.
+    """
+    t0 = time.perf_counter()
+    cfg = load_log_config(config) if isinstance(config, str | Path) else config
+    inputs = [logs] if isinstance(logs, FlightLog | str | Path) else list(logs)
+    if not inputs:
+        raise FitError("no logs to fit")
+    flogs, cfg = _read(inputs, cfg, salvage)
+    t_read = time.perf_counter() - t0
+    cfg = cfg or flogs[0].config
+    if cfg is None:
+        if controller is None:
+            raise FitError(
+                f"{flogs[0].path}: the log carries no config, so the controller that flew is "
+                "unknown; pass controller=Controller(kp=..., kd=...) or config=..."
+            )
+        cfg = LogConfig(name=Path(flogs[0].path).stem, controller=controller, source="arguments")
+    overrides: dict[str, Any] = {
+        k: v
+        for k, v in (
+            ("tau_s", tau_s),
+            ("starts", starts),
+            ("validate", validate),
+            ("estimate_trim", estimate_trim),
+        )
+        if v is not None
+    }
+    cfg = replace(
+        cfg,
+        controller=controller or cfg.controller,
+        fit=replace(cfg.fit, **overrides),
+    )
+    result = fit_logs(flogs, cfg.controller, cfg.fit)
+    timing = Timing(read_s=t_read, fit_s=result.fit_s, total_s=time.perf_counter() - t0)
+    return FitRun(logs=tuple(flogs), config=cfg, result=result, timing=timing)
