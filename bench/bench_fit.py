@@ -24,12 +24,12 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from auvid.fit import CostFunction, controller_from_config, fit_log  # noqa: E402
-
-from auvid import fit as fitmod  # noqa: E402
+from auvid.controller import Controller  # noqa: E402
+from auvid.identify import CostFunction, fit_logs  # noqa: E402
+from auvid.identify.cost import Cost, model_matrices  # noqa: E402
 from auvid.logs import read_log  # noqa: E402
 from auvid.models import ThirdOrderModel  # noqa: E402
-from auvid.simulate import Controller, closed_loop  # noqa: E402
+from auvid.simulate import closed_loop  # noqa: E402
 from auvid.synth import synthesize  # noqa: E402
 
 DEG = 180 / math.pi
@@ -40,12 +40,12 @@ class LsimCost(CostFunction):
 
     def sse(self, order, p):  # type: ignore[no-untyped-def]
         # residuals of the simulated outputs, as written from the paper (no closed forms)
-        return fitmod._Cost.sse(self, order, p)
+        return Cost.sse(self, order, p)
 
     def outputs(self, order, p):  # type: ignore[no-untyped-def]
         from scipy.signal import lsim
 
-        ss = fitmod._matrices(order, p)
+        ss = model_matrices(order, p)
         sys_ = closed_loop(ss, self.ctl)
         if not np.all(np.linalg.eigvals(sys_.A).real < 0):
             return None
@@ -67,14 +67,9 @@ class LsimCost(CostFunction):
 
 
 def fit_with(cost_cls, log, ctl):  # type: ignore[no-untyped-def]
-    saved = fitmod.CostFunction
-    fitmod.CostFunction = cost_cls  # fit_log builds its cost through this name
-    try:
-        t0 = time.perf_counter()
-        r = fit_log(log, ctl)
-        return r, time.perf_counter() - t0
-    finally:
-        fitmod.CostFunction = saved
+    t0 = time.perf_counter()
+    r = fit_logs([log], ctl, cost_type=cost_cls)
+    return r, time.perf_counter() - t0
 
 
 def per_eval(cost, order, p, n):  # type: ignore[no-untyped-def]
@@ -104,10 +99,10 @@ def main() -> None:
     args = ap.parse_args()
 
     t0 = time.perf_counter()
-    log, cfg = read_log(ROOT / "sample_logs" / "vt475-nominal.mcap")
+    log = read_log(ROOT / "sample_logs" / "vt475-nominal.mcap")
     read_s = time.perf_counter() - t0
-    ctl = controller_from_config(cfg.controller)
-    fit_log(log, ctl)  # warm up imports
+    ctl = log.config.controller
+    fit_logs([log], ctl)  # warm up imports
     r_fast, t_fast = min((fit_with(CostFunction, log, ctl) for _ in range(3)), key=lambda rt: rt[1])
     n_eval = r_fast.second.nfev + r_fast.third.nfev
     p3 = np.array(r_fast.third.params)

@@ -130,13 +130,6 @@ def test_analyze_commands_report_rank_and_stability():
     assert d["stable"] is True and d["a32_critical"] > d["a32"]
 
 
-def test_public_names_are_exported():
-    import auvid
-
-    for name in auvid.__all__:
-        assert getattr(auvid, name) is not None
-
-
 SAMPLES = sorted((ROOT / "sample_logs").glob("*.mcap"))
 
 

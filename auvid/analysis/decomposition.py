@@ -42,14 +42,6 @@ class ErrorModel:
         den = np.polymul(quad, [1.0, -self.pe])
         return ThirdOrderModel(b1=b, b0=-b * self.ze, a2=den[1], a1=den[2], a0=den[3])
 
-    def assumptions(self) -> dict[str, bool]:
-        """The hypotheses of Proposition 6.1: |dB31| < |B31|, pe < 0, ze < 0."""
-        return {
-            "dB31_smaller_than_B31": bool(abs(self.dB31) < abs(self.nominal.B31)),
-            "pe_negative": bool(self.pe < 0),
-            "ze_negative": bool(self.ze < 0),
-        }
-
     def to_dict(self) -> dict[str, float]:
         d = asdict(self)
         d.pop("nominal")

@@ -117,13 +117,18 @@ def check_usable(log: FlightLog, controller: Controller) -> None:
 
 
 def fit_logs(
-    logs: list[FlightLog], controller: Controller, settings: FitSettings | None = None
+    logs: list[FlightLog],
+    controller: Controller,
+    settings: FitSettings | None = None,
+    *,
+    cost_type: type[CostFunction] = CostFunction,
 ) -> FitResult:
     """Fit both models to one or several logs of the same configuration, jointly.
 
     ``settings.estimate_trim``: also fit a constant fin offset per log (the fin angle that
     holds the vehicle level, from buoyancy and centre-of-gravity offsets), by least squares.
-    ``settings.validate`` > 0 holds out that final fraction of a single log.
+    ``settings.validate`` > 0 holds out that final fraction of a single log. ``cost_type``
+    evaluates J on each log (the benchmark passes a reference implementation).
     """
     st = settings or FitSettings()
     if not logs:
@@ -144,10 +149,10 @@ def fit_logs(
     n_fit = log.n if st.validate <= 0 else int(round(log.n * (1.0 - st.validate)))
     cost: Cost
     if len(logs) == 1:
-        cost = CostFunction(log, controller, st.tau_s, n_fit, st.estimate_trim)
+        cost = cost_type(log, controller, st.tau_s, n_fit, st.estimate_trim)
     else:
         cost = JointCost(
-            [CostFunction(lg, controller, st.tau_s, None, st.estimate_trim) for lg in logs]
+            [cost_type(lg, controller, st.tau_s, None, st.estimate_trim) for lg in logs]
         )
     with np.errstate(all="ignore"):  # overflowing candidates are rejected, not reported
         second = fit_second_order(cost, st.starts)
