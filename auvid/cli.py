@@ -452,4 +452,7 @@ def _root(
 
 
 def main() -> None:
+    from auvid.threads import limit_threads_before_import
+
+    limit_threads_before_import()  # before numpy loads: one BLAS thread for tiny matrices
     app()

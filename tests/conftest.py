@@ -5,6 +5,12 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+# One BLAS thread, as the command line uses, set before numpy loads: a test suite on a busy
+# 2-core machine was 3x slower with a thread per core fighting over the 4x4 matrices.
+from auvid.threads import limit_threads_before_import
+
+limit_threads_before_import()
+
 import pytest
 from hypothesis import settings
 

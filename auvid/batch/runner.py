@@ -14,6 +14,7 @@ from auvid.batch.gates import GateResult, evaluate_gates
 from auvid.config.manifest import Job, Manifest
 from auvid.errors import AuvidError
 from auvid.pipeline import Design, FitRun
+from auvid.threads import one_thread
 
 __all__ = ["JobResult", "run_job", "run_batch"]
 
@@ -46,8 +47,10 @@ class JobResult:
         return out
 
 
+@one_thread
 def run_job(job: Job) -> JobResult:
-    """Fit and design one configuration; never raises: failures come back as an error line."""
+    """Fit and design one configuration; never raises: failures come back as an error line.
+    One BLAS thread: workers x threads stay within the cores, whatever the executor."""
     from auvid.config import load_log_config
     from auvid.pipeline import design, fit
 

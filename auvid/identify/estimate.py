@@ -27,7 +27,7 @@ from auvid.identify.result import (
 )
 from auvid.identify.search import multistart
 from auvid.identify.starts import equation_error_second, equation_error_third, third_from_second
-from auvid.identify.uncertainty import jacobian_stderr
+from auvid.identify.uncertainty import jacobian_covariance
 from auvid.logs.flightlog import FlightLog
 from auvid.models import SecondOrderModel, ThirdOrderModel
 
@@ -79,7 +79,8 @@ def _model_fit(
     nfev_before: int,
 ) -> ModelFit:
     nfev = cost.nfev - nfev_before
-    stderr = jacobian_stderr(cost, order, x)
+    cov = jacobian_covariance(cost, order, x)
+    stderr = None if cov is None else tuple(math.sqrt(max(v, 0.0)) for v in np.diag(cov))
     rms = cost.rms(order, x)
     assert rms is not None  # x has a finite cost
     trims = cost.trims(order, x)
@@ -92,6 +93,7 @@ def _model_fit(
         converged=ok,
         start_costs=start_costs,
         stderr=stderr,
+        covariance=None if cov is None else tuple(tuple(map(float, row)) for row in cov),
         trim_deg=None if trims is None else tuple(math.degrees(t) for t in trims),
     )
 

@@ -49,7 +49,8 @@ class ModelFit:
     """One identified model with its cost, per-signal RMS errors and search record.
 
     ``rms``: theta (deg), q (deg/s) and, closed loop, delta (deg). ``start_costs``: the cost
-    each start reached (inf: unusable start). ``trim_deg``: fitted fin offset per log.
+    each start reached (inf: unusable start). ``stderr`` and ``covariance``: of ``params``,
+    from the Jacobian at the optimum. ``trim_deg``: fitted fin offset per log.
     """
 
     order: int
@@ -61,6 +62,7 @@ class ModelFit:
     start_costs: tuple[float, ...]
     stderr: tuple[float, ...] | None = None
     trim_deg: tuple[float, ...] | None = None
+    covariance: tuple[tuple[float, ...], ...] | None = None
 
     @property
     def model(self) -> SecondOrderModel | ThirdOrderModel:

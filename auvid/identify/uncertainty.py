@@ -2,21 +2,20 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numpy.typing import NDArray
 
 from auvid.identify.cost import Cost
 
-__all__ = ["jacobian_stderr", "JACOBIAN_METHOD"]
+__all__ = ["jacobian_covariance", "JACOBIAN_METHOD"]
 
 Array = NDArray[np.float64]
 JACOBIAN_METHOD = "Jacobian of channel-normalised residuals at the optimum; assumes white residuals"
 
 
-def jacobian_stderr(cost: Cost, order: int, p: Array) -> tuple[float, ...] | None:
-    """Standard errors from the Jacobian of the channel-normalised residuals at the optimum.
+def jacobian_covariance(cost: Cost, order: int, p: Array) -> Array | None:
+    """Covariance of the coefficients from the Jacobian of the channel-normalised residuals
+    at the optimum (its diagonal gives the standard errors).
 
     Assumes white residuals; coloured residuals (unmodelled dynamics) make them optimistic.
     The third-order model's unmeasured initial state (and a fitted trim) is re-fitted at each
@@ -42,4 +41,4 @@ def jacobian_stderr(cost: Cost, order: int, p: Array) -> tuple[float, ...] | Non
         cov = np.linalg.inv(Jm.T @ Jm)
     except np.linalg.LinAlgError:
         return None
-    return tuple(float(math.sqrt(max(v, 0.0))) for v in np.diag(cov))
+    return np.asarray(cov, dtype=float)

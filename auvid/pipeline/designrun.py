@@ -29,6 +29,7 @@ from auvid.gains import (
 )
 from auvid.models import ModelPair, SecondOrderModel, ThirdOrderModel
 from auvid.pipeline.fitrun import FitRun
+from auvid.threads import one_thread
 
 __all__ = ["Design", "design"]
 
@@ -114,6 +115,7 @@ def _models(source: DesignSource, third: ThirdOrderModel | None) -> ModelPair:
     )
 
 
+@one_thread
 def design(
     source: DesignSource,
     third: ThirdOrderModel | None = None,

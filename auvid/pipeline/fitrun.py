@@ -24,6 +24,7 @@ from auvid.errors import FitError
 from auvid.identify import FitResult, ModelFit, Validation, fit_logs
 from auvid.logs import FlightLog, read_log
 from auvid.models import ModelPair, SecondOrderModel, ThirdOrderModel
+from auvid.threads import one_thread
 
 __all__ = ["Timing", "FitRun", "fit"]
 
@@ -148,6 +149,7 @@ def _read(
     return logs, cfg
 
 
+@one_thread
 def fit(
     logs: LogInput | Sequence[LogInput],
     config: str | Path | LogConfig | None = None,

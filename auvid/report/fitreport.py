@@ -35,7 +35,12 @@ def _model_block(m: ModelFit) -> dict[str, Any]:
         "J": m.J,
         "rms": m.rms_dict(),
         "trim_deg": _trim_value(m),
-        "uncertainty": {"stderr": m.stderr_dict(), "method": JACOBIAN_METHOD},
+        "uncertainty": {
+            "stderr": m.stderr_dict(),
+            "covariance": [list(row) for row in m.covariance] if m.covariance else None,
+            "parameters": list(m.param_names),
+            "method": JACOBIAN_METHOD,
+        },
         "search": {"nfev": m.nfev, "converged": m.converged, "start_costs": list(m.start_costs)},
     }
 
