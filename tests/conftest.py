@@ -11,10 +11,10 @@ from auvid.threads import limit_threads_before_import
 
 limit_threads_before_import()
 
-import pytest
-from hypothesis import settings
+import pytest  # noqa: E402
+from hypothesis import settings  # noqa: E402
 
-from auvid.models import SecondOrderModel, ThirdOrderModel
+from auvid.models import SecondOrderModel, ThirdOrderModel  # noqa: E402
 
 # CI runs the property tests on a fixed set of examples, so a run is reproducible; elsewhere
 # hypothesis explores anew each time.
