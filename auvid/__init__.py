@@ -40,6 +40,7 @@ _WHERE = {
     "Timing": "auvid.pipeline.fitrun",
     "FitResult": "auvid.identify.result",
     "ModelFit": "auvid.identify.result",
+    "Flag": "auvid.identify.result",
     "Validation": "auvid.identify.result",
     "Design": "auvid.pipeline.designrun",
     "Manifest": "auvid.config.manifest",

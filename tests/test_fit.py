@@ -178,4 +178,5 @@ def test_wrong_controller_signs_are_flagged(nominal):
     assert min(r.explained.values()) > 0.7 and not r.flags
     wrong = fit(log, controller=replace(ctl, kp=-ctl.kp, kd=-ctl.kd))
     assert wrong.explained["delta"] < 0.5
-    assert any("[controller]" in f for f in wrong.flags)
+    assert any("[controller]" in f.message for f in wrong.flags)
+    assert {f.code for f in wrong.flags if f.untrustworthy} == {"explains_little"}

@@ -29,6 +29,7 @@ __all__ = [
     "CANCELLATION",
     "POOR_FIT",
     "ModelFit",
+    "Flag",
     "HoldoutScore",
     "Validation",
     "FitResult",
@@ -84,6 +85,26 @@ class ModelFit:
 
 
 @dataclass(frozen=True)
+class Flag:
+    """Something a reader of a fit must know before trusting it.
+
+    ``code`` names the condition (stable across versions, for scripts and for
+    :func:`auvid.design`); ``untrustworthy`` marks flags under which the models must not be
+    designed on without looking (a design refuses them unless forced).
+    """
+
+    code: str
+    message: str
+    untrustworthy: bool = False
+
+    def __str__(self) -> str:
+        return self.message
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"code": self.code, "message": self.message, "untrustworthy": self.untrustworthy}
+
+
+@dataclass(frozen=True)
 class HoldoutScore:
     """J and RMS errors of a model on the held-out samples."""
 
@@ -128,7 +149,7 @@ class FitResult:
     realization: Realization | None
     l2: L2Distance
     verdict: str
-    flags: tuple[str, ...]
+    flags: tuple[Flag, ...]
     validation: Validation | None
     tau_s: float
     fit_s: float
@@ -165,29 +186,37 @@ def verdict(J2: float, J3: float, l2: L2Distance) -> str:
 
 def model_flags(
     second: ModelFit, third: ModelFit, quality: dict[str, float], has_error_model: bool
-) -> list[str]:
+) -> list[Flag]:
     """What a reader of the fit must know before trusting it."""
     flags = []
     g3 = third.model
     if not has_error_model:
-        flags.append("third-order model has no finite zero: no error model")
+        flags.append(Flag("no_finite_zero", "third-order model has no finite zero: no error model"))
     poles, zeros = g3.poles(), g3.zeros()
     if zeros.size and poles.size:
         gap = float(np.min(np.abs(poles - zeros[0])) / max(np.min(np.abs(poles)), 1e-12))
         if gap < CANCELLATION:
             flags.append(
-                f"near pole-zero cancellation in G3 (zero {zeros[0].real:.3f}, gap {gap:.3f}): "
-                "the third mode is not identifiable from this log and says nothing new"
+                Flag(
+                    "near_cancellation",
+                    f"near pole-zero cancellation in G3 (zero {zeros[0].real:.3f}, gap "
+                    f"{gap:.3f}): the third mode is not identifiable from this log and says "
+                    "nothing new",
+                )
             )
     if not second.converged or not third.converged:
-        flags.append("a Nelder-Mead search stopped at its evaluation limit")
+        flags.append(Flag("search_limit", "a Nelder-Mead search stopped at its evaluation limit"))
     if not g3.is_stable():
-        flags.append("identified third-order model is unstable")
+        flags.append(Flag("unstable_g3", "identified third-order model is unstable", True))
     poor = [k for k, v in quality.items() if v < POOR_FIT]
     if poor:
         flags.append(
-            f"the third-order model explains little of {', '.join(poor)} (under "
-            f"{100 * POOR_FIT:.0f} % of its RMS): check the controller's gains, their signs and "
-            "units in [controller], and the signals' units and signs in [signals]"
+            Flag(
+                "explains_little",
+                f"the third-order model explains little of {', '.join(poor)} (under "
+                f"{100 * POOR_FIT:.0f} % of its RMS): check the controller's gains, their signs "
+                "and units in [controller], and the signals' units and signs in [signals]",
+                True,
+            )
         )
     return flags

@@ -21,7 +21,7 @@ from auvid.analysis.l2 import L2Distance
 from auvid.config import LogConfig, load_log_config
 from auvid.controller import Controller
 from auvid.errors import FitError
-from auvid.identify import FitResult, ModelFit, Validation, fit_logs
+from auvid.identify import FitResult, Flag, ModelFit, Validation, fit_logs
 from auvid.logs import FlightLog, read_log
 from auvid.models import ModelPair, SecondOrderModel, ThirdOrderModel
 from auvid.threads import one_thread
@@ -85,7 +85,7 @@ class FitRun:
         return self.result.verdict
 
     @property
-    def flags(self) -> tuple[str, ...]:
+    def flags(self) -> tuple[Flag, ...]:
         return self.result.flags
 
     @property

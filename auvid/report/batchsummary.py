@@ -58,7 +58,7 @@ def _row(r: JobResult) -> dict[str, Any]:
                 row[f"fa_hz_{g}_{tag}"] = mm.actuator_bandwidth_hz if mm else None
         row["flown"] = r.flown
         row["verdict"] = res.verdict
-        row["flags"] = "; ".join(res.flags)
+        row["flags"] = "; ".join(f.message for f in res.flags)
     row["gates"] = "; ".join(
         f"{g.gate} {'pass' if g.passed else 'FAIL'} ({g.value} vs {g.limit})" for g in r.gates
     )
@@ -165,7 +165,7 @@ def summary_markdown(results: Sequence[JobResult], manifest: Manifest) -> str:
     for r in results:
         if r.ok and r.run is not None:
             lines.append(f"- **{r.name}**: {r.run.verdict}")
-            lines += [f"  - flag: {flag}" for flag in r.run.flags]
+            lines += [f"  - flag: {flag.message}" for flag in r.run.flags]
     return "\n".join(lines) + "\n"
 
 
