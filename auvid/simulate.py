@@ -6,10 +6,15 @@ A pitch model (outputs q, theta) under the flight controller
 
 is one linear system from theta_r to [theta, q, delta]. The logged theta_r is held constant
 between samples (zero-order hold), so the exact discretisation expm([[A, B], [0, 0]] h) gives
-the sampled response without approximation. The recursion runs as one all-pole
-``scipy.signal.lfilter`` pass in C, and each output is a short FIR (a "valid" convolution)
-over its result; the initial state enters as the filter's initial history. That is what makes
-a cost evaluation on a 9000-sample log take a few hundred microseconds.
+the sampled response without approximation: x[k+1] = Ad x[k] + Bd u[k], y = C x + D u.
+
+The recursion is computed in chunks of L samples with matrix products, never as a polynomial
+filter (whose coefficients lose eight digits when four poles sit near z = 1, as a PID loop's do
+at 50 Hz): within a chunk the outputs are a Toeplitz product of the Markov parameters with the
+chunk's inputs plus C Ad^l times the state at the chunk's start, and those states follow from
+a recursion over the chunks, computed the same way one level up. Everything is powers of a
+stable Ad and products of them: accurate to rounding, and a few dozen numpy calls for any log
+length (a 9000-sample log takes about 0.2 ms).
 
 Open-loop logs (``closed_loop=False``): the logged delta drives the model and the outputs are
 [theta, q]. With fin limits the loop is not linear; :func:`simulate_saturated` switches
@@ -18,9 +23,7 @@ between two linear regimes (fin free, fin at its limit) at the samples.
 
 from __future__ import annotations
 
-import functools
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -34,6 +37,7 @@ from auvid.models import StateSpaceMatrices
 __all__ = [
     "ClosedLoop",
     "closed_loop",
+    "discretise",
     "SampledLoop",
     "sampled_loop",
     "simulate_linear",
@@ -43,6 +47,7 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
+CHUNK = 24  # samples per chunk: few numpy calls, small Toeplitz blocks (measured best 16-32)
 
 
 @dataclass(frozen=True)
@@ -84,17 +89,7 @@ def closed_loop(plant: StateSpaceMatrices, ctl: Controller) -> ClosedLoop:
     return ClosedLoop(A, B, C, D)
 
 
-@functools.cache
-def _lfilter() -> Callable[..., Any]:
-    """scipy.signal.lfilter, imported once: scipy.signal costs ~0.5 s to import (kept off the
-    paths that never simulate), and a function-level ``from scipy.signal import`` would pay
-    scipy's lazy-module lookup, ~0.5 ms, on every cost evaluation."""
-    from scipy.signal import lfilter
-
-    return lfilter
-
-
-def _discretise(A: Array, B: Array, h: float) -> tuple[Array, Array]:
+def discretise(A: Array, B: Array, h: float) -> tuple[Array, Array]:
     """Ad = e^(A h) and Bd = int_0^h e^(A s) ds B (zero-order hold), B with any columns."""
     n, m = A.shape[0], B.shape[1]
     M = np.zeros((n + m, n + m))
@@ -104,94 +99,122 @@ def _discretise(A: Array, B: Array, h: float) -> tuple[Array, Array]:
     return E[:n, :n], E[:n, n:]
 
 
-def _ctrb(Ad: Array, b: Array) -> Array:
-    """Controllability matrix [b, Ad b, .., Ad^(n-1) b]."""
-    n = Ad.shape[0]
-    out = np.empty((n, n))
-    for k in range(n):
-        out[:, k] = b
-        b = Ad @ b
-    return out
+def _powers(M: Array, L: int) -> Array:
+    """M^0 .. M^L, shape (L + 1, n, n)."""
+    n = M.shape[0]
+    P = np.empty((L + 1, n, n))
+    P[0] = np.eye(n)
+    for k in range(L):
+        np.matmul(P[k], M, out=P[k + 1])
+    return P
 
 
-def _poly_from_roots(roots: NDArray[np.complex128]) -> Array:
-    """Monic polynomial with these roots (a conjugate-closed set), real coefficients."""
-    c = [1.0 + 0j]
-    for r in roots:
-        c = [a - r * b for a, b in zip([*c, 0j], [0j, *c], strict=True)]
-    return np.array([v.real for v in c])
+def _lower_toeplitz_index(L: int, shift: int) -> tuple[NDArray[np.intp], NDArray[np.bool_]]:
+    """Index l - q - shift into a sequence, and where it is >= 0, for l, q < L."""
+    idx = np.subtract.outer(np.arange(L), np.arange(L)) - shift
+    return np.maximum(idx, 0), idx >= 0
 
 
-@functools.cache
-def _toeplitz_index(n: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
-    """Index arrays into [den..., 0...] for the (n+1)x(n+1) upper-triangular Toeplitz matrix
-    T[i, m] = den[m - i] and the n x n Hankel matrix H[l, i] = den[i + 1 + l] (0 past the end)."""
-    i, m = np.indices((n + 1, n + 1))
-    toe = np.where(m >= i, m - i, 2 * n + 1)
-    l, k = np.indices((n, n))
-    hank = np.where(l + k + 1 <= n, l + k + 1, 2 * n + 1)
-    return toe, hank
+def _recursion(M: Array, E: Array, x0: Array) -> Array:
+    """States x[0..K] of x[k+1] = M x[k] + E[k] (E: K x n), shape (K + 1, n).
+
+    Chunked as the outputs are: the states within a chunk are M^l times its first state plus
+    a Toeplitz product of powers of M with its inputs; the first states of the chunks follow
+    from the same recursion one level up (a short loop at the top)."""
+    K, n = E.shape
+    X = np.empty((K + 1, n))
+    X[0] = x0
+    if K <= 40:
+        for k in range(K):
+            X[k + 1] = M @ X[k] + E[k]
+        return X
+    L = int(math.ceil(math.sqrt(K)))
+    nc = -(-K // L)
+    Ep = np.zeros((nc * L, n))
+    Ep[:K] = E
+    Ec = Ep.reshape(nc, L * n)
+    P = _powers(M, L)
+    ends = Ec @ P[L - 1 :: -1][:L].transpose(0, 2, 1).reshape(L * n, n)  # sum M^(L-1-q) E_q
+    S = _recursion(P[L], ends, x0)
+    idx, valid = _lower_toeplitz_index(L, 1)
+    T = np.where(valid[:, :, None, None], P[idx], 0.0)  # [l, q] -> M^(l-1-q)
+    Xc = Ec @ T.transpose(1, 3, 0, 2).reshape(L * n, L * n)
+    Xc += S[:nc] @ P[:L].transpose(2, 0, 1).reshape(n, L * n)
+    X[:K] = Xc.reshape(nc * L, n)[:K]
+    X[K] = S[nc] if nc * L == K else M @ X[K - 1] + E[K - 1]
+    return X
 
 
 class SampledLoop:
-    """The sampled closed loop as an all-pole recursion plus one short FIR per output.
-
-    With den(z) the characteristic polynomial of Ad and num_j = den * H_j truncated, every
-    output is y_j = num_j(z) / den(z) u; ``w = u / den`` runs in ``lfilter`` and each y_j is a
-    "valid" convolution of w with num_j. An initial state x0 becomes the history of w: in the
-    canonical form x = ctrb T^-1 [w[-1] .. w[-n]] (T: Toeplitz of den), so one solve gives it.
-    """
+    """A sampled linear system x[k+1] = Ad x[k] + Bd u[k], y[k] = C x[k] + D u[k] (Bd with
+    one column per input), simulated in chunks (see the module's doc). ``eig`` are the
+    continuous poles; ``rho`` is the slowest decay per sample."""
 
     def __init__(
         self, sys: ClosedLoop, h: float, eig: NDArray[Any], B_extra: Array | None = None
     ) -> None:
-        Ad, Bd_all = _discretise(
-            sys.A, sys.B if B_extra is None else np.hstack([sys.B, B_extra]), h
-        )
-        n = Ad.shape[0]
-        den = _poly_from_roots(np.exp(eig * h))  # the poles of Ad are exp(lambda h)
-        ctrb = _ctrb(Ad, Bd_all[:, 0])
-        markov = np.hstack([sys.D, sys.C @ ctrb])  # h0 = D, hk = C Ad^(k-1) Bd
-        toe, hank = _toeplitz_index(n)
-        padded = np.concatenate([den, np.zeros(n + 1)])
-        T = padded[toe]
-        self.n, self.den, self.num = n, den, markov @ T  # num = den * H, degree n in z^-1
-        self.hist_map = ctrb @ T[:n, :n]  # x0 = hist_map @ [w[-1] .. w[-n]]
-        self.zi_map = -padded[1:][hank - 1]  # zi = hist @ zi_map (lfilter's TDF-II state)
-        self.rho = float(np.max(np.exp(eig.real * h)))  # slowest decay per sample
-        self.num_extra = None
-        if B_extra is not None:  # a second input (no feedthrough): same den, its own FIRs
-            extra = np.hstack([np.zeros((sys.C.shape[0], 1)), sys.C @ _ctrb(Ad, Bd_all[:, 1])])
-            self.num_extra = extra @ T
+        B = sys.B if B_extra is None else np.hstack([sys.B, B_extra])
+        self.Ad, self.Bd = discretise(sys.A, B, h)
+        self.C = sys.C
+        self.D = np.hstack([sys.D, np.zeros((sys.C.shape[0], B.shape[1] - sys.D.shape[1]))])
+        self.n, self.p = sys.A.shape[0], sys.C.shape[0]
+        L = self.L = CHUNK
+        self.P = _powers(self.Ad, L)
+        CP = self.C @ self.P[:L]  # C Ad^l, (L, p, n)
+        self.CPm = CP.transpose(2, 1, 0).reshape(self.n, self.p * L)  # [n, (j, l)]
+        self.rho = float(np.max(np.exp(eig.real * h))) if eig.size else 0.0
+        self._gm: dict[int, tuple[Array, Array]] = {}
+
+    def _input(self, i: int) -> tuple[Array, Array]:
+        """For input i: the chunk Toeplitz of its Markov parameters [q, (j, l)] and the
+        vectors Ad^(L-1-q) b taking a chunk's inputs to its end state."""
+        if i not in self._gm:
+            L, b = self.L, self.Bd[:, i]
+            h = np.empty((L, self.p))
+            h[0] = self.D[:, i]
+            h[1:] = (self.C @ self.P[: L - 1]) @ b
+            idx, valid = _lower_toeplitz_index(L, 0)
+            G = np.where(valid[:, :, None], h[idx], 0.0)  # [l, q, j]
+            R = self.P[L - 1 :: -1][:L] @ b  # (L, n)
+            self._gm[i] = (G.transpose(1, 2, 0).reshape(L, self.p * L), R)
+        return self._gm[i]
+
+    def run(self, u: Array, x0: Array, i: int = 0) -> tuple[Array, Array]:
+        """Outputs (p x N) for input ``u`` on input ``i`` from state ``x0``, and the states at
+        the chunk starts (for :meth:`state_at`)."""
+        L, N = self.L, u.size
+        nc = -(-N // L)
+        up = np.zeros(nc * L)
+        up[:N] = u
+        U = up.reshape(nc, L)
+        Gm, R = self._input(i)
+        S = _recursion(self.P[L], U @ R, x0)
+        Y = U @ Gm + S[:nc] @ self.CPm
+        return Y.reshape(nc, self.p, L).transpose(1, 0, 2).reshape(self.p, nc * L)[:, :N], S
+
+    def free(self, X0: Array, N: int) -> Array:
+        """Responses to the initial states in the rows of X0 with no input, (K, p, N)."""
+        L = self.L
+        nc = -(-N // L)
+        out = np.empty((X0.shape[0], self.p, N))
+        zero = np.zeros((nc, self.n))
+        for k, x0 in enumerate(X0):
+            S = _recursion(self.P[L], zero, x0)
+            Y = S[:nc] @ self.CPm
+            out[k] = Y.reshape(nc, self.p, L).transpose(1, 0, 2).reshape(self.p, nc * L)[:, :N]
+        return out
+
+    def state_at(self, u: Array, S: Array, j: int, i: int = 0) -> Array:
+        """The state at sample j of a :meth:`run` with input ``u`` and chunk states ``S``."""
+        c, l = divmod(j, self.L)
+        x = self.P[l] @ S[c]
+        if l:
+            x = x + (self.P[l - 1 :: -1][:l] @ self.Bd[:, i]).T @ u[c * self.L : j]
+        return x
 
     def step_extra(self, N: int) -> Array:
         """Outputs (p x N) for a unit step on the second input, from rest."""
-        assert self.num_extra is not None
-        w = _lfilter()([1.0], self.den, np.ones(N))
-        w_ext = np.concatenate([np.zeros(self.n), w])
-        return np.array([np.convolve(w_ext, b, "valid") for b in self.num_extra])
-
-    def history(self, X0: Array) -> Array | None:
-        """Rows of w-history for the initial states in the rows of X0; None if degenerate."""
-        try:
-            hist = np.linalg.solve(self.hist_map, X0.T).T
-        except np.linalg.LinAlgError:
-            return None
-        return hist if np.all(np.isfinite(hist)) else None
-
-    def run(self, u: Array, hist: Array) -> Array:
-        """Outputs (p x len(u)) for input u from the state with w-history ``hist``."""
-        return self.run_w(u, hist)[0]
-
-    def run_w(self, u: Array, hist: Array) -> tuple[Array, Array]:
-        """Outputs and w_ext = [w[-n] .. w[-1], w[0] .. w[N-1]], from which any state follows."""
-        w = _lfilter()([1.0], self.den, u, zi=hist @ self.zi_map)[0]
-        w_ext = np.concatenate([hist[::-1], w])
-        return np.array([np.convolve(w_ext, b, "valid") for b in self.num]), w_ext
-
-    def state_at(self, w_ext: Array, j: int) -> Array:
-        """The state x at sample j of a run: x_j = hist_map [w[j-1] .. w[j-n]]."""
-        return self.hist_map @ w_ext[j : j + self.n][::-1]
+        return self.run(np.ones(N), np.zeros(self.n), 1)[0]
 
     def free_length(self, n_max: int) -> int:
         """Samples until a free response has decayed below 1e-17 of its start. Stopping there
@@ -199,6 +222,8 @@ class SampledLoop:
         times slower on common CPUs."""
         if self.rho >= 1.0:
             return n_max
+        if self.rho <= 0.0:
+            return min(n_max, self.n + 1)
         return min(n_max, int(math.ceil(-39.0 / math.log(self.rho))) + self.n + 1)
 
 
@@ -221,14 +246,14 @@ def trim_input(plant: StateSpaceMatrices, ctl: Controller) -> Array:
 def simulate_linear(sys: ClosedLoop, u: Array, x0: Array, h: float) -> Array | None:
     """Outputs (p x N) at the sample times for input ``u`` (N, held) from state ``x0``.
 
-    Returns None when the system is unstable or the initial state cannot be represented (a
-    numerically uncontrollable candidate): a fit gives such candidates an infinite cost.
+    Returns None when the system is unstable (a fit gives such candidates an infinite cost)
+    or its response overflows.
     """
     loop = sampled_loop(sys, h)
     if loop is None:
         return None
-    hist = loop.history(x0[None, :])
-    return None if hist is None else loop.run(u, hist[0])
+    y = loop.run(u, np.asarray(x0, dtype=float))[0]
+    return y if np.all(np.isfinite(y)) else None
 
 
 def simulate_saturated(
@@ -258,22 +283,18 @@ def simulate_saturated(
     z = np.array(x0, dtype=float)
     k = 0
     while k < N:
-        hist = loop.history(z[None, :])
-        if hist is None:
-            return None
-        y, w_ext = loop.run_w(u[k:], hist[0])
+        y, S = loop.run(u[k:], z)
         over = np.flatnonzero(np.abs(y[2]) > lim)
         j = int(over[0]) if over.size else N - k
         out[:, k : k + j] = y[:, :j]
         if not over.size:
             break
-        z = loop.state_at(w_ext, j)
+        z = loop.state_at(u[k:], S, j)
         k += j
         fin = math.copysign(lim, y[2, j])
-        hp = ploop.history(z[None, :n])
-        if hp is None:
-            return None
-        yp, wp_ext = ploop.run_w(np.full(N - k, fin), hp[0])
+        held = np.full(N - k, fin)
+        with np.errstate(over="ignore", invalid="ignore"):
+            yp, Sp = ploop.run(held, z[:n])
         th, q = yp[0], yp[1]
         e = th - u[k:]
         xi0 = z[n] if has_i else 0.0
@@ -289,7 +310,7 @@ def simulate_saturated(
             return None
         if not back.size:
             break
-        xp = ploop.state_at(wp_ext, j)
+        xp = ploop.state_at(held, Sp, j)
         z = np.concatenate([xp, [xi[j]]]) if has_i else xp
         k += j
     return out

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
@@ -25,14 +23,11 @@ def test_ros2_json_and_csv_samples_give_the_same_signals():
     # CSV and JSON hold 6 decimals of degrees: 1e-6 deg = 1.7e-8 rad.
     for name in ("theta", "q", "delta", "theta_r"):
         assert_allclose(getattr(js, name), getattr(csv, name), atol=2e-8)
-    # The ROS 2 IMU stamps are jittered by up to 2 ms: theta is interpolated, within the
-    # change of theta over 2 ms plus noise (< 0.2 deg here).
-    n = min(ros.n, csv.n)
-    assert np.max(
-        np.abs(
-            ros.theta[:n] - np.interp(ros.t[:n] + ros.conditioning.window_s[0], csv.t, csv.theta)
-        )
-    ) < math.radians(0.3)
+    # The ROS 2 IMU stamps are jittered by up to 2 ms (a tenth of the period): each belongs to
+    # its grid point, so the ROS 2 log holds the very samples of the CSV, every one of them.
+    assert ros.n == csv.n == 9001
+    for name in ("theta", "q", "delta", "theta_r"):
+        assert_allclose(getattr(ros, name), getattr(csv, name), atol=2e-8)
     assert ros.rate_hz == 50.0 and ros.config_source.startswith("embedded")
 
 

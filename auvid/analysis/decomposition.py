@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 from auvid.errors import ModelError
 from auvid.models import SecondOrderModel, StateSpaceMatrices, ThirdOrderModel
 
-__all__ = ["ErrorModel", "Realization", "error_model", "realization"]
+__all__ = ["ErrorModel", "Realization", "error_model", "realization", "deflate"]
 
 
 @dataclass(frozen=True)
@@ -48,6 +48,23 @@ class ErrorModel:
         return d
 
 
+def deflate(den: NDArray[np.float64], pe: float) -> NDArray[np.float64]:
+    """The monic quadratic q with den = (s - pe) q, by synthetic division in the stable
+    direction: from the leading coefficient when |pe| is below the other roots' scale, from
+    the constant term when above it (then each step divides by pe instead of multiplying by
+    it, so no digits are lost however fast the truncated mode; np.polydiv lost a digit per
+    decade of |pe| / ||roots||)."""
+    _, d2, d1, d0 = (float(x) for x in den)
+    # the remaining roots' scale: sqrt(|q0|) with q0 = -d0 / pe
+    if pe != 0 and abs(pe) ** 3 > abs(d0):
+        q0 = -d0 / pe
+        q1 = (q0 - d1) / pe
+        return np.array([1.0, q1, q0])
+    q1 = d2 + pe
+    q0 = d1 + pe * q1
+    return np.array([1.0, q1, q0])
+
+
 def _truncated_pole(den: NDArray[np.float64], g0: SecondOrderModel) -> float:
     """The real root of the cubic whose removal leaves the quadratic nearest G0's denominator.
 
@@ -61,8 +78,7 @@ def _truncated_pole(den: NDArray[np.float64], g0: SecondOrderModel) -> float:
     target = np.array([-g0.A33, -g0.A34])
 
     def distance(p: float) -> float:
-        q, _ = np.polydiv(den, [1.0, -p])
-        return float(np.linalg.norm(q[1:] - target))
+        return float(np.linalg.norm(deflate(den, p)[1:] - target))
 
     return float(min(real, key=distance))
 
@@ -75,7 +91,7 @@ def error_model(g3: ThirdOrderModel, g0: SecondOrderModel) -> ErrorModel:
         )
     ze = -g3.b0 / g3.b1
     pe = _truncated_pole(g3.den, g0)
-    quad, _ = np.polydiv(g3.den, [1.0, -pe])
+    quad = deflate(g3.den, pe)
     return ErrorModel(
         dA33=float(-quad[1] - g0.A33),
         dA34=float(-quad[2] - g0.A34),

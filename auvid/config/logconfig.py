@@ -126,21 +126,36 @@ class ConditioningConfig:
         return _as_dict(self)
 
 
+FIT_METHODS = ("gauss-newton", "nelder-mead")
+UNCERTAINTY_METHODS = ("jacobian", "bootstrap")
+
+
 @dataclass(frozen=True)
 class FitSettings:
-    """``[fit]``: ``tau_s`` weights q_rms in J (s); ``starts``: starting points of each search;
-    ``validate``: held-out final fraction; ``estimate_trim``: also fit a constant fin offset."""
+    """``[fit]``: ``tau_s`` weights q_rms in J (s); ``method``: the local search
+    ("gauss-newton", or "nelder-mead" as the paper used); ``starts``: extra random starting
+    points of each search beyond the standard set; ``validate``: held-out final fraction;
+    ``estimate_trim``: also fit a constant fin offset; ``uncertainty``: standard errors from
+    the Jacobian at the optimum or from a block bootstrap of the residuals."""
 
     tau_s: float = 1.0
-    starts: int = 3
+    starts: int = 0
     validate: float = 0.0
     estimate_trim: bool = False
+    method: str = "gauss-newton"
+    uncertainty: str = "jacobian"
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.tau_s) and self.tau_s >= 0):
             raise FitError.bad_value("tau_s", self.tau_s, "the weight of q_rms must be >= 0 s")
-        if isinstance(self.starts, bool) or not isinstance(self.starts, int) or self.starts < 1:
-            raise FitError.bad_value("starts", self.starts, "give a whole number >= 1")
+        if isinstance(self.starts, bool) or not isinstance(self.starts, int) or self.starts < 0:
+            raise FitError.bad_value("starts", self.starts, "give a whole number >= 0")
+        if self.method not in FIT_METHODS:
+            raise FitError.bad_value("method", self.method, f"use one of {', '.join(FIT_METHODS)}")
+        if self.uncertainty not in UNCERTAINTY_METHODS:
+            raise FitError.bad_value(
+                "uncertainty", self.uncertainty, f"use one of {', '.join(UNCERTAINTY_METHODS)}"
+            )
         if not (math.isfinite(self.validate) and 0 <= self.validate < 0.9):
             raise FitError.bad_value(
                 "validate", self.validate, "give the held-out fraction, 0 <= v < 0.9 (e.g. 0.3)"
@@ -294,6 +309,9 @@ def parse_fit_settings(where: str, t: dict[str, Any]) -> FitSettings:
         kw["validate"] = number(where, "validate", t["validate"])
     if "estimate_trim" in t:
         kw["estimate_trim"] = boolean(where, "estimate_trim", t["estimate_trim"])
+    for key in ("method", "uncertainty"):
+        if key in t:
+            kw[key] = string(where, key, t[key])
     return settings(where, FitSettings, kw)
 
 

@@ -27,6 +27,7 @@ __all__ = ["DEG", "Cost", "CostFunction", "JointCost", "model_matrices", "loop_i
 
 Array = NDArray[np.float64]
 DEG = 180.0 / math.pi
+CANCEL = 1e-6  # closed-form squared errors below this share of |r|^2 are formed directly
 
 
 def model_matrices(order: int, p: Array) -> StateSpaceMatrices:
@@ -52,6 +53,7 @@ class Cost:
     """What every cost shares: J and the RMS errors from :meth:`sse` against ``measured``."""
 
     log: FlightLog
+    ctl_of_log: Controller
     n: int
     measured: Array
     weights: Array
@@ -77,13 +79,23 @@ class Cost:
         e = self.sse(order, p)
         return None if e is None else np.sqrt(np.maximum(e, 0.0) / self.n) * DEG
 
-    def __call__(self, order: int, p: Array) -> float:
-        self.nfev += 1
-        e = self.sse(order, p)
+    def J_of_sse(self, e: Array | None) -> float:
+        """J (32) from the per-channel sums of squared errors; inf when unusable."""
         if e is None:
             return math.inf
         J = float(np.sqrt(np.maximum(e, 0.0) / self.n) @ self.weights)
         return J if math.isfinite(J) else math.inf
+
+    def residuals(self, order: int, p: Array) -> Array | None:
+        """Simulated minus logged outputs (channels x samples, rad), or None when the
+        candidate is unusable; one cost evaluation."""
+        self.nfev += 1
+        y = self.outputs(order, p)
+        return None if y is None else y - self.measured
+
+    def __call__(self, order: int, p: Array) -> float:
+        self.nfev += 1
+        return self.J_of_sse(self.sse(order, p))
 
 
 @dataclass(frozen=True)
@@ -108,7 +120,7 @@ class CostFunction(Cost):
     ) -> None:
         self.log = log
         self.estimate_trim = estimate_trim
-        self.ctl = controller
+        self.ctl = self.ctl_of_log = controller
         self.tau_s = tau_s
         self.h = log.dt
         n = log.n if n_fit is None else n_fit
@@ -148,13 +160,12 @@ class CostFunction(Cost):
             return None
         e = np.zeros(x0.size)
         e[0] = 1.0  # the third-order model's unmeasured state
-        hist = loop.history(x0[None, :] if order == 2 else np.vstack([x0, e]))
-        if hist is None:
+        base = loop.run(self.u, x0)[0]
+        if not np.all(np.isfinite(base)):
             return None
-        base = loop.run(self.u, hist[0])
         regs = []
         if order == 3:
-            regs.append(loop.run(np.zeros(loop.free_length(self.n)), hist[1]))
+            regs.append(loop.free(e[None, :], loop.free_length(self.n))[0])
         if self.estimate_trim:
             regs.append(loop.step_extra(self.n))
         if not regs:
@@ -199,7 +210,10 @@ class CostFunction(Cost):
     def sse(self, order: int, p: Array) -> Array | None:
         """Sums of squared errors per output, rad^2. For the linear loop they follow from inner
         products without forming the corrected outputs:
-        |r - sum c_a R_a|^2 = |r|^2 - 2 sum c_a <r, R_a> + sum c_a c_b <R_a, R_b>."""
+        |r - sum c_a R_a|^2 = |r|^2 - 2 sum c_a <r, R_a> + sum c_a c_b <R_a, R_b>.
+        That sum cancels when the regressors explain most of r; below CANCEL of |r|^2 it
+        has lost digits (its error is about 1e-16 |r|^2), and the residual is formed
+        directly instead."""
         if self.ctl.fin_limit_rad is not None:
             return super().sse(order, p)
         lin = self._linear(order, p)
@@ -212,6 +226,12 @@ class CostFunction(Cost):
             rr, rR, RR = lin.products
             c = lin.coef
             out = rr - 2 * (c @ rR) + np.einsum("a,b,abj->j", c, c, RR)
+            if np.any(out < CANCEL * rr):
+                y = lin.base.copy()
+                for ca, R in zip(c, lin.regs, strict=True):
+                    y[:, : R.shape[1]] += ca * R
+                d = y - self.measured
+                out = np.einsum("ij,ij->i", d, d)
         return out if np.all(np.isfinite(out)) else None
 
 
@@ -221,7 +241,9 @@ class JointCost(Cost):
 
     def __init__(self, costs: list[CostFunction]) -> None:
         self.costs = costs
-        self.log = max(costs, key=lambda c: c.n).log  # the equation-error starts use this one
+        longest = max(costs, key=lambda c: c.n)
+        self.log = longest.log  # the equation-error starts use this one
+        self.ctl_of_log = longest.ctl_of_log
         self.n = sum(c.n for c in costs)
         self.measured = np.hstack([c.measured for c in costs])
         self.weights = costs[0].weights
@@ -245,6 +267,17 @@ class JointCost(Cost):
                 return None
             total += e
         return total
+
+    def residuals(self, order: int, p: Array) -> Array | None:
+        """Every log's residuals, side by side (one cost evaluation)."""
+        self.nfev += 1
+        rs = []
+        for c in self.costs:
+            y = c.outputs(order, p)
+            if y is None:
+                return None
+            rs.append(y - c.measured)
+        return np.hstack(rs)
 
     def outputs(self, order: int, p: Array) -> Array | None:
         ys = []

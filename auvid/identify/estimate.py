@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auvid.analysis.decomposition import ErrorModel, Realization, error_model, realization
-from auvid.analysis.l2 import l2_report
+from auvid.analysis.l2 import band_l2, l2_report
 from auvid.config import FitSettings
 from auvid.controller import Controller
 from auvid.errors import FitError, ModelError
@@ -19,15 +19,25 @@ from auvid.identify.result import (
     SIGNAL_NAMES,
     FitResult,
     HoldoutScore,
+    LogSpan,
     ModelFit,
     Validation,
     explained,
     model_flags,
     verdict,
 )
-from auvid.identify.search import multistart
-from auvid.identify.starts import equation_error_second, equation_error_third, third_from_second
+from auvid.identify.search import multistart, multistart_gn
+from auvid.identify.starts import (
+    equation_error_second,
+    equation_error_third,
+    random_starts,
+    second_order_starts,
+    stable_second,
+    stable_third,
+    third_order_starts,
+)
 from auvid.identify.uncertainty import jacobian_covariance
+from auvid.logs.excitation import excitation_band
 from auvid.logs.flightlog import FlightLog
 from auvid.models import SecondOrderModel, ThirdOrderModel
 
@@ -37,36 +47,59 @@ Array = NDArray[np.float64]
 MIN_DURATION_S = 10.0
 
 
-def fit_second_order(cost: Cost, starts: int = 3) -> ModelFit:
-    """Nelder-Mead on (A33, A34, B31) from the equation-error estimate and perturbations."""
+POLISHED = 2  # candidates continued to convergence, per search
+
+
+def _search(
+    cost: Cost, order: int, starts: list[Array], st: FitSettings
+) -> tuple[Array, float, bool, tuple[float, ...]] | None:
+    """The best point over ``starts`` by the configured method; None when none is usable."""
+    if st.method == "nelder-mead":
+        s = multistart(lambda p: cost(order, p), starts, order == 3, 1500 if order == 2 else 3000)
+        if not math.isfinite(s.fun):
+            return None
+        return s.x, s.fun, s.converged, s.start_costs
+    best, start_costs = multistart_gn(
+        lambda p: cost.residuals(order, p),
+        cost.weights,
+        starts,
+        polish=POLISHED,
+    )
+    if best is None:
+        return None
+    return best.x, best.fun, best.converged, start_costs
+
+
+def fit_second_order(cost: Cost, settings: FitSettings | None = None) -> ModelFit:
+    """(A33, A34, B31) from the starts of :func:`second_order_starts` (and ``starts`` random
+    ones around them)."""
+    st = settings or FitSettings()
     f0 = cost.nfev
-    guess = equation_error_second(cost.log, min(cost.n, cost.log.n))
-    cands = [guess, np.array([-1.0, -0.5, -1.0 * np.sign(guess[2] or -1.0)])]
-    rng = np.random.default_rng(0)
-    for _ in range(max(0, starts - 2)):
-        cands.append(guess * rng.uniform(0.5, 1.5, 3))
-    s = multistart(lambda p: cost(2, p), cands, False, 1500)
-    if not math.isfinite(s.fun):
+    ee = equation_error_second(cost.log, min(cost.n, cost.log.n))
+    band = excitation_band(loop_input(cost.log, cost.ctl_of_log), cost.log.rate_hz)
+    cands = second_order_starts(ee, band)
+    cands += [stable_second(x) for x in random_starts(cands, st.starts, seed=2)]
+    found = _search(cost, 2, cands, st)
+    if found is None:
         raise FitError(
             f"{cost.log.path}: no stable second-order model reproduces this flight under the "
             "configured controller; check [controller] kp, kd, ki (signs: delta = -(kp e + kd q))"
         )
-    return _model_fit(cost, 2, s.x, s.fun, s.converged, s.start_costs, f0)
+    return _model_fit(cost, 2, *found, f0)
 
 
-def fit_third_order(cost: Cost, second: ModelFit, starts: int = 3) -> ModelFit:
-    """Nelder-Mead on (b1, b0, a2, a1, a0) from the second-order result and other starts."""
+def fit_third_order(cost: Cost, second: ModelFit, settings: FitSettings | None = None) -> ModelFit:
+    """(b1, b0, a2, a1, a0) from the second-order optimum with an extra mode at each place of
+    :func:`third_order_starts`, and the equation-error estimate."""
+    st = settings or FitSettings()
     f0 = cost.nfev
-    g0 = np.array(second.params)
-    poles = np.abs(SecondOrderModel(*g0).poles())
-    scale = float(np.max(poles)) if poles.size else 1.0
-    pes = [-1.5 * scale, -0.3 * scale, -5.0 * scale, -0.05 * scale][: max(1, starts - 1)]
-    cands = [third_from_second(g0, pe) for pe in pes]
-    cands.append(equation_error_third(cost.log, min(cost.n, cost.log.n)))
-    s = multistart(lambda p: cost(3, p), cands, True, 3000)
-    if not math.isfinite(s.fun):
+    ee3 = equation_error_third(cost.log, min(cost.n, cost.log.n))
+    cands = third_order_starts(np.array(second.params), ee3)
+    cands += [stable_third(x) for x in random_starts(cands, st.starts, seed=3)]
+    found = _search(cost, 3, cands, st)
+    if found is None:
         raise FitError(f"{cost.log.path}: the third-order search found no stable model")
-    return _model_fit(cost, 3, s.x, s.fun, s.converged, s.start_costs, f0)
+    return _model_fit(cost, 3, *found, f0)
 
 
 def _model_fit(
@@ -78,8 +111,8 @@ def _model_fit(
     start_costs: tuple[float, ...],
     nfev_before: int,
 ) -> ModelFit:
-    nfev = cost.nfev - nfev_before
     cov = jacobian_covariance(cost, order, x)
+    nfev = cost.nfev - nfev_before
     stderr = None if cov is None else tuple(math.sqrt(max(v, 0.0)) for v in np.diag(cov))
     rms = cost.rms(order, x)
     assert rms is not None  # x has a finite cost
@@ -157,8 +190,8 @@ def fit_logs(
             [cost_type(lg, controller, st.tau_s, None, st.estimate_trim) for lg in logs]
         )
     with np.errstate(all="ignore"):  # overflowing candidates are rejected, not reported
-        second = fit_second_order(cost, st.starts)
-        third = fit_third_order(cost, second, st.starts)
+        second = fit_second_order(cost, st)
+        third = fit_third_order(cost, second, st)
     fit_s = time.perf_counter() - t0
     g0, g3 = second.model, third.model
     assert isinstance(g0, SecondOrderModel) and isinstance(g3, ThirdOrderModel)
@@ -171,6 +204,9 @@ def fit_logs(
         em, real = None, None
     quality = explained(cost, third)
     l2 = l2_report(g0, g3)
+    band_hz = excitation_band(loop_input(log, controller), log.rate_hz)
+    band = band_l2(g0, g3, band_hz) if band_hz is not None and band_hz[1] > band_hz[0] else None
+    span = LogSpan(sum(lg.duration_s for lg in logs), log.rate_hz, controller.closed_loop)
     validation = None
     if st.validate > 0:
         validation = _validate(log, controller, st, n_fit, second, third)
@@ -180,12 +216,13 @@ def fit_logs(
         error_model=em,
         realization=real,
         l2=l2,
-        verdict=verdict(second.J, third.J, l2),
-        flags=tuple(model_flags(second, third, quality, em is not None)),
+        verdict=verdict(second.J, third.J, l2, band),
+        flags=tuple(model_flags(second, third, quality, em is not None, span, l2)),
         validation=validation,
         tau_s=st.tau_s,
         fit_s=fit_s,
         explained=quality,
+        band_l2=band,
     )
 
 

@@ -6,7 +6,10 @@ Thresholds of the verdict and flags (documented in the README too):
   * ``REL_DJ_NEGLIGIBLE``: (J2 - J3) / J2 below it -> the log cannot tell the models apart;
   * ``CANCELLATION``: |zero - nearest pole| / |pole| below it -> G3 has a near cancellation;
   * ``POOR_FIT``: a signal whose RMS error exceeds half its RMS is flagged (a wrong sign or
-    unit in the config is the usual cause).
+    unit in the config is the usual cause);
+  * ``SLOWEST_CYCLES``, ``FASTEST_PER_SAMPLE``: poles slower than this many cycles over the
+    log, or faster than this many radians per sample, are outside what the log resolves;
+  * ``NO_FIN_EFFECT``: |b1| / |B31| below it -> G3 has no direct fin effect.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from auvid.analysis.decomposition import ErrorModel, Realization
-from auvid.analysis.l2 import L2Distance
+from auvid.analysis.l2 import BandL2, L2Distance
 from auvid.identify.cost import DEG, Cost
 from auvid.models import SecondOrderModel, ThirdOrderModel
 
@@ -36,6 +39,7 @@ __all__ = [
     "verdict",
     "explained",
     "model_flags",
+    "LogSpan",
 ]
 
 SIGNAL_NAMES = ("theta", "q", "delta")
@@ -43,6 +47,9 @@ REL_DELTA_SUFFICES = 0.25
 REL_DJ_NEGLIGIBLE = 0.02
 CANCELLATION = 0.1
 POOR_FIT = 0.5
+SLOWEST_CYCLES = 0.2  # a pole slower than 0.2 cycles over the log's duration is not resolved
+FASTEST_PER_SAMPLE = 3.0  # |p| h above this: a mode faster than the sampling resolves
+NO_FIN_EFFECT = 1e-3  # |b1| / |B31| below this: no direct fin effect
 
 
 @dataclass(frozen=True)
@@ -154,6 +161,7 @@ class FitResult:
     tau_s: float
     fit_s: float
     explained: dict[str, float] = field(default_factory=dict)
+    band_l2: BandL2 | None = None
 
 
 def explained(cost: Cost, fit: ModelFit) -> dict[str, float]:
@@ -166,11 +174,25 @@ def explained(cost: Cost, fit: ModelFit) -> dict[str, float]:
     return out
 
 
-def verdict(J2: float, J3: float, l2: L2Distance) -> str:
-    """Which model to design on, from Delta(G0, G3) / ||G0|| and the improvement in J."""
-    rel_d = l2.delta / l2.G0 if l2.G0 and math.isfinite(l2.delta) else math.inf
+def verdict(J2: float, J3: float, l2: L2Distance, band: BandL2 | None = None) -> str:
+    """Which model to design on, from Delta(G0, G3) / ||G0|| and the improvement in J.
+
+    When the L2 norms are infinite or undefined (a pole at or near the origin), the
+    comparison is made over the band the log excites instead, and the verdict says so."""
     rel_j = (J2 - J3) / J2 if J2 > 0 else 0.0
-    facts = f"Delta/||G0|| = {rel_d:.2f}, J improves {100 * rel_j:.1f} % ({J2:.3f} -> {J3:.3f} deg)"
+    if l2.finite and l2.G0 > 0:
+        rel_d = l2.delta / l2.G0
+        basis = f"Delta/||G0|| = {rel_d:.2f}"
+    elif band is not None and band.G0 > 0:
+        rel_d = band.delta / band.G0
+        basis = (
+            f"{l2.note}; over the excited band {band.f_lo_hz:.3g}-{band.f_hi_hz:.3g} Hz, "
+            f"Delta/||G0|| = {rel_d:.2f}"
+        )
+    else:
+        rel_d = math.inf
+        basis = f"{l2.note}; no excited band to compare over"
+    facts = f"{basis}, J improves {100 * rel_j:.1f} % ({J2:.3f} -> {J3:.3f} deg)"
     if rel_d <= REL_DELTA_SUFFICES:
         return f"second-order model suffices: G0 is close to G3 in L2 ({facts})"
     if rel_j < REL_DJ_NEGLIGIBLE:
@@ -184,14 +206,83 @@ def verdict(J2: float, J3: float, l2: L2Distance) -> str:
     )
 
 
+@dataclass(frozen=True)
+class LogSpan:
+    """What a fit's logs can resolve: their total duration and the sample rate, and whether
+    they were flown closed loop."""
+
+    duration_s: float
+    rate_hz: float
+    closed_loop: bool
+
+
+def _pole_text(p: complex) -> str:
+    return f"{p.real:.3g}{p.imag:+.3g}j" if abs(p.imag) > 1e-12 else f"{p.real:.3g}"
+
+
+def _resolution_flags(
+    name: str, model: SecondOrderModel | ThirdOrderModel, span: LogSpan
+) -> list[Flag]:
+    """Poles the log cannot resolve: slower than its duration, faster than its sampling."""
+    flags = []
+    poles = model.poles()
+    if not poles.size:
+        return flags
+    slow = poles[np.abs(poles) < SLOWEST_CYCLES * 2 * math.pi / span.duration_s]
+    if slow.size:
+        p = slow[np.argmin(np.abs(slow))]
+        flags.append(
+            Flag(
+                f"slow_pole_{name.lower()}",
+                f"{name} has a pole at {_pole_text(p)} rad/s, slower than this "
+                f"{span.duration_s:.0f} s of log can resolve: the model is absorbing an offset "
+                "or a drift, not pitch dynamics. If the vehicle flew with a fin trim, set [fit] "
+                "estimate_trim = true; otherwise log a longer manoeuvre",
+                True,
+            )
+        )
+    fast = poles[np.abs(poles) / span.rate_hz > FASTEST_PER_SAMPLE]
+    if fast.size:
+        p = fast[np.argmax(np.abs(fast))]
+        flags.append(
+            Flag(
+                f"fast_pole_{name.lower()}",
+                f"{name} has a pole at {_pole_text(p)} rad/s, faster than the "
+                f"{span.rate_hz:g} Hz sampling resolves (|p| h = {abs(p) / span.rate_hz:.1f}): "
+                "that mode is outside what this log can see"
+                + (", and the second-order model is the one to use" if name == "G3" else ""),
+                name == "G0",
+            )
+        )
+    return flags
+
+
 def model_flags(
-    second: ModelFit, third: ModelFit, quality: dict[str, float], has_error_model: bool
+    second: ModelFit,
+    third: ModelFit,
+    quality: dict[str, float],
+    has_error_model: bool,
+    span: LogSpan,
+    l2: L2Distance,
 ) -> list[Flag]:
     """What a reader of the fit must know before trusting it."""
     flags = []
-    g3 = third.model
+    g0, g3 = second.model, third.model
     if not has_error_model:
         flags.append(Flag("no_finite_zero", "third-order model has no finite zero: no error model"))
+    for name, model in (("G0", g0), ("G3", g3)):
+        flags += _resolution_flags(name, model, span)
+    assert isinstance(g0, SecondOrderModel) and isinstance(g3, ThirdOrderModel)
+    if abs(g3.b1) < NO_FIN_EFFECT * abs(g0.B31):
+        flags.append(
+            Flag(
+                "no_fin_effect",
+                f"G3's direct fin effect b1 = {g3.b1:.3g} is nearly 0 (B31 = {g0.B31:.3g}): the "
+                "third-order model has the fin act only through a slow path, which a pitch axis "
+                "does not; the log probably lacks fin excitation",
+                True,
+            )
+        )
     poles, zeros = g3.poles(), g3.zeros()
     if zeros.size and poles.size:
         gap = float(np.min(np.abs(poles - zeros[0])) / max(np.min(np.abs(poles)), 1e-12))
@@ -205,17 +296,49 @@ def model_flags(
                 )
             )
     if not second.converged or not third.converged:
-        flags.append(Flag("search_limit", "a Nelder-Mead search stopped at its evaluation limit"))
+        flags.append(Flag("search_limit", "a search stopped at its iteration limit"))
+    if not g0.is_stable():
+        flags.append(
+            Flag(
+                "unstable_g0",
+                f"the identified second-order model is unstable (poles "
+                f"{', '.join(_pole_text(p) for p in g0.poles())}): unless the vehicle is known "
+                "to be unstable in pitch, the log has too little excitation to tell",
+            )
+        )
     if not g3.is_stable():
         flags.append(Flag("unstable_g3", "identified third-order model is unstable", True))
+    for mf in (second, third):
+        if mf.stderr is None or not all(math.isfinite(v) for v in mf.stderr):
+            flags.append(
+                Flag(
+                    f"no_stderr_{'g0' if mf.order == 2 else 'g3'}",
+                    f"the {'second' if mf.order == 2 else 'third'}-order coefficients have no "
+                    "finite standard errors (singular Jacobian): some of them trade off against "
+                    "each other in this log; a richer manoeuvre would tell them apart",
+                )
+            )
+    if not l2.finite:
+        flags.append(
+            Flag(
+                "l2_undefined",
+                f"{l2.note}: the verdict compares the models over the excited band instead",
+            )
+        )
     poor = [k for k, v in quality.items() if v < POOR_FIT]
     if poor:
+        where = (
+            "check the controller's gains, their signs and units in [controller], and the "
+            "signals' units and signs in [signals]"
+            if span.closed_loop
+            else "check the signals' sources, units and signs in [signals] (theta, q and the "
+            "fin must come from the same flight, in the stated units)"
+        )
         flags.append(
             Flag(
                 "explains_little",
                 f"the third-order model explains little of {', '.join(poor)} (under "
-                f"{100 * POOR_FIT:.0f} % of its RMS): check the controller's gains, their signs "
-                "and units in [controller], and the signals' units and signs in [signals]",
+                f"{100 * POOR_FIT:.0f} % of its RMS): {where}",
                 True,
             )
         )

@@ -12,7 +12,17 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["SearchResult", "nelder_mead", "multistart", "probe"]
+__all__ = [
+    "SearchResult",
+    "LocalFit",
+    "nelder_mead",
+    "multistart",
+    "probe",
+    "gauss_newton",
+    "multistart_gn",
+    "fd_jacobian",
+    "cost_of",
+]
 
 Array = NDArray[np.float64]
 Objective = Callable[[Array], float]
@@ -103,3 +113,184 @@ def probe(f: Objective, x: Array, fx: float, rel: float = 1e-3) -> tuple[Array, 
             if fy < fx - tol:
                 return y, fy
     return None
+
+
+ResidualFn = Callable[[Array], "Array | None"]
+
+
+@dataclass(frozen=True)
+class LocalFit:
+    """Where a local search ended: the point, J there, its residuals (channels x samples),
+    the residual Jacobian there (a 3-D array: channels x samples x parameters), whether it
+    converged, and the iterations used."""
+
+    x: Array
+    fun: float
+    residuals: Array
+    jacobian: Array | None
+    converged: bool
+    iterations: int
+
+
+def cost_of(r: Array, weights: Array) -> float:
+    """J = sum_c w_c rms_c from residuals (channels x samples)."""
+    with np.errstate(all="ignore"):
+        J = float(np.sqrt(np.einsum("ij,ij->i", r, r) / r.shape[1]) @ weights)
+    return J if math.isfinite(J) else math.inf
+
+
+def fd_jacobian(res: ResidualFn, x: Array, r: Array, rel: float) -> Array | None:
+    """Forward differences, backward where the forward point is unusable."""
+    cols = []
+    for k in range(x.size):
+        step = rel * max(abs(x[k]), 1e-3)
+        for sgn in (1.0, -1.0):
+            y = x.copy()
+            y[k] += sgn * step
+            ry = res(y)
+            if ry is not None and np.all(np.isfinite(ry)):
+                cols.append((ry - r) / (sgn * step))
+                break
+        else:
+            return None
+    return np.stack(cols, axis=-1)
+
+
+def gauss_newton(
+    res: ResidualFn,
+    weights: Array,
+    x0: Array,
+    max_iter: int = 30,
+    ftol: float = 1e-10,
+    xtol: float = 1e-9,
+    rel_step: float = 1e-7,
+    r0: Array | None = None,
+) -> LocalFit | None:
+    """Levenberg-Marquardt on J = sum_c w_c rms_c itself (not on a sum of squares).
+
+    The gradient is exactly grad J (from the residual Jacobian by forward differences). The
+    model Hessian is the Gauss-Newton one of J, sum_c a_c Jc' (I - r_c r_c' / ss_c) Jc (it keeps
+    the square root's curvature, since the channels trade off at the optimum), plus a
+    correction for what Gauss-Newton leaves out when the residuals are large (a model that
+    cannot explain the log), updated from successive gradients by the symmetric secant rule as
+    NL2SOL does. Steps are accepted only when J decreases; the damping grows on a rejected step
+    and shrinks on an accepted one. None when the start is unusable.
+    """
+    x = np.asarray(x0, dtype=float).copy()
+    r = res(x) if r0 is None else r0
+    if r is None or not np.all(np.isfinite(r)):
+        return None
+    J = cost_of(r, weights)
+    if not math.isfinite(J):
+        return None
+    n = r.shape[1]
+    mu = 1e-3
+    jac = None
+    converged = False
+    S = np.zeros((x.size, x.size))  # the secant correction of the Hessian
+    prev: tuple[Array, Array] | None = None  # (step, gradient) of the last accepted step
+    use_secant = False  # which model predicted the last decrease better
+    it = 0
+    while it < max_iter:
+        it += 1
+        jac = fd_jacobian(res, x, r, rel_step)
+        if jac is None:
+            break
+        ss = np.maximum(np.einsum("ij,ij->i", r, r), 1e-300)
+        a = weights / np.sqrt(n * ss)  # J = sum_c w_c sqrt(ss_c / n): dJ = sum a_c r_c . dr_c
+        G = np.einsum("cik,ci->ck", jac, r)  # per channel r_c . dr_c/dp
+        g = a @ G  # = grad J
+        H0 = np.einsum("c,cik,cil->kl", a, jac, jac)
+        Hgn = H0 - np.einsum("c,ck,cl->kl", a / ss, G, G)
+        if prev is not None:
+            step, g_old = prev
+            y = g - g_old
+            sts = float(step @ step)
+            if sts > 0:
+                # size the correction to the curvature seen along the step (NL2SOL), then
+                # update it so that (Hgn + S) step = y
+                sSs = float(step @ S @ step)
+                if sSs > 0:
+                    S *= min(1.0, abs(float(step @ (y - Hgn @ step))) / sSs)
+                e = y - (Hgn + S) @ step
+                S = (
+                    S
+                    + (np.outer(e, step) + np.outer(step, e)) / sts
+                    - (float(e @ step) / sts**2) * np.outer(step, step)
+                )
+        H = Hgn + S if use_secant else Hgn
+        d = np.diag(H0).copy()
+        d[d <= 0] = 1.0
+        accepted = False
+        while mu < 1e10:
+            try:
+                dx = np.linalg.solve(H + mu * np.diag(d), -g)
+            except np.linalg.LinAlgError:
+                mu *= 10.0
+                continue
+            if not float(g @ dx) < 0:  # not a descent direction: damp more
+                mu *= 4.0
+                continue
+            xn = x + dx
+            rn = res(xn)
+            Jn = cost_of(rn, weights) if rn is not None else math.inf
+            if Jn < J:
+                small = abs(J - Jn) <= ftol * max(J, 1e-300) or np.all(
+                    np.abs(dx) <= xtol * np.maximum(np.abs(x), 1e-3)
+                )
+                # which model foresaw this decrease better steers the next step
+                pred_gn = -float(g @ dx + 0.5 * dx @ Hgn @ dx)
+                pred_sec = -float(g @ dx + 0.5 * dx @ (Hgn + S) @ dx)
+                use_secant = abs(pred_sec - (J - Jn)) < abs(pred_gn - (J - Jn))
+                prev = (dx, g)
+                x, r, J = xn, rn, Jn
+                assert r is not None
+                mu = max(mu / 3.0, 1e-12)
+                accepted = True
+                converged = bool(small)
+                break
+            mu *= 4.0
+        if not accepted:
+            converged = True  # no decrease in any direction tried: a minimum to within rounding
+            break
+        if converged:
+            break
+    return LocalFit(x, J, r, jac, converged, it)
+
+
+def _distinct(fits: list[LocalFit], k: int) -> list[LocalFit]:
+    """The best ``k`` fits whose points differ (relative distance over 1e-3)."""
+    chosen: list[LocalFit] = []
+    for f in sorted(fits, key=lambda f: f.fun):
+        if all(np.linalg.norm(f.x - c.x) > 1e-3 * np.linalg.norm(c.x) for c in chosen):
+            chosen.append(f)
+        if len(chosen) == k:
+            break
+    return chosen
+
+
+def multistart_gn(
+    res: ResidualFn,
+    weights: Array,
+    starts: list[Array],
+    polish: int = 2,
+    max_iter: int = 40,
+) -> tuple[LocalFit | None, tuple[float, ...]]:
+    """Successive halving over the starts: one Gauss-Newton iteration from every start, one
+    more for the better half, then the ``polish`` best distinct ones continued to
+    convergence. Returns the best fit (None when no start was usable) and the cost each start
+    reached in the first round (inf: unusable)."""
+    first = [gauss_newton(res, weights, x0, max_iter=1) for x0 in starts]
+    start_costs = tuple(f.fun if f is not None else math.inf for f in first)
+    alive = [f for f in first if f is not None]
+    half = _distinct(alive, max(polish, -(-len(alive) // 2)))
+    second = []
+    for f in half:
+        g = f if f.converged else gauss_newton(res, weights, f.x, 1, r0=f.residuals)
+        second.append(g if g is not None else f)
+    finals = []
+    for c in _distinct(second, polish):
+        done = c if c.converged else gauss_newton(res, weights, c.x, max_iter, r0=c.residuals)
+        finals.append(done if done is not None else c)
+    best = min(finals, key=lambda f: f.fun) if finals else None
+    return best, start_costs

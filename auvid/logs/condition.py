@@ -3,6 +3,12 @@
 Measured signals (theta, q) are interpolated linearly onto the grid; commanded ones (delta,
 theta_r) are held piecewise constant from their last sample, as the vehicle held them.
 theta_r may be absent when the log is open loop (the logged delta drives the model).
+
+Stamps jitter (a logger's clock, a quantised time base, scheduling): a stamp within
+``SNAP`` (a quarter) of the period from a grid point belongs to that point, for held and
+interpolated signals alike, so a jittered log gives exactly the samples of the same log with
+exact stamps. The grid's phase is the median phase of theta's stamps. Signals sampled
+faster than the grid are interpolated (or held) from their stamps as they are.
 """
 
 from __future__ import annotations
@@ -31,6 +37,7 @@ Array = NDArray[np.float64]
 MEASURED = ("theta", "q")
 HELD = ("delta", "theta_r")
 MIN_SAMPLES = 10
+SNAP = 0.25  # a stamp this close to a grid point (fraction of the period) is on it
 
 
 def sample_rate(t: Array) -> float:
@@ -92,13 +99,21 @@ def _clean(sig: RawSignal, where: str, max_gap_s: float) -> tuple[Array, Array, 
         )
     info["rate_hz"] = sample_rate(t)
     d = np.diff(t)
-    info["jitter"] = float(np.std(d) * info["rate_hz"]) if t.size > 2 else 0.0
+    info["jitter_s"] = float(np.std(d)) if t.size > 2 else 0.0
     # Missing samples (intervals over 1.5 periods) shorter than max_gap_s are interpolated over.
     missing = d > 1.5 / info["rate_hz"] if t.size > 2 and np.isfinite(info["rate_hz"]) else []
     if np.any(missing):
         info["gaps_filled"] = int(np.sum(missing))
         info["gap_time_s"] = float(np.sum(d[missing]))
     return t, v, info
+
+
+def _phase(t: Array, rate: float) -> float:
+    """The time of grid point 0 that best fits stamps ``t`` sampled at ``rate``: the first
+    stamp, moved by the median offset of all stamps from their nearest grid point (a median
+    is unmoved by a few late stamps and by quantised ones)."""
+    k = (t - t[0]) * rate
+    return float(t[0] + np.median(k - np.round(k)) / rate)
 
 
 def _plausibility(name: str, v: Array, unit: str, where: str) -> None:
@@ -136,36 +151,48 @@ def condition(raw: RawLog, config: LogConfig, config_source: str) -> FlightLog:
                 f"{s}: filled {info['gaps_filled']} gap(s) in time, {info['gap_time_s']:.3f} s"
             )
     scale = math.pi / 180.0 if config.signals.unit == "deg" else 1.0
-    t_start = max(cleaned[s][0][0] for s in names)
-    t_end = min(cleaned[s][0][-1] for s in names)
-    t_first = min(cleaned[s][0][0] for s in names)
-    if cc.start_s is not None:
-        t_start = max(t_start, t_first + cc.start_s)
-    if cc.end_s is not None:
-        t_end = min(t_end, t_first + cc.end_s)
     rate = cc.rate_hz if cc.rate_hz is not None else infos["theta"]["rate_hz"]
     if not (rate > 0 and math.isfinite(rate)):
         raise LogError(f"{where}: cannot tell the rate of theta; set [conditioning] rate_hz")
-    if t_end <= t_start:
+    t_first = min(cleaned[s][0][0] for s in names)
+    theta_rate = infos["theta"]["rate_hz"]
+    phase = _phase(cleaned["theta"][0], theta_rate if math.isfinite(theta_rate) else rate)
+
+    def index(t: Array) -> Array:
+        """Fractional grid index of times t (grid point j at phase + j / rate)."""
+        return (t - phase) * rate
+
+    j0 = math.ceil(max(float(index(cleaned[s][0][:1])[0]) for s in names) - SNAP)
+    j1 = math.floor(min(float(index(cleaned[s][0][-1:])[0]) for s in names) + SNAP)
+    if cc.start_s is not None:
+        j0 = max(j0, math.ceil(float(index(np.array([t_first + cc.start_s]))[0]) - SNAP))
+    if cc.end_s is not None:
+        j1 = min(j1, math.floor(float(index(np.array([t_first + cc.end_s]))[0]) + SNAP))
+    if j1 <= j0:
         raise LogError(
             f"{where}: the signals share no time span (or the window start_s/end_s is empty); "
             "check that all of them come from the same flight"
         )
-    n = int(math.floor((t_end - t_start) * rate + 1e-6)) + 1  # rounding must not drop the last
+    n = j1 - j0 + 1
     if n < MIN_SAMPLES:
         raise LogError(
             f"{where}: only {n} samples on the common time grid; the log is too short to use"
         )
-    grid = t_start + np.arange(n) / rate
+    grid = phase + (j0 + np.arange(n)) / rate
+    at = np.arange(n, dtype=float)
     out: dict[str, Array] = {}
     for s in names:
         t, v = cleaned[s]
-        outside = int(np.sum((t < grid[0] - 0.5 / rate) | (t > grid[-1] + 0.5 / rate)))
-        infos[s]["dropped_outside_window"] = outside
+        x = index(t) - j0
+        near = np.abs(x - np.round(x))
+        infos[s]["max_stamp_offset_s"] = float(near.max()) / rate if near.size else 0.0
+        if x.size < 2 or np.min(np.diff(x)) > 2 * SNAP:  # at most one stamp per grid point
+            x = np.where(near <= SNAP, np.round(x), x)
+        infos[s]["dropped_outside_window"] = int(np.sum((x < -SNAP) | (x > n - 1 + SNAP)))
         if s in MEASURED:
-            out[s] = np.interp(grid, t, v) * scale
+            out[s] = np.interp(at, x, v) * scale
         else:
-            i = np.clip(np.searchsorted(t, grid + 1e-9 / rate, side="right") - 1, 0, t.size - 1)
+            i = np.clip(np.searchsorted(x, at, side="right") - 1, 0, t.size - 1)
             out[s] = v[i] * scale
     report = Conditioning(
         signals={s: SignalConditioning(**infos[s]) for s in names},

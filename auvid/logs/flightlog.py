@@ -64,12 +64,15 @@ class RawLog:
 class SignalConditioning:
     """What conditioning found and did to one signal.
 
-    ``jitter``: standard deviation of the sample intervals as a fraction of the period.
+    ``jitter_s``: standard deviation of the sample intervals, s. ``max_stamp_offset_s``: the
+    largest distance of a stamp from its nearest grid point, s (stamps within a quarter period
+    are put on the grid point).
     """
 
     samples: int
     rate_hz: float
-    jitter: float
+    jitter_s: float
+    max_stamp_offset_s: float = 0.0
     filled_nan: int = 0
     gaps_filled: int = 0
     gap_time_s: float = 0.0
@@ -77,7 +80,8 @@ class SignalConditioning:
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {"samples": self.samples, "rate_hz": self.rate_hz}
-        d["jitter"] = self.jitter
+        d["jitter_s"] = self.jitter_s
+        d["max_stamp_offset_s"] = self.max_stamp_offset_s
         if self.filled_nan:
             d["filled_nan"] = self.filled_nan
         if self.gaps_filled:

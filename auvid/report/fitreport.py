@@ -59,7 +59,7 @@ def fit_report(run: FitRun) -> dict[str, Any]:
         "second_order": _model_block(r.second),
         "third_order": third,
         "error_model": r.error_model.to_dict() if r.error_model else None,
-        "l2": r.l2.to_dict(),
+        "l2": {**r.l2.to_dict(), "band": r.band_l2.to_dict() if r.band_l2 else None},
         "verdict": r.verdict,
         "flags": [f.message for f in r.flags],
         "flag_details": [f.to_dict() for f in r.flags],
