@@ -224,7 +224,7 @@ def _resolution_flags(
     name: str, model: SecondOrderModel | ThirdOrderModel, span: LogSpan
 ) -> list[Flag]:
     """Poles the log cannot resolve: slower than its duration, faster than its sampling."""
-    flags = []
+    flags: list[Flag] = []
     poles = model.poles()
     if not poles.size:
         return flags
