@@ -47,7 +47,7 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
-CHUNK = 24  # samples per chunk: few numpy calls, small Toeplitz blocks (measured best 16-32)
+CHUNK = 16  # samples per chunk: few numpy calls, small Toeplitz blocks (measured best 16-32)
 
 
 @dataclass(frozen=True)
@@ -128,7 +128,7 @@ def _recursion(M: Array, E: Array, x0: Array) -> Array:
         for k in range(K):
             X[k + 1] = M @ X[k] + E[k]
         return X
-    L = int(math.ceil(math.sqrt(K)))
+    L = 16
     nc = -(-K // L)
     Ep = np.zeros((nc * L, n))
     Ep[:K] = E
@@ -161,7 +161,7 @@ class SampledLoop:
         L = self.L = CHUNK
         self.P = _powers(self.Ad, L)
         CP = self.C @ self.P[:L]  # C Ad^l, (L, p, n)
-        self.CPm = CP.transpose(2, 1, 0).reshape(self.n, self.p * L)  # [n, (j, l)]
+        self.CPm = np.ascontiguousarray(CP.transpose(1, 2, 0))  # [j, n, l]
         self.rho = float(np.max(np.exp(eig.real * h))) if eig.size else 0.0
         self._gm: dict[int, tuple[Array, Array]] = {}
 
@@ -176,8 +176,20 @@ class SampledLoop:
             idx, valid = _lower_toeplitz_index(L, 0)
             G = np.where(valid[:, :, None], h[idx], 0.0)  # [l, q, j]
             R = self.P[L - 1 :: -1][:L] @ b  # (L, n)
-            self._gm[i] = (G.transpose(1, 2, 0).reshape(L, self.p * L), R)
+            self._gm[i] = (np.ascontiguousarray(G.transpose(2, 1, 0)), R)  # [j, q, l]
         return self._gm[i]
+
+    def _outputs(self, U: Array, S: Array, Gm: Array | None, N: int) -> Array:
+        """Y[j] = U Gm[j] + S CPm[j] per output, written in place row by row (no transposed
+        copies): chunk rows of L samples are the output's consecutive samples."""
+        nc, L = S.shape[0], self.L
+        Y = np.empty((self.p, nc * L))
+        for j in range(self.p):
+            Yj = Y[j].reshape(nc, L)
+            np.matmul(S, self.CPm[j], out=Yj)
+            if Gm is not None:
+                Yj += U @ Gm[j]
+        return Y[:, :N]
 
     def run(self, u: Array, x0: Array, i: int = 0) -> tuple[Array, Array]:
         """Outputs (p x N) for input ``u`` on input ``i`` from state ``x0``, and the states at
@@ -189,8 +201,7 @@ class SampledLoop:
         U = up.reshape(nc, L)
         Gm, R = self._input(i)
         S = _recursion(self.P[L], U @ R, x0)
-        Y = U @ Gm + S[:nc] @ self.CPm
-        return Y.reshape(nc, self.p, L).transpose(1, 0, 2).reshape(self.p, nc * L)[:, :N], S
+        return self._outputs(U, S[:nc], Gm, N), S
 
     def free(self, X0: Array, N: int) -> Array:
         """Responses to the initial states in the rows of X0 with no input, (K, p, N)."""
@@ -200,8 +211,7 @@ class SampledLoop:
         zero = np.zeros((nc, self.n))
         for k, x0 in enumerate(X0):
             S = _recursion(self.P[L], zero, x0)
-            Y = S[:nc] @ self.CPm
-            out[k] = Y.reshape(nc, self.p, L).transpose(1, 0, 2).reshape(self.p, nc * L)[:, :N]
+            out[k] = self._outputs(zero, S[:nc], None, N)
         return out
 
     def state_at(self, u: Array, S: Array, j: int, i: int = 0) -> Array:

@@ -121,13 +121,11 @@ ResidualFn = Callable[[Array], "Array | None"]
 @dataclass(frozen=True)
 class LocalFit:
     """Where a local search ended: the point, J there, its residuals (channels x samples),
-    the residual Jacobian there (a 3-D array: channels x samples x parameters), whether it
-    converged, and the iterations used."""
+    whether it converged, and the iterations used."""
 
     x: Array
     fun: float
     residuals: Array
-    jacobian: Array | None
     converged: bool
     iterations: int
 
@@ -140,8 +138,9 @@ def cost_of(r: Array, weights: Array) -> float:
 
 
 def fd_jacobian(res: ResidualFn, x: Array, r: Array, rel: float) -> Array | None:
-    """Forward differences, backward where the forward point is unusable."""
-    cols = []
+    """d r / d x by forward differences (backward where the forward point is unusable),
+    shape (parameters, channels, samples)."""
+    jac = np.empty((x.size, *r.shape))
     for k in range(x.size):
         step = rel * max(abs(x[k]), 1e-3)
         for sgn in (1.0, -1.0):
@@ -149,11 +148,12 @@ def fd_jacobian(res: ResidualFn, x: Array, r: Array, rel: float) -> Array | None
             y[k] += sgn * step
             ry = res(y)
             if ry is not None and np.all(np.isfinite(ry)):
-                cols.append((ry - r) / (sgn * step))
+                np.subtract(ry, r, out=jac[k])
+                jac[k] /= sgn * step
                 break
         else:
             return None
-    return np.stack(cols, axis=-1)
+    return jac
 
 
 def gauss_newton(
@@ -185,7 +185,6 @@ def gauss_newton(
         return None
     n = r.shape[1]
     mu = 1e-3
-    jac = None
     converged = False
     S = np.zeros((x.size, x.size))  # the secant correction of the Hessian
     prev: tuple[Array, Array] | None = None  # (step, gradient) of the last accepted step
@@ -198,9 +197,10 @@ def gauss_newton(
             break
         ss = np.maximum(np.einsum("ij,ij->i", r, r), 1e-300)
         a = weights / np.sqrt(n * ss)  # J = sum_c w_c sqrt(ss_c / n): dJ = sum a_c r_c . dr_c
-        G = np.einsum("cik,ci->ck", jac, r)  # per channel r_c . dr_c/dp
+        G = np.stack([jac[:, c, :] @ r[c] for c in range(r.shape[0])])  # r_c . dr_c/dp
         g = a @ G  # = grad J
-        H0 = np.einsum("c,cik,cil->kl", a, jac, jac)
+        Js = (jac * np.sqrt(a)[None, :, None]).reshape(x.size, -1)
+        H0 = Js @ Js.T
         Hgn = H0 - np.einsum("c,ck,cl->kl", a / ss, G, G)
         if prev is not None:
             step, g_old = prev
@@ -255,7 +255,7 @@ def gauss_newton(
             break
         if converged:
             break
-    return LocalFit(x, J, r, jac, converged, it)
+    return LocalFit(x, J, r, converged, it)
 
 
 def _distinct(fits: list[LocalFit], k: int) -> list[LocalFit]:

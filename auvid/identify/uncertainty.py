@@ -34,10 +34,10 @@ def jacobian_covariance(cost: Cost, order: int, p: Array) -> Array | None:
         return None
     sd = np.sqrt(np.mean(r**2, axis=1))
     sd = np.where(sd > 0, sd, 1.0)
-    Jm = (jac / sd[:, None, None]).reshape(-1, p.size)
+    Jm = (jac / sd[None, :, None]).reshape(p.size, -1)
     with np.errstate(all="ignore"):
         try:
-            cov = np.linalg.inv(Jm.T @ Jm)
+            cov = np.linalg.inv(Jm @ Jm.T)
         except np.linalg.LinAlgError:
             return None
     return np.asarray(cov, dtype=float) if np.all(np.isfinite(cov)) else None
