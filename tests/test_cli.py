@@ -273,3 +273,27 @@ def test_help_does_not_import_the_heavy_libraries():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
+
+
+def test_fit_imports_no_heavy_library():
+    """`auvid fit` on an MCAP log imports neither scipy.signal, scipy.stats, pandas,
+    matplotlib nor python-control (0.3 to 1.2 s each to import; by module names, not timing)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; from auvid.cli import main; "
+        f"sys.argv = ['auvid', 'fit', {str(ROOT / 'sample_logs' / 'vt475-nominal.mcap')!r}, "
+        "'--out', sys.argv[1]]\n"
+        "try:\n    main()\nexcept SystemExit as e:\n    assert e.code in (0, None), e.code\n"
+        "heavy = ('scipy.signal', 'scipy.stats', 'pandas', 'matplotlib', 'control')\n"
+        "print('heavy:' + ','.join(m for m in heavy if m in sys.modules))"
+    )
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as d:
+        out = subprocess.run(
+            [sys.executable, "-c", code, f"{d}/f.json"], capture_output=True, text=True
+        )
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().splitlines()[-1] == "heavy:"

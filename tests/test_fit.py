@@ -20,6 +20,7 @@ from .conftest import ROOT
 
 S = ROOT / "sample_logs"
 TRUE_G3 = ThirdOrderModel.from_tf([-1.35, -2.77], [1.0, 2.30, 1.74, 0.35])
+TRUE_G3_PARAMS = np.array([-1.35, -2.77, 2.30, 1.74, 0.35])
 
 
 @pytest.fixture(scope="module")
@@ -180,3 +181,94 @@ def test_wrong_controller_signs_are_flagged(nominal):
     assert wrong.explained["delta"] < 0.5
     assert any("[controller]" in f.message for f in wrong.flags)
     assert {f.code for f in wrong.flags if f.untrustworthy} == {"explains_little"}
+
+
+def test_six_short_manoeuvres_of_one_configuration_fit_jointly(tmp_path):
+    """Six 7 s doublets (42 s together) through a manifest: each alone is too short to fit,
+    together they identify the model (J3 within 1 % of the true model's J; Delta to the truth
+    within 5 % of ||G3||, the noise of 42 s of data)."""
+    from auvid.controller import Controller
+    from auvid.logs.writers import write_csv
+    from auvid.synth import synthesize
+
+    ctl = Controller(kp=-1.0, kd=-0.5)
+    paths = []
+    for k in range(6):
+        s = synthesize(TRUE_G3, ctl, kind="doublet", period_s=4.0, duration_s=7.0, seed=40 + k)
+        paths.append(write_csv(tmp_path / f"d{k}.csv", s))
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[controller]\nkp = -1.0\nkd = -0.5\n")
+    with pytest.raises(FitError, match="several short manoeuvres"):
+        fit(paths[0], cfg)
+    entries = ", ".join(f'"{p.name}"' for p in paths)
+    manifest = tmp_path / "m.toml"
+    manifest.write_text(
+        f'[[configuration]]\nname = "doublets"\nlogs = [{entries}]\nconfig = "c.toml"\n'
+    )
+    out = tmp_path / "out"
+    r = CliRunner().invoke(app, ["batch", str(manifest), "--out", str(out), "--jobs", "1"])
+    assert r.exit_code == 0, r.output
+    run = fit(paths, cfg)
+    assert len(run.logs) == 6
+    logs = [lg for lg in run.logs]
+    from auvid.identify import JointCost
+
+    j_true = JointCost([CostFunction(lg, ctl) for lg in logs])(3, TRUE_G3_PARAMS)
+    assert run.third.J <= 1.01 * j_true
+    assert l2_distance(run.third.model, TRUE_G3) < 0.05 * l2_norm(TRUE_G3)
+
+
+def test_an_open_loop_log_needs_no_theta_r(tmp_path):
+    """A CSV with t, theta, q and delta only: fitted open loop, inspected by its fin; the same
+    log declared closed loop is refused with a message that says how to fit it open loop."""
+    from auvid.controller import Controller
+    from auvid.synth import synthesize
+
+    s = synthesize(TRUE_G3, Controller(kp=-1.0, kd=-0.5), duration_s=60.0, seed=12)
+    rows = ["t,theta,q,delta"] + [
+        f"{t:.4f},{a:.6f},{b:.6f},{c:.6f}"
+        for t, a, b, c in zip(s.t, *np.degrees([s.theta, s.q, s.delta]), strict=True)
+    ]
+    log = tmp_path / "open.csv"
+    log.write_text("\n".join(rows) + "\n")
+    cfg = tmp_path / "open.toml"
+    cfg.write_text('[controller]\ntype = "none"\n')
+    run = fit(log, cfg)
+    assert run.log.theta_r is None and set(run.second.rms_dict()) == {"theta", "q"}
+    assert l2_distance(run.third.model, TRUE_G3) < 0.1 * l2_norm(TRUE_G3)
+    r = CliRunner().invoke(app, ["inspect", str(log), "--config", str(cfg), "--json"])
+    d = json.loads(r.stdout)
+    assert d["excitation"]["signal"] == "delta" and d["ready_to_fit"] is True
+    closed = tmp_path / "closed.toml"
+    closed.write_text("[controller]\nkp = -1.0\n")
+    r = CliRunner().invoke(app, ["fit", str(log), "--config", str(closed)])
+    assert r.exit_code == 2 and 'type = "none"' in r.stderr
+
+
+def test_validation_uses_the_nuisance_fitted_on_the_fitted_part():
+    """The held-out J equals an independent simulation (lsim) of the reported model from the
+    reported initial state with the reported trim, both fitted on the first 70 % only (a trim
+    that changes in the held-out part is not re-fitted there)."""
+    import math
+
+    from scipy.signal import lsim
+
+    from auvid.controller import Controller
+    from auvid.identify.cost import DEG
+    from auvid.simulate import closed_loop, trim_input
+    from auvid.synth import synthesize
+
+    ctl = Controller(kp=-1.0, kd=-0.5)
+    log = synthesize(TRUE_G3, ctl, duration_s=100.0, trim_rad=math.radians(1.5), seed=13)
+    run = fit(log, validate=0.3, estimate_trim=True)
+    v = run.validation
+    for mf, score in ((run.second, v.second_order), (run.third, v.third_order)):
+        ss = mf.model.state_space()
+        sys_ = closed_loop(ss, ctl)
+        B = np.hstack([sys_.B, trim_input(ss, ctl)])
+        D = np.hstack([sys_.D, np.zeros((3, 1))])
+        u = np.column_stack([log.theta_r, np.full(log.n, math.radians(mf.trim_deg[0]))])
+        _, y, _ = lsim((sys_.A, B, sys_.C, D), u, log.t, X0=mf.initial_states[0], interp=False)
+        r = (y.T - np.array([log.theta, log.q, log.delta]))[:, v.fit_samples :]
+        J = float(np.sqrt(np.mean(r**2, axis=1)) @ [1.0, 1.0, 1.0]) * DEG
+        assert score.J == pytest.approx(J, rel=1e-9)

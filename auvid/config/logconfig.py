@@ -75,24 +75,31 @@ class SignalSpec:
 
 @dataclass(frozen=True)
 class SignalsConfig:
-    """``[signals]``: unit of theta, delta, theta_r ("deg" or "rad"; q in unit/s) and sources."""
+    """``[signals]``: unit of theta, delta, theta_r ("deg" or "rad"; q in unit/s) and sources.
+
+    ``theta_r`` is None for an open-loop log that does not map it (the logged fin drives the
+    model there, so no commanded pitch is needed)."""
 
     unit: str = "deg"
     time: str = "t"
     theta: SignalSpec = field(default_factory=lambda: SignalSpec("theta"))
     q: SignalSpec = field(default_factory=lambda: SignalSpec("q"))
     delta: SignalSpec = field(default_factory=lambda: SignalSpec("delta"))
-    theta_r: SignalSpec = field(default_factory=lambda: SignalSpec("theta_r"))
+    theta_r: SignalSpec | None = field(default_factory=lambda: SignalSpec("theta_r"))
 
-    def spec(self, name: str) -> SignalSpec:
-        spec: SignalSpec = getattr(self, name)
+    def spec(self, name: str) -> SignalSpec | None:
+        spec: SignalSpec | None = getattr(self, name)
         return spec
+
+    def mapped(self) -> dict[str, SignalSpec]:
+        """The signals this config maps, by name."""
+        return {s: spec for s in SIGNALS if (spec := self.spec(s)) is not None}
 
     def to_dict(self) -> dict[str, Any]:
         return {
             "unit": self.unit,
             "time": self.time,
-            **{s: self.spec(s).to_dict() for s in SIGNALS},
+            **{s: spec.to_dict() for s, spec in self.mapped().items()},
         }
 
 
@@ -257,16 +264,15 @@ def _signal(where: str, key: str, value: Any) -> SignalSpec:
     raise ConfigError(f"{where}: {key} = {value!r} must be a string or a table with 'source'")
 
 
-def _signals(where: str, sig: dict[str, Any]) -> SignalsConfig:
+def _signals(where: str, sig: dict[str, Any], closed_loop: bool) -> SignalsConfig:
     check_keys(where, sig, ("unit", "time", *SIGNALS))
     unit = sig.get("unit", "deg")
     if unit not in ("deg", "rad"):
         raise ConfigError(f'{where}: unit = {unit!r}; use "deg" or "rad"')
-    return SignalsConfig(
-        unit=unit,
-        time=string(where, "time", sig.get("time", "t")),
-        **{s: _signal(where, s, sig.get(s, s)) for s in SIGNALS},
-    )
+    specs: dict[str, SignalSpec | None] = {s: _signal(where, s, sig.get(s, s)) for s in SIGNALS}
+    if not closed_loop and "theta_r" not in sig:
+        specs["theta_r"] = None  # open loop: the fin drives the model, theta_r is not needed
+    return SignalsConfig(unit=unit, time=string(where, "time", sig.get("time", "t")), **specs)
 
 
 def parse_controller(where: str, ctl: dict[str, Any]) -> Controller:
@@ -340,10 +346,11 @@ def parse_log_config(data: dict[str, Any], source: str, base_dir: Path | None = 
         ConditioningConfig,
         _numbers(f"{w} [conditioning]", table(w, data, "conditioning"), ConditioningConfig),
     )
+    controller = parse_controller(f"{w} [controller]", table(w, data, "controller"))
     return LogConfig(
         name=name,
-        signals=_signals(f"{w} [signals]", table(w, data, "signals")),
-        controller=parse_controller(f"{w} [controller]", table(w, data, "controller")),
+        signals=_signals(f"{w} [signals]", table(w, data, "signals"), controller.closed_loop),
+        controller=controller,
         conditioning=cond,
         fit=parse_fit_settings(f"{w} [fit]", table(w, data, "fit")),
         design=parse_design_settings(f"{w} [design]", table(w, data, "design")),

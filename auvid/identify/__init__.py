@@ -9,7 +9,13 @@
 """
 
 from auvid.identify.cost import CostFunction, JointCost
-from auvid.identify.estimate import MIN_DURATION_S, fit_logs, fit_second_order, fit_third_order
+from auvid.identify.estimate import (
+    MIN_DURATION_S,
+    MIN_LOG_S,
+    fit_logs,
+    fit_second_order,
+    fit_third_order,
+)
 from auvid.identify.result import (
     CANCELLATION,
     REL_DELTA_SUFFICES,
@@ -25,6 +31,7 @@ __all__ = [
     "CostFunction",
     "JointCost",
     "MIN_DURATION_S",
+    "MIN_LOG_S",
     "fit_logs",
     "fit_second_order",
     "fit_third_order",

@@ -66,6 +66,11 @@ class Cost:
         """Fitted fin offsets (rad), one per log; None when not estimated."""
         return None
 
+    def initial_states(self, order: int, p: Array) -> list[Array] | None:
+        """The initial state each log's simulation starts from (plant states, then the
+        integrator's): measured theta and q, and the fitted unmeasured state."""
+        raise NotImplementedError
+
     def sse(self, order: int, p: Array) -> Array | None:
         """Sums of squared errors per output (rad^2) over the fitted samples; None if unusable."""
         y = self.outputs(order, p)
@@ -146,12 +151,14 @@ class CostFunction(Cost):
             plant.append(-(self.delta0 + c.kp * e0 + c.kd * self.q0) / c.ki)
         return np.array(plant)
 
-    def _linear(self, order: int, p: Array) -> _Linear | None:
+    def _linear(self, order: int, p: Array, coef: Array | None = None) -> _Linear | None:
         """The linear closed loop's outputs from the measured initial state, plus responses
         that enter linearly with coefficients fitted by weighted least squares for every
         candidate: the third-order model's unmeasured initial state (its free response phi,
         first samples only) and, with ``estimate_trim``, a constant fin offset (the step
-        response psi). outputs = base + sum(coef * regressor). None if unusable."""
+        response psi). outputs = base + sum(coef * regressor). None if unusable. ``coef``
+        given: use those coefficients (fitted elsewhere, e.g. on the fitted part of a log
+        that is validated on the rest) instead of fitting them here."""
         ss = model_matrices(order, p)
         x0 = self.x0(order, p)
         extra = trim_input(ss, self.ctl) if self.estimate_trim else None
@@ -170,6 +177,9 @@ class CostFunction(Cost):
             regs.append(loop.step_extra(self.n))
         if not regs:
             return _Linear(base, [], np.zeros(0), x0, None)
+        if coef is not None:
+            x_given = x0 + coef[0] * e if order == 3 else x0
+            return _Linear(base, regs, np.asarray(coef, dtype=float), x_given, None)
         r = self.measured - base
         m = len(regs)
         rR = np.array([np.einsum("ij,ij->i", r[:, : R.shape[1]], R) for R in regs])
@@ -190,9 +200,19 @@ class CostFunction(Cost):
         lin = self._linear(order, p) if self.estimate_trim else None
         return [float(lin.coef[-1])] if lin is not None else None
 
-    def outputs(self, order: int, p: Array) -> Array | None:
-        """Simulated [theta, q(, delta)] (rows) for parameters ``p``; None if unusable."""
+    def initial_states(self, order: int, p: Array) -> list[Array] | None:
         lin = self._linear(order, p)
+        return None if lin is None else [lin.x0]
+
+    def coefficients(self, order: int, p: Array) -> Array | None:
+        """The linear nuisance coefficients fitted for ``p`` (unmeasured state, trim)."""
+        lin = self._linear(order, p)
+        return None if lin is None else lin.coef
+
+    def outputs(self, order: int, p: Array, coef: Array | None = None) -> Array | None:
+        """Simulated [theta, q(, delta)] (rows) for parameters ``p``; None if unusable.
+        ``coef``: nuisance coefficients to use instead of fitting them."""
+        lin = self._linear(order, p, coef)
         y = None
         if lin is not None:
             y = lin.base.copy()
@@ -256,6 +276,15 @@ class JointCost(Cost):
             if t is None:
                 return None
             out += t
+        return out
+
+    def initial_states(self, order: int, p: Array) -> list[Array] | None:
+        out: list[Array] = []
+        for c in self.costs:
+            x = c.initial_states(order, p)
+            if x is None:
+                return None
+            out += x
         return out
 
     def sse(self, order: int, p: Array) -> Array | None:

@@ -26,7 +26,7 @@ from auvid.identify.result import (
     model_flags,
     verdict,
 )
-from auvid.identify.search import multistart, multistart_gn
+from auvid.identify.search import cost_of, multistart, multistart_gn
 from auvid.identify.starts import (
     equation_error_second,
     equation_error_third,
@@ -41,10 +41,18 @@ from auvid.logs.excitation import excitation_band
 from auvid.logs.flightlog import FlightLog
 from auvid.models import SecondOrderModel, ThirdOrderModel
 
-__all__ = ["MIN_DURATION_S", "fit_second_order", "fit_third_order", "fit_logs", "check_usable"]
+__all__ = [
+    "MIN_DURATION_S",
+    "MIN_LOG_S",
+    "fit_second_order",
+    "fit_third_order",
+    "fit_logs",
+    "check_usable",
+]
 
 Array = NDArray[np.float64]
-MIN_DURATION_S = 10.0
+MIN_DURATION_S = 10.0  # of a fit: one log, or the logs of a joint fit together
+MIN_LOG_S = 3.0  # of each log in a joint fit: a few time constants of a pitch axis
 
 
 POLISHED = 2  # candidates continued to convergence, per search
@@ -111,12 +119,17 @@ def _model_fit(
     start_costs: tuple[float, ...],
     nfev_before: int,
 ) -> ModelFit:
-    cov = jacobian_covariance(cost, order, x)
+    # J and the RMS errors as reported come from the residuals themselves, never from a
+    # closed form: what the report says is what simulating the model gives
+    r = cost.residuals(order, x)
+    assert r is not None  # x has a finite cost
+    rms = np.sqrt(np.mean(r**2, axis=1)) * DEG
+    J = cost_of(r, cost.weights)
+    cov = jacobian_covariance(cost, order, x, r)
     nfev = cost.nfev - nfev_before
     stderr = None if cov is None else tuple(math.sqrt(max(v, 0.0)) for v in np.diag(cov))
-    rms = cost.rms(order, x)
-    assert rms is not None  # x has a finite cost
     trims = cost.trims(order, x)
+    x0s = cost.initial_states(order, x) or []
     return ModelFit(
         order=order,
         params=tuple(float(v) for v in x),
@@ -128,15 +141,22 @@ def _model_fit(
         stderr=stderr,
         covariance=None if cov is None else tuple(tuple(map(float, row)) for row in cov),
         trim_deg=None if trims is None else tuple(math.degrees(t) for t in trims),
+        initial_states=tuple(tuple(map(float, x0)) for x0 in x0s),
     )
 
 
-def check_usable(log: FlightLog, controller: Controller) -> None:
+def check_usable(log: FlightLog, controller: Controller, minimum_s: float = MIN_DURATION_S) -> None:
     """Refuse a log that cannot identify anything: too short, or without excitation."""
-    if log.duration_s < MIN_DURATION_S:
+    if log.duration_s < minimum_s:
+        more = (
+            "; fit several short manoeuvres of one configuration together (a manifest entry "
+            f"with several logs, each at least {MIN_LOG_S:.0f} s)"
+            if minimum_s == MIN_DURATION_S
+            else ""
+        )
         raise FitError(
             f"{log.path}: {log.duration_s:.1f} s of usable data; a fit needs at least "
-            f"{MIN_DURATION_S:.0f} s (the paper fits 180 s)"
+            f"{minimum_s:.0f} s (the paper fits 180 s){more}"
         )
     if controller.closed_loop and log.theta_r is None:
         raise FitError(
@@ -174,7 +194,13 @@ def fit_logs(
             "saturation the offset no longer enters linearly; drop one of them"
         )
     for lg in logs:
-        check_usable(lg, controller)
+        check_usable(lg, controller, MIN_DURATION_S if len(logs) == 1 else MIN_LOG_S)
+    total = sum(lg.duration_s for lg in logs)
+    if total < MIN_DURATION_S:
+        raise FitError(
+            f"{len(logs)} logs with {total:.1f} s of usable data together; a joint fit needs "
+            f"at least {MIN_DURATION_S:.0f} s in all: add manoeuvres"
+        )
     if st.validate > 0 and len(logs) > 1:
         raise FitError.bad_value(
             "validate", st.validate, "hold-out validation uses the end of one log; give one log"
@@ -209,7 +235,8 @@ def fit_logs(
     span = LogSpan(sum(lg.duration_s for lg in logs), log.rate_hz, controller.closed_loop)
     validation = None
     if st.validate > 0:
-        validation = _validate(log, controller, st, n_fit, second, third)
+        assert isinstance(cost, CostFunction)
+        validation = _validate(cost, log, controller, st, n_fit, second, third)
     return FitResult(
         second=second,
         third=third,
@@ -227,6 +254,7 @@ def fit_logs(
 
 
 def _validate(
+    fitted: CostFunction,
     log: FlightLog,
     controller: Controller,
     st: FitSettings,
@@ -234,11 +262,15 @@ def _validate(
     second: ModelFit,
     third: ModelFit,
 ) -> Validation:
-    """J of both models on the samples after ``n_fit``."""
+    """J of both models on the samples after ``n_fit``. The nuisance parameters (the
+    unmeasured initial state, the trim) are those fitted on the first ``n_fit`` samples:
+    re-fitting them on the held-out part would let it see its own data."""
     full = CostFunction(log, controller, st.tau_s, None, st.estimate_trim)
     scores: dict[str, HoldoutScore | None] = {}
     for name, mf in (("second_order", second), ("third_order", third)):
-        y = full.outputs(mf.order, np.array(mf.params))
+        p = np.array(mf.params)
+        coef = fitted.coefficients(mf.order, p)
+        y = full.outputs(mf.order, p, coef)
         if y is None:
             scores[name] = None
             continue

@@ -59,6 +59,8 @@ class ModelFit:
     ``rms``: theta (deg), q (deg/s) and, closed loop, delta (deg). ``start_costs``: the cost
     each start reached (inf: unusable start). ``stderr`` and ``covariance``: of ``params``,
     from the Jacobian at the optimum. ``trim_deg``: fitted fin offset per log.
+    ``initial_states``: per log, the state the simulation starts from (the model's states,
+    rad and rad/s, then the integrator's, rad s), the unmeasured one fitted.
     """
 
     order: int
@@ -71,6 +73,7 @@ class ModelFit:
     stderr: tuple[float, ...] | None = None
     trim_deg: tuple[float, ...] | None = None
     covariance: tuple[tuple[float, ...], ...] | None = None
+    initial_states: tuple[tuple[float, ...], ...] = ()
 
     @property
     def model(self) -> SecondOrderModel | ThirdOrderModel:

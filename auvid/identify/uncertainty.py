@@ -14,7 +14,7 @@ Array = NDArray[np.float64]
 JACOBIAN_METHOD = "Jacobian of channel-normalised residuals at the optimum; assumes white residuals"
 
 
-def jacobian_covariance(cost: Cost, order: int, p: Array) -> Array | None:
+def jacobian_covariance(cost: Cost, order: int, p: Array, r: Array | None = None) -> Array | None:
     """Covariance of the coefficients from the Jacobian of the channel-normalised residuals
     at the optimum (its diagonal gives the standard errors); None when it is singular.
 
@@ -26,7 +26,7 @@ def jacobian_covariance(cost: Cost, order: int, p: Array) -> Array | None:
     def res(x: Array) -> Array | None:
         return cost.residuals(order, x)
 
-    r = res(p)
+    r = res(p) if r is None else r
     if r is None:
         return None
     jac = fd_jacobian(res, p, r, 1e-6)

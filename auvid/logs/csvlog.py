@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from auvid.config import SIGNALS, LogConfig
+from auvid.config import LogConfig
 from auvid.errors import LogError
 from auvid.logs.condition import sample_rate
 from auvid.logs.flightlog import RawLog, RawSignal, SourceInfo
@@ -49,15 +49,20 @@ def read_csv(path: Path, config: LogConfig, partial: bool = False) -> RawLog:
     rate = found if math.isfinite(found) else None
     signals = {}
     missing = {}
-    for s in SIGNALS:
-        spec = config.signals.spec(s)
+    for s, spec in config.signals.mapped().items():
         if spec.transform is not None:
             raise LogError(
                 f"{config.source} [signals] {s}: transform {spec.transform!r} applies to MCAP "
                 "messages; a CSV column is already a number"
             )
         try:
-            v = column(spec.source, f"[signals] {s}")
+            what = f"[signals] {s}"
+            if s == "theta_r":
+                what += (
+                    " (a closed-loop log needs the commanded pitch; for an open-loop log set "
+                    '[controller] type = "none")'
+                )
+            v = column(spec.source, what)
         except LogError as e:
             if not partial:
                 raise

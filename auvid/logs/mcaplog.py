@@ -333,11 +333,9 @@ def read_mcap(
     cache: dict[str, list[Any]] = {}
     signals = {}
     missing = {}
-    for s in SIGNALS:
+    for s, spec in cfg.signals.mapped().items():
         try:
-            signals[s] = _signal(
-                scan, s, cfg.signals.spec(s), cfg.signals.time, str(path), t_ref, cache
-            )
+            signals[s] = _signal(scan, s, spec, cfg.signals.time, str(path), t_ref, cache)
         except LogError as e:
             if not partial:
                 raise
@@ -356,4 +354,4 @@ def _sources(scan: McapScan) -> tuple[SourceInfo, ...]:
 
 
 def _topics(cfg: LogConfig) -> set[str]:
-    return {cfg.signals.spec(s).topic for s in SIGNALS}
+    return {spec.topic for spec in cfg.signals.mapped().values()}

@@ -33,14 +33,33 @@ LogInput = FlightLog | str | Path
 
 @dataclass(frozen=True)
 class Timing:
-    """Wall-clock seconds: reading the logs, the fit's compute, and the whole call."""
+    """Wall-clock seconds: importing what the call needs (the first time only), reading the
+    logs, the fit's compute, and the whole call."""
 
+    import_s: float
     read_s: float
     fit_s: float
     total_s: float
 
     def to_dict(self) -> dict[str, float]:
-        return {"read_s": self.read_s, "fit_s": self.fit_s, "total_s": self.total_s}
+        return {
+            "import_s": self.import_s,
+            "read_s": self.read_s,
+            "fit_s": self.fit_s,
+            "total_s": self.total_s,
+        }
+
+
+def _import_readers(inputs: Sequence[LogInput]) -> None:
+    """Import the readers the paths need now, so that reading and fitting are timed alone."""
+    paths = [Path(i) for i in inputs if not isinstance(i, FlightLog)]
+    if any(p.suffix.lower() == ".csv" for p in paths):
+        import pandas  # noqa: F401
+    if any(p.suffix.lower() != ".csv" for p in paths):
+        import mcap.stream_reader  # noqa: F401
+        import mcap_ros2.decoder  # noqa: F401
+
+        import auvid.logs.mcaplog  # noqa: F401
 
 
 @dataclass(frozen=True, eq=False)
@@ -175,8 +194,10 @@ def fit(
     inputs = [logs] if isinstance(logs, FlightLog | str | Path) else list(logs)
     if not inputs:
         raise FitError("no logs to fit")
+    _import_readers(inputs)
+    t_import = time.perf_counter() - t0
     flogs, cfg = _read(inputs, cfg, salvage)
-    t_read = time.perf_counter() - t0
+    t_read = time.perf_counter() - t0 - t_import
     cfg = cfg or flogs[0].config
     if cfg is None:
         if controller is None:
@@ -201,5 +222,7 @@ def fit(
         fit=replace(cfg.fit, **overrides),
     )
     result = fit_logs(flogs, cfg.controller, cfg.fit)
-    timing = Timing(read_s=t_read, fit_s=result.fit_s, total_s=time.perf_counter() - t0)
+    timing = Timing(
+        import_s=t_import, read_s=t_read, fit_s=result.fit_s, total_s=time.perf_counter() - t0
+    )
     return FitRun(logs=tuple(flogs), config=cfg, result=result, timing=timing)

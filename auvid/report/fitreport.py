@@ -35,6 +35,7 @@ def _model_block(m: ModelFit) -> dict[str, Any]:
         "J": m.J,
         "rms": m.rms_dict(),
         "trim_deg": _trim_value(m),
+        "initial_states": [list(x) for x in m.initial_states],
         "uncertainty": {
             "stderr": m.stderr_dict(),
             "covariance": [list(row) for row in m.covariance] if m.covariance else None,

@@ -48,9 +48,12 @@ def inspect_report(log: FlightLog, config: LogConfig) -> dict[str, Any]:
         }
     warnings = list(log.conditioning.warnings) if log.conditioning else []
     problems = []
-    exc = _excitation(log.t, log.theta_r if log.theta_r is not None else log.delta)
-    if config.controller.closed_loop and exc["changes"] == 0:
-        problems.append("theta_r is constant: no excitation, the fit will refuse this log")
+    closed = config.controller.closed_loop and log.theta_r is not None
+    driver = "theta_r" if closed else "delta"
+    exc = _excitation(log.t, log.theta_r if closed and log.theta_r is not None else log.delta)
+    exc["signal"] = driver
+    if exc["changes"] == 0:
+        problems.append(f"{driver} is constant: no excitation, the fit will refuse this log")
     if log.duration_s < MIN_DURATION_S:
         problems.append(f"only {log.duration_s:.1f} s of data; a fit needs {MIN_DURATION_S:.0f} s")
     lim = config.controller.fin_limit_deg

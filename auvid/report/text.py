@@ -246,8 +246,8 @@ def fit_summary(r: dict[str, Any]) -> Group:
     tm = r["timing"]
     parts.append(
         Text(
-            f"time: read {tm['read_s']:.2f} s, fit {tm['fit_s']:.2f} s, "
-            f"total {tm['total_s']:.2f} s",
+            f"time: import {tm.get('import_s', 0.0):.2f} s, read {tm['read_s']:.2f} s, fit "
+            f"{tm['fit_s']:.2f} s, total {tm['total_s']:.2f} s",
             style="dim",
         )
     )
@@ -288,7 +288,8 @@ def inspect_summary(r: dict[str, Any]) -> Group:
         src,
         sig,
         Text(
-            f"excitation in theta_r: {ex['steps']} steps, range {ex['range_deg']:.1f} deg"
+            f"excitation in {ex.get('signal', 'theta_r')}: {ex['steps']} steps, range "
+            f"{ex['range_deg']:.1f} deg"
             + (f", 90 % of its power in {band[0]:.3f}-{band[1]:.3f} Hz" if band else "")
         ),
     ]
