@@ -269,10 +269,17 @@ def _signals(where: str, sig: dict[str, Any], closed_loop: bool) -> SignalsConfi
     unit = sig.get("unit", "deg")
     if unit not in ("deg", "rad"):
         raise ConfigError(f'{where}: unit = {unit!r}; use "deg" or "rad"')
-    specs: dict[str, SignalSpec | None] = {s: _signal(where, s, sig.get(s, s)) for s in SIGNALS}
-    if not closed_loop and "theta_r" not in sig:
-        specs["theta_r"] = None  # open loop: the fin drives the model, theta_r is not needed
-    return SignalsConfig(unit=unit, time=string(where, "time", sig.get("time", "t")), **specs)
+    specs = {s: _signal(where, s, sig.get(s, s)) for s in SIGNALS}
+    # open loop: the fin drives the model, and theta_r is needed only when mapped
+    theta_r = specs["theta_r"] if closed_loop or "theta_r" in sig else None
+    return SignalsConfig(
+        unit=unit,
+        time=string(where, "time", sig.get("time", "t")),
+        theta=specs["theta"],
+        q=specs["q"],
+        delta=specs["delta"],
+        theta_r=theta_r,
+    )
 
 
 def parse_controller(where: str, ctl: dict[str, Any]) -> Controller:
