@@ -179,29 +179,38 @@ class SampledLoop:
             self._gm[i] = (np.ascontiguousarray(G.transpose(2, 1, 0)), R)  # [j, q, l]
         return self._gm[i]
 
-    def _outputs(self, U: Array, S: Array, Gm: Array | None, N: int) -> Array:
-        """Y[j] = U Gm[j] + S CPm[j] per output, written in place row by row (no transposed
-        copies): chunk rows of L samples are the output's consecutive samples."""
+    def _outputs(self, S: Array, N: int) -> Array:
+        """The free part S CPm[j] of every output, row by row (no transposed copies: chunk
+        rows of L samples are an output's consecutive samples), (p, nc L) with nc L >= N."""
         nc, L = S.shape[0], self.L
         Y = np.empty((self.p, nc * L))
         for j in range(self.p):
-            Yj = Y[j].reshape(nc, L)
-            np.matmul(S, self.CPm[j], out=Yj)
-            if Gm is not None:
-                Yj += U @ Gm[j]
-        return Y[:, :N]
+            np.matmul(S, self.CPm[j], out=Y[j].reshape(nc, L))
+        return Y
 
     def run(self, u: Array, x0: Array, i: int = 0) -> tuple[Array, Array]:
-        """Outputs (p x N) for input ``u`` on input ``i`` from state ``x0``, and the states at
-        the chunk starts (for :meth:`state_at`)."""
-        L, N = self.L, u.size
+        """Outputs (p x N) for input ``u`` from state ``x0``, and the states at the chunk
+        starts (for :meth:`state_at`). ``u`` of shape (N,) drives input ``i``; of shape
+        (N, m) it drives inputs 0 .. m-1 together."""
+        L = self.L
+        cols = [(i, u)] if u.ndim == 1 else [(k, u[:, k]) for k in range(u.shape[1])]
+        N = cols[0][1].size
         nc = -(-N // L)
-        up = np.zeros(nc * L)
-        up[:N] = u
-        U = up.reshape(nc, L)
-        Gm, R = self._input(i)
-        S = _recursion(self.P[L], U @ R, x0)
-        return self._outputs(U, S[:nc], Gm, N), S
+        chunks = []
+        ends = np.zeros((nc, self.n))
+        for k, uk in cols:
+            up = np.zeros(nc * L)
+            up[:N] = uk
+            U = up.reshape(nc, L)
+            Gm, R = self._input(k)
+            ends += U @ R
+            chunks.append((U, Gm))
+        S = _recursion(self.P[L], ends, x0)
+        Y = self._outputs(S[:nc], N)
+        for U, Gm in chunks:
+            for j in range(self.p):
+                Y[j].reshape(nc, L)[:] += U @ Gm[j]
+        return Y[:, :N], S
 
     def free(self, X0: Array, N: int) -> Array:
         """Responses to the initial states in the rows of X0 with no input, (K, p, N)."""
@@ -211,15 +220,18 @@ class SampledLoop:
         zero = np.zeros((nc, self.n))
         for k, x0 in enumerate(X0):
             S = _recursion(self.P[L], zero, x0)
-            out[k] = self._outputs(zero, S[:nc], None, N)
+            out[k] = self._outputs(S[:nc], N)[:, :N]
         return out
 
     def state_at(self, u: Array, S: Array, j: int, i: int = 0) -> Array:
-        """The state at sample j of a :meth:`run` with input ``u`` and chunk states ``S``."""
+        """The state at sample j of a :meth:`run` with input ``u`` (as given to it) and chunk
+        states ``S``."""
         c, l = divmod(j, self.L)
         x = self.P[l] @ S[c]
         if l:
-            x = x + (self.P[l - 1 :: -1][:l] @ self.Bd[:, i]).T @ u[c * self.L : j]
+            cols = [(i, u)] if u.ndim == 1 else [(k, u[:, k]) for k in range(u.shape[1])]
+            for k, uk in cols:
+                x = x + (self.P[l - 1 :: -1][:l] @ self.Bd[:, k]).T @ uk[c * self.L : j]
         return x
 
     def step_extra(self, N: int) -> Array:
@@ -267,9 +279,17 @@ def simulate_linear(sys: ClosedLoop, u: Array, x0: Array, h: float) -> Array | N
 
 
 def simulate_saturated(
-    plant: StateSpaceMatrices, ctl: Controller, u: Array, x0: Array, h: float
+    plant: StateSpaceMatrices,
+    ctl: Controller,
+    u: Array,
+    x0: Array,
+    h: float,
+    trim: float = 0.0,
 ) -> Array | None:
     """Closed loop with fin saturation; outputs [theta, q, delta] (3 x N) or None.
+
+    ``trim``: a constant fin offset (rad) the plant sees on top of the fin, which itself
+    saturates (it stands for buoyancy and centre-of-gravity moments, not for the actuator).
 
     Two linear regimes, each simulated with the fast sampled filters: the closed loop while
     |delta| stays within the limit, and the plant under a constant +-limit fin (the integrator,
@@ -281,7 +301,7 @@ def simulate_saturated(
     x0 is the plant state followed by the integrator state when ki != 0.
     """
     lim = ctl.fin_limit_rad if ctl.fin_limit_rad is not None else np.inf
-    loop = sampled_loop(closed_loop(plant, ctl), h)
+    loop = sampled_loop(closed_loop(plant, ctl), h, trim_input(plant, ctl) if trim else None)
     if loop is None:
         return None
     # The plant alone under the fin (no stability required: the fin is held, not fed back).
@@ -293,16 +313,17 @@ def simulate_saturated(
     z = np.array(x0, dtype=float)
     k = 0
     while k < N:
-        y, S = loop.run(u[k:], z)
+        drive = u[k:] if not trim else np.column_stack([u[k:], np.full(N - k, trim)])
+        y, S = loop.run(drive, z)
         over = np.flatnonzero(np.abs(y[2]) > lim)
         j = int(over[0]) if over.size else N - k
         out[:, k : k + j] = y[:, :j]
         if not over.size:
             break
-        z = loop.state_at(u[k:], S, j)
+        z = loop.state_at(drive, S, j)
         k += j
         fin = math.copysign(lim, y[2, j])
-        held = np.full(N - k, fin)
+        held = np.full(N - k, fin + trim)
         with np.errstate(over="ignore", invalid="ignore"):
             yp, Sp = ploop.run(held, z[:n])
         th, q = yp[0], yp[1]
@@ -327,12 +348,24 @@ def simulate_saturated(
 
 
 def simulate(
-    plant: StateSpaceMatrices, ctl: Controller, u: Array, x0: Array, h: float
+    plant: StateSpaceMatrices,
+    ctl: Controller,
+    u: Array,
+    x0: Array,
+    h: float,
+    trim: float = 0.0,
 ) -> Array | None:
-    """Outputs [theta, q, delta] (closed loop) or [theta, q] (open loop), p x N, or None."""
+    """Outputs [theta, q, delta] (closed loop) or [theta, q] (open loop), p x N, or None.
+    ``trim``: a constant fin offset the plant sees on top of the fin (rad)."""
     sys = closed_loop(plant, ctl)
-    y = simulate_linear(sys, u, x0, h)
+    if trim:
+        loop = sampled_loop(sys, h, trim_input(plant, ctl))
+        y = None
+        if loop is not None:
+            y = loop.run(np.column_stack([u, np.full(u.size, trim)]), np.asarray(x0, float))[0]
+    else:
+        y = simulate_linear(sys, u, x0, h)
     if ctl.closed_loop and ctl.fin_limit_rad is not None:
         if y is None or np.max(np.abs(y[2])) > ctl.fin_limit_rad:
-            return simulate_saturated(plant, ctl, u, x0, h)
+            return simulate_saturated(plant, ctl, u, x0, h, trim)
     return y

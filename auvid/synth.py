@@ -17,7 +17,7 @@ from auvid.controller import Controller
 from auvid.errors import AuvidError
 from auvid.logs.flightlog import FlightLog
 from auvid.models import SecondOrderModel, ThirdOrderModel
-from auvid.simulate import closed_loop, sampled_loop, simulate, trim_input
+from auvid.simulate import simulate
 
 __all__ = ["PROFILES", "profile", "synthesize"]
 
@@ -99,15 +99,9 @@ def synthesize(
     if controller.ki != 0.0:
         # Start the integrator where delta(0) is the trim command for theta0 (delta = 0).
         x0[-1] = -controller.kp * theta0_rad / controller.ki
-    y = simulate(ss, controller, theta_r, x0, 1.0 / rate_hz)
+    y = simulate(ss, controller, theta_r, x0, 1.0 / rate_hz, trim_rad)
     if y is None:
         raise AuvidError("this model and controller give an unstable closed loop; no log made")
-    if trim_rad != 0.0:
-        if controller.fin_limit_rad is not None:
-            raise AuvidError("a fin trim offset together with a fin limit is not simulated yet")
-        loop = sampled_loop(closed_loop(ss, controller), 1.0 / rate_hz, trim_input(ss, controller))
-        assert loop is not None  # the closed loop was just simulated
-        y = y + trim_rad * loop.step_extra(n)
     sd = np.asarray(noise_rad, dtype=float)
     noisy = y + sd[:, None] * rng.standard_normal(y.shape)
     name = f"simulated-{kind}-seed{seed}"

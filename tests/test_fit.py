@@ -139,10 +139,11 @@ def test_fin_saturation_is_simulated_when_configured(tmp_path):
     assert unlimited.third.J > 1.2 * r.third.J
 
 
-def test_fin_trim_offset_is_estimated_when_asked():
-    """The plant sees the logged fin plus 2 deg (a buoyancy / CG offset). With estimate_trim
-    the fit finds the offset within 0.05 deg and the model within 2 % in L2; without it the
-    second-order fit is biased and explains the flight worse."""
+def test_fin_trim_offset_is_estimated_by_default():
+    """The plant sees the logged fin plus 2 deg (a buoyancy / CG offset). The default fit
+    finds the offset within 0.05 deg and the model within 2 % in L2; with estimate_trim off
+    (the paper's procedure) the fit is biased, explains the flight worse, and a flag names
+    the setting that fixes it."""
     import math
 
     from auvid.controller import Controller
@@ -150,14 +151,33 @@ def test_fin_trim_offset_is_estimated_when_asked():
 
     ctl = Controller(kp=-1.0, kd=-0.5)
     log = synthesize(TRUE_G3, ctl, trim_rad=math.radians(2.0), seed=6)
-    r = fit(log, controller=ctl, estimate_trim=True)
+    r = fit(log, controller=ctl)
     assert r.third.trim_deg[0] == pytest.approx(2.0, abs=0.05)
     assert r.second.trim_deg[0] == pytest.approx(2.0, abs=0.05)
     assert l2_distance(r.third.model, TRUE_G3) < 0.02 * l2_norm(TRUE_G3)
-    plain = fit(log, controller=ctl)
+    plain = fit(log, controller=ctl, estimate_trim=False)
     assert plain.second.trim_deg is None
-    assert plain.second.J > 2 * r.second.J  # 4.07 vs 1.05 deg here
+    assert plain.second.J > 2 * r.second.J  # 4.10 vs 1.05 deg here
+    assert any("estimate_trim = true" in f.message for f in plain.flags)
     assert r.to_dict()["third_order"]["trim_deg"] == pytest.approx(r.third.trim_deg[0])
+
+
+def test_fin_trim_and_fin_saturation_combine():
+    """A 1.5 deg trim on a loop whose fin saturates at 6 deg: the trim is fitted, the plant
+    under the saturated fin sees it too, and the fit reaches the true model's J."""
+    import math
+
+    from auvid.controller import Controller
+    from auvid.synth import synthesize
+
+    ctl = Controller(kp=-2.0, kd=-1.0, fin_limit_rad=math.radians(6.0))
+    log = synthesize(TRUE_G3, ctl, duration_s=120.0, trim_rad=math.radians(1.5), seed=14)
+    assert np.mean(np.abs(np.degrees(log.delta)) > 5.5) > 0.03  # it saturates
+    r = fit(log)
+    j_true = CostFunction(log, ctl, estimate_trim=True)(3, TRUE_G3_PARAMS)
+    assert r.third.J <= 1.005 * j_true
+    assert r.third.trim_deg[0] == pytest.approx(1.5, abs=0.1)
+    assert l2_distance(r.third.model, TRUE_G3) < 0.05 * l2_norm(TRUE_G3)
 
 
 def test_third_order_standard_errors_cover_the_truth(nominal):

@@ -148,7 +148,7 @@ class FitSettings:
     tau_s: float = 1.0
     starts: int = 0
     validate: float = 0.0
-    estimate_trim: bool = False
+    estimate_trim: bool = True
     method: str = "gauss-newton"
     uncertainty: str = "jacobian"
 

@@ -220,9 +220,12 @@ class CostFunction(Cost):
                 y[:, : R.shape[1]] += c * R
         if self.ctl.closed_loop and self.ctl.fin_limit_rad is not None:
             if y is None or np.max(np.abs(y[2])) > self.ctl.fin_limit_rad:
+                # the nuisance (unmeasured state, trim) as fitted on the linear loop: exact
+                # while the fin is free, and the saturated stretches follow from it
                 ss = model_matrices(order, p)
                 x_init = lin.x0 if lin is not None else self.x0(order, p)
-                y = simulate_saturated(ss, self.ctl, self.u, x_init, self.h)
+                trim = float(lin.coef[-1]) if lin is not None and self.estimate_trim else 0.0
+                y = simulate_saturated(ss, self.ctl, self.u, x_init, self.h, trim)
         if y is None or not np.all(np.isfinite(y)):
             return None
         return y

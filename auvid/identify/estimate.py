@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -26,7 +27,7 @@ from auvid.identify.result import (
     model_flags,
     verdict,
 )
-from auvid.identify.search import cost_of, multistart, multistart_gn
+from auvid.identify.search import cost_of, gauss_newton, multistart, multistart_gn
 from auvid.identify.starts import (
     equation_error_second,
     equation_error_third,
@@ -36,12 +37,19 @@ from auvid.identify.starts import (
     stable_third,
     third_order_starts,
 )
-from auvid.identify.uncertainty import jacobian_covariance
+from auvid.identify.uncertainty import (
+    BOOTSTRAP_METHOD,
+    BOOTSTRAP_SAMPLES,
+    block_length,
+    jacobian_covariance,
+    resample_blocks,
+)
 from auvid.logs.excitation import excitation_band
 from auvid.logs.flightlog import FlightLog
 from auvid.models import SecondOrderModel, ThirdOrderModel
 
 __all__ = [
+    "bootstrap_covariance",
     "MIN_DURATION_S",
     "MIN_LOG_S",
     "fit_second_order",
@@ -145,6 +153,79 @@ def _model_fit(
     )
 
 
+def bootstrap_covariance(
+    logs: list[FlightLog],
+    controller: Controller,
+    st: FitSettings,
+    fit: ModelFit,
+    samples: int = BOOTSTRAP_SAMPLES,
+    seed: int = 0,
+    n_fit: int | None = None,
+) -> tuple[Array, int]:
+    """Covariance of ``fit``'s coefficients by a moving-block bootstrap, and the block length:
+    the residuals at the optimum resampled in blocks (per log, all channels together), added
+    to the fitted outputs, and the model refitted from the optimum. ``n_fit``: the fitted
+    samples of a validated log."""
+    n_fit = logs[0].n if n_fit is None else n_fit
+    p = np.array(fit.params)
+    base = _cost(logs, controller, st, n_fit)
+    rng = np.random.default_rng(seed)
+    per_log = []
+    for c in base.costs if isinstance(base, JointCost) else [base]:
+        assert isinstance(c, CostFunction)
+        r = c.residuals(fit.order, p)
+        assert r is not None
+        per_log.append((c, r, block_length(r)))
+    refits = []
+    for _ in range(samples):
+        made = []
+        for c, r, block in per_log:
+            noisy = c.measured + r - resample_blocks(r, block, rng)  # fitted - resampled
+            lg, n = c.log, c.n
+
+            def measured(k: int, lg: FlightLog = lg, n: int = n, noisy: Array = noisy) -> Array:
+                return np.concatenate([noisy[k], (lg.theta, lg.q, lg.delta)[k][n:]])
+
+            if controller.closed_loop:
+                made.append(replace(lg, theta=measured(0), q=measured(1), delta=measured(2)))
+            else:  # open loop: the fin is the input, not a measured output
+                made.append(replace(lg, theta=measured(0), q=measured(1)))
+        cost = _cost(made, controller, st, n_fit)
+
+        def res(x: Array, cost: Cost = cost) -> Array | None:
+            return cost.residuals(fit.order, x)
+
+        # from the optimum, where the resampled data move it by about a standard error,
+        # Gauss-Newton converges in two or three iterations
+        f = gauss_newton(res, cost.weights, p, 3)
+        if f is not None:
+            refits.append(f.x)
+    if len(refits) < 10:
+        return np.full((p.size, p.size), np.nan), per_log[0][2]
+    return np.cov(np.array(refits).T), per_log[0][2]
+
+
+def _cost(logs: list[FlightLog], controller: Controller, st: FitSettings, n_fit: int) -> Cost:
+    if len(logs) == 1:
+        return CostFunction(logs[0], controller, st.tau_s, n_fit, st.estimate_trim)
+    return JointCost(
+        [CostFunction(lg, controller, st.tau_s, None, st.estimate_trim) for lg in logs]
+    )
+
+
+def _with_bootstrap(
+    logs: list[FlightLog], controller: Controller, st: FitSettings, n_fit: int, m: ModelFit
+) -> ModelFit:
+    cov, block = bootstrap_covariance(logs, controller, st, m, seed=m.order, n_fit=n_fit)
+    ok = bool(np.all(np.isfinite(cov)))
+    return replace(
+        m,
+        stderr=tuple(math.sqrt(max(v, 0.0)) for v in np.diag(cov)) if ok else None,
+        covariance=tuple(tuple(map(float, row)) for row in cov) if ok else None,
+        uncertainty_method=BOOTSTRAP_METHOD.format(B=BOOTSTRAP_SAMPLES, block=block),
+    )
+
+
 def check_usable(log: FlightLog, controller: Controller, minimum_s: float = MIN_DURATION_S) -> None:
     """Refuse a log that cannot identify anything: too short, or without excitation."""
     if log.duration_s < minimum_s:
@@ -188,11 +269,6 @@ def fit_logs(
     st = settings or FitSettings()
     if not logs:
         raise FitError("no logs to fit")
-    if st.estimate_trim and controller.fin_limit_rad is not None:
-        raise FitError(
-            "[fit] estimate_trim and [controller] fin_limit_deg do not combine yet: with "
-            "saturation the offset no longer enters linearly; drop one of them"
-        )
     for lg in logs:
         check_usable(lg, controller, MIN_DURATION_S if len(logs) == 1 else MIN_LOG_S)
     total = sum(lg.duration_s for lg in logs)
@@ -218,6 +294,10 @@ def fit_logs(
     with np.errstate(all="ignore"):  # overflowing candidates are rejected, not reported
         second = fit_second_order(cost, st)
         third = fit_third_order(cost, second, st)
+        if st.uncertainty == "bootstrap":
+            second, third = (
+                _with_bootstrap(logs, controller, st, n_fit, m) for m in (second, third)
+            )
     fit_s = time.perf_counter() - t0
     g0, g3 = second.model, third.model
     assert isinstance(g0, SecondOrderModel) and isinstance(g3, ThirdOrderModel)
@@ -232,7 +312,9 @@ def fit_logs(
     l2 = l2_report(g0, g3)
     band_hz = excitation_band(loop_input(log, controller), log.rate_hz)
     band = band_l2(g0, g3, band_hz) if band_hz is not None and band_hz[1] > band_hz[0] else None
-    span = LogSpan(sum(lg.duration_s for lg in logs), log.rate_hz, controller.closed_loop)
+    span = LogSpan(
+        sum(lg.duration_s for lg in logs), log.rate_hz, controller.closed_loop, st.estimate_trim
+    )
     validation = None
     if st.validate > 0:
         assert isinstance(cost, CostFunction)

@@ -23,6 +23,7 @@ import numpy as np
 from auvid.analysis.decomposition import ErrorModel, Realization
 from auvid.analysis.l2 import BandL2, L2Distance
 from auvid.identify.cost import DEG, Cost
+from auvid.identify.uncertainty import JACOBIAN_METHOD
 from auvid.models import SecondOrderModel, ThirdOrderModel
 
 __all__ = [
@@ -74,6 +75,7 @@ class ModelFit:
     trim_deg: tuple[float, ...] | None = None
     covariance: tuple[tuple[float, ...], ...] | None = None
     initial_states: tuple[tuple[float, ...], ...] = ()
+    uncertainty_method: str = JACOBIAN_METHOD
 
     @property
     def model(self) -> SecondOrderModel | ThirdOrderModel:
@@ -217,6 +219,7 @@ class LogSpan:
     duration_s: float
     rate_hz: float
     closed_loop: bool
+    estimate_trim: bool = True
 
 
 def _pole_text(p: complex) -> str:
@@ -239,8 +242,14 @@ def _resolution_flags(
                 f"slow_pole_{name.lower()}",
                 f"{name} has a pole at {_pole_text(p)} rad/s, slower than this "
                 f"{span.duration_s:.0f} s of log can resolve: the model is absorbing an offset "
-                "or a drift, not pitch dynamics. If the vehicle flew with a fin trim, set [fit] "
-                "estimate_trim = true; otherwise log a longer manoeuvre",
+                "or a drift, not pitch dynamics. "
+                + (
+                    "The fin trim is already fitted, so look for a drift in theta or q (a "
+                    "sensor bias, a slow current) or log a longer manoeuvre"
+                    if span.estimate_trim
+                    else "If the vehicle flew with a fin trim, set [fit] estimate_trim = true; "
+                    "otherwise log a longer manoeuvre"
+                ),
                 True,
             )
         )

@@ -8,7 +8,14 @@ from numpy.typing import NDArray
 from auvid.identify.cost import Cost
 from auvid.identify.search import fd_jacobian
 
-__all__ = ["jacobian_covariance", "JACOBIAN_METHOD"]
+__all__ = [
+    "jacobian_covariance",
+    "JACOBIAN_METHOD",
+    "BOOTSTRAP_METHOD",
+    "BOOTSTRAP_SAMPLES",
+    "block_length",
+    "resample_blocks",
+]
 
 Array = NDArray[np.float64]
 JACOBIAN_METHOD = "Jacobian of channel-normalised residuals at the optimum; assumes white residuals"
@@ -41,3 +48,36 @@ def jacobian_covariance(cost: Cost, order: int, p: Array, r: Array | None = None
         except np.linalg.LinAlgError:
             return None
     return np.asarray(cov, dtype=float) if np.all(np.isfinite(cov)) else None
+
+
+BOOTSTRAP_SAMPLES = 100
+BOOTSTRAP_METHOD = (
+    "moving-block bootstrap of the residuals ({B} refits, blocks of {block} samples): honest "
+    "when the residuals are coloured"
+)
+
+
+def block_length(r: Array) -> int:
+    """A block longer than the residuals' correlation: twice the lag where the slowest
+    channel's autocorrelation first falls below 1/e, at least N^(1/3), at most N / 10."""
+    n = r.shape[1]
+    lo, hi = max(1, round(n ** (1 / 3))), max(1, n // 10)
+    lag = 1
+    for row in r:
+        x = row - row.mean()
+        f = np.fft.rfft(x, 2 * n)
+        acf = np.fft.irfft(f * np.conj(f))[:n]
+        if acf[0] <= 0:
+            continue
+        below = np.flatnonzero(acf / acf[0] < 1 / np.e)
+        lag = max(lag, int(below[0]) if below.size else n)
+    return int(min(max(2 * lag, lo), hi))
+
+
+def resample_blocks(r: Array, block: int, rng: np.random.Generator) -> Array:
+    """Residuals (channels x samples) rebuilt from random blocks of ``block`` samples, all
+    channels from the same blocks (their cross-correlation is kept)."""
+    n = r.shape[1]
+    starts = rng.integers(0, n - block + 1, size=-(-n // block))
+    idx = (starts[:, None] + np.arange(block)[None, :]).ravel()[:n]
+    return r[:, idx]

@@ -179,6 +179,8 @@ def fit(
     starts: int | None = None,
     validate: float | None = None,
     estimate_trim: bool | None = None,
+    method: str | None = None,
+    uncertainty: str | None = None,
 ) -> FitRun:
     """Identify second- and third-order pitch models from one log, or several logs of one
     configuration jointly, by simulating the closed loop that flew against J (32).
@@ -213,6 +215,8 @@ def fit(
             ("starts", starts),
             ("validate", validate),
             ("estimate_trim", estimate_trim),
+            ("method", method),
+            ("uncertainty", uncertainty),
         )
         if v is not None
     }

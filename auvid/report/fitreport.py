@@ -5,7 +5,6 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 from auvid.identify import CANCELLATION, REL_DELTA_SUFFICES, REL_DJ_NEGLIGIBLE, ModelFit
-from auvid.identify.uncertainty import JACOBIAN_METHOD
 from auvid.models import ThirdOrderModel
 from auvid.output import clean, complex_pairs
 from auvid.report.schemas import envelope
@@ -40,7 +39,7 @@ def _model_block(m: ModelFit) -> dict[str, Any]:
             "stderr": m.stderr_dict(),
             "covariance": [list(row) for row in m.covariance] if m.covariance else None,
             "parameters": list(m.param_names),
-            "method": JACOBIAN_METHOD,
+            "method": m.uncertainty_method,
         },
         "search": {"nfev": m.nfev, "converged": m.converged, "start_costs": list(m.start_costs)},
     }
