@@ -51,7 +51,26 @@ VehicleArg = Annotated[Path, typer.Argument(help="Vehicle parameter file (TOML, 
 
 # The library names a bad setting as the Python API and the config files spell it; these are
 # the flags that set them here.
-FLAGS = {"f0_hz": "--f0", "damping": "--damping", "safety": "--safety", "validate": "--validate"}
+FLAGS = {
+    "f0_hz": "--f0",
+    "damping": "--damping",
+    "safety": "--safety",
+    "validate": "--validate",
+    "control_rate_hz": "--rate-hz",
+    "delay_s": "--delay-s",
+    "actuator_bandwidth_hz": "--actuator-bandwidth-hz",
+    "actuator_rate_limit_deg_s": "--actuator-rate-limit-deg-s",
+    "fin_limit_deg": "--fin-limit-deg",
+    "step_deg": "--step-deg",
+    "min_phase_margin_deg": "--min-phase-margin",
+    "min_gain_margin_db": "--min-gain-margin",
+    "prefer": "--prefer",
+    "robustness_samples": "--samples",
+    "seed": "--seed",
+    "export": "--export",
+    "export_gains": "--export-gains",
+    "fin_per_command_deg": "--fin-per-command-deg",
+}
 
 
 def _friendly(fn: F) -> F:
@@ -91,14 +110,36 @@ def _parse_gains(text: str) -> Any:
 
     parts = text.split(",")
     try:
-        kp, kd = (float(p) for p in parts)
+        values = [float(p) for p in parts]
     except ValueError:
+        values = []
+    if len(values) not in (2, 3):
         raise DesignError(
-            f"--gains {text!r}: give Kp,Kd as two numbers, e.g. --gains=-5.22,-1.91"
-        ) from None
-    if not (math.isfinite(kp) and math.isfinite(kd)):
+            f"--gains {text!r}: give Kp,Kd or Kp,Kd,Ki as numbers, e.g. --gains=-5.22,-1.91"
+        )
+    if not all(math.isfinite(v) for v in values):
         raise DesignError(f"--gains {text!r}: gains must be finite")
-    return Gains(Kp=kp, Kd=kd)
+    return Gains(*values)
+
+
+def _parse_f0(text: str | None) -> float | str | None:
+    from auvid.errors import DesignError
+
+    if text is None or text == "auto":
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise DesignError.bad_value("f0_hz", text, 'give the frequency in Hz, or "auto"') from None
+
+
+EXPORT_SUFFIXES = {
+    ".yaml": "ros2",
+    ".yml": "ros2",
+    ".params": "px4",
+    ".toml": "toml",
+    ".json": "json",
+}
 
 
 def _config_arg(config: Path | None) -> Any:
@@ -176,34 +217,164 @@ def design(
         Path | None,
         typer.Argument(help="Model JSON or fit report. Default: the newest reports/*.fit.json."),
     ] = None,
-    f0: Annotated[float, typer.Option("--f0", help="Closed-loop natural frequency f0, Hz.")] = 0.5,
-    damping: Annotated[float, typer.Option("--damping", help="Closed-loop damping ratio D.")] = 1
-    / math.sqrt(2),
+    f0: Annotated[
+        str | None,
+        typer.Option("--f0", help='Closed-loop natural frequency f0, Hz, or "auto". [0.5]'),
+    ] = None,
+    damping: Annotated[
+        float | None, typer.Option("--damping", help="Closed-loop damping ratio D. [0.7071]")
+    ] = None,
     gains: Annotated[
         str | None,
-        typer.Option("--gains", help="Also report margins of these gains: Kp,Kd (rad/rad, s)."),
+        typer.Option(
+            "--gains", help="Also assess these gains: Kp,Kd or Kp,Kd,Ki (rad/rad, s, 1/s)."
+        ),
     ] = None,
     safety: Annotated[
-        float, typer.Option("--safety", help="Factor >= 1 on gamma_p, gamma_d of (23).")
-    ] = 1.0,
+        float | None, typer.Option("--safety", help="Factor >= 1 on gamma_p, gamma_d of (23).")
+    ] = None,
+    rate_hz: Annotated[
+        float | None,
+        typer.Option("--rate-hz", help="Controller sample rate, Hz. [the fit log's rate]"),
+    ] = None,
+    delay_s: Annotated[
+        float | None,
+        typer.Option("--delay-s", help="Sample-to-fin computation delay, s. [one sample]"),
+    ] = None,
+    actuator_bandwidth_hz: Annotated[
+        float | None,
+        typer.Option("--actuator-bandwidth-hz", help="First-order fin servo bandwidth, Hz."),
+    ] = None,
+    actuator_rate_limit: Annotated[
+        float | None,
+        typer.Option("--actuator-rate-limit-deg-s", help="Fin servo rate limit, deg/s."),
+    ] = None,
+    fin_limit: Annotated[
+        float | None,
+        typer.Option("--fin-limit-deg", help="Fin limit, deg. [the log's [controller]]"),
+    ] = None,
+    step_deg: Annotated[
+        float | None, typer.Option("--step-deg", help="Pitch step flown, deg. [10]")
+    ] = None,
+    min_phase_margin: Annotated[
+        float | None,
+        typer.Option("--min-phase-margin", help="Least sampled PM on G3, deg. [45]"),
+    ] = None,
+    min_gain_margin: Annotated[
+        float | None,
+        typer.Option("--min-gain-margin", help="Least sampled GM on G3, dB. [6]"),
+    ] = None,
+    prefer: Annotated[
+        str | None,
+        typer.Option("--prefer", help="robust or nominal first. [from the fit verdict]"),
+    ] = None,
+    samples: Annotated[
+        int | None,
+        typer.Option("--samples", help="Models drawn from the fit's uncertainty. [200]"),
+    ] = None,
+    seed: Annotated[int | None, typer.Option("--seed", help="Seed of those draws. [0]")] = None,
+    force: Annotated[
+        bool, typer.Option("--force", help="Design even on a fit flagged untrustworthy.")
+    ] = False,
+    export: Annotated[
+        str | None,
+        typer.Option("--export", help="Write the recommended gains: ros2, px4, toml or json."),
+    ] = None,
+    params_out: Annotated[
+        Path | None, typer.Option("--params-out", help="File for --export.")
+    ] = None,
+    export_gains: Annotated[
+        str | None,
+        typer.Option("--export-gains", help="Export this set instead: nominal, robust, given."),
+    ] = None,
+    fin_per_command: Annotated[
+        float | None,
+        typer.Option("--fin-per-command-deg", help="PX4: fin deflection at pitch_u = 1, deg."),
+    ] = None,
+    ros2_node: Annotated[
+        str, typer.Option("--ros2-node", help="ROS 2: the node of the parameters.")
+    ] = "pitch_controller",
+    ros2_names: Annotated[
+        str, typer.Option("--ros2-names", help="ROS 2: names of Kp,Kd,Ki.")
+    ] = "kp,kd,ki",
+    plots: Annotated[Path | None, typer.Option("--plots", help="Write PNG plots here.")] = None,
     out: OutOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
-    """Design nominal and robust PD pitch gains and report their margins on both models.
+    """Design nominal and robust PD pitch gains, check them in the loop as it will run
+    (sample rate, delay, fin servo and limit), and say which to fly.
 
-    Example: auvid design sample_logs/vt475-nominal.model.json --f0 0.5 --gains=-5.22,-1.91
+    Example: auvid design reports/vt475-nominal.fit.json --fin-limit-deg 25 --f0 auto
     """
+    from auvid.errors import DesignError
+    from auvid.gains.export import FORMATS, ExportOptions
     from auvid.modelfile import newest_fit_report
     from auvid.pipeline import design as run_design
     from auvid.report.text import design_summary
 
     given = _parse_gains(gains) if gains is not None else None
+    if export is None and params_out is not None:
+        export = EXPORT_SUFFIXES.get(params_out.suffix.lower())
+        if export is None:
+            raise DesignError(
+                f"--params-out {params_out}: give --export ({', '.join(FORMATS)}); the suffix "
+                "does not say which"
+            )
+    if export is not None and export not in FORMATS:
+        raise DesignError.bad_value("export", export, f"use one of {', '.join(FORMATS)}")
+    if export is not None and params_out is None:
+        raise DesignError(f"--export {export}: give --params-out FILE to write it to")
+    names = tuple(n.strip() for n in ros2_names.split(","))
+    if len(names) != 3 or not all(names):
+        raise DesignError(f"--ros2-names {ros2_names!r}: give three names, e.g. kp,kd,ki")
     if model is None:
         model = newest_fit_report()
         typer.echo(f"using the newest fit report: {model}", err=True)
-    d = run_design(model, f0_hz=f0, damping=damping, safety=safety, given=given)
+    options: dict[str, Any] = {
+        "control_rate_hz": rate_hz,
+        "delay_s": delay_s,
+        "actuator_bandwidth_hz": actuator_bandwidth_hz,
+        "actuator_rate_limit_deg_s": actuator_rate_limit,
+        "fin_limit_deg": fin_limit,
+        "step_deg": step_deg,
+        "min_phase_margin_deg": min_phase_margin,
+        "min_gain_margin_db": min_gain_margin,
+        "prefer": prefer,
+        "robustness_samples": samples,
+        "seed": seed,
+    }
+    d = run_design(
+        model,
+        f0_hz=_parse_f0(f0),
+        damping=damping,
+        safety=safety,
+        given=given,
+        force=force,
+        **options,
+    )
     report = d.to_dict()
+    text = None
+    if export is not None:
+        opts = ExportOptions(
+            fin_per_command_deg=fin_per_command, ros2_node=ros2_node, ros2_names=names
+        )
+        text = d.export(export, opts, export_gains)
+    if plots is not None:
+        from auvid.output import write_bytes
+        from auvid.report.html import design_figures
+
+        stem = model.name.removesuffix(".json").removesuffix(".fit")
+        report["plots"] = [
+            str(write_bytes(plots / f"{stem}.design.{name}", png))
+            for name, png in design_figures(report).items()
+        ]
     _emit(report, out, as_json, design_summary(report))
+    if text is not None and params_out is not None:
+        from auvid.output import write_text
+
+        write_text(params_out, text)
+        if not as_json:
+            typer.echo(f"wrote {params_out} ({export})")
 
 
 @app.command()

@@ -51,30 +51,47 @@ class GateResult:
 
 
 def flown_gains(design: Design, wanted: str) -> str:
-    """The gain set that would be flown: ``wanted``, or nominal when there are no robust gains."""
+    """The gain set that would be flown, by the recommendation ``auvid design`` gives
+    (:meth:`auvid.pipeline.Design.recommend`) with the manifest's ``flown`` as the team's
+    preference: ``wanted`` when it passes every check, else the next set that does (nominal,
+    robust, then the gains that flew the log). When none does (auvid says "do not fly"),
+    the preferred set is judged: ``wanted``, or nominal when there are no robust gains."""
+    rec = design.recommend(wanted)
+    if rec.fly is not None:
+        return rec.fly
     if wanted == "robust" and (design.robust is None or design.robust.gains is None):
         return "nominal"
     return wanted
 
 
 def evaluate_gates(design: Design, gates: Gates) -> tuple[str, list[GateResult]]:
-    """The flown gain set and each gate's result."""
+    """The flown gain set and each gate's result. The phase margin is that of the loop as it
+    will run (sampled, with the delay and servo) when the sample rate is known, on the
+    third-order model when there is one; of the continuous loop (Table 2) otherwise."""
     flown = flown_gains(design, gates.flown)
-    row = design.margins.robust if flown == "robust" else design.margins.nominal
-    assert row is not None  # flown_gains picks a set that exists
-    model = "third_order" if row.third_order is not None else "second_order"
-    m = row.third_order or row.second_order
+    rec = design.recommend(gates.flown)
+    cont = dict(design.margins.items())[flown]
+    model = "third_order" if cont.third_order is not None else "second_order"
+    sampled = design.sampled.get(flown)
     out = []
     if gates.min_phase_margin_deg is not None:
-        pm = m.phase_margin_deg
+        if sampled is not None:
+            sm = sampled.third_order or sampled.second_order
+            pm, stable = sm.phase_margin_deg, sm.stable
+            how = f"sampled at {sm.rate_hz:g} Hz"
+        else:
+            m = cont.third_order or cont.second_order
+            pm, stable = m.phase_margin_deg, m.stable
+            how = "continuous loop"
         ok = pm is not None and pm >= gates.min_phase_margin_deg
+        note = "" if rec.fly is not None else f"; auvid recommends not flying: {rec.reason}"
         out.append(
             GateResult(
                 "min_phase_margin_deg",
                 gates.min_phase_margin_deg,
                 pm,
-                bool(ok and m.stable),
-                f"{flown} gains on the {model.replace('_', '-')} model",
+                bool(ok and stable),
+                f"{flown} gains on the {model.replace('_', '-')} model, {how}{note}",
             )
         )
     if gates.max_delta is not None:
@@ -87,6 +104,17 @@ def evaluate_gates(design: Design, gates: Gates) -> tuple[str, list[GateResult]]
                 d,
                 d is not None and d <= gates.max_delta,
                 "Delta(G0, G3), L2 (40)",
+            )
+        )
+    if gates.require_recommended:
+        ok = rec.fly is not None
+        out.append(
+            GateResult(
+                "require_recommended",
+                True,
+                ok,
+                ok,
+                f"auvid recommends the {rec.fly} gains" if ok else f"do not fly: {rec.reason}",
             )
         )
     if gates.require_robust_feasible:

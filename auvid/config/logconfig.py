@@ -152,19 +152,62 @@ class FitSettings:
         return _as_dict(self)
 
 
+PREFER = ("robust", "nominal")
+
+
+def _optional_positive(param: str, value: float | None, reason: str, zero_ok: bool = False) -> None:
+    if value is None:
+        return
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise DesignError.bad_value(param, value, reason)
+    ok = math.isfinite(value) and (value >= 0 if zero_ok else value > 0)
+    if not ok:
+        raise DesignError.bad_value(param, value, reason)
+
+
 @dataclass(frozen=True)
 class DesignSettings:
-    """``[design]``: ``f0_hz`` (closed-loop natural frequency), ``damping`` D, ``safety``
-    factor >= 1 on gamma_p, gamma_d of (23)."""
+    """``[design]``: the design, the loop it will fly in, and what it must reach.
 
-    f0_hz: float = 0.5
+    ``f0_hz``: closed-loop natural frequency, Hz, or ``"auto"`` (the highest f0 whose
+    recommended gains meet every threshold); ``damping`` D; ``safety`` factor >= 1 on
+    gamma_p, gamma_d of (23).
+
+    The loop as it will run: ``control_rate_hz`` (None: the log's rate), ``delay_s`` from the
+    sample to the fin command (None: one sample period), a first-order fin servo
+    ``actuator_bandwidth_hz`` and ``actuator_rate_limit_deg_s`` (None: none), the
+    ``fin_limit_deg`` (None: the log's [controller] fin_limit_deg, if any).
+
+    What the gains must reach: ``min_phase_margin_deg`` and ``min_gain_margin_db`` on the
+    sampled loop; the fin within its limit on a ``step_deg`` pitch step. ``prefer``:
+    "robust" or "nominal" first (None: from the fit). ``robustness_samples`` models drawn
+    from the fit's uncertainty (0: none) with ``seed``.
+    """
+
+    f0_hz: float | str = 0.5
     damping: float = 1 / math.sqrt(2)
     safety: float = 1.0
+    control_rate_hz: float | None = None
+    delay_s: float | None = None
+    actuator_bandwidth_hz: float | None = None
+    actuator_rate_limit_deg_s: float | None = None
+    fin_limit_deg: float | None = None
+    step_deg: float = 10.0
+    min_phase_margin_deg: float = 45.0
+    min_gain_margin_db: float = 6.0
+    prefer: str | None = None
+    robustness_samples: int = 200
+    seed: int = 0
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.f0_hz) and self.f0_hz > 0):
+        if self.f0_hz != "auto" and not (
+            isinstance(self.f0_hz, int | float)
+            and not isinstance(self.f0_hz, bool)
+            and math.isfinite(self.f0_hz)
+            and self.f0_hz > 0
+        ):
             raise DesignError.bad_value(
-                "f0_hz", self.f0_hz, "the closed-loop natural frequency must be > 0 Hz"
+                "f0_hz", self.f0_hz, 'the closed-loop natural frequency must be > 0 Hz, or "auto"'
             )
         if not (math.isfinite(self.damping) and self.damping > 0):
             raise DesignError.bad_value("damping", self.damping, "the damping ratio D must be > 0")
@@ -172,10 +215,44 @@ class DesignSettings:
             raise DesignError.bad_value(
                 "safety", self.safety, "the safety factor must be >= 1 (1 is the bound)"
             )
+        _optional_positive("control_rate_hz", self.control_rate_hz, "the rate must be > 0 Hz")
+        _optional_positive("delay_s", self.delay_s, "the delay must be >= 0 s", zero_ok=True)
+        _optional_positive(
+            "actuator_bandwidth_hz", self.actuator_bandwidth_hz, "the bandwidth must be > 0 Hz"
+        )
+        _optional_positive(
+            "actuator_rate_limit_deg_s", self.actuator_rate_limit_deg_s, "must be > 0 deg/s"
+        )
+        _optional_positive("fin_limit_deg", self.fin_limit_deg, "the fin limit must be > 0 deg")
+        _optional_positive("step_deg", self.step_deg, "the pitch step must be > 0 deg")
+        for k in ("min_phase_margin_deg", "min_gain_margin_db"):
+            v = getattr(self, k)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                raise DesignError.bad_value(k, v, "must be a finite number")
+        if not 0 <= self.min_phase_margin_deg < 180:
+            raise DesignError.bad_value(
+                "min_phase_margin_deg", self.min_phase_margin_deg, "give 0 to 180 deg"
+            )
+        if self.min_gain_margin_db < 0:
+            raise DesignError.bad_value(
+                "min_gain_margin_db", self.min_gain_margin_db, "must be >= 0 dB"
+            )
+        if self.prefer is not None and self.prefer not in PREFER:
+            raise DesignError.bad_value("prefer", self.prefer, 'use "robust" or "nominal"')
+        for k in ("robustness_samples", "seed"):
+            v = getattr(self, k)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise DesignError.bad_value(k, v, "give a whole number >= 0")
+
+    @property
+    def auto_f0(self) -> bool:
+        return self.f0_hz == "auto"
 
     @property
     def w0(self) -> float:
         """The closed-loop natural frequency, rad/s."""
+        if not isinstance(self.f0_hz, int | float):
+            raise DesignError('f0_hz = "auto" has no frequency until the search has run')
         return 2.0 * math.pi * self.f0_hz
 
     def to_dict(self) -> dict[str, Any]:
@@ -298,7 +375,22 @@ def parse_fit_settings(where: str, t: dict[str, Any]) -> FitSettings:
 
 
 def parse_design_settings(where: str, t: dict[str, Any]) -> DesignSettings:
-    return settings(where, DesignSettings, _numbers(where, t, DesignSettings))
+    """``[design]``: numbers, ``f0_hz`` a number or "auto", ``prefer`` a string, the counts
+    whole numbers."""
+    check_keys(where, t, [f.name for f in fields(DesignSettings)])
+    kw: dict[str, Any] = {}
+    for k, v in t.items():
+        if k == "f0_hz" and isinstance(v, str):
+            if v != "auto":
+                raise ConfigError(f'{where}: f0_hz = {v!r} must be a number of Hz or "auto"')
+            kw[k] = v
+        elif k == "prefer":
+            kw[k] = string(where, k, v)
+        elif k in ("robustness_samples", "seed"):
+            kw[k] = integer(where, k, v)
+        else:
+            kw[k] = number(where, k, v)
+    return settings(where, DesignSettings, kw)
 
 
 def parse_log_config(data: dict[str, Any], source: str, base_dir: Path | None = None) -> LogConfig:

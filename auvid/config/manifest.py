@@ -28,13 +28,16 @@ FLOWN = ("robust", "nominal")
 
 @dataclass(frozen=True)
 class Gates:
-    """What a configuration must reach. ``flown``: which gains would be flown ("robust", or
-    "nominal"); robust falls back to nominal when no robust gains exist."""
+    """What a configuration must reach. ``flown``: the gains the team prefers to fly
+    ("robust" or "nominal"); the recommendation of ``auvid design`` takes them when they pass
+    its checks, another set when they do not (:func:`auvid.batch.gates.flown_gains`).
+    ``require_recommended``: fail when auvid recommends not flying at all."""
 
     min_phase_margin_deg: float | None = None
     max_delta: float | None = None
     require_robust_feasible: bool = False
     flown: str = "robust"
+    require_recommended: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         return {f.name: getattr(self, f.name) for f in fields(self)}
@@ -73,6 +76,9 @@ def parse_gates(where: str, t: dict[str, Any]) -> Gates:
             where, "require_robust_feasible", t.get("require_robust_feasible", False)
         ),
         flown=flown,
+        require_recommended=boolean(
+            where, "require_recommended", t.get("require_recommended", False)
+        ),
     )
 
 
@@ -134,7 +140,7 @@ def manifest_from_configs(paths: list[Path]) -> Manifest:
     return Manifest(tuple(jobs), ", ".join(str(p) for p in paths))
 
 
-def with_overrides(m: Manifest, design: dict[str, float], gates: dict[str, Any]) -> Manifest:
+def with_overrides(m: Manifest, design: dict[str, Any], gates: dict[str, Any]) -> Manifest:
     """Command-line design settings and gates win over the manifest's."""
     jobs = []
     for j in m.jobs:

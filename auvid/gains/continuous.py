@@ -104,11 +104,18 @@ def _peak_sensitivity(num: NDArray[np.floating[Any]], den: NDArray[np.floating[A
 
 
 def margins(model: PlantModel, gains: Gains) -> Margins:
-    """Phase and gain margins, actuator bandwidth, peak sensitivity and closed-loop poles."""
+    """Phase and gain margins, actuator bandwidth, peak sensitivity and closed-loop poles.
+
+    Gc(s) = Kp + Kd s, or (Kd s^2 + Kp s + Ki) / s for gains with an integral term.
+    """
     import control
 
-    num = np.polymul([gains.Kd, gains.Kp], model.num)
-    den = model.den
+    if gains.is_pid:
+        num = np.polymul([gains.Kd, gains.Kp, gains.Ki], model.num)
+        den = np.polymul(model.den, [1.0, 0.0])
+    else:
+        num = np.polymul([gains.Kd, gains.Kp], model.num)
+        den = model.den
     L = control.tf(num, den)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

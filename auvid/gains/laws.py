@@ -32,13 +32,25 @@ __all__ = [
 
 @dataclass(frozen=True)
 class Gains:
-    """PD gains: Kp in rad/rad, Kd in s (rad of fin per rad/s of pitch rate)."""
+    """PD gains: Kp in rad/rad, Kd in s (rad of fin per rad/s of pitch rate), and for given
+    gains that have one, an integral gain Ki in 1/s:
+    delta = -(Kp e + Kd q + Ki int e dt), e = theta - theta_r. The designs (19), (21) are PD.
+    """
 
     Kp: float
     Kd: float
+    Ki: float = 0.0
+
+    @property
+    def is_pid(self) -> bool:
+        return self.Ki != 0.0
 
     def to_dict(self) -> dict[str, float]:
-        return {"Kp": self.Kp, "Kd": self.Kd}
+        """Kp and Kd, and Ki when there is an integral term (PD reports stay as they were)."""
+        out = {"Kp": self.Kp, "Kd": self.Kd}
+        if self.is_pid:
+            out["Ki"] = self.Ki
+        return out
 
 
 DEFAULT_DAMPING = 1 / math.sqrt(2)
@@ -206,9 +218,11 @@ def routh_check(em: ErrorModel, gains: Gains) -> RouthCheck:
 
 @dataclass(frozen=True)
 class Verification:
-    """Stability of the third-order plant under one gain set, independent of Prop. 6.1."""
+    """Stability of the third-order plant under one gain set, independent of Prop. 6.1.
+    ``routh`` is (26), which holds for PD gains; None for gains with an integral term (the
+    closed loop is then of fourth order and judged by its poles)."""
 
-    routh: RouthCheck
+    routh: RouthCheck | None
     closed_loop_poles: tuple[complex, ...]
 
     @property
@@ -217,7 +231,7 @@ class Verification:
 
     def to_dict(self) -> dict[str, Any]:
         return {
-            "routh": self.routh.to_dict(),
+            "routh": self.routh.to_dict() if self.routh is not None else None,
             "closed_loop_poles": complex_pairs(self.closed_loop_poles),
             "stable": self.stable,
         }

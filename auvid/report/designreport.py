@@ -14,7 +14,9 @@ __all__ = ["design_report"]
 
 
 def design_report(d: Design) -> dict[str, Any]:
-    """Settings, models, gains, error model, L2, Table 2 and the third-order verification."""
+    """Settings, models, gains, error model, L2, Table 2 and the third-order verification;
+    the loop as it will run, its margins, the flown responses, the recommendation, the f0
+    search and the robustness over the fit's uncertainty."""
     g3 = d.third_order
     body = {
         "model": d.models.to_dict(),
@@ -28,6 +30,19 @@ def design_report(d: Design) -> dict[str, Any]:
         "l2": d.l2.to_dict() if d.l2 else None,
         "margins": d.margins.to_dict(),
         "verification": {g: v.to_dict() for g, v in d.verification.items()},
+        "given_source": d.given_source,
+        "given_anti_windup": d.given_anti_windup,
+        "fit": d.fit.to_dict() if d.fit is not None else None,
+        "loop": (
+            {**d.loop.to_dict(), "sources": dict(d.loop_sources)}
+            if d.loop is not None
+            else {"rate_hz": None, "sources": dict(d.loop_sources)}
+        ),
+        "sampled_margins": {g: row.to_dict() for g, row in d.sampled.items()},
+        "responses": {g: r.to_dict() for g, r in d.responses.items()},
+        "recommended": d.recommendation.to_dict() if d.recommendation is not None else None,
+        "f0_search": d.f0_search.to_dict() if d.f0_search is not None else None,
+        "robustness": d.robustness.to_dict() if d.robustness is not None else None,
         "warnings": list(d.warnings),
     }
     return clean(envelope("design", body))

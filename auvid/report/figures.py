@@ -30,6 +30,9 @@ __all__ = [
     "report_traces",
     "model_frequency_response",
     "loop_frequency_response",
+    "report_loop",
+    "step_traces",
+    "sampled_frequency_response",
 ]
 
 Array = NDArray[np.float64]
@@ -154,3 +157,89 @@ def loop_frequency_response(design: dict[str, Any]) -> dict[str, Any]:
                 "sens_db": 20 * np.log10(np.abs(1 / (1 + L))),
             }
     return {"f_hz": FREQ_HZ, "curves": curves}
+
+
+def _gain_sets(design: dict[str, Any]) -> dict[str, Any]:
+    """The gain sets of a design report as :class:`auvid.gains.Gains`."""
+    from auvid.gains import Gains
+
+    sets = {"nominal": Gains(design["nominal"]["Kp"], design["nominal"]["Kd"])}
+    rb = design.get("robust")
+    if rb and rb.get("Kp") is not None:
+        sets["robust"] = Gains(rb["Kp"], rb["Kd"])
+    g = design.get("given")
+    if g:
+        sets["given"] = Gains(g["Kp"], g["Kd"], g.get("Ki", 0.0))
+    return sets
+
+
+def report_loop(design: dict[str, Any]) -> Any:
+    """The :class:`auvid.gains.sampled.ControlLoop` of a design report (None: no rate)."""
+    from auvid.gains.sampled import ControlLoop
+
+    lp = design.get("loop") or {}
+    if lp.get("rate_hz") is None:
+        return None
+    rl, lim = lp.get("actuator_rate_limit_deg_s"), lp.get("fin_limit_deg")
+    return ControlLoop(
+        rate_hz=lp["rate_hz"],
+        delay_s=lp["delay_s"],
+        actuator_bandwidth_hz=lp.get("actuator_bandwidth_hz"),
+        actuator_rate_limit_rad_s=None if rl is None else math.radians(rl),
+        fin_limit_rad=None if lim is None else math.radians(lim),
+    )
+
+
+def step_traces(design: dict[str, Any]) -> dict[str, Any]:
+    """Each gain set flown through the report's pitch step on the judged model (G3 when
+    known), in the loop as it will run: theta, the fin demand and the fin, degrees."""
+    from auvid.gains.response import fly_step
+
+    pair = parse_models(design, "design report")
+    plant = (pair.third_order or pair.second_order).state_space()
+    loop = report_loop(design)
+    step = math.radians(design["settings"]["step_deg"])
+    out = {}
+    for name, k in _gain_sets(design).items():
+        aw = bool(design.get("given_anti_windup")) and name == "given"
+        fl = fly_step(plant, k, loop, step, anti_windup=aw)
+        out[name] = {
+            "t": fl.t,
+            "theta_deg": np.degrees(fl.theta),
+            "demand_deg": np.degrees(fl.demand),
+            "fin_deg": np.degrees(fl.fin),
+        }
+    return {
+        "step_deg": design["settings"]["step_deg"],
+        "fin_limit_deg": loop.fin_limit_deg,
+        "model": "G3" if pair.third_order is not None else "G0",
+        "traces": out,
+    }
+
+
+def sampled_frequency_response(design: dict[str, Any]) -> dict[str, Any]:
+    """The sampled loop L(e^(j w h)) and its sensitivity up to Nyquist for every gain set on
+    both models, with the margins of the report to mark on them."""
+    from auvid.gains.sampled import discretise, loop_gain
+
+    pair = parse_models(design, "design report")
+    loop = report_loop(design)
+    f_hz = np.geomspace(1e-3, loop.rate_hz / 2 * (1 - 1e-6), 800)
+    w = 2 * math.pi * f_hz
+    curves = {}
+    for gname, k in _gain_sets(design).items():
+        for mname, key, g in (
+            ("G0", "second_order", pair.second_order),
+            ("G3", "third_order", pair.third_order),
+        ):
+            if g is None:
+                continue
+            L = loop_gain(discretise(g.state_space(), loop), k, w)
+            m = design.get("sampled_margins", {}).get(gname, {}).get(key, {})
+            curves[(gname, mname)] = {
+                "mag_db": 20 * np.log10(np.abs(L)),
+                "phase_deg": np.degrees(np.unwrap(np.angle(L))),
+                "sens_db": 20 * np.log10(np.abs(1 / (1 + L))),
+                "margins": m,
+            }
+    return {"f_hz": f_hz, "nyquist_hz": loop.rate_hz / 2, "curves": curves}

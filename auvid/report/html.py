@@ -78,12 +78,24 @@ def report_fit_figures(report: dict[str, Any]) -> dict[str, bytes]:
 
 
 def design_figures(report: dict[str, Any]) -> dict[str, bytes]:
-    """PNG figures of a design report: open loop (Figure 15) and sensitivity (Figure 16)."""
-    from auvid.report.figures import loop_frequency_response
-    from auvid.report.plots import loop_png
+    """PNG figures of a design report: open loop (Figure 15) and sensitivity (Figure 16) of
+    the continuous loop; and, when the sample rate is known, the step response with the fin
+    demand and limits, the sampled loop's Bode plot with its margins, its sensitivity."""
+    from auvid.report.figures import (
+        loop_frequency_response,
+        sampled_frequency_response,
+        step_traces,
+    )
+    from auvid.report.plots import loop_png, sampled_loop_png, step_png
 
     lf = loop_frequency_response(report)
-    return {"open-loop.png": loop_png(lf, "open"), "sensitivity.png": loop_png(lf, "sensitivity")}
+    figs = {"open-loop.png": loop_png(lf, "open"), "sensitivity.png": loop_png(lf, "sensitivity")}
+    if (report.get("loop") or {}).get("rate_hz") is not None:
+        figs["step.png"] = step_png(step_traces(report))
+        sf = sampled_frequency_response(report)
+        figs["sampled-bode.png"] = sampled_loop_png(sf, "bode")
+        figs["sampled-sensitivity.png"] = sampled_loop_png(sf, "sensitivity")
+    return figs
 
 
 def fit_section(r: dict[str, Any]) -> str:
@@ -168,13 +180,16 @@ def design_section(d: dict[str, Any]) -> str:
                 ]
             )
     s = d["settings"]
-    parts = [
+    parts = [_recommendation_html(d)]
+    parts += [
         f"<p>f0 = {s['f0_hz']:g} Hz, D = {s['damping']:.4f}, safety = {s['safety']:g}.</p>",
         _table(["gain set", "Kp [rad/rad]", "Kd [s]", "gamma_p", "gamma_d"], rows),
+        "<h3>Continuous loop (Table 2)</h3>",
         _table(
             ["gains", "model", "PM [deg]", "fa [Hz]", "GM [dB]", "peak |S|", "closed loop"], mrows
         ),
     ]
+    parts += _sampled_html(d)
     if rb:
         cls = "ok" if rb["feasible"] else "bad"
         parts.append(
@@ -184,6 +199,123 @@ def design_section(d: dict[str, Any]) -> str:
         parts += [f'<p class="note">{escape(m)}</p>' for m in rb["messages"]]
     parts += [f'<p class="bad">warning: {escape(w)}</p>' for w in d.get("warnings", [])]
     return "\n".join(parts)
+
+
+def _recommendation_html(d: dict[str, Any]) -> str:
+    rec = d.get("recommended")
+    if not rec:
+        return ""
+    fly = rec["decision"] == "fly"
+    head = "Recommended" if fly else "Do not fly"
+    return f'<p class="{"ok" if fly else "bad"}">{head}: {escape(rec["line"])}</p>'
+
+
+def _sampled_html(d: dict[str, Any]) -> list[str]:
+    """The loop as it will run: its margins, the flown responses, f0 search, robustness."""
+    lp = d.get("loop") or {}
+    if lp.get("rate_hz") is None:
+        return [
+            '<p class="note">No sample rate known: the loop as it will run is not analysed '
+            "(give --rate-hz).</p>"
+        ]
+    lim = lp.get("fin_limit_deg")
+    parts = [
+        "<h3>The loop as it will run</h3>",
+        f"<p>{lp['rate_hz']:g} Hz, delay {1e3 * lp['delay_s']:.1f} ms, "
+        + (f"servo {lp['actuator_bandwidth_hz']:g} Hz, " if lp.get("actuator_bandwidth_hz") else "")
+        + (
+            f"rate limit {lp['actuator_rate_limit_deg_s']:g} deg/s, "
+            if lp.get("actuator_rate_limit_deg_s")
+            else ""
+        )
+        + (f"fin limit {lim:g} deg." if lim is not None else "fin limit unknown.")
+        + "</p>",
+    ]
+    rows = []
+    for gname, per in d.get("sampled_margins", {}).items():
+        for mname, m in per.items():
+            ok = (
+                '<span class="ok">stable</span>'
+                if m["closed_loop_stable"]
+                else '<span class="bad">UNSTABLE</span>'
+            )
+            dm = m["delay_margin_s"]
+            rows.append(
+                [
+                    gname,
+                    mname.replace("_", "-"),
+                    _f(m["phase_margin_deg"], ".2f", "-"),
+                    _f(m["crossover_hz"], ".3f", "-"),
+                    _f(m["gain_margin_db"], ".1f"),
+                    _f(None if dm is None else 1e3 * dm, ".0f"),
+                    f"{m['peak_sensitivity']:.3f}",
+                    ok,
+                ]
+            )
+    parts.append(
+        _table(
+            [
+                "gains",
+                "model",
+                "PM [deg]",
+                "fc [Hz]",
+                "GM [dB]",
+                "delay margin [ms]",
+                "peak |S|",
+                "closed loop",
+            ],
+            rows,
+        )
+    )
+    rrows = []
+    for gname, r in d.get("responses", {}).items():
+        st, lg = r["step"], r.get("logged")
+        rrows.append(
+            [
+                gname,
+                _f(st["overshoot_pct"], ".1f", "-"),
+                _f(st["rise_time_s"], ".2f", "-"),
+                _f(st["settling_time_s"], ".2f", "-"),
+                f"{st['peak_fin_deg']:.1f}"
+                + (' <span class="bad">saturates</span>' if st["saturated"] else ""),
+                _f(st["time_saturated_s"], ".2f"),
+                "-"
+                if lg is None
+                else f"{lg['peak_fin_deg']:.1f}"
+                + (' <span class="bad">saturates</span>' if lg["saturated"] else ""),
+            ]
+        )
+    if rrows:
+        step = next(iter(d["responses"].values()))["step"]["step_deg"]
+        parts.append(f"<p>A {step:g} deg pitch step, and the logged theta_r:</p>")
+        parts.append(
+            _table(
+                [
+                    "gains",
+                    "overshoot [%]",
+                    "rise [s]",
+                    "settling [s]",
+                    "peak fin [deg]",
+                    "saturated [s]",
+                    "logged: peak fin [deg]",
+                ],
+                rrows,
+            )
+        )
+    fs = d.get("f0_search")
+    if fs:
+        parts.append(
+            f"<p>f0 auto: {fs['f0_hz']:.4g} Hz ({escape(fs['gains'])} gains); binding just "
+            f"above: {escape('; '.join(fs['binding']))}.</p>"
+        )
+    rob = d.get("robustness")
+    if rob:
+        parts.append(
+            f"<p>Robustness: {escape(rob['gains'])} gains on {rob['samples']} models drawn from "
+            f"the {escape(rob['source'])}: {100 * rob['stable_share']:.1f} % stable, 5th "
+            f"percentile PM {_f(rob['phase_margin_p5_deg'], '.1f', 'n/a')} deg.</p>"
+        )
+    return parts
 
 
 def _figs_html(figs: dict[str, bytes]) -> str:

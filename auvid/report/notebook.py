@@ -80,13 +80,39 @@ def design_markdown(d: dict[str, Any]) -> str:
         ]
         mrows.append([name, *cells])
     s = d["settings"]
-    return (
+    out = (
         f"**auvid design** f0 = {s['f0_hz']:g} Hz, D = {s['damping']:.4f}\n\n"
         + _md_table(["gain set", "Kp [rad/rad]", "Kd [s]", "gamma_p", "gamma_d"], rows)
         + "\n\nTable 2: PM / fa of the open loop Gc G\n\n"
         + _md_table(["gains", *(m.replace("_", "-") + " model" for m in models)], mrows)
         + "\n"
     )
+    sm = d.get("sampled_margins") or {}
+    if sm:
+        lp = d["loop"]
+        srows = [
+            [
+                name,
+                *(
+                    f"{num(per[m]['phase_margin_deg'], '.1f', '-')} deg / "
+                    f"{num(per[m]['gain_margin_db'], '.1f', 'inf')} dB"
+                    + ("" if per[m]["closed_loop_stable"] else " UNSTABLE")
+                    for m in models
+                    if m in per
+                ),
+            ]
+            for name, per in sm.items()
+        ]
+        out += (
+            f"\nSampled loop ({lp['rate_hz']:g} Hz, delay {1e3 * lp['delay_s']:.1f} ms): PM / GM"
+            "\n\n"
+            + _md_table(["gains", *(m.replace("_", "-") + " model" for m in models)], srows)
+            + "\n"
+        )
+    rec = d.get("recommended")
+    if rec:
+        out += f"\n**{'Fly' if rec['decision'] == 'fly' else 'Do not fly'}:** {rec['line']}\n"
+    return out
 
 
 def design_html(d: dict[str, Any]) -> str:

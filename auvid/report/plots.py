@@ -13,7 +13,9 @@ import numpy as np
 
 from auvid.report.figures import Traces
 
-__all__ = ["traces_png", "models_png", "loop_png", "root_locus_png"]
+__all__ = ["traces_png", "models_png", "loop_png", "root_locus_png", "step_png", "sampled_loop_png"]
+
+COLOURS = {"nominal": "tab:blue", "robust": "tab:red", "given": "tab:green"}
 
 
 def _plt() -> Any:
@@ -134,5 +136,104 @@ def root_locus_png(stability: dict[str, Any]) -> bytes:
     if sc is not None:
         fig.colorbar(sc, ax=ax, label="a32 [1/s^2]")
     ax.set_title("root locus in a32")
+    fig.tight_layout()
+    return _png(fig)
+
+
+def step_png(st: dict[str, Any]) -> bytes:
+    """The pitch step of every gain set: theta above; the fin demand (dashed) and the fin
+    the plant sees (solid) below, with the fin limits."""
+    plt = _plt()
+    fig, ax = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
+    ax[0].axhline(st["step_deg"], color="0.6", lw=0.8, ls=":", label="commanded")
+    for name, tr in st["traces"].items():
+        c = COLOURS.get(name, "k")
+        ax[0].plot(tr["t"], tr["theta_deg"], color=c, lw=1.1, label=f"{name} gains")
+        ax[1].plot(tr["t"], tr["demand_deg"], color=c, lw=0.9, ls="--")
+        ax[1].plot(tr["t"], tr["fin_deg"], color=c, lw=1.1)
+    lim = st.get("fin_limit_deg")
+    if lim is not None:
+        for v in (lim, -lim):
+            ax[1].axhline(v, color="k", lw=0.9, ls="-.")
+        ax[1].annotate(
+            f"fin limit +-{lim:g} deg",
+            (0.99, 0.95),
+            xycoords="axes fraction",
+            ha="right",
+            va="top",
+            fontsize=8,
+        )
+    ax[0].set_ylabel("theta [deg]")
+    ax[1].set_ylabel("fin [deg] (demand dashed)")
+    ax[1].set_xlabel("time [s]")
+    ax[0].legend(fontsize=8, loc="lower right")
+    for a in ax:
+        a.grid(True, alpha=0.3)
+    fig.suptitle(f"{st['step_deg']:g} deg pitch step on {st['model']}, the loop as it will run")
+    fig.tight_layout()
+    return _png(fig)
+
+
+def sampled_loop_png(sf: dict[str, Any], what: str) -> bytes:
+    """``what`` = "bode" (|L| and phase of the sampled loop up to Nyquist, the gain and
+    phase crossovers marked with their margins) or "sensitivity" (|S|, its peak marked)."""
+    plt = _plt()
+    if what == "bode":
+        fig, ax = plt.subplots(2, 1, figsize=(8, 5.8), sharex=True)
+    else:
+        fig, one = plt.subplots(1, 1, figsize=(8, 3.6))
+        ax = [one]
+    f = sf["f_hz"]
+    for (gname, mname), c in sf["curves"].items():
+        col = COLOURS.get(gname, "k")
+        style = "--" if mname == "G0" else "-"
+        label = f"{gname} gains, {mname}"
+        m = c["margins"]
+        if what == "bode":
+            ax[0].semilogx(f, c["mag_db"], style, color=col, label=label)
+            ax[1].semilogx(f, c["phase_deg"], style, color=col)
+            if mname == "G3" or "G3" not in {k[1] for k in sf["curves"]}:
+                fc, pm = m.get("crossover_hz"), m.get("phase_margin_deg")
+                if fc is not None and pm is not None:
+                    ph = float(np.interp(np.log(fc), np.log(f), c["phase_deg"]))
+                    ax[1].plot([fc, fc], [ph, ph - pm], color=col, lw=2)
+                    ax[1].annotate(
+                        f"PM {pm:.1f}",
+                        (fc, ph - pm / 2),
+                        fontsize=7,
+                        color=col,
+                        xytext=(3, 0),
+                        textcoords="offset points",
+                    )
+                fp, gm = m.get("phase_crossover_hz"), m.get("gain_margin_db")
+                if fp is not None and gm is not None:
+                    ax[0].plot([fp, fp], [-gm, 0], color=col, lw=2)
+                    ax[0].annotate(
+                        f"GM {gm:.1f} dB",
+                        (fp, -gm / 2),
+                        fontsize=7,
+                        color=col,
+                        xytext=(3, 0),
+                        textcoords="offset points",
+                    )
+        else:
+            ax[0].semilogx(f, c["sens_db"], style, color=col, label=label)
+            if mname == "G3" and m.get("peak_sensitivity") is not None:
+                ax[0].axhline(20 * np.log10(m["peak_sensitivity"]), color=col, lw=0.6, ls=":")
+    for a in ax:
+        a.axvline(sf["nyquist_hz"], color="0.4", lw=0.8, ls=":")
+        a.grid(True, which="both", alpha=0.3)
+    ax[0].axhline(0, color="0.5", lw=0.8)
+    if what == "bode":
+        ax[0].set_ylabel("|L| [dB]")
+        ax[1].axhline(-180, color="0.5", lw=0.8)
+        ax[1].set_ylabel("phase [deg]")
+        title = "sampled loop L(z): ZOH, delay and servo included (Nyquist dotted)"
+    else:
+        ax[0].set_ylabel("|S| [dB]")
+        title = "sensitivity of the sampled loop S = 1 / (1 + L)"
+    ax[-1].set_xlabel("f [Hz]")
+    ax[0].legend(fontsize=8)
+    fig.suptitle(title)
     fig.tight_layout()
     return _png(fig)

@@ -28,8 +28,116 @@ def _f(x: Any, fmt: str = ".3f", none: str = "inf") -> str:
     return num(x, fmt, none)
 
 
+def _loop_text(d: dict[str, Any]) -> str:
+    lp = d.get("loop") or {}
+    src = lp.get("sources", {})
+    if lp.get("rate_hz") is None:
+        return "loop as it will run: unknown (no sample rate; give --rate-hz)"
+    parts = [
+        f"{lp['rate_hz']:g} Hz ({src.get('rate_hz', '')})",
+        f"delay {1e3 * lp['delay_s']:.1f} ms ({src.get('delay_s', '')})",
+    ]
+    if lp.get("actuator_bandwidth_hz") is not None:
+        parts.append(f"servo {lp['actuator_bandwidth_hz']:g} Hz")
+    if lp.get("actuator_rate_limit_deg_s") is not None:
+        parts.append(f"rate limit {lp['actuator_rate_limit_deg_s']:g} deg/s")
+    lim = lp.get("fin_limit_deg")
+    parts.append(
+        f"fin limit {lim:g} deg ({src.get('fin_limit_deg', '')})"
+        if lim is not None
+        else "fin limit unknown"
+    )
+    return "loop as it will run: " + ", ".join(parts)
+
+
+def _sampled_table(d: dict[str, Any]) -> Table | None:
+    sm = d.get("sampled_margins") or {}
+    if not sm:
+        return None
+    t = Table(
+        title="Sampled loop (ZOH + delay + servo)  (PM deg / fc Hz / GM dB / delay margin ms "
+        "/ peak |S|)",
+        title_justify="left",
+    )
+    t.add_column("gains")
+    models = [m for m in ("second_order", "third_order") if m in sm.get("nominal", {})]
+    for m in models:
+        t.add_column(m.replace("_", "-") + " model", justify="right")
+    for name, per in sm.items():
+        cells = []
+        for m in models:
+            mm = per[m]
+            flag = "" if mm["closed_loop_stable"] else "  UNSTABLE"
+            dm = mm["delay_margin_s"]
+            dm_ms = _f(None if dm is None else 1e3 * dm, ".0f")
+            cells.append(
+                f"{_f(mm['phase_margin_deg'], '.1f', '-')} / {_f(mm['crossover_hz'], '.3f', '-')}"
+                f" / {_f(mm['gain_margin_db'], '.1f')} / {dm_ms} / {mm['peak_sensitivity']:.2f}"
+                f"{flag}"
+            )
+        t.add_row(GAIN_SETS.get(name, name), *cells)
+    return t
+
+
+def _response_table(d: dict[str, Any]) -> Table | None:
+    rs = d.get("responses") or {}
+    if not rs:
+        return None
+    first = next(iter(rs.values()))
+    step = first["step"]["step_deg"]
+    t = Table(
+        title=f"Flown on the {first['model'].replace('_', '-')} model: a {step:g} deg pitch step"
+        " (and the logged theta_r)",
+        title_justify="left",
+    )
+    for c in (
+        "gains",
+        "overshoot %",
+        "rise s",
+        "settle s",
+        "fin deg",
+        "sat. s",
+        "log: fin deg",
+        "sat. s",
+    ):
+        t.add_column(escape(c), justify="left" if c == "gains" else "right")
+    for name, r in rs.items():
+        st, lg = r["step"], r.get("logged")
+        sat = _f(st["time_saturated_s"], ".2f") if st["fin_limit_deg"] is not None else "?"
+        row = [
+            GAIN_SETS.get(name, name),
+            _f(st["overshoot_pct"], ".1f", "-"),
+            _f(st["rise_time_s"], ".2f", "-"),
+            _f(st["settling_time_s"], ".2f", "-"),
+            f"{st['peak_fin_deg']:.1f}" + (" SAT" if st["saturated"] else ""),
+            sat,
+        ]
+        if lg is not None:
+            lsat = _f(lg["time_saturated_s"], ".2f") if lg["fin_limit_deg"] is not None else "?"
+            row += [f"{lg['peak_fin_deg']:.1f}" + (" SAT" if lg["saturated"] else ""), lsat]
+        else:
+            row += ["-", "-"]
+        t.add_row(*row)
+    return t
+
+
+def recommendation_text(d: dict[str, Any]) -> Text | None:
+    """The recommendation line, green to fly, red not to."""
+    rec = d.get("recommended")
+    if not rec:
+        return None
+    fly = rec["decision"] == "fly"
+    return Text(
+        ("RECOMMENDED: " if fly else "DO NOT FLY: ") + rec["line"].split(": ", 1)[-1]
+        if not fly
+        else "RECOMMENDED: " + rec["line"],
+        style="bold green" if fly else "bold red",
+    )
+
+
 def design_summary(d: dict[str, Any]) -> Group:
-    """Gains, margins (the paper's Table 2 layout), the error model and the checks."""
+    """Gains, margins (the paper's Table 2 layout), the error model and the checks; the
+    sampled loop's margins, the flown responses and the recommendation."""
     s = d["settings"]
     head = Text.assemble(
         ("auvid design", "bold"),
@@ -68,6 +176,10 @@ def design_summary(d: dict[str, Any]) -> Group:
         table.add_row(GAIN_SETS.get(name, name), *cells)
 
     parts: list[Any] = [head, gains, table]
+    parts.append(Text(_loop_text(d)))
+    for extra in (_sampled_table(d), _response_table(d)):
+        if extra is not None:
+            parts.append(extra)
     em = d.get("error_model")
     if em:
         parts.append(
@@ -95,15 +207,41 @@ def design_summary(d: dict[str, Any]) -> Group:
             parts.append(Text(f"  - {msg}", style="yellow"))
     for name, v in d.get("verification", {}).items():
         r = v["routh"]
+        routh = (
+            f"Routh k2={r['k2']:.3f} k1={r['k1']:.3f} k0={r['k0']:.3f} -> "
+            if r is not None
+            else "PID (no Routh (26)) -> "
+        )
         parts.append(
             Text(
-                f"third-order check, {name} gains: Routh k2={r['k2']:.3f} k1={r['k1']:.3f} "
-                f"k0={r['k0']:.3f} -> {'stable' if v['stable'] else 'UNSTABLE'}; "
+                f"third-order check, {name} gains: {routh}"
+                f"{'stable' if v['stable'] else 'UNSTABLE'}; "
                 f"poles {poles_text(v['closed_loop_poles'])}"
+            )
+        )
+    fs = d.get("f0_search")
+    if fs:
+        parts.append(
+            Text(
+                f"f0 auto: {fs['f0_hz']:.4g} Hz ({fs['gains']} gains); binding just above it: "
+                + "; ".join(fs["binding"])
+            )
+        )
+    rob = d.get("robustness")
+    if rob:
+        p5 = rob["phase_margin_p5_deg"]
+        parts.append(
+            Text(
+                f"robustness ({rob['gains']} gains, {rob['samples']} models drawn from the "
+                f"{rob['source']}, seed {rob['seed']}): {100 * rob['stable_share']:.1f} % stable,"
+                f" 5th percentile PM {_f(p5, '.1f', 'n/a (over 5 % unstable)')} deg"
             )
         )
     for w in d.get("warnings", []):
         parts.append(Text(f"warning: {w}", style="bold yellow"))
+    rec = recommendation_text(d)
+    if rec is not None:
+        parts.append(rec)
     return Group(*parts)
 
 

@@ -1,0 +1,175 @@
+"""The recommended gains as an autopilot loads them: a ROS 2 parameter file, PX4 parameters,
+auvid's own ``[controller]`` table (TOML), or JSON.
+
+auvid's law is delta = -(Kp (theta - theta_r) + Kd q + Ki int(theta - theta_r) dt), delta in
+the sign of the logged fin (for a conventional vehicle B31 < 0: a positive delta pitches the
+nose down), theta positive nose up, q = d theta / dt.
+
+PX4's UUV attitude controller (``src/modules/uuv_att_control/uuv_att_control.cpp``,
+``control_attitude_geo``) computes, per axis,
+
+    e_R = vee((R_sp^T R - R^T R_sp) / 2),   pitch_u = -UUV_PITCH_P e_R[pitch]
+                                                      - UUV_PITCH_D (omega_y - pitch rate sp)
+
+and constrains pitch_u to [-1, 1] (``constrain_actuator_commands``); the vee map takes the
+pitch error as e_R(0, 2). For a pure pitch motion (R = R_y(theta), R_sp = R_y(theta_sp), in
+PX4's body frame FRD, nose up positive) that is e_R_pitch = sin(theta - theta_sp), and
+omega_y = q. pitch_u is a normalised torque, positive nose up; the mixer turns it into fin.
+With s the fin deflection (rad, in auvid's delta sign) that pitch_u = 1 gives, delta =
+s pitch_u, and matching the two laws for small errors gives
+
+    UUV_PITCH_P = Kp / s,   UUV_PITCH_D = Kd / s,   s = |fin per unit command| sign(B31)
+
+(a nose-up torque needs a fin of the sign of B31). Both come out positive for a
+conventional vehicle, as PX4's defaults (4.0, 2.0) are. PX4's controller has no integral
+term. Its parameters are float32 (``PARAM_DEFINE_FLOAT``); a ``.params`` file as QGroundControl
+saves and loads it is tab-separated ``vehicle-id component-id name value type`` with type 9
+(MAV_PARAM_TYPE_REAL32).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from auvid.errors import DesignError
+from auvid.gains.laws import Gains
+
+__all__ = ["FORMATS", "ExportOptions", "Exported", "px4_parameters", "export_gains"]
+
+FORMATS = ("ros2", "px4", "toml", "json")
+LAW = "delta = -(Kp (theta - theta_r) + Kd q + Ki int(theta - theta_r) dt)"
+MAV_PARAM_TYPE_REAL32 = 9
+
+
+@dataclass(frozen=True)
+class ExportOptions:
+    """``fin_per_command_deg``: fin deflection at PX4's pitch_u = 1 (magnitude, deg; PX4
+    only); ``ros2_node`` and ``ros2_names`` (Kp, Kd, Ki): where the ROS 2 file puts them;
+    ``vehicle_id``/``component_id``: the MAVLink ids in a PX4 ``.params`` file."""
+
+    fin_per_command_deg: float | None = None
+    ros2_node: str = "pitch_controller"
+    ros2_names: tuple[str, str, str] = ("kp", "kd", "ki")
+    vehicle_id: int = 1
+    component_id: int = 1
+
+
+@dataclass(frozen=True)
+class Exported:
+    """What an export writes: the gain set, the sign of B31 (for PX4), the fin limit, the
+    comment lines (what was designed and how it checks) and a summary for JSON."""
+
+    name: str
+    gains: Gains
+    B31: float
+    fin_limit_deg: float | None
+    header: tuple[str, ...]
+    summary: dict[str, Any] = field(default_factory=dict)
+
+
+def px4_parameters(gains: Gains, B31: float, fin_per_command_deg: float) -> dict[str, float]:
+    """UUV_PITCH_P and UUV_PITCH_D for auvid's ``gains`` (module docstring)."""
+    if gains.is_pid:
+        raise DesignError(
+            f"Ki = {gains.Ki:g}: PX4's UUV attitude controller has no integral term; export "
+            "PD gains (nominal or robust) to PX4"
+        )
+    if not (math.isfinite(fin_per_command_deg) and fin_per_command_deg > 0):
+        raise DesignError.bad_value(
+            "fin_per_command_deg",
+            fin_per_command_deg,
+            "give the fin deflection at pitch_u = 1, deg > 0",
+        )
+    s = math.radians(fin_per_command_deg) * math.copysign(1.0, B31)
+    return {"UUV_PITCH_P": gains.Kp / s, "UUV_PITCH_D": gains.Kd / s}
+
+
+def _comments(lines: tuple[str, ...], mark: str = "#") -> list[str]:
+    return [f"{mark} {ln}".rstrip() for ln in lines]
+
+
+def _ros2(e: Exported, o: ExportOptions) -> str:
+    kp, kd, ki = o.ros2_names
+    lines = _comments(e.header) + _comments((LAW, "Kp rad/rad, Kd s, Ki 1/s."))
+    lines += [
+        f"{o.ros2_node}:",
+        "  ros__parameters:",
+        f"    {kp}: {e.gains.Kp!r}",
+        f"    {kd}: {e.gains.Kd!r}",
+        f"    {ki}: {e.gains.Ki!r}",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def _px4(e: Exported, o: ExportOptions) -> str:
+    if o.fin_per_command_deg is None:
+        raise DesignError(
+            "--export px4 needs the fin deflection at PX4's pitch_u = 1: give "
+            "--fin-per-command-deg (deg, e.g. the fin limit when full command is full fin)"
+        )
+    p = px4_parameters(e.gains, e.B31, o.fin_per_command_deg)
+    s_deg = o.fin_per_command_deg * math.copysign(1.0, e.B31)
+    notes = [
+        *e.header,
+        "PX4 uuv_att_control: pitch_u = -UUV_PITCH_P e_R_pitch - UUV_PITCH_D (q - q_sp), "
+        "constrained to [-1, 1];",
+        "e_R_pitch = sin(theta - theta_sp) for pure pitch (FRD body frame, nose up positive).",
+        f"auvid: {LAW.replace(' + Ki int(theta - theta_r) dt', '')},",
+        f"delta in the logged fin's sign; B31 = {e.B31:.4g}, so pitch_u = +1 (nose-up torque) "
+        f"is delta = {s_deg:+g} deg.",
+        f"UUV_PITCH_P = Kp / s, UUV_PITCH_D = Kd / s with s = {s_deg:+g} deg = "
+        f"{math.radians(s_deg):+.6g} rad.",
+    ]
+    if e.fin_limit_deg is not None and abs(o.fin_per_command_deg - e.fin_limit_deg) > 1e-9:
+        notes.append(
+            f"Note: PX4 saturates at {o.fin_per_command_deg:g} deg of fin, the design's fin "
+            f"limit is {e.fin_limit_deg:g} deg."
+        )
+    if p["UUV_PITCH_P"] < 0 or p["UUV_PITCH_D"] < 0:
+        notes.append("Warning: a negative gain; check the sign of the fin mapping.")
+    lines = [f"# Onboard parameters for Vehicle {o.vehicle_id}", "#"]
+    lines += _comments(tuple(notes)) + ["#", "# Vehicle-Id Component-Id Name Value Type"]
+    for name, v in p.items():
+        lines.append(f"{o.vehicle_id}\t{o.component_id}\t{name}\t{v:.9g}\t{MAV_PARAM_TYPE_REAL32}")
+    return "\n".join(lines) + "\n"
+
+
+def _toml(e: Exported, o: ExportOptions) -> str:
+    lines = _comments(e.header) + _comments((f"{LAW}; paste into a log config.",))
+    lines += [
+        "[controller]",
+        'type = "pid"',
+        f"kp = {e.gains.Kp!r}",
+        f"kd = {e.gains.Kd!r}",
+        f"ki = {e.gains.Ki!r}",
+    ]
+    if e.fin_limit_deg is not None:
+        lines.append(f"fin_limit_deg = {e.fin_limit_deg!r}")
+    return "\n".join(lines) + "\n"
+
+
+def _json(e: Exported, o: ExportOptions) -> str:
+    doc = {
+        "gains": e.name,
+        "Kp": e.gains.Kp,
+        "Kd": e.gains.Kd,
+        "Ki": e.gains.Ki,
+        "law": LAW,
+        "units": {"Kp": "rad/rad", "Kd": "s", "Ki": "1/s"},
+        "fin_limit_deg": e.fin_limit_deg,
+        "notes": list(e.header),
+        **e.summary,
+    }
+    return json.dumps(doc, indent=2, allow_nan=False) + "\n"
+
+
+def export_gains(e: Exported, fmt: str, options: ExportOptions | None = None) -> str:
+    """The file text of ``e`` in ``fmt`` (one of :data:`FORMATS`)."""
+    o = options or ExportOptions()
+    writers = {"ros2": _ros2, "px4": _px4, "toml": _toml, "json": _json}
+    if fmt not in writers:
+        raise DesignError.bad_value("export", fmt, f"use one of {', '.join(FORMATS)}")
+    return writers[fmt](e, o)

@@ -1,0 +1,381 @@
+"""The loop as it will run: the controller samples theta and q at ``rate_hz``, its command is
+applied after a computation delay and held until the next one (zero-order hold), through an
+optional first-order fin servo; margins and closed-loop poles of that sampled loop.
+
+The plant input over one period [jh, (j+1)h) is exact for any delay tau = (m + f) h: the
+command of sample j - m - 1 until jh + f h, then that of sample j - m. With Phi(T) = e^(A T)
+and Gamma(T) = int_0^T e^(A s) ds B,
+
+    x[j+1] = Phi(h) x[j] + Gamma((1 - f) h) u[j-m] + Phi((1 - f) h) Gamma(f h) u[j-m-1],
+
+and the past commands become states of the discrete plant (a delay of whole samples is z^-m).
+The controller is the discrete PD/PID
+
+    u[j] = -(Kp e[j] + Kd q[j] + Ki xi[j]),  xi[j] = xi[j-1] + h e[j],  e = theta - theta_r,
+
+so the loop gain broken at the command is L(z) = (Kp + Ki h z / (z - 1)) P_theta(z) + Kd P_q(z).
+A fin rate limit and the fin limit are not linear: they enter the flown responses
+(:mod:`auvid.gains.response`), not the margins.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import NDArray
+
+from auvid.errors import DesignError
+from auvid.gains.laws import Gains
+from auvid.models import StateSpaceMatrices
+from auvid.output import complex_pairs
+
+__all__ = [
+    "ControlLoop",
+    "DiscretePlant",
+    "SampledMargins",
+    "SampledPlantMargins",
+    "discretise",
+    "loop_gain",
+    "closed_loop_matrix",
+    "sampled_margins",
+]
+
+Array = NDArray[np.float64]
+CArray = NDArray[np.complex128]
+
+# Frequency grid (rad/s) on which crossovers are bracketed before they are refined: from
+# 1e-3 rad/s (a period of 100 min, below any pitch dynamics) to just under Nyquist.
+W_MIN = 1e-3
+GRID_POINTS = 3000
+
+
+def _positive(param: str, value: float | None, reason: str, allow_zero: bool = False) -> None:
+    if value is None:
+        return
+    ok = math.isfinite(value) and (value >= 0 if allow_zero else value > 0)
+    if not ok:
+        raise DesignError.bad_value(param, value, reason)
+
+
+@dataclass(frozen=True)
+class ControlLoop:
+    """The loop as it will run. ``rate_hz``: controller sample rate; ``delay_s``: from the
+    sample to the command reaching the fin servo; ``actuator_bandwidth_hz``: first-order fin
+    servo 1 / (1 + s / (2 pi f)) (None: the fin follows its command at once);
+    ``actuator_rate_limit_rad_s``: servo slew limit (None: none); ``fin_limit_rad``: the
+    command saturates there (None: unknown, saturation is not checked). Radians inside.
+    """
+
+    rate_hz: float
+    delay_s: float = 0.0
+    actuator_bandwidth_hz: float | None = None
+    actuator_rate_limit_rad_s: float | None = None
+    fin_limit_rad: float | None = None
+
+    def __post_init__(self) -> None:
+        _positive("control_rate_hz", self.rate_hz, "the controller sample rate must be > 0 Hz")
+        _positive("delay_s", self.delay_s, "the computation delay must be >= 0 s", True)
+        _positive(
+            "actuator_bandwidth_hz", self.actuator_bandwidth_hz, "the servo bandwidth must be > 0"
+        )
+        _positive(
+            "actuator_rate_limit_deg_s",
+            self.actuator_rate_limit_rad_s,
+            "the fin rate limit must be > 0",
+        )
+        _positive("fin_limit_deg", self.fin_limit_rad, "the fin limit must be > 0")
+
+    @property
+    def period_s(self) -> float:
+        return 1.0 / self.rate_hz
+
+    @property
+    def nyquist_rad_s(self) -> float:
+        return math.pi * self.rate_hz
+
+    @property
+    def delay_samples(self) -> float:
+        return self.delay_s * self.rate_hz
+
+    @property
+    def fin_limit_deg(self) -> float | None:
+        return None if self.fin_limit_rad is None else math.degrees(self.fin_limit_rad)
+
+    def to_dict(self) -> dict[str, Any]:
+        rl = self.actuator_rate_limit_rad_s
+        return {
+            "rate_hz": self.rate_hz,
+            "delay_s": self.delay_s,
+            "delay_samples": self.delay_samples,
+            "actuator_bandwidth_hz": self.actuator_bandwidth_hz,
+            "actuator_rate_limit_deg_s": None if rl is None else math.degrees(rl),
+            "fin_limit_deg": self.fin_limit_deg,
+        }
+
+
+def _hold(A: Array, B: Array, T: float) -> tuple[Array, Array]:
+    """Phi(T) = e^(A T) and Gamma(T) = int_0^T e^(A s) ds B, from one matrix exponential."""
+    n, m = A.shape[0], B.shape[1]
+    M = np.zeros((n + m, n + m))
+    M[:n, :n] = A * T
+    M[:n, n:] = B * T
+    E = scipy.linalg.expm(M)
+    return E[:n, :n], E[:n, n:]
+
+
+def with_actuator(plant: StateSpaceMatrices, loop: ControlLoop) -> tuple[Array, Array, Array]:
+    """(A, B, C) from the fin command to [theta, q]: the plant, and the servo state last when
+    there is a servo bandwidth. C's rows are theta and q."""
+    A, B = plant.A, plant.B
+    C = np.vstack([plant.C[1:2], plant.C[0:1]])  # plant outputs are [q, theta]
+    if loop.actuator_bandwidth_hz is None:
+        return A, B, C
+    wa = 2.0 * math.pi * loop.actuator_bandwidth_hz
+    n = A.shape[0]
+    Aa = np.zeros((n + 1, n + 1))
+    Aa[:n, :n], Aa[:n, n:], Aa[n, n] = A, B, -wa
+    Ba = np.zeros((n + 1, 1))
+    Ba[n, 0] = wa
+    return Aa, Ba, np.hstack([C, np.zeros((2, 1))])
+
+
+@dataclass(frozen=True)
+class DiscretePlant:
+    """z[j+1] = A z[j] + B u[j], [theta, q][j] = C z[j]: the plant seen by the controller,
+    from the command u[j] to the samples; z is the plant (and servo) state followed by the
+    commands still on their way (the delay)."""
+
+    A: Array
+    B: Array
+    C: Array
+    h: float
+
+
+def _split_delay(d: float) -> tuple[int, float]:
+    """Whole samples m and fraction f of a delay of d samples; f within 1e-9 of a whole
+    sample is rounded to it (a delay of 0.02 s at 50 Hz is one sample, not 0.999...)."""
+    m = math.floor(d)
+    f = d - m
+    if f > 1 - 1e-9:
+        m, f = m + 1, 0.0
+    elif f < 1e-9:
+        f = 0.0
+    return m, f
+
+
+def discretise(plant: StateSpaceMatrices, loop: ControlLoop) -> DiscretePlant:
+    """The exact discrete plant of the loop (module docstring)."""
+    A, B, C = with_actuator(plant, loop)
+    h = loop.period_s
+    n = A.shape[0]
+    m, f = _split_delay(loop.delay_samples)
+    nb = m + (1 if f > 0 else 0)  # commands on their way: u[j-1] .. u[j-nb]
+    Phi, _ = _hold(A, B, h)
+    Phi_late, G0 = _hold(A, B, (1.0 - f) * h)
+    N = n + nb
+    Ad = np.zeros((N, N))
+    Bd = np.zeros((N, 1))
+    Ad[:n, :n] = Phi
+    # u[j-m]: the input itself when m = 0, else buffer slot m (u[j-k] is at n + k - 1)
+    if m == 0:
+        Bd[:n] += G0
+    else:
+        Ad[:n, n + m - 1 : n + m] += G0
+    if f > 0:
+        _, G_early = _hold(A, B, f * h)
+        Ad[:n, n + m : n + m + 1] += Phi_late @ G_early  # u[j-m-1]
+    if nb:
+        Bd[n, 0] = 1.0
+        for k in range(1, nb):
+            Ad[n + k, n + k - 1] = 1.0
+    Cd = np.hstack([C, np.zeros((2, nb))])
+    return DiscretePlant(Ad, Bd, Cd, h)
+
+
+def loop_gain(dp: DiscretePlant, gains: Gains, w_rad_s: Array) -> CArray:
+    """L(e^(j w h)) = (Kp + Ki h z / (z - 1)) P_theta + Kd P_q, broken at the command."""
+    w = np.atleast_1d(np.asarray(w_rad_s, dtype=float))
+    z = np.exp(1j * w * dp.h)
+    n = dp.A.shape[0]
+    M = z[:, None, None] * np.eye(n)[None] - dp.A[None]
+    X = np.linalg.solve(M, np.broadcast_to(dp.B, (w.size, n, 1)))[..., 0]
+    P = X @ dp.C.T  # (N, 2): P_theta, P_q
+    k_theta: Any = gains.Kp
+    if gains.is_pid:
+        k_theta = gains.Kp + gains.Ki * dp.h * z / (z - 1.0)
+    out: CArray = k_theta * P[:, 0] + gains.Kd * P[:, 1]
+    return out
+
+
+def closed_loop_matrix(dp: DiscretePlant, gains: Gains) -> tuple[Array, Array, Array]:
+    """(Acl, Bcl, Ccl) of the closed loop from theta_r[j] to [theta, q, u][j]. The state is
+    the discrete plant's, followed by xi[j-1] for gains with an integral term."""
+    h = dp.h
+    kth = gains.Kp + gains.Ki * h  # xi[j] = xi[j-1] + h e[j] enters u[j] at once
+    K = kth * dp.C[0] + gains.Kd * dp.C[1]  # u = -K z - Ki s + kth r
+    N = dp.A.shape[0]
+    if not gains.is_pid:
+        Acl = dp.A - dp.B @ K[None, :]
+        Bcl = dp.B * kth
+        Ccl = np.vstack([dp.C, -K[None, :]])
+        return Acl, Bcl, Ccl
+    Acl = np.zeros((N + 1, N + 1))
+    Acl[:N, :N] = dp.A - dp.B @ K[None, :]
+    Acl[:N, N:] = -gains.Ki * dp.B
+    Acl[N, :N] = h * dp.C[0]
+    Acl[N, N] = 1.0
+    Bcl = np.vstack([dp.B * kth, [[-h]]])
+    Ccl = np.zeros((3, N + 1))
+    Ccl[:2, :N] = dp.C
+    Ccl[2, :N], Ccl[2, N] = -K, -gains.Ki
+    return Acl, Bcl, Ccl
+
+
+@dataclass(frozen=True)
+class SampledMargins:
+    """Margins of the sampled loop L(z) on one model.
+
+    ``phase_margin_deg`` at ``crossover_hz`` (|L| = 1; of several crossovers, the smallest
+    margin); ``gain_margin_db``: how much the loop gain may grow before instability (None: no
+    phase crossover, infinite); ``gain_reduction_margin_db`` (negative): how much it may shrink
+    when the loop is only conditionally stable (None: no such limit); ``delay_margin_s``:
+    the extra delay that turns the crossover onto -1, PM / w_c (exact for whole samples);
+    ``peak_sensitivity``: max |1 / (1 + L)| up to Nyquist; poles in the z-plane and as
+    s = ln(z) / h (the commands in flight add poles at z = 0, which have no s-plane image).
+    """
+
+    rate_hz: float
+    phase_margin_deg: float | None
+    crossover_hz: float | None
+    gain_margin_db: float | None
+    phase_crossover_hz: float | None
+    gain_reduction_margin_db: float | None
+    delay_margin_s: float | None
+    peak_sensitivity: float
+    closed_loop_poles_z: tuple[complex, ...]
+
+    @property
+    def stable(self) -> bool:
+        return bool(all(abs(z) < 1.0 for z in self.closed_loop_poles_z))
+
+    @property
+    def closed_loop_poles_s(self) -> tuple[complex, ...]:
+        h = 1.0 / self.rate_hz
+        return tuple(complex(np.log(z) / h) for z in self.closed_loop_poles_z if abs(z) > 1e-12)
+
+    @property
+    def delay_margin_samples(self) -> float | None:
+        return None if self.delay_margin_s is None else self.delay_margin_s * self.rate_hz
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "phase_margin_deg": self.phase_margin_deg,
+            "crossover_hz": self.crossover_hz,
+            "gain_margin_db": self.gain_margin_db,
+            "phase_crossover_hz": self.phase_crossover_hz,
+            "gain_reduction_margin_db": self.gain_reduction_margin_db,
+            "delay_margin_s": self.delay_margin_s,
+            "delay_margin_samples": self.delay_margin_samples,
+            "peak_sensitivity": self.peak_sensitivity,
+            "closed_loop_poles_z": complex_pairs(self.closed_loop_poles_z),
+            "closed_loop_poles_s": complex_pairs(self.closed_loop_poles_s),
+            "closed_loop_stable": self.stable,
+        }
+
+
+def _roots(f: Any, grid: Array, values: Array) -> list[float]:
+    """Zeros of f between grid points where ``values`` (f on the grid) change sign."""
+    from scipy.optimize import brentq
+
+    idx = np.flatnonzero(np.sign(values[:-1]) * np.sign(values[1:]) < 0)
+    return [float(brentq(f, grid[i], grid[i + 1], xtol=1e-14, rtol=1e-13)) for i in idx]
+
+
+def _peak_sensitivity(L_of: Any, grid: Array, L: CArray, w_top: float) -> float:
+    from scipy.optimize import minimize_scalar
+
+    S = np.abs(1.0 / (1.0 + L))
+    i = int(np.argmax(S))
+    lo, hi = np.log(grid[max(i - 1, 0)]), np.log(grid[min(i + 1, grid.size - 1)])
+
+    def neg(logw: float) -> float:
+        return -float(abs(1.0 / (1.0 + L_of(math.exp(logw)))))
+
+    res = minimize_scalar(neg, bounds=(lo, hi), method="bounded", options={"xatol": 1e-10})
+    at_nyquist = float(abs(1.0 / (1.0 + L_of(w_top))))
+    return float(max(S[i], -res.fun, at_nyquist))
+
+
+def sampled_margins(
+    plant: StateSpaceMatrices, gains: Gains, loop: ControlLoop, points: int = GRID_POINTS
+) -> SampledMargins:
+    """Margins and closed-loop poles of ``gains`` on ``plant`` in the loop ``loop``.
+
+    Crossovers are bracketed on ``points`` log-spaced frequencies up to Nyquist and refined
+    by Brent's method; the phase crossovers include w = 0 and Nyquist, where L is real.
+    """
+    dp = discretise(plant, loop)
+    wN = loop.nyquist_rad_s
+    grid = np.geomspace(W_MIN, wN * (1 - 1e-9), points)
+    L = loop_gain(dp, gains, grid)
+
+    def L_of(w: float) -> complex:
+        return complex(loop_gain(dp, gains, np.array([w]))[0])
+
+    # gain crossovers: |L| = 1
+    wc = _roots(lambda w: abs(L_of(w)) - 1.0, grid, np.abs(L) - 1.0)
+    pm, pm_w, dm = None, None, None
+    for w in wc:
+        ang = math.degrees(np.angle(L_of(w)))
+        p = (ang % 360.0) - 180.0  # python-control's convention, in [-180, 180)
+        if pm is None or abs(p) < abs(pm):
+            pm, pm_w = p, w
+        d = math.radians(p % 360.0) / w
+        dm = d if dm is None else min(dm, d)
+    # phase crossovers: L real and negative (including w = 0 for PD and Nyquist)
+    cands = _roots(lambda w: L_of(w).imag, grid, L.imag)
+    real_at = [(w, L_of(w).real) for w in cands]
+    if not gains.is_pid:
+        real_at.append((0.0, L_of(0.0).real))
+    real_at.append((wN, L_of(wN).real))
+    up, up_w, down = None, None, None
+    for w, re in real_at:
+        if re >= 0 or not math.isfinite(re):
+            continue
+        gm = -20.0 * math.log10(-re)  # 20 log10(1 / |L|)
+        if gm > 0 and (up is None or gm < up):
+            up, up_w = gm, w
+        if gm < 0 and (down is None or gm > down):
+            down = gm
+    Acl, _, _ = closed_loop_matrix(dp, gains)
+    poles = np.linalg.eigvals(Acl)
+    poles = poles[np.lexsort((poles.imag, -np.abs(poles)))]
+    return SampledMargins(
+        rate_hz=loop.rate_hz,
+        phase_margin_deg=pm,
+        crossover_hz=None if pm_w is None else pm_w / (2 * math.pi),
+        gain_margin_db=up,
+        phase_crossover_hz=None if up_w is None else up_w / (2 * math.pi),
+        gain_reduction_margin_db=down,
+        delay_margin_s=dm,
+        peak_sensitivity=_peak_sensitivity(L_of, grid, L, wN),
+        closed_loop_poles_z=tuple(complex(z) for z in poles),
+    )
+
+
+@dataclass(frozen=True)
+class SampledPlantMargins:
+    """One gain set's sampled margins on the second-order model and, when known, the third."""
+
+    second_order: SampledMargins
+    third_order: SampledMargins | None
+
+    def to_dict(self) -> dict[str, Any]:
+        out = {"second_order": self.second_order.to_dict()}
+        if self.third_order is not None:
+            out["third_order"] = self.third_order.to_dict()
+        return out
