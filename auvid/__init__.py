@@ -71,6 +71,23 @@ _WHERE = {
     "Margins": "auvid.gains.continuous",
     "MarginTable": "auvid.gains.continuous",
     "margins": "auvid.gains.continuous",
+    # the loop as it will run
+    "ControlLoop": "auvid.gains.sampled",
+    "SampledMargins": "auvid.gains.sampled",
+    "sampled_margins": "auvid.gains.sampled",
+    "Flight": "auvid.gains.response",
+    "fly": "auvid.gains.response",
+    "fly_step": "auvid.gains.response",
+    "Thresholds": "auvid.gains.recommend",
+    "Recommendation": "auvid.gains.recommend",
+    "recommend_gains": "auvid.gains.recommend",
+    "F0Search": "auvid.gains.autof0",
+    "search_f0": "auvid.gains.autof0",
+    "Robustness": "auvid.gains.robustness",
+    "gaussian_models": "auvid.gains.robustness",
+    "assess_robustness": "auvid.gains.robustness",
+    "ExportOptions": "auvid.gains.export",
+    "export_gains": "auvid.gains.export",
     # simulated flights
     "synthesize": "auvid.synth",
     # errors

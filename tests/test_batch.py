@@ -107,9 +107,9 @@ def test_a_broken_entry_is_reported_and_the_others_still_run(tmp_path):
 
 def test_a_gate_above_reach_exits_3_and_names_the_configuration(two, tmp_path):
     out = tmp_path / "out"
-    r = runner.invoke(app, ["batch", str(two), "--out", str(out), "--min-phase-margin", "84"])
+    r = runner.invoke(app, ["batch", str(two), "--out", str(out), "--min-phase-margin", "71"])
     assert r.exit_code == 3
-    # nominal reaches ~79 deg (robust gains, G3); tsa ~86 deg
+    # sampled at 50 Hz with a one-sample delay, robust gains on G3: nominal ~68 deg, tsa ~75
     assert "gate failed: nominal: min_phase_margin_deg" in r.stderr
     assert "gate failed: tsa" not in r.stderr
     assert "**FAIL** min_phase_margin_deg" in (out / "summary.md").read_text()

@@ -89,7 +89,7 @@ def test_design_without_model_uses_newest_fit_report(tmp_path, monkeypatch):
     ("args", "needle"),
     [
         (["design", "nope.json"], "nope.json"),
-        (["design", MODEL, "--gains", "1,2,3"], "--gains"),
+        (["design", MODEL, "--gains", "1,2,3,4"], "--gains"),
         (["design", MODEL, "--f0", "-1"], "--f0"),
         (["design", MODEL, "--safety", "0.5"], "--safety"),
         (["analyze", "stability", "nope.toml"], "nope.toml"),

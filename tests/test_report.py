@@ -68,7 +68,7 @@ def test_fit_plots_are_written(reports):
 
 def test_fit_and_design_pages_are_self_contained(reports):
     d, fit, design = reports
-    for rep, n_img, needle in ((fit, 3, "RMS errors (33)"), (design, 2, "peak |S|")):
+    for rep, n_img, needle in ((fit, 3, "RMS errors (33)"), (design, 5, "peak |S|")):
         out = d / (rep.stem + ".html")
         r = runner.invoke(app, ["report", str(rep), "--html", str(out)])
         assert r.exit_code == 0, r.output
@@ -96,7 +96,7 @@ def test_batch_page_shows_every_configuration(tmp_path):
     assert r.exit_code == 0, r.output
     page = (out / "summary.html").read_text()
     assert "<summary>tsa</summary>" in page
-    assert len(_images(page)) == 5  # 3 fit figures + open loop + sensitivity
+    assert len(_images(page)) == 8  # 3 fit figures + open loop, sensitivity, step, sampled x2
 
 
 def _chromium() -> str | None:

@@ -3,7 +3,7 @@ uncertainty. For each drawn model, the sampled closed loop's stability and phase
 report gives the share of stable loops and the 5th percentile of the phase margin.
 
 :func:`gaussian_models` draws from a coefficient covariance (the fit's Jacobian estimate, or
-any other, such as a bootstrap's); :func:`robustness` takes any sequence of models, so draws
+any other, such as a bootstrap's); :func:`assess_robustness` takes any sequence of models, so draws
 made elsewhere (bootstrap refits) go through the same code. Seeded: the same seed gives the
 same draws.
 """
@@ -23,7 +23,7 @@ from auvid.gains.laws import Gains
 from auvid.gains.sampled import ControlLoop, sampled_margins
 from auvid.models import SecondOrderModel, ThirdOrderModel
 
-__all__ = ["PERCENTILE", "Robustness", "gaussian_models", "robustness"]
+__all__ = ["PERCENTILE", "Robustness", "gaussian_models", "assess_robustness"]
 
 PERCENTILE = 5.0
 PlantModel = SecondOrderModel | ThirdOrderModel
@@ -95,7 +95,7 @@ class Robustness:
         }
 
 
-def robustness(
+def assess_robustness(
     models: Sequence[PlantModel],
     gains: Gains,
     loop: ControlLoop,

@@ -58,7 +58,7 @@ from auvid.gains.response import (
     reference_at_samples,
     step_metrics,
 )
-from auvid.gains.robustness import Robustness, gaussian_models, robustness
+from auvid.gains.robustness import Robustness, assess_robustness, gaussian_models
 from auvid.gains.sampled import ControlLoop, SampledMargins, SampledPlantMargins, sampled_margins
 from auvid.identify.result import REL_DELTA_SUFFICES, Flag
 from auvid.models import ModelPair, SecondOrderModel, ThirdOrderModel
@@ -668,7 +668,7 @@ def design(
                 notes.append(f"no covariance of the {jname.replace('_', '-')} fit: no robustness")
         else:
             draws = gaussian_models(judged, cov, st.robustness_samples, st.seed)
-            rob = robustness(
+            rob = assess_robustness(
                 draws, sets[target], loop, name=target, source=ctx.uncertainty, seed=st.seed
             )
     return Design(
