@@ -60,7 +60,13 @@ def f0_range(rate_hz: float) -> tuple[float, float]:
 def _binding(rec: Recommendation) -> tuple[str, ...]:
     if rec.blockers:
         return tuple(rec.blockers)
-    return tuple(f"{c.name}: {x.detail}" for c in rec.candidates for x in c.failures)
+    out = []
+    for c in rec.candidates:
+        fails = c.failures
+        if any(x.name == "stable" for x in fails):  # an unstable loop's margins say no more
+            fails = [x for x in fails if x.name == "stable"]
+        out += [f"{c.name}: {x.detail}" for x in fails]
+    return tuple(out)
 
 
 def search_f0(

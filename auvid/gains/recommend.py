@@ -9,6 +9,9 @@ on the third-order model when there is one (the second-order model otherwise):
   loop may also lose no more than that much gain;
 * ``fin``: the pitch step (default 10 deg) does not drive the demand past the fin limit
   (not checked, and said so, when the limit is unknown);
+* ``tracking``: that step settles (within 2 %, in the time flown) to at least half of the
+  step (``MIN_TRACKING``): gains designed for an f0 below the vehicle's own pitch frequency
+  barely control it, whatever their margins;
 * robust gains only, ``proposition_6_1``: its assumptions and (22) hold.
 
 The candidates are tried in an order of preference: the team's (``prefer``, a batch
@@ -44,6 +47,7 @@ __all__ = [
 ]
 
 PREFERENCES = ("robust", "nominal")
+MIN_TRACKING = 0.5  # the step's final value must be at least this share of the step
 DESIGNED = ("nominal", "robust")
 
 
@@ -210,6 +214,8 @@ def assess(a: Assessment, th: Thresholds) -> Candidate:
                 + ("" if ok else f", saturated {st.fin.time_saturated_s:.2f} s"),
             )
         )
+    if st is not None:
+        checks.append(_tracking(st))
     if a.name == "robust":
         f = bool(a.robust_feasible)
         checks.append(
@@ -224,6 +230,37 @@ def assess(a: Assessment, th: Thresholds) -> Candidate:
             )
         )
     return Candidate(a.name, a.gains, a.model, tuple(checks))
+
+
+def _tracking(st: StepMetrics) -> Check:
+    share = None if st.final_deg is None else st.final_deg / st.step_deg
+    if share is None:
+        return Check("tracking", False, None, MIN_TRACKING, "the step has no final value")
+    if share < MIN_TRACKING:
+        return Check(
+            "tracking",
+            False,
+            share,
+            MIN_TRACKING,
+            f"the step settles to {st.final_deg:.2f} of {st.step_deg:g} deg: the loop "
+            "barely controls pitch",
+        )
+    if st.settling_time_s is None:
+        return Check(
+            "tracking",
+            False,
+            share,
+            MIN_TRACKING,
+            f"the step does not settle within the {st.fin.duration_s:.0f} s flown",
+        )
+    return Check(
+        "tracking",
+        True,
+        share,
+        MIN_TRACKING,
+        f"the step settles to {st.final_deg:.2f} of {st.step_deg:g} deg in "
+        f"{st.settling_time_s:.1f} s",
+    )
 
 
 def preference_order(
@@ -303,7 +340,11 @@ class Recommendation:
 
 
 def _fails(c: Candidate) -> str:
-    return f"{c.name} fails " + "; ".join(x.detail for x in c.failures)
+    """What fails, said once: an unstable loop's margins and step say nothing more."""
+    fails = c.failures
+    if any(x.name == "stable" for x in fails):
+        fails = [x for x in fails if x.name == "stable"]
+    return f"{c.name} fails: " + "; ".join(x.detail for x in fails)
 
 
 def recommend_gains(

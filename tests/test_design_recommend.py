@@ -1,0 +1,298 @@
+"""Which gains to fly: the recommendation, f0 auto against a brute-force grid, the refusal of
+untrustworthy fits, batch's flown set, and what the command line says about bad input."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+import auvid
+from auvid.cli import app
+from auvid.errors import DesignError
+from auvid.gains import Gains
+from auvid.gains.autof0 import REL_TOL
+from auvid.gains.recommend import Thresholds, preference_order
+
+from .conftest import ROOT
+
+runner = CliRunner()
+S = ROOT / "sample_logs"
+MODEL = str(S / "vt475-nominal.model.json")
+
+
+@pytest.fixture(scope="module")
+def nominal_fit(tmp_path_factory):
+    """`auvid fit sample_logs/vt475-nominal.mcap`, as the README's session runs it."""
+    out = tmp_path_factory.mktemp("fit") / "vt475-nominal.fit.json"
+    r = runner.invoke(app, ["fit", str(S / "vt475-nominal.mcap"), "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    return out
+
+
+def _design_json(*args):
+    r = runner.invoke(app, ["design", *map(str, args), "--json"])
+    assert r.exit_code == 0, r.output
+    return json.loads(r.stdout)
+
+
+def test_the_nominal_sample_says_what_to_fly_and_why(nominal_fit):
+    """With its 25 deg fins, the designs at f0 = 0.5 Hz ask 60 and 70 deg of fin on a 10 deg
+    step (|Kp| x 10 deg): neither is recommended, the gains that flew the log are, and the
+    terminal says so."""
+    r = runner.invoke(app, ["design", str(nominal_fit), "--fin-limit-deg", "25"])
+    assert r.exit_code == 0, r.output
+    text = " ".join(r.stdout.split())
+    assert "RECOMMENDED: fly the given gains (Kp = -1.000, Kd = -0.500)" in text
+    d = _design_json(nominal_fit, "--fin-limit-deg", "25")
+    rec = d["recommended"]
+    assert rec["decision"] == "fly" and rec["gains"] == "given"
+    assert d["given_source"] == "the log's [controller]"
+    assert rec["order"] == ["nominal", "robust", "given"]  # G0 close to G3: nominal first
+    fails = {
+        c["gains"]: [x["check"] for x in c["checks"] if x["passed"] is False]
+        for c in rec["candidates"]
+    }
+    assert fails == {"nominal": ["fin"], "robust": ["fin"], "given": []}
+    nominal_step = d["responses"]["nominal"]["step"]
+    assert nominal_step["peak_fin_deg"] == pytest.approx(abs(d["nominal"]["Kp"]) * 10, rel=1e-9)
+    assert d["loop"]["rate_hz"] == 50.0 and d["loop"]["sources"]["rate_hz"] == "the log's rate"
+    assert d["responses"]["nominal"]["logged"]["saturated"] is True
+
+
+def test_f0_auto_on_the_nominal_sample_is_where_the_fin_binds(nominal_fit):
+    """The fastest f0 whose nominal gains keep a 10 deg step within 25 deg of fin: the
+    first sample asks Kp x step, so |A34 + w0^2| / |B31| = 2.5, solved for f0."""
+    d = _design_json(nominal_fit, "--fin-limit-deg", "25", "--f0", "auto")
+    fs, g0 = d["f0_search"], d["second_order"]
+    f_fin = math.sqrt(2.5 * abs(g0["B31"]) - g0["A34"]) / (2 * math.pi)
+    assert fs["f0_hz"] <= f_fin <= fs["f0_hz"] * (1 + REL_TOL)
+    assert d["settings"]["f0_hz"] == fs["f0_hz"]
+    assert d["recommended"]["gains"] == fs["gains"] == "nominal"
+    assert any("nominal: peak fin" in b for b in fs["binding"])
+
+
+@pytest.mark.parametrize(("fin_limit", "binds"), [(25.0, "fin"), (400.0, "PM")])
+def test_f0_auto_matches_a_brute_force_grid(fin_limit, binds, g0_paper, g3_paper):
+    """Every f0 of a 61-point grid over the search range designed in full: the highest that
+    is recommended lies at or below the search's answer, the next grid point above fails, and
+    the answer itself passes while 0.1 % above it fails (the search's tolerance)."""
+    opts = dict(control_rate_hz=20, fin_limit_deg=fin_limit, robustness_samples=0)
+    auto = auvid.design(g0_paper, g3_paper, f0_hz="auto", **opts)
+    f_auto = auto.f0_search.f0_hz
+    lo, hi = auto.f0_search.range_hz
+    grid = np.geomspace(lo, hi, 61)
+    ok = [
+        auvid.design(g0_paper, g3_paper, f0_hz=f, **opts).recommendation.fly is not None
+        for f in grid
+    ]
+    top = max(i for i, v in enumerate(ok) if v)
+    assert grid[top] <= f_auto * (1 + 1e-12)
+    assert top == len(grid) - 1 or f_auto < grid[top + 1]
+    assert auvid.design(g0_paper, g3_paper, f0_hz=f_auto, **opts).recommendation.fly
+    above = f_auto * (1 + REL_TOL) * 1.0001
+    assert auvid.design(g0_paper, g3_paper, f0_hz=above, **opts).recommendation.fly is None
+    assert any(binds in b for b in auto.f0_search.binding)
+
+
+def test_f0_auto_needs_the_loop_and_the_fin_limit():
+    r = runner.invoke(app, ["design", MODEL, "--f0", "auto"])
+    assert r.exit_code == 2 and "--rate-hz" in r.stderr
+    r = runner.invoke(app, ["design", MODEL, "--f0", "auto", "--rate-hz", "50"])
+    assert r.exit_code == 2 and "--fin-limit-deg" in r.stderr and "Traceback" not in r.output
+
+
+def test_f0_auto_that_nothing_meets_says_what_fails(g0_paper, g3_paper):
+    with pytest.raises(DesignError, match="no f0 from 0.02 to 2 Hz meets every threshold"):
+        auvid.design(
+            g0_paper,
+            g3_paper,
+            f0_hz="auto",
+            control_rate_hz=20,
+            fin_limit_deg=0.01,
+            robustness_samples=0,
+        )
+
+
+def test_a_preferred_set_that_fails_is_passed_over_and_said_so(g0_paper, g3_paper):
+    """A 60 deg PM threshold that the robust gains meet and the nominal do not: with nominal
+    preferred, robust is recommended and the reason says why; with robust preferred, the
+    same set, tried first."""
+    d = auvid.design(
+        g0_paper,
+        g3_paper,
+        f0_hz=0.5,
+        control_rate_hz=50,
+        min_phase_margin_deg=60,
+        robustness_samples=0,
+        prefer="nominal",
+    )
+    rec = d.recommendation
+    assert rec.fly == "robust" and rec.order[0] == "nominal"
+    assert "nominal fails: PM" in rec.reason and "robust passes" in rec.reason
+    assert d.recommend("robust").fly == "robust"
+    assert d.recommend("robust").order == ("robust", "nominal")
+
+
+def test_the_preference_order_follows_the_fit():
+    assert preference_order(["nominal", "robust"], 0.1, None, 0.25)[0] == ("nominal", "robust")
+    assert preference_order(["nominal", "robust"], 0.3, None, 0.25)[0] == ("robust", "nominal")
+    assert preference_order(["nominal", "robust", "given"], 0.3, "nominal", 0.25)[0] == (
+        "nominal",
+        "robust",
+        "given",
+    )
+    order, why = preference_order(["nominal"], None, "robust", 0.25)
+    assert order == ("nominal",) and "no robust gains" in why
+    with pytest.raises(DesignError, match="prefer = 'fastest'"):
+        preference_order(["nominal"], None, "fastest", 0.25)
+
+
+def test_without_a_sample_rate_auvid_says_not_to_fly(g0_paper, g3_paper):
+    d = auvid.design(g0_paper, g3_paper, f0_hz=0.5)
+    assert d.recommendation.fly is None and d.loop is None
+    assert "sample rate is unknown" in d.recommendation.reason
+    assert d.sampled == {} and d.responses == {} and d.robustness is None
+    assert d.to_dict()["margins"]["robust"]["third_order"]["phase_margin_deg"] == pytest.approx(
+        79.3, abs=0.5
+    )  # Table 2 is still there
+
+
+def test_an_unknown_fin_limit_is_said_and_not_taken_for_a_pass(g0_paper, g3_paper):
+    d = auvid.design(g0_paper, g3_paper, f0_hz=0.5, control_rate_hz=50, robustness_samples=0)
+    assert d.recommendation.fly == "nominal"
+    assert "fin limit unknown" in d.recommendation.line()
+    assert any("fin limit unknown" in w for w in d.warnings)
+    fin = [x for x in d.recommendation.candidates[0].checks if x.name == "fin"][0]
+    assert fin.passed is None and fin.value == pytest.approx(52.2, abs=0.05)
+
+
+def _with_flag(nominal_fit, tmp_path, code, untrustworthy):
+    data = json.loads(nominal_fit.read_text())
+    data["flag_details"] = [
+        {"code": code, "message": f"{code} here", "untrustworthy": untrustworthy}
+    ]
+    data["flags"] = [f"{code} here"]
+    p = tmp_path / "flagged.fit.json"
+    p.write_text(json.dumps(data))
+    return p
+
+
+def test_an_untrustworthy_fit_is_refused_unless_forced(nominal_fit, tmp_path):
+    p = _with_flag(nominal_fit, tmp_path, "explains_little", True)
+    r = runner.invoke(app, ["design", str(p)])
+    assert r.exit_code == 2
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "untrustworthy" in lines[0] and "--force" in lines[0]
+    assert "explains_little here" in lines[0]
+    d = _design_json(p, "--force")
+    assert d["fit"]["forced"] is True and d["recommended"]["decision"] == "do_not_fly"
+    assert "forced" in d["recommended"]["reason"]
+    # a flag that does not make the models untrustworthy is no obstacle
+    q = _with_flag(nominal_fit, tmp_path, "search_limit", False)
+    assert _design_json(q)["recommended"]["decision"] == "fly"
+
+
+def test_batch_flies_what_design_recommends_with_the_team_preference(g0_paper, g3_paper):
+    """`flown` orders the candidates; a preferred set that fails a check is not flown."""
+    from auvid.batch.gates import evaluate_gates, flown_gains
+    from auvid.config.manifest import Gates
+
+    opts = dict(f0_hz=0.5, control_rate_hz=50, robustness_samples=0, given=Gains(-1.0, -0.5))
+    d = auvid.design(g0_paper, g3_paper, **opts)
+    assert flown_gains(d, "robust") == d.recommend("robust").fly == "robust"
+    assert flown_gains(d, "nominal") == "nominal"
+    tight = auvid.design(g0_paper, g3_paper, fin_limit_deg=25, **opts)
+    assert flown_gains(tight, "robust") == "given"  # both designs saturate a 25 deg fin
+    flown, gates = evaluate_gates(tight, Gates(min_phase_margin_deg=45, require_recommended=True))
+    assert flown == "given"
+    pm = tight.sampled["given"].third_order.phase_margin_deg
+    assert gates[0].value == pm and "sampled at 50 Hz" in gates[0].detail
+    assert gates[1].gate == "require_recommended" and gates[1].passed
+    none = auvid.design(
+        g0_paper, g3_paper, f0_hz=0.5, control_rate_hz=50, fin_limit_deg=1, robustness_samples=0
+    )
+    flown, gates = evaluate_gates(none, Gates(min_phase_margin_deg=45, require_recommended=True))
+    assert flown == "robust" and not gates[1].passed and "do not fly" in gates[1].detail
+
+
+def test_given_pid_gains_get_margins_and_a_step_and_keep_their_integral():
+    d = _design_json(MODEL, "--rate-hz", "20", "--gains=-1,-0.5,-0.2", "--fin-limit-deg", "25")
+    assert d["given"] == {"Kp": -1.0, "Kd": -0.5, "Ki": -0.2}
+    assert d["verification"]["given"]["routh"] is None  # (26) is for PD
+    assert d["margins"]["given"]["third_order"]["closed_loop_stable"] is True
+    step = d["responses"]["given"]["step"]
+    assert step["steady_state_error_deg"] == pytest.approx(0.0, abs=1e-9)  # the integral
+    assert d["sampled_margins"]["given"]["third_order"]["phase_margin_deg"] > 0
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["--rate-hz", "-1"], "--rate-hz -1: "),
+        (["--rate-hz", "0"], "--rate-hz 0: "),
+        (["--delay-s", "-0.01"], "--delay-s -0.01: "),
+        (["--fin-limit-deg", "0"], "--fin-limit-deg 0: "),
+        (["--actuator-bandwidth-hz", "-2"], "--actuator-bandwidth-hz -2: "),
+        (["--actuator-rate-limit-deg-s", "0"], "--actuator-rate-limit-deg-s 0: "),
+        (["--step-deg", "0"], "--step-deg 0: "),
+        (["--min-phase-margin", "200"], "--min-phase-margin 200: "),
+        (["--min-gain-margin", "-3"], "--min-gain-margin -3: "),
+        (["--prefer", "fastest"], "--prefer 'fastest': "),
+        (["--samples", "-5"], "--samples -5: "),
+        (["--f0", "fast"], "--f0 'fast': "),
+        (["--gains", "1,2,x"], "--gains"),
+        (["--export", "xml", "--params-out", "x.xml"], "--export 'xml': "),
+        (["--export", "px4"], "--params-out"),
+        (["--params-out", "gains.txt"], "--export"),
+        (["--ros2-names", "kp,kd"], "--ros2-names"),
+    ],
+)
+def test_bad_design_input_gives_one_line_naming_the_flag_and_exit_2(
+    args, needle, tmp_path, monkeypatch
+):
+    monkeypatch.chdir(tmp_path)
+    r = runner.invoke(app, ["design", MODEL, *args])
+    assert r.exit_code == 2, r.output
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("auvid: error: ") and needle in lines[0]
+    assert not list(tmp_path.iterdir())  # nothing half-written
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["--rate-hz", "1"],  # 1 Hz: the hold and a 1 s delay destabilise every set
+        ["--rate-hz", "50", "--gains=5,2"],  # wrong-signed gains
+        ["--rate-hz", "50", "--delay-s", "0.8"],  # a long delay
+        ["--rate-hz", "5", "--actuator-bandwidth-hz", "0.05", "--actuator-rate-limit-deg-s", "1"],
+    ],
+)
+def test_odd_but_valid_loops_give_finite_numbers_and_say_what_is_wrong(args):
+    import jsonschema
+
+    d = _design_json(MODEL, *args)
+    schema = json.loads((ROOT / "auvid" / "report" / "schema" / "design.schema.json").read_text())
+    jsonschema.validate(d, schema)
+    rec = d["recommended"]
+    if rec["decision"] == "do_not_fly":
+        assert "fails" in rec["reason"]
+    for name, per in d["sampled_margins"].items():
+        m = per["third_order"]
+        if not m["closed_loop_stable"]:
+            assert any(name in w and "sampled loop" in w for w in d["warnings"])
+            assert rec["gains"] != name
+    # nothing but finite numbers (JSON has no inf/NaN, and none came out as one)
+    text = json.dumps(d)
+    assert "NaN" not in text and "Infinity" not in text
+
+
+def test_thresholds_are_options_with_documented_defaults():
+    st = auvid.DesignSettings()
+    assert (st.min_phase_margin_deg, st.min_gain_margin_db, st.step_deg) == (45.0, 6.0, 10.0)
+    assert Thresholds() == Thresholds(45.0, 6.0)
+    doc = (ROOT / "configs" / "README.md").read_text()
+    assert "| 45, 6 |" in doc and "one sample period" in doc
