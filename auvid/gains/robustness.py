@@ -114,7 +114,7 @@ def assess_robustness(
             pms.append(math.inf if m.phase_margin_deg is None else m.phase_margin_deg)
     v = np.array(pms)
     n = v.size
-    stable = float(np.count_nonzero(np.isfinite(v) | (v == math.inf)) / n) if n else 0.0
+    stable = float(np.count_nonzero(v > -math.inf) / n) if n else 0.0
     p5 = float(np.percentile(v, PERCENTILE, method="lower")) if n else None
     med = float(np.percentile(v, 50.0, method="lower")) if n else None
     kind = "third_order" if models and isinstance(models[0], ThirdOrderModel) else "second_order"

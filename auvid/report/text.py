@@ -28,6 +28,11 @@ def _f(x: Any, fmt: str = ".3f", none: str = "inf") -> str:
     return num(x, fmt, none)
 
 
+def _given_label(d: dict[str, Any]) -> str:
+    src = d.get("given_source")
+    return "given" if src in (None, "given") else f"given ({src})"
+
+
 def _loop_text(d: dict[str, Any]) -> str:
     lp = d.get("loop") or {}
     src = lp.get("sources", {})
@@ -154,7 +159,9 @@ def design_summary(d: dict[str, Any]) -> Group:
             "robust (21)", _f(rb["Kp"]), _f(rb["Kd"]), _f(rb["gamma_p"]), _f(rb["gamma_d"])
         )
     if d.get("given"):
-        gains.add_row("given", _f(d["given"]["Kp"]), _f(d["given"]["Kd"]), "", "")
+        g = d["given"]
+        ki = f", Ki = {g['Ki']:.3f} 1/s" if "Ki" in g else ""
+        gains.add_row(escape(_given_label(d) + ki), _f(g["Kp"]), _f(g["Kd"]), "", "")
 
     table = Table(
         title="Margins of the open loop Gc G  (PM deg / fa Hz / GM dB / peak |S|)",
