@@ -296,3 +296,34 @@ def test_thresholds_are_options_with_documented_defaults():
     assert Thresholds() == Thresholds(45.0, 6.0)
     doc = (ROOT / "configs" / "README.md").read_text()
     assert "| 45, 6 |" in doc and "one sample period" in doc
+
+
+def test_a_manifest_may_ask_for_f0_auto(tmp_path):
+    """`f0_hz = "auto"` in a manifest's [design]: each configuration gets its own fastest f0,
+    and the batch's report and page show it."""
+    from auvid.batch import load_manifest, run_batch
+
+    m = tmp_path / "m.toml"
+    m.write_text(
+        '[design]\nf0_hz = "auto"\nfin_limit_deg = 25.0\nrobustness_samples = 0\n\n'
+        f'[[configuration]]\nname = "tsa"\nlogs = ["{S / "vt475-tsa.json.mcap"}"]\n'
+    )
+    manifest = load_manifest(m)
+    assert manifest.jobs[0].design.f0_hz == "auto"
+    (r,) = run_batch(manifest, jobs=1)
+    assert r.ok, r.error
+    fs = r.design.f0_search
+    assert fs is not None and r.design.settings.f0_hz == fs.f0_hz
+    assert r.flown == r.design.recommend("robust").fly
+    fl = r.design.flight()  # the recommended gains' step, for a notebook plot
+    assert np.max(np.abs(fl.demand)) <= math.radians(25) + 1e-12
+
+
+def test_a_manifest_f0_that_is_neither_a_number_nor_auto_is_refused(tmp_path):
+    from auvid.batch import load_manifest
+    from auvid.errors import ConfigError
+
+    m = tmp_path / "m.toml"
+    m.write_text('[design]\nf0_hz = "fast"\n\n[[configuration]]\nname = "a"\nlogs = ["x.mcap"]\n')
+    with pytest.raises(ConfigError, match=r'f0_hz = \'fast\' must be a number of Hz or "auto"'):
+        load_manifest(m)

@@ -358,6 +358,18 @@ def render(report: dict[str, Any], base_dir: Path) -> str:
     )
 
 
+def _flown(c: dict[str, Any], row: dict[str, Any], base_dir: Path) -> tuple[str, float, float, Any]:
+    """The flown set of a configuration, its gains and its phase margin on G3 in the loop as
+    it will run (from its design report; the continuous one when it has no sampled loop)."""
+    flown = c.get("flown") or "nominal"
+    des = load_report(base_dir / c["design_report"])
+    k = des["robust"] if flown == "robust" else (des.get(flown) or des["nominal"])
+    sampled = (des.get("sampled_margins") or {}).get(flown)
+    per = sampled or des["margins"].get(flown, {})
+    m = per.get("third_order") or per.get("second_order") or {}
+    return flown, k["Kp"], k["Kd"], m.get("phase_margin_deg", row.get("pm_deg_nominal_G3"))
+
+
 def _batch_body(report: dict[str, Any], base_dir: Path) -> str:
     rows = []
     for c, row in zip(report["configurations"], report["rows"], strict=True):
@@ -386,20 +398,15 @@ def _batch_body(report: dict[str, Any], base_dir: Path) -> str:
             )
             or "none"
         )
+        flown, kp, kd, pm = _flown(c, row, base_dir)
         rows.append(
             [
                 escape(c["name"]),
                 '<span class="ok">ok</span>',
                 f"{row['J2_deg']:.3f} / {row['J3_deg']:.3f}",
                 _f(row["delta"]),
-                f"{row['Kp_robust'] if row['Kp_robust'] is not None else row['Kp_nominal']:.3f}"
-                f", {row['Kd_robust'] if row['Kd_robust'] is not None else row['Kd_nominal']:.3f}",
-                _f(
-                    row["pm_deg_robust_G3"]
-                    if row["pm_deg_robust_G3"] is not None
-                    else row["pm_deg_nominal_G3"],
-                    ".1f",
-                ),
+                f"{escape(flown)}: {kp:.3f}, {kd:.3f}",
+                _f(pm, ".1f"),
                 gates,
             ]
         )
@@ -412,8 +419,8 @@ def _batch_body(report: dict[str, Any], base_dir: Path) -> str:
                 "status",
                 "J2 / J3 [deg]",
                 "Delta",
-                "flown Kp, Kd",
-                "PM on G3 [deg]",
+                "flown: Kp, Kd",
+                "PM on G3, sampled [deg]",
                 "gates",
             ],
             rows,
