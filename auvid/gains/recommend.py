@@ -158,7 +158,7 @@ def assess(a: Assessment, th: Thresholds) -> Candidate:
                 m.stable,
                 None,
                 th.min_phase_margin_deg,
-                f"no gain crossover on {on}: the loop gain never reaches 1",
+                f"no gain crossover on {on} up to Nyquist",
             )
         )
     else:

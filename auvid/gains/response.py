@@ -41,6 +41,7 @@ __all__ = [
     "fly",
     "step_duration",
     "fly_step",
+    "step_oversample",
     "step_metrics",
     "flight_metrics",
     "reference_at_samples",
@@ -233,6 +234,12 @@ def step_duration(plant: StateSpaceMatrices, gains: Gains, loop: ControlLoop) ->
     return float(min(120.0, max(10.0, 8.0 * tau)))
 
 
+def step_oversample(rate_hz: float) -> int:
+    """Output points per period for a step: about 200 per second (intersample peaks within
+    a fraction of the motion), 1 to 10 per period."""
+    return int(min(10, max(1, round(200.0 / rate_hz))))
+
+
 def fly_step(
     plant: StateSpaceMatrices,
     gains: Gains,
@@ -240,15 +247,15 @@ def fly_step(
     step_rad: float,
     duration_s: float | None = None,
     *,
-    oversample: int = 4,
+    oversample: int | None = None,
     anti_windup: bool = False,
 ) -> Flight:
-    """A pitch step of ``step_rad`` at t = 0 from rest."""
+    """A pitch step of ``step_rad`` at t = 0 from rest (``oversample`` None: about 200
+    output points per second)."""
     T = duration_s if duration_s is not None else step_duration(plant, gains, loop)
     N = int(math.ceil(T * loop.rate_hz)) + 1
-    return fly(
-        plant, gains, loop, np.full(N, step_rad), oversample=oversample, anti_windup=anti_windup
-    )
+    k = oversample if oversample is not None else step_oversample(loop.rate_hz)
+    return fly(plant, gains, loop, np.full(N, step_rad), oversample=k, anti_windup=anti_windup)
 
 
 def reference_at_samples(t_log: Array, theta_r: Array, rate_hz: float) -> Array:

@@ -34,6 +34,7 @@ from auvid.models import StateSpaceMatrices
 from auvid.output import complex_pairs
 
 __all__ = [
+    "MAX_RATE_HZ",
     "ControlLoop",
     "DiscretePlant",
     "SampledMargins",
@@ -51,6 +52,9 @@ CArray = NDArray[np.complex128]
 # 1e-3 rad/s (a period of 100 min, below any pitch dynamics) to just under Nyquist.
 W_MIN = 1e-3
 GRID_POINTS = 3000
+# The flights are simulated sample by sample; above this rate a pitch loop is continuous for
+# every purpose (Table 2), and a long log would take minutes to fly.
+MAX_RATE_HZ = 2000.0
 
 
 def _positive(param: str, value: float | None, reason: str, allow_zero: bool = False) -> None:
@@ -78,6 +82,13 @@ class ControlLoop:
 
     def __post_init__(self) -> None:
         _positive("control_rate_hz", self.rate_hz, "the controller sample rate must be > 0 Hz")
+        if self.rate_hz > MAX_RATE_HZ:
+            raise DesignError.bad_value(
+                "control_rate_hz",
+                self.rate_hz,
+                f"auvid flies sampled loops up to {MAX_RATE_HZ:g} Hz; faster, the continuous "
+                "margins (Table 2) are the loop's; give the controller's own rate",
+            )
         _positive("delay_s", self.delay_s, "the computation delay must be >= 0 s", True)
         _positive(
             "actuator_bandwidth_hz", self.actuator_bandwidth_hz, "the servo bandwidth must be > 0"
