@@ -623,7 +623,12 @@ def _root(
 
 
 def main() -> None:
+    import warnings
+
     from auvid.threads import limit_threads_before_import
 
     limit_threads_before_import()  # before numpy loads: one BLAS thread for tiny matrices
+    # A library's warning (an overflow in a rejected candidate, a solver's accuracy note) says
+    # nothing a user can act on: what matters reaches them as flags and messages.
+    warnings.simplefilter("ignore")
     app()

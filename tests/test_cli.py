@@ -297,3 +297,41 @@ def test_fit_imports_no_heavy_library():
         )
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip().splitlines()[-1] == "heavy:"
+
+
+def test_no_library_warning_reaches_the_terminal(tmp_path):
+    """A degenerate fit (a 5 deg trim fitted without the trim: poles near 0, an undefined L2
+    norm, overflowing candidates) prints flags, never a numpy or scipy warning."""
+    import math
+    import subprocess
+    import sys
+
+    from auvid.controller import Controller
+    from auvid.logs.writers import write_csv
+    from auvid.models import ThirdOrderModel
+    from auvid.synth import synthesize
+
+    g3 = ThirdOrderModel.from_tf([-1.35, -2.77], [1.0, 2.30, 1.74, 0.35])
+    log = synthesize(g3, Controller(kp=-1.0, kd=-0.5), trim_rad=math.radians(5.0), seed=5)
+    write_csv(tmp_path / "trim.csv", log)
+    cfg = tmp_path / "open.toml"
+    cfg.write_text('[controller]\ntype = "none"\n[fit]\nestimate_trim = false\n')
+    code = (
+        "import sys; from auvid.cli import main; sys.argv = ['auvid', 'fit', sys.argv[1], "
+        "'--config', sys.argv[2], '--out', sys.argv[3]]; main()"
+    )
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            code,
+            str(tmp_path / "trim.csv"),
+            str(cfg),
+            str(tmp_path / "f.json"),
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert out.returncode == 0, out.stderr
+    assert "flag:" in out.stdout
+    assert "Warning" not in out.stderr and "warn" not in out.stderr.lower(), out.stderr

@@ -153,3 +153,15 @@ def test_proposition_6_1_robust_gains_stabilise_third_order_plant(
     poles = np.roots(np.polyadd(g3.den, np.polymul([r.gains.Kd, r.gains.Kp], g3.num)))
     assert np.all(poles.real < 0), poles
     assert routh_check(em, r.gains).stable
+
+
+def test_a_routh_verdict_that_disagrees_with_the_poles_is_flagged():
+    """Routh on the error model and the poles of G3 must agree; when rounding in a degenerate
+    model makes them disagree (k0 < 0 yet stable poles), neither can be trusted."""
+    from auvid.gains import RouthCheck, Verification
+
+    bad = Verification(RouthCheck(k2=5.0, k1=3.0, k0=-3458310.8), (-1.0, -2.0, -3.0))
+    assert bad.stable and not bad.routh.stable and not bad.agrees
+    assert bad.to_dict()["agrees"] is False
+    good = Verification(RouthCheck(k2=6.0, k1=11.0, k0=6.0), (-1.0, -2.0, -3.0))
+    assert good.agrees

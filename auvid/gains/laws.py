@@ -229,9 +229,16 @@ class Verification:
     def stable(self) -> bool:
         return bool(all(z.real < 0 for z in self.closed_loop_poles))
 
+    @property
+    def agrees(self) -> bool:
+        """Routh's verdict and the poles' agree (they must; when they do not, the models are
+        numerically degenerate and neither verdict can be trusted)."""
+        return self.routh is None or self.routh.stable == self.stable
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "routh": self.routh.to_dict() if self.routh is not None else None,
             "closed_loop_poles": complex_pairs(self.closed_loop_poles),
             "stable": self.stable,
+            "agrees": self.agrees,
         }

@@ -599,7 +599,15 @@ def design(
             assert m3 is not None
             routh = routh_check(em, k) if not k.is_pid else None
             verification[name] = Verification(routh, m3.closed_loop_poles)
-            if not verification[name].stable:
+            if not verification[name].agrees:
+                by_routh = "stable" if routh is not None and routh.stable else "unstable"
+                by_poles = "stable" if verification[name].stable else "unstable"
+                notes.append(
+                    f"{name} gains: Routh (26) says {by_routh} but the closed-loop poles say "
+                    f"{by_poles}: the models are numerically degenerate (see the fit's flags); "
+                    "do not fly these gains"
+                )
+            elif not verification[name].stable:
                 notes.append(f"{name} gains do not stabilise the third-order model")
         if g0.is_stable() and not g3.is_stable():
             notes.append("the second-order model is stable but the third-order model is not")
