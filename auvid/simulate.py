@@ -23,6 +23,7 @@ between two linear regimes (fin free, fin at its limit) at the samples.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, replace
 from typing import Any
@@ -100,19 +101,37 @@ def discretise(A: Array, B: Array, h: float) -> tuple[Array, Array]:
 
 
 def _powers(M: Array, L: int) -> Array:
-    """M^0 .. M^L, shape (L + 1, n, n)."""
+    """M^0 .. M^L, shape (L + 1, n, n), by doubling: each step multiplies the powers found so
+    far by the largest one (a handful of batched products instead of L)."""
     n = M.shape[0]
     P = np.empty((L + 1, n, n))
     P[0] = np.eye(n)
-    for k in range(L):
-        np.matmul(P[k], M, out=P[k + 1])
+    P[1] = M
+    k = 1
+    while k < L:
+        m = min(k, L - k)
+        np.matmul(P[1 : m + 1], P[k], out=P[k + 1 : k + m + 1])
+        k += m
     return P
 
 
-def _lower_toeplitz_index(L: int, shift: int) -> tuple[NDArray[np.intp], NDArray[np.bool_]]:
-    """Index l - q - shift into a sequence, and where it is >= 0, for l, q < L."""
-    idx = np.subtract.outer(np.arange(L), np.arange(L)) - shift
+@functools.cache
+def _lower_toeplitz_index(L: int, shift: int, cols: int | None = None) -> tuple[Any, Any]:
+    """Index l - q - shift into a sequence, and where it is >= 0, for l < L, q < cols."""
+    idx = np.subtract.outer(np.arange(L), np.arange(L if cols is None else cols)) - shift
     return np.maximum(idx, 0), idx >= 0
+
+
+def _block(M: Array, E: Array, x0: Array) -> Array:
+    """States x[0..K] of x[k+1] = M x[k] + E[k] for a short K, directly:
+    x[k] = M^k x0 + sum_{j<k} M^(k-1-j) E[j] (powers of M and one product)."""
+    K, n = E.shape
+    P = _powers(M, K)
+    idx, valid = _lower_toeplitz_index(K + 1, 1, K)
+    T = np.where(valid[:, :, None, None], P[idx], 0.0)  # [k, j] -> M^(k-1-j)
+    return P @ x0 + (T.transpose(0, 2, 1, 3).reshape((K + 1) * n, K * n) @ E.ravel()).reshape(
+        K + 1, n
+    )
 
 
 def _recursion(M: Array, E: Array, x0: Array) -> Array:
@@ -122,12 +141,9 @@ def _recursion(M: Array, E: Array, x0: Array) -> Array:
     a Toeplitz product of powers of M with its inputs; the first states of the chunks follow
     from the same recursion one level up (a short loop at the top)."""
     K, n = E.shape
+    if K <= 64:
+        return _block(M, E, x0)
     X = np.empty((K + 1, n))
-    X[0] = x0
-    if K <= 40:
-        for k in range(K):
-            X[k + 1] = M @ X[k] + E[k]
-        return X
     L = 16
     nc = -(-K // L)
     Ep = np.zeros((nc * L, n))
@@ -213,14 +229,14 @@ class SampledLoop:
         return Y[:, :N], S
 
     def free(self, X0: Array, N: int) -> Array:
-        """Responses to the initial states in the rows of X0 with no input, (K, p, N)."""
+        """Responses to the initial states in the rows of X0 with no input, (K, p, N): the
+        chunk starts are powers of Ad^L applied to them, no recursion needed."""
         L = self.L
         nc = -(-N // L)
+        starts = _powers(self.P[L], nc - 1) @ X0.T  # (nc, n, K)
         out = np.empty((X0.shape[0], self.p, N))
-        zero = np.zeros((nc, self.n))
-        for k, x0 in enumerate(X0):
-            S = _recursion(self.P[L], zero, x0)
-            out[k] = self._outputs(S[:nc], N)[:, :N]
+        for k in range(X0.shape[0]):
+            out[k] = self._outputs(starts[:, :, k], N)[:, :N]
         return out
 
     def state_at(self, u: Array, S: Array, j: int, i: int = 0) -> Array:
@@ -235,8 +251,16 @@ class SampledLoop:
         return x
 
     def step_extra(self, N: int) -> Array:
-        """Outputs (p x N) for a unit step on the second input, from rest."""
-        return self.run(np.ones(N), np.zeros(self.n), 1)[0]
+        """Outputs (p x N) for a unit step on the second input, from rest, in closed form:
+        x[k] = x_inf - Ad^k x_inf with x_inf = (I - Ad)^-1 b (a stable loop has no pole at
+        z = 1), so y = C x_inf minus the free response from x_inf."""
+        b = self.Bd[:, 1]
+        x_inf = np.linalg.solve(np.eye(self.n) - self.Ad, b)
+        m = self.free_length(N)
+        y = np.empty((self.p, N))
+        y[:] = (self.C @ x_inf)[:, None]
+        y[:, :m] -= self.free(x_inf[None, :], m)[0]
+        return y
 
     def free_length(self, n_max: int) -> int:
         """Samples until a free response has decayed below 1e-17 of its start. Stopping there

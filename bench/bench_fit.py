@@ -1,48 +1,63 @@
-"""Benchmark of `auvid fit` (run with `make bench`). Ratios within one run, never timed tests.
+"""Benchmark of auvid (``make bench``): ratios within one run, never timed tests.
 
-1. The same fit of the same log with auvid and with the straightforward implementation a user
-   would write from the paper: scipy.signal.lsim of the closed loop for every cost evaluation
-   (same closed-loop matrices, same initial-state estimate, same Nelder-Mead search).
-2. How fit time grows with log length (1x, 4x, 16x of 180 s at 50 Hz): it should be linear.
-3. End to end: `auvid fit` on the ROS 2 sample log and `auvid --help`, wall clock.
+Every figure of the README's speed table comes from one run of this script:
 
-`--quick` times 60 cost evaluations of the baseline instead of its whole search.
+1. Both fits of the 180 s, 50 Hz ROS 2 sample: compute time and cost evaluations, against
+   the same search (same starts, same Gauss-Newton steps, same nuisance estimates) with
+   ``scipy.signal.lsim`` simulating the closed loop in every evaluation; both sides get the
+   same number of repeats, and the baseline's lsim calls are counted to show it really
+   simulated every evaluation.
+2. Per-evaluation cost for logs 1x, 4x and 16x as long: linear or better.
+3. An hour at 100 Hz (360,000 samples): fit time and peak memory (in a fresh process).
+4. ``auvid fit`` end to end on the sample and ``auvid --help``, wall clock.
+5. The fit while two CPU-bound processes run, against the same fit on the quiet machine.
+6. A batch of 8 configurations: ``--jobs 2`` against ``--jobs 1``, and a Dask local cluster
+   against the process pool, on the same work.
+
+``--quick`` skips the lsim search (it times 30 lsim evaluations instead), the hour-long log
+and the batch.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
-
-import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from auvid.threads import limit_threads_before_import  # noqa: E402
+
+limit_threads_before_import()
+
+import numpy as np  # noqa: E402
+
 from auvid.controller import Controller  # noqa: E402
 from auvid.identify import CostFunction, fit_logs  # noqa: E402
-from auvid.identify.cost import Cost, model_matrices  # noqa: E402
+from auvid.identify.cost import model_matrices  # noqa: E402
 from auvid.logs import read_log  # noqa: E402
 from auvid.models import ThirdOrderModel  # noqa: E402
-from auvid.simulate import closed_loop  # noqa: E402
+from auvid.simulate import closed_loop, trim_input  # noqa: E402
 from auvid.synth import synthesize  # noqa: E402
 
-DEG = 180 / math.pi
+REPEATS = 3
+LSIM_CALLS = [0]
 
 
 class LsimCost(CostFunction):
-    """J evaluated with scipy.signal.lsim (zero-order hold on theta_r, exact for that input)."""
+    """J with every evaluation simulated by scipy.signal.lsim (exact for a held input): the
+    straightforward implementation a user would write from the paper. The nuisance responses
+    (the third-order model's unmeasured state, the trim) are simulated by lsim too and fitted
+    by the same weighted least squares."""
 
-    def sse(self, order, p):  # type: ignore[no-untyped-def]
-        # residuals of the simulated outputs, as written from the paper (no closed forms)
-        return Cost.sse(self, order, p)
-
-    def outputs(self, order, p):  # type: ignore[no-untyped-def]
+    def outputs(self, order, p, coef=None):  # type: ignore[no-untyped-def]
         from scipy.signal import lsim
 
         ss = model_matrices(order, p)
@@ -52,34 +67,64 @@ class LsimCost(CostFunction):
         t = np.arange(self.u.size) * self.h
         x0 = self.x0(order, p)
         lti = (sys_.A, sys_.B, sys_.C, sys_.D)
-        _, y, _ = lsim(lti, self.u, t, X0=x0, interp=False)
-        y = np.atleast_2d(y.T)
+
+        def sim(u, X0, lti=lti):  # type: ignore[no-untyped-def]
+            LSIM_CALLS[0] += 1
+            return np.atleast_2d(lsim(lti, u, t, X0=X0, interp=False)[1].T)
+
+        y = sim(self.u, x0)
+        regs = []
         if order == 3:
             e = np.zeros(x0.size)
             e[0] = 1.0
-            _, phi, _ = lsim(lti, np.zeros_like(self.u), t, X0=e, interp=False)
-            phi = np.atleast_2d(phi.T)
-            w2 = (self.weights / DEG) ** 2
+            regs.append(sim(np.zeros_like(self.u), e))
+        if self.estimate_trim:
+            B = trim_input(ss, self.ctl)
+            LSIM_CALLS[0] += 1
+            regs.append(
+                np.atleast_2d(
+                    lsim(
+                        (sys_.A, B, sys_.C, np.zeros((sys_.C.shape[0], 1))),
+                        np.ones_like(self.u),
+                        t,
+                        interp=False,
+                    )[1].T
+                )
+            )
+        if regs:
             r = self.measured - y
-            c = float(w2 @ np.sum(r * phi, axis=1)) / float(w2 @ np.sum(phi * phi, axis=1))
-            y = y + c * phi
+            RR = np.array([[np.einsum("ij,ij->i", a, b) @ self.w2 for b in regs] for a in regs])
+            rR = np.array([np.einsum("ij,ij->i", r, a) @ self.w2 for a in regs])
+            c = np.linalg.solve(RR, rR)
+            y = y + sum(ci * R for ci, R in zip(c, regs, strict=True))
         return y if np.all(np.isfinite(y)) else None
 
+    def sse(self, order, p):  # type: ignore[no-untyped-def]
+        y = self.outputs(order, p)
+        if y is None:
+            return None
+        d = y - self.measured
+        return np.einsum("ij,ij->i", d, d)
 
-def fit_with(cost_cls, log, ctl):  # type: ignore[no-untyped-def]
-    t0 = time.perf_counter()
-    r = fit_logs([log], ctl, cost_type=cost_cls)
-    return r, time.perf_counter() - t0
+
+def best_fit(log, ctl, cost_type, repeats):  # type: ignore[no-untyped-def]
+    """The best compute time of ``repeats`` fits (the machine is shared), and the result."""
+    best, result = math.inf, None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        result = fit_logs([log], ctl, cost_type=cost_type)
+        best = min(best, time.perf_counter() - t0)
+    return result, best
 
 
 def per_eval(cost, order, p, n):  # type: ignore[no-untyped-def]
-    """Seconds per evaluation: the best of three batches (this machine is shared and noisy)."""
-    cost(order, p)
+    """Seconds per cost evaluation: the best of three batches."""
+    cost.residuals(order, p)
     best = math.inf
     for _ in range(3):
         t0 = time.perf_counter()
         for _ in range(max(1, n // 3)):
-            cost(order, p)
+            cost.residuals(order, p)
         best = min(best, (time.perf_counter() - t0) / max(1, n // 3))
     return best
 
@@ -93,58 +138,164 @@ def wall(cmd: list[str], repeat: int) -> float:
     return statistics.median(times)
 
 
+HOUR = """
+import resource, sys, time
+sys.path.insert(0, {root!r})
+from auvid.threads import limit_threads_before_import
+limit_threads_before_import()
+from auvid.controller import Controller
+from auvid.models import ThirdOrderModel
+from auvid.pipeline import fit
+from auvid.synth import synthesize
+g3 = ThirdOrderModel.from_tf([-1.35, -2.77], [1.0, 2.30, 1.74, 0.35])
+log = synthesize(g3, Controller(kp=-1.0, kd=-0.5), duration_s=3600.0, rate_hz=100.0, seed=1)
+t0 = time.perf_counter()
+run = fit(log)
+print(time.perf_counter() - t0, run.second.nfev + run.third.nfev,
+      resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+"""
+
+
+def hogs(n: int) -> list[subprocess.Popen[bytes]]:
+    """``n`` CPU-bound processes (what a CI runner or a browser does to a laptop)."""
+    return [subprocess.Popen([sys.executable, "-c", "while True:\n    pass"]) for _ in range(n)]
+
+
+def batch_manifest(d: Path) -> Path:
+    """8 configurations: the three sample payloads in their three formats, twice the nominal
+    ROS 2 log under other names (about the same work each)."""
+    S = ROOT / "sample_logs"
+    entries = []
+    for name in ("nominal", "sonar", "tsa"):
+        entries.append((f"{name}-ros2", S / f"vt475-{name}.mcap", None))
+        entries.append((f"{name}-json", S / f"vt475-{name}.json.mcap", None))
+    entries.append(
+        ("nominal-csv", S / "vt475-nominal.csv", ROOT / "configs" / "vt475-nominal.toml")
+    )
+    entries.append(("tsa-csv", S / "vt475-tsa.csv", ROOT / "configs" / "vt475-tsa.toml"))
+    text = ""
+    for name, log, cfg in entries:
+        text += f'[[configuration]]\nname = "{name}"\nlogs = ["{log}"]\n'
+        if cfg:
+            text += f'config = "{cfg}"\n'
+    p = d / "eight.toml"
+    p.write_text(text)
+    return p
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--quick", action="store_true", help="baseline: 60 evaluations, not a fit")
+    ap.add_argument("--quick", action="store_true", help="no lsim search, hour log or batch")
     args = ap.parse_args()
+    rows: list[tuple[str, str]] = []
+    print(f"machine: {os.cpu_count()} cores; load average {os.getloadavg()[0]:.2f} at start")
 
     t0 = time.perf_counter()
     log = read_log(ROOT / "sample_logs" / "vt475-nominal.mcap")
     read_s = time.perf_counter() - t0
     ctl = log.config.controller
-    fit_logs([log], ctl)  # warm up imports
-    r_fast, t_fast = min((fit_with(CostFunction, log, ctl) for _ in range(3)), key=lambda rt: rt[1])
+    fit_logs([log], ctl)  # warm up (imports, caches)
+    r_fast, t_fast = best_fit(log, ctl, CostFunction, REPEATS)
     n_eval = r_fast.second.nfev + r_fast.third.nfev
+    rows.append(("both fits, compute, 180 s @ 50 Hz", f"{t_fast:.3f} s"))
+    rows.append(("cost evaluations, both fits", f"{n_eval}"))
+    rows.append(("reading the ROS 2 sample (27,000 messages)", f"{read_s:.2f} s"))
     p3 = np.array(r_fast.third.params)
     fast_eval = per_eval(CostFunction(log, ctl), 3, p3, 300)
-    slow_eval = per_eval(LsimCost(log, ctl), 3, p3, 60)
-    print(f"log: {log.n} samples at {log.rate_hz:g} Hz, read (ROS 2 MCAP) in {read_s:.2f} s")
-    print(f"auvid fit (both models): {t_fast:.3f} s, {n_eval} cost evaluations")
-    print(
-        f"one third-order cost evaluation: auvid {1e6 * fast_eval:.0f} us, "
-        f"lsim {1e6 * slow_eval:.0f} us, ratio {slow_eval / fast_eval:.1f}x"
+    LSIM_CALLS[0] = 0
+    slow_eval = per_eval(LsimCost(log, ctl), 3, p3, 30)
+    rows.append(
+        (
+            "one third-order evaluation: auvid / lsim",
+            f"{1e6 * fast_eval:.0f} us / {1e3 * slow_eval:.1f} ms ({slow_eval / fast_eval:.0f}x)",
+        )
     )
     if not args.quick:
-        r_slow, t_slow = fit_with(LsimCost, log, ctl)
-        print(
-            f"straightforward fit (lsim): {t_slow:.1f} s; ratio {t_slow / t_fast:.1f}x; "
-            f"J3 {r_fast.third.J:.6f} vs {r_slow.third.J:.6f} deg"
+        LSIM_CALLS[0] = 0
+        r_slow, t_slow = best_fit(log, ctl, LsimCost, REPEATS)
+        nfev_slow = r_slow.second.nfev + r_slow.third.nfev
+        assert LSIM_CALLS[0] >= REPEATS * nfev_slow, (LSIM_CALLS[0], nfev_slow)
+        rows.append(
+            (
+                "the same search with lsim in every evaluation",
+                f"{t_slow:.1f} s: auvid {t_slow / t_fast:.0f}x faster; J3 {r_fast.third.J:.6f} "
+                f"vs {r_slow.third.J:.6f} deg; {LSIM_CALLS[0]} lsim calls for "
+                f"{REPEATS} x {nfev_slow} evaluations",
+            )
         )
 
     g3 = ThirdOrderModel.from_tf([-1.35, -2.77], [1.0, 2.30, 1.74, 0.35])
     pd = Controller(kp=-1.0, kd=-0.5)
     base = None
-    print("scaling with log length (auvid fit, per-evaluation cost and whole fit):")
+    parts = []
     for mult in (1, 4, 16):
-        s = synthesize(g3, pd, duration_s=180.0 * mult, seed=1)
-        fl = s
-        ev = per_eval(CostFunction(fl, pd), 3, p3, 100)
+        fl = synthesize(g3, pd, duration_s=180.0 * mult, seed=1)
+        ev = per_eval(CostFunction(fl, pd), 3, p3, 60)
         base = base or ev
-        r, t = min((fit_with(CostFunction, fl, pd) for _ in range(2)), key=lambda rt: rt[1])
-        print(
-            f"  {mult:2d}x ({fl.n:6d} samples): {1e6 * ev:7.0f} us per evaluation "
-            f"({ev / base:5.2f}x), fit {t:6.2f} s, {r.second.nfev + r.third.nfev} evaluations"
+        parts.append(f"{1e6 * ev:.0f} us ({ev / base:.1f}x)")
+    rows.append(("per evaluation at 1x, 4x, 16x the length", ", ".join(parts)))
+
+    if not args.quick:
+        out = subprocess.run(
+            [sys.executable, "-c", HOUR.format(root=str(ROOT))],
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        secs, nfev, mb = out.stdout.split()
+        rows.append(
+            (
+                "1 h @ 100 Hz (360,000 samples)",
+                f"{float(secs):.1f} s, {nfev} evaluations, {float(mb):.0f} MB peak",
+            )
         )
 
     auvid = str(Path(sys.executable).parent / "auvid")
-    e2e = wall(
-        [auvid, "fit", "sample_logs/vt475-nominal.mcap", "--out", "reports/bench.fit.json"], 3
-    )
+    with tempfile.TemporaryDirectory() as d:
+        e2e = wall([auvid, "fit", "sample_logs/vt475-nominal.mcap", "--out", f"{d}/f.json"], 5)
     help_s = wall([auvid, "--help"], 5)
-    print(
-        f"end to end: auvid fit on the ROS 2 sample log {e2e:.2f} s wall; "
-        f"auvid --help {help_s:.2f} s wall"
-    )
+    rows.append(("auvid fit end to end (ROS 2 sample)", f"{e2e:.2f} s wall"))
+    rows.append(("auvid --help", f"{help_s:.2f} s wall"))
+
+    procs = hogs(2)
+    try:
+        time.sleep(0.5)
+        _, t_loaded = best_fit(log, ctl, CostFunction, REPEATS)
+    finally:
+        for p in procs:
+            p.kill()
+    rows.append(("fit under 2 competing CPU-bound processes / quiet", f"{t_loaded / t_fast:.2f}x"))
+
+    if not args.quick:
+        with tempfile.TemporaryDirectory() as d:
+            m = str(batch_manifest(Path(d)))
+            times = {}
+            for label, extra in (
+                ("jobs 1", ["--jobs", "1"]),
+                ("jobs 2", ["--jobs", "2"]),
+                ("dask 2", ["--jobs", "2", "--executor", "dask"]),
+            ):
+                t0 = time.perf_counter()
+                subprocess.run(
+                    [auvid, "batch", m, "--out", f"{d}/{label.replace(' ', '')}", *extra],
+                    check=True,
+                    capture_output=True,
+                    cwd=ROOT,
+                )
+                times[label] = time.perf_counter() - t0
+        rows.append(
+            (
+                "batch of 8: jobs 2 vs jobs 1; Dask local cluster vs process pool",
+                f"{times['jobs 1'] / times['jobs 2']:.2f}x faster ({times['jobs 1']:.1f} s -> "
+                f"{times['jobs 2']:.1f} s); Dask {times['dask 2'] / times['jobs 2']:.2f}x the "
+                f"pool's time",
+            )
+        )
+
+    width = max(len(a) for a, _ in rows)
+    print()
+    for a, b in rows:
+        print(f"{a:<{width}}  {b}")
 
 
 if __name__ == "__main__":

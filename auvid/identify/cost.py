@@ -175,6 +175,8 @@ class CostFunction(Cost):
             regs.append(loop.free(e[None, :], loop.free_length(self.n))[0])
         if self.estimate_trim:
             regs.append(loop.step_extra(self.n))
+        # (both are short free responses: the unmeasured state's decays, and the trim's
+        # step response is a constant minus one)
         if not regs:
             return _Linear(base, [], np.zeros(0), x0, None)
         if coef is not None:
