@@ -255,7 +255,7 @@ class SampledLoop:
         x[k] = x_inf - Ad^k x_inf with x_inf = (I - Ad)^-1 b (a stable loop has no pole at
         z = 1), so y = C x_inf minus the free response from x_inf."""
         b = self.Bd[:, 1]
-        x_inf = np.linalg.solve(np.eye(self.n) - self.Ad, b)
+        x_inf = np.asarray(np.linalg.solve(np.eye(self.n) - self.Ad, b), dtype=float)
         m = self.free_length(N)
         y = np.empty((self.p, N))
         y[:] = (self.C @ x_inf)[:, None]
