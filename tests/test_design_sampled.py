@@ -15,7 +15,7 @@ from auvid.gains import Gains, margins
 from auvid.gains.sampled import (
     ControlLoop,
     closed_loop_matrix,
-    discretise,
+    discrete_plant,
     loop_gain,
     sampled_margins,
 )
@@ -147,7 +147,7 @@ def test_a_fractional_delay_is_exact_against_a_finer_zoh(rate, delay_s, servo, g
         # x = (zI - Phi)^-1 (late z^-m + early z^-(m+1)) u
         x = np.linalg.solve(zz * np.eye(n) - Phi, late * zz**-m + early * zz ** -(m + 1))
         ref.append(ROBUST.Kp * (C @ x)[0, 0] + ROBUST.Kd * (Cq @ x)[0, 0])
-    dp = discretise(g3_paper.state_space(), ControlLoop(rate, delay_s, servo))
+    dp = discrete_plant(g3_paper.state_space(), ControlLoop(rate, delay_s, servo))
     assert_allclose(loop_gain(dp, ROBUST, w), np.array(ref), rtol=1e-9)
 
 
@@ -169,7 +169,7 @@ def test_at_its_gain_margin_the_sampled_loop_is_on_the_edge(g3_paper):
     the margin is found by root refinement); 1 % less and the loop is stable, 1 % more not."""
     loop = ControlLoop(20, 0.05, 2.0)
     m = sampled_margins(g3_paper.state_space(), ROBUST, loop)
-    dp = discretise(g3_paper.state_space(), loop)
+    dp = discrete_plant(g3_paper.state_space(), loop)
 
     def rho(scale):
         k = Gains(ROBUST.Kp * scale, ROBUST.Kd * scale)

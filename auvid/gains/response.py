@@ -25,13 +25,13 @@ from numpy.typing import NDArray
 from auvid.gains.laws import Gains
 from auvid.gains.sampled import (
     ControlLoop,
-    _hold,
-    _split_delay,
     closed_loop_matrix,
-    discretise,
+    discrete_plant,
+    split_delay,
     with_actuator,
 )
 from auvid.models import StateSpaceMatrices
+from auvid.simulate import discretise as zoh
 
 __all__ = [
     "SETTLING_BAND",
@@ -122,7 +122,7 @@ class _Stepper:
         m = self._cache.get(key)
         if m is None:
             A, B = (self.A, self.B) if kind == "linear" else (self.A_slew, self.B_slew)
-            m = _hold(A, B, T)
+            m = zoh(A, B, T)
             if keep:
                 self._cache[key] = m
         return m
@@ -175,7 +175,7 @@ def fly(
     them). ``anti_windup``: the integrator holds while the demand exceeds the fin limit.
     """
     h = loop.period_s
-    m, f = _split_delay(loop.delay_samples)
+    m, f = split_delay(loop.delay_samples)
     lim = loop.fin_limit_rad if loop.fin_limit_rad is not None else math.inf
     st = _Stepper(plant, loop)
     N = int(theta_r.size)
@@ -226,7 +226,7 @@ def fly(
 def step_duration(plant: StateSpaceMatrices, gains: Gains, loop: ControlLoop) -> float:
     """Long enough to settle: eight time constants of the slowest closed-loop pole of the
     linear sampled loop, at least 10 s and at most 120 s."""
-    Acl, _, _ = closed_loop_matrix(discretise(plant, loop), gains)
+    Acl, _, _ = closed_loop_matrix(discrete_plant(plant, loop), gains)
     rho = float(np.max(np.abs(np.linalg.eigvals(Acl))))
     if not 0 < rho < 1:
         return 120.0
@@ -359,7 +359,7 @@ def step_metrics(
 ) -> StepMetrics:
     """Overshoot, rise and settling of a step flight, with its fin metrics."""
     fm = flight_metrics(fl, loop)
-    dp = discretise(plant, loop)
+    dp = discrete_plant(plant, loop)
     Acl, Bcl, Ccl = closed_loop_matrix(dp, gains)
     stable = bool(np.max(np.abs(np.linalg.eigvals(Acl))) < 1.0)
     step_deg = math.degrees(step_rad)

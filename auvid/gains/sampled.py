@@ -25,13 +25,13 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import NDArray
 
 from auvid.errors import DesignError
 from auvid.gains.laws import Gains
 from auvid.models import StateSpaceMatrices
 from auvid.output import complex_pairs
+from auvid.simulate import discretise as zoh
 
 __all__ = [
     "MAX_RATE_HZ",
@@ -39,7 +39,8 @@ __all__ = [
     "DiscretePlant",
     "SampledMargins",
     "SampledPlantMargins",
-    "discretise",
+    "discrete_plant",
+    "split_delay",
     "loop_gain",
     "closed_loop_matrix",
     "sampled_margins",
@@ -128,16 +129,6 @@ class ControlLoop:
         }
 
 
-def _hold(A: Array, B: Array, T: float) -> tuple[Array, Array]:
-    """Phi(T) = e^(A T) and Gamma(T) = int_0^T e^(A s) ds B, from one matrix exponential."""
-    n, m = A.shape[0], B.shape[1]
-    M = np.zeros((n + m, n + m))
-    M[:n, :n] = A * T
-    M[:n, n:] = B * T
-    E = scipy.linalg.expm(M)
-    return E[:n, :n], E[:n, n:]
-
-
 def with_actuator(plant: StateSpaceMatrices, loop: ControlLoop) -> tuple[Array, Array, Array]:
     """(A, B, C) from the fin command to [theta, q]: the plant, and the servo state last when
     there is a servo bandwidth. C's rows are theta and q."""
@@ -166,7 +157,7 @@ class DiscretePlant:
     h: float
 
 
-def _split_delay(d: float) -> tuple[int, float]:
+def split_delay(d: float) -> tuple[int, float]:
     """Whole samples m and fraction f of a delay of d samples; f within 1e-9 of a whole
     sample is rounded to it (a delay of 0.02 s at 50 Hz is one sample, not 0.999...)."""
     m = math.floor(d)
@@ -178,15 +169,15 @@ def _split_delay(d: float) -> tuple[int, float]:
     return m, f
 
 
-def discretise(plant: StateSpaceMatrices, loop: ControlLoop) -> DiscretePlant:
+def discrete_plant(plant: StateSpaceMatrices, loop: ControlLoop) -> DiscretePlant:
     """The exact discrete plant of the loop (module docstring)."""
     A, B, C = with_actuator(plant, loop)
     h = loop.period_s
     n = A.shape[0]
-    m, f = _split_delay(loop.delay_samples)
+    m, f = split_delay(loop.delay_samples)
     nb = m + (1 if f > 0 else 0)  # commands on their way: u[j-1] .. u[j-nb]
-    Phi, _ = _hold(A, B, h)
-    Phi_late, G0 = _hold(A, B, (1.0 - f) * h)
+    Phi, _ = zoh(A, B, h)
+    Phi_late, G0 = zoh(A, B, (1.0 - f) * h)
     N = n + nb
     Ad = np.zeros((N, N))
     Bd = np.zeros((N, 1))
@@ -197,7 +188,7 @@ def discretise(plant: StateSpaceMatrices, loop: ControlLoop) -> DiscretePlant:
     else:
         Ad[:n, n + m - 1 : n + m] += G0
     if f > 0:
-        _, G_early = _hold(A, B, f * h)
+        _, G_early = zoh(A, B, f * h)
         Ad[:n, n + m : n + m + 1] += Phi_late @ G_early  # u[j-m-1]
     if nb:
         Bd[n, 0] = 1.0
@@ -329,7 +320,7 @@ def sampled_margins(
     Crossovers are bracketed on ``points`` log-spaced frequencies up to Nyquist and refined
     by Brent's method; the phase crossovers include w = 0 and Nyquist, where L is real.
     """
-    dp = discretise(plant, loop)
+    dp = discrete_plant(plant, loop)
     wN = loop.nyquist_rad_s
     grid = np.geomspace(W_MIN, wN * (1 - 1e-9), points)
     L = loop_gain(dp, gains, grid)

@@ -220,7 +220,7 @@ def step_traces(design: dict[str, Any]) -> dict[str, Any]:
 def sampled_frequency_response(design: dict[str, Any]) -> dict[str, Any]:
     """The sampled loop L(e^(j w h)) and its sensitivity up to Nyquist for every gain set on
     both models, with the margins of the report to mark on them."""
-    from auvid.gains.sampled import discretise, loop_gain
+    from auvid.gains.sampled import discrete_plant, loop_gain
 
     pair = parse_models(design, "design report")
     loop = report_loop(design)
@@ -234,7 +234,7 @@ def sampled_frequency_response(design: dict[str, Any]) -> dict[str, Any]:
         ):
             if g is None:
                 continue
-            L = loop_gain(discretise(g.state_space(), loop), k, w)
+            L = loop_gain(discrete_plant(g.state_space(), loop), k, w)
             m = design.get("sampled_margins", {}).get(gname, {}).get(key, {})
             curves[(gname, mname)] = {
                 "mag_db": 20 * np.log10(np.abs(L)),
