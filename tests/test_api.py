@@ -196,3 +196,19 @@ def test_one_controller_type_from_the_file_to_the_simulation():
     assert limited.to_dict()["fin_limit_deg"] == 25.0  # degrees at the edge, exactly
     log = auvid.read_log(S / "vt475-nominal.csv", cfg)
     assert auvid.fit(log, controller=limited).controller is limited
+
+
+def test_no_module_imports_a_private_name_from_another():
+    """Modules talk through their public names: an import of ``_name`` from another auvid
+    module is a coupling the other module did not offer."""
+    import ast
+
+    offenders = []
+    for path in (ROOT / "auvid").rglob("*.py"):
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("auvid"):
+                for alias in node.names:
+                    if alias.name.startswith("_") and alias.name != "__version__":
+                        offenders.append(f"{path.relative_to(ROOT)}: {alias.name}")
+    assert not offenders, offenders
