@@ -6,21 +6,118 @@ Errors a user can cause are :class:`auvid.errors.AuvidError`; they are caught on
 
 from __future__ import annotations
 
+import errno
 import functools
 import math
+import os
 import sys
-from collections.abc import Callable
+import warnings
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
 
 import typer
+from typer.core import TyperGroup
+from typer.exceptions import TyperException
 
 from auvid.errors import AuvidError
 
 __all__ = ["app", "main"]
 
+
+class _Group(TyperGroup):
+    """The root command: every failure a user can cause, including a mistyped flag, is one
+    line on stderr (``auvid: error: ...``) and exit code 2, never a box or a traceback."""
+
+    def main(  # type: ignore[override]
+        self,
+        args: Sequence[str] | None = None,
+        prog_name: str | None = None,
+        complete_var: str | None = None,
+        standalone_mode: bool = True,
+        **extra: Any,
+    ) -> Any:
+        code = _run(self, args, prog_name, complete_var, extra)
+        if standalone_mode:
+            sys.exit(code)
+        return code
+
+
+def _one_line(text: str) -> str:
+    """A message on one printable line, not longer than a screenful."""
+    flat = " ".join(str(text).split())
+    flat = "".join(c if c.isprintable() else repr(c)[1:-1] for c in flat)
+    return flat if len(flat) <= 1000 else flat[:997] + "..."
+
+
+def _fail(message: str) -> int:
+    typer.echo(f"auvid: error: {_one_line(message)}", err=True)
+    return 2
+
+
+def _run(
+    group: TyperGroup,
+    args: Sequence[str] | None,
+    prog_name: str | None,
+    complete_var: str | None,
+    extra: dict[str, Any],
+) -> int:
+    with warnings.catch_warnings():
+        # numpy's overflow warnings on hostile numbers: the refusal or the report says it
+        warnings.simplefilter("ignore", RuntimeWarning)
+        try:
+            rv = TyperGroup.main(
+                group,
+                args=args,
+                prog_name=prog_name or "auvid",
+                complete_var=complete_var,
+                standalone_mode=False,
+                **extra,
+            )
+            code = rv if isinstance(rv, int) else 0
+            if code == 130:  # typer's answer to KeyboardInterrupt
+                typer.echo("auvid: interrupted", err=True)
+            sys.stdout.flush()
+            return code
+        except TyperException as e:  # click's usage errors, as typer carries them
+            if type(e).__name__ == "NoArgsIsHelpError":
+                return 2  # the help was shown
+            ctx = getattr(e, "ctx", None)
+            hint = f" (see {ctx.command_path} --help)" if ctx is not None else ""
+            return _fail(f"{e.format_message()}{hint}")
+        except typer.Abort:
+            typer.echo("auvid: interrupted", err=True)
+            return 130
+        except OSError as e:
+            # stdout on a full device or a closed pipe: the files were written already
+            _silence_stdout()
+            reason = e.strerror or type(e).__name__
+            if e.errno == errno.EPIPE:
+                return 1
+            return _fail(f"cannot write the output ({reason})")
+        except Exception as e:  # a bug: still one line, and the way to see more
+            if os.environ.get("AUVID_DEBUG"):
+                raise
+            return _fail(
+                f"internal error ({type(e).__name__}: {e}); please report it with the command "
+                "(AUVID_DEBUG=1 shows the traceback)"
+            )
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null, so that the exit's flush of what is left cannot fail."""
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):
+        return  # not a real file (a test runner's buffer)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, fd)
+    os.close(devnull)
+
+
 app = typer.Typer(
     name="auvid",
+    cls=_Group,
     help="Identify AUV pitch-axis models from flight logs and design PD pitch controllers."
     "\n\nExample: auvid fit sample_logs/vt475-nominal.mcap && auvid design --f0 0.5",
     no_args_is_help=True,
@@ -51,32 +148,50 @@ VehicleArg = Annotated[Path, typer.Argument(help="Vehicle parameter file (TOML, 
 
 # The library names a bad setting as the Python API and the config files spell it; these are
 # the flags that set them here.
-FLAGS = {"f0_hz": "--f0", "damping": "--damping", "safety": "--safety", "validate": "--validate"}
+FLAGS = {
+    "f0_hz": "--f0",
+    "damping": "--damping",
+    "safety": "--safety",
+    "validate": "--validate",
+    "min_phase_margin_deg": "--min-phase-margin",
+    "max_delta": "--max-delta",
+}
+# The arguments that name files a command reads: no output of the command may replace them.
+INPUT_ARGS = ("log", "config", "model", "report_file", "inputs", "vehicle")
 
 
 def _friendly(fn: F) -> F:
-    """Turn an AuvidError into ``auvid: error: ...`` and exit code 2."""
+    """Run a command in its own output scope (inputs guarded, outputs staged until they are
+    all written) and turn an AuvidError into ``auvid: error: ...`` and exit code 2."""
 
     @functools.wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
-        try:
-            return fn(*args, **kwargs)
-        except AuvidError as e:
-            text = e.with_flag(FLAGS[e.param]) if e.param in FLAGS else str(e)
-            msg = " ".join(text.split())
-            typer.echo(f"auvid: error: {msg}", err=True)
-            raise typer.Exit(code=2) from None
+        from auvid.output import add_input, command
+
+        with command():
+            for name in INPUT_ARGS:
+                value = kwargs.get(name)
+                for p in value if isinstance(value, list) else [value]:
+                    if isinstance(p, Path):
+                        add_input(p)
+            try:
+                return fn(*args, **kwargs)
+            except AuvidError as e:
+                text = e.with_flag(FLAGS[e.param]) if e.param in FLAGS else str(e)
+                raise typer.Exit(code=_fail(text)) from None
 
     return wrapper  # type: ignore[return-value]
 
 
 def _emit(report: dict[str, Any], out: Path | None, as_json: bool, summary: Any) -> None:
-    """Write ``report`` to ``out`` (atomically), print JSON alone or the human summary."""
-    from auvid.output import to_json, write_json
+    """Write ``report`` to ``out`` with every file the command staged before it (all or
+    none), then print JSON alone or the human summary."""
+    from auvid.output import commit, to_json, write_json
     from auvid.report.text import print_renderable
 
     if out is not None:
-        write_json(out, report)
+        write_json(out, report, "--out")
+    commit()
     if as_json:
         sys.stdout.write(to_json(report))
     else:
@@ -98,7 +213,17 @@ def _parse_gains(text: str) -> Any:
         ) from None
     if not (math.isfinite(kp) and math.isfinite(kd)):
         raise DesignError(f"--gains {text!r}: gains must be finite")
+    for k in (kp, kd):
+        _bounded("gain", k, "--gains")
     return Gains(Kp=kp, Kd=kd)
+
+
+def _bounded(key: str, value: Any, flag: str) -> Any:
+    """``value`` when inside the bound ``key`` of :mod:`auvid.config.bounds`, else the
+    one-line error that names the flag, the value and the range."""
+    from auvid.config.bounds import check
+
+    return check(key, value, flag=flag, error=AuvidError)
 
 
 def _config_arg(config: Path | None) -> Any:
@@ -119,15 +244,20 @@ def inspect(
 
     Example: auvid inspect sample_logs/vt475-nominal.mcap
     """
+    from auvid.errors import LogError
     from auvid.logs import read_raw
     from auvid.logs.condition import condition
     from auvid.report.inspectreport import inspect_report, partial_inspect_report
     from auvid.report.text import inspect_summary
 
     raw, cfg, used = read_raw(log, _config_arg(config), salvage, partial=True)
+    report = None
     if cfg is not None and not raw.missing:
-        report = inspect_report(condition(raw, cfg, used), cfg)
-    else:
+        try:
+            report = inspect_report(condition(raw, cfg, used), cfg)
+        except LogError as e:  # the signals are there but unusable: say so, with the rest
+            report = partial_inspect_report(raw, cfg, used, problem=str(e))
+    if report is None:
         report = partial_inspect_report(raw, cfg, used)
     _emit(report, None, as_json, inspect_summary(report))
 
@@ -151,9 +281,14 @@ def fit(
 
     Example: auvid fit sample_logs/vt475-nominal.mcap --plots reports/plots
     """
+    from auvid.output import check_target
     from auvid.pipeline import fit as run_fit
     from auvid.report.text import fit_summary
 
+    out = out if out is not None else Path("reports") / f"{log.stem}.fit.json"
+    check_target(out, "--out")
+    if plots is not None:
+        check_target(plots / f"{log.stem}.bode-pz.png", "--plots")
     run = run_fit(log, _config_arg(config), salvage=salvage, validate=validate)
     report = run.to_dict()
     if plots is not None:
@@ -163,9 +298,9 @@ def fit(
 
         figs = fit_figures(run_traces(run), run.models)
         report["plots"] = [
-            str(write_bytes(plots / f"{log.stem}.{name}", png)) for name, png in figs.items()
+            str(write_bytes(plots / f"{log.stem}.{name}", png, "--plots"))
+            for name, png in figs.items()
         ]
-    out = out if out is not None else Path("reports") / f"{log.stem}.fit.json"
     _emit(report, out, as_json, fit_summary(report))
 
 
@@ -247,21 +382,19 @@ def batch(
 
     Example: auvid batch configs/payloads.toml --out reports/batch --junit reports/junit.xml
     """
-    from auvid.batch import (
-        exit_code,
-        load_manifest,
-        manifest_from_configs,
-        run_batch,
-        with_overrides,
-        write_outputs,
-    )
-    from auvid.config import read_toml
+    from auvid.batch import exit_code, run_batch, with_overrides, write_outputs
+    from auvid.batch.outputs import plan_outputs
+    from auvid.batch.runner import check_executor
+    from auvid.config.manifest import read_batch_inputs
+    from auvid.output import add_input, commit
     from auvid.report.batchprogress import BatchProgress
 
-    if len(inputs) == 1 and "configuration" in read_toml(inputs[0]):
-        manifest = load_manifest(inputs[0])
-    else:
-        manifest = manifest_from_configs(inputs)
+    if jobs is not None:
+        _bounded("jobs", jobs, "--jobs")
+    check_executor(executor, scheduler)
+    manifest = read_batch_inputs(inputs)
+    for j in manifest.jobs:
+        add_input(*j.logs, *([j.config] if j.config else []))
     design_over = {
         k: v for k, v in (("f0_hz", f0), ("damping", damping), ("safety", safety)) if v is not None
     }
@@ -273,11 +406,13 @@ def batch(
     if require_robust_feasible is not None:
         gate_over["require_robust_feasible"] = require_robust_feasible
     manifest = with_overrides(manifest, design_over, gate_over)
+    plan_outputs(manifest, out, junit)  # every place checked before any work
     with BatchProgress(len(manifest.jobs)) as progress:
         results = run_batch(
             manifest, jobs, executor, scheduler, progress.started, progress.finished
         )
     write_outputs(results, manifest, out, junit)
+    commit()
     code = exit_code(results)
     typer.echo(
         f"wrote {out}/summary.md, summary.csv, summary.json" + (f" and {junit}" if junit else "")
@@ -308,14 +443,16 @@ def report(
 
     Example: auvid report reports/batch/summary.json --html reports/batch/index.html
     """
-    from auvid.output import write_text
+    from auvid.output import check_target, commit, write_text
     from auvid.report.html import render
     from auvid.report.schemas import load_report
 
+    out = html if html is not None else report_file.with_suffix(".html")
+    check_target(out, "--html")
     data = load_report(report_file)
     page = render(data, report_file.parent)
-    out = html if html is not None else report_file.with_suffix(".html")
-    write_text(out, page)
+    write_text(out, page, "--html")
+    commit()
     typer.echo(f"wrote {out} ({len(page) // 1024} KiB)")
 
 
@@ -354,23 +491,41 @@ def simulate(
     Example: auvid simulate sample_logs/vt475-nominal.model.json --out /tmp/sim.mcap --seed 1
     """
     from auvid.controller import Controller
-    from auvid.errors import AuvidError
-    from auvid.logs.writers import write_log
+    from auvid.logs.writers import check_log_target, write_log
     from auvid.modelfile import load_model_file
-    from auvid.synth import synthesize
+    from auvid.output import commit
+    from auvid.synth import PROFILES, check_samples, synthesize
 
+    if order not in (2, 3):
+        raise AuvidError(f"--order {order}: use --order 2 or 3")
+    if profile not in PROFILES:
+        raise AuvidError(f"--profile {profile!r}: use one of {', '.join(PROFILES)}")
+    for flag, key, value in (
+        ("--rate", "rate_hz", rate),
+        ("--duration", "duration_s", duration),
+        ("--period", "period_s", period),
+        ("--amplitude", "amplitude_deg", amplitude),
+        ("--trim", "trim_deg", trim),
+        ("--kp", "kp", kp),
+        ("--kd", "kd", kd),
+        ("--ki", "ki", ki),
+        ("--seed", "seed", seed),
+    ):
+        _bounded(key, value, flag)
+    if fin_limit is not None:
+        _bounded("fin_limit_deg", fin_limit, "--fin-limit")
+    if kp == 0 and ki == 0:
+        raise AuvidError(
+            f"--kp {kp:g} --ki {ki:g}: theta_r reaches the fin only through kp and ki, so the "
+            "log would show no response to the command; give the gains that fly"
+        )
+    sd = _noise(noise)
+    check_samples(duration, rate, period)
+    check_log_target(out, encoding)
     pair = load_model_file(model)
     plant = pair.third_order if order == 3 else pair.second_order
-    if plant is None or order not in (2, 3):
-        raise AuvidError(f"--order {order}: {model} has no such model; use --order 2 or 3")
-    try:
-        sd = tuple(math.radians(float(x)) for x in noise.split(","))
-    except ValueError:
-        sd = ()
-    if len(sd) != 3 or min(sd) < 0:
-        raise AuvidError(f"--noise {noise!r}: give three SDs theta,q,delta, e.g. 0.2,0.5,0.3")
-    if fin_limit is not None and not fin_limit > 0:
-        raise AuvidError(f"--fin-limit {fin_limit}: the fin limit must be > 0 deg")
+    if plant is None:
+        raise AuvidError(f"--order {order}: {model} has no third-order model; use --order 2")
     ctl = Controller(
         kp=kp, kd=kd, ki=ki, fin_limit_rad=None if fin_limit is None else math.radians(fin_limit)
     )
@@ -390,7 +545,22 @@ def simulate(
     if fin_limit is not None:
         controller["fin_limit_deg"] = fin_limit
     path = write_log(out, log, out.stem, controller, encoding, seed)
+    commit()
     typer.echo(f"wrote {path} ({log.t.size} samples at {rate:g} Hz, profile {profile})")
+
+
+def _noise(text: str) -> tuple[float, float, float]:
+    """--noise theta,q,delta (deg, deg/s, deg) as standard deviations in rad and rad/s."""
+    usage = f"--noise {text!r}: give three SDs theta,q,delta, e.g. 0.2,0.5,0.3"
+    try:
+        sd = [float(x) for x in text.split(",")]
+    except ValueError:
+        raise AuvidError(usage) from None
+    if len(sd) != 3:
+        raise AuvidError(usage)
+    for x in sd:
+        _bounded("noise_sd", x, "--noise")
+    return (math.radians(sd[0]), math.radians(sd[1]), math.radians(sd[2]))
 
 
 @analyze_app.command("identifiability")
@@ -452,7 +622,9 @@ def _root(
 
 
 def main() -> None:
+    from auvid.output import install_signal_cleanup
     from auvid.threads import limit_threads_before_import
 
     limit_threads_before_import()  # before numpy loads: one BLAS thread for tiny matrices
+    install_signal_cleanup()
     app()

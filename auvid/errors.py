@@ -21,6 +21,7 @@ __all__ = [
     "ModelError",
     "DesignError",
     "FitError",
+    "show",
 ]
 
 
@@ -32,28 +33,35 @@ class AuvidError(Exception):
         self.param = param
         self.value = value
         self.reason = message
+        self.where = ""
 
     @classmethod
     def bad_value(cls, param: str, value: Any, reason: str, where: str = "") -> AuvidError:
         """``[where: ]param = value: reason``, with the parts kept for the command line."""
         prefix = f"{where}: " if where else ""
-        err = cls(f"{prefix}{param} = {_show(value)}: {reason}", param=param, value=value)
+        err = cls(f"{prefix}{param} = {show(value)}: {reason}", param=param, value=value)
         err.reason = reason
+        err.where = where
         return err
 
     def with_flag(self, flag: str) -> str:
-        """The message with the parameter written as a command-line flag."""
-        if self.param is None:
+        """The message with the parameter written as a command-line flag (unless the value
+        came from a file, which the message names)."""
+        if self.param is None or self.where:
             return str(self)
-        return f"{flag} {_show(self.value)}: {self.reason}"
+        return f"{flag} {show(self.value)}: {self.reason}"
 
 
-def _show(value: Any) -> str:
+def show(value: Any) -> str:
+    """A value as a message shows it: floats short, strings quoted, nothing over 60 chars."""
     if isinstance(value, float):
         return f"{value:g}"
-    if isinstance(value, str):
-        return repr(value)
-    return str(value)
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 10**15:
+        if abs(value) < 10**308:
+            return f"{float(value):g}"
+        return f"an integer of about {int(value.bit_length() * 0.30103)} digits"
+    text = repr(value) if isinstance(value, str) else str(value)
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 class ConfigError(AuvidError):

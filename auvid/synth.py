@@ -13,16 +13,43 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auvid.config import LogConfig
+from auvid.config.bounds import check
 from auvid.controller import Controller
 from auvid.errors import AuvidError
 from auvid.logs.flightlog import FlightLog
 from auvid.models import SecondOrderModel, ThirdOrderModel
 from auvid.simulate import closed_loop, sampled_loop, simulate, trim_input
 
-__all__ = ["PROFILES", "profile", "synthesize"]
+__all__ = ["PROFILES", "MAX_SAMPLES", "MIN_SAMPLES", "profile", "synthesize", "check_samples"]
 
 Array = NDArray[np.float64]
 PROFILES = ("steps", "doublet", "3211", "chirp", "multisine")
+# A log long enough to condition, and short enough to write in under a minute (an hour at
+# about 280 Hz).
+MIN_SAMPLES = 10
+MAX_SAMPLES = 1_000_000
+
+
+def check_samples(duration_s: float, rate_hz: float, period_s: float) -> int:
+    """The number of samples of a simulated log, refused when too few or too many, or when a
+    profile period would not span two samples."""
+    n = int(round(duration_s * rate_hz)) + 1
+    if n < MIN_SAMPLES:
+        raise AuvidError(
+            f"a log of {duration_s:g} s at {rate_hz:g} Hz has {n} samples; a log needs at "
+            f"least {MIN_SAMPLES} (--duration, --rate)"
+        )
+    if n > MAX_SAMPLES:
+        raise AuvidError(
+            f"a log of {duration_s:g} s at {rate_hz:g} Hz has {n} samples; auvid simulates at "
+            f"most {MAX_SAMPLES}: shorten the log or lower the rate (--duration, --rate)"
+        )
+    if period_s * rate_hz < 2:
+        raise AuvidError(
+            f"a profile period of {period_s:g} s at {rate_hz:g} Hz spans less than two samples "
+            "(--period, --rate)"
+        )
+    return n
 
 
 def profile(
@@ -89,6 +116,30 @@ def synthesize(
     """
     if not controller.closed_loop:
         raise AuvidError("synthesize flies a closed loop: give a controller with gains")
+    if kind not in PROFILES:
+        raise AuvidError(f"profile {kind!r}: use one of {', '.join(PROFILES)}")
+    deg = 180.0 / math.pi
+    check("rate_hz", rate_hz, error=AuvidError)
+    check("duration_s", duration_s, error=AuvidError)
+    check("period_s", period_s, error=AuvidError)
+    check("amplitude_deg", amplitude_rad * deg, param="amplitude_deg", error=AuvidError)
+    check("angle_deg", theta0_rad * deg, param="theta0_deg", error=AuvidError)
+    check("trim_deg", trim_rad * deg, error=AuvidError)
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
+        raise AuvidError.bad_value("seed", seed, "a random seed is a whole number")
+    check("seed", int(seed), error=AuvidError)
+    if len(noise_rad) != 3:
+        raise AuvidError.bad_value("noise_rad", noise_rad, "give three SDs: theta, q, delta")
+    for sd in noise_rad:
+        check("noise_sd", float(sd) * deg, param="noise_deg", error=AuvidError)
+    for key in ("kp", "kd", "ki"):
+        check(key, getattr(controller, key), error=AuvidError)
+    if controller.kp == 0 and controller.ki == 0:
+        raise AuvidError(
+            "kp = ki = 0: theta_r reaches the fin only through kp and ki, so the log would show "
+            "no response to the command"
+        )
+    check_samples(duration_s, rate_hz, period_s)
     rng = np.random.default_rng(seed)
     n = int(round(duration_s * rate_hz)) + 1
     t = np.arange(n) / rate_hz
@@ -108,8 +159,13 @@ def synthesize(
         loop = sampled_loop(closed_loop(ss, controller), 1.0 / rate_hz, trim_input(ss, controller))
         assert loop is not None  # the closed loop was just simulated
         y = y + trim_rad * loop.step_extra(n)
-    sd = np.asarray(noise_rad, dtype=float)
-    noisy = y + sd[:, None] * rng.standard_normal(y.shape)
+    sds = np.asarray(noise_rad, dtype=float)
+    noisy = y + sds[:, None] * rng.standard_normal(y.shape)
+    if not np.all(np.isfinite(noisy)):
+        raise AuvidError(
+            "the simulated flight overflows (the closed loop diverges within the log); no log "
+            "made: check the model and the gains"
+        )
     name = f"simulated-{kind}-seed{seed}"
     return FlightLog(
         path=name,

@@ -1,13 +1,21 @@
-"""What a batch run writes to its output folder."""
+"""What a batch run writes to its output folder, and the check of every place beforehand.
+
+Each configuration's reports are ``<name>.fit.json`` and ``<name>.design.json`` in ``--out``
+(names are checked to be plain file names, see :func:`auvid.config.manifest.check_name`),
+beside ``summary.json``, ``summary.csv`` and ``summary.md``; JUnit XML goes where ``--junit``
+says. Inside a command the files are staged and appear together (:mod:`auvid.output`).
+"""
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from pathlib import Path
 
 from auvid.batch.runner import JobResult
 from auvid.config.manifest import Manifest
-from auvid.output import write_json, write_text
+from auvid.errors import AuvidError
+from auvid.output import check_target, write_json, write_text
 from auvid.report.batchsummary import (
     junit_xml,
     summary_csv,
@@ -15,7 +23,39 @@ from auvid.report.batchsummary import (
     summary_markdown,
 )
 
-__all__ = ["write_outputs"]
+__all__ = ["write_outputs", "plan_outputs", "SUMMARIES"]
+
+SUMMARIES = ("summary.json", "summary.csv", "summary.md")
+
+
+def _report_paths(name: str, out_dir: Path) -> tuple[Path, Path]:
+    fit, design = out_dir / f"{name}.fit.json", out_dir / f"{name}.design.json"
+    for p in (fit, design):
+        # names are plain file names; this keeps any other way of making a Job honest too
+        if os.path.realpath(p.parent) != os.path.realpath(out_dir) or p.name.startswith("."):
+            raise AuvidError(f"configuration name {name!r} would write outside --out {out_dir}")
+    return fit, design
+
+
+def plan_outputs(manifest: Manifest, out_dir: Path, junit: Path | None) -> list[Path]:
+    """Check every file a batch will write before any configuration runs: --out must be a
+    folder (or become one) where files can be written, no output may replace an input or
+    another output, every name must fit the file system."""
+    if out_dir.exists() and not out_dir.is_dir():
+        raise AuvidError(f"--out {out_dir}: is a file; give a folder for the batch's reports")
+    paths = [p for j in manifest.jobs for p in _report_paths(j.name, out_dir)]
+    paths += [out_dir / name for name in SUMMARIES]
+    for p in paths:
+        check_target(p, "--out")
+    if junit is not None:
+        check_target(junit, "--junit")
+        if any(os.path.realpath(junit) == os.path.realpath(p) for p in paths):
+            raise AuvidError(
+                f"--junit {junit}: is also one of the reports the batch writes to --out; "
+                "choose another file"
+            )
+        paths.append(junit)
+    return paths
 
 
 def write_outputs(
@@ -25,11 +65,13 @@ def write_outputs(
     written = []
     for r in results:
         if r.ok and r.run is not None and r.design is not None:
-            written.append(write_json(out_dir / f"{r.name}.fit.json", r.run.to_dict()))
-            written.append(write_json(out_dir / f"{r.name}.design.json", r.design.to_dict()))
-    written.append(write_json(out_dir / "summary.json", summary_document(results, manifest)))
-    written.append(write_text(out_dir / "summary.csv", summary_csv(results)))
-    written.append(write_text(out_dir / "summary.md", summary_markdown(results, manifest)))
+            fit, design = _report_paths(r.name, out_dir)
+            written.append(write_json(fit, r.run.to_dict(), "--out"))
+            written.append(write_json(design, r.design.to_dict(), "--out"))
+    doc = summary_document(results, manifest)
+    written.append(write_json(out_dir / "summary.json", doc, "--out"))
+    written.append(write_text(out_dir / "summary.csv", summary_csv(results), "--out"))
+    written.append(write_text(out_dir / "summary.md", summary_markdown(results, manifest), "--out"))
     if junit is not None:
-        written.append(write_text(junit, junit_xml(results)))
+        written.append(write_text(junit, junit_xml(results), "--junit"))
     return written

@@ -5,6 +5,7 @@ whatever the parallelism."""
 
 from __future__ import annotations
 
+import re
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -16,7 +17,7 @@ from auvid.errors import AuvidError
 from auvid.pipeline import Design, FitRun
 from auvid.threads import one_thread
 
-__all__ = ["JobResult", "run_job", "run_batch"]
+__all__ = ["JobResult", "run_job", "run_batch", "check_executor"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -70,6 +71,32 @@ def run_job(job: Job) -> JobResult:
     return JobResult(job.name, False, msg, time.perf_counter() - t0)
 
 
+def check_executor(executor: str, scheduler: str | None) -> None:
+    """Refuse, before any work, an executor or scheduler that cannot run a batch."""
+    if executor not in EXECUTORS:
+        raise AuvidError(f"--executor {executor!r}: use process or dask")
+    if scheduler is None:
+        return
+    if executor != "dask":
+        raise AuvidError(
+            f"--scheduler {scheduler!r} is the address of a Dask scheduler: add --executor dask, "
+            "or drop --scheduler"
+        )
+    m = _ADDRESS.match(scheduler)
+    if m is None or (m.group("port") and not 0 < int(m.group("port")) < 65536):
+        raise AuvidError(
+            f"--scheduler {scheduler!r}: not a Dask scheduler address; give one such as "
+            "tcp://10.0.0.5:8786"
+        )
+
+
+EXECUTORS = ("process", "dask")
+_ADDRESS = re.compile(
+    r"^(?:(?:tcp|tls|ws|wss|ucx|inproc)://)?"
+    r"(?:[A-Za-z0-9](?:[A-Za-z0-9._-]{0,252})|\[[0-9A-Fa-f:.]+\])(?::(?P<port>\d{1,5}))?/?$"
+)
+
+
 def run_batch(
     manifest: Manifest,
     jobs: int | None = None,
@@ -81,44 +108,127 @@ def run_batch(
     """Run every configuration of ``manifest``; results in manifest order.
 
     ``executor``: "process" (this machine, ``jobs`` processes, default the number of cores)
-    or "dask" (``scheduler`` address, or a local cluster).
+    or "dask" (``scheduler`` address, or a local cluster). Each configuration runs in a
+    process of its own: one that dies (the out-of-memory killer, a crash in a library)
+    fails that configuration with a message, and the others complete.
     """
     import os
 
+    from auvid.config.bounds import check
+
+    check_executor(executor, scheduler)
+    if jobs is not None:
+        check("jobs", jobs, error=AuvidError)
     n = jobs or os.cpu_count() or 1
     todo = list(manifest.jobs)
-    results: dict[str, JobResult] = {}
+    results: dict[int, JobResult] = {}
 
-    def done(r: JobResult) -> None:
-        results[r.name] = r
+    def done(i: int, r: JobResult) -> None:
+        results[i] = r
         if on_done:
             on_done(r)
 
     if executor == "dask":
         _run_dask(todo, n, scheduler, on_start, done)
-    elif executor != "process":
-        raise AuvidError(f"--executor {executor!r}: use process or dask")
-    elif n == 1 or len(todo) == 1:
-        for j in todo:
+    elif os.name != "posix" and n == 1:
+        for i, j in enumerate(todo):
             if on_start:
                 on_start(j.name)
-            done(run_job(j))
+            done(i, run_job(j))
     else:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor, as_completed
+        _run_processes(todo, n, on_start, done)
+    return [results[i] for i in range(len(todo))]
 
-        if os.name == "posix":
-            _warm_imports()  # forked workers inherit them instead of importing each its own
-        ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
-        with ProcessPoolExecutor(max_workers=min(n, len(todo)), mp_context=ctx) as pool:
-            futs = {}
-            for j in todo:
+
+def _child(job: Job, conn: Any) -> None:
+    """A worker process: run one configuration, send its result back. Ctrl-C goes to the
+    parent, which stops the workers; SIGTERM ends a worker at once."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for sig in (signal.SIGTERM, getattr(signal, "SIGHUP", None)):
+        if sig is not None:
+            signal.signal(sig, signal.SIG_DFL)
+    try:
+        result = run_job(job)
+        try:
+            conn.send(result)
+        except Exception as e:  # a result that does not pickle is a bug; say so
+            conn.send(JobResult(job.name, False, f"internal error (result: {e})", result.seconds))
+    finally:
+        conn.close()
+
+
+def _death(exitcode: int | None) -> str:
+    """Why a worker process ended without a result, in words."""
+    import signal
+
+    if exitcode is not None and exitcode < 0:
+        try:
+            name = signal.Signals(-exitcode).name
+        except ValueError:
+            name = f"signal {-exitcode}"
+        why = " (the out-of-memory killer sends it)" if name == "SIGKILL" else ""
+        return f"its worker process was killed by {name}{why}; the other configurations ran"
+    return f"its worker process ended (exit code {exitcode}) without a result"
+
+
+def _run_processes(
+    todo: list[Job],
+    n: int,
+    on_start: Callable[[str], None] | None,
+    done: Callable[[int, JobResult], None],
+) -> None:
+    """Each job in a process of its own, ``n`` at a time; a dead process fails its job only."""
+    import multiprocessing
+    import os
+    import sys
+    from multiprocessing.connection import wait
+
+    if os.name == "posix":
+        _warm_imports()  # forked workers inherit them instead of importing each its own
+    ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
+    pending = list(enumerate(todo))
+    running: dict[int, tuple[Job, Any, Any, float]] = {}  # index -> job, process, pipe, t0
+    try:
+        while pending or running:
+            while pending and len(running) < n:
+                i, j = pending.pop(0)
                 if on_start:
                     on_start(j.name)
-                futs[pool.submit(run_job, j)] = j
-            for f in as_completed(futs):
-                done(f.result())
-    return [results[j.name] for j in todo]
+                recv, send = ctx.Pipe(duplex=False)
+                proc = ctx.Process(target=_child, args=(j, send), daemon=True)  # type: ignore[attr-defined]
+                sys.stdout.flush()
+                sys.stderr.flush()  # a fork must not write buffered text twice
+                proc.start()
+                send.close()
+                running[i] = (j, proc, recv, time.perf_counter())
+            ready = wait([w for _, p, c, _ in running.values() for w in (c, p.sentinel)])
+            for i in [
+                i for i, (_, p, c, _) in running.items() if c in ready or p.sentinel in ready
+            ]:
+                j, proc, conn, t0 = running.pop(i)
+                result = None
+                try:
+                    if conn.poll():
+                        result = conn.recv()
+                except (EOFError, OSError):
+                    result = None
+                except Exception as e:  # unpickling failed
+                    result = JobResult(j.name, False, f"internal error ({e})", 0.0)
+                conn.close()
+                proc.join()
+                if result is None:
+                    result = JobResult(
+                        j.name, False, _death(proc.exitcode), time.perf_counter() - t0
+                    )
+                proc.close()
+                done(i, result)
+    finally:
+        for _, proc, conn, _ in running.values():  # interrupted: stop what still runs
+            proc.kill()
+            proc.join()
+            conn.close()
 
 
 def _warm_imports() -> None:
@@ -137,7 +247,7 @@ def _run_dask(
     n: int,
     scheduler: str | None,
     on_start: Callable[[str], None] | None,
-    done: Callable[[JobResult], None],
+    done: Callable[[int, JobResult], None],
 ) -> None:
     try:
         from dask.distributed import Client, LocalCluster, as_completed
@@ -146,23 +256,44 @@ def _run_dask(
             "--executor dask needs Dask: pip install 'auvid[dask]' (dask and distributed)"
         ) from None
     cluster = None
-    if scheduler is None:
-        cluster = LocalCluster(
-            n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None
-        )
     try:
-        with Client(scheduler or cluster) as client:
-            futs = []
-            for j in todo:
+        if scheduler is None:
+            cluster = LocalCluster(
+                n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None
+            )
+        client = Client(scheduler or cluster, timeout="10s")
+    except (OSError, ValueError, TypeError) as e:  # TimeoutError is an OSError
+        if cluster is not None:
+            cluster.close()
+        what = (
+            f"cannot reach the Dask scheduler {scheduler}"
+            if scheduler
+            else ("cannot start a local Dask cluster")
+        )
+        raise AuvidError(
+            f"--executor dask: {what} ({type(e).__name__}: {' '.join(str(e).split())[:200]})"
+        ) from None
+    try:
+        with client:
+            futs = {}
+            for i, j in enumerate(todo):
                 if on_start:
                     on_start(j.name)
-                futs.append(client.submit(run_job, j, pure=False, key=f"auvid-{j.name}"))
-            for f in as_completed(futs):
-                done(f.result())
-    except OSError as e:
-        raise AuvidError(
-            f"--scheduler {scheduler}: cannot reach the Dask scheduler ({e})"
-        ) from None
+                f = client.submit(run_job, j, pure=False, key=f"auvid-{i}")
+                futs[f.key] = (f, i, j, time.perf_counter())
+            for f in as_completed([f for f, _, _, _ in futs.values()]):
+                _, i, j, t0 = futs[f.key]
+                try:
+                    r = f.result()
+                except Exception as e:  # the worker died (KilledWorker) or the task was lost
+                    r = JobResult(
+                        j.name,
+                        False,
+                        f"the Dask worker running it failed ({type(e).__name__}: "
+                        f"{' '.join(str(e).split())[:200]}); the other configurations ran",
+                        time.perf_counter() - t0,
+                    )
+                done(i, r)
     finally:
         if cluster is not None:
             cluster.close()

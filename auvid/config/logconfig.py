@@ -14,6 +14,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+from auvid.config.bounds import check
 from auvid.config.validate import (
     boolean,
     check_keys,
@@ -115,10 +116,12 @@ class ConditioningConfig:
     max_gap_s: float = 0.5
 
     def __post_init__(self) -> None:
-        if self.rate_hz is not None and not (math.isfinite(self.rate_hz) and self.rate_hz > 0):
-            raise ConfigError.bad_value("rate_hz", self.rate_hz, "the grid rate must be > 0 Hz")
-        if not (math.isfinite(self.max_gap_s) and self.max_gap_s >= 0):
-            raise ConfigError.bad_value("max_gap_s", self.max_gap_s, "must be >= 0 s")
+        if self.rate_hz is not None:
+            check("rate_hz", self.rate_hz)
+        check("max_gap_s", self.max_gap_s)
+        for key in ("start_s", "end_s"):
+            if getattr(self, key) is not None:
+                check(key, getattr(self, key))
         if self.start_s is not None and self.end_s is not None and self.end_s <= self.start_s:
             raise ConfigError.bad_value("end_s", self.end_s, "must be after start_s")
 
@@ -137,11 +140,15 @@ class FitSettings:
     estimate_trim: bool = False
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.tau_s) and self.tau_s >= 0):
-            raise FitError.bad_value("tau_s", self.tau_s, "the weight of q_rms must be >= 0 s")
-        if isinstance(self.starts, bool) or not isinstance(self.starts, int) or self.starts < 1:
+        check("tau_s", self.tau_s, error=FitError)
+        if isinstance(self.starts, bool) or not isinstance(self.starts, int):
             raise FitError.bad_value("starts", self.starts, "give a whole number >= 1")
-        if not (math.isfinite(self.validate) and 0 <= self.validate < 0.9):
+        check("starts", self.starts, error=FitError)
+        if (
+            isinstance(self.validate, bool)
+            or not isinstance(self.validate, int | float)
+            or not (math.isfinite(self.validate) and 0 <= self.validate < 0.9)
+        ):
             raise FitError.bad_value(
                 "validate", self.validate, "give the held-out fraction, 0 <= v < 0.9 (e.g. 0.3)"
             )
@@ -162,16 +169,8 @@ class DesignSettings:
     safety: float = 1.0
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.f0_hz) and self.f0_hz > 0):
-            raise DesignError.bad_value(
-                "f0_hz", self.f0_hz, "the closed-loop natural frequency must be > 0 Hz"
-            )
-        if not (math.isfinite(self.damping) and self.damping > 0):
-            raise DesignError.bad_value("damping", self.damping, "the damping ratio D must be > 0")
-        if not (math.isfinite(self.safety) and self.safety >= 1.0):
-            raise DesignError.bad_value(
-                "safety", self.safety, "the safety factor must be >= 1 (1 is the bound)"
-            )
+        for key in ("f0_hz", "damping", "safety"):
+            check(key, getattr(self, key), error=DesignError)
 
     @property
     def w0(self) -> float:
@@ -236,8 +235,8 @@ def _signal(where: str, key: str, value: Any) -> SignalSpec:
         return SignalSpec(
             source=string(w, "source", value["source"]),
             transform=tr,
-            scale=scale,
-            offset=number(w, "offset", value.get("offset", 0.0)),
+            scale=check("scale", scale, where=w),
+            offset=check("offset", number(w, "offset", value.get("offset", 0.0)), where=w),
         )
     raise ConfigError(f"{where}: {key} = {value!r} must be a string or a table with 'source'")
 
@@ -265,12 +264,15 @@ def parse_controller(where: str, ctl: dict[str, Any]) -> Controller:
             f'{where}: give the gains that flew (kp, kd, ki), or type = "none" for an open-loop log'
         )
     lim = optional_number(where, "fin_limit_deg", ctl.get("fin_limit_deg"))
-    if lim is not None and lim <= 0:
-        raise ConfigError(f"{where}: fin_limit_deg = {lim:g} must be > 0")
+    if lim is not None:
+        check("fin_limit_deg", lim, where=where)
+    gains = {
+        k: check(k, number(where, k, ctl.get(k, 0.0)), where=where) for k in ("kp", "kd", "ki")
+    }
     return Controller(
-        kp=number(where, "kp", ctl.get("kp", 0.0)),
-        kd=number(where, "kd", ctl.get("kd", 0.0)),
-        ki=number(where, "ki", ctl.get("ki", 0.0)),
+        kp=gains["kp"],
+        kd=gains["kd"],
+        ki=gains["ki"],
         closed_loop=ctype == "pid",
         fin_limit_rad=None if lim is None else math.radians(lim),
         anti_windup=boolean(where, "anti_windup", ctl.get("anti_windup", False)),

@@ -9,8 +9,16 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
+from auvid.config.bounds import check
 from auvid.config.logconfig import DesignSettings, load_log_config, parse_design_settings
-from auvid.config.validate import boolean, check_keys, optional_number, read_toml, table
+from auvid.config.validate import (
+    boolean,
+    check_keys,
+    optional_number,
+    read_toml,
+    settings,
+    table,
+)
 from auvid.errors import ConfigError
 
 __all__ = [
@@ -20,10 +28,60 @@ __all__ = [
     "Manifest",
     "load_manifest",
     "manifest_from_configs",
+    "read_batch_inputs",
+    "check_name",
     "with_overrides",
 ]
 
 FLOWN = ("robust", "nominal")
+# A configuration's name is the stem of its report files in --out: <name>.design.json must
+# stay within the 255 bytes of a file name, with room for a temporary file's affixes.
+MAX_NAME_BYTES = 200
+_NAME_PUNCTUATION = frozenset(" ._+-=@,()")
+_RESERVED = {
+    "con",
+    "prn",
+    "aux",
+    "nul",
+    *(f"com{i}" for i in range(10)),
+    *(f"lpt{i}" for i in range(10)),
+}
+
+
+def check_name(where: str, name: object) -> str:
+    """A configuration name that is safe as a file name on any system: letters, digits,
+    spaces and ``. _ + - = @ , ( )``; not hidden, not a path, not a reserved device name."""
+    if not isinstance(name, str) or not name.strip():
+        raise ConfigError(f"{where}: needs a name (a non-empty string)")
+    hint = "names become file names in --out: use letters, digits, spaces and . _ + - = @ , ( )"
+    bad = [c for c in name if not (c.isalnum() or c in _NAME_PUNCTUATION)]
+    if bad:
+        raise ConfigError(f"{where}: name {name[:60]!r} holds {bad[0]!r}; {hint}")
+    if name != name.strip() or name.startswith(".") or name.endswith("."):
+        raise ConfigError(
+            f"{where}: name {name[:60]!r} starts or ends with a space or a dot; {hint}"
+        )
+    if name.split(".")[0].casefold() in _RESERVED:
+        raise ConfigError(f"{where}: name {name!r} is a reserved device name on Windows")
+    size = len(name.encode("utf-8"))
+    if size > MAX_NAME_BYTES:
+        raise ConfigError(
+            f"{where}: name {name[:40]!r}... is {size} bytes; names are at most {MAX_NAME_BYTES}"
+        )
+    return name
+
+
+def _unique(jobs: list[Job], where: list[str]) -> None:
+    """Names must differ, also by case only: a report file per name, on any file system."""
+    seen: dict[str, int] = {}
+    for i, j in enumerate(jobs):
+        key = j.name.casefold()
+        if key in seen:
+            raise ConfigError(
+                f"{where[i]}: name {j.name!r} is also the name of {where[seen[key]]}; names "
+                'must be unique (they name the reports); set name = "..." to tell them apart'
+            )
+        seen[key] = i
 
 
 @dataclass(frozen=True)
@@ -35,6 +93,17 @@ class Gates:
     max_delta: float | None = None
     require_robust_feasible: bool = False
     flown: str = "robust"
+
+    def __post_init__(self) -> None:
+        for key in ("min_phase_margin_deg", "max_delta"):
+            if getattr(self, key) is not None:
+                check(key, getattr(self, key))
+        if not isinstance(self.require_robust_feasible, bool):
+            raise ConfigError.bad_value(
+                "require_robust_feasible", self.require_robust_feasible, "must be true or false"
+            )
+        if self.flown not in FLOWN:
+            raise ConfigError.bad_value("flown", self.flown, 'use "robust" or "nominal"')
 
     def to_dict(self) -> dict[str, Any]:
         return {f.name: getattr(self, f.name) for f in fields(self)}
@@ -64,16 +133,17 @@ def parse_gates(where: str, t: dict[str, Any]) -> Gates:
     flown = t.get("flown", "robust")
     if flown not in FLOWN:
         raise ConfigError(f'{where}: flown = {flown!r}; use "robust" or "nominal"')
-    return Gates(
-        min_phase_margin_deg=optional_number(
+    values = {
+        "min_phase_margin_deg": optional_number(
             where, "min_phase_margin_deg", t.get("min_phase_margin_deg")
         ),
-        max_delta=optional_number(where, "max_delta", t.get("max_delta")),
-        require_robust_feasible=boolean(
+        "max_delta": optional_number(where, "max_delta", t.get("max_delta")),
+        "require_robust_feasible": boolean(
             where, "require_robust_feasible", t.get("require_robust_feasible", False)
         ),
-        flown=flown,
-    )
+        "flown": flown,
+    }
+    return settings(where, Gates, values)
 
 
 def load_manifest(path: str | Path) -> Manifest:
@@ -92,24 +162,23 @@ def load_manifest(path: str | Path) -> Manifest:
     if not isinstance(entries, list) or not entries:
         raise ConfigError(f"{w}: no [[configuration]] entries; add one per payload configuration")
     jobs = []
-    seen: set[str] = set()
+    wheres = []
     for i, e in enumerate(entries):
         we = f"{w} [[configuration]] #{i + 1}"
         if not isinstance(e, dict):
             raise ConfigError(f"{we}: must be a table")
         check_keys(we, e, ("name", "logs", "config"))
-        name = e.get("name")
-        if not isinstance(name, str) or not name:
-            raise ConfigError(f"{we}: needs a name")
-        if name in seen:
-            raise ConfigError(f"{we}: name {name!r} is used twice; names must be unique")
-        seen.add(name)
+        name = check_name(we, e.get("name"))
         logs = e.get("logs", [])
         logs = [logs] if isinstance(logs, str) else logs
-        if not isinstance(logs, list) or not logs or not all(isinstance(x, str) for x in logs):
+        if (
+            not isinstance(logs, list)
+            or not logs
+            or not all(isinstance(x, str) and x and "\x00" not in x for x in logs)
+        ):
             raise ConfigError(f"{we} ({name}): logs must be a list of one or more log files")
         cfg = e.get("config")
-        if cfg is not None and not isinstance(cfg, str):
+        if cfg is not None and (not isinstance(cfg, str) or not cfg or "\x00" in cfg):
             raise ConfigError(f"{we} ({name}): config must be a file path")
         jobs.append(
             Job(
@@ -120,18 +189,34 @@ def load_manifest(path: str | Path) -> Manifest:
                 gates=gates,
             )
         )
+        wheres.append(f"{we} ({name})")
+    _unique(jobs, wheres)
     return Manifest(tuple(jobs), w, gates)
 
 
 def manifest_from_configs(paths: list[Path]) -> Manifest:
-    """A manifest from log configs that list their own ``logs``."""
+    """A manifest from log configs that list their own ``logs``; each config's name (by
+    default its file's stem) names its reports, so names must differ as in a manifest."""
     jobs = []
     for p in paths:
         cfg = load_log_config(p)
         if not cfg.logs:
             raise ConfigError(f'{p}: lists no logs; add logs = ["..."] or use a manifest')
-        jobs.append(Job(cfg.name, cfg.logs, str(p), None, Gates()))
+        jobs.append(Job(check_name(str(p), cfg.name), cfg.logs, str(p), None, Gates()))
+    _unique(jobs, [f"{p} (name {j.name!r})" for p, j in zip(paths, jobs, strict=True)])
     return Manifest(tuple(jobs), ", ".join(str(p) for p in paths))
+
+
+def read_batch_inputs(inputs: list[Path]) -> Manifest:
+    """``auvid batch``'s arguments: one manifest, or log configs that list their logs."""
+    if not inputs:
+        raise ConfigError("give a manifest, or log configs that list their logs")
+    if len(inputs) == 1 and "configuration" in read_toml(inputs[0]):
+        return load_manifest(inputs[0])
+    for p in inputs:
+        if len(inputs) > 1 and "configuration" in read_toml(p):
+            raise ConfigError(f"{p}: is a manifest; give a manifest alone, or log configs")
+    return manifest_from_configs(inputs)
 
 
 def with_overrides(m: Manifest, design: dict[str, float], gates: dict[str, Any]) -> Manifest:

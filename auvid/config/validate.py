@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
-from auvid.errors import AuvidError, ConfigError
+from auvid.errors import AuvidError, ConfigError, show
 
 __all__ = [
     "read_toml",
@@ -31,17 +31,30 @@ __all__ = [
 T = TypeVar("T")
 
 
+# A config, manifest or vehicle file is a page of text; anything this large is not one.
+MAX_TEXT_BYTES = 10 * 2**20
+
+
 def read_toml(path: str | Path) -> dict[str, Any]:
     """Parse a TOML file, turning every failure into a one-line :class:`ConfigError`."""
+    from auvid.output import add_input
+
     p = Path(path)
-    if not p.is_file():
-        raise ConfigError(f"{p}: no such file; check the path")
     try:
+        if not p.is_file():
+            raise ConfigError(f"{p}: no such file; check the path")
+        add_input(p)
+        if p.stat().st_size > MAX_TEXT_BYTES:
+            raise ConfigError(
+                f"{p}: {p.stat().st_size} bytes is not a config file (at most {MAX_TEXT_BYTES})"
+            )
         with p.open("rb") as f:
             return tomllib.load(f)
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{p}: not valid TOML ({e}); fix the syntax at that line") from None
-    except (OSError, UnicodeDecodeError) as e:
+    except RecursionError:
+        raise ConfigError(f"{p}: not a config file (nested too deeply to read)") from None
+    except (OSError, ValueError) as e:  # unreadable, undecodable, a NUL in the path
         raise ConfigError(f"{p}: cannot be read ({e})") from None
 
 
@@ -57,13 +70,13 @@ def check_keys(where: str, table: dict[str, Any], allowed: Sequence[str]) -> Non
 def number(where: str, key: str, value: Any) -> float:
     """A finite number (int or float, not a boolean)."""
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ConfigError(f"{where}: {key} = {value!r} must be a number")
+        raise ConfigError(f"{where}: {key} = {show(value)} must be a number")
     try:
         v = float(value)
     except OverflowError:
         v = math.inf
     if not math.isfinite(v):
-        raise ConfigError(f"{where}: {key} = {value!r} must be finite")
+        raise ConfigError(f"{where}: {key} = {show(value)} must be finite")
     return v
 
 
@@ -75,19 +88,21 @@ def integer(where: str, key: str, value: Any) -> int:
     """A whole number: 3 or 3.0, not 2.9."""
     v = number(where, key, value)
     if v != int(v):
-        raise ConfigError(f"{where}: {key} = {value!r} must be a whole number")
+        raise ConfigError(f"{where}: {key} = {show(value)} must be a whole number")
     return int(v)
 
 
 def boolean(where: str, key: str, value: Any) -> bool:
     if not isinstance(value, bool):
-        raise ConfigError(f"{where}: {key} = {value!r} must be true or false")
+        raise ConfigError(f"{where}: {key} = {show(value)} must be true or false")
     return value
 
 
 def string(where: str, key: str, value: Any) -> str:
     if not isinstance(value, str) or not value:
-        raise ConfigError(f"{where}: {key} = {value!r} must be a non-empty string")
+        raise ConfigError(f"{where}: {key} = {show(value)} must be a non-empty string")
+    if "\x00" in value:
+        raise ConfigError(f"{where}: {key} = {show(value)} holds a NUL character")
     return value
 
 

@@ -14,7 +14,8 @@ from auvid.analysis.l2 import l2_report
 from auvid.config import FitSettings
 from auvid.controller import Controller
 from auvid.errors import FitError, ModelError
-from auvid.identify.cost import DEG, Cost, CostFunction, JointCost, loop_input
+from auvid.identify.cost import DEG, Cost, CostFunction, JointCost
+from auvid.identify.readiness import MIN_DURATION_S, fit_problems
 from auvid.identify.result import (
     SIGNAL_NAMES,
     FitResult,
@@ -34,7 +35,6 @@ from auvid.models import SecondOrderModel, ThirdOrderModel
 __all__ = ["MIN_DURATION_S", "fit_second_order", "fit_third_order", "fit_logs", "check_usable"]
 
 Array = NDArray[np.float64]
-MIN_DURATION_S = 10.0
 
 
 def fit_second_order(cost: Cost, starts: int = 3) -> ModelFit:
@@ -98,24 +98,14 @@ def _model_fit(
     )
 
 
-def check_usable(log: FlightLog, controller: Controller) -> None:
-    """Refuse a log that cannot identify anything: too short, or without excitation."""
-    if log.duration_s < MIN_DURATION_S:
-        raise FitError(
-            f"{log.path}: {log.duration_s:.1f} s of usable data; a fit needs at least "
-            f"{MIN_DURATION_S:.0f} s (the paper fits 180 s)"
-        )
-    if controller.closed_loop and log.theta_r is None:
-        raise FitError(
-            f"{log.path}: has no theta_r, so it cannot be flown closed loop; map theta_r in "
-            '[signals], or fit it open loop ([controller] type = "none")'
-        )
-    if np.ptp(loop_input(log, controller)) < 1e-6:
-        name = "theta_r" if controller.closed_loop else "delta"
-        raise FitError(
-            f"{log.path}: {name} is constant: the flight has no excitation to identify from; "
-            "fly steps or a doublet in commanded pitch"
-        )
+def check_usable(
+    log: FlightLog, controller: Controller, settings: FitSettings | None = None
+) -> None:
+    """Refuse a log that cannot identify anything (too short, no excitation, ...): the
+    first of :func:`auvid.identify.readiness.fit_problems`, which ``inspect`` reports."""
+    problems = fit_problems(log, controller, settings)
+    if problems:
+        raise FitError(f"{log.path}: {problems[0]}")
 
 
 def fit_logs(
@@ -141,7 +131,7 @@ def fit_logs(
             "saturation the offset no longer enters linearly; drop one of them"
         )
     for lg in logs:
-        check_usable(lg, controller)
+        check_usable(lg, controller, st)
     if st.validate > 0 and len(logs) > 1:
         raise FitError.bad_value(
             "validate", st.validate, "hold-out validation uses the end of one log; give one log"

@@ -27,15 +27,22 @@ MCAP_MAGIC = b"\x89MCAP"
 
 
 def detect_format(path: Path) -> str:
-    if not path.exists():
-        raise LogError(f"{path}: no such log file; check the path")
-    if not path.is_file():
-        raise LogError(f"{path}: is not a file")
+    """ "mcap" or "csv", from the file's first bytes; a missing, special or unreadable file
+    is a LogError. The file becomes an input of the current command (never overwritten)."""
+    from auvid.output import add_input
+
     try:
+        if not path.exists():
+            raise LogError(f"{path}: no such log file; check the path")
+        if not path.is_file():
+            raise LogError(f"{path}: is not a file")
+        add_input(path)
         with path.open("rb") as f:
             head = f.read(4096)
     except OSError as e:
         raise LogError(f"{path}: cannot be read ({e.strerror})") from None
+    except ValueError as e:  # a NUL in the path
+        raise LogError(f"{str(path)!r}: not a usable path ({e})") from None
     if head.startswith(MCAP_MAGIC):
         return "mcap"
     if not head:

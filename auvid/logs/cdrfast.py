@@ -68,7 +68,13 @@ def fast_numeric_field(
     if not found:
         return None
     check = np.unique(np.linspace(0, count - 1, N_CHECK).astype(int))
-    truth = np.array([value_of(int(i)) for i in check], dtype=float)
+    values = [value_of(int(i)) for i in check]
+    if any(isinstance(v, bool) or not isinstance(v, int | float) for v in values):
+        return None  # not a numeric field in every message: the full decoder says where
+    try:
+        truth = np.array(values, dtype=float)
+    except OverflowError:
+        return None
     same = [c for c in found if np.array_equal(c[check].astype(float), truth, equal_nan=True)]
     if not same or any(not np.array_equal(same[0], c, equal_nan=True) for c in same[1:]):
         return None  # no offset, or several that disagree: decode everything instead

@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auvid.config import SIGNALS, ConditioningConfig, LogConfig, SignalsConfig
+from auvid.config.bounds import BOUNDS, MAX_GRID_SAMPLES, within
 from auvid.controller import Controller
 from auvid.errors import LogError
 from auvid.logs.flightlog import (
@@ -107,6 +108,15 @@ def _plausibility(name: str, v: Array, unit: str, where: str) -> None:
             f"{where}: {name} reaches {np.nanmax(np.abs(v)):.1f} rad, more than a full turn; "
             'the log is probably in degrees: set [signals] unit = "deg"'
         )
+    # What a pitch axis can reach at all: a value beyond is not a measurement (wrong column,
+    # scale or unit), and would only surface later as a fit that blames the controller.
+    key, u = ("rate_dps", "deg/s") if name == "q" else ("angle_deg", "deg")
+    peak = float(np.max(np.abs(v))) * (1.0 if unit == "deg" else 180.0 / math.pi) if v.size else 0.0
+    if not within(key, peak):
+        raise LogError(
+            f"{where}: {name} reaches {peak:.4g} {u}, beyond what a pitch axis can (at most "
+            f"{BOUNDS[key].hi:g} {u}); check its [signals] source, scale and unit"
+        )
 
 
 def condition(raw: RawLog, config: LogConfig, config_source: str) -> FlightLog:
@@ -146,12 +156,24 @@ def condition(raw: RawLog, config: LogConfig, config_source: str) -> FlightLog:
     rate = cc.rate_hz if cc.rate_hz is not None else infos["theta"]["rate_hz"]
     if not (rate > 0 and math.isfinite(rate)):
         raise LogError(f"{where}: cannot tell the rate of theta; set [conditioning] rate_hz")
+    if not within("rate_hz", rate):
+        raise LogError(
+            f"{where}: theta is sampled at {rate:.4g} Hz; auvid fits on a grid of "
+            f"{BOUNDS['rate_hz'].text()}: set [conditioning] rate_hz"
+        )
     if t_end <= t_start:
         raise LogError(
             f"{where}: the signals share no time span (or the window start_s/end_s is empty); "
             "check that all of them come from the same flight"
         )
-    n = int(math.floor((t_end - t_start) * rate + 1e-6)) + 1  # rounding must not drop the last
+    span_samples = (t_end - t_start) * rate
+    if not span_samples < MAX_GRID_SAMPLES:
+        raise LogError(
+            f"{where}: the grid would hold {span_samples:.3g} samples ({t_end - t_start:.4g} s "
+            f"at {rate:g} Hz), more than the {MAX_GRID_SAMPLES} auvid fits; set [conditioning] "
+            "rate_hz lower, or a window start_s/end_s"
+        )
+    n = int(math.floor(span_samples + 1e-6)) + 1  # rounding must not drop the last
     if n < MIN_SAMPLES:
         raise LogError(
             f"{where}: only {n} samples on the common time grid; the log is too short to use"

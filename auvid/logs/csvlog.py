@@ -1,4 +1,11 @@
-"""CSV flight logs: a header row, a time column in seconds, any delimiter (sniffed)."""
+"""CSV flight logs: a header row, a time column in seconds, any common delimiter.
+
+The delimiter is found on a sample of the file (``,`` ``;`` tab ``|`` or white space), then
+the whole file is parsed by pandas' C parser, which reads a million rows in about a second
+where the Python engine's sniffing takes ten. A UTF-8 byte-order mark, blank lines and lines
+starting with ``#`` (comments, before or among the rows) are skipped. Every cell of a signal
+must be a number: ``true``/``false`` columns, text and empty files are refused by name.
+"""
 
 from __future__ import annotations
 
@@ -13,34 +20,112 @@ from auvid.errors import LogError
 from auvid.logs.condition import sample_rate
 from auvid.logs.flightlog import RawLog, RawSignal, SourceInfo
 
-__all__ = ["read_csv"]
+__all__ = ["read_csv", "sniff_csv", "MAX_CSV_BYTES"]
+
+DELIMITERS = (",", ";", "\t", "|")
+SAMPLE_BYTES = 64 * 1024
+# About 2 GB of float columns once parsed; a longer log is cut or recorded as MCAP.
+MAX_CSV_BYTES = 2**30
+
+
+def _content_lines(text: str) -> list[tuple[int, str]]:
+    """(line number from 1, line) of the lines that are neither blank nor comments."""
+    return [
+        (i + 1, ln)
+        for i, ln in enumerate(text.splitlines())
+        if ln.strip() and not ln.lstrip().startswith("#")
+    ]
+
+
+def sniff_csv(path: Path) -> tuple[str, int]:
+    """The delimiter of a CSV log and the file line number of its header row.
+
+    The delimiter splits the header into the most fields while splitting the rows that
+    follow into as many; white space is the last resort, a single column the fallback.
+    """
+    try:
+        with path.open("rb") as f:
+            head = f.read(SAMPLE_BYTES)
+            at_end = not f.read(1)
+    except OSError as e:
+        raise LogError(f"{path}: cannot be read ({e.strerror})") from None
+    text = head.decode("utf-8-sig", errors="replace")
+    if not at_end and "\n" in text:
+        text = text[: text.rindex("\n")]  # the sample's last line may be cut
+    lines = _content_lines(text)
+    if not lines:
+        raise LogError(
+            f"{path}: holds no rows, only blank or comment lines; a CSV log needs a header row "
+            "and one row per sample"
+        )
+    header_line, header = lines[0]
+    rows = [ln for _, ln in lines[1:21]]
+    best, best_fields = ",", 1
+    for d in DELIMITERS:
+        n = len(header.split(d))
+        if n < 2 or n <= best_fields:
+            continue
+        if rows and sum(len(r.split(d)) == n for r in rows) < 0.8 * len(rows):
+            continue
+        best, best_fields = d, n
+    if best_fields == 1 and len(header.split()) > 1:
+        n = len(header.split())
+        if not rows or sum(len(r.split()) == n for r in rows) >= 0.8 * len(rows):
+            best = r"\s+"
+    return best, header_line
 
 
 def read_csv(path: Path, config: LogConfig, partial: bool = False) -> RawLog:
     import pandas as pd
 
+    size = path.stat().st_size
+    if size > MAX_CSV_BYTES:
+        raise LogError(
+            f"{path}: {size / 2**30:.1f} GiB; auvid reads CSV logs of up to "
+            f"{MAX_CSV_BYTES // 2**30} GiB: cut the log, or record it as MCAP"
+        )
+    sep, header_line = sniff_csv(path)
     try:
-        df = pd.read_csv(path, sep=None, engine="python")
+        df = pd.read_csv(
+            path,
+            sep=sep,
+            engine="c",
+            comment="#",
+            skip_blank_lines=True,
+            skipinitialspace=True,
+            encoding="utf-8-sig",
+            low_memory=False,
+        )
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError, ValueError) as e:
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
         raise LogError(f"{path}: not a readable CSV ({msg}); it needs a header row") from None
+    except OSError as e:
+        raise LogError(f"{path}: cannot be read ({e.strerror})") from None
     df.columns = [str(c).strip() for c in df.columns]
     cols = list(df.columns)
+    twice = sorted({c for c in cols if cols.count(c) > 1})
+    if twice:
+        raise LogError(f"{path}: column {twice[0][:40]!r} appears twice in the header; rename one")
 
     def column(name: str, what: str) -> np.ndarray:
         if name not in df.columns:
             near = difflib.get_close_matches(name, cols, n=1, cutoff=0.4)
             hint = f"; did you mean {near[0]!r}?" if near else ""
+            shown = ", ".join(c[:40] for c in cols[:50]) + (", ..." if len(cols) > 50 else "")
+            raise LogError(f"{path}: no column {name!r} for {what}{hint} Columns: {shown}")
+        cells = df[name]
+        if pd.api.types.is_bool_dtype(cells.dtype):
             raise LogError(
-                f"{path}: no column {name!r} for {what}{hint} Columns: {', '.join(cols)}"
+                f"{path}: column {name!r} holds true/false values, not numbers; map {what} to a "
+                "numeric column"
             )
-        values = pd.to_numeric(df[name], errors="coerce").to_numpy(dtype=float)
-        bad = np.nonzero(np.isnan(values) & df[name].notna().to_numpy())[0]
+        values = pd.to_numeric(cells, errors="coerce").to_numpy(dtype=float)
+        bad = np.nonzero(np.isnan(values) & cells.notna().to_numpy())[0]
         if bad.size:
             i = int(bad[0])
             raise LogError(
-                f"{path}: column {name!r} row {i + 2} holds {str(df[name].iloc[i])!r}, not a "
-                "number; fix or remove that row"
+                f"{path}: column {name!r} row {i + header_line + 1} holds "
+                f"{str(cells.iloc[i])[:40]!r}, not a number; fix or remove that row"
             )
         return values
 

@@ -6,7 +6,7 @@ import math
 import re
 from typing import Any
 
-from auvid.errors import LogError
+from auvid.errors import LogError, show
 
 __all__ = ["parse_path", "resolve", "field_names", "pitch_from_quaternion", "to_float"]
 
@@ -78,28 +78,41 @@ def _get(obj: Any, name: str) -> Any:
 
 
 def pitch_from_quaternion(qt: Any, where: str) -> float:
-    """ZYX Euler pitch of a quaternion (x, y, z, w): asin(2 (w y - z x)), rad."""
+    """ZYX Euler pitch of a quaternion (x, y, z, w): asin(2 (w y - z x)), rad; NaN when the
+    quaternion has no direction (all zero, or a component infinite or NaN)."""
     try:
-        x, y, z, w = (float(_get(qt, k)) for k in ("x", "y", "z", "w"))
-    except (KeyError, AttributeError, TypeError, ValueError):
+        x, y, z, w = (to_float(_get(qt, k), where) for k in ("x", "y", "z", "w"))
+    except (KeyError, AttributeError, TypeError, ValueError, LogError):
         raise LogError(
-            f"{where}: pitch_from_quaternion needs a quaternion with x, y, z, w; point the "
-            "source at it, e.g. '/imu/data:orientation'"
+            f"{where}: pitch_from_quaternion needs a quaternion with numbers x, y, z, w; point "
+            "the source at it, e.g. '/imu/data:orientation'"
         ) from None
-    n = math.sqrt(x * x + y * y + z * z + w * w)
-    if n == 0:
+    if not all(math.isfinite(c) for c in (x, y, z, w)):
         return math.nan
-    s = 2.0 * (w * y - z * x) / (n * n)
+    m = max(abs(x), abs(y), abs(z), abs(w))
+    if m == 0:
+        return math.nan
+    x, y, z, w = x / m, y / m, z / m, w / m  # no overflow for any finite magnitude
+    s = 2.0 * (w * y - z * x) / (x * x + y * y + z * z + w * w)
     return math.asin(max(-1.0, min(1.0, s)))
 
 
 def to_float(value: Any, where: str) -> float:
+    """A field's value as a float; booleans and text are refused (they are not signals)."""
+    kind = type(value).__name__
     if isinstance(value, bool):
-        return float(value)
+        raise LogError(
+            f"{where}: value {value} is a boolean, not a number; point the source at a numeric "
+            "field"
+        )
     try:
         return float(value)
+    except OverflowError:
+        raise LogError(
+            f"{where}: value {show(value)} ({kind}) is too large for a number; point the source "
+            "at a numeric field"
+        ) from None
     except (TypeError, ValueError):
-        kind = type(value).__name__
         raise LogError(
             f"{where}: value {str(value)[:40]!r} ({kind}) is not a number; point the source at a "
             "numeric field"

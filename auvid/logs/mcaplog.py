@@ -3,14 +3,24 @@
 The file is read linearly with mcap's stream reader, so a truncated or corrupt file is read
 as far as it is intact: by default that is an error saying how far it got; with
 ``salvage=True`` the intact part is used and the report says so. A metadata record named
-``auvid`` may carry the log config as JSON under the key ``config``.
+``auvid`` may carry the log config as JSON under the key ``config``; auvid's writers add its
+SHA-256 under ``config_sha256``, and a config that does not match it is refused (records
+written by other tools, without a checksum, are read as they are).
+
+Compressed chunks are decompressed with a bound: a chunk that claims more than
+:data:`MAX_RATIO` times its compressed size, or a file that would decompress to more than
+that in all, is treated as damage (a decompression bomb cannot make a reader allocate
+gigabytes from a few kilobytes).
 """
 
 from __future__ import annotations
 
 import difflib
+import hashlib
+import io
 import json
-from collections.abc import Callable
+import math
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -22,9 +32,93 @@ from auvid.errors import LogError
 from auvid.logs.fields import parse_path, pitch_from_quaternion, resolve, to_float
 from auvid.logs.flightlog import RawLog, RawSignal, SourceInfo
 
-__all__ = ["read_mcap", "scan_mcap", "McapScan", "METADATA_NAME"]
+__all__ = [
+    "read_mcap",
+    "scan_mcap",
+    "McapScan",
+    "METADATA_NAME",
+    "CHECKSUM_KEY",
+    "config_checksum",
+    "MAX_RATIO",
+]
 
 METADATA_NAME = "auvid"
+CHECKSUM_KEY = "config_sha256"
+# Real logs compress 1-10x (the samples: 4.6-7.9x); 256x leaves room and stops a bomb.
+MAX_RATIO = 256
+MAX_SLACK_BYTES = 1 << 20
+
+
+def config_checksum(config_json: str) -> str:
+    """The SHA-256 of the embedded config's JSON text, as auvid's writers record it."""
+    return hashlib.sha256(config_json.encode("utf-8")).hexdigest()
+
+
+class _Budget:
+    """Bytes the chunks of one file may decompress to, in all."""
+
+    def __init__(self, size: int) -> None:
+        self.left = MAX_RATIO * size + 64 * MAX_SLACK_BYTES
+
+
+def _decompress(chunk: Any, budget: _Budget) -> bytes:
+    """A chunk's records, decompressed to at most what it declares and what is allowed."""
+    declared = int(chunk.uncompressed_size)
+    allowed = min(MAX_RATIO * len(chunk.data) + MAX_SLACK_BYTES, budget.left)
+    if declared > allowed:
+        raise ValueError(
+            f"a chunk claims {declared} bytes uncompressed from {len(chunk.data)} bytes, more "
+            f"than auvid reads ({MAX_RATIO}x, a decompression bomb or damage)"
+        )
+    if chunk.compression == "zstd":
+        import zstandard
+
+        reader = zstandard.ZstdDecompressor().stream_reader(
+            io.BytesIO(chunk.data), read_across_frames=True
+        )
+        parts, got = [], 0
+        while got <= declared:
+            part = reader.read(min(declared + 1 - got, 1 << 20))
+            if not part:
+                break
+            parts.append(part)
+            got += len(part)
+        data = b"".join(parts)
+    elif chunk.compression == "lz4":
+        import lz4.frame
+
+        data = lz4.frame.LZ4FrameDecompressor().decompress(chunk.data, max_length=declared + 1)
+    elif chunk.compression == "":
+        data = bytes(chunk.data)
+    else:
+        raise ValueError(f"chunk compression {chunk.compression!r} is not one MCAP defines")
+    if len(data) != declared:
+        raise ValueError(
+            f"a chunk decompresses to {len(data)}{'+' if len(data) > declared else ''} bytes, "
+            f"not the {declared} it declares"
+        )
+    budget.left -= declared
+    return data
+
+
+def _records(f: Any, size: int) -> Iterator[Any]:
+    """The records of an MCAP stream, chunks opened with :func:`_decompress`; CRCs checked:
+    damage inside a compressed chunk must not pass as data."""
+    from dataclasses import replace
+
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader, breakup_chunk
+
+    budget = _Budget(size)
+    reader = StreamReader(
+        f, validate_crcs=True, emit_chunks=True, record_size_limit=max(size, 1 << 20)
+    )
+    for rec in reader.records:
+        if isinstance(rec, Chunk):
+            plain = replace(rec, compression="", data=_decompress(rec, budget))
+            yield from breakup_chunk(plain, validate_crc=True)
+        else:
+            yield rec
 
 
 class McapScan:
@@ -52,16 +146,13 @@ class McapScan:
 def scan_mcap(path: Path, keep_topics: set[str] | None = None) -> McapScan:
     """Read records linearly; keep Message records of ``keep_topics`` (None: keep none)."""
     from mcap.records import Channel, Message, Metadata, Schema
-    from mcap.stream_reader import StreamReader
 
     scan = McapScan()
     scan.size = path.stat().st_size
     keep = keep_topics or set()
     with path.open("rb") as f:
         try:
-            # CRCs checked: damage inside a compressed chunk must not pass as data.
-            reader = StreamReader(f, validate_crcs=True, record_size_limit=max(scan.size, 1 << 20))
-            for rec in reader.records:
+            for rec in _records(f, scan.size):
                 if isinstance(rec, Message):
                     ch = scan.channels.get(rec.channel_id)
                     if ch is None:
@@ -81,7 +172,7 @@ def scan_mcap(path: Path, keep_topics: set[str] | None = None) -> McapScan:
                     scan.metadata[rec.name] = dict(rec.metadata)
                 scan.bytes_read = f.tell()
         except Exception as e:  # mcap raises several types for damaged files
-            scan.error = f"{type(e).__name__}: {e}".strip().rstrip(":")
+            scan.error = f"{type(e).__name__}: {str(e)[:200]}".strip().rstrip(":")
             scan.bytes_read = min(f.tell(), scan.size)
     return scan
 
@@ -90,11 +181,17 @@ def _decoder(scan: McapScan, channel: Any, where: str) -> Callable[[bytes], Any]
     enc = channel.message_encoding
     if enc == "json":
         return lambda data: json.loads(data)
+    schema = scan.schemas.get(channel.schema_id)
     if enc == "cdr":
         from mcap_ros2.decoder import DecoderFactory
 
-        schema = scan.schemas.get(channel.schema_id)
-        dec = DecoderFactory().decoder_for(enc, schema)
+        try:
+            dec = DecoderFactory().decoder_for(enc, schema)
+        except Exception as e:  # the ROS 2 message parser rejects the schema text
+            raise LogError(
+                f"{where}: topic {channel.topic!r}: its ros2msg schema "
+                f"{getattr(schema, 'name', '?')!r} cannot be parsed ({_short(e)})"
+            ) from None
         if dec is None:
             raise LogError(f"{where}: topic {channel.topic!r} has no ros2msg schema to decode it")
         return dec
@@ -105,7 +202,13 @@ def _decoder(scan: McapScan, channel: Any, where: str) -> Callable[[bytes], Any]
             raise LogError(
                 f"{where}: topic {channel.topic!r} is protobuf; install mcap-protobuf-support"
             ) from None
-        pb = PbFactory().decoder_for(enc, scan.schemas.get(channel.schema_id))
+        try:
+            pb = PbFactory().decoder_for(enc, schema)
+        except Exception as e:  # a corrupt FileDescriptorSet
+            raise LogError(
+                f"{where}: topic {channel.topic!r}: its protobuf schema cannot be read "
+                f"({_short(e)})"
+            ) from None
         if pb is None:
             raise LogError(f"{where}: cannot decode protobuf topic {channel.topic!r}")
         return pb
@@ -115,13 +218,38 @@ def _decoder(scan: McapScan, channel: Any, where: str) -> Callable[[bytes], Any]
     )
 
 
+def _short(e: BaseException) -> str:
+    text = " ".join(str(e).split()) or type(e).__name__
+    return text if len(text) <= 160 else text[:157] + "..."
+
+
+# header.stamp.sec as ROS 2 writes it: an int32 (or uint32), seconds since the epoch.
+MAX_STAMP_S = 2**32
+
+
 def _stamp(obj: Any, where: str, t_ref_ns: int) -> float:
     st = resolve(obj, ["header", "stamp"], where)
-    if isinstance(st, int | float):
-        return float(st) - t_ref_ns * 1e-9
-    sec = int(resolve(st, ["sec"], where))
-    ns = int(resolve(st, ["nanosec"], where)) if _has(st, "nanosec") else 0
+    if isinstance(st, int | float) and not isinstance(st, bool):
+        sec_f = to_float(st, f"{where}: header.stamp")
+        if not (math.isfinite(sec_f) and abs(sec_f) <= MAX_STAMP_S):
+            raise LogError(f"{where}: header.stamp = {sec_f!r} is not a time in seconds")
+        return sec_f - t_ref_ns * 1e-9
+    sec = _whole(resolve(st, ["sec"], where), f"{where}: header.stamp.sec", MAX_STAMP_S)
+    ns = 0
+    if _has(st, "nanosec"):
+        ns = _whole(resolve(st, ["nanosec"], where), f"{where}: header.stamp.nanosec", 10**9)
     return (sec * 10**9 + ns - t_ref_ns) * 1e-9
+
+
+def _whole(value: Any, where: str, limit: int) -> int:
+    """A whole number of seconds or nanoseconds within ``limit``, else a LogError."""
+    v = to_float(value, where)
+    if not math.isfinite(v) or v != int(v) or abs(v) > limit:
+        raise LogError(
+            f"{where} = {value!r:.40} is not a whole number within {limit}; the stamps are "
+            'damaged: use [signals] time = "t" (log time) instead'
+        )
+    return int(value) if isinstance(value, int) else int(v)
 
 
 def _has(obj: Any, name: str) -> bool:
@@ -131,18 +259,23 @@ def _has(obj: Any, name: str) -> bool:
 def _decoded(scan: McapScan, topic: str, where: str, cache: dict[str, list[Any]]) -> list[Any]:
     """Every message of ``topic`` decoded, once per read even when several signals share it."""
     if topic not in cache:
-        channel = next(c for c in scan.channels.values() if c.topic == topic)
-        decode = _decoder(scan, channel, where)
+        decoders: dict[int, Callable[[bytes], Any]] = {}
         out = []
         for i, m in enumerate(scan.messages.get(topic, [])):
-            try:
-                out.append(decode(m.data))
-            except Exception as e:
-                raise LogError(
-                    f"{where}: topic {topic!r} message {i} cannot be decoded ({e})"
-                ) from None
+            if m.channel_id not in decoders:  # a topic may be recorded on several channels
+                decoders[m.channel_id] = _decoder(scan, scan.channels[m.channel_id], where)
+            out.append(_decode_one(decoders[m.channel_id], m.data, where, topic, i))
         cache[topic] = out
     return cache[topic]
+
+
+def _decode_one(decode: Callable[[bytes], Any], data: bytes, where: str, topic: str, i: int) -> Any:
+    try:
+        return decode(data)
+    except Exception as e:  # each decoder raises its own types for bad bytes
+        raise LogError(
+            f"{where}: topic {topic!r} message {i} cannot be decoded ({_short(e)})"
+        ) from None
 
 
 def _signal(
@@ -208,9 +341,11 @@ def _fast_signal(
     cache: dict[str, list[Any]],
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
     """Times and values of a ROS 2 signal by :mod:`auvid.logs.cdrfast`, or None (decode all)."""
-    channel = next(c for c in scan.channels.values() if c.topic == topic)
+    channel = scan.channels[msgs[0].channel_id]
     if channel.message_encoding != "cdr" or topic in cache:
         return None
+    if any(m.channel_id != channel.id for m in msgs):
+        return None  # several channels, maybe several layouts: decode each message
     from auvid.logs.cdrfast import fast_numeric_field
 
     decode = _decoder(scan, channel, label)
@@ -218,8 +353,9 @@ def _fast_signal(
 
     def column(path: list[str | int]) -> NDArray[np.float64] | None:
         def value_of(i: int) -> Any:
+            obj = _decode_one(decode, datas[i], label, topic, i)
             try:
-                return resolve(decode(datas[i]), path, label)
+                return resolve(obj, path, label)
             except LogError:
                 return None
 
@@ -230,9 +366,13 @@ def _fast_signal(
         if any(c is None for c in q):
             return None
         x, y, z, w = (np.asarray(c, dtype=float) for c in q)
-        n2 = x * x + y * y + z * z + w * w
-        with np.errstate(invalid="ignore", divide="ignore"):
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            # as pitch_from_quaternion: scaled, so any finite magnitude gives its direction
+            m = np.max(np.abs(np.stack([x, y, z, w])), axis=0)
+            x, y, z, w = x / m, y / m, z / m, w / m
+            n2 = x * x + y * y + z * z + w * w
             v = np.asarray(np.arcsin(np.clip(2.0 * (w * y - z * x) / n2, -1.0, 1.0)), dtype=float)
+        v[~np.isfinite(n2) | (m == 0)] = np.nan
     else:
         col = column(tokens)
         if col is None:
@@ -242,6 +382,10 @@ def _fast_signal(
         sec, nsec = column(["header", "stamp", "sec"]), column(["header", "stamp", "nanosec"])
         if sec is None or nsec is None:
             return None
+        if not (
+            np.all(np.abs(sec) <= MAX_STAMP_S) and np.all((nsec >= 0) & (nsec <= 10**9))
+        ) or not (np.all(sec == np.round(sec)) and np.all(nsec == np.round(nsec))):
+            return None  # the full decoder names the damaged stamp
         t_ns = sec.astype(np.int64) * 10**9 + nsec.astype(np.int64) - t_ref_ns
     else:
         t_ns = np.array([m.log_time for m in msgs], dtype=np.int64) - t_ref_ns
@@ -263,15 +407,51 @@ def _indexed_metadata(path: Path) -> dict[str, dict[str, str]] | None:
         return None
 
 
-def embedded_config(metadata: dict[str, dict[str, str]]) -> dict[str, Any] | None:
+def embedded_config(
+    metadata: dict[str, dict[str, str]], path: Path | str = "the log"
+) -> dict[str, Any] | None:
+    """The config in the ``auvid`` metadata record, checked against its checksum when it
+    has one; None when there is no such record."""
     md = metadata.get(METADATA_NAME)
     if md is None or "config" not in md:
         return None
+    text = md["config"]
+    expected = md.get(CHECKSUM_KEY)
+    if expected is not None and expected != config_checksum(text):
+        raise LogError(
+            f"{path}: the '{METADATA_NAME}' metadata record's config does not match its "
+            f"checksum ({CHECKSUM_KEY}): it was changed or damaged after it was written; pass "
+            "--config with the log's config instead"
+        )
     try:
-        data = json.loads(md["config"])
+        data = json.loads(text)
     except json.JSONDecodeError as e:
-        raise LogError(f"the '{METADATA_NAME}' metadata record holds invalid JSON ({e})") from None
-    return data if isinstance(data, dict) else None
+        raise LogError(
+            f"{path}: the '{METADATA_NAME}' metadata record holds invalid JSON ({e})"
+        ) from None
+    except RecursionError:
+        raise LogError(
+            f"{path}: the '{METADATA_NAME}' metadata record's config is nested too deeply to be "
+            "a config"
+        ) from None
+    if not isinstance(data, dict):
+        raise LogError(
+            f"{path}: the '{METADATA_NAME}' metadata record's config is not a JSON object of "
+            "tables; pass --config"
+        )
+    return data
+
+
+def _embedded(
+    metadata: dict[str, dict[str, str]], path: Path, needed: bool
+) -> dict[str, Any] | None:
+    """The embedded config; a damaged one is an error only when no --config replaces it."""
+    try:
+        return embedded_config(metadata, path)
+    except LogError:
+        if needed:
+            raise
+        return None
 
 
 def _check_damage(path: Path, scan: McapScan, salvage: bool) -> tuple[str, ...]:
@@ -304,14 +484,14 @@ def read_mcap(
 
     label = f"{path} (embedded config)"
     indexed = _indexed_metadata(path)
-    embedded = embedded_config(indexed) if indexed is not None else None
+    embedded = _embedded(indexed, path, config is None) if indexed is not None else None
     cfg = config
     if cfg is None and embedded is not None:
         cfg = parse_log_config(embedded, label)
     scan = scan_mcap(path, keep_topics=None if cfg is None else _topics(cfg))
     notes = _check_damage(path, scan, salvage)
     if indexed is None:  # no summary section: the metadata came with the linear scan
-        embedded = embedded_config(scan.metadata)
+        embedded = _embedded(scan.metadata, path, config is None)
         if cfg is None and embedded is not None:
             cfg = parse_log_config(embedded, label)
             scan = scan_mcap(path, keep_topics=_topics(cfg))

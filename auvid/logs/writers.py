@@ -15,7 +15,7 @@ import numpy as np
 
 from auvid.errors import AuvidError
 from auvid.logs.flightlog import FlightLog
-from auvid.output import write_atomic, write_bytes
+from auvid.output import check_target, write_atomic, write_bytes
 
 __all__ = [
     "write_csv",
@@ -25,6 +25,8 @@ __all__ = [
     "json_config",
     "csv_config",
     "write_log",
+    "check_log_target",
+    "embedded_record",
     "IMU_MSGDEF",
     "FLOAT64_MSGDEF",
 ]
@@ -59,6 +61,18 @@ float64 z
 FLOAT64_MSGDEF = "float64 data\n"
 
 T0_NS = 1_765_000_000_000_000_000  # log times start at a fixed epoch: deterministic files
+# IMU stamps are jittered by up to 2 ms, or a tenth of the period at high rates, so that
+# they stay in order at any rate auvid simulates.
+JITTER_S = 0.002
+
+
+def embedded_record(config: dict[str, Any]) -> dict[str, str]:
+    """The ``auvid`` metadata record: the config's JSON and its SHA-256, which readers
+    check, so a changed digit is an error rather than a different controller."""
+    from auvid.logs.mcaplog import CHECKSUM_KEY, config_checksum
+
+    text = json.dumps(config)
+    return {"config": text, CHECKSUM_KEY: config_checksum(text)}
 
 
 def csv_config(name: str, controller: dict[str, Any]) -> dict[str, Any]:
@@ -141,12 +155,19 @@ def _log_times(log: FlightLog, jitter_s: float, seed: int) -> np.ndarray:
 
 
 def write_mcap_ros2(
-    path: Path, log: FlightLog, config: dict[str, Any], jitter_s: float = 0.002, seed: int = 0
+    path: Path,
+    log: FlightLog,
+    config: dict[str, Any],
+    jitter_s: float | None = None,
+    seed: int = 0,
 ) -> Path:
     """sensor_msgs/msg/Imu on /imu/data, std_msgs/msg/Float64 on /fin/elevator and
-    /guidance/pitch_ref; IMU stamps jittered by up to ``jitter_s``."""
+    /guidance/pitch_ref; IMU stamps jittered by up to ``jitter_s`` (default: 2 ms, at most a
+    tenth of the sample period)."""
     from mcap_ros2.writer import Writer
 
+    if jitter_s is None:
+        jitter_s = min(JITTER_S, 0.1 / log.rate_hz)
     ns = _log_times(log, jitter_s, seed)
     theta_r = _theta_r(log)
     cov = [0.0] * 9
@@ -175,7 +196,7 @@ def write_mcap_ros2(
             tk = int(T0_NS + round(log.t[k] * 1e9))
             w.write_message("/fin/elevator", f64, {"data": float(log.delta[k])}, log_time=tk)
             w.write_message("/guidance/pitch_ref", f64, {"data": float(theta_r[k])}, log_time=tk)
-        w.add_metadata("auvid", {"config": json.dumps(config)})
+        w.add_metadata("auvid", embedded_record(config))
         w.finish()
 
     return write_atomic(path, write)
@@ -222,10 +243,20 @@ def write_mcap_json(path: Path, log: FlightLog, config: dict[str, Any]) -> Path:
                 data=json.dumps(body).encode(),
                 sequence=k,
             )
-        w.add_metadata("auvid", {"config": json.dumps(config)})
+        w.add_metadata("auvid", embedded_record(config))
         w.finish()
 
     return write_atomic(path, write)
+
+
+def check_log_target(path: Path, encoding: str = "ros2") -> Path:
+    """Refuse, before any work, a log that :func:`write_log` could not write."""
+    suffix = path.suffix.lower()
+    if suffix not in (".csv", ".mcap"):
+        raise AuvidError(f"--out {path}: name the log .mcap or .csv")
+    if encoding not in ("ros2", "json"):
+        raise AuvidError(f"--encoding {encoding!r}: use ros2 or json")
+    return check_target(path, "--out")
 
 
 def write_log(
@@ -237,11 +268,11 @@ def write_log(
     seed: int = 0,
 ) -> Path:
     """Write ``log`` by the file's suffix: .csv, or .mcap with ROS 2 or JSON messages."""
-    suffix = path.suffix.lower()
-    if suffix == ".csv":
+    check_log_target(path, encoding)
+    if not np.all(np.isfinite([log.theta, log.q, log.delta, _theta_r(log)])):
+        raise AuvidError(f"{path}: the simulated signals are not all finite; no log written")
+    if path.suffix.lower() == ".csv":
         return write_csv(path, log)
-    if suffix != ".mcap":
-        raise AuvidError(f"--out {path}: name the log .mcap or .csv")
     if encoding == "ros2":
         return write_mcap_ros2(path, log, ros2_config(name, controller), seed=seed)
     if encoding == "json":

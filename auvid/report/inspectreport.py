@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from auvid.config import LogConfig
-from auvid.identify import MIN_DURATION_S
+from auvid.identify.readiness import fit_problems
 from auvid.logs.flightlog import FlightLog, RawLog
 from auvid.output import clean
 from auvid.report.schemas import envelope
@@ -47,12 +47,12 @@ def inspect_report(log: FlightLog, config: LogConfig) -> dict[str, Any]:
             "mean_deg": float(v.mean()),
         }
     warnings = list(log.conditioning.warnings) if log.conditioning else []
-    problems = []
+    # the checks auvid fit refuses a log by: "ready to fit" means the fit accepts it
+    problems = [
+        f"the fit will refuse this log: {p}"
+        for p in fit_problems(log, config.controller, config.fit)
+    ]
     exc = _excitation(log.t, log.theta_r if log.theta_r is not None else log.delta)
-    if config.controller.closed_loop and exc["changes"] == 0:
-        problems.append("theta_r is constant: no excitation, the fit will refuse this log")
-    if log.duration_s < MIN_DURATION_S:
-        problems.append(f"only {log.duration_s:.1f} s of data; a fit needs {MIN_DURATION_S:.0f} s")
     lim = config.controller.fin_limit_deg
     sat = None
     if lim is not None:
@@ -76,8 +76,11 @@ def inspect_report(log: FlightLog, config: LogConfig) -> dict[str, Any]:
     )
 
 
-def partial_inspect_report(raw: RawLog, config: LogConfig | None, used: str) -> dict[str, Any]:
-    """What can be said of a log whose four signals are not all there (or not mapped)."""
+def partial_inspect_report(
+    raw: RawLog, config: LogConfig | None, used: str, problem: str | None = None
+) -> dict[str, Any]:
+    """What can be said of a log whose four signals are not all there (or not mapped), or
+    whose signals cannot be conditioned (``problem`` says why)."""
     scale = 180.0 / math.pi if config is None or config.signals.unit == "rad" else 1.0
     sig: dict[str, Any] = {}
     for name, s in raw.signals.items():
@@ -107,7 +110,8 @@ def partial_inspect_report(raw: RawLog, config: LogConfig | None, used: str) -> 
                 "signals": sig,
                 "missing": raw.missing,
                 "excitation": None,
-                "warnings": [f"{k}: {v}" for k, v in raw.missing.items()],
+                "warnings": [f"{k}: {v}" for k, v in raw.missing.items()]
+                + ([f"the fit will refuse this log: {problem}"] if problem else []),
                 "ready_to_fit": False,
             },
         )

@@ -1,0 +1,158 @@
+"""The ranges a value may take, stated once: what a pitch loop of an AUV can physically be.
+
+Every setting a user gives (a config key, a command-line flag, a model coefficient, a vehicle
+parameter) and a few things a log implies (its grid) are checked against these before any
+work starts, so an absurd value is refused in one line that names the value and the range,
+instead of allocating terabytes, running for an hour or overflowing deep inside a fit. The
+table is documented in ``configs/README.md`` (section "Bounds"); a test keeps the two equal.
+
+The ranges are generous: a real vehicle, log or design sits well inside them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from auvid.errors import AuvidError, ConfigError, show
+
+__all__ = ["Bound", "BOUNDS", "MAX_GRID_SAMPLES", "check", "within", "describe"]
+
+
+@dataclass(frozen=True)
+class Bound:
+    """``lo <= value <= hi`` (``lo < value`` when ``lo_open``), or the same on ``|value|``
+    when ``magnitude``; ``nonzero_min``: a value that is not 0 must reach this magnitude."""
+
+    lo: float
+    hi: float
+    unit: str
+    what: str
+    lo_open: bool = False
+    magnitude: bool = False
+    nonzero_min: float | None = None
+
+    def contains(self, value: float) -> bool:
+        if not math.isfinite(value):
+            return False
+        v = abs(value) if self.magnitude else value
+        if self.lo_open and not v > self.lo:
+            return False
+        if not self.lo_open and not v >= self.lo:
+            return False
+        if v > self.hi:
+            return False
+        return not (self.nonzero_min is not None and value != 0 and abs(value) < self.nonzero_min)
+
+    def text(self) -> str:
+        """The range in words, e.g. "between 1 and 1000 Hz"."""
+        u = f" {self.unit}" if self.unit else ""
+        if self.magnitude:
+            out = f"at most {_num(self.hi)}{u} in magnitude"
+        elif self.lo_open:
+            out = f"> {_num(self.lo)} and <= {_num(self.hi)}{u}"
+        else:
+            out = f"between {_num(self.lo)} and {_num(self.hi)}{u}"
+        if self.nonzero_min is not None:
+            out += f", and 0 or at least {_num(self.nonzero_min)} in magnitude"
+        return out
+
+
+def _num(x: float) -> str:
+    return str(int(x)) if x == int(x) and abs(x) < 1e16 else f"{x:g}"
+
+
+# The grid a log is resampled onto, whatever its rate: an hour at 500 Hz.
+MAX_GRID_SAMPLES = 2_000_000
+
+_COEF = Bound(0.0, 1e6, "", "a model coefficient", magnitude=True, nonzero_min=1e-9)
+_CTL = "the controller gain"
+
+BOUNDS: dict[str, Bound] = {
+    # Sampling and time.
+    "rate_hz": Bound(1.0, 1000.0, "Hz", "a sample rate"),
+    "duration_s": Bound(1.0, 36_000.0, "s", "a log duration"),
+    "period_s": Bound(0.1, 3600.0, "s", "a profile period"),
+    "max_gap_s": Bound(0.0, 60.0, "s", "the longest gap bridged"),
+    "start_s": Bound(0.0, 1e7, "s", "a window start"),
+    "end_s": Bound(0.0, 1e7, "s", "a window end", lo_open=True),
+    "tau_s": Bound(0.0, 100.0, "s", "the weight of q_rms in J"),
+    # Angles (degrees at the edges).
+    "amplitude_deg": Bound(0.0, 90.0, "deg", "a pitch command amplitude", lo_open=True),
+    "noise_sd": Bound(0.0, 30.0, "deg (q: deg/s)", "a noise standard deviation"),
+    "trim_deg": Bound(0.0, 45.0, "deg", "a fin trim offset", magnitude=True),
+    "fin_limit_deg": Bound(0.0, 90.0, "deg", "a fin limit", lo_open=True),
+    # Signals as read: scale and offset of a source, and what a pitch axis can reach.
+    "scale": Bound(1e-9, 1e9, "", "a signal scale", magnitude=True),
+    "offset": Bound(0.0, 1e6, "", "a signal offset", magnitude=True),
+    "angle_deg": Bound(0.0, 360.0, "deg", "an angle", magnitude=True),
+    "rate_dps": Bound(0.0, 3600.0, "deg/s", "a pitch rate", magnitude=True),
+    # The controller that flew and designed gains.
+    "kp": Bound(0.0, 1000.0, "rad/rad", _CTL + " kp", magnitude=True),
+    "kd": Bound(0.0, 1000.0, "s", _CTL + " kd", magnitude=True),
+    "ki": Bound(0.0, 1000.0, "1/s", _CTL + " ki", magnitude=True),
+    "gain": Bound(0.0, 1e4, "", "a PD gain", magnitude=True),
+    # Fit and design settings.
+    "starts": Bound(1.0, 100.0, "", "the number of starts"),
+    "f0_hz": Bound(0.001, 10.0, "Hz", "the closed-loop natural frequency"),
+    "damping": Bound(0.0, 10.0, "", "the damping ratio D", lo_open=True),
+    "safety": Bound(1.0, 100.0, "", "the safety factor"),
+    "seed": Bound(0.0, 2.0**32 - 1, "", "a random seed"),
+    # Models: every coefficient, and B31 (the fin's authority) must not vanish.
+    "coefficient": _COEF,
+    "B31": Bound(1e-6, 1e6, "1/s^2", "B31, the fin's effect,", magnitude=True),
+    # Vehicle parameters of equation (2), SI units.
+    "mass_kg": Bound(0.0, 1e6, "kg", "a mass", lo_open=True),
+    "Jy_kgm2": Bound(0.0, 1e8, "kg m^2", "a pitch inertia", lo_open=True),
+    "rho_kgm3": Bound(500.0, 2000.0, "kg/m^3", "a water density"),
+    "V0_ms": Bound(0.0, 50.0, "m/s", "a forward speed", lo_open=True),
+    "area_m2": Bound(0.0, 1000.0, "m^2", "an area"),
+    "length_m": Bound(0.0, 1000.0, "m", "a length", lo_open=True),
+    "position_m": Bound(0.0, 1000.0, "m", "a position", magnitude=True),
+    "hydro_coefficient": Bound(0.0, 100.0, "", "a hydrodynamic coefficient", magnitude=True),
+    "weight_N": Bound(0.0, 1e7, "N", "a weight"),
+    # Batch gates.
+    "min_phase_margin_deg": Bound(-180.0, 180.0, "deg", "a phase margin"),
+    "max_delta": Bound(0.0, 1e6, "", "a Delta(G0, G3) limit"),
+    "jobs": Bound(1.0, 1024.0, "", "the number of parallel jobs"),
+}
+
+
+def within(key: str, value: Any) -> bool:
+    """Whether ``value`` is a number inside the bound ``key``."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return False
+    try:
+        return BOUNDS[key].contains(float(value))
+    except OverflowError:
+        return False
+
+
+def check(
+    key: str,
+    value: Any,
+    *,
+    param: str | None = None,
+    where: str = "",
+    flag: str | None = None,
+    error: type[AuvidError] = ConfigError,
+) -> Any:
+    """``value`` when it lies in the bound ``key``, else an ``error`` naming the value and the
+    range: ``param = value: reason`` (``param`` defaults to ``key``), or ``flag value:
+    reason`` for a command-line flag."""
+    if within(key, value):
+        return value
+    b = BOUNDS[key]
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        reason = f"must be a number, {b.text()}"
+    else:
+        reason = f"{b.what} must be {b.text()}"
+    if flag is not None:
+        raise error(f"{flag} {show(value)}: {reason}")
+    raise error.bad_value(param or key, value, reason, where)
+
+
+def describe() -> list[tuple[str, str]]:
+    """(key, range) for every bound, as ``configs/README.md`` lists them."""
+    return [(k, f"{b.what}: {b.text()}") for k, b in BOUNDS.items()]

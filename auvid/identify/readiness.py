@@ -1,0 +1,59 @@
+"""Whether a conditioned log can be fitted: the one list of checks that ``auvid fit`` refuses
+a log by and ``auvid inspect`` reports, so that "ready to fit" means the fit accepts it."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from auvid.config import FitSettings
+from auvid.controller import Controller
+from auvid.identify.cost import loop_input
+from auvid.logs.flightlog import FlightLog
+
+__all__ = ["MIN_DURATION_S", "fit_problems"]
+
+MIN_DURATION_S = 10.0
+# Below this peak-to-peak (rad, about 6e-5 deg) a signal carries nothing to fit.
+CONSTANT_RAD = 1e-6
+
+
+def fit_problems(
+    log: FlightLog, controller: Controller, settings: FitSettings | None = None
+) -> list[str]:
+    """Why ``log`` cannot be fitted under ``controller`` and ``settings``, each reason a
+    sentence that says what to do; an empty list when it can."""
+    st = settings or FitSettings()
+    out: list[str] = []
+    if log.duration_s < MIN_DURATION_S:
+        out.append(
+            f"{log.duration_s:.1f} s of usable data; a fit needs at least "
+            f"{MIN_DURATION_S:.0f} s (the paper fits 180 s)"
+        )
+    elif st.validate > 0 and log.duration_s * (1.0 - st.validate) < MIN_DURATION_S:
+        out.append(
+            f"holding out {st.validate:g} of {log.duration_s:.1f} s leaves "
+            f"{log.duration_s * (1.0 - st.validate):.1f} s to fit, less than the "
+            f"{MIN_DURATION_S:.0f} s a fit needs; hold out less (--validate)"
+        )
+    if st.estimate_trim and controller.fin_limit_rad is not None:
+        out.append(
+            "[fit] estimate_trim and [controller] fin_limit_deg do not combine yet: with "
+            "saturation the offset no longer enters linearly; drop one of them"
+        )
+    if controller.closed_loop and log.theta_r is None:
+        out.append(
+            "has no theta_r, so it cannot be flown closed loop; map theta_r in [signals], or "
+            'fit it open loop ([controller] type = "none")'
+        )
+    elif np.ptp(loop_input(log, controller)) < CONSTANT_RAD:
+        name = "theta_r" if controller.closed_loop else "delta"
+        out.append(
+            f"{name} is constant: the flight has no excitation to identify from; fly steps or "
+            "a doublet in commanded pitch"
+        )
+    if np.ptp(log.theta) < CONSTANT_RAD:
+        out.append(
+            "theta is constant: the vehicle did not pitch, or [signals] theta points at the "
+            "wrong field"
+        )
+    return out
