@@ -447,10 +447,17 @@ def report(
     from auvid.report.html import render
     from auvid.report.schemas import load_report
 
-    out = html if html is not None else report_file.with_suffix(".html")
+    data = load_report(report_file)  # checked against its schema
+    out = html if html is not None else report_file.with_name(report_file.stem + ".html")
     check_target(out, "--html")
-    data = load_report(report_file)
-    page = render(data, report_file.parent)
+    try:
+        page = render(data, report_file.parent)
+    except (KeyError, TypeError, ValueError, IndexError, OverflowError, ZeroDivisionError) as e:
+        # a report that passes its schema but holds what no auvid writes (the schemas do
+        # not pin every value): refused like any other bad input
+        raise AuvidError(
+            f"{report_file}: holds values auvid cannot render ({type(e).__name__}: {e})"
+        ) from None
     write_text(out, page, "--html")
     commit()
     typer.echo(f"wrote {out} ({len(page) // 1024} KiB)")

@@ -119,7 +119,10 @@ def read_csv(path: Path, config: LogConfig, partial: bool = False) -> RawLog:
                 f"{path}: column {name!r} holds true/false values, not numbers; map {what} to a "
                 "numeric column"
             )
-        values = pd.to_numeric(cells, errors="coerce").to_numpy(dtype=float)
+        # text cells (pandas leaves integers beyond 64 bits as Python ints, which overflow
+        # a float) are converted from their text: beyond float range is infinite
+        numeric = cells.astype(str) if cells.dtype == object else cells
+        values = pd.to_numeric(numeric, errors="coerce").to_numpy(dtype=float)
         bad = np.nonzero(np.isnan(values) & cells.notna().to_numpy())[0]
         if bad.size:
             i = int(bad[0])

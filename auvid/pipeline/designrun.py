@@ -143,7 +143,7 @@ def design(
     st = replace(base, **over)
     g0, g3 = models.second_order, models.third_order
     nominal = nominal_gains(g0, st.f0_hz, st.damping)
-    em = error_model(g3, g0) if g3 is not None else None
+    em = error_model(g3, g0) if g3 is not None and g3.b1 != 0 else None  # b1 = 0: no (7)
     robust = robust_gains(em, st.f0_hz, st.damping, st.safety) if em is not None else None
     sets: dict[str, Gains] = {"nominal": nominal}
     if robust is not None and robust.gains is not None:

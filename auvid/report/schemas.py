@@ -1,18 +1,27 @@
-"""Report documents: the envelope every report carries, and reading one back.
+"""Report documents: the envelope every report carries, and reading one back, checked.
 
 Every report is a JSON object with ``schema`` (``auvid.<kind>/1``) and ``auvid_version``;
-the shipped JSON Schemas (``report/schema/<kind>.schema.json``) describe each kind.
+the shipped JSON Schemas (``report/schema/<kind>.schema.json``) describe each kind: fit,
+design, batch, inspect, stability and identifiability. :func:`load_report` checks a report
+against its schema (and the few rules a schema cannot state, such as a batch summary's rows
+matching its configurations), so whatever reads a loaded report can rely on its shape; a
+report that does not match is a one-line error naming the first place it differs.
 """
 
 from __future__ import annotations
 
+import functools
 import json
 from pathlib import Path
 from typing import Any
 
 from auvid.errors import AuvidError
 
-__all__ = ["envelope", "report_kind", "load_report"]
+__all__ = ["KINDS", "envelope", "report_kind", "load_report", "schema", "validate_report"]
+
+KINDS = ("fit", "design", "batch", "inspect", "stability", "identifiability")
+# A report is kilobytes; a batch summary of a thousand configurations is a few megabytes.
+MAX_REPORT_BYTES = 64 * 2**20
 
 
 def envelope(kind: str, body: dict[str, Any]) -> dict[str, Any]:
@@ -27,17 +36,102 @@ def report_kind(report: dict[str, Any]) -> str:
     return str(report["schema"]).split("/")[0].removeprefix("auvid.")
 
 
-def load_report(path: Path) -> dict[str, Any]:
-    """A report read back from its JSON file."""
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
+@functools.cache
+def schema(kind: str) -> dict[str, Any]:
+    """The shipped JSON Schema of a report kind."""
+    from importlib.resources import files
+
+    text = files("auvid.report").joinpath("schema", f"{kind}.schema.json").read_text("utf-8")
+    loaded: dict[str, Any] = json.loads(text)
+    return loaded
+
+
+def _where(path: Any) -> str:
+    out = ""
+    for p in path:
+        out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else str(p))
+    return out or "the document"
+
+
+def validate_report(data: Any, source: str) -> str:
+    """Check a parsed report against its kind's schema; returns the kind."""
+    from jsonschema import Draft202012Validator
+    from jsonschema.exceptions import best_match
+
+    if not isinstance(data, dict) or not isinstance(data.get("schema"), str):
+        raise AuvidError(f"{source}: not an auvid report (no 'schema' key starting with 'auvid.')")
+    tag = data["schema"]
+    if not tag.startswith("auvid."):
+        raise AuvidError(f"{source}: not an auvid report (no 'schema' key starting with 'auvid.')")
+    kind = report_kind(data)
+    if kind not in KINDS:
         raise AuvidError(
-            f"{path}: no such report; give a *.fit.json, *.design.json, "
-            "summary.json or stability report"
-        ) from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+            f"{source}: schema {tag[:40]!r} is not a report kind auvid knows ({', '.join(KINDS)})"
+        )
+    if tag != f"auvid.{kind}/1":
+        raise AuvidError(f"{source}: schema {tag[:40]!r}: this auvid reads auvid.{kind}/1 reports")
+    try:
+        error = best_match(Draft202012Validator(schema(kind)).iter_errors(data))
+    except RecursionError:
+        raise AuvidError(f"{source}: not a {kind} report (nested too deeply)") from None
+    if error is not None:
+        msg = " ".join(error.message.split())
+        msg = msg if len(msg) <= 160 else msg[:157] + "..."
+        raise AuvidError(
+            f"{source}: not a valid {kind} report ({kind}.schema.json): at "
+            f"{_where(error.absolute_path)}: {msg}"
+        )
+    _consistent(kind, data, source)
+    return kind
+
+
+def _consistent(kind: str, data: dict[str, Any], source: str) -> None:
+    """What the schemas cannot say: parallel lists of one length, rows that match."""
+    if kind == "batch":
+        configs, rows = data["configurations"], data["rows"]
+        if len(configs) != len(rows):
+            raise AuvidError(
+                f"{source}: not a valid batch summary: {len(configs)} configurations but "
+                f"{len(rows)} rows"
+            )
+        for i, (c, r) in enumerate(zip(configs, rows, strict=True)):
+            if c["name"] != r["name"] or (r["status"] == "ok") != c["ok"]:
+                raise AuvidError(
+                    f"{source}: not a valid batch summary: rows[{i}] does not match "
+                    f"configurations[{i}] ({c['name'][:40]!r})"
+                )
+    if kind == "stability":
+        rl = data["root_locus"]
+        widths = {len(row) for row in rl["poles"]}
+        if len(rl["a32"]) != len(rl["poles"]) or len(widths) != 1:
+            raise AuvidError(
+                f"{source}: not a valid stability report: root_locus needs one row of poles, "
+                "all of one length, per a32 value"
+            )
+
+
+def load_report(path: Path) -> dict[str, Any]:
+    """A report read back from its JSON file and checked against its schema."""
+    from auvid.output import add_input
+
+    hint = "give a *.fit.json, *.design.json, summary.json or stability report"
+    try:
+        if not path.exists():
+            raise AuvidError(f"{path}: no such report; {hint}")
+        if not path.is_file():
+            raise AuvidError(f"{path}: is not a file; {hint}")
+        add_input(path)
+        size = path.stat().st_size
+        if size > MAX_REPORT_BYTES:
+            raise AuvidError(f"{path}: {size} bytes is not an auvid report; {hint}")
+        text = path.read_text(encoding="utf-8")
+    except (OSError, ValueError) as e:  # unreadable, not UTF-8, a NUL in the path
+        raise AuvidError(f"{path}: cannot be read ({e})") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as e:
         raise AuvidError(f"{path}: not a JSON report ({e})") from None
-    if not isinstance(data, dict) or not str(data.get("schema", "")).startswith("auvid."):
-        raise AuvidError(f"{path}: not an auvid report (no 'schema' key starting with 'auvid.')")
+    except (ValueError, RecursionError) as e:  # a 5000-digit integer; nesting beyond reason
+        raise AuvidError(f"{path}: not a JSON report ({type(e).__name__})") from None
+    validate_report(data, str(path))
     return data

@@ -1,0 +1,172 @@
+"""Hostile files for the robustness tests: broken CSVs, crafted MCAPs, absurd configs.
+
+Each builder writes one file and returns its path; the tests (tests/test_hostile.py and
+tests/test_fuzz.py) feed them to the commands as a user would.
+"""
+
+from __future__ import annotations
+
+import json
+import struct
+from pathlib import Path
+from typing import Any
+
+from .conftest import ROOT
+
+S = ROOT / "sample_logs"
+CONFIGS = ROOT / "configs"
+MODEL = S / "vt475-nominal.model.json"
+NOMINAL_CFG = CONFIGS / "vt475-nominal.toml"
+VEHICLE = CONFIGS / "vt475-vehicle.toml"
+
+CONTROLLER = "[controller]\nkp = -1.0\nkd = -0.5\n"
+
+
+def csv_rows(n: int = 1500, sep: str = ",", f: Any = None, **edit: Any) -> str:
+    """A fittable CSV log: the first ``n`` rows (30 s) of the nominal sample; ``f(k)`` gives
+    whole rows instead, ``column=g`` replaces a column's cell by ``g(k, cell)``."""
+    lines = (S / "vt475-nominal.csv").read_text().splitlines()
+    head = lines[0].split(",")
+    rows = [sep.join(head)]
+    for k in range(n):
+        cells = f(k) if f else lines[k + 1].split(",")
+        cells = [edit[c](k, x) if c in edit else x for c, x in zip(head, cells, strict=True)]
+        rows.append(sep.join(str(x) for x in cells))
+    return "\n".join(rows) + "\n"
+
+
+def write(path: Path, content: str | bytes) -> Path:
+    if isinstance(content, str):
+        content = content.encode("utf-8")
+    path.write_bytes(content)
+    return path
+
+
+def config(path: Path, extra: str = "", signals: str = "", controller: str = CONTROLLER) -> Path:
+    """A log config for the CSV logs of :func:`csv_rows`, with ``extra`` tables appended
+    (or, when ``extra`` sets top-level keys, prepended)."""
+    top, tail = (extra, "") if not extra.lstrip().startswith("[") else ("", extra)
+    return write(path, f'{top}\n[signals]\nunit = "deg"\n{signals}\n{controller}\n{tail}\n')
+
+
+# --- MCAP --------------------------------------------------------------------------------
+
+
+def mcap_json(
+    path: Path,
+    body: Any,
+    n: int = 600,
+    metadata: dict[str, str] | None = None,
+    topic: str = "/p",
+) -> Path:
+    """A JSON-message MCAP: message k is ``body(k)`` (a dict) on ``topic`` at 50 Hz."""
+    from mcap.writer import Writer
+
+    with path.open("wb") as f:
+        w = Writer(f)
+        w.start(profile="", library="hostile")
+        sid = w.register_schema(name="p", encoding="jsonschema", data=b"{}")
+        ch = w.register_channel(topic=topic, message_encoding="json", schema_id=sid)
+        for k in range(n):
+            t = 1_000_000_000 + k * 20_000_000
+            data = body(k)
+            raw = data if isinstance(data, bytes) else json.dumps(data).encode()
+            w.add_message(channel_id=ch, log_time=t, publish_time=t, data=raw, sequence=k)
+        if metadata is not None:
+            w.add_metadata("auvid", metadata)
+        w.finish()
+    return path
+
+
+def json_topic_config(path: Path, topic: str = "/p", extra: str = "") -> Path:
+    sig = "".join(f'{s} = "{topic}:{s}"\n' for s in ("theta", "q", "delta", "theta_r"))
+    return write(path, f'[signals]\nunit = "deg"\n{sig}{extra}\n{CONTROLLER}')
+
+
+def step_body(k: int) -> dict[str, Any]:
+    r = 5.0 if (k // 150) % 2 else -5.0
+    return {"theta": r * 0.9, "q": 0.1, "delta": 0.2, "theta_r": r}
+
+
+def mcap_cdr(
+    path: Path, msgdef: str, datas: list[bytes], name: str = "std_msgs/msg/Float64"
+) -> Path:
+    """A ROS 2 (cdr) MCAP with one topic /x of ``msgdef``, messages as given bytes."""
+    from mcap.writer import Writer
+
+    with path.open("wb") as f:
+        w = Writer(f)
+        w.start(profile="ros2", library="hostile")
+        sid = w.register_schema(name=name, encoding="ros2msg", data=msgdef.encode())
+        ch = w.register_channel(topic="/x", message_encoding="cdr", schema_id=sid)
+        for k, d in enumerate(datas):
+            t = 1_000_000_000 + k * 20_000_000
+            w.add_message(channel_id=ch, log_time=t, publish_time=t, data=d, sequence=k)
+        w.finish()
+    return path
+
+
+def float64_cdr(values: list[float]) -> list[bytes]:
+    return [b"\x00\x01\x00\x00" + struct.pack("<d", v) for v in values]
+
+
+def cdr_config(path: Path) -> Path:
+    sig = "".join(f'{s} = "/x:data"\n' for s in ("theta", "q", "delta", "theta_r"))
+    return write(path, f'[signals]\nunit = "deg"\n{sig}\n{CONTROLLER}')
+
+
+def mcap_protobuf_corrupt(path: Path) -> Path:
+    from mcap.writer import Writer
+
+    with path.open("wb") as f:
+        w = Writer(f)
+        w.start(profile="", library="hostile")
+        sid = w.register_schema(name="pb.Msg", encoding="protobuf", data=b"\xff\x00garbage\x12")
+        ch = w.register_channel(topic="/x", message_encoding="protobuf", schema_id=sid)
+        for k in range(40):
+            t = 1_000_000_000 + k * 20_000_000
+            w.add_message(channel_id=ch, log_time=t, publish_time=t, data=b"\x09" + b"\0" * 8)
+        w.finish()
+    return path
+
+
+def mcap_bomb(path: Path, expands_to: int = 256 * 2**20) -> Path:
+    """A small MCAP whose one zstd chunk truly decompresses to ``expands_to`` bytes."""
+    import io
+
+    import zstandard
+    from mcap.data_stream import RecordBuilder
+    from mcap.records import Chunk, DataEnd, Footer, Header
+
+    buf = io.BytesIO()
+    cctx = zstandard.ZstdCompressor(level=3)
+    with cctx.stream_writer(buf, closefd=False, size=expands_to) as zw:
+        block = b"\0" * 2**20
+        for _ in range(expands_to // len(block)):
+            zw.write(block)
+    rb = RecordBuilder()
+    Header(profile="", library="bomb").write(rb)
+    Chunk(
+        compression="zstd",
+        data=buf.getvalue(),
+        message_end_time=0,
+        message_start_time=0,
+        uncompressed_crc=0,
+        uncompressed_size=expands_to,
+    ).write(rb)
+    DataEnd(data_section_crc=0).write(rb)
+    Footer(summary_start=0, summary_offset_start=0, summary_crc=0).write(rb)
+    magic = b"\x89MCAP0\r\n"
+    return write(path, magic + rb.end() + magic)
+
+
+def flip_embedded_kp(src: Path, dst: Path) -> Path:
+    """A copy of an auvid MCAP whose embedded config says kp = -7.0 instead of -1.0."""
+    data = src.read_bytes()
+    old = b'"kp": -1.0'
+    assert data.count(old) == 1, "the sample's embedded config holds kp once"
+    return write(dst, data.replace(old, b'"kp": -7.0'))
+
+
+def deep_json(depth: int = 100_000) -> str:
+    return '{"a": ' * depth + "1" + "}" * depth
