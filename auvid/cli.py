@@ -389,9 +389,9 @@ def batch(
     from auvid.output import add_input, commit
     from auvid.report.batchprogress import BatchProgress
 
+    check_executor(executor, scheduler)
     if jobs is not None:
         _bounded("jobs", jobs, "--jobs")
-    check_executor(executor, scheduler)
     manifest = read_batch_inputs(inputs)
     for j in manifest.jobs:
         add_input(*j.logs, *([j.config] if j.config else []))

@@ -885,6 +885,18 @@ def test_batch_out_that_cannot_hold_the_reports_fails_before_the_work(env):
     check_run(env.root, ["batch", m2, "--out", "."], codes=(0,))
 
 
+def test_a_manifest_with_a_bad_config_is_refused_before_any_work(env):
+    hf.config(env.p("bad.toml"), "[design]\nf0_hz = -1\n")
+    m = hf.write(
+        env.p("m.toml"),
+        '[[configuration]]\nname = "good"\nlogs = ["log.csv"]\nconfig = "log.toml"\n'
+        '[[configuration]]\nname = "bad"\nlogs = ["log.csv"]\nconfig = "bad.toml"\n',
+    )
+    check_run(env.root, ["batch", m, "--out", "out"], needle="f0_hz = -1")
+    hf.write(m, m.read_text().replace("bad.toml", "gone.toml"))
+    check_run(env.root, ["batch", m, "--out", "out"], needle="gone.toml")
+
+
 def test_batch_with_a_missing_log_fails_that_configuration_only(env):
     m = _manifest(env, [("good", "log.csv"), ("broken", "missing.csv")])
     r, _ = check_run(env.root, ["batch", m, "--out", "out", "--jobs", "2"], codes=(1,))
@@ -1044,3 +1056,12 @@ def test_sigterm_to_a_running_simulate_leaves_nothing(env):
     assert p.returncode == 128 + 15 and "Traceback" not in err, err
     assert not [n for n in os.listdir(env.root) if n.endswith(".auvid-tmp")]
     assert not env.p("long.mcap").exists()
+
+
+def test_the_bounds_table_in_configs_readme_is_the_one_in_the_code():
+    from auvid.config.bounds import markdown_table
+
+    doc = (hf.CONFIGS / "README.md").read_text()
+    start = doc.index("<!-- bounds: generated")
+    table = doc[doc.index("\n", start) + 1 : doc.index("<!-- /bounds -->")]
+    assert table == markdown_table()

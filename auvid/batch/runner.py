@@ -91,6 +91,7 @@ def check_executor(executor: str, scheduler: str | None) -> None:
 
 
 EXECUTORS = ("process", "dask")
+MAX_JOBS_PER_CORE = 4
 _ADDRESS = re.compile(
     r"^(?:(?:tcp|tls|ws|wss|ucx|inproc)://)?"
     r"(?:[A-Za-z0-9](?:[A-Za-z0-9._-]{0,252})|\[[0-9A-Fa-f:.]+\])(?::(?P<port>\d{1,5}))?/?$"
@@ -117,9 +118,15 @@ def run_batch(
     from auvid.config.bounds import check
 
     check_executor(executor, scheduler)
+    cores = os.cpu_count() or 1
     if jobs is not None:
-        check("jobs", jobs, error=AuvidError)
-    n = jobs or os.cpu_count() or 1
+        check("jobs", jobs, flag="--jobs", error=AuvidError)
+        if scheduler is None and jobs > MAX_JOBS_PER_CORE * cores:
+            raise AuvidError(
+                f"--jobs {jobs}: this machine has {cores} cores; a process per configuration "
+                f"allows at most {MAX_JOBS_PER_CORE * cores} at once (each holds its logs)"
+            )
+    n = jobs or cores
     todo = list(manifest.jobs)
     results: dict[int, JobResult] = {}
 
@@ -142,21 +149,28 @@ def run_batch(
 
 def _child(job: Job, conn: Any) -> None:
     """A worker process: run one configuration, send its result back. Ctrl-C goes to the
-    parent, which stops the workers; SIGTERM ends a worker at once."""
+    parent, which stops the workers; SIGTERM ends a worker at once. It leaves by os._exit:
+    forked beside the progress bar's thread, it must not touch the inherited stdio locks
+    that a normal exit would flush through."""
+    import os
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     for sig in (signal.SIGTERM, getattr(signal, "SIGHUP", None)):
         if sig is not None:
             signal.signal(sig, signal.SIG_DFL)
+    code = 1
     try:
         result = run_job(job)
         try:
             conn.send(result)
         except Exception as e:  # a result that does not pickle is a bug; say so
             conn.send(JobResult(job.name, False, f"internal error (result: {e})", result.seconds))
+        code = 0
     finally:
         conn.close()
+        if os.name == "posix":
+            os._exit(code)
 
 
 def _death(exitcode: int | None) -> str:

@@ -17,7 +17,7 @@ from typing import Any
 
 from auvid.errors import AuvidError, ConfigError, show
 
-__all__ = ["Bound", "BOUNDS", "MAX_GRID_SAMPLES", "check", "within", "describe"]
+__all__ = ["Bound", "BOUNDS", "MAX_GRID_SAMPLES", "check", "within", "markdown_table"]
 
 
 @dataclass(frozen=True)
@@ -48,7 +48,9 @@ class Bound:
     def text(self) -> str:
         """The range in words, e.g. "between 1 and 1000 Hz"."""
         u = f" {self.unit}" if self.unit else ""
-        if self.magnitude:
+        if self.magnitude and self.lo > 0:
+            out = f"between {_num(self.lo)} and {_num(self.hi)}{u} in magnitude"
+        elif self.magnitude:
             out = f"at most {_num(self.hi)}{u} in magnitude"
         elif self.lo_open:
             out = f"> {_num(self.lo)} and <= {_num(self.hi)}{u}"
@@ -60,7 +62,14 @@ class Bound:
 
 
 def _num(x: float) -> str:
-    return str(int(x)) if x == int(x) and abs(x) < 1e16 else f"{x:g}"
+    """1000, 1e6, 0.001, 1e-9, 4294967295: exact, short."""
+    if x == int(x) and abs(x) < 1e16:
+        text = str(int(x))
+        digits = text.lstrip("-")
+        if len(digits) > 5 and digits.rstrip("0") == "1":
+            return f"{'-' if x < 0 else ''}1e{len(digits) - 1}"
+        return text
+    return f"{x:g}".replace("e+", "e").replace("e-0", "e-")
 
 
 # The grid a log is resampled onto, whatever its rate: an hour at 500 Hz.
@@ -92,7 +101,7 @@ BOUNDS: dict[str, Bound] = {
     "kp": Bound(0.0, 1000.0, "rad/rad", _CTL + " kp", magnitude=True),
     "kd": Bound(0.0, 1000.0, "s", _CTL + " kd", magnitude=True),
     "ki": Bound(0.0, 1000.0, "1/s", _CTL + " ki", magnitude=True),
-    "gain": Bound(0.0, 1e4, "", "a PD gain", magnitude=True),
+    "gain": Bound(0.0, 1e4, "", "a PD gain", magnitude=True, nonzero_min=1e-9),
     # Fit and design settings.
     "starts": Bound(1.0, 100.0, "", "the number of starts"),
     "f0_hz": Bound(0.001, 10.0, "Hz", "the closed-loop natural frequency"),
@@ -103,15 +112,17 @@ BOUNDS: dict[str, Bound] = {
     "coefficient": _COEF,
     "B31": Bound(1e-6, 1e6, "1/s^2", "B31, the fin's effect,", magnitude=True),
     # Vehicle parameters of equation (2), SI units.
-    "mass_kg": Bound(0.0, 1e6, "kg", "a mass", lo_open=True),
-    "Jy_kgm2": Bound(0.0, 1e8, "kg m^2", "a pitch inertia", lo_open=True),
+    "mass_kg": Bound(1e-3, 1e6, "kg", "a mass"),
+    "Jy_kgm2": Bound(1e-6, 1e8, "kg m^2", "a pitch inertia"),
     "rho_kgm3": Bound(500.0, 2000.0, "kg/m^3", "a water density"),
-    "V0_ms": Bound(0.0, 50.0, "m/s", "a forward speed", lo_open=True),
-    "area_m2": Bound(0.0, 1000.0, "m^2", "an area"),
-    "length_m": Bound(0.0, 1000.0, "m", "a length", lo_open=True),
-    "position_m": Bound(0.0, 1000.0, "m", "a position", magnitude=True),
-    "hydro_coefficient": Bound(0.0, 100.0, "", "a hydrodynamic coefficient", magnitude=True),
-    "weight_N": Bound(0.0, 1e7, "N", "a weight"),
+    "V0_ms": Bound(1e-3, 50.0, "m/s", "a forward speed"),
+    "area_m2": Bound(0.0, 1000.0, "m^2", "an area", nonzero_min=1e-6),
+    "length_m": Bound(1e-3, 1000.0, "m", "a length"),
+    "position_m": Bound(0.0, 1000.0, "m", "a position", magnitude=True, nonzero_min=1e-6),
+    "hydro_coefficient": Bound(
+        0.0, 100.0, "", "a hydrodynamic coefficient", magnitude=True, nonzero_min=1e-6
+    ),
+    "weight_N": Bound(0.0, 1e7, "N", "a weight", nonzero_min=1e-3),
     # Batch gates.
     "min_phase_margin_deg": Bound(-180.0, 180.0, "deg", "a phase margin"),
     "max_delta": Bound(0.0, 1e6, "", "a Delta(G0, G3) limit"),
@@ -153,6 +164,54 @@ def check(
     raise error.bad_value(param or key, value, reason, where)
 
 
-def describe() -> list[tuple[str, str]]:
-    """(key, range) for every bound, as ``configs/README.md`` lists them."""
-    return [(k, f"{b.what}: {b.text()}") for k, b in BOUNDS.items()]
+# Where each bound applies, for the table in configs/README.md.
+APPLIES = {
+    "rate_hz": (
+        "`[conditioning] rate_hz`, the rate of theta when it sets the grid, `simulate --rate`"
+    ),
+    "duration_s": "`simulate --duration`",
+    "period_s": "`simulate --period`",
+    "max_gap_s": "`[conditioning] max_gap_s`",
+    "start_s": "`[conditioning] start_s`",
+    "end_s": "`[conditioning] end_s`",
+    "tau_s": "`[fit] tau_s`",
+    "amplitude_deg": "`simulate --amplitude`",
+    "noise_sd": "`simulate --noise` (each of theta, q, delta)",
+    "trim_deg": "`simulate --trim`",
+    "fin_limit_deg": "`[controller] fin_limit_deg`, `simulate --fin-limit`",
+    "scale": "`[signals] <signal>.scale`",
+    "offset": "`[signals] <signal>.offset`",
+    "angle_deg": "theta, delta, theta_r as read (after scale and unit)",
+    "rate_dps": "q as read (after scale and unit)",
+    "kp": "`[controller] kp`, `simulate --kp`",
+    "kd": "`[controller] kd`, `simulate --kd`",
+    "ki": "`[controller] ki`, `simulate --ki`",
+    "gain": "`design --gains` (each of Kp, Kd)",
+    "starts": "`[fit] starts`",
+    "f0_hz": "`[design] f0_hz`, `--f0`",
+    "damping": "`[design] damping`, `--damping`",
+    "safety": "`[design] safety`, `--safety`",
+    "seed": "`simulate --seed`",
+    "coefficient": "every coefficient of a model file or fit report (A33, A34, B31, num, den)",
+    "B31": "B31 of a model file or fit report",
+    "mass_kg": "`[vehicle] m_kg`, `mx_kg`, `mz_kg`",
+    "Jy_kgm2": "`[vehicle] Jy_kgm2`",
+    "rho_kgm3": "`[vehicle] rho_kgm3`",
+    "V0_ms": "`[vehicle] V0_ms`",
+    "area_m2": "`[vehicle] Ab_m2`, `Af_m2`",
+    "length_m": "`[vehicle] L_m`",
+    "position_m": "`[vehicle] xf_m`, `xcg_m`, `zcg_m`",
+    "hydro_coefficient": "`[vehicle] CD0`, `CLa`, `CLd`, `Cma`, `Cmq`",
+    "weight_N": "`[vehicle] Fw_N`",
+    "min_phase_margin_deg": "`[gates] min_phase_margin_deg`, `--min-phase-margin`",
+    "max_delta": "`[gates] max_delta`, `--max-delta`",
+    "jobs": "`batch --jobs`",
+}
+
+
+def markdown_table() -> str:
+    """The bounds as the Markdown table of ``configs/README.md`` (a test keeps them equal)."""
+    lines = ["| bound | applies to | range |", "| --- | --- | --- |"]
+    for key, b in BOUNDS.items():
+        lines.append(f"| `{key}` | {APPLIES[key]} | {b.text()} |")
+    return "\n".join(lines) + "\n"

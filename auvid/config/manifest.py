@@ -191,6 +191,12 @@ def load_manifest(path: str | Path) -> Manifest:
         )
         wheres.append(f"{we} ({name})")
     _unique(jobs, wheres)
+    for j, where in zip(jobs, wheres, strict=True):
+        if j.config is not None:  # a config is checked now; a log when its job runs
+            try:
+                load_log_config(j.config)
+            except ConfigError as e:
+                raise ConfigError(f"{where}: {e}") from None
     return Manifest(tuple(jobs), w, gates)
 
 

@@ -163,7 +163,7 @@ def design_section(d: dict[str, Any]) -> str:
                     _f(m["phase_margin_deg"], ".2f"),
                     _f(m["actuator_bandwidth_hz"]),
                     _f(m["gain_margin_db"], ".1f"),
-                    f"{m['peak_sensitivity']:.3f}",
+                    _f(m["peak_sensitivity"]),
                     ok,
                 ]
             )

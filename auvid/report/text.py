@@ -63,7 +63,7 @@ def design_summary(d: dict[str, Any]) -> Group:
             flag = "" if mm["closed_loop_stable"] else "  UNSTABLE"
             cells.append(
                 f"{_f(mm['phase_margin_deg'], '.2f')} / {_f(mm['actuator_bandwidth_hz'])} / "
-                f"{_f(mm['gain_margin_db'], '.1f')} / {mm['peak_sensitivity']:.3f}{flag}"
+                f"{_f(mm['gain_margin_db'], '.1f')} / {_f(mm['peak_sensitivity'])}{flag}"
             )
         table.add_row(GAIN_SETS.get(name, name), *cells)
 
