@@ -71,8 +71,10 @@ def load_model_file(path: str | Path) -> ModelPair:
 
     p = Path(path)
     try:
-        if not p.is_file():
+        if not p.exists():
             raise ModelError(f"{p}: no such model file; give a model JSON or a fit report")
+        if not p.is_file():
+            raise ModelError(f"{p}: is not a file; give a model JSON or a fit report")
         add_input(p)
         if p.stat().st_size > MAX_MODEL_BYTES:
             raise ModelError(f"{p}: {p.stat().st_size} bytes is not a model file or fit report")

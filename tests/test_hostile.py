@@ -465,14 +465,26 @@ def test_a_decompression_bomb_is_refused_without_allocating_it(env):
 
 
 def test_embedded_config_checksum_catches_a_changed_digit(env):
-    r, _ = check_run(
-        env.root, ["simulate", env.model, "--out", "sim.mcap", "--duration", "30"], codes=(0,)
-    )
-    data = env.p("sim.mcap").read_bytes()
-    hf.write(env.p("flip.mcap"), data.replace(b'"kp": -2.0', b'"kp": -7.0'))
-    check_run(env.root, ["fit", "flip.mcap", "--out", "f.json"], needle="checksum")
+    """The hostile-input run's case: one digit of the sample's embedded kp, -1.0 -> -7.0."""
+    flipped = hf.flip_embedded_kp(env.mcap, env.p("flip.mcap"))
+    check_run(env.root, ["fit", flipped, "--out", "f.json"], needle="checksum")
+    check_run(env.root, ["inspect", flipped], needle="checksum")
+    # the flipped record does not matter when a config of its own is given
+    cfg = hf.CONFIGS / "vt475-ros2.toml"
+    check_run(env.root, ["inspect", flipped, "--config", cfg, "--json"], codes=(0,))
     # a record without a checksum (another tool wrote it) is read as it is
-    check_run(env.root, ["inspect", env.mcap, "--json"], codes=(0,))
+    cfg_json = json.dumps(
+        {
+            "signals": {
+                "unit": "deg",
+                **{s: f"/p:{s}" for s in ("theta", "q", "delta", "theta_r")},
+            },
+            "controller": {"kp": -1.0, "kd": -0.5},
+        }
+    )
+    other = hf.mcap_json(env.p("other.mcap"), hf.step_body, metadata={"config": cfg_json})
+    r, _ = check_run(env.root, ["inspect", other, "--json"], codes=(0,))
+    assert json.loads(r.stdout)["config"]["controller"]["kp"] == -1.0
 
 
 def test_damaged_mcaps_are_one_line(env):

@@ -83,7 +83,7 @@ def check_executor(executor: str, scheduler: str | None) -> None:
             "or drop --scheduler"
         )
     m = _ADDRESS.match(scheduler)
-    if m is None or (m.group("port") and not 0 < int(m.group("port")) < 65536):
+    if m is None or not 0 < int(m.group("port")) < 65536:
         raise AuvidError(
             f"--scheduler {scheduler!r}: not a Dask scheduler address; give one such as "
             "tcp://10.0.0.5:8786"
@@ -93,8 +93,8 @@ def check_executor(executor: str, scheduler: str | None) -> None:
 EXECUTORS = ("process", "dask")
 MAX_JOBS_PER_CORE = 4
 _ADDRESS = re.compile(
-    r"^(?:(?:tcp|tls|ws|wss|ucx|inproc)://)?"
-    r"(?:[A-Za-z0-9](?:[A-Za-z0-9._-]{0,252})|\[[0-9A-Fa-f:.]+\])(?::(?P<port>\d{1,5}))?/?$"
+    r"^(?:(?:tcp|tls|ws|wss|ucx)://)?"
+    r"(?:[A-Za-z0-9](?:[A-Za-z0-9._-]{0,252})|\[[0-9A-Fa-f:.]+\]):(?P<port>\d{1,5})/?$"
 )
 
 

@@ -41,8 +41,10 @@ def read_toml(path: str | Path) -> dict[str, Any]:
 
     p = Path(path)
     try:
-        if not p.is_file():
+        if not p.exists():
             raise ConfigError(f"{p}: no such file; check the path")
+        if not p.is_file():
+            raise ConfigError(f"{p}: is not a file (a folder or a device); give a TOML file")
         add_input(p)
         if p.stat().st_size > MAX_TEXT_BYTES:
             raise ConfigError(
