@@ -170,8 +170,11 @@ def test_damaged_mcap_logs(seeds, name, ops):
         name = next((n for n in seeds if n.startswith("rosbag2")), "json.mcap")
     files = {"log.mcap": mutate(seeds[name], ops), "log.toml": seeds["log.toml"]}
     with folder(files) as root:
-        contract(root, ["inspect", "log.mcap", "--json"], ())
-        contract(root, ["fit", "log.mcap", "--out", "out/f.json"], ("out",))
+        i = contract(root, ["inspect", "log.mcap", "--json"], ())
+        r = contract(root, ["fit", "log.mcap", "--out", "out/f.json"], ("out",))
+        ready = i.exit_code == 0 and json.loads(i.stdout)["ready_to_fit"]
+        search = "search found no" in r.stderr or "no stable second-order model" in r.stderr
+        assert ready == (r.exit_code == 0) or (ready and search), (ready, r.stderr)
         contract(root, ["fit", "log.mcap", "--salvage", "--json", "--out", "g.json"], ("g.json",))
 
 
@@ -242,13 +245,14 @@ def test_damaged_csv_logs(seeds, ops, flips):
     text = prefix + "\n".join(sep.join(r) for r in rows) + "\n"
     files = {"log.csv": mutate(text.encode(), flips), "log.toml": seeds["log.toml"]}
     with folder(files) as root:
-        contract(root, ["inspect", "log.csv", "--config", "log.toml", "--json"], ())
+        i = contract(root, ["inspect", "log.csv", "--config", "log.toml", "--json"], ())
         r = contract(
             root, ["fit", "log.csv", "--config", "log.toml", "--out", "f.json"], ("f.json",)
         )
-        if r.exit_code == 0:
-            i = runner.invoke(app, ["inspect", "log.csv", "--config", "log.toml", "--json"])
-            assert json.loads(i.stdout)["ready_to_fit"] is True  # fit accepted it
+        # "ready to fit" is what fit accepts; only the search itself may still find nothing
+        ready = i.exit_code == 0 and json.loads(i.stdout)["ready_to_fit"]
+        search = "search found no" in r.stderr or "no stable second-order model" in r.stderr
+        assert ready == (r.exit_code == 0) or (ready and search), (ready, r.stderr)
 
 
 # --- random configs, model files, reports -------------------------------------------------------

@@ -255,6 +255,11 @@ def test_validate_that_leaves_too_little_to_fit_is_refused_by_fit_and_inspect(en
         ["fit", env.csv, "--config", env.cfg, "--validate", "0.8", "--out", "f.json"],
         needle="hold out less",
     )
+    check_run(
+        env.root,
+        ["fit", env.csv, "--config", env.cfg, "--validate", "1e-320", "--out", "f.json"],
+        needle="hold out more",
+    )
     cfg = hf.config(env.p("v.toml"), "[fit]\nvalidate = 0.8\n")
     r, _ = check_run(env.root, ["inspect", env.csv, "--config", cfg, "--json"], codes=(0,))
     assert json.loads(r.stdout)["ready_to_fit"] is False

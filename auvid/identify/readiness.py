@@ -13,6 +13,8 @@ from auvid.logs.flightlog import FlightLog
 __all__ = ["MIN_DURATION_S", "fit_problems"]
 
 MIN_DURATION_S = 10.0
+# A hold-out shorter than this says nothing about the model.
+MIN_HOLDOUT = 10
 # Below this peak-to-peak (rad, about 6e-5 deg) a signal carries nothing to fit.
 CONSTANT_RAD = 1e-6
 
@@ -34,6 +36,11 @@ def fit_problems(
             f"holding out {st.validate:g} of {log.duration_s:.1f} s leaves "
             f"{log.duration_s * (1.0 - st.validate):.1f} s to fit, less than the "
             f"{MIN_DURATION_S:.0f} s a fit needs; hold out less (--validate)"
+        )
+    elif st.validate > 0 and log.n - int(round(log.n * (1.0 - st.validate))) < MIN_HOLDOUT:
+        out.append(
+            f"holding out {st.validate:g} of the log leaves fewer than {MIN_HOLDOUT} samples "
+            "to validate on; hold out more (--validate 0.3 is usual)"
         )
     if st.estimate_trim and controller.fin_limit_rad is not None:
         out.append(
