@@ -253,6 +253,8 @@ def install_signal_cleanup() -> None:
     def handler(signum: int, frame: FrameType | None) -> None:
         for name in list(_LIVE):
             _remove(Path(name))
+        with contextlib.suppress(OSError):
+            os.write(2, f"auvid: terminated ({signal.Signals(signum).name})\n".encode())
         raise SystemExit(128 + signum)
 
     for sig in (signal.SIGTERM, getattr(signal, "SIGHUP", None)):
