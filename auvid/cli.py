@@ -452,7 +452,7 @@ def report(
     check_target(out, "--html")
     try:
         page = render(data, report_file.parent)
-    except (KeyError, TypeError, ValueError, IndexError, OverflowError, ZeroDivisionError) as e:
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError, OverflowError) as e:
         # a report that passes its schema but holds what no auvid writes (the schemas do
         # not pin every value): refused like any other bad input
         raise AuvidError(
