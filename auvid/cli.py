@@ -51,7 +51,11 @@ def _one_line(text: str) -> str:
 
 
 def _fail(message: str) -> int:
-    typer.echo(f"auvid: error: {_one_line(message)}", err=True)
+    """Print the one-line error (if stderr can take it); the exit code is 2 either way."""
+    try:
+        typer.echo(f"auvid: error: {_one_line(message)}", err=True)
+    except OSError:
+        pass
     return 2
 
 

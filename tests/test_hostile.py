@@ -49,9 +49,15 @@ def finite_numbers(obj: Any) -> bool:
 
 
 def check_run(
-    root: Path, args: list[str], codes: tuple[int, ...] = (2,), needle: str | None = None
+    root: Path,
+    args: list[str],
+    codes: tuple[int, ...] = (2,),
+    needle: str | None = None,
+    rewrites: tuple[str, ...] = (),
 ) -> Any:
-    """Run ``auvid args`` in ``root``; assert the hostile-input contract; return the result."""
+    """Run ``auvid args`` in ``root``; assert the hostile-input contract (no file that was
+    there is changed or removed, whatever the outcome, but the outputs in ``rewrites`` that
+    a successful run replaces); return the result."""
     before = snapshot(root)
     r = runner.invoke(app, [str(a) for a in args])
     after = snapshot(root)
@@ -59,8 +65,13 @@ def check_run(
     assert "Traceback" not in r.output and "internal error" not in r.output, r.output[-2000:]
     assert r.exception is None or isinstance(r.exception, SystemExit), repr(r.exception)
     assert not [p for p in after if p.endswith(".auvid-tmp")], "a temporary file was left"
-    changed = [p for p in before if p in after and before[p] != after[p] and before[p] != "dir"]
+    changed = [
+        p
+        for p in before
+        if p in after and before[p] != after[p] and before[p] != "dir" and p not in rewrites
+    ]
     gone = [p for p in before if p not in after]
+    assert not changed and not gone, f"files that were there changed: {changed + gone}"
     if r.exit_code == 2:
         # a batch's progress lines come first when it fails after the work (writing)
         progress = ("  ", "auvid batch ")
@@ -71,11 +82,10 @@ def check_run(
             assert needle in r.stderr, r.stderr
         assert after == before, f"a failed run changed files: {set(after) ^ set(before)}"
     else:
-        assert not gone, gone
         for p in set(after) - set(before):
             if p.endswith(".json"):
                 assert finite_numbers(json.loads((root / p).read_text())), p
-    return r, changed
+    return r
 
 
 @dataclass
@@ -138,7 +148,7 @@ def test_design_report_and_simulate_refuse_to_overwrite_their_input(env):
     shutil.copy(env.model, m)
     check_run(env.root, ["simulate", m, "--out", m], needle="input")
     check_run(env.root, ["analyze", "stability", env.vehicle, "--out", env.vehicle], needle="input")
-    r, _ = check_run(env.root, ["design", env.model, "--out", "d.json"], codes=(0,))
+    check_run(env.root, ["design", env.model, "--out", "d.json"], codes=(0,))
     check_run(env.root, ["report", "d.json", "--html", "d.json"], needle="input")
 
 
@@ -234,14 +244,14 @@ def test_csv_with_bom_pipes_and_comment_lines_is_read_like_the_plain_one(env):
 def test_bad_csv_is_one_line(env, text, needle):
     p = hf.write(env.p("bad.csv"), text)
     check_run(env.root, ["fit", p, "--config", env.cfg, "--out", "f.json"], needle=needle)
-    r, _ = check_run(env.root, ["inspect", p, "--config", env.cfg, "--json"], codes=(0, 2))
+    r = check_run(env.root, ["inspect", p, "--config", env.cfg, "--json"], codes=(0, 2))
     if r.exit_code == 0:
         assert json.loads(r.stdout)["ready_to_fit"] is False
 
 
 def test_constant_theta_is_not_ready_to_fit_and_fit_refuses_it(env):
     p = hf.write(env.p("flat.csv"), hf.csv_rows(theta=lambda k, v: 1.0))
-    r, _ = check_run(env.root, ["inspect", p, "--config", env.cfg, "--json"], codes=(0,))
+    r = check_run(env.root, ["inspect", p, "--config", env.cfg, "--json"], codes=(0,))
     d = json.loads(r.stdout)
     assert d["ready_to_fit"] is False and any("theta is constant" in w for w in d["warnings"])
     check_run(
@@ -261,7 +271,7 @@ def test_validate_that_leaves_too_little_to_fit_is_refused_by_fit_and_inspect(en
         needle="hold out more",
     )
     cfg = hf.config(env.p("v.toml"), "[fit]\nvalidate = 0.8\n")
-    r, _ = check_run(env.root, ["inspect", env.csv, "--config", cfg, "--json"], codes=(0,))
+    r = check_run(env.root, ["inspect", env.csv, "--config", cfg, "--json"], codes=(0,))
     assert json.loads(r.stdout)["ready_to_fit"] is False
 
 
@@ -411,8 +421,8 @@ def test_json_quaternion_beyond_float_range_or_infinite(env):
         b'"o": {"x": 0, "y": Infinity, "z": 0, "w": 1}}'
     )
     p2 = hf.mcap_json(env.p("qi.mcap"), lambda k: inf)
-    r, _ = check_run(env.root, ["fit", p2, "--config", cfg, "--out", "f.json"], needle="NaN")
-    r, _ = check_run(env.root, ["inspect", p2, "--config", cfg, "--json"], codes=(0,))
+    r = check_run(env.root, ["fit", p2, "--config", cfg, "--out", "f.json"], needle="NaN")
+    r = check_run(env.root, ["inspect", p2, "--config", cfg, "--json"], codes=(0,))
     assert json.loads(r.stdout)["ready_to_fit"] is False
 
 
@@ -488,7 +498,7 @@ def test_embedded_config_checksum_catches_a_changed_digit(env):
         }
     )
     other = hf.mcap_json(env.p("other.mcap"), hf.step_body, metadata={"config": cfg_json})
-    r, _ = check_run(env.root, ["inspect", other, "--json"], codes=(0,))
+    r = check_run(env.root, ["inspect", other, "--json"], codes=(0,))
     assert json.loads(r.stdout)["config"]["controller"]["kp"] == -1.0
 
 
@@ -623,7 +633,7 @@ def test_design_accepts_a_model_whose_zero_is_at_infinity(env):
         "third_order": {"num": [0.0, -2.77], "den": [1.0, 2.30, 1.74, 0.35]},
     }
     p = hf.write(env.p("b1.json"), json.dumps(m))
-    r, _ = check_run(env.root, ["design", p, "--json"], codes=(0,))
+    r = check_run(env.root, ["design", p, "--json"], codes=(0,))
     d = json.loads(r.stdout)
     assert d["robust"] is None and d["margins"]["nominal"]["third_order"] is not None
 
@@ -656,7 +666,7 @@ def test_absurd_vehicle_parameters_are_named(env, key, value, needle):
 
 
 def _fit_report(env) -> dict[str, Any]:
-    r, _ = check_run(env.root, ["fit", env.csv, "--config", env.cfg, "--out", "f.json"], codes=(0,))
+    check_run(env.root, ["fit", env.csv, "--config", env.cfg, "--out", "f.json"], codes=(0,))
     return json.loads(env.p("f.json").read_text())
 
 
@@ -706,7 +716,7 @@ def test_reports_that_are_not_reports(env):
 
 
 def test_a_batch_summary_cannot_point_outside_its_folder(env):
-    r, _ = check_run(env.root, ["batch", hf.CONFIGS / "vt475-tsa.toml", "--out", "b"], codes=(0,))
+    check_run(env.root, ["batch", hf.CONFIGS / "vt475-tsa.toml", "--out", "b"], codes=(0,))
     s = json.loads(env.p("b/summary.json").read_text())
     for mutate in (
         lambda d: d["configurations"][0].update(fit_report="../../etc/passwd.fit.json"),
@@ -731,7 +741,7 @@ def test_every_report_kind_validates_against_its_shipped_schema(env):
     }
     for args in made.values():
         check_run(env.root, args, codes=(0,))
-    r, _ = check_run(env.root, ["inspect", env.csv, "--config", env.cfg, "--json"], codes=(0,))
+    r = check_run(env.root, ["inspect", env.csv, "--config", env.cfg, "--json"], codes=(0,))
     hf.write(env.p("inspect.json"), r.stdout)
     check_run(env.root, ["batch", hf.CONFIGS / "vt475-tsa.toml", "--out", "b"], codes=(0,))
     files = [
@@ -745,7 +755,9 @@ def test_every_report_kind_validates_against_its_shipped_schema(env):
     kinds = {load_report(env.p(f))["schema"].split("/")[0][6:] for f in files}
     assert kinds == set(KINDS)
     for f in files:
-        check_run(env.root, ["report", f, "--html", "page.html"], codes=(0, 2))
+        check_run(
+            env.root, ["report", f, "--html", "page.html"], codes=(0, 2), rewrites=("page.html",)
+        )
 
 
 # --- simulate -----------------------------------------------------------------------------------
@@ -804,7 +816,7 @@ def test_simulate_at_high_rates_writes_ros2_logs(env):
         ["simulate", env.model, "--out", "fast.mcap", "--rate", "500", "--duration", "12"],
         codes=(0,),
     )
-    r, _ = check_run(env.root, ["inspect", "fast.mcap", "--json"], codes=(0,))
+    r = check_run(env.root, ["inspect", "fast.mcap", "--json"], codes=(0,))
     assert json.loads(r.stdout)["log"]["rate_hz"] == 500.0
 
 
@@ -899,7 +911,8 @@ def test_batch_out_that_cannot_hold_the_reports_fails_before_the_work(env):
     check_run(env.root, ["batch", m, "--out", "log.csv/sub"], needle="--out")
     check_run(env.root, ["batch", m, "--out", "."], codes=(0,))
     m2 = _manifest(env, [("m", "log.csv")])  # m.fit.json beside m.toml: not an input, fine
-    check_run(env.root, ["batch", m2, "--out", "."], codes=(0,))
+    again = ("summary.csv", "summary.json", "summary.md")
+    check_run(env.root, ["batch", m2, "--out", "."], codes=(0,), rewrites=again)
 
 
 def test_a_manifest_with_a_bad_config_is_refused_before_any_work(env):
@@ -916,7 +929,7 @@ def test_a_manifest_with_a_bad_config_is_refused_before_any_work(env):
 
 def test_batch_with_a_missing_log_fails_that_configuration_only(env):
     m = _manifest(env, [("good", "log.csv"), ("broken", "missing.csv")])
-    r, _ = check_run(env.root, ["batch", m, "--out", "out", "--jobs", "2"], codes=(1,))
+    check_run(env.root, ["batch", m, "--out", "out", "--jobs", "2"], codes=(1,))
     s = json.loads(env.p("out/summary.json").read_text())
     assert [c["ok"] for c in s["configurations"]] == [True, False]
     assert env.p("out/good.fit.json").exists() and not env.p("out/broken.fit.json").exists()
@@ -943,7 +956,7 @@ def _kill_one(monkeypatch, victim: str) -> None:
 def test_a_killed_worker_fails_its_configuration_and_the_rest_complete(env, monkeypatch, jobs):
     _kill_one(monkeypatch, "victim")
     m = _manifest(env, [("first", "log.csv"), ("victim", "log.csv"), ("last", "log.csv")])
-    r, _ = check_run(env.root, ["batch", m, "--out", "out", "--jobs", jobs], codes=(1,))
+    r = check_run(env.root, ["batch", m, "--out", "out", "--jobs", jobs], codes=(1,))
     assert "victim" in r.stderr and "SIGKILL" in r.stderr
     s = json.loads(env.p("out/summary.json").read_text())
     assert [c["ok"] for c in s["configurations"]] == [True, False, True]
@@ -987,7 +1000,7 @@ def test_a_failed_summary_write_leaves_no_configuration_reports(env, monkeypatch
     ],
 )
 def test_usage_errors_are_one_line_not_boxes(env, args):
-    r, _ = check_run(env.root, args)
+    r = check_run(env.root, args)
     assert "╭" not in r.output and "Usage:" not in r.output
 
 
