@@ -218,6 +218,22 @@ def test_csv_with_bom_pipes_and_comment_lines_is_read_like_the_plain_one(env):
         assert np.array_equal(log.theta, plain.theta), name
 
 
+def test_a_hash_inside_a_row_is_a_cell_not_a_comment(env):
+    """An Excel "#N/A" is that cell missing (bridged like NaN), not the rest of the row."""
+    import numpy as np
+
+    from auvid.logs import read_log
+
+    plain = read_log(env.csv, env.cfg)
+    p = hf.write(
+        env.p("na.csv"), "# exported\n" + hf.csv_rows(q=lambda k, v: "#N/A" if k == 7 else v)
+    )
+    log = read_log(p, env.cfg)
+    assert log.conditioning.signals["q"].filled_nan == 1
+    assert "filled_nan" not in log.conditioning.signals["theta"].to_dict()
+    assert np.array_equal(log.theta, plain.theta) and np.array_equal(log.delta, plain.delta)
+
+
 @pytest.mark.parametrize(
     ("text", "needle"),
     [

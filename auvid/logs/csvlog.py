@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import mmap
 from pathlib import Path
 
 import numpy as np
@@ -75,6 +76,25 @@ def sniff_csv(path: Path) -> tuple[str, int]:
     return best, header_line
 
 
+def _inline_hash(path: Path) -> bool:
+    """Whether a row (not a comment line) holds '#': each '#' found by memchr, then the
+    start of its line looked at."""
+    try:
+        with path.open("rb") as f, mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as mm:
+            at = mm.find(b"#")
+            while at >= 0:
+                start = mm.rfind(b"\n", 0, at) + 1
+                if mm[start:at].strip(b" \t\r\xef\xbb\xbf"):  # text before it: in a row
+                    return True
+                end = mm.find(b"\n", at)
+                if end < 0:
+                    return False
+                at = mm.find(b"#", end)
+            return False
+    except (OSError, ValueError):  # empty, or not mappable: the parser will say
+        return False
+
+
 def read_csv(path: Path, config: LogConfig, partial: bool = False) -> RawLog:
     import pandas as pd
 
@@ -85,12 +105,17 @@ def read_csv(path: Path, config: LogConfig, partial: bool = False) -> RawLog:
             f"{MAX_CSV_BYTES // 2**30} GiB: cut the log, or record it as MCAP"
         )
     sep, header_line = sniff_csv(path)
+    # Comment lines are skipped wherever they are, unless a row holds a '#' of its own (an
+    # Excel "#N/A"): pandas would cut that row short, so then only the lines before the
+    # header are skipped and the cell is refused by name.
+    inline = _inline_hash(path)
     try:
         df = pd.read_csv(
             path,
             sep=sep,
             engine="c",
-            comment="#",
+            comment=None if inline else "#",
+            skiprows=header_line - 1 if inline else None,
             skip_blank_lines=True,
             skipinitialspace=True,
             encoding="utf-8-sig",
