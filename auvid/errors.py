@@ -1,7 +1,9 @@
 """The exceptions auvid raises for a user's mistake.
 
 Every error a user can cause (a bad file, key or value) is an :class:`AuvidError`. The command
-line prints its message on one line and exits with code 2; anything else is a bug in auvid.
+line prints its message on one line and exits with code 2; anything else is a bug in auvid,
+which the command line still reports on one line ("internal error", exit 2; ``AUVID_DEBUG=1``
+shows the traceback) and the test suite's fuzzing hunts for.
 Messages name the file, key or value at fault and say how to fix it.
 
 A bad value of a named setting (``f0_hz``, ``validate``) carries ``param``, ``value`` and
