@@ -16,6 +16,7 @@ from auvid.config import FitSettings
 from auvid.controller import Controller
 from auvid.errors import FitError, ModelError
 from auvid.identify.cost import DEG, Cost, CostFunction, JointCost, loop_input
+from auvid.identify.readiness import MIN_DURATION_S, MIN_LOG_S, fit_problems
 from auvid.identify.result import (
     SIGNAL_NAMES,
     FitResult,
@@ -25,6 +26,7 @@ from auvid.identify.result import (
     Validation,
     explained,
     model_flags,
+    noise_floor,
     verdict,
 )
 from auvid.identify.search import cost_of, gauss_newton, multistart, multistart_gn
@@ -59,8 +61,6 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
-MIN_DURATION_S = 10.0  # of a fit: one log, or the logs of a joint fit together
-MIN_LOG_S = 3.0  # of each log in a joint fit: a few time constants of a pitch axis
 
 
 POLISHED = 2  # candidates continued to convergence, per search
@@ -226,30 +226,17 @@ def _with_bootstrap(
     )
 
 
-def check_usable(log: FlightLog, controller: Controller, minimum_s: float = MIN_DURATION_S) -> None:
-    """Refuse a log that cannot identify anything: too short, or without excitation."""
-    if log.duration_s < minimum_s:
-        more = (
-            "; fit several short manoeuvres of one configuration together (a manifest entry "
-            f"with several logs, each at least {MIN_LOG_S:.0f} s)"
-            if minimum_s == MIN_DURATION_S
-            else ""
-        )
-        raise FitError(
-            f"{log.path}: {log.duration_s:.1f} s of usable data; a fit needs at least "
-            f"{minimum_s:.0f} s (the paper fits 180 s){more}"
-        )
-    if controller.closed_loop and log.theta_r is None:
-        raise FitError(
-            f"{log.path}: has no theta_r, so it cannot be flown closed loop; map theta_r in "
-            '[signals], or fit it open loop ([controller] type = "none")'
-        )
-    if np.ptp(loop_input(log, controller)) < 1e-6:
-        name = "theta_r" if controller.closed_loop else "delta"
-        raise FitError(
-            f"{log.path}: {name} is constant: the flight has no excitation to identify from; "
-            "fly steps or a doublet in commanded pitch"
-        )
+def check_usable(
+    log: FlightLog,
+    controller: Controller,
+    settings: FitSettings | None = None,
+    minimum_s: float = MIN_DURATION_S,
+) -> None:
+    """Refuse a log that cannot identify anything (too short, no excitation, ...): the
+    first of :func:`auvid.identify.readiness.fit_problems`, which ``inspect`` reports."""
+    problems = fit_problems(log, controller, settings, minimum_s)
+    if problems:
+        raise FitError(f"{log.path}: {problems[0]}")
 
 
 def fit_logs(
@@ -270,7 +257,7 @@ def fit_logs(
     if not logs:
         raise FitError("no logs to fit")
     for lg in logs:
-        check_usable(lg, controller, MIN_DURATION_S if len(logs) == 1 else MIN_LOG_S)
+        check_usable(lg, controller, st, MIN_DURATION_S if len(logs) == 1 else MIN_LOG_S)
     total = sum(lg.duration_s for lg in logs)
     if total < MIN_DURATION_S:
         raise FitError(
@@ -309,6 +296,7 @@ def fit_logs(
     except ModelError:  # b1 = 0: G3 has no finite zero
         em, real = None, None
     quality = explained(cost, third)
+    noise = noise_floor(cost)
     l2 = l2_report(g0, g3)
     band_hz = excitation_band(loop_input(log, controller), log.rate_hz)
     band = band_l2(g0, g3, band_hz) if band_hz is not None and band_hz[1] > band_hz[0] else None
@@ -326,12 +314,13 @@ def fit_logs(
         realization=real,
         l2=l2,
         verdict=verdict(second.J, third.J, l2, band),
-        flags=tuple(model_flags(second, third, quality, em is not None, span, l2)),
+        flags=tuple(model_flags(second, third, quality, em is not None, span, l2, noise)),
         validation=validation,
         tau_s=st.tau_s,
         fit_s=fit_s,
         explained=quality,
         band_l2=band,
+        noise_floor=noise,
     )
 
 

@@ -9,7 +9,9 @@ Thresholds of the verdict and flags (documented in the README too):
     unit in the config is the usual cause);
   * ``SLOWEST_CYCLES``, ``FASTEST_PER_SAMPLE``: poles slower than this many cycles over the
     log, or faster than this many radians per sample, are outside what the log resolves;
-  * ``NO_FIN_EFFECT``: |b1| / |B31| below it -> G3 has no direct fin effect.
+  * ``NO_FIN_EFFECT``: |b1| / |B31| below it -> G3 has no direct fin effect;
+  * ``NOISE_MARGIN``: the poor-fit flag needs the residual above this multiple of the
+    signal's noise floor (estimated from its sample-to-sample differences).
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ __all__ = [
     "verdict",
     "explained",
     "model_flags",
+    "noise_floor",
     "LogSpan",
 ]
 
@@ -51,6 +54,7 @@ POOR_FIT = 0.5
 SLOWEST_CYCLES = 0.2  # a pole slower than 0.2 cycles over the log's duration is not resolved
 FASTEST_PER_SAMPLE = 3.0  # |p| h above this: a mode faster than the sampling resolves
 NO_FIN_EFFECT = 1e-3  # |b1| / |B31| below this: no direct fin effect
+NOISE_MARGIN = 2.0  # a residual within this multiple of the noise floor is the noise
 
 
 @dataclass(frozen=True)
@@ -152,7 +156,9 @@ class FitResult:
     """Both fits, what lies between them, and how far to trust them.
 
     ``explained``: per signal, the share of the logged motion the third-order model
-    reproduces (1 - RMS error / RMS of the signal). ``fit_s``: compute time of the fit.
+    reproduces (1 - RMS error / RMS of the signal). ``noise_floor``: per signal, the
+    measurement noise as estimated from the log (deg, deg/s): a model cannot explain less
+    than that. ``fit_s``: compute time of the fit.
     """
 
     second: ModelFit
@@ -167,6 +173,19 @@ class FitResult:
     fit_s: float
     explained: dict[str, float] = field(default_factory=dict)
     band_l2: BandL2 | None = None
+    noise_floor: dict[str, float] = field(default_factory=dict)
+
+
+def noise_floor(cost: Cost) -> dict[str, float]:
+    """Per signal, the measurement noise's standard deviation (deg, q in deg/s), from the
+    sample-to-sample differences: for white noise on a signal that changes slowly between
+    samples, std(diff) = sqrt(2) sd. The median absolute deviation leaves out the steps."""
+    out = {}
+    for i, row in enumerate(cost.measured):
+        d = np.diff(row)
+        mad = float(np.median(np.abs(d - np.median(d)))) if d.size else 0.0
+        out[SIGNAL_NAMES[i]] = mad / 0.6745 / math.sqrt(2.0) * DEG
+    return out
 
 
 def explained(cost: Cost, fit: ModelFit) -> dict[str, float]:
@@ -276,6 +295,7 @@ def model_flags(
     has_error_model: bool,
     span: LogSpan,
     l2: L2Distance,
+    noise: dict[str, float] | None = None,
 ) -> list[Flag]:
     """What a reader of the fit must know before trusting it."""
     flags = []
@@ -337,7 +357,15 @@ def model_flags(
                 f"{l2.note}: the verdict compares the models over the excited band instead",
             )
         )
-    poor = [k for k, v in quality.items() if v < POOR_FIT]
+    # A signal the model explains little of is a fault only when the model misses more than
+    # the noise: a noise-dominated q (small manoeuvres, a noisy gyro) is explained as well as
+    # any model can
+    rms = third.rms_dict()
+    poor = [
+        k
+        for k, v in quality.items()
+        if v < POOR_FIT and (noise is None or rms[k] > NOISE_MARGIN * noise.get(k, 0.0))
+    ]
     if poor:
         where = (
             "check the controller's gains, their signs and units in [controller], and the "

@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auvid.config import SIGNALS, ConditioningConfig, LogConfig, SignalsConfig
+from auvid.config.bounds import BOUNDS, MAX_GRID_SAMPLES, within
 from auvid.controller import Controller
 from auvid.errors import LogError
 from auvid.logs.flightlog import (
@@ -122,6 +123,15 @@ def _plausibility(name: str, v: Array, unit: str, where: str) -> None:
             f"{where}: {name} reaches {np.nanmax(np.abs(v)):.1f} rad, more than a full turn; "
             'the log is probably in degrees: set [signals] unit = "deg"'
         )
+    # What a pitch axis can reach at all: a value beyond is not a measurement (wrong column,
+    # scale or unit), and would only surface later as a fit that blames the controller.
+    key, u = ("rate_dps", "deg/s") if name == "q" else ("angle_deg", "deg")
+    peak = float(np.max(np.abs(v))) * (1.0 if unit == "deg" else 180.0 / math.pi) if v.size else 0.0
+    if not within(key, peak):
+        raise LogError(
+            f"{where}: {name} reaches {peak:.4g} {u}, beyond what a pitch axis can (at most "
+            f"{BOUNDS[key].hi:g} {u}); check its [signals] source, scale and unit"
+        )
 
 
 def condition(raw: RawLog, config: LogConfig, config_source: str) -> FlightLog:
@@ -154,6 +164,11 @@ def condition(raw: RawLog, config: LogConfig, config_source: str) -> FlightLog:
     rate = cc.rate_hz if cc.rate_hz is not None else infos["theta"]["rate_hz"]
     if not (rate > 0 and math.isfinite(rate)):
         raise LogError(f"{where}: cannot tell the rate of theta; set [conditioning] rate_hz")
+    if not within("rate_hz", rate):
+        raise LogError(
+            f"{where}: theta is sampled at {rate:.4g} Hz; auvid fits on a grid of "
+            f"{BOUNDS['rate_hz'].text()}: set [conditioning] rate_hz"
+        )
     t_first = min(cleaned[s][0][0] for s in names)
     theta_rate = infos["theta"]["rate_hz"]
     phase = _phase(cleaned["theta"][0], theta_rate if math.isfinite(theta_rate) else rate)
@@ -174,6 +189,12 @@ def condition(raw: RawLog, config: LogConfig, config_source: str) -> FlightLog:
             "check that all of them come from the same flight"
         )
     n = j1 - j0 + 1
+    if not n < MAX_GRID_SAMPLES:
+        raise LogError(
+            f"{where}: the grid would hold {n:.3g} samples ({n / rate:.4g} s at {rate:g} Hz), "
+            f"more than the {MAX_GRID_SAMPLES} auvid fits; set [conditioning] rate_hz lower, "
+            "or a window start_s/end_s"
+        )
     if n < MIN_SAMPLES:
         raise LogError(
             f"{where}: only {n} samples on the common time grid; the log is too short to use"

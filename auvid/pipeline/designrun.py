@@ -551,7 +551,7 @@ def design(
     models = ctx.models
     g0, g3 = models.second_order, models.third_order
     loop, loop_src = _loop(st, ctx)
-    em = error_model(g3, g0) if g3 is not None else None
+    em = error_model(g3, g0) if g3 is not None and g3.b1 != 0 else None  # b1 = 0: no (7)
     l2 = l2_report(g0, g3) if g3 is not None else None
     rel_delta = _rel_delta(l2)
     thresholds = Thresholds(st.min_phase_margin_deg, st.min_gain_margin_db)

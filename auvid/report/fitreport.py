@@ -66,6 +66,7 @@ def fit_report(run: FitRun) -> dict[str, Any]:
         "validation": r.validation.to_dict() if r.validation else None,
         "tau_s": r.tau_s,
         "explained": r.explained,
+        "noise_floor": r.noise_floor,
         "log": {**run.log.to_dict(), "sources": [s.to_dict() for s in run.log.sources]},
         "logs": [lg.to_dict() for lg in run.logs],
         "controller": run.config.controller.to_dict(),

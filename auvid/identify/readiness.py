@@ -1,0 +1,72 @@
+"""Whether a conditioned log can be fitted: the one list of checks that ``auvid fit`` refuses
+a log by and ``auvid inspect`` reports, so that "ready to fit" means the fit accepts it."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from auvid.config import FitSettings
+from auvid.controller import Controller
+from auvid.identify.cost import loop_input
+from auvid.logs.flightlog import FlightLog
+
+__all__ = ["MIN_DURATION_S", "MIN_LOG_S", "fit_problems"]
+
+MIN_DURATION_S = 10.0  # of a fit: one log, or the logs of a joint fit together
+MIN_LOG_S = 3.0  # of each log in a joint fit: a few time constants of a pitch axis
+# A hold-out shorter than this says nothing about the model.
+MIN_HOLDOUT = 10
+# Below this peak-to-peak (rad, about 6e-5 deg) a signal carries nothing to fit.
+CONSTANT_RAD = 1e-6
+
+
+def fit_problems(
+    log: FlightLog,
+    controller: Controller,
+    settings: FitSettings | None = None,
+    minimum_s: float = MIN_DURATION_S,
+) -> list[str]:
+    """Why ``log`` cannot be fitted under ``controller`` and ``settings``, each reason a
+    sentence that says what to do; an empty list when it can. ``minimum_s``: the duration it
+    needs (:data:`MIN_LOG_S` for one log of a joint fit)."""
+    st = settings or FitSettings()
+    out: list[str] = []
+    if log.duration_s < minimum_s:
+        more = (
+            "; fit several short manoeuvres of one configuration together (a manifest entry "
+            f"with several logs, each at least {MIN_LOG_S:.0f} s)"
+            if minimum_s == MIN_DURATION_S
+            else ""
+        )
+        out.append(
+            f"{log.duration_s:.1f} s of usable data; a fit needs at least "
+            f"{minimum_s:.0f} s (the paper fits 180 s){more}"
+        )
+    elif st.validate > 0 and log.duration_s * (1.0 - st.validate) < MIN_DURATION_S:
+        out.append(
+            f"holding out {st.validate:g} of {log.duration_s:.1f} s leaves "
+            f"{log.duration_s * (1.0 - st.validate):.1f} s to fit, less than the "
+            f"{MIN_DURATION_S:.0f} s a fit needs; hold out less (--validate)"
+        )
+    elif st.validate > 0 and log.n - int(round(log.n * (1.0 - st.validate))) < MIN_HOLDOUT:
+        out.append(
+            f"holding out {st.validate:g} of the log leaves fewer than {MIN_HOLDOUT} samples "
+            "to validate on; hold out more (--validate 0.3 is usual)"
+        )
+    if controller.closed_loop and log.theta_r is None:
+        out.append(
+            "has no theta_r, so it cannot be flown closed loop; map theta_r in [signals], or "
+            'fit it open loop ([controller] type = "none")'
+        )
+    elif np.ptp(loop_input(log, controller)) < CONSTANT_RAD:
+        name = "theta_r" if controller.closed_loop else "delta"
+        out.append(
+            f"{name} is constant: the flight has no excitation to identify from; fly steps or "
+            "a doublet in commanded pitch"
+        )
+    if np.ptp(log.theta) < CONSTANT_RAD:
+        out.append(
+            "theta is constant: the vehicle did not pitch, or [signals] theta points at the "
+            "wrong field"
+        )
+    return out
