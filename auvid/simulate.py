@@ -29,10 +29,10 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import NDArray
 
 from auvid.controller import Controller
+from auvid.linalg import expm
 from auvid.models import StateSpaceMatrices
 
 __all__ = [
@@ -96,7 +96,7 @@ def discretise(A: Array, B: Array, h: float) -> tuple[Array, Array]:
     M = np.zeros((n + m, n + m))
     M[:n, :n] = A * h
     M[:n, n:] = B * h
-    E = scipy.linalg.expm(M)
+    E = expm(M)
     return E[:n, :n], E[:n, n:]
 
 
@@ -113,6 +113,22 @@ def _powers(M: Array, L: int) -> Array:
         np.matmul(P[1 : m + 1], P[k], out=P[k + 1 : k + m + 1])
         k += m
     return P
+
+
+def _orbit(M: Array, X0: Array, K: int) -> Array:
+    """M^k X0 for k = 0 .. K-1 (X0: n x m), shape (K, n, m), by doubling: each step extends
+    the orbit found so far by the next power of M, one product a step."""
+    n = M.shape[0]
+    out = np.empty((K, n, X0.shape[1]))
+    out[0] = X0
+    k, Mk = 1, M
+    while k < K:
+        m = min(k, K - k)
+        np.matmul(Mk, out[:m], out=out[k : k + m])
+        k += m
+        if k < K:
+            Mk = Mk @ Mk
+    return out
 
 
 @functools.cache
@@ -233,7 +249,7 @@ class SampledLoop:
         chunk starts are powers of Ad^L applied to them, no recursion needed."""
         L = self.L
         nc = -(-N // L)
-        starts = _powers(self.P[L], nc - 1) @ X0.T  # (nc, n, K)
+        starts = _orbit(self.P[L], X0.T, nc)  # (nc, n, K)
         out = np.empty((X0.shape[0], self.p, N))
         for k in range(X0.shape[0]):
             out[k] = self._outputs(starts[:, :, k], N)[:, :N]
@@ -250,16 +266,23 @@ class SampledLoop:
                 x = x + (self.P[l - 1 :: -1][:l] @ self.Bd[:, k]).T @ uk[c * self.L : j]
         return x
 
-    def step_extra(self, N: int) -> Array:
-        """Outputs (p x N) for a unit step on the second input, from rest, in closed form:
-        x[k] = x_inf - Ad^k x_inf with x_inf = (I - Ad)^-1 b (a stable loop has no pole at
-        z = 1), so y = C x_inf minus the free response from x_inf."""
+    def step_state(self) -> Array:
+        """x_inf = (I - Ad)^-1 b of the second input: a unit step on it from rest gives
+        x[k] = x_inf - Ad^k x_inf (a stable loop has no pole at z = 1)."""
         b = self.Bd[:, 1]
-        x_inf = np.asarray(np.linalg.solve(np.eye(self.n) - self.Ad, b), dtype=float)
+        return np.asarray(np.linalg.solve(np.eye(self.n) - self.Ad, b), dtype=float)
+
+    def step_extra(self, N: int, free: Array | None = None) -> Array:
+        """Outputs (p x N) for a unit step on the second input, from rest, in closed form: C
+        x_inf minus the free response from x_inf (``free``: that response, when already
+        computed, over :meth:`free_length` samples)."""
+        x_inf = self.step_state()
         m = self.free_length(N)
+        if free is None:
+            free = self.free(x_inf[None, :], m)[0]
         y = np.empty((self.p, N))
         y[:] = (self.C @ x_inf)[:, None]
-        y[:, :m] -= self.free(x_inf[None, :], m)[0]
+        y[:, :m] -= free[:, :m]
         return y
 
     def free_length(self, n_max: int) -> int:

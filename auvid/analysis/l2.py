@@ -21,9 +21,9 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import NDArray
 
+from auvid.linalg import balance, solve_lyapunov
 from auvid.models import SecondOrderModel, StateSpaceMatrices, ThirdOrderModel
 
 __all__ = ["L2Distance", "BandL2", "l2_norm", "l2_distance", "l2_report", "band_l2"]
@@ -45,11 +45,15 @@ def _theta_channel(model: _HasStateSpace) -> tuple[Array, Array, Array]:
 def _h2_stable(A: Array, B: Array, C: Array) -> float:
     """||C (sI - A)^-1 B||^2 for a stable A, from the Gramian in balanced coordinates; NaN
     when the Gramian is not accurate (residual) or not positive semidefinite."""
-    Ab, (s, perm) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    s = balance(A)
+    Ab = A * s[None, :] / s[:, None]
     Bb, Cb = B / s[:, None], C * s[None, :]
     Q = Bb @ Bb.T
     with np.errstate(all="ignore"):
-        P = scipy.linalg.solve_continuous_lyapunov(Ab, -Q)
+        try:
+            P = solve_lyapunov(Ab, -Q)
+        except np.linalg.LinAlgError:
+            return math.nan
         resid = np.abs(Ab @ P + P @ Ab.T + Q).max()
         scale = np.abs(Ab).max() * np.abs(P).max() + np.abs(Q).max()
     if not (np.all(np.isfinite(P)) and resid <= LYAPUNOV_RTOL * scale):
@@ -71,6 +75,8 @@ def _l2_squared(A: Array, B: Array, C: Array) -> float:
         return math.inf
     if np.all(eig.real < 0):
         return _h2_stable(A, B, C)
+    import scipy.linalg  # only for unstable models: its import costs 0.1-0.2 s
+
     # Order the Schur form stable-first, then decouple the blocks with a Sylvester equation.
     T, Z, k = scipy.linalg.schur(A, output="real", sort="lhp")
     T11, T12, T22 = T[:k, :k], T[:k, k:], T[k:, k:]
@@ -113,7 +119,9 @@ def l2_distance(m1: _HasStateSpace, m2: _HasStateSpace) -> float:
     """Delta(G1, G2) = ||G1 - G2||_L2 (40), from the parallel connection of the two models."""
     A1, B1, C1 = _theta_channel(m1)
     A2, B2, C2 = _theta_channel(m2)
-    A = scipy.linalg.block_diag(A1, A2)
+    A = np.zeros((A1.shape[0] + A2.shape[0],) * 2)
+    A[: A1.shape[0], : A1.shape[0]] = A1
+    A[A1.shape[0] :, A1.shape[0] :] = A2
     B = np.vstack([B1, B2])
     C = np.hstack([C1, -C2])
     return float(np.sqrt(_l2_squared(A, B, C)))

@@ -170,13 +170,17 @@ class CostFunction(Cost):
         base = loop.run(self.u, x0)[0]
         if not np.all(np.isfinite(base)):
             return None
+        # both regressors are short free responses, computed together: the unmeasured
+        # state's, and the trim's step response, which is a constant minus one
+        starts = ([e] if order == 3 else []) + ([loop.step_state()] if self.estimate_trim else [])
+        free = loop.free(np.array(starts), loop.free_length(self.n)) if starts else None
         regs = []
         if order == 3:
-            regs.append(loop.free(e[None, :], loop.free_length(self.n))[0])
+            assert free is not None
+            regs.append(free[0])
         if self.estimate_trim:
-            regs.append(loop.step_extra(self.n))
-        # (both are short free responses: the unmeasured state's decays, and the trim's
-        # step response is a constant minus one)
+            assert free is not None
+            regs.append(loop.step_extra(self.n, free[-1]))
         if not regs:
             return _Linear(base, [], np.zeros(0), x0, None)
         if coef is not None:

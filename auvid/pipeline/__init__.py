@@ -1,9 +1,30 @@
 """The pipeline as three calls: :func:`auvid.read_log`, :func:`fit` and :func:`design`.
 
 The command line and batch runs call these; so does a notebook, with the same results.
+The names are imported on first use: ``auvid fit`` does not pay for the design's modules.
 """
 
-from auvid.pipeline.designrun import Design, design
-from auvid.pipeline.fitrun import FitRun, Timing, fit
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from auvid.pipeline.designrun import Design, design
+    from auvid.pipeline.fitrun import FitRun, Timing, fit
 
 __all__ = ["FitRun", "Timing", "fit", "Design", "design"]
+
+_WHERE = {
+    "FitRun": "auvid.pipeline.fitrun",
+    "Timing": "auvid.pipeline.fitrun",
+    "fit": "auvid.pipeline.fitrun",
+    "Design": "auvid.pipeline.designrun",
+    "design": "auvid.pipeline.designrun",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _WHERE:
+        return getattr(importlib.import_module(_WHERE[name]), name)
+    raise AttributeError(f"module 'auvid.pipeline' has no attribute {name!r}")
