@@ -123,31 +123,54 @@ app = typer.Typer(
     name="auvid",
     cls=_Group,
     help="Identify AUV pitch-axis models from flight logs and design PD pitch controllers."
-    "\n\nExample: auvid fit sample_logs/vt475-nominal.mcap && auvid design --f0 0.5",
+    "\n\n\b\nExample: auvid fit sample_logs/vt475-nominal.mcap && auvid design --f0 0.5",
     no_args_is_help=True,
+    # Help is printed as written: rich markup would swallow "[vehicle]" and "[[configuration]]"
+    # and show every flag with a value placeholder.
+    rich_markup_mode=None,
     add_completion=False,
     pretty_exceptions_enable=False,
     context_settings={"help_option_names": ["-h", "--help"]},
 )
 analyze_app = typer.Typer(
-    help="Analyses of a physical parameter set: identifiability (15) and stability (17).",
+    help="Analyses of a physical parameter set: identifiability (15) and stability (17)."
+    "\n\n\b\nExample: auvid analyze stability configs/vt475-vehicle.toml"
+    "\nExample: auvid analyze identifiability configs/vt475-vehicle.toml",
     no_args_is_help=True,
+    rich_markup_mode=None,
+    context_settings={"help_option_names": ["-h", "--help"]},
 )
-app.add_typer(analyze_app, name="analyze")
+app.add_typer(
+    analyze_app, name="analyze", short_help="Identifiability and stability of a vehicle file."
+)
 
 F = TypeVar("F", bound=Callable[..., Any])
 
 # Options several commands share.
-LogArg = Annotated[Path, typer.Argument(help="Flight log: MCAP (ROS 2, JSON, protobuf) or CSV.")]
+LogArg = Annotated[
+    Path,
+    typer.Argument(metavar="LOG", help="Flight log: MCAP (ROS 2, JSON, protobuf) or CSV."),
+]
 ConfigOpt = Annotated[
-    Path | None, typer.Option("--config", help="Log config TOML (default: embedded in MCAP).")
+    Path | None,
+    typer.Option(
+        "--config", metavar="FILE", help="Log config TOML. Default: the one embedded in the MCAP."
+    ),
 ]
 SalvageOpt = Annotated[
     bool, typer.Option("--salvage", help="Use the intact part of a damaged MCAP.")
 ]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print only the JSON report.")]
-OutOpt = Annotated[Path | None, typer.Option("--out", help="Write the JSON report here.")]
-VehicleArg = Annotated[Path, typer.Argument(help="Vehicle parameter file (TOML, [vehicle]).")]
+QuietOpt = Annotated[
+    bool, typer.Option("--quiet", "-q", help="No progress on stderr (shown only on a terminal).")
+]
+OutOpt = Annotated[
+    Path | None, typer.Option("--out", metavar="FILE", help="Write the JSON report here.")
+]
+VehicleArg = Annotated[
+    Path,
+    typer.Argument(metavar="VEHICLE", help="Vehicle parameter file (TOML with a [vehicle] table)."),
+]
 
 
 # The library names a bad setting as the Python API and the config files spell it; these are
@@ -271,7 +294,7 @@ def _config_arg(config: Path | None) -> Any:
     return load_log_config(config) if config is not None else None
 
 
-@app.command()
+@app.command(short_help="What is in a log, and whether it is ready to fit.")
 @_friendly
 def inspect(
     log: LogArg,
@@ -279,9 +302,16 @@ def inspect(
     salvage: SalvageOpt = False,
     as_json: JsonOpt = False,
 ) -> None:
-    """What is in a log and whether it is ready to fit: topics, rates, ranges, excitation.
+    """What is in a log and whether it is ready to fit: topics or columns and every numeric
+    field in them (to write a config from), rates, ranges with units, gaps bridged, fin
+    saturation, the excitation.
 
+    Exit codes: 0 ready to fit; 1 not ready to fit (the reasons are printed); 2 the log or
+    config cannot be read (one line).
+
+    \b
     Example: auvid inspect sample_logs/vt475-nominal.mcap
+    Example: auvid inspect flight.mcap --json > flight.inspect.json
     """
     from auvid.errors import LogError
     from auvid.logs import read_raw
@@ -301,24 +331,37 @@ def inspect(
     _emit(report, None, as_json, inspect_summary(report))
 
 
-@app.command()
+@app.command(short_help="Identify second- and third-order pitch models from a log.")
 @_friendly
 def fit(
     log: LogArg,
     config: ConfigOpt = None,
     out: Annotated[
-        Path | None, typer.Option("--out", help="JSON report (default reports/<stem>.fit.json).")
+        Path | None,
+        typer.Option(
+            "--out", metavar="FILE", help="JSON report. Default: reports/<log stem>.fit.json."
+        ),
     ] = None,
-    plots: Annotated[Path | None, typer.Option("--plots", help="Write PNG plots here.")] = None,
+    plots: Annotated[
+        Path | None, typer.Option("--plots", metavar="DIR", help="Write PNG figures here.")
+    ] = None,
     validate: Annotated[
-        float | None, typer.Option("--validate", help="Hold out this final fraction, e.g. 0.3.")
+        float | None,
+        typer.Option(
+            "--validate", metavar="FRACTION", help="Hold out this final fraction, e.g. 0.3."
+        ),
     ] = None,
     salvage: SalvageOpt = False,
     as_json: JsonOpt = False,
+    quiet: QuietOpt = False,
 ) -> None:
-    """Identify second- and third-order pitch models by closed-loop simulation (J of (32)).
+    """Identify second- and third-order pitch models by closed-loop simulation (J of (32)):
+    Table 1 in the terminal, the JSON report to --out. A fit that takes more than a second
+    shows its progress on stderr when that is a terminal.
 
+    \b
     Example: auvid fit sample_logs/vt475-nominal.mcap --plots reports/plots
+    Example: auvid fit flight.csv --config configs/vt475-nominal.toml --validate 0.3
     """
     from auvid.output import check_target
     from auvid.pipeline import fit as run_fit
@@ -343,101 +386,179 @@ def fit(
     _emit(report, out, as_json, fit_summary(report))
 
 
-@app.command()
+@app.command(short_help="Design PD pitch gains, check them, and say which to fly.")
 @_friendly
 def design(
     model: Annotated[
         Path | None,
-        typer.Argument(help="Model JSON or fit report. Default: the newest reports/*.fit.json."),
+        typer.Argument(
+            metavar="MODEL",
+            help="Model JSON or fit report. Default: the newest reports/*.fit.json.",
+        ),
     ] = None,
     f0: Annotated[
         str | None,
-        typer.Option("--f0", help='Closed-loop natural frequency f0, Hz, or "auto". [0.5]'),
+        typer.Option(
+            "--f0",
+            metavar="HZ|auto",
+            help='Closed-loop natural frequency f0, Hz, or "auto" (the fastest that passes '
+            "every check). Default 0.5.",
+        ),
     ] = None,
     damping: Annotated[
-        float | None, typer.Option("--damping", help="Closed-loop damping ratio D. [0.7071]")
+        float | None,
+        typer.Option("--damping", metavar="D", help="Closed-loop damping ratio. Default 0.7071."),
     ] = None,
     gains: Annotated[
         str | None,
         typer.Option(
-            "--gains", help="Also assess these gains: Kp,Kd or Kp,Kd,Ki (rad/rad, s, 1/s)."
+            "--gains",
+            metavar="KP,KD[,KI]",
+            help="Also assess these gains (rad/rad, s, 1/s); write negative ones as "
+            "--gains=-5.22,-1.91. Default: the controller that flew the log.",
         ),
     ] = None,
     safety: Annotated[
-        float | None, typer.Option("--safety", help="Factor >= 1 on gamma_p, gamma_d of (23).")
+        float | None,
+        typer.Option(
+            "--safety", metavar="X", help="Factor >= 1 on gamma_p, gamma_d of (23). Default 1."
+        ),
     ] = None,
     rate_hz: Annotated[
         float | None,
-        typer.Option("--rate-hz", help="Controller sample rate, Hz. [the fit log's rate]"),
+        typer.Option(
+            "--rate-hz", metavar="HZ", help="Controller sample rate. Default: the fit log's rate."
+        ),
     ] = None,
     delay_s: Annotated[
         float | None,
-        typer.Option("--delay-s", help="Sample-to-fin computation delay, s. [one sample]"),
+        typer.Option(
+            "--delay-s",
+            metavar="S",
+            help="Delay from the sample to the fin command. Default: one sample period.",
+        ),
     ] = None,
     actuator_bandwidth_hz: Annotated[
         float | None,
-        typer.Option("--actuator-bandwidth-hz", help="First-order fin servo bandwidth, Hz."),
+        typer.Option(
+            "--actuator-bandwidth-hz",
+            metavar="HZ",
+            help="First-order fin servo bandwidth. Default: none (the fin follows at once).",
+        ),
     ] = None,
     actuator_rate_limit: Annotated[
         float | None,
-        typer.Option("--actuator-rate-limit-deg-s", help="Fin servo rate limit, deg/s."),
+        typer.Option(
+            "--actuator-rate-limit-deg-s",
+            metavar="DEG_S",
+            help="Fin servo rate limit, deg/s. Default: none.",
+        ),
     ] = None,
     fin_limit: Annotated[
         float | None,
-        typer.Option("--fin-limit-deg", help="Fin limit, deg. [the log's [controller]]"),
+        typer.Option(
+            "--fin-limit-deg",
+            metavar="DEG",
+            help="Fin limit, deg. Default: fin_limit_deg of the log's [controller].",
+        ),
     ] = None,
     step_deg: Annotated[
-        float | None, typer.Option("--step-deg", help="Pitch step flown, deg. [10]")
+        float | None,
+        typer.Option("--step-deg", metavar="DEG", help="Pitch step flown, deg. Default 10."),
     ] = None,
     min_phase_margin: Annotated[
         float | None,
-        typer.Option("--min-phase-margin", help="Least sampled PM on G3, deg. [45]"),
+        typer.Option(
+            "--min-phase-margin",
+            metavar="DEG",
+            help="Least sampled phase margin on G3 to recommend a set, deg. Default 45.",
+        ),
     ] = None,
     min_gain_margin: Annotated[
         float | None,
-        typer.Option("--min-gain-margin", help="Least sampled GM on G3, dB. [6]"),
+        typer.Option(
+            "--min-gain-margin",
+            metavar="DB",
+            help="Least sampled gain margin on G3 to recommend a set, dB. Default 6.",
+        ),
     ] = None,
     prefer: Annotated[
         str | None,
-        typer.Option("--prefer", help="robust or nominal first. [from the fit verdict]"),
+        typer.Option(
+            "--prefer",
+            metavar="robust|nominal",
+            help="Gain set tried first. Default: from the fit's verdict.",
+        ),
     ] = None,
     samples: Annotated[
         int | None,
-        typer.Option("--samples", help="Models drawn from the fit's uncertainty. [200]"),
+        typer.Option(
+            "--samples",
+            metavar="N",
+            help="Models drawn from the fit's uncertainty for the robustness check. Default 200.",
+        ),
     ] = None,
-    seed: Annotated[int | None, typer.Option("--seed", help="Seed of those draws. [0]")] = None,
+    seed: Annotated[
+        int | None, typer.Option("--seed", metavar="N", help="Seed of those draws. Default 0.")
+    ] = None,
     force: Annotated[
         bool, typer.Option("--force", help="Design even on a fit flagged untrustworthy.")
     ] = False,
     export: Annotated[
         str | None,
-        typer.Option("--export", help="Write the recommended gains: ros2, px4, toml or json."),
+        typer.Option(
+            "--export",
+            metavar="ros2|px4|toml|json",
+            help="Write the recommended gains for the autopilot (with --params-out).",
+        ),
     ] = None,
     params_out: Annotated[
-        Path | None, typer.Option("--params-out", help="File for --export.")
+        Path | None,
+        typer.Option(
+            "--params-out",
+            metavar="FILE",
+            help="File for --export; its suffix (.yaml, .params, .toml, .json) may say which.",
+        ),
     ] = None,
     export_gains: Annotated[
         str | None,
-        typer.Option("--export-gains", help="Export this set instead: nominal, robust, given."),
+        typer.Option(
+            "--export-gains",
+            metavar="SET",
+            help="Export this set instead: nominal, robust or given.",
+        ),
     ] = None,
     fin_per_command: Annotated[
         float | None,
-        typer.Option("--fin-per-command-deg", help="PX4: fin deflection at pitch_u = 1, deg."),
+        typer.Option(
+            "--fin-per-command-deg",
+            metavar="DEG",
+            help="PX4: the fin deflection at pitch_u = 1, deg.",
+        ),
     ] = None,
     ros2_node: Annotated[
-        str, typer.Option("--ros2-node", help="ROS 2: the node of the parameters.")
+        str,
+        typer.Option("--ros2-node", metavar="NAME", help="ROS 2: the node of the parameters."),
     ] = "pitch_controller",
     ros2_names: Annotated[
-        str, typer.Option("--ros2-names", help="ROS 2: names of Kp,Kd,Ki.")
+        str,
+        typer.Option("--ros2-names", metavar="KP,KD,KI", help="ROS 2: names of the parameters."),
     ] = "kp,kd,ki",
-    plots: Annotated[Path | None, typer.Option("--plots", help="Write PNG plots here.")] = None,
+    plots: Annotated[
+        Path | None, typer.Option("--plots", metavar="DIR", help="Write PNG figures here.")
+    ] = None,
     out: OutOpt = None,
     as_json: JsonOpt = False,
+    quiet: QuietOpt = False,
 ) -> None:
-    """Design nominal and robust PD pitch gains, check them in the loop as it will run
-    (sample rate, delay, fin servo and limit), and say which to fly.
+    """Design nominal (19) and robust (21) PD pitch gains, their margins on both models
+    (Table 2), check them in the loop as it will run (sample rate, delay, fin servo and
+    limit), and say which to fly. The last line says what to fly and why.
 
+    \b
     Example: auvid design reports/vt475-nominal.fit.json --fin-limit-deg 25 --f0 auto
+    Example: auvid design --f0 auto --fin-limit-deg 25 --params-out reports/pitch.params \\
+               --fin-per-command-deg 25
     """
     from auvid.errors import DesignError
     from auvid.gains.export import FORMATS, ExportOptions
@@ -517,46 +638,85 @@ def design(
         typer.echo(f"wrote {params_out} ({export})")
 
 
-@app.command()
+@app.command(short_help="Fit and design every payload configuration; gates for CI.")
 @_friendly
 def batch(
     inputs: Annotated[
         list[Path],
-        typer.Argument(help="A manifest (TOML with [[configuration]]) or log configs with logs."),
+        typer.Argument(
+            metavar="FILE",
+            help="A manifest (TOML with [[configuration]] tables), or log configs that list "
+            "their logs.",
+        ),
     ],
-    out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("reports/batch"),
+    out: Annotated[Path, typer.Option("--out", metavar="DIR", help="Output folder.")] = Path(
+        "reports/batch"
+    ),
     jobs: Annotated[
-        int | None, typer.Option("--jobs", help="Parallel configurations (default: cores).")
+        int | None,
+        typer.Option("--jobs", metavar="N", help="Configurations run at once. Default: the cores."),
     ] = None,
-    junit: Annotated[Path | None, typer.Option("--junit", help="Also write JUnit XML.")] = None,
+    junit: Annotated[
+        Path | None, typer.Option("--junit", metavar="FILE", help="Also write JUnit XML here.")
+    ] = None,
     min_phase_margin: Annotated[
         float | None,
-        typer.Option("--min-phase-margin", help="Gate: PM (deg), flown gains on G3."),
+        typer.Option(
+            "--min-phase-margin",
+            metavar="DEG",
+            help="Gate: least phase margin, deg, of the flown gains on G3 in the sampled loop.",
+        ),
     ] = None,
     max_delta: Annotated[
-        float | None, typer.Option("--max-delta", help="Gate: largest Delta(G0, G3).")
+        float | None,
+        typer.Option("--max-delta", metavar="X", help="Gate: largest Delta(G0, G3)."),
     ] = None,
     require_robust_feasible: Annotated[
         bool | None,
-        typer.Option("--require-robust-feasible", help="Gate: Proposition 6.1 must hold."),
+        typer.Option("--require-robust-feasible", help="Gate: Proposition 6.1 and (22) must hold."),
     ] = None,
-    f0: Annotated[float | None, typer.Option("--f0", help="Design f0, Hz.")] = None,
-    damping: Annotated[float | None, typer.Option("--damping", help="Design damping D.")] = None,
-    safety: Annotated[float | None, typer.Option("--safety", help="Robust safety factor.")] = None,
+    f0: Annotated[
+        float | None, typer.Option("--f0", metavar="HZ", help="Design f0 for every configuration.")
+    ] = None,
+    damping: Annotated[
+        float | None, typer.Option("--damping", metavar="D", help="Design damping ratio.")
+    ] = None,
+    safety: Annotated[
+        float | None, typer.Option("--safety", metavar="X", help="Robust design safety factor.")
+    ] = None,
+    plots: Annotated[
+        bool,
+        typer.Option(
+            "--plots/--no-plots",
+            help="Write each configuration's figures to --out (the HTML report embeds them).",
+        ),
+    ] = True,
     executor: Annotated[
-        str, typer.Option("--executor", help="process (this machine) or dask (a cluster).")
+        str,
+        typer.Option(
+            "--executor",
+            metavar="process|dask",
+            help="process (this machine) or dask (a cluster).",
+        ),
     ] = "process",
     scheduler: Annotated[
-        str | None, typer.Option("--scheduler", help="Dask scheduler address (with dask).")
+        str | None,
+        typer.Option(
+            "--scheduler", metavar="ADDR", help="Dask scheduler address, e.g. tcp://host:8786."
+        ),
     ] = None,
+    quiet: QuietOpt = False,
 ) -> None:
     """Fit and design every payload configuration in parallel, gate the margins, summarise.
 
-    Exit codes: 0 all ran and passed the gates; 1 some configuration failed to run;
-    3 some gate failed. Writes <name>.fit.json, <name>.design.json, summary.json,
-    summary.csv and summary.md to --out.
+    Writes <name>.fit.json, <name>.design.json (and their figures), summary.json,
+    summary.csv and summary.md to --out. Exit codes: 0 every configuration ran and passed
+    its gates; 1 some configuration failed to run; 2 refused before any work; 3 some gate
+    failed.
 
+    \b
     Example: auvid batch configs/payloads.toml --out reports/batch --junit reports/junit.xml
+    Example: auvid batch configs/vt475-nominal.toml configs/vt475-tsa.toml --min-phase-margin 45
     """
     from auvid.batch import exit_code, run_batch, with_overrides, write_outputs
     from auvid.batch.outputs import plan_outputs
@@ -605,19 +765,31 @@ def batch(
     raise typer.Exit(code=code)
 
 
-@app.command()
+@app.command(short_help="One self-contained HTML page for any report.")
 @_friendly
 def report(
     report_file: Annotated[
-        Path, typer.Argument(help="A fit, design, batch (summary.json) or stability report.")
+        Path,
+        typer.Argument(
+            metavar="REPORT",
+            help="A fit, design, batch (summary.json), inspect, stability or identifiability "
+            "report (JSON).",
+        ),
     ],
     html: Annotated[
-        Path | None, typer.Option("--html", help="HTML file (default: beside the report).")
+        Path | None,
+        typer.Option(
+            "--html", metavar="FILE", help="HTML file. Default: beside the report, .html."
+        ),
     ] = None,
 ) -> None:
-    """One self-contained HTML page (plots embedded, no network needed) for a report.
+    """One self-contained HTML page (figures embedded, no network needed) for a report. A
+    batch page opens with the overall result and a row per configuration (its verdict, the
+    gains it would fly, pass or fail); figures the run wrote are embedded as they are.
 
+    \b
     Example: auvid report reports/batch/summary.json --html reports/batch/index.html
+    Example: auvid report reports/vt475-nominal.fit.json
     """
     from auvid.output import check_target, commit, write_text
     from auvid.report.html import render
@@ -639,38 +811,66 @@ def report(
     typer.echo(f"wrote {out} ({len(page) // 1024} KiB)")
 
 
-@app.command()
+@app.command(short_help="Make a flight log from a model and a controller.")
 @_friendly
 def simulate(
-    model: Annotated[Path, typer.Argument(help="Model JSON or fit report.")],
-    out: Annotated[Path, typer.Option("--out", help="Log to write: .mcap or .csv.")],
-    order: Annotated[int, typer.Option("--order", help="Fly the 2nd or 3rd order model.")] = 3,
-    kp: Annotated[float, typer.Option("--kp", help="Controller kp, rad/rad.")] = -2.0,
-    kd: Annotated[float, typer.Option("--kd", help="Controller kd, s.")] = -1.0,
-    ki: Annotated[float, typer.Option("--ki", help="Controller ki, 1/s.")] = 0.0,
+    model: Annotated[
+        Path, typer.Argument(metavar="MODEL", help="Model JSON or fit report to fly.")
+    ],
+    out: Annotated[
+        Path, typer.Option("--out", metavar="FILE", help="Log to write: .mcap or .csv.")
+    ],
+    order: Annotated[
+        int, typer.Option("--order", metavar="2|3", help="Fly the second- or third-order model.")
+    ] = 3,
+    kp: Annotated[float, typer.Option("--kp", metavar="KP", help="Controller kp, rad/rad.")] = -2.0,
+    kd: Annotated[float, typer.Option("--kd", metavar="KD", help="Controller kd, s.")] = -1.0,
+    ki: Annotated[float, typer.Option("--ki", metavar="KI", help="Controller ki, 1/s.")] = 0.0,
     fin_limit: Annotated[
-        float | None, typer.Option("--fin-limit", help="Fin saturation, deg (none: no limit).")
+        float | None,
+        typer.Option("--fin-limit", metavar="DEG", help="Fin saturation, deg. Default: none."),
     ] = None,
     profile: Annotated[
-        str, typer.Option("--profile", help="steps, doublet, 3211, chirp or multisine.")
+        str,
+        typer.Option("--profile", metavar="NAME", help="steps, doublet, 3211, chirp or multisine."),
     ] = "steps",
-    amplitude: Annotated[float, typer.Option("--amplitude", help="theta_r amplitude, deg.")] = 10.0,
-    period: Annotated[float, typer.Option("--period", help="Profile period, s.")] = 15.0,
-    duration: Annotated[float, typer.Option("--duration", help="Log length, s.")] = 180.0,
-    rate: Annotated[float, typer.Option("--rate", help="Sample rate, Hz.")] = 50.0,
+    amplitude: Annotated[
+        float, typer.Option("--amplitude", metavar="DEG", help="theta_r amplitude, deg.")
+    ] = 10.0,
+    period: Annotated[
+        float, typer.Option("--period", metavar="S", help="Profile period, s.")
+    ] = 15.0,
+    duration: Annotated[
+        float, typer.Option("--duration", metavar="S", help="Log length, s.")
+    ] = 180.0,
+    rate: Annotated[float, typer.Option("--rate", metavar="HZ", help="Sample rate, Hz.")] = 50.0,
     noise: Annotated[
-        str, typer.Option("--noise", help="Noise SD of theta (deg), q (deg/s), delta (deg).")
+        str,
+        typer.Option(
+            "--noise",
+            metavar="TH,Q,DE",
+            help="Noise SD of theta (deg), q (deg/s), delta (deg).",
+        ),
     ] = "0.2,0.5,0.3",
     encoding: Annotated[
-        str, typer.Option("--encoding", help="MCAP messages: ros2 (Imu, Float64) or json.")
+        str,
+        typer.Option(
+            "--encoding",
+            metavar="ros2|json",
+            help="MCAP messages: ros2 (sensor_msgs/Imu, std_msgs/Float64) or json.",
+        ),
     ] = "ros2",
     trim: Annotated[
-        float, typer.Option("--trim", help="Constant fin offset the plant sees, deg.")
+        float,
+        typer.Option("--trim", metavar="DEG", help="Constant fin offset the plant sees, deg."),
     ] = 0.0,
-    seed: Annotated[int, typer.Option("--seed", help="Random seed (deterministic).")] = 0,
+    seed: Annotated[
+        int, typer.Option("--seed", metavar="N", help="Random seed (deterministic).")
+    ] = 0,
 ) -> None:
     """Make a flight log from a model, a PD/PID controller and a commanded-pitch profile.
 
+    \b
     Example: auvid simulate sample_logs/vt475-nominal.model.json --out /tmp/sim.mcap --seed 1
     """
     from auvid.controller import Controller
@@ -746,15 +946,17 @@ def _noise(text: str) -> tuple[float, float, float]:
     return (math.radians(sd[0]), math.radians(sd[1]), math.radians(sd[2]))
 
 
-@analyze_app.command("identifiability")
+@analyze_app.command("identifiability", short_help="Rank of the Markov-parameter Jacobian (15).")
 @_friendly
 def analyze_identifiability(
     vehicle: VehicleArg,
     out: OutOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
-    """Rank of the Markov-parameter Jacobian (15) for outputs (q, theta) and (alpha, q, theta).
+    """Rank of the Markov-parameter Jacobian (15) for outputs (q, theta) and (alpha, q, theta),
+    and the directions of the parameters that cannot be identified.
 
+    \b
     Example: auvid analyze identifiability configs/vt475-vehicle.toml
     """
     from auvid.analysis.markov import OUTPUTS, identifiability
@@ -768,7 +970,7 @@ def analyze_identifiability(
     _emit(report, out, as_json, identifiability_summary(report["results"]))
 
 
-@analyze_app.command("stability")
+@analyze_app.command("stability", short_help="Poles, critical a32 and critical speed (17).")
 @_friendly
 def analyze_stability(
     vehicle: VehicleArg,
@@ -777,6 +979,7 @@ def analyze_stability(
 ) -> None:
     """Inherent stability (17): poles, critical a32 and critical speed V0, root locus in a32.
 
+    \b
     Example: auvid analyze stability configs/vt475-vehicle.toml --out reports/stability.json
     """
     from auvid.analysis.stability import stability_analysis
@@ -793,8 +996,9 @@ def analyze_stability(
 def _root(
     version: Annotated[bool, typer.Option("--version", help="Print the version.")] = False,
 ) -> None:
-    """auvid: in-situ pitch-axis identification and PD design for AUVs.
+    """Identify AUV pitch-axis models from flight logs and design PD pitch controllers.
 
+    \b
     Example: auvid fit sample_logs/vt475-nominal.mcap && auvid design --f0 0.5
     """
     if version:

@@ -34,13 +34,50 @@ def _commands(group: typer.Typer, prefix=()):
     return out
 
 
+def _help_sources(cmd) -> list[str]:
+    """The help texts a command is built from: its own and its parameters'."""
+    texts = [cmd.help or ""]
+    texts += [getattr(p, "help", None) or "" for p in cmd.params]
+    return texts
+
+
 def test_every_command_has_help_with_an_example():
+    import re
+
+    import typer.main
+
+    root = typer.main.get_command(app)
     cmds = _commands(app)
     assert ("design",) in cmds and ("analyze", "stability") in cmds
-    for path in [(), *cmds]:
+    for path in [(), ("analyze",), *cmds]:
         r = runner.invoke(app, [*path, "--help"])
         assert r.exit_code == 0, path
-        assert "Example: auvid" in r.output, path
+        out = r.output
+        # an example on a line of its own, never rewrapped (it is copied from there)
+        assert re.search(r"^  Example: auvid \S.*$", out, re.M), (path, out)
+        cmd = root
+        for name in path:
+            cmd = cmd.commands[name]
+        flat = " ".join(out.split())
+        # help is printed as written: every bracketed word of the source appears literally
+        for text in _help_sources(cmd):
+            for word in re.findall(r"\[\[?[^\[\]]+\]\]?", text):
+                assert word in flat, (path, word)
+        # flags are shown as flags, with no value placeholder
+        assert "<bool>" not in out and "[OPTIONS]" in out, path
+        for line in out.splitlines():
+            assert len(line) <= 100, (path, line)
+
+
+def test_help_brackets_the_issue_names_survive():
+    """The words rich markup used to swallow."""
+    r = runner.invoke(app, ["analyze", "stability", "--help"])
+    assert "[vehicle]" in r.output
+    r = runner.invoke(app, ["batch", "--help"])
+    assert "[[configuration]]" in r.output
+    assert "--require-robust-feasible  " in r.output  # a flag: no metavar after it
+    r = runner.invoke(app, ["design", "--help"])
+    assert "[controller]" in " ".join(r.output.split())
 
 
 @pytest.mark.parametrize("form", [["--gains=-6.40,-4.28"], ["--gains", "-6.40,-4.28"]])
