@@ -743,7 +743,7 @@ def batch(
         gate_over["require_robust_feasible"] = require_robust_feasible
     manifest = with_overrides(manifest, design_over, gate_over)
     plan_outputs(manifest, out, junit)  # every place checked before any work
-    with BatchProgress(len(manifest.jobs)) as progress:
+    with BatchProgress(len(manifest.jobs), quiet) as progress:
         results = run_batch(
             manifest, jobs, executor, scheduler, progress.started, progress.finished
         )
@@ -758,10 +758,7 @@ def batch(
             typer.echo(f"failed: {r.name}: {r.error}", err=True)
         for g in r.gates:
             if not g.passed:
-                typer.echo(
-                    f"gate failed: {r.name}: {g.gate} = {g.value} (limit {g.limit}, {g.detail})",
-                    err=True,
-                )
+                typer.echo(f"gate failed: {r.name}: {g.message}", err=True)
     raise typer.Exit(code=code)
 
 

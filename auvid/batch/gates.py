@@ -40,6 +40,32 @@ class GateResult:
     passed: bool
     detail: str
 
+    @property
+    def message(self) -> str:
+        """The outcome as a sentence with rounded numbers: what was reached, against what,
+        on which gains and model (summaries, JUnit and the command line say this)."""
+        return f"{self.gate} {'passes' if self.passed else 'FAILS'}: {self._reached()}"
+
+    def _reached(self) -> str:
+        v, lim = self.value, self.limit
+        if self.gate == "min_phase_margin_deg":
+            if v is None or isinstance(v, bool):
+                return (
+                    f"no phase margin (the loop is unstable); {lim:g} deg required; {self.detail}"
+                )
+            if not self.passed and v >= lim:  # enough margin, but the loop is unstable
+                return f"the loop is unstable (PM {v:.1f} deg); {self.detail}"
+            op = ">=" if v >= lim else "<"
+            return f"PM {v:.1f} deg {op} {lim:g} deg, {self.detail}"
+        if self.gate == "max_delta":
+            if v is None or isinstance(v, bool):
+                return f"{self.detail} is not finite; at most {lim:g} allowed"
+            return f"{self.detail} = {v:.3g} {'<=' if v <= lim else '>'} {lim:g}"
+        if self.gate == "require_robust_feasible":
+            ok = "feasible" if v else "not feasible"
+            return f"the robust design is {ok} ({self.detail})"
+        return self.detail
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "gate": self.gate,
@@ -47,6 +73,7 @@ class GateResult:
             "value": self.value,
             "passed": self.passed,
             "detail": self.detail,
+            "message": self.message,
         }
 
 
@@ -114,7 +141,9 @@ def evaluate_gates(design: Design, gates: Gates) -> tuple[str, list[GateResult]]
                 True,
                 ok,
                 ok,
-                f"auvid recommends the {rec.fly} gains" if ok else f"do not fly: {rec.reason}",
+                f"auvid recommends the {rec.fly} gains"
+                if ok
+                else f"auvid recommends not flying: {rec.reason}",
             )
         )
     if gates.require_robust_feasible:

@@ -400,7 +400,7 @@ def _loop(st: DesignSettings, ctx: _Context) -> tuple[ControlLoop | None, dict[s
         src["rate_hz"] = "unknown"
         return None, src
     delay = st.delay_s
-    src["delay_s"] = "settings" if delay is not None else "one sample (default)"
+    src["delay_s"] = "settings" if delay is not None else "one sample period, the default"
     rl = st.actuator_rate_limit_deg_s
     loop = ControlLoop(
         rate_hz=rate,

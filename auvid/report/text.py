@@ -1,8 +1,14 @@
-"""Terminal summaries (rich). Formatting only: every number comes from a report dict."""
+"""Terminal summaries (rich). Formatting only: every number comes from a report dict.
+
+On a terminal they look as rich draws them; written to a file, a pipe or a CI log they are
+plain text: no colour or control codes, and no line broken at 80 columns (a line is as long
+as what it says).
+"""
 
 from __future__ import annotations
 
-from typing import Any
+import sys
+from typing import IO, Any
 
 from rich.console import Console, Group
 from rich.markup import escape
@@ -19,6 +25,8 @@ __all__ = [
     "identifiability_summary",
     "stability_summary",
     "print_renderable",
+    "console",
+    "is_terminal",
 ]
 
 GAIN_SETS = {"nominal": "nominal (19)", "robust": "robust (21)", "given": "given"}
@@ -60,8 +68,8 @@ def _sampled_table(d: dict[str, Any]) -> Table | None:
     if not sm:
         return None
     t = Table(
-        title="Sampled loop (ZOH + delay + servo)  (PM deg / fc Hz / GM dB / delay margin ms "
-        "/ peak |S|)",
+        title="Margins of the sampled loop (ZOH, delay, servo): PM deg / fc Hz / GM dB / delay "
+        "margin ms / peak |S|",
         title_justify="left",
     )
     t.add_column("gains")
@@ -146,10 +154,10 @@ def design_summary(d: dict[str, Any]) -> Group:
     s = d["settings"]
     head = Text.assemble(
         ("auvid design", "bold"),
-        f"  f0 = {s['f0_hz']:g} Hz, D = {s['damping']:.4f}, safety = {s['safety']:g}",
-        f"   model: {d.get('model', {}).get('source', '')}",
+        f": f0 = {s['f0_hz']:g} Hz, D = {s['damping']:.4f}, safety = {s['safety']:g}; model: "
+        f"{d.get('model', {}).get('source', '')}",
     )
-    gains = Table(title="PD gains  (delta = -(Kp theta + Kd q))", title_justify="left")
+    gains = Table(title="PD gains, delta = -(Kp (theta - theta_r) + Kd q)", title_justify="left")
     for c in ("gain set", "Kp [rad/rad]", "Kd [s]", "gamma_p", "gamma_d"):
         gains.add_column(escape(c), justify="right" if c != "gain set" else "left")
     gains.add_row("nominal (19)", _f(d["nominal"]["Kp"]), _f(d["nominal"]["Kd"]), "", "")
@@ -164,7 +172,7 @@ def design_summary(d: dict[str, Any]) -> Group:
         gains.add_row(escape(_given_label(d) + ki), _f(g["Kp"]), _f(g["Kd"]), "", "")
 
     table = Table(
-        title="Margins of the open loop Gc G  (PM deg / fa Hz / GM dB / peak |S|)",
+        title="Margins of the open loop Gc G (Table 2): PM deg / fa Hz / GM dB / peak |S|",
         title_justify="left",
     )
     table.add_column("gains")
@@ -299,8 +307,38 @@ def stability_summary(s: dict[str, Any]) -> Group:
     return Group(*parts)
 
 
+def is_terminal(stream: IO[str] | None = None) -> bool:
+    """Whether ``stream`` (default stdout) is a terminal a person reads."""
+    stream = sys.stdout if stream is None else stream
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError, OSError):  # closed, or not a real stream
+        return False
+
+
+# Off a terminal a line is as long as what it says: a width no table reaches.
+PLAIN_WIDTH = 10_000
+
+
+def console(stderr: bool = False) -> Console:
+    """A rich Console on stdout (or stderr): rich's own on a terminal; plain text off one."""
+    stream = sys.stderr if stderr else sys.stdout
+    if is_terminal(stream):
+        return Console(stderr=stderr, highlight=False)
+    return Console(
+        stderr=stderr,
+        width=PLAIN_WIDTH,
+        color_system=None,
+        no_color=True,
+        highlight=False,
+        soft_wrap=True,
+        emoji=False,
+        force_terminal=False,
+    )
+
+
 def print_renderable(obj: Any, stderr: bool = False) -> None:
-    Console(stderr=stderr, highlight=False).print(obj)
+    console(stderr).print(obj)
 
 
 def g3_text(num: list[float], den: list[float], html: bool = False) -> str:
@@ -322,7 +360,7 @@ def fit_summary(r: dict[str, Any]) -> Group:
     lg = r["log"]
     head = Text.assemble(
         ("auvid fit", "bold"),
-        f"  {lg['file']} ({lg['format']}, "
+        f": {lg['file']} ({lg['format']}, "
         f"{lg['samples']} samples at {lg['rate_hz']:g} Hz, "
         f"{lg['duration_s']:.1f} s); config: {lg['config_source']}",
     )
