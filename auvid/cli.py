@@ -329,6 +329,8 @@ def inspect(
     if report is None:
         report = partial_inspect_report(raw, cfg, used)
     _emit(report, None, as_json, inspect_summary(report))
+    if not report["ready_to_fit"]:
+        raise typer.Exit(code=1)  # scripts can tell: 0 ready, 1 not ready, 2 unreadable
 
 
 @app.command(short_help="Identify second- and third-order pitch models from a log.")

@@ -177,7 +177,7 @@ def test_inspect_every_sample_log_is_ready_to_fit(log):
     d = json.loads(r.stdout)
     assert d["ready_to_fit"] is True and d["log"]["rate_hz"] == 50.0
     assert d["excitation"]["steps"] >= 5
-    assert -15 < d["signals"]["theta"]["min_deg"] < -5
+    assert -15 < d["signals"]["theta"]["min"] < -5
 
 
 def test_inspect_the_real_bag_shows_pitch_and_what_is_missing():
@@ -187,12 +187,12 @@ def test_inspect_the_real_bag_shows_pitch_and_what_is_missing():
     r = runner.invoke(
         app, ["inspect", str(bag), "--config", str(ROOT / "configs" / "cub-pose.toml"), "--json"]
     )
-    assert r.exit_code == 0, r.output
+    assert r.exit_code == 1, r.output  # not ready to fit
     d = json.loads(r.stdout)
     th = d["signals"]["theta"]
     assert th["samples"] == 19703
-    assert th["min_deg"] == pytest.approx(-11.662, abs=1e-3)
-    assert th["max_deg"] == pytest.approx(14.690, abs=1e-3)
+    assert th["min"] == pytest.approx(-11.662, abs=1e-3)
+    assert th["max"] == pytest.approx(14.690, abs=1e-3)
     assert set(d["missing"]) == {"q", "delta", "theta_r"} and d["ready_to_fit"] is False
     topics = {s["name"] for s in d["sources"]}
     assert topics == {"/cub1/pose", "/cub1/joy_serial_status"}
@@ -205,7 +205,7 @@ def test_constant_theta_r_warns_in_inspect_and_fails_fit(tmp_path):
     cfg = str(ROOT / "configs" / "vt475-nominal.toml")
     r = runner.invoke(app, ["inspect", str(p), "--config", cfg, "--json"])
     d = json.loads(r.stdout)
-    assert r.exit_code == 0 and d["ready_to_fit"] is False
+    assert r.exit_code == 1 and d["ready_to_fit"] is False
     assert any("no excitation" in w for w in d["warnings"])
     out = tmp_path / "flat.fit.json"
     r = runner.invoke(app, ["fit", str(p), "--config", cfg, "--out", str(out)])

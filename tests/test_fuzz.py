@@ -98,10 +98,14 @@ def folder(files: dict[str, bytes]) -> Iterator[Path]:
 def contract(root: Path, args: list[str], outputs: tuple[str, ...], codes=(0, 2)) -> Any:
     """Run ``auvid args`` and assert the contract; ``outputs`` are the paths (files or
     folders, relative to ``root``) the command may write."""
+    if args and args[0] == "inspect" and 0 in codes:
+        codes = (*codes, 1)  # inspect: 0 ready to fit, 1 not ready
     before = snapshot(root)
     r = runner.invoke(app, args)
     after = snapshot(root)
     assert r.exit_code in codes, f"{args}: exit {r.exit_code}: {r.output[-600:]}"
+    if args and args[0] == "inspect" and "--json" in args and r.exit_code in (0, 1):
+        assert json.loads(r.stdout)["ready_to_fit"] == (r.exit_code == 0), args
     text = r.output
     assert "Traceback" not in text and "internal error" not in text, f"{args}: {text[-1500:]}"
     assert r.exception is None or isinstance(r.exception, SystemExit), (args, r.exception)

@@ -58,10 +58,14 @@ def check_run(
     """Run ``auvid args`` in ``root``; assert the hostile-input contract (no file that was
     there is changed or removed, whatever the outcome, but the outputs in ``rewrites`` that
     a successful run replaces); return the result."""
+    if args and args[0] == "inspect" and 0 in codes:
+        codes = (*codes, 1)  # inspect: 0 ready to fit, 1 not ready
     before = snapshot(root)
     r = runner.invoke(app, [str(a) for a in args])
     after = snapshot(root)
     assert r.exit_code in codes, f"exit {r.exit_code}, wanted {codes}: {r.output[-800:]}"
+    if args and args[0] == "inspect" and "--json" in args and r.exit_code in (0, 1):
+        assert json.loads(r.stdout)["ready_to_fit"] == (r.exit_code == 0), args
     assert "Traceback" not in r.output and "internal error" not in r.output, r.output[-2000:]
     assert r.exception is None or isinstance(r.exception, SystemExit), repr(r.exception)
     assert not [p for p in after if p.endswith(".auvid-tmp")], "a temporary file was left"

@@ -68,9 +68,12 @@ def read_raw(
         from auvid.logs.mcaplog import read_mcap
 
         return read_mcap(p, config, salvage, partial)
-    if config is None:
-        raise LogError(f"{p}: a CSV log needs --config configs/<vehicle>.toml to map its columns")
     from auvid.logs.csvlog import read_csv
+
+    if config is None:
+        if partial:  # inspection: the columns, for writing the config
+            return read_csv(p, None, partial), None, "none"
+        raise LogError(f"{p}: a CSV log needs --config configs/<vehicle>.toml to map its columns")
 
     return read_csv(p, config, partial), config, config.source
 

@@ -32,13 +32,16 @@ from auvid.logs.flightlog import (
     SignalConditioning,
 )
 
-__all__ = ["condition", "condition_arrays", "sample_rate", "MIN_SAMPLES"]
+__all__ = ["condition", "condition_arrays", "sample_rate", "MIN_SAMPLES", "MAX_FILLED_SHARE"]
 
 Array = NDArray[np.float64]
 MEASURED = ("theta", "q")
 HELD = ("delta", "theta_r")
 MIN_SAMPLES = 10
 SNAP = 0.25  # a stamp this close to a grid point (fraction of the period) is on it
+# Bridged over more than this share of the log, a signal is worth a warning: the fit then
+# follows the interpolation as much as the vehicle.
+MAX_FILLED_SHARE = 0.05
 
 
 def sample_rate(t: Array) -> float:
@@ -107,6 +110,33 @@ def _clean(sig: RawSignal, where: str, max_gap_s: float) -> tuple[Array, Array, 
         info["gaps_filled"] = int(np.sum(missing))
         info["gap_time_s"] = float(np.sum(d[missing]))
     return t, v, info
+
+
+def _filled_warnings(infos: dict[str, dict[str, Any]], n: int, rate: float) -> list[str]:
+    """A warning for the signals whose bridged time (gaps in time and NaN runs, filled by
+    interpolation or hold) exceeds :data:`MAX_FILLED_SHARE` of the grid's span; signals
+    bridged alike (the columns of one CSV) share one warning."""
+    span = (n - 1) / rate if n > 1 else 0.0
+    found: dict[tuple[float, str], list[str]] = {}
+    for s, info in infos.items():
+        own = info.get("rate_hz")
+        period = 1.0 / own if own and math.isfinite(own) and own > 0 else 1.0 / rate
+        # the spans of the gaps (as the notes give them), and the NaN runs
+        filled = info.get("gap_time_s", 0.0) + info.get("filled_nan", 0) * period
+        if span > 0 and filled > MAX_FILLED_SHARE * span:
+            parts = []
+            if info.get("gaps_filled"):
+                parts.append(f"{info['gaps_filled']} gap(s) in time")
+            if info.get("filled_nan"):
+                parts.append(f"{info['filled_nan']} NaN/inf sample(s)")
+            found.setdefault((round(filled, 1), " and ".join(parts)), []).append(s)
+    return [
+        f"{', '.join(names)}: {filled:.1f} s of the {span:.1f} s log "
+        f"({100 * filled / span:.1f} %, more than {100 * MAX_FILLED_SHARE:.0f} %) is bridged "
+        f"over {how}: the fit sees interpolated or held values there; choose a window with "
+        "fewer gaps ([conditioning] start_s/end_s) or refuse them (a smaller max_gap_s)"
+        for (filled, how), names in found.items()
+    ]
 
 
 def _phase(t: Array, rate: float) -> float:
@@ -215,6 +245,7 @@ def condition(raw: RawLog, config: LogConfig, config_source: str) -> FlightLog:
         else:
             i = np.clip(np.searchsorted(x, at, side="right") - 1, 0, t.size - 1)
             out[s] = v[i] * scale
+    warnings = _filled_warnings(infos, n, rate)
     report = Conditioning(
         signals={s: SignalConditioning(**infos[s]) for s in names},
         grid_rate_hz=float(rate),
@@ -223,6 +254,7 @@ def condition(raw: RawLog, config: LogConfig, config_source: str) -> FlightLog:
         interpolated=MEASURED,
         held=tuple(s for s in HELD if s in names),
         notes=tuple(notes),
+        warnings=tuple(warnings),
     )
     return FlightLog(
         path=raw.path,

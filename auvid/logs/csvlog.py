@@ -13,6 +13,7 @@ import difflib
 import math
 import mmap
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -20,6 +21,7 @@ from auvid.config import LogConfig
 from auvid.errors import LogError
 from auvid.logs.condition import sample_rate
 from auvid.logs.flightlog import RawLog, RawSignal, SourceInfo
+from auvid.logs.listing import FieldInfo
 
 __all__ = ["read_csv", "sniff_csv", "MAX_CSV_BYTES"]
 
@@ -95,7 +97,9 @@ def _inline_hash(path: Path) -> bool:
         return False
 
 
-def read_csv(path: Path, config: LogConfig, partial: bool = False) -> RawLog:
+def read_csv(path: Path, config: LogConfig | None, partial: bool = False) -> RawLog:
+    """The signals ``config`` maps; ``partial`` (inspection): a signal that cannot be read is
+    recorded in ``missing``, and with no config at all the columns are still listed."""
     import pandas as pd
 
     size = path.stat().st_size
@@ -157,6 +161,15 @@ def read_csv(path: Path, config: LogConfig, partial: bool = False) -> RawLog:
             )
         return values
 
+    if config is None:
+        from auvid.config import SIGNALS
+
+        missing = {s: "no config: pass --config to map the columns" for s in SIGNALS}
+        listed = tuple(
+            SourceInfo(c, str(df[c].dtype), int(df[c].notna().sum()), None, _column_field(df[c], c))
+            for c in cols
+        )
+        return RawLog(str(path), "csv", {}, listed, missing=missing)
     t = column(config.signals.time, "time ([signals] time)")
     found = sample_rate(t)
     rate = found if math.isfinite(found) else None
@@ -182,5 +195,25 @@ def read_csv(path: Path, config: LogConfig, partial: bool = False) -> RawLog:
             missing[s] = str(e)
             continue
         signals[s] = RawSignal(s, spec.source, t, spec.scale * v + spec.offset)
-    sources = tuple(SourceInfo(c, str(df[c].dtype), int(df[c].notna().sum()), rate) for c in cols)
+    sources = tuple(
+        SourceInfo(
+            c,
+            str(df[c].dtype),
+            int(df[c].notna().sum()),
+            rate,
+            _column_field(df[c], c) if partial else None,
+        )
+        for c in cols
+    )
     return RawLog(str(path), "csv", signals, sources, missing=missing)
+
+
+def _column_field(cells: Any, name: str) -> tuple[FieldInfo, ...]:
+    """A column as inspect lists it: numeric with its first value, or nothing (text)."""
+    import pandas as pd
+
+    if pd.api.types.is_bool_dtype(cells.dtype) or not pd.api.types.is_numeric_dtype(cells.dtype):
+        return ()
+    first = cells.dropna()
+    sample = first.iloc[0].item() if len(first) else None
+    return (FieldInfo(name, str(cells.dtype), sample),)

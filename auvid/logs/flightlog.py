@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 
 if TYPE_CHECKING:
     from auvid.config import ConditioningConfig, LogConfig
+    from auvid.logs.listing import FieldInfo
 
 __all__ = [
     "RawSignal",
@@ -36,15 +37,28 @@ class RawSignal:
 
 @dataclass(frozen=True)
 class SourceInfo:
-    """A topic or column of the file: name, type, message count and rate."""
+    """A topic or column of the file: name, type, message count and rate; for inspection,
+    the numeric fields in it (:mod:`auvid.logs.listing`), and whether that list was cut."""
 
     name: str
     type: str
     count: int
     rate_hz: float | None
+    fields: tuple[FieldInfo, ...] | None = None
+    fields_cut: bool = False
 
     def to_dict(self) -> dict[str, Any]:
-        return {"name": self.name, "type": self.type, "count": self.count, "rate_hz": self.rate_hz}
+        out: dict[str, Any] = {
+            "name": self.name,
+            "type": self.type,
+            "count": self.count,
+            "rate_hz": self.rate_hz,
+        }
+        if self.fields is not None:
+            out["fields"] = [f.to_dict() for f in self.fields]
+            if self.fields_cut:
+                out["fields_cut"] = True
+        return out
 
 
 @dataclass(frozen=True)
@@ -182,6 +196,14 @@ class FlightLog:
     def duration_s(self) -> float:
         return float(self.t[-1] - self.t[0]) if self.t.size else 0.0
 
+    @property
+    def window_s(self) -> list[float] | None:
+        """The span the grid covers, s from the first sample of the log (the conditioning's
+        window; for arrays without conditioning, the grid's own times)."""
+        if self.conditioning is not None:
+            return list(self.conditioning.window_s)
+        return [float(self.t[0]), float(self.t[-1])] if self.n else None
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "file": self.path,
@@ -191,7 +213,7 @@ class FlightLog:
             "config_source": self.config_source,
             "samples": self.n,
             "rate_hz": self.rate_hz,
-            "window_s": [float(self.t[0]), float(self.t[-1])] if self.n else None,
+            "window_s": self.window_s,
             "duration_s": self.duration_s,
             "conditioning": self.conditioning.to_dict() if self.conditioning else {},
         }

@@ -31,6 +31,7 @@ from auvid.config import SIGNALS, LogConfig, SignalSpec
 from auvid.errors import LogError
 from auvid.logs.fields import parse_path, pitch_from_quaternion, resolve, to_float
 from auvid.logs.flightlog import RawLog, RawSignal, SourceInfo
+from auvid.logs.listing import FieldInfo
 
 __all__ = [
     "read_mcap",
@@ -130,6 +131,7 @@ class McapScan:
         self.messages: dict[str, list[Any]] = {}
         self.counts: dict[str, int] = {}
         self.first_last: dict[str, tuple[int, int]] = {}
+        self.first: dict[str, Any] = {}  # topic -> its first Message record
         self.metadata: dict[str, dict[str, str]] = {}
         self.error: str | None = None
         self.bytes_read = 0
@@ -163,6 +165,7 @@ def scan_mcap(path: Path, keep_topics: set[str] | None = None) -> McapScan:
                     scan.first_last[topic] = (min(a, rec.log_time), max(b, rec.log_time))
                     if topic in keep:
                         scan.messages.setdefault(topic, []).append(rec)
+                    scan.first.setdefault(topic, rec)
                 elif isinstance(rec, Channel):
                     scan.channels[rec.id] = rec
                     scan.counts.setdefault(rec.topic, 0)
@@ -502,7 +505,8 @@ def read_mcap(
                 "record; pass --config configs/<vehicle>.toml"
             )
         missing = {s: "no config: pass --config to map the signals" for s in SIGNALS}
-        return RawLog(str(path), "mcap", {}, _sources(scan), notes, None, missing), None, "none"
+        sources = _sources(scan, str(path), partial)
+        return RawLog(str(path), "mcap", {}, sources, notes, None, missing), None, "none"
     if config is None:
         used = f"embedded in {path.name}"
     else:
@@ -520,17 +524,49 @@ def read_mcap(
             if not partial:
                 raise
             missing[s] = str(e)
-    raw = RawLog(str(path), "mcap", signals, _sources(scan), notes, embedded, missing)
+    raw = RawLog(
+        str(path), "mcap", signals, _sources(scan, str(path), partial), notes, embedded, missing
+    )
     return raw, cfg, used
 
 
-def _sources(scan: McapScan) -> tuple[SourceInfo, ...]:
+def _sources(scan: McapScan, where: str, with_fields: bool) -> tuple[SourceInfo, ...]:
+    """Each topic with its type, count and rate; ``with_fields`` (inspection): and the
+    numeric fields of its first message."""
     out = []
     for topic, count in sorted(scan.counts.items()):
         a, b = scan.first_last.get(topic, (0, 0))
         rate = (count - 1) / ((b - a) * 1e-9) if count > 1 and b > a else None
-        out.append(SourceInfo(topic, scan.topic_type(topic), count, rate))
+        fields, cut = _fields(scan, topic, where) if with_fields else (None, False)
+        out.append(SourceInfo(topic, scan.topic_type(topic), count, rate, fields, cut))
     return tuple(out)
+
+
+def _fields(scan: McapScan, topic: str, where: str) -> tuple[tuple[FieldInfo, ...] | None, bool]:
+    """The numeric fields of ``topic``'s first message (None: no message, or it cannot be
+    decoded; the listing is a help, never a reason to fail)."""
+    from auvid.logs.listing import numeric_fields, ros2_field_types
+
+    msg = scan.first.get(topic)
+    if msg is None:
+        return None, False
+    channel = scan.channels.get(msg.channel_id)
+    if channel is None:
+        return None, False
+    try:
+        obj = _decoder(scan, channel, where)(msg.data)
+    except Exception:  # any decoder's own failure: listed without fields
+        return None, False
+    schema = scan.schemas.get(channel.schema_id)
+    types, root = None, None
+    if schema is not None and schema.encoding == "ros2msg":
+        root = schema.name
+        try:
+            types = ros2_field_types(schema.name, schema.data.decode("utf-8", "replace"))
+        except Exception:  # an odd schema text: types from the values instead
+            types = None
+    fields, cut = numeric_fields(obj, topic, types, root)
+    return tuple(fields), cut
 
 
 def _topics(cfg: LogConfig) -> set[str]:

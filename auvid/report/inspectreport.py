@@ -13,7 +13,7 @@ from auvid.logs.flightlog import FlightLog, RawLog
 from auvid.output import clean
 from auvid.report.schemas import envelope
 
-__all__ = ["inspect_report", "partial_inspect_report"]
+__all__ = ["inspect_report", "partial_inspect_report", "grid_note", "signal_unit", "UNITS"]
 
 
 def _excitation(t: np.ndarray, r: np.ndarray) -> dict[str, Any]:
@@ -35,16 +35,36 @@ def _excitation(t: np.ndarray, r: np.ndarray) -> dict[str, Any]:
     return out
 
 
+UNITS = {
+    "signals": "deg for theta, delta and theta_r; deg/s for q",
+    "rate_hz": "Hz",
+    "duration_s": "s",
+    "window_s": "s from the first sample of the log",
+    "range_deg": "deg",
+    "band_hz": "Hz",
+    "fields.sample": "the field's own units, as logged",
+}
+
+
+def signal_unit(name: str) -> str:
+    return "deg/s" if name == "q" else "deg"
+
+
 def inspect_report(log: FlightLog, config: LogConfig) -> dict[str, Any]:
     sig = {}
+    cond = log.conditioning.signals if log.conditioning else {}
     for name in ("theta", "q", "delta", "theta_r"):
         if getattr(log, name) is None:
             continue
         v = np.degrees(getattr(log, name))
+        c = cond.get(name)
         sig[name] = {
-            "min_deg": float(v.min()),
-            "max_deg": float(v.max()),
-            "mean_deg": float(v.mean()),
+            "unit": signal_unit(name),
+            "min": float(v.min()),
+            "max": float(v.max()),
+            "mean": float(v.mean()),
+            "samples": c.samples if c is not None else log.n,
+            "rate_hz": c.rate_hz if c is not None else log.rate_hz,
         }
     warnings = list(log.conditioning.warnings) if log.conditioning else []
     # the checks auvid fit refuses a log by: "ready to fit" means the fit accepts it
@@ -66,7 +86,7 @@ def inspect_report(log: FlightLog, config: LogConfig) -> dict[str, Any]:
         envelope(
             "inspect",
             {
-                "log": log.to_dict(),
+                "log": {**log.to_dict(), "grid": grid_note(log)},
                 "sources": [s.to_dict() for s in log.sources],
                 "config": config.to_dict(),
                 "signals": sig,
@@ -74,9 +94,34 @@ def inspect_report(log: FlightLog, config: LogConfig) -> dict[str, Any]:
                 "fin_saturation_fraction": sat,
                 "warnings": warnings + problems,
                 "ready_to_fit": not problems,
+                "units": UNITS,
             },
         )
     )
+
+
+def grid_note(log: FlightLog) -> str:
+    """What the grid holds, in words: its samples, span and rate, and why it holds fewer
+    samples than a signal's messages when it does (the span every signal covers)."""
+    w = log.window_s or [0.0, log.duration_s]
+    text = (
+        f"{log.n} samples at {log.rate_hz:g} Hz from {w[0]:.3f} to {w[1]:.3f} s "
+        "(s from the first sample of the log)"
+    )
+    cond = log.conditioning.signals if log.conditioning else {}
+    more = {s: c.samples for s, c in cond.items() if c.samples > log.n}
+    if more:
+        listed = ", ".join(f"{s} {k}" for s, k in more.items())
+        text += (
+            f"; fewer than read ({listed}): the grid spans only the time every signal covers"
+            + (", within the configured window" if _windowed(log) else "")
+        )
+    return text
+
+
+def _windowed(log: FlightLog) -> bool:
+    cc = log.config.conditioning if log.config is not None else None
+    return cc is not None and (cc.start_s is not None or cc.end_s is not None)
 
 
 def partial_inspect_report(
@@ -90,13 +135,14 @@ def partial_inspect_report(
         v = s.values[np.isfinite(s.values)] * scale  # q in deg/s
         dur = float(s.t[-1] - s.t[0]) if s.t.size > 1 else 0.0
         sig[name] = {
+            "unit": signal_unit(name),
             "source": s.source,
             "samples": int(s.t.size),
             "rate_hz": (s.t.size - 1) / dur if dur > 0 else None,
             "duration_s": dur,
-            "min_deg": float(v.min()) if v.size else None,
-            "max_deg": float(v.max()) if v.size else None,
-            "mean_deg": float(v.mean()) if v.size else None,
+            "min": float(v.min()) if v.size else None,
+            "max": float(v.max()) if v.size else None,
+            "mean": float(v.mean()) if v.size else None,
         }
     return clean(
         envelope(
@@ -116,6 +162,7 @@ def partial_inspect_report(
                 "warnings": [f"{k}: {v}" for k, v in raw.missing.items()]
                 + ([f"the fit will refuse this log: {problem}"] if problem else []),
                 "ready_to_fit": False,
+                "units": UNITS,
             },
         )
     )

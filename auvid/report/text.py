@@ -417,6 +417,8 @@ def fit_summary(r: dict[str, Any]) -> Group:
     parts.append(Text(f"verdict: {r['verdict']}", style="bold"))
     for fl in r["flags"]:
         parts.append(Text(f"flag: {fl}", style="yellow"))
+    for w in (lg.get("conditioning") or {}).get("warnings", []):
+        parts.append(Text(f"warning: {w}", style="yellow"))
     v = r.get("validation")
     if v:
         parts.append(
@@ -443,32 +445,36 @@ def inspect_summary(r: dict[str, Any]) -> Group:
         return _partial_inspect_summary(r)
     head = Text.assemble(
         ("auvid inspect", "bold"),
-        f"  {lg['file']} ({lg['format']}), {lg['duration_s']:.1f} s; config: {lg['config_source']}",
+        f": {lg['file']} ({lg['format']}), {lg['duration_s']:.1f} s; config: {lg['config_source']}",
     )
-    src = _sources_table(r)
-    sig = Table(
-        title=f"signals on the {lg['rate_hz']:g} Hz grid ({lg['samples']} samples)",
-        title_justify="left",
-    )
-    for c in ("signal", "min [deg]", "max [deg]", "mean [deg]", "rate found [Hz]", "notes"):
-        sig.add_column(escape(c))
+    parts: list[Any] = [head, _sources_table(r)]
+    fields = _fields_table(r)
+    if fields is not None:
+        parts.append(fields)
+    sig = Table(title=f"signals on the grid: {lg.get('grid', '')}", title_justify="left")
+    for c in ("signal", "unit", "min", "max", "mean", "samples read", "rate found [Hz]", "notes"):
+        sig.add_column(escape(c), justify="left" if c in ("signal", "unit", "notes") else "right")
     cond = lg["conditioning"]["signals"]
     for name, v in r["signals"].items():
         c = cond.get(name, {})
-        note = f"{c['filled_nan']} NaN bridged" if c.get("filled_nan") else ""
+        notes = []
+        if c.get("filled_nan"):
+            notes.append(f"{c['filled_nan']} NaN bridged")
+        if c.get("gaps_filled"):
+            notes.append(f"{c['gaps_filled']} gaps filled")
         sig.add_row(
             name,
-            f"{v['min_deg']:.2f}",
-            f"{v['max_deg']:.2f}",
-            f"{v['mean_deg']:.2f}",
+            v["unit"],
+            f"{v['min']:.2f}",
+            f"{v['max']:.2f}",
+            f"{v['mean']:.2f}",
+            str(v.get("samples", "")),
             _f(c.get("rate_hz"), ".2f", "-"),
-            note,
+            ", ".join(notes),
         )
     ex = r["excitation"]
     band = ex.get("band_hz")
-    parts: list[Any] = [
-        head,
-        src,
+    parts += [
         sig,
         Text(
             f"excitation in {ex.get('signal', 'theta_r')}: {ex['steps']} steps, range "
@@ -480,19 +486,61 @@ def inspect_summary(r: dict[str, Any]) -> Group:
         parts.append(Text(f"note: {n}"))
     for w in r["warnings"]:
         parts.append(Text(f"warning: {w}", style="yellow"))
-    parts.append(
-        Text(
-            "ready to fit" if r["ready_to_fit"] else "NOT ready to fit",
-            style="bold green" if r["ready_to_fit"] else "bold red",
-        )
-    )
+    parts.append(_readiness(r))
     return Group(*parts)
+
+
+def _readiness(r: dict[str, Any]) -> Text:
+    if not r["ready_to_fit"]:
+        return Text("NOT ready to fit (exit code 1)", style="bold red")
+    if r["warnings"]:
+        return Text("ready to fit, with the warnings above", style="bold yellow")
+    return Text("ready to fit", style="bold green")
+
+
+def _sample(v: Any) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, int):
+        return str(v)
+    return f"{v:.6g}"
+
+
+def _fields_table(r: dict[str, Any]) -> Table | None:
+    """Every numeric field of every topic (for MCAP; for CSV the columns), as a [signals]
+    source is written, with its type and the first message's value."""
+    rows = [(s, f) for s in r["sources"] for f in s.get("fields") or []]
+    if not rows:
+        return None
+    mcap = any(":" in f["source"] for _, f in rows)
+    t = Table(
+        title=escape(
+            "numeric fields, each as a [signals] source is written, with the first "
+            + ("message's value" if mcap else "row's value")
+        ),
+        title_justify="left",
+        caption=escape(
+            'a quaternion\'s sample is the pitch that transform = "pitch_from_quaternion" '
+            "makes of it"
+        )
+        if any(f["type"].startswith("quaternion") for _, f in rows)
+        else None,
+        caption_justify="left",
+    )
+    for c in ("source", "type", "sample"):
+        t.add_column(escape(c), justify="right" if c == "sample" else "left")
+    for s, f in rows:
+        t.add_row(escape(f["source"]), escape(f["type"]), _sample(f["sample"]))
+    cut = [s["name"] for s in r["sources"] if s.get("fields_cut")]
+    if cut:
+        t.caption = escape(f"{t.caption or ''} (listing cut short for {', '.join(cut)})".strip())
+    return t
 
 
 def _sources_table(r: dict[str, Any]) -> Table:
     src = Table(title="topics / columns", title_justify="left")
     for c in ("name", "type", "count", "rate [Hz]"):
-        src.add_column(escape(c))
+        src.add_column(escape(c), justify="right" if c in ("count", "rate [Hz]") else "left")
     for s in r["sources"]:
         src.add_row(
             escape(s["name"]), escape(s["type"]), str(s["count"]), _f(s["rate_hz"], ".2f", "-")
@@ -505,36 +553,32 @@ def _partial_inspect_summary(r: dict[str, Any]) -> Group:
     parts: list[Any] = [
         Text.assemble(
             ("auvid inspect", "bold"),
-            f"  {lg['file']} ({lg['format']}); config: {lg['config_source']}",
+            f": {lg['file']} ({lg['format']}); config: {lg['config_source']}",
         ),
         _sources_table(r),
     ]
+    fields = _fields_table(r)
+    if fields is not None:
+        parts.append(fields)
     if r["signals"]:
         sig = Table(title="signals found (not all four: no common grid)", title_justify="left")
-        for c in (
-            "signal",
-            "source",
-            "samples",
-            "rate [Hz]",
-            "min [deg]",
-            "max [deg]",
-            "mean [deg]",
-        ):
+        for c in ("signal", "unit", "source", "samples", "rate [Hz]", "min", "max", "mean"):
             sig.add_column(escape(c))
         for name, v in r["signals"].items():
             sig.add_row(
                 name,
+                v["unit"],
                 escape(v["source"]),
                 str(v["samples"]),
                 _f(v["rate_hz"], ".2f", "-"),
-                _f(v["min_deg"], ".3f", "-"),
-                _f(v["max_deg"], ".3f", "-"),
-                _f(v["mean_deg"], ".3f", "-"),
+                _f(v["min"], ".3f", "-"),
+                _f(v["max"], ".3f", "-"),
+                _f(v["mean"], ".3f", "-"),
             )
         parts.append(sig)
     for n in lg.get("notes", []):
         parts.append(Text(f"note: {n}"))
     for k, why in r["missing"].items():
         parts.append(Text(f"missing {k}: {why}", style="yellow"))
-    parts.append(Text("NOT ready to fit", style="bold red"))
+    parts.append(_readiness(r))
     return Group(*parts)
