@@ -529,7 +529,7 @@ def _fields_table(r: dict[str, Any]) -> Table | None:
     )
     for c in ("source", "type", "sample"):
         t.add_column(escape(c), justify="right" if c == "sample" else "left")
-    for s, f in rows:
+    for _, f in rows:
         t.add_row(escape(f["source"]), escape(f["type"]), _sample(f["sample"]))
     cut = [s["name"] for s in r["sources"] if s.get("fields_cut")]
     if cut:
