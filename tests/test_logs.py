@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
@@ -176,9 +178,11 @@ def test_every_config_key_is_documented():
     doc = (ROOT / "configs" / "README.md").read_text()
     for key in Controller().to_dict():
         assert f"`{key}`" in doc, key
+    # a field spelt otherwise in the file: time_scale is the scale of a time table
+    spelt = {"time_scale": "`time = { source"}
     for cls in (SignalsConfig, ConditioningConfig, FitSettings, DesignSettings):
         for f in fields(cls):
-            assert f"`{f.name}`" in doc, f.name
+            assert spelt.get(f.name, f"`{f.name}`") in doc, f.name
 
 
 def test_semicolon_csv_with_extra_columns_and_a_window(tmp_path):
@@ -328,3 +332,109 @@ def test_fast_path_declines_messages_whose_layout_varies():
     assert_allclose(fast_numeric_field(same, lambda i: float(i)), np.arange(64.0))
     # a decoder that disagrees with the bytes is never overruled
     assert fast_numeric_field(same, lambda i: 1.5 * i) is None
+
+
+def test_nanosecond_time_column_with_a_scale_gives_the_seconds_log(tmp_path):
+    """A ROS export stamps rows in integer nanoseconds since the epoch: with
+    time = { source = "t", scale = 1e-9 } it is the log stamped in seconds."""
+    import pandas as pd
+
+    from auvid import read_log
+
+    src = ROOT / "sample_logs" / "vt475-tsa.csv"
+    df = pd.read_csv(src)
+    df["t"] = (1_731_500_000 * 10**9 + np.round(df["t"] * 1e9)).astype("int64")
+    ns = tmp_path / "ns.csv"
+    df.to_csv(ns, index=False)
+    cfg_text = (ROOT / "configs" / "vt475-tsa.toml").read_text()
+    cfg = tmp_path / "ns.toml"
+    cfg.write_text(cfg_text.replace('time = "t"', 'time = { source = "t", scale = 1e-9 }'))
+    a = read_log(src, ROOT / "configs" / "vt475-tsa.toml")
+    b = read_log(ns, cfg)
+    assert b.n == a.n and b.rate_hz == 50.0
+    np.testing.assert_allclose(b.t, a.t, atol=1e-6)
+    np.testing.assert_array_equal(b.theta, a.theta)
+    assert b.config.signals.time_scale == 1e-9
+    assert b.config.to_dict()["signals"]["time"] == {"source": "t", "scale": 1e-9}
+
+
+def test_nanosecond_time_column_without_a_scale_says_which_scale(tmp_path):
+    import pandas as pd
+
+    from auvid import read_log
+    from auvid.errors import LogError
+
+    df = pd.read_csv(ROOT / "sample_logs" / "vt475-tsa.csv")
+    df["t"] = (1_731_500_000 * 10**9 + np.round(df["t"] * 1e9)).astype("int64")
+    ns = tmp_path / "ns.csv"
+    df.to_csv(ns, index=False)
+    with pytest.raises(LogError) as e:
+        read_log(ns, ROOT / "configs" / "vt475-tsa.toml")
+    assert 'time = { source = "t", scale = 1e-9 }' in str(e.value)
+    assert "1731500000000000000" not in str(e.value)
+
+
+def test_a_message_field_in_microseconds_is_the_time(tmp_path):
+    """JSON messages stamped by their own field (us) while the log times are late by a
+    varying delay: the field's times make the grid."""
+    from mcap.writer import Writer
+
+    from auvid import read_log
+
+    p = tmp_path / "us.mcap"
+    rng = np.random.default_rng(0)
+    with p.open("wb") as f:
+        w = Writer(f)
+        w.start(profile="", library="test")
+        sid = w.register_schema(name="p", encoding="jsonschema", data=b"{}")
+        ch = w.register_channel(topic="/p", message_encoding="json", schema_id=sid)
+        for k in range(1000):
+            r = 5.0 if (k // 150) % 2 else -5.0
+            body = {
+                "t_us": 7_000_000 + 20_000 * k,
+                "theta": r * 0.9 + 0.01 * k % 3,
+                "q": 0.1,
+                "delta": 0.2 * r,
+                "theta_r": r,
+            }
+            t = 1_000_000_000 + k * 20_000_000 + int(rng.integers(0, 9_000_000))
+            w.add_message(
+                channel_id=ch,
+                log_time=t,
+                publish_time=t,
+                data=json.dumps(body).encode(),
+                sequence=k,
+            )
+        w.finish()
+    cfg = tmp_path / "c.toml"
+    sig = "".join(f'{s} = "/p:{s}"\n' for s in ("theta", "q", "delta", "theta_r"))
+    cfg.write_text(
+        f'[signals]\ntime = {{ source = "t_us", scale = 1e-6 }}\n{sig}'
+        "[controller]\nkp = -1.0\nkd = -0.5\n"
+    )
+    log = read_log(p, cfg)
+    assert log.n == 1000 and log.rate_hz == 50.0
+    assert log.conditioning.signals["theta"].jitter_s < 1e-9  # the field's times, not the log's
+
+
+def test_time_scale_is_checked():
+    from auvid.config import parse_log_config
+    from auvid.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="header.stamp"):
+        parse_log_config(
+            {
+                "signals": {"time": {"source": "header.stamp", "scale": 1e-9}},
+                "controller": {"kp": -1.0},
+            },
+            "c.toml",
+        )
+    with pytest.raises(ConfigError, match="time scale"):
+        parse_log_config(
+            {"signals": {"time": {"source": "t", "scale": 0}}, "controller": {"kp": -1.0}},
+            "c.toml",
+        )
+    with pytest.raises(ConfigError, match="'sourse'"):
+        parse_log_config(
+            {"signals": {"time": {"sourse": "t"}}, "controller": {"kp": -1.0}}, "c.toml"
+        )

@@ -94,6 +94,8 @@ BOUNDS: dict[str, Bound] = {
     "fin_limit_deg": Bound(0.0, 90.0, "deg", "a fin limit", lo_open=True),
     # Signals as read: scale and offset of a source, and what a pitch axis can reach.
     "scale": Bound(1e-9, 1e9, "", "a signal scale", magnitude=True),
+    # seconds per unit of a time column or field: nanoseconds (1e-9) to days and beyond
+    "time_scale": Bound(1e-12, 1e6, "s per unit", "a time scale"),
     "offset": Bound(0.0, 1e6, "", "a signal offset", magnitude=True),
     "angle_deg": Bound(0.0, 360.0, "deg", "an angle", magnitude=True),
     "rate_dps": Bound(0.0, 3600.0, "deg/s", "a pitch rate", magnitude=True),
@@ -180,6 +182,7 @@ APPLIES = {
     "trim_deg": "`simulate --trim`",
     "fin_limit_deg": "`[controller] fin_limit_deg`, `simulate --fin-limit`",
     "scale": "`[signals] <signal>.scale`",
+    "time_scale": "`[signals] time.scale`",
     "offset": "`[signals] <signal>.offset`",
     "angle_deg": "theta, delta, theta_r as read (after scale and unit)",
     "rate_dps": "q as read (after scale and unit)",

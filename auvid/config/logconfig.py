@@ -78,11 +78,15 @@ class SignalSpec:
 class SignalsConfig:
     """``[signals]``: unit of theta, delta, theta_r ("deg" or "rad"; q in unit/s) and sources.
 
-    ``theta_r`` is None for an open-loop log that does not map it (the logged fin drives the
-    model there, so no commanded pitch is needed)."""
+    ``time``: the CSV time column; in an MCAP file the message log time ("t", the default),
+    ``"header.stamp"``, or a numeric field of each signal's messages. ``time_scale``: seconds
+    per unit of a time column or field (1e-9 for nanoseconds). ``theta_r`` is None for an
+    open-loop log that does not map it (the logged fin drives the model there, so no
+    commanded pitch is needed)."""
 
     unit: str = "deg"
     time: str = "t"
+    time_scale: float = 1.0
     theta: SignalSpec = field(default_factory=lambda: SignalSpec("theta"))
     q: SignalSpec = field(default_factory=lambda: SignalSpec("q"))
     delta: SignalSpec = field(default_factory=lambda: SignalSpec("delta"))
@@ -97,9 +101,12 @@ class SignalsConfig:
         return {s: spec for s in SIGNALS if (spec := self.spec(s)) is not None}
 
     def to_dict(self) -> dict[str, Any]:
+        time: str | dict[str, Any] = self.time
+        if self.time_scale != 1.0:
+            time = {"source": self.time, "scale": self.time_scale}
         return {
             "unit": self.unit,
-            "time": self.time,
+            "time": time,
             **{s: spec.to_dict() for s, spec in self.mapped().items()},
         }
 
@@ -351,6 +358,33 @@ def _signal(where: str, key: str, value: Any) -> SignalSpec:
     raise ConfigError(f"{where}: {key} = {value!r} must be a string or a table with 'source'")
 
 
+LOG_TIME = ("t", "log_time")  # an MCAP message's own log time (nanoseconds, exact)
+
+
+def _time(where: str, value: Any) -> tuple[str, float]:
+    """``time = "t"`` or ``time = { source = "t_ns", scale = 1e-9 }``: the source and the
+    seconds per unit."""
+    if isinstance(value, dict):
+        w = f"{where}.time"
+        check_keys(w, value, ("source", "scale"))
+        if "source" not in value:
+            raise ConfigError(f"{w}: missing 'source' (the time column or field)")
+        scale = check("time_scale", number(w, "scale", value.get("scale", 1.0)), where=w)
+        source = string(w, "source", value["source"])
+        if scale != 1.0 and source == "header.stamp":
+            raise ConfigError(
+                f"{w}: header.stamp is in seconds and nanoseconds already; scale applies to a "
+                "time column or a numeric field"
+            )
+        return source, float(scale)
+    if isinstance(value, str):
+        return string(where, "time", value), 1.0
+    raise ConfigError(
+        f"{where}: time = {value!r} must be a column or field name, or a table such as "
+        '{ source = "t_ns", scale = 1e-9 }'
+    )
+
+
 def _signals(where: str, sig: dict[str, Any], closed_loop: bool) -> SignalsConfig:
     check_keys(where, sig, ("unit", "time", *SIGNALS))
     unit = sig.get("unit", "deg")
@@ -359,9 +393,11 @@ def _signals(where: str, sig: dict[str, Any], closed_loop: bool) -> SignalsConfi
     specs = {s: _signal(where, s, sig.get(s, s)) for s in SIGNALS}
     # open loop: the fin drives the model, and theta_r is needed only when mapped
     theta_r = specs["theta_r"] if closed_loop or "theta_r" in sig else None
+    time, time_scale = _time(where, sig.get("time", "t"))
     return SignalsConfig(
         unit=unit,
-        time=string(where, "time", sig.get("time", "t")),
+        time=time,
+        time_scale=time_scale,
         theta=specs["theta"],
         q=specs["q"],
         delta=specs["delta"],

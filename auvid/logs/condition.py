@@ -13,6 +13,7 @@ faster than the grid are interpolated (or held) from their stamps as they are.
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import replace
 from typing import Any
@@ -32,12 +33,21 @@ from auvid.logs.flightlog import (
     SignalConditioning,
 )
 
-__all__ = ["condition", "condition_arrays", "sample_rate", "MIN_SAMPLES", "MAX_FILLED_SHARE"]
+__all__ = [
+    "condition",
+    "condition_arrays",
+    "sample_rate",
+    "time_unit_hint",
+    "MIN_SAMPLES",
+    "MAX_FILLED_SHARE",
+]
 
 Array = NDArray[np.float64]
 MEASURED = ("theta", "q")
 HELD = ("delta", "theta_r")
 MIN_SAMPLES = 10
+# MCAP times already in seconds: the log time and header.stamp
+MCAP_SECONDS = ("t", "log_time", "header.stamp")
 SNAP = 0.25  # a stamp this close to a grid point (fraction of the period) is on it
 # Bridged over more than this share of the log, a signal is worth a warning: the fit then
 # follows the interpolation as much as the vehicle.
@@ -62,11 +72,51 @@ def sample_rate(t: Array) -> float:
     return float(whole) if whole > 0 and abs(r - whole) <= 2e-3 * r else r
 
 
-def _clean(sig: RawSignal, where: str, max_gap_s: float) -> tuple[Array, Array, dict[str, Any]]:
+def time_unit_hint(t: Array, time: str, max_gap_s: float) -> str | None:
+    """When stamps ``t`` step by more than a second and a power of 1000 would make them
+    seconds at a rate a pitch log has (1 to 1000 Hz; the nearest to 50 Hz when several do):
+    the config line that says so. None otherwise."""
+    d = np.diff(t[np.isfinite(t)])
+    d = d[d > 0]
+    if d.size < 2:
+        return None
+    step = float(np.median(d))
+    if step <= 1.0:
+        return None
+    fits = [
+        (abs(math.log(step * scale * 50.0)), text, unit)
+        for scale, text, unit in (
+            (1e-3, "1e-3", "milliseconds"),
+            (1e-6, "1e-6", "microseconds"),
+            (1e-9, "1e-9", "nanoseconds"),
+        )
+        if within("rate_hz", 1.0 / (step * scale))
+    ]
+    if not fits:
+        return None
+    _, text, unit = min(fits)
+    gaps = (
+        f" (as seconds, a gap longer than max_gap_s = {max_gap_s:g} s)" if step > max_gap_s else ""
+    )
+    return (
+        f"its stamps step by {step:.4g} per sample{gaps}: if they count {unit}, set [signals] "
+        f"time = {{ source = {json.dumps(time)}, scale = {text} }}"
+    )
+
+
+def _clean(
+    sig: RawSignal, where: str, max_gap_s: float, time: str | None = None
+) -> tuple[Array, Array, dict[str, Any]]:
+    """``time``: the time column or field the stamps came from when they may be in another
+    unit than seconds (a CSV column, a message field), for the hint that says so."""
     t, v = sig.t, sig.values
     info: dict[str, Any] = {"samples": int(t.size)}
     if not np.all(np.isfinite(t)):
         raise LogError(f"{where}: {sig.name} ({sig.source}) has non-finite time stamps")
+    if time is not None:
+        hint = time_unit_hint(t, time, max_gap_s)
+        if hint is not None:
+            raise LogError(f"{where}: {sig.name} ({sig.source}): {hint}")
     d = np.diff(t)
     bad = np.nonzero(d <= 0)[0]
     if bad.size:
@@ -177,8 +227,10 @@ def condition(raw: RawLog, config: LogConfig, config_source: str) -> FlightLog:
     cleaned = {}
     infos: dict[str, dict[str, Any]] = {}
     notes = list(raw.notes)
+    sc = config.signals
+    own_unit = sc.time_scale == 1.0 and (raw.format != "mcap" or sc.time not in MCAP_SECONDS)
     for s in names:
-        t, v, info = _clean(raw.signals[s], where, cc.max_gap_s)
+        t, v, info = _clean(raw.signals[s], where, cc.max_gap_s, sc.time if own_unit else None)
         if t.size < 2:
             raise LogError(f"{where}: {s} has {t.size} usable sample(s); a fit needs a flight")
         _plausibility(s, v, config.signals.unit, where)

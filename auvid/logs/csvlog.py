@@ -170,7 +170,7 @@ def read_csv(path: Path, config: LogConfig | None, partial: bool = False) -> Raw
             for c in cols
         )
         return RawLog(str(path), "csv", {}, listed, missing=missing)
-    t = column(config.signals.time, "time ([signals] time)")
+    t = column(config.signals.time, "time ([signals] time)") * config.signals.time_scale
     found = sample_rate(t)
     rate = found if math.isfinite(found) else None
     signals = {}

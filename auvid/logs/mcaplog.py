@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auvid.config import SIGNALS, LogConfig, SignalSpec
+from auvid.config.logconfig import LOG_TIME
 from auvid.errors import LogError
 from auvid.logs.fields import parse_path, pitch_from_quaternion, resolve, to_float
 from auvid.logs.flightlog import RawLog, RawSignal, SourceInfo
@@ -289,9 +290,12 @@ def _signal(
     where: str,
     t_ref_ns: int,
     cache: dict[str, list[Any]],
+    time_scale: float = 1.0,
 ) -> RawSignal:
     """Times are seconds after ``t_ref_ns``, taken in integer nanoseconds first: float seconds
-    since the epoch would lose the sub-microsecond resolution that the grid relies on."""
+    since the epoch would lose the sub-microsecond resolution that the grid relies on. A
+    ``time_mode`` other than log time and ``header.stamp`` is a numeric field of each
+    message, times ``time_scale`` seconds."""
     topic = spec.topic
     if topic not in scan.counts:
         topics = sorted(scan.counts)
@@ -311,7 +315,11 @@ def _signal(
         )
     tokens = parse_path(spec.field_path) if spec.field_path else []
     label = f"{where}: [signals] {name} = {spec.source!r}"
-    fast = _fast_signal(scan, topic, msgs, tokens, spec, time_mode, label, t_ref_ns, cache)
+    tfield = None if time_mode in ("header.stamp", *LOG_TIME) else parse_path(time_mode)
+    tlabel = f"{where}: [signals] time = {time_mode!r} in {topic!r}"
+    fast = _fast_signal(
+        scan, topic, msgs, tokens, spec, time_mode, label, t_ref_ns, cache, tfield, time_scale
+    )
     if fast is not None:
         t_fast, v_fast = fast
         return RawSignal(name, spec.source, t_fast, spec.scale * v_fast + spec.offset)
@@ -325,7 +333,9 @@ def _signal(
         else:
             val = to_float(raw, label)
         v[i] = val
-        if time_mode == "header.stamp":
+        if tfield is not None:
+            t[i] = to_float(resolve(obj, tfield, tlabel), tlabel) * time_scale
+        elif time_mode == "header.stamp":
             t[i] = _stamp(obj, label, t_ref_ns)
         else:
             t[i] = (m.log_time - t_ref_ns) * 1e-9
@@ -342,6 +352,8 @@ def _fast_signal(
     label: str,
     t_ref_ns: int,
     cache: dict[str, list[Any]],
+    tfield: list[str | int] | None = None,
+    time_scale: float = 1.0,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
     """Times and values of a ROS 2 signal by :mod:`auvid.logs.cdrfast`, or None (decode all)."""
     channel = scan.channels[msgs[0].channel_id]
@@ -381,6 +393,11 @@ def _fast_signal(
         if col is None:
             return None
         v = col
+    if tfield is not None:
+        tcol = column(tfield)
+        if tcol is None:
+            return None  # the full decoder names what is wrong with the field
+        return np.asarray(tcol, dtype=float) * time_scale, v
     if time_mode == "header.stamp":
         sec, nsec = column(["header", "stamp", "sec"]), column(["header", "stamp", "nanosec"])
         if sec is None or nsec is None:
@@ -519,7 +536,9 @@ def read_mcap(
     missing = {}
     for s, spec in cfg.signals.mapped().items():
         try:
-            signals[s] = _signal(scan, s, spec, cfg.signals.time, str(path), t_ref, cache)
+            signals[s] = _signal(
+                scan, s, spec, cfg.signals.time, str(path), t_ref, cache, cfg.signals.time_scale
+            )
         except LogError as e:
             if not partial:
                 raise

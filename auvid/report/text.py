@@ -580,5 +580,8 @@ def _partial_inspect_summary(r: dict[str, Any]) -> Group:
         parts.append(Text(f"note: {n}"))
     for k, why in r["missing"].items():
         parts.append(Text(f"missing {k}: {why}", style="yellow"))
+    for w in r["warnings"]:
+        if not any(w == f"{k}: {why}" for k, why in r["missing"].items()):
+            parts.append(Text(f"warning: {w}", style="yellow"))
     parts.append(_readiness(r))
     return Group(*parts)
