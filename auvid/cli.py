@@ -367,13 +367,17 @@ def fit(
     """
     from auvid.output import check_target
     from auvid.pipeline import fit as run_fit
+    from auvid.report.progressline import ProgressLine
     from auvid.report.text import fit_summary
 
     out = out if out is not None else Path("reports") / f"{log.stem}.fit.json"
     check_target(out, "--out")
     if plots is not None:
         check_target(plots / f"{log.stem}.bode-pz.png", "--plots")
-    run = run_fit(log, _config_arg(config), salvage=salvage, validate=validate)
+    with ProgressLine(quiet) as progress:
+        run = run_fit(
+            log, _config_arg(config), salvage=salvage, validate=validate, progress=progress
+        )
     report = run.to_dict()
     if plots is not None:
         from auvid.output import write_bytes
@@ -566,6 +570,7 @@ def design(
     from auvid.gains.export import FORMATS, ExportOptions
     from auvid.modelfile import newest_fit_report
     from auvid.pipeline import design as run_design
+    from auvid.report.progressline import ProgressLine
     from auvid.report.text import design_summary
 
     given = _parse_gains(gains) if gains is not None else None
@@ -607,15 +612,17 @@ def design(
         "robustness_samples": samples,
         "seed": seed,
     }
-    d = run_design(
-        model,
-        f0_hz=_parse_f0(f0),
-        damping=damping,
-        safety=safety,
-        given=given,
-        force=force,
-        **options,
-    )
+    with ProgressLine(quiet) as progress:
+        d = run_design(
+            model,
+            f0_hz=_parse_f0(f0),
+            damping=damping,
+            safety=safety,
+            given=given,
+            force=force,
+            progress=progress,
+            **options,
+        )
     report = d.to_dict()
     text = None
     if export is not None:

@@ -22,6 +22,7 @@ from auvid.errors import ModelError
 from auvid.gains.laws import Gains
 from auvid.gains.sampled import ControlLoop, sampled_margins
 from auvid.models import SecondOrderModel, ThirdOrderModel
+from auvid.progress import Progress, ProgressEvent
 
 __all__ = ["PERCENTILE", "Robustness", "gaussian_models", "assess_robustness"]
 
@@ -103,10 +104,14 @@ def assess_robustness(
     name: str,
     source: str,
     seed: int,
+    progress: Progress | None = None,
 ) -> Robustness:
-    """Stability and phase margin of ``gains`` on each of ``models`` in ``loop``."""
+    """Stability and phase margin of ``gains`` on each of ``models`` in ``loop``;
+    ``progress`` is told after every model."""
     pms = []
-    for g in models:
+    for i, g in enumerate(models):
+        if progress is not None:
+            progress(ProgressEvent("robustness", i, done=i, total=len(models)))
         m = sampled_margins(g.state_space(), gains, loop, points=POINTS)
         if not m.stable:
             pms.append(-math.inf)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
@@ -49,6 +50,7 @@ from auvid.identify.uncertainty import (
 from auvid.logs.excitation import excitation_band
 from auvid.logs.flightlog import FlightLog
 from auvid.models import SecondOrderModel, ThirdOrderModel
+from auvid.progress import Progress, ProgressEvent
 
 __all__ = [
     "bootstrap_covariance",
@@ -66,12 +68,38 @@ Array = NDArray[np.float64]
 POLISHED = 2  # candidates continued to convergence, per search
 
 
+def _watch(cost: Cost, order: int, progress: Progress | None) -> Callable[[float], None] | None:
+    """A callback for the search that reports its progress (evaluations, best J so far)."""
+    if progress is None:
+        return None
+    phase = f"{'second' if order == 2 else 'third'}-order fit"
+    n0, best = cost.nfev, [math.inf]
+
+    def tick(J: float) -> None:
+        best[0] = min(best[0], J)
+        progress(ProgressEvent(phase, cost.nfev - n0, best[0] if math.isfinite(best[0]) else None))
+
+    return tick
+
+
 def _search(
-    cost: Cost, order: int, starts: list[Array], st: FitSettings
+    cost: Cost,
+    order: int,
+    starts: list[Array],
+    st: FitSettings,
+    progress: Progress | None = None,
 ) -> tuple[Array, float, bool, tuple[float, ...]] | None:
     """The best point over ``starts`` by the configured method; None when none is usable."""
+    tick = _watch(cost, order, progress)
     if st.method == "nelder-mead":
-        s = multistart(lambda p: cost(order, p), starts, order == 3, 1500 if order == 2 else 3000)
+
+        def f(p: Array) -> float:
+            J = cost(order, p)
+            if tick is not None and cost.nfev % 25 == 0:
+                tick(J)
+            return J
+
+        s = multistart(f, starts, order == 3, 1500 if order == 2 else 3000)
         if not math.isfinite(s.fun):
             return None
         return s.x, s.fun, s.converged, s.start_costs
@@ -80,13 +108,16 @@ def _search(
         cost.weights,
         starts,
         polish=POLISHED,
+        on_iteration=tick,
     )
     if best is None:
         return None
     return best.x, best.fun, best.converged, start_costs
 
 
-def fit_second_order(cost: Cost, settings: FitSettings | None = None) -> ModelFit:
+def fit_second_order(
+    cost: Cost, settings: FitSettings | None = None, progress: Progress | None = None
+) -> ModelFit:
     """(A33, A34, B31) from the starts of :func:`second_order_starts` (and ``starts`` random
     ones around them)."""
     st = settings or FitSettings()
@@ -95,7 +126,7 @@ def fit_second_order(cost: Cost, settings: FitSettings | None = None) -> ModelFi
     band = excitation_band(loop_input(cost.log, cost.ctl_of_log), cost.log.rate_hz)
     cands = second_order_starts(ee, band)
     cands += [stable_second(x) for x in random_starts(cands, st.starts, seed=2)]
-    found = _search(cost, 2, cands, st)
+    found = _search(cost, 2, cands, st, progress)
     if found is None:
         raise FitError(
             f"{cost.log.path}: no stable second-order model reproduces this flight under the "
@@ -104,7 +135,12 @@ def fit_second_order(cost: Cost, settings: FitSettings | None = None) -> ModelFi
     return _model_fit(cost, 2, *found, f0)
 
 
-def fit_third_order(cost: Cost, second: ModelFit, settings: FitSettings | None = None) -> ModelFit:
+def fit_third_order(
+    cost: Cost,
+    second: ModelFit,
+    settings: FitSettings | None = None,
+    progress: Progress | None = None,
+) -> ModelFit:
     """(b1, b0, a2, a1, a0) from the second-order optimum with an extra mode at each place of
     :func:`third_order_starts`, and the equation-error estimate."""
     st = settings or FitSettings()
@@ -112,7 +148,7 @@ def fit_third_order(cost: Cost, second: ModelFit, settings: FitSettings | None =
     ee3 = equation_error_third(cost.log, min(cost.n, cost.log.n))
     cands = third_order_starts(np.array(second.params), ee3)
     cands += [stable_third(x) for x in random_starts(cands, st.starts, seed=3)]
-    found = _search(cost, 3, cands, st)
+    found = _search(cost, 3, cands, st, progress)
     if found is None:
         raise FitError(f"{cost.log.path}: the third-order search found no stable model")
     return _model_fit(cost, 3, *found, f0)
@@ -161,6 +197,7 @@ def bootstrap_covariance(
     samples: int = BOOTSTRAP_SAMPLES,
     seed: int = 0,
     n_fit: int | None = None,
+    progress: Progress | None = None,
 ) -> tuple[Array, int]:
     """Covariance of ``fit``'s coefficients by a moving-block bootstrap, and the block length:
     the residuals at the optimum resampled in blocks (per log, all channels together), added
@@ -177,7 +214,10 @@ def bootstrap_covariance(
         assert r is not None
         per_log.append((c, r, block_length(r)))
     refits = []
-    for _ in range(samples):
+    phase = f"bootstrap, {'second' if fit.order == 2 else 'third'} order"
+    for i in range(samples):
+        if progress is not None:
+            progress(ProgressEvent(phase, i, done=i, total=samples))
         made = []
         for c, r, block in per_log:
             noisy = c.measured + r - resample_blocks(r, block, rng)  # fitted - resampled
@@ -214,9 +254,16 @@ def _cost(logs: list[FlightLog], controller: Controller, st: FitSettings, n_fit:
 
 
 def _with_bootstrap(
-    logs: list[FlightLog], controller: Controller, st: FitSettings, n_fit: int, m: ModelFit
+    logs: list[FlightLog],
+    controller: Controller,
+    st: FitSettings,
+    n_fit: int,
+    m: ModelFit,
+    progress: Progress | None = None,
 ) -> ModelFit:
-    cov, block = bootstrap_covariance(logs, controller, st, m, seed=m.order, n_fit=n_fit)
+    cov, block = bootstrap_covariance(
+        logs, controller, st, m, seed=m.order, n_fit=n_fit, progress=progress
+    )
     ok = bool(np.all(np.isfinite(cov)))
     return replace(
         m,
@@ -245,13 +292,15 @@ def fit_logs(
     settings: FitSettings | None = None,
     *,
     cost_type: type[CostFunction] = CostFunction,
+    progress: Progress | None = None,
 ) -> FitResult:
     """Fit both models to one or several logs of the same configuration, jointly.
 
     ``settings.estimate_trim``: also fit a constant fin offset per log (the fin angle that
     holds the vehicle level, from buoyancy and centre-of-gravity offsets), by least squares.
     ``settings.validate`` > 0 holds out that final fraction of a single log. ``cost_type``
-    evaluates J on each log (the benchmark passes a reference implementation).
+    evaluates J on each log (the benchmark passes a reference implementation). ``progress``
+    is called between iterations (:class:`auvid.progress.ProgressEvent`); it changes nothing.
     """
     st = settings or FitSettings()
     if not logs:
@@ -279,11 +328,11 @@ def fit_logs(
             [cost_type(lg, controller, st.tau_s, None, st.estimate_trim) for lg in logs]
         )
     with np.errstate(all="ignore"):  # overflowing candidates are rejected, not reported
-        second = fit_second_order(cost, st)
-        third = fit_third_order(cost, second, st)
+        second = fit_second_order(cost, st, progress)
+        third = fit_third_order(cost, second, st, progress)
         if st.uncertainty == "bootstrap":
             second, third = (
-                _with_bootstrap(logs, controller, st, n_fit, m) for m in (second, third)
+                _with_bootstrap(logs, controller, st, n_fit, m, progress) for m in (second, third)
             )
     fit_s = time.perf_counter() - t0
     g0, g3 = second.model, third.model

@@ -165,6 +165,7 @@ def gauss_newton(
     xtol: float = 1e-9,
     rel_step: float = 1e-7,
     r0: Array | None = None,
+    on_iteration: Callable[[float], None] | None = None,
 ) -> LocalFit | None:
     """Levenberg-Marquardt on J = sum_c w_c rms_c itself (not on a sum of squares).
 
@@ -174,7 +175,8 @@ def gauss_newton(
     correction for what Gauss-Newton leaves out when the residuals are large (a model that
     cannot explain the log), updated from successive gradients by the symmetric secant rule as
     NL2SOL does. Steps are accepted only when J decreases; the damping grows on a rejected step
-    and shrinks on an accepted one. None when the start is unusable.
+    and shrinks on an accepted one. None when the start is unusable. ``on_iteration`` is
+    called with J after every iteration (progress; it changes nothing).
     """
     x = np.asarray(x0, dtype=float).copy()
     r = res(x) if r0 is None else r0
@@ -250,6 +252,8 @@ def gauss_newton(
                 converged = bool(small)
                 break
             mu *= 4.0
+        if on_iteration is not None:
+            on_iteration(J)
         if not accepted:
             converged = True  # no decrease in any direction tried: a minimum to within rounding
             break
@@ -275,22 +279,32 @@ def multistart_gn(
     starts: list[Array],
     polish: int = 2,
     max_iter: int = 40,
+    on_iteration: Callable[[float], None] | None = None,
 ) -> tuple[LocalFit | None, tuple[float, ...]]:
     """Successive halving over the starts: one Gauss-Newton iteration from every start, one
     more for the better half, then the ``polish`` best distinct ones continued to
     convergence. Returns the best fit (None when no start was usable) and the cost each start
-    reached in the first round (inf: unusable)."""
-    first = [gauss_newton(res, weights, x0, max_iter=1) for x0 in starts]
+    reached in the first round (inf: unusable). ``on_iteration``: see :func:`gauss_newton`."""
+    it = on_iteration
+    first = [gauss_newton(res, weights, x0, max_iter=1, on_iteration=it) for x0 in starts]
     start_costs = tuple(f.fun if f is not None else math.inf for f in first)
     alive = [f for f in first if f is not None]
     half = _distinct(alive, max(polish, -(-len(alive) // 2)))
     second = []
     for f in half:
-        g = f if f.converged else gauss_newton(res, weights, f.x, 1, r0=f.residuals)
+        g = (
+            f
+            if f.converged
+            else gauss_newton(res, weights, f.x, 1, r0=f.residuals, on_iteration=it)
+        )
         second.append(g if g is not None else f)
     finals = []
     for c in _distinct(second, polish):
-        done = c if c.converged else gauss_newton(res, weights, c.x, max_iter, r0=c.residuals)
+        done = (
+            c
+            if c.converged
+            else gauss_newton(res, weights, c.x, max_iter, r0=c.residuals, on_iteration=it)
+        )
         finals.append(done if done is not None else c)
     best = min(finals, key=lambda f: f.fun) if finals else None
     return best, start_costs

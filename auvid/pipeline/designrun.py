@@ -63,6 +63,7 @@ from auvid.gains.sampled import ControlLoop, SampledMargins, SampledPlantMargins
 from auvid.identify.result import REL_DELTA_SUFFICES, Flag
 from auvid.models import ModelPair, SecondOrderModel, ThirdOrderModel
 from auvid.pipeline.fitrun import FitRun
+from auvid.progress import Progress, ProgressEvent
 from auvid.threads import one_thread
 
 __all__ = ["FitTrust", "Responses", "Design", "design"]
@@ -476,10 +477,20 @@ def _search(
     loop: ControlLoop,
     rel_delta: float | None,
     thresholds: Thresholds,
+    progress: Progress | None = None,
 ) -> F0Search:
     """f0 "auto" (:mod:`auvid.gains.autof0`): a recommendation among the designed sets at
     each f0 tried."""
     judged: PlantModel = g3 if g3 is not None else g0
+    tried = [0]
+
+    def watched(f0: float) -> Recommendation:
+        rec = evaluate(f0)
+        tried[0] += 1
+        if progress is not None:
+            verdict = f"{rec.fly} passes" if rec.fly is not None else "fails"
+            progress(ProgressEvent("f0 auto", tried[0], detail=f"{f0:.4g} Hz: {verdict}"))
+        return rec
 
     def evaluate(f0: float) -> Recommendation:
         sets = {"nominal": nominal_gains(g0, f0, st.damping)}
@@ -505,7 +516,7 @@ def _search(
         return recommend_gains(found, order, why, thresholds)
 
     lo, hi = f0_range(loop.rate_hz)
-    return search_f0(evaluate, lo, hi)
+    return search_f0(watched, lo, hi)
 
 
 @one_thread
@@ -519,6 +530,7 @@ def design(
     given: Gains | None = None,
     settings: DesignSettings | None = None,
     force: bool = False,
+    progress: Progress | None = None,
     **options: Any,
 ) -> Design:
     """Nominal (19) and robust (21)-(23) PD gains, their margins on both models (Table 2)
@@ -530,7 +542,8 @@ def design(
     to assess beside the designed ones (default: the controller that flew the fit's log).
     ``options``: any other ``[design]`` key (``control_rate_hz``, ``delay_s``,
     ``fin_limit_deg``, ``min_phase_margin_deg``, ... see ``configs/README.md``). A fit whose
-    flags make its models untrustworthy is refused unless ``force``.
+    flags make its models untrustworthy is refused unless ``force``. ``progress`` is called
+    during the long steps (f0 auto, robustness) with a :class:`auvid.progress.ProgressEvent`.
     """
     ctx = _context(source, third)
     over = {
@@ -568,7 +581,7 @@ def design(
                 "margins alone, with any fin demand: give fin_limit_deg (--fin-limit-deg) or "
                 "set fin_limit_deg in the log's [controller]"
             )
-        search = _search(g0, g3, em, st, loop, rel_delta, thresholds)
+        search = _search(g0, g3, em, st, loop, rel_delta, thresholds, progress)
         st = replace(st, f0_hz=search.f0_hz)
     assert isinstance(st.f0_hz, int | float)
     f0 = float(st.f0_hz)
@@ -677,7 +690,13 @@ def design(
         else:
             draws = gaussian_models(judged, cov, st.robustness_samples, st.seed)
             rob = assess_robustness(
-                draws, sets[target], loop, name=target, source=ctx.uncertainty, seed=st.seed
+                draws,
+                sets[target],
+                loop,
+                name=target,
+                source=ctx.uncertainty,
+                seed=st.seed,
+                progress=progress,
             )
     return Design(
         settings=st,

@@ -24,6 +24,7 @@ from auvid.errors import FitError
 from auvid.identify import FitResult, Flag, ModelFit, Validation, fit_logs
 from auvid.logs import FlightLog, read_log
 from auvid.models import ModelPair, SecondOrderModel, ThirdOrderModel
+from auvid.progress import Progress
 from auvid.threads import one_thread
 
 __all__ = ["Timing", "FitRun", "fit"]
@@ -181,6 +182,7 @@ def fit(
     estimate_trim: bool | None = None,
     method: str | None = None,
     uncertainty: str | None = None,
+    progress: Progress | None = None,
 ) -> FitRun:
     """Identify second- and third-order pitch models from one log, or several logs of one
     configuration jointly, by simulating the closed loop that flew against J (32).
@@ -189,7 +191,9 @@ def fit(
     log config (a path or :class:`LogConfig`) to read paths with and take the controller and
     ``[fit]`` settings from; by default each log's own (the MCAP-embedded one). ``controller``
     replaces the config's (a log made with :meth:`FlightLog.from_arrays` needs one). The
-    keyword settings replace the config's ``[fit]`` values.
+    keyword settings replace the config's ``[fit]`` values. ``progress`` is called between
+    the searches' iterations with a :class:`auvid.progress.ProgressEvent` (phase,
+    evaluations, best J so far); it only watches.
     """
     t0 = time.perf_counter()
     cfg = load_log_config(config) if isinstance(config, str | Path) else config
@@ -225,7 +229,7 @@ def fit(
         controller=controller or cfg.controller,
         fit=replace(cfg.fit, **overrides),
     )
-    result = fit_logs(flogs, cfg.controller, cfg.fit)
+    result = fit_logs(flogs, cfg.controller, cfg.fit, progress=progress)
     timing = Timing(
         import_s=t_import, read_s=t_read, fit_s=result.fit_s, total_s=time.perf_counter() - t0
     )
