@@ -373,7 +373,7 @@ def fit(
     out = out if out is not None else Path("reports") / f"{log.stem}.fit.json"
     check_target(out, "--out")
     if plots is not None:
-        check_target(plots / f"{log.stem}.bode-pz.png", "--plots")
+        check_target(plots / f"{log.stem}.fit.png", "--plots")
     with ProgressLine(quiet) as progress:
         run = run_fit(
             log, _config_arg(config), salvage=salvage, validate=validate, progress=progress
@@ -381,14 +381,13 @@ def fit(
     report = run.to_dict()
     if plots is not None:
         from auvid.output import write_bytes
-        from auvid.report.figures import run_traces
-        from auvid.report.html import fit_figures
+        from auvid.report.figureset import plot_paths, run_fit_figures
 
-        figs = fit_figures(run_traces(run), run.models)
-        report["plots"] = [
-            str(write_bytes(plots / f"{log.stem}.{name}", png, "--plots"))
-            for name, png in figs.items()
+        files = [
+            write_bytes(plots / f"{log.stem}.{name}", png, "--plots")
+            for name, png in run_fit_figures(run).items()
         ]
+        report["plots"] = plot_paths(files, out)
     _emit(report, out, as_json, fit_summary(report))
 
 
@@ -632,12 +631,13 @@ def design(
         text = d.export(export, opts, export_gains)
     if plots is not None:
         from auvid.output import write_bytes
-        from auvid.report.html import design_figures
+        from auvid.report.figureset import design_figures, plot_paths
 
-        report["plots"] = [
-            str(write_bytes(plots / f"{stem}.design.{name}", png, "--plots"))
+        files = [
+            write_bytes(plots / f"{stem}.design.{name}", png, "--plots")
             for name, png in design_figures(report).items()
         ]
+        report["plots"] = plot_paths(files, out)
     if text is not None and params_out is not None:
         from auvid.output import write_text
 
@@ -754,7 +754,7 @@ def batch(
     plan_outputs(manifest, out, junit)  # every place checked before any work
     with BatchProgress(len(manifest.jobs), quiet) as progress:
         results = run_batch(
-            manifest, jobs, executor, scheduler, progress.started, progress.finished
+            manifest, jobs, executor, scheduler, progress.started, progress.finished, plots
         )
     write_outputs(results, manifest, out, junit)
     commit()

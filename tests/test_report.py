@@ -56,11 +56,7 @@ def _decodes(png: bytes) -> tuple[int, int]:
 def test_fit_plots_are_written(reports):
     d, _, _ = reports
     names = sorted(p.name for p in (d / "plots").iterdir())
-    assert names == [
-        "vt475-nominal.json.bode-pz.png",
-        "vt475-nominal.json.second-order.png",
-        "vt475-nominal.json.third-order.png",
-    ]
+    assert names == ["vt475-nominal.json.bode-pz.png", "vt475-nominal.json.fit.png"]
     for p in (d / "plots").iterdir():
         h, w = _decodes(p.read_bytes())
         assert h > 200 and w > 400
@@ -68,7 +64,7 @@ def test_fit_plots_are_written(reports):
 
 def test_fit_and_design_pages_are_self_contained(reports):
     d, fit, design = reports
-    for rep, n_img, needle in ((fit, 3, "RMS errors (33)"), (design, 5, "peak |S|")):
+    for rep, n_img, needle in ((fit, 2, "RMS errors (33)"), (design, 5, "peak |S|")):
         out = d / (rep.stem + ".html")
         r = runner.invoke(app, ["report", str(rep), "--html", str(out)])
         assert r.exit_code == 0, r.output
@@ -96,7 +92,7 @@ def test_batch_page_shows_every_configuration(tmp_path):
     assert r.exit_code == 0, r.output
     page = (out / "summary.html").read_text()
     assert "<summary>tsa</summary>" in page
-    assert len(_images(page)) == 8  # 3 fit figures + open loop, sensitivity, step, sampled x2
+    assert len(_images(page)) == 7  # 2 fit figures + open loop, sensitivity, step, sampled x2
 
 
 def _chromium() -> str | None:
@@ -127,7 +123,7 @@ def test_page_renders_in_headless_chromium(reports, tmp_path):
         timeout=120,
     )
     assert dom.returncode == 0, dom.stderr[-500:]
-    assert dom.stdout.count("<table>") >= 3 and dom.stdout.count("<img") == 3
+    assert dom.stdout.count("<table>") >= 3 and dom.stdout.count("<img") == 2
     shot = tmp_path / "shot.png"
     subprocess.run(
         [_chromium(), *flags, "--window-size=1200,3000", f"--screenshot={shot}", html.as_uri()],

@@ -15,7 +15,7 @@ from pathlib import Path
 from auvid.batch.runner import JobResult
 from auvid.config.manifest import Manifest
 from auvid.errors import AuvidError
-from auvid.output import check_target, write_json, write_text
+from auvid.output import check_target, write_bytes, write_json, write_text
 from auvid.report.batchsummary import (
     junit_xml,
     summary_csv,
@@ -26,6 +26,16 @@ from auvid.report.batchsummary import (
 __all__ = ["write_outputs", "plan_outputs", "SUMMARIES"]
 
 SUMMARIES = ("summary.json", "summary.csv", "summary.md")
+# each configuration's figures, when drawn (the design's sampled ones need a sample rate)
+FIGURE_FILES = (
+    "fit.png",
+    "bode-pz.png",
+    "design.open-loop.png",
+    "design.sensitivity.png",
+    "design.step.png",
+    "design.sampled-bode.png",
+    "design.sampled-sensitivity.png",
+)
 
 
 def _report_paths(name: str, out_dir: Path) -> tuple[Path, Path]:
@@ -44,6 +54,7 @@ def plan_outputs(manifest: Manifest, out_dir: Path, junit: Path | None) -> list[
     if out_dir.exists() and not out_dir.is_dir():
         raise AuvidError(f"--out {out_dir}: is a file; give a folder for the batch's reports")
     paths = [p for j in manifest.jobs for p in _report_paths(j.name, out_dir)]
+    paths += [out_dir / f"{j.name}.{suffix}" for j in manifest.jobs for suffix in FIGURE_FILES]
     paths += [out_dir / name for name in SUMMARIES]
     for p in paths:
         check_target(p, "--out")
@@ -66,8 +77,15 @@ def write_outputs(
     for r in results:
         if r.ok and r.run is not None and r.design is not None:
             fit, design = _report_paths(r.name, out_dir)
-            written.append(write_json(fit, r.run.to_dict(), "--out"))
-            written.append(write_json(design, r.design.to_dict(), "--out"))
+            fit_report, design_report = r.run.to_dict(), r.design.to_dict()
+            for suffix, png in (r.figures or {}).items():
+                path = write_bytes(out_dir / f"{r.name}.{suffix}", png, "--out")
+                written.append(path)
+                # listed relative to the reports' folder, --out itself
+                which = design_report if suffix.startswith("design.") else fit_report
+                which.setdefault("plots", []).append(path.name)
+            written.append(write_json(fit, fit_report, "--out"))
+            written.append(write_json(design, design_report, "--out"))
     doc = summary_document(results, manifest)
     written.append(write_json(out_dir / "summary.json", doc, "--out"))
     written.append(write_text(out_dir / "summary.csv", summary_csv(results), "--out"))

@@ -32,6 +32,7 @@ class JobResult:
     design: Design | None = None
     flown: str | None = None
     gates: tuple[GateResult, ...] = ()
+    figures: dict[str, bytes] | None = None  # file suffix -> PNG (fit.png, design.step.png)
 
     @property
     def gates_passed(self) -> bool | None:
@@ -49,9 +50,11 @@ class JobResult:
 
 
 @one_thread
-def run_job(job: Job) -> JobResult:
+def run_job(job: Job, plots: bool = False) -> JobResult:
     """Fit and design one configuration; never raises: failures come back as an error line.
-    One BLAS thread: workers x threads stay within the cores, whatever the executor."""
+    One BLAS thread: workers x threads stay within the cores, whatever the executor.
+    ``plots``: also draw its figures (in the worker, so that they are drawn in parallel);
+    a figure that cannot be drawn is left out (a page draws it again), never a failure."""
     from auvid.config import load_log_config
     from auvid.pipeline import design, fit
 
@@ -61,14 +64,25 @@ def run_job(job: Job) -> JobResult:
         run = fit(list(job.logs), cfg)
         d = design(run, settings=job.design)
         flown, gates = evaluate_gates(d, job.gates)
-        return JobResult(
-            job.name, True, None, time.perf_counter() - t0, run, d, flown, tuple(gates)
-        )
+        seconds = time.perf_counter() - t0
+        figures = _figures(run, d) if plots else None
+        return JobResult(job.name, True, None, seconds, run, d, flown, tuple(gates), figures)
     except AuvidError as e:
         msg = " ".join(str(e).split())
     except Exception as e:  # a bug must not stop the other configurations either
         msg = f"internal error ({type(e).__name__}: {e}); please report it"
     return JobResult(job.name, False, msg, time.perf_counter() - t0)
+
+
+def _figures(run: FitRun, d: Design) -> dict[str, bytes] | None:
+    from auvid.report.figureset import design_figures, run_fit_figures
+
+    try:
+        figs = dict(run_fit_figures(run))
+        figs.update({f"design.{k}": v for k, v in design_figures(d.to_dict()).items()})
+    except Exception:  # drawing is a convenience: the page draws what is missing
+        return None
+    return figs
 
 
 def check_executor(executor: str, scheduler: str | None) -> None:
@@ -105,8 +119,10 @@ def run_batch(
     scheduler: str | None = None,
     on_start: Callable[[str], None] | None = None,
     on_done: Callable[[JobResult], None] | None = None,
+    plots: bool = False,
 ) -> list[JobResult]:
-    """Run every configuration of ``manifest``; results in manifest order.
+    """Run every configuration of ``manifest``; results in manifest order. ``plots``: each
+    result also carries its figures (``JobResult.figures``), drawn in the workers.
 
     ``executor``: "process" (this machine, ``jobs`` processes, default the number of cores)
     or "dask" (``scheduler`` address, or a local cluster). Each configuration runs in a
@@ -136,18 +152,18 @@ def run_batch(
             on_done(r)
 
     if executor == "dask":
-        _run_dask(todo, n, scheduler, on_start, done)
+        _run_dask(todo, n, scheduler, on_start, done, plots)
     elif os.name != "posix" and n == 1:
         for i, j in enumerate(todo):
             if on_start:
                 on_start(j.name)
-            done(i, run_job(j))
+            done(i, run_job(j, plots))
     else:
-        _run_processes(todo, n, on_start, done)
+        _run_processes(todo, n, on_start, done, plots)
     return [results[i] for i in range(len(todo))]
 
 
-def _child(job: Job, conn: Any) -> None:
+def _child(job: Job, conn: Any, plots: bool = False) -> None:
     """A worker process: run one configuration, send its result back. Ctrl-C goes to the
     parent, which stops the workers; SIGTERM ends a worker at once. It leaves by os._exit:
     forked beside the progress bar's thread, it must not touch the inherited stdio locks
@@ -161,7 +177,7 @@ def _child(job: Job, conn: Any) -> None:
             signal.signal(sig, signal.SIG_DFL)
     code = 1
     try:
-        result = run_job(job)
+        result = run_job(job, plots)
         try:
             conn.send(result)
         except Exception as e:  # a result that does not pickle is a bug; say so
@@ -192,6 +208,7 @@ def _run_processes(
     n: int,
     on_start: Callable[[str], None] | None,
     done: Callable[[int, JobResult], None],
+    plots: bool = False,
 ) -> None:
     """Each job in a process of its own, ``n`` at a time; a dead process fails its job only."""
     import multiprocessing
@@ -200,7 +217,7 @@ def _run_processes(
     from multiprocessing.connection import wait
 
     if os.name == "posix":
-        _warm_imports()  # forked workers inherit them instead of importing each its own
+        _warm_imports(plots)  # forked workers inherit them instead of importing each its own
     ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
     pending = list(enumerate(todo))
     running: dict[int, tuple[Job, Any, Any, float]] = {}  # index -> job, process, pipe, t0
@@ -211,7 +228,7 @@ def _run_processes(
                 if on_start:
                     on_start(j.name)
                 recv, send = ctx.Pipe(duplex=False)
-                proc = ctx.Process(target=_child, args=(j, send), daemon=True)  # type: ignore[attr-defined]
+                proc = ctx.Process(target=_child, args=(j, send, plots), daemon=True)  # type: ignore[attr-defined]
                 sys.stdout.flush()
                 sys.stderr.flush()  # a fork must not write buffered text twice
                 proc.start()
@@ -245,8 +262,9 @@ def _run_processes(
             conn.close()
 
 
-def _warm_imports() -> None:
-    """Import what every job needs (about 2 s of scipy, python-control, mcap) once."""
+def _warm_imports(plots: bool = False) -> None:
+    """Import what every job needs (about 2 s of scipy, python-control, mcap) once; and
+    matplotlib (half a second) when the jobs draw."""
     import control  # noqa: F401
     import mcap_ros2.decoder  # noqa: F401
     import scipy.optimize  # noqa: F401
@@ -255,6 +273,14 @@ def _warm_imports() -> None:
     import auvid.logs.mcaplog  # noqa: F401
     import auvid.pipeline  # noqa: F401
 
+    if plots:
+        import matplotlib  # noqa: F401
+
+        from auvid.report.plots import STYLE  # noqa: F401
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot  # noqa: F401
+
 
 def _run_dask(
     todo: list[Job],
@@ -262,6 +288,7 @@ def _run_dask(
     scheduler: str | None,
     on_start: Callable[[str], None] | None,
     done: Callable[[int, JobResult], None],
+    plots: bool = False,
 ) -> None:
     try:
         from dask.distributed import Client, LocalCluster, as_completed
@@ -293,7 +320,7 @@ def _run_dask(
             for i, j in enumerate(todo):
                 if on_start:
                     on_start(j.name)
-                f = client.submit(run_job, j, pure=False, key=f"auvid-{i}")
+                f = client.submit(run_job, j, plots, pure=False, key=f"auvid-{i}")
                 futs[f.key] = (f, i, j, time.perf_counter())
             for f in as_completed([f for f, _, _, _ in futs.values()]):
                 _, i, j, t0 = futs[f.key]

@@ -24,6 +24,7 @@ if TYPE_CHECKING:
     from auvid.pipeline import FitRun
 
 __all__ = [
+    "SimTrace",
     "Traces",
     "fit_traces",
     "run_traces",
@@ -40,14 +41,36 @@ FREQ_HZ = np.geomspace(1e-3, 10.0, 600)
 
 
 @dataclass(frozen=True)
+class SimTrace:
+    """One fitted model flown as the fit flew it: theta (deg), q (deg/s), delta (deg; None
+    for an open-loop log, where the logged fin is the input), its J (deg), and the RMS of
+    its residuals over the whole log (deg, deg/s; the hold-out included)."""
+
+    theta: Array
+    q: Array
+    delta: Array | None
+    J: float
+    rms: dict[str, float]
+
+
+@dataclass(frozen=True)
 class Traces:
-    """Logged and simulated signals of one fitted log, degrees."""
+    """A fitted log beside both models: logged theta, q, delta (deg, deg/s) and theta_r
+    (None open loop), each model's simulation (``sim``: "G0", "G3"), the fin limit (deg,
+    None: none configured), where the hold-out begins (s, None without ``--validate``) and
+    tau (s) of J."""
 
     name: str
     t: Array
     theta: Array
+    q: Array
     delta: Array
-    sim: dict[str, tuple[Array, Array | None, float]]  # model -> (theta, delta, J)
+    theta_r: Array | None
+    sim: dict[str, SimTrace]
+    closed_loop: bool = True
+    fin_limit_deg: float | None = None
+    holdout_s: float | None = None
+    tau_s: float = 1.0
 
 
 def fit_traces(
@@ -57,30 +80,50 @@ def fit_traces(
     costs: tuple[float, float],
     tau_s: float = 1.0,
     estimate_trim: bool = False,
+    validate: float = 0.0,
 ) -> Traces:
-    """Fly both fitted models on ``log`` as the fit did; ``costs`` are their J (deg)."""
+    """Fly both fitted models on ``log`` as the fit did; ``costs`` are their J (deg). With a
+    hold-out (``validate``), the initial state and trim are those fitted on the part before
+    it, as the fit's validation takes them."""
     from auvid.identify import CostFunction
 
-    cost = CostFunction(log, controller, tau_s, None, estimate_trim)
+    n_fit = log.n if validate <= 0 else int(round(log.n * (1.0 - validate)))
+    full = CostFunction(log, controller, tau_s, None, estimate_trim)
+    fitted = full if n_fit == log.n else CostFunction(log, controller, tau_s, n_fit, estimate_trim)
     g0, g3 = models.second_order, models.third_order
     sim = {}
     cands: list[tuple[str, int, list[float], float]] = [
-        ("second-order", 2, [g0.A33, g0.A34, g0.B31], costs[0])
+        ("G0", 2, [g0.A33, g0.A34, g0.B31], costs[0])
     ]
     if g3 is not None:
-        cands.append(("third-order", 3, [g3.b1, g3.b0, g3.a2, g3.a1, g3.a0], costs[1]))
+        cands.append(("G3", 3, [g3.b1, g3.b0, g3.a2, g3.a1, g3.a0], costs[1]))
     for key, order, p, J in cands:
-        y = cost.outputs(order, np.array(p))
+        x = np.array(p)
+        coef = fitted.coefficients(order, x) if fitted is not full else None
+        y = full.outputs(order, x, coef)
         if y is None:
             continue
         d = np.degrees(y[2]) if y.shape[0] > 2 else None
-        sim[key] = (np.degrees(y[0]), d, J)
+        rms = {
+            name: float(np.sqrt(np.mean((np.degrees(y[i]) - np.degrees(logged)) ** 2)))
+            for i, (name, logged) in enumerate(
+                (("theta", log.theta), ("q", log.q), ("delta", log.delta))
+            )
+            if i < y.shape[0]
+        }
+        sim[key] = SimTrace(np.degrees(y[0]), np.degrees(y[1]), d, J, rms)
     return Traces(
         name=str(log.path),
         t=log.t,
         theta=np.degrees(log.theta),
+        q=np.degrees(log.q),
         delta=np.degrees(log.delta),
+        theta_r=None if log.theta_r is None else np.degrees(log.theta_r),
         sim=sim,
+        closed_loop=controller.closed_loop,
+        fin_limit_deg=controller.fin_limit_deg,
+        holdout_s=float(log.t[n_fit]) if n_fit < log.n else None,
+        tau_s=tau_s,
     )
 
 
@@ -94,6 +137,7 @@ def run_traces(run: FitRun) -> Traces:
         (run.second.J, run.third.J),
         st.tau_s,
         st.estimate_trim,
+        st.validate if len(run.logs) == 1 else 0.0,
     )
 
 
@@ -105,6 +149,7 @@ def report_traces(report: dict[str, Any]) -> Traces:
     cfg = parse_log_config(report["config"], report["log"]["config_source"])
     log = read_log(report["log"]["file_resolved"], cfg)
     so, to = report["second_order"], report["third_order"]
+    v = report.get("validation") or {}
     return fit_traces(
         log,
         cfg.controller,
@@ -112,6 +157,7 @@ def report_traces(report: dict[str, Any]) -> Traces:
         (so["J"], to["J"]),
         report.get("tau_s", 1.0),
         cfg.fit.estimate_trim,
+        float(v.get("fraction", 0.0)) if len(report.get("logs", [])) <= 1 else 0.0,
     )
 
 

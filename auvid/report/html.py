@@ -10,26 +10,15 @@ from __future__ import annotations
 import base64
 from html import escape
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from auvid.errors import AuvidError
-from auvid.modelfile import parse_models
-from auvid.models import ModelPair
+from auvid.report.figureset import report_figures
 from auvid.report.fmt import num
 from auvid.report.schemas import load_report, report_kind
 from auvid.report.text import g3_text
 
-if TYPE_CHECKING:
-    from auvid.report.figures import Traces
-
-__all__ = [
-    "render",
-    "fit_figures",
-    "report_fit_figures",
-    "design_figures",
-    "fit_section",
-    "design_section",
-]
+__all__ = ["render", "fit_section", "design_section"]
 
 CSS = """
 body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:2em auto;
@@ -58,44 +47,6 @@ def _table(head: list[str], rows: list[list[str]]) -> str:
     h = "".join(f"<th>{escape(c)}</th>" for c in head)
     body = "".join("<tr>" + "".join(f"<td>{c}</td>" for c in r) + "</tr>" for r in rows)
     return f"<table><thead><tr>{h}</tr></thead><tbody>{body}</tbody></table>"
-
-
-def fit_figures(traces: Traces, models: ModelPair) -> dict[str, bytes]:
-    """PNG figures of a fit: both models' trajectories, Bode and pole-zero maps."""
-    from auvid.report.figures import model_frequency_response
-    from auvid.report.plots import models_png, traces_png
-
-    figs = {f"{m}.png": traces_png(traces, m) for m in traces.sim}
-    figs["bode-pz.png"] = models_png(model_frequency_response(models))
-    return figs
-
-
-def report_fit_figures(report: dict[str, Any]) -> dict[str, bytes]:
-    """The figures of a fit report read back from its file (the log is re-read)."""
-    from auvid.report.figures import report_traces
-
-    return fit_figures(report_traces(report), parse_models(report, str(report["log"]["file"])))
-
-
-def design_figures(report: dict[str, Any]) -> dict[str, bytes]:
-    """PNG figures of a design report: open loop (Figure 15) and sensitivity (Figure 16) of
-    the continuous loop; and, when the sample rate is known, the step response with the fin
-    demand and limits, the sampled loop's Bode plot with its margins, its sensitivity."""
-    from auvid.report.figures import (
-        loop_frequency_response,
-        sampled_frequency_response,
-        step_traces,
-    )
-    from auvid.report.plots import loop_png, sampled_loop_png, step_png
-
-    lf = loop_frequency_response(report)
-    figs = {"open-loop.png": loop_png(lf, "open"), "sensitivity.png": loop_png(lf, "sensitivity")}
-    if (report.get("loop") or {}).get("rate_hz") is not None:
-        figs["step.png"] = step_png(step_traces(report))
-        sf = sampled_frequency_response(report)
-        figs["sampled-bode.png"] = sampled_loop_png(sf, "bode")
-        figs["sampled-sensitivity.png"] = sampled_loop_png(sf, "sensitivity")
-    return figs
 
 
 def fit_section(r: dict[str, Any]) -> str:
@@ -335,10 +286,12 @@ def render(report: dict[str, Any], base_dir: Path) -> str:
     ``base_dir``."""
     kind = report_kind(report)
     if kind == "fit":
-        body = fit_section(report) + "<h2>Figures</h2>" + _figs_html(report_fit_figures(report))
+        figs = report_figures(report, base_dir)
+        body = fit_section(report) + "<h2>Figures</h2>" + _figs_html(figs)
         return _page(f"auvid fit: {Path(report['log']['file']).name}", body)
     if kind == "design":
-        body = design_section(report) + "<h2>Figures</h2>" + _figs_html(design_figures(report))
+        figs = report_figures(report, base_dir)
+        body = design_section(report) + "<h2>Figures</h2>" + _figs_html(figs)
         return _page("auvid design", body)
     if kind == "stability":
         from auvid.report.plots import root_locus_png
@@ -433,8 +386,8 @@ def _batch_body(report: dict[str, Any], base_dir: Path) -> str:
         des = load_report(base_dir / c["design_report"])
         parts.append(
             f"<details open><summary>{escape(c['name'])}</summary>"
-            f"<h3>Fit</h3>{fit_section(fit)}{_figs_html(report_fit_figures(fit))}"
-            f"<h3>Design</h3>{design_section(des)}{_figs_html(design_figures(des))}"
+            f"<h3>Fit</h3>{fit_section(fit)}{_figs_html(report_figures(fit, base_dir))}"
+            f"<h3>Design</h3>{design_section(des)}{_figs_html(report_figures(des, base_dir))}"
             "</details>"
         )
     return "\n".join(parts)

@@ -7,15 +7,41 @@ function returns PNG bytes.
 from __future__ import annotations
 
 import io
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from auvid.report.figures import Traces
 
-__all__ = ["traces_png", "models_png", "loop_png", "root_locus_png", "step_png", "sampled_loop_png"]
+__all__ = [
+    "fit_png",
+    "fit_figure",
+    "models_png",
+    "loop_png",
+    "root_locus_png",
+    "step_png",
+    "sampled_loop_png",
+    "STYLE",
+]
 
+# One look for every figure of fit, design and batch: logged data grey, a commanded signal
+# dotted black, the second-order model dashed and the third-order model solid (in fit
+# figures each in its own colour; in design figures coloured by gain set), limits
+# dash-dotted black, the hold-out shaded.
 COLOURS = {"nominal": "tab:blue", "robust": "tab:red", "given": "tab:green"}
+MODEL_COLOURS = {"G0": "tab:orange", "G3": "tab:blue"}
+LINESTYLES = {"G0": "--", "G3": "-"}
+STYLE: dict[str, Any] = {
+    "logged": {"color": "0.72", "lw": 0.8},
+    "commanded": {"color": "k", "lw": 0.9, "ls": ":"},
+    "limit": {"color": "k", "lw": 0.9, "ls": "-."},
+    "holdout": {"color": "0.85", "alpha": 0.5, "lw": 0},
+    "width_in": 10.0,
+    "dpi": 90,
+    "font": 9,
+}
+SIGNAL_COLOURS = {"theta": "tab:blue", "q": "tab:green", "delta": "tab:red"}
 
 
 def _plt() -> Any:
@@ -24,47 +50,122 @@ def _plt() -> Any:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    plt.rcParams.update(
+        {
+            "font.size": STYLE["font"],
+            "axes.titlesize": STYLE["font"] + 1,
+            "legend.fontsize": STYLE["font"] - 1,
+            "axes.grid": True,
+            "grid.alpha": 0.3,
+        }
+    )
     return plt
 
 
 def _png(fig: Any) -> bytes:
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=90)
+    fig.savefig(buf, format="png", dpi=STYLE["dpi"])
     _plt().close(fig)
     return buf.getvalue()
 
 
-def traces_png(tr: Traces, model: str) -> bytes:
-    """Logged (grey) and simulated (black) theta and delta (Figures 10 and 11)."""
+def _holdout(ax: Any, tr: Traces) -> None:
+    if tr.holdout_s is None:
+        return
+    for i, a in enumerate(ax):
+        label = f"hold-out from {tr.holdout_s:.1f} s (not fitted)" if i == 0 else None
+        a.axvspan(tr.holdout_s, float(tr.t[-1]), label=label, **STYLE["holdout"])
+        a.axvline(tr.holdout_s, color="k", lw=0.8, ls="--")
+
+
+def _label(name: str, J: float) -> str:
+    order = "second" if name == "G0" else "third"
+    return f"{name} ({order} order), J = {J:.3f} deg"
+
+
+def fit_png(tr: Traces) -> bytes:
+    """:func:`fit_figure` as PNG."""
+    return _png(fit_figure(tr))
+
+
+def fit_figure(tr: Traces) -> Any:
+    """A fit on one matplotlib figure: theta with theta_r, q, delta with the fin limits,
+    and the residuals of the third-order model; logged grey, both models overlaid (G0
+    dashed, G3 solid), the hold-out shaded. Open loop: the logged fin is the input, drawn
+    alone."""
     plt = _plt()
-    theta, delta, J = tr.sim[model]
-    fig, ax = plt.subplots(2, 1, figsize=(9, 4.6), sharex=True)
-    ax[0].plot(tr.t, tr.theta, color="0.65", lw=1.0, label="logged")
-    ax[0].plot(tr.t, theta, color="k", lw=0.9, label="simulated")
+    rows = 4
+    fig, ax = plt.subplots(
+        rows, 1, figsize=(STYLE["width_in"], 9.5), sharex=True, height_ratios=[1.2, 1, 1, 0.9]
+    )
+    ax[0].plot(tr.t, tr.theta, label="logged theta", **STYLE["logged"])
+    if tr.theta_r is not None:
+        ax[0].plot(tr.t, tr.theta_r, label="commanded theta_r", **STYLE["commanded"])
+    ax[1].plot(tr.t, tr.q, label="logged q", **STYLE["logged"])
+    fin_label = "logged fin delta" if tr.closed_loop else "logged fin delta (the input)"
+    ax[2].plot(tr.t, tr.delta, label=fin_label, **STYLE["logged"])
+    _holdout(ax, tr)
+    for name, sm in tr.sim.items():
+        style = {
+            "color": MODEL_COLOURS.get(name, "k"),
+            "ls": LINESTYLES.get(name, "-"),
+            "lw": 1.2,
+            "zorder": 3,
+        }
+        ax[0].plot(tr.t, sm.theta, label=_label(name, sm.J), **style)
+        ax[1].plot(tr.t, sm.q, **style)
+        if sm.delta is not None:
+            ax[2].plot(tr.t, sm.delta, **style)
+    if tr.fin_limit_deg is not None:
+        for v in (tr.fin_limit_deg, -tr.fin_limit_deg):
+            ax[2].axhline(v, **STYLE["limit"])
+        ax[2].plot([], [], label=f"fin limit +-{tr.fin_limit_deg:g} deg", **STYLE["limit"])
+    g3 = tr.sim.get("G3") or tr.sim.get("G0")
+    if g3 is not None:
+        which = "G3" if "G3" in tr.sim else "G0"
+        res = [("theta", tr.theta - g3.theta, "deg"), ("q", tr.q - g3.q, "deg/s")]
+        if g3.delta is not None:
+            res.append(("delta", tr.delta - g3.delta, "deg"))
+        for sig, r, unit in reversed(res):  # theta, the smallest, drawn last: on top
+            rms = g3.rms[sig]
+            ax[3].plot(
+                tr.t, r, color=SIGNAL_COLOURS[sig], lw=0.6, label=f"{sig}, RMS {rms:.3f} {unit}"
+            )
+        ax[3].axhline(0, color="k", lw=0.6)
+        ax[3].set_title(f"residuals of {which}, logged - simulated", loc="left")
     ax[0].set_ylabel("theta [deg]")
-    ax[0].legend(loc="upper right", fontsize=8)
-    ax[1].plot(tr.t, tr.delta, color="0.65", lw=1.0)
-    if delta is not None:
-        ax[1].plot(tr.t, delta, color="k", lw=0.9)
-    ax[1].set_ylabel("delta [deg]")
-    ax[1].set_xlabel("time [s]")
-    fig.suptitle(f"{model} model, J = {J:.3f} deg")
+    ax[1].set_ylabel("q [deg/s]")
+    ax[2].set_ylabel("delta [deg]")
+    ax[3].set_ylabel("residual [deg, deg/s]")
+    ax[-1].set_xlabel("time [s]")
+    for a in ax:
+        lo, hi = a.get_ylim()
+        a.set_ylim(lo, hi + 0.3 * (hi - lo))  # room for the legend above the traces
+        a.legend(loc="upper left", ncol=3)
+    loop = "closed loop" if tr.closed_loop else "open loop (flown by the logged fin)"
+    fig.suptitle(f"{Path(tr.name).name}: logged and simulated, {loop}")
     fig.tight_layout()
-    return _png(fig)
+    return fig
 
 
 def models_png(fr: dict[str, Any]) -> bytes:
     """Bode and pole-zero maps of G0 and G3 (Figure 12)."""
     plt = _plt()
-    fig, ax = plt.subplots(1, 3, figsize=(13, 4))
+    fig, ax = plt.subplots(1, 3, figsize=(STYLE["width_in"] * 1.3, 4))
     for name, m in fr["models"].items():
-        style = "--" if name == "G0" else "-"
-        ax[0].semilogx(fr["f_hz"], m["mag_db"], style, label=name)
-        ax[1].semilogx(fr["f_hz"], m["phase_deg"], style, label=name)
-        ax[2].plot(m["poles"].real, m["poles"].imag, "x", ms=9, label=f"{name} poles")
+        c, ls = MODEL_COLOURS.get(name, "k"), LINESTYLES.get(name, "-")
+        ax[0].semilogx(fr["f_hz"], m["mag_db"], ls=ls, color=c, label=name)
+        ax[1].semilogx(fr["f_hz"], m["phase_deg"], ls=ls, color=c, label=name)
+        ax[2].plot(m["poles"].real, m["poles"].imag, "x", color=c, ms=9, label=f"{name} poles")
         if m["zeros"].size:
             ax[2].plot(
-                m["zeros"].real, m["zeros"].imag, "o", mfc="none", ms=9, label=f"{name} zeros"
+                m["zeros"].real,
+                m["zeros"].imag,
+                "o",
+                mfc="none",
+                color=c,
+                ms=9,
+                label=f"{name} zeros",
             )
     ax[0].set_ylabel("|G| [dB]")
     ax[1].set_ylabel("phase [deg]")
@@ -84,14 +185,14 @@ def models_png(fr: dict[str, Any]) -> bytes:
 def loop_png(lf: dict[str, Any], what: str) -> bytes:
     """``what`` = "open" (|Gc G| and phase, Figure 15) or "sensitivity" (|S|, Figure 16)."""
     plt = _plt()
-    colours = {"nominal": "tab:blue", "robust": "tab:red", "given": "tab:green"}
+    colours = COLOURS
     if what == "open":
-        fig, ax = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
+        fig, ax = plt.subplots(2, 1, figsize=(STYLE["width_in"], 5.5), sharex=True)
     else:
-        fig, one = plt.subplots(1, 1, figsize=(8, 3.6))
+        fig, one = plt.subplots(1, 1, figsize=(STYLE["width_in"], 3.6))
         ax = [one]
     for (gname, mname), c in lf["curves"].items():
-        style = "--" if mname == "G0" else "-"
+        style = LINESTYLES.get(mname, "-")
         label = f"{gname} gains, {mname}"
         if what == "open":
             ax[0].semilogx(lf["f_hz"], c["mag_db"], style, color=colours[gname], label=label)
@@ -144,8 +245,8 @@ def step_png(st: dict[str, Any]) -> bytes:
     """The pitch step of every gain set: theta above; the fin demand (dashed) and the fin
     the plant sees (solid) below, with the fin limits."""
     plt = _plt()
-    fig, ax = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
-    ax[0].axhline(st["step_deg"], color="0.6", lw=0.8, ls=":", label="commanded")
+    fig, ax = plt.subplots(2, 1, figsize=(STYLE["width_in"], 5.5), sharex=True)
+    ax[0].axhline(st["step_deg"], label="commanded", **STYLE["commanded"])
     for name, tr in st["traces"].items():
         c = COLOURS.get(name, "k")
         ax[0].plot(tr["t"], tr["theta_deg"], color=c, lw=1.1, label=f"{name} gains")
@@ -154,7 +255,7 @@ def step_png(st: dict[str, Any]) -> bytes:
     lim = st.get("fin_limit_deg")
     if lim is not None:
         for v in (lim, -lim):
-            ax[1].axhline(v, color="k", lw=0.9, ls="-.")
+            ax[1].axhline(v, **STYLE["limit"])
         ax[1].annotate(
             f"fin limit +-{lim:g} deg",
             (0.99, 0.95),
@@ -179,14 +280,14 @@ def sampled_loop_png(sf: dict[str, Any], what: str) -> bytes:
     phase crossovers marked with their margins) or "sensitivity" (|S|, its peak marked)."""
     plt = _plt()
     if what == "bode":
-        fig, ax = plt.subplots(2, 1, figsize=(8, 5.8), sharex=True)
+        fig, ax = plt.subplots(2, 1, figsize=(STYLE["width_in"], 5.8), sharex=True)
     else:
-        fig, one = plt.subplots(1, 1, figsize=(8, 3.6))
+        fig, one = plt.subplots(1, 1, figsize=(STYLE["width_in"], 3.6))
         ax = [one]
     f = sf["f_hz"]
     for (gname, mname), c in sf["curves"].items():
         col = COLOURS.get(gname, "k")
-        style = "--" if mname == "G0" else "-"
+        style = LINESTYLES.get(mname, "-")
         label = f"{gname} gains, {mname}"
         m = c["margins"]
         if what == "bode":
