@@ -45,6 +45,8 @@ def _strip(summary):
     out = json.loads(json.dumps(summary))
     for c in out["configurations"]:
         c.pop("seconds")
+        for g in c["gates"]:
+            g.pop("seconds")
     for r in out["rows"]:
         r.pop("seconds")
     return out
@@ -72,15 +74,21 @@ def test_batch_writes_every_output_and_exits_0(two, tmp_path):
     assert [row["name"] for row in rows] == ["nominal", "tsa"]
     assert float(rows[1]["delta"]) == pytest.approx(0.232, abs=0.01)  # sample_logs/README.md
     md = (out / "summary.md").read_text()
-    assert "| nominal | ok |" in md and "| tsa | ok |" in md
+    assert md.splitlines()[0] == "## auvid batch: 2 configurations: all pass"
+    assert "| nominal | pass |" in md and "| tsa | pass |" in md
+    # each configuration's figures, listed in its reports
+    fit = json.loads((out / "tsa.fit.json").read_text())
+    assert fit["plots"] == ["tsa.fit.png", "tsa.bode-pz.png"]
+    assert all((out / p).read_bytes().startswith(b"\x89PNG") for p in fit["plots"])
     suite = ET.parse(out / "junit.xml").getroot()
     assert suite.get("tests") == "6" and suite.get("failures") == "0"  # run + 2 gates each
 
 
 def test_results_do_not_depend_on_jobs(two, tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
-    assert runner.invoke(app, ["batch", str(two), "--out", str(a), "--jobs", "1"]).exit_code == 0
-    assert runner.invoke(app, ["batch", str(two), "--out", str(b), "--jobs", "2"]).exit_code == 0
+    for d, jobs in ((a, "1"), (b, "2")):
+        args = ["batch", str(two), "--out", str(d), "--jobs", jobs, "--no-plots"]
+        assert runner.invoke(app, args).exit_code == 0
     sa = _strip(json.loads((a / "summary.json").read_text()))
     sb = _strip(json.loads((b / "summary.json").read_text()))
     assert sa == sb
@@ -95,7 +103,9 @@ def test_a_broken_entry_is_reported_and_the_others_still_run(tmp_path):
         ],
     )
     out = tmp_path / "out"
-    r = runner.invoke(app, ["batch", str(m), "--out", str(out), "--junit", str(out / "j.xml")])
+    r = runner.invoke(
+        app, ["batch", str(m), "--out", str(out), "--junit", str(out / "j.xml"), "--no-plots"]
+    )
     assert r.exit_code == 1
     assert "broken" in r.stderr and "missing.mcap" in r.stderr
     s = json.loads((out / "summary.json").read_text())
@@ -107,7 +117,9 @@ def test_a_broken_entry_is_reported_and_the_others_still_run(tmp_path):
 
 def test_a_gate_above_reach_exits_3_and_names_the_configuration(two, tmp_path):
     out = tmp_path / "out"
-    r = runner.invoke(app, ["batch", str(two), "--out", str(out), "--min-phase-margin", "71"])
+    r = runner.invoke(
+        app, ["batch", str(two), "--out", str(out), "--min-phase-margin", "71", "--no-plots"]
+    )
     assert r.exit_code == 3
     # sampled at 50 Hz with a one-sample delay, robust gains on G3: nominal ~68 deg, tsa ~75
     assert "gate failed: nominal: min_phase_margin_deg" in r.stderr
@@ -117,7 +129,9 @@ def test_a_gate_above_reach_exits_3_and_names_the_configuration(two, tmp_path):
 
 def test_log_configs_listing_their_logs_work_without_a_manifest(tmp_path):
     out = tmp_path / "out"
-    r = runner.invoke(app, ["batch", str(ROOT / "configs" / "vt475-tsa.toml"), "--out", str(out)])
+    r = runner.invoke(
+        app, ["batch", str(ROOT / "configs" / "vt475-tsa.toml"), "--out", str(out), "--no-plots"]
+    )
     assert r.exit_code == 0, r.output
     assert (
         json.loads((out / "summary.json").read_text())["configurations"][0]["name"] == "vt475-tsa"

@@ -7,8 +7,9 @@ gate failed (1 wins when both happen).
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 from auvid.config.manifest import Gates
@@ -21,6 +22,7 @@ __all__ = [
     "GateResult",
     "evaluate_gates",
     "flown_gains",
+    "flown_margin",
     "exit_code",
     "EXIT_OK",
     "EXIT_RUN_FAILED",
@@ -39,6 +41,7 @@ class GateResult:
     value: float | bool | None
     passed: bool
     detail: str
+    seconds: float = field(default=0.0, compare=False)  # to evaluate it (a JUnit case's time)
 
     @property
     def message(self) -> str:
@@ -59,8 +62,10 @@ class GateResult:
             return f"PM {v:.1f} deg {op} {lim:g} deg, {self.detail}"
         if self.gate == "max_delta":
             if v is None or isinstance(v, bool):
-                return f"{self.detail} is not finite; at most {lim:g} allowed"
-            return f"{self.detail} = {v:.3g} {'<=' if v <= lim else '>'} {lim:g}"
+                return f"{self.detail} is not finite (L2 distance, (40)); at most {lim:g} allowed"
+            return (
+                f"{self.detail} = {v:.3g} {'<=' if v <= lim else '>'} {lim:g} (L2 distance, (40))"
+            )
         if self.gate == "require_robust_feasible":
             ok = "feasible" if v else "not feasible"
             return f"the robust design is {ok} ({self.detail})"
@@ -74,6 +79,7 @@ class GateResult:
             "passed": self.passed,
             "detail": self.detail,
             "message": self.message,
+            "seconds": self.seconds,
         }
 
 
@@ -91,51 +97,62 @@ def flown_gains(design: Design, wanted: str) -> str:
     return wanted
 
 
+def flown_margin(design: Design, flown: str) -> tuple[float | None, bool, str]:
+    """The phase margin of the ``flown`` set (deg; None: none), whether its loop is stable,
+    and on what, in words: the loop as it will run (sampled, with the delay and servo) when
+    the sample rate is known, on the third-order model when there is one; the continuous
+    loop (Table 2) otherwise."""
+    cont = dict(design.margins.items())[flown]
+    model = "third-order" if cont.third_order is not None else "second-order"
+    sampled = design.sampled.get(flown)
+    if sampled is not None:
+        sm = sampled.third_order or sampled.second_order
+        return sm.phase_margin_deg, sm.stable, f"{model} model, sampled at {sm.rate_hz:g} Hz"
+    m = cont.third_order or cont.second_order
+    return m.phase_margin_deg, m.stable, f"{model} model, continuous loop"
+
+
 def evaluate_gates(design: Design, gates: Gates) -> tuple[str, list[GateResult]]:
-    """The flown gain set and each gate's result. The phase margin is that of the loop as it
-    will run (sampled, with the delay and servo) when the sample rate is known, on the
-    third-order model when there is one; of the continuous loop (Table 2) otherwise."""
+    """The flown gain set and each gate's result; the phase margin is :func:`flown_margin`'s."""
+    t0 = time.perf_counter()
     flown = flown_gains(design, gates.flown)
     rec = design.recommend(gates.flown)
-    cont = dict(design.margins.items())[flown]
-    model = "third_order" if cont.third_order is not None else "second_order"
-    sampled = design.sampled.get(flown)
-    out = []
+    out: list[GateResult] = []
+
+    def timed(g: GateResult) -> None:
+        nonlocal t0
+        now = time.perf_counter()
+        out.append(replace(g, seconds=now - t0))
+        t0 = now
+
     if gates.min_phase_margin_deg is not None:
-        if sampled is not None:
-            sm = sampled.third_order or sampled.second_order
-            pm, stable = sm.phase_margin_deg, sm.stable
-            how = f"sampled at {sm.rate_hz:g} Hz"
-        else:
-            m = cont.third_order or cont.second_order
-            pm, stable = m.phase_margin_deg, m.stable
-            how = "continuous loop"
+        pm, stable, on = flown_margin(design, flown)
         ok = pm is not None and pm >= gates.min_phase_margin_deg
         note = "" if rec.fly is not None else f"; auvid recommends not flying: {rec.reason}"
-        out.append(
+        timed(
             GateResult(
                 "min_phase_margin_deg",
                 gates.min_phase_margin_deg,
                 pm,
                 bool(ok and stable),
-                f"{flown} gains on the {model.replace('_', '-')} model, {how}{note}",
+                f"{flown} gains on the {on}{note}",
             )
         )
     if gates.max_delta is not None:
         d = design.l2.delta if design.l2 is not None else None
         d = d if d is not None and math.isfinite(d) else None
-        out.append(
+        timed(
             GateResult(
                 "max_delta",
                 gates.max_delta,
                 d,
                 d is not None and d <= gates.max_delta,
-                "Delta(G0, G3), L2 (40)",
+                "Delta(G0, G3)",
             )
         )
     if gates.require_recommended:
         ok = rec.fly is not None
-        out.append(
+        timed(
             GateResult(
                 "require_recommended",
                 True,
@@ -148,7 +165,7 @@ def evaluate_gates(design: Design, gates: Gates) -> tuple[str, list[GateResult]]
         )
     if gates.require_robust_feasible:
         f = bool(design.robust is not None and design.robust.feasible)
-        out.append(
+        timed(
             GateResult(
                 "require_robust_feasible", True, f, f, "Proposition 6.1 assumptions and (22)"
             )

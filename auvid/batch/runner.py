@@ -38,10 +38,31 @@ class JobResult:
     def gates_passed(self) -> bool | None:
         return all(g.passed for g in self.gates) if self.ok else None
 
+    @property
+    def result(self) -> str:
+        """ "pass" (ran, every gate passed), "fail" (a gate failed) or "failed to run"."""
+        if not self.ok:
+            return "failed to run"
+        return "pass" if self.gates_passed else "fail"
+
     def to_dict(self) -> dict[str, Any]:
-        """The configuration's entry in summary.json (without its reports)."""
-        out: dict[str, Any] = {"name": self.name, "ok": self.ok, "error": self.error}
-        if self.ok:
+        """The configuration's entry in summary.json (without its reports): its result, the
+        fit's verdict, the set that would be flown with its gains and phase margin."""
+        from auvid.batch.gates import flown_margin
+
+        out: dict[str, Any] = {
+            "name": self.name,
+            "ok": self.ok,
+            "error": self.error,
+            "result": self.result,
+        }
+        if self.ok and self.run is not None and self.design is not None and self.flown:
+            pm, stable, on = flown_margin(self.design, self.flown)
+            out["verdict"] = self.run.verdict
+            out["flown"] = self.flown
+            out["flown_gains"] = self.design.gain_sets()[self.flown].to_dict()
+            out["flown_margin"] = {"phase_margin_deg": pm, "stable": stable, "on": on}
+        elif self.ok:
             out["flown"] = self.flown
         out["gates"] = [g.to_dict() for g in self.gates]
         out["gates_passed"] = self.gates_passed

@@ -10,6 +10,7 @@ from a file, the command line or Python; their errors name the parameter as spel
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -488,7 +489,7 @@ def parse_log_config(data: dict[str, Any], source: str, base_dir: Path | None = 
         raw_logs = [raw_logs]
     if not isinstance(raw_logs, list) or not all(isinstance(x, str) for x in raw_logs):
         raise ConfigError(f"{w}: logs = {raw_logs!r} must be a list of file paths")
-    logs = tuple(str(base_dir / x) if base_dir else x for x in raw_logs)
+    logs = tuple(os.path.normpath(base_dir / x) if base_dir else x for x in raw_logs)
     cond = settings(
         f"{w} [conditioning]",
         ConditioningConfig,

@@ -5,6 +5,7 @@ own ``logs`` make a manifest too.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
@@ -189,8 +190,9 @@ def load_manifest(path: str | Path) -> Manifest:
         jobs.append(
             Job(
                 name=name,
-                logs=tuple(str(p.parent / x) for x in logs),
-                config=str(p.parent / cfg) if cfg else None,
+                # as a person writes them: configs/../sample_logs/x is sample_logs/x
+                logs=tuple(os.path.normpath(p.parent / x) for x in logs),
+                config=os.path.normpath(p.parent / cfg) if cfg else None,
                 design=design,
                 gates=gates,
             )

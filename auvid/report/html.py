@@ -32,6 +32,11 @@ th{background:#eef2f6}td:first-child,th:first-child{text-align:left}
 .note{color:#555;font-size:.92em}img{max-width:100%;display:block;margin:.5em 0}
 details{margin:1em 0;border:1px solid #ccd;padding:.3em .8em;border-radius:4px}
 summary{cursor:pointer;font-weight:600}
+table.text td,table.text th{text-align:left}
+table.text td.num{text-align:right}
+.banner{font-size:1.15em;padding:.6em 1em;border-radius:4px;margin:1em 0}
+.banner.pass{background:#e3f4e6;color:#196c2e;border:1px solid #196c2e}
+.banner.fail{background:#fbe7e5;color:#b3261e;border:1px solid #b3261e}
 """
 
 
@@ -43,10 +48,11 @@ def _f(x: Any, fmt: str = ".3f", none: str = "&infin;") -> str:
     return num(x, fmt, none)
 
 
-def _table(head: list[str], rows: list[list[str]]) -> str:
+def _table(head: list[str], rows: list[list[str]], cls: str | None = None) -> str:
     h = "".join(f"<th>{escape(c)}</th>" for c in head)
     body = "".join("<tr>" + "".join(f"<td>{c}</td>" for c in r) + "</tr>" for r in rows)
-    return f"<table><thead><tr>{h}</tr></thead><tbody>{body}</tbody></table>"
+    attr = f' class="{cls}"' if cls else ""
+    return f"<table{attr}><thead><tr>{h}</tr></thead><tbody>{body}</tbody></table>"
 
 
 def fit_section(r: dict[str, Any]) -> str:
@@ -294,51 +300,197 @@ def render(report: dict[str, Any], base_dir: Path) -> str:
         body = design_section(report) + "<h2>Figures</h2>" + _figs_html(figs)
         return _page("auvid design", body)
     if kind == "stability":
-        from auvid.report.plots import root_locus_png
-
-        rows = [
-            ["third-order poles", ", ".join(f"{a:.3f}{b:+.3f}j" for a, b in report["poles"])],
-            ["stable", str(report["stable"])],
-            ["a32", f"{report['a32']:.4f}"],
-            ["critical a32", _f(report["a32_critical"], ".4f", "none")],
-        ]
-        body = _table(["", ""], rows) + _img(root_locus_png(report), "root locus in a32")
-        return _page(f"auvid stability: {report.get('vehicle', '')}", body)
+        return _page(f"auvid stability: {report.get('vehicle', '')}", stability_section(report))
+    if kind == "identifiability":
+        return _page(
+            f"auvid identifiability: {report.get('vehicle', '')}", identifiability_section(report)
+        )
+    if kind == "inspect":
+        return _page(f"auvid inspect: {Path(report['log']['file']).name}", inspect_section(report))
     if kind == "batch":
         return _page("auvid batch", _batch_body(report, base_dir))
-    raise AuvidError(
-        f"report kind {kind!r} has no HTML page; use a fit, design, batch or stability report"
-    )
+    raise AuvidError(f"report kind {kind!r} has no HTML page")  # every kind has one
 
 
-def _flown(c: dict[str, Any], row: dict[str, Any], base_dir: Path) -> tuple[str, float, float, Any]:
-    """The flown set of a configuration, its gains and its phase margin on G3 in the loop as
-    it will run (from its design report; the continuous one when it has no sampled loop)."""
-    flown = c.get("flown") or "nominal"
+def _stable(ok: bool) -> str:
+    return '<span class="ok">stable</span>' if ok else '<span class="bad">UNSTABLE</span>'
+
+
+def stability_section(r: dict[str, Any]) -> str:
+    """What ``auvid analyze stability`` prints, as a table, and the root locus (Figure 6)."""
+    from auvid.report.fmt import poles_text
+    from auvid.report.plots import root_locus_png
+
+    rows = [
+        ["third-order poles [1/s]", escape(poles_text(r["poles"])), _stable(r["stable"])],
+        [
+            "truncated second-order poles [1/s]",
+            escape(poles_text(r["truncated_poles"])),
+            _stable(r["truncated_stable"]),
+        ],
+        ["a32 [1/s^2]", f"{r['a32']:.4f}", ""],
+        [
+            "critical a32 [1/s^2]",
+            _f(r["a32_critical"], ".4f", "none"),
+            "the a32 at which the third-order plant changes stability (17)",
+        ],
+    ]
+    if r.get("speed_ms") is not None:
+        crossings = "; ".join(
+            f"{'stable' if c['stable_above'] else 'UNSTABLE'} above {c['speed_ms']:.3f} m/s"
+            for c in r["speed_crossings"]
+        )
+        rows.append(["speed V0 [m/s]", f"{r['speed_ms']:.3f}", ""])
+        rows.append(
+            [
+                "critical speed [m/s]",
+                _f(r.get("speed_critical_ms"), ".3f", "none"),
+                escape(crossings or "no change of stability from 0.05 to 20 m/s"),
+            ]
+        )
+    parts = [_table(["quantity", "value", "note"], rows, cls="text")]
+    parts += [f'<p class="bad">warning: {escape(w)}</p>' for w in r.get("warnings", [])]
+    parts.append(_img(root_locus_png(r), "root locus in a32"))
+    return "\n".join(parts)
+
+
+def identifiability_section(r: dict[str, Any]) -> str:
+    """Rank of the Markov-parameter Jacobian (15) per output set, and the directions of
+    the parameters the outputs cannot tell apart."""
+    rows, dirs = [], []
+    for x in r["results"]:
+        outs = ", ".join(x["outputs"])
+        rows.append(
+            [
+                escape(outs),
+                f"{x['rank']} of {x['n_parameters']}",
+                '<span class="ok">yes</span>'
+                if x["identifiable"]
+                else '<span class="bad">no</span>',
+                " ".join(_f(v, ".3g", "-") for v in x["singular_values"]),
+            ]
+        )
+        for d in x["unidentifiable_directions"]:
+            terms = " ".join(
+                f"{c:+.3f} {escape(n)}"
+                for c, n in zip(d, x["parameters"], strict=True)
+                if c is not None and abs(c) > 1e-6
+            )
+            dirs.append(f"<li>from {escape(outs)}: {terms}</li>")
+    names = ", ".join(r["results"][0]["parameters"]) if r["results"] else ""
+    parts = [
+        f"<p>Local identifiability of p = [{escape(names)}] at the vehicle's physical "
+        "parameters (15).</p>",
+        _table(["outputs", "rank", "identifiable", "singular values (relative)"], rows),
+    ]
+    if dirs:
+        parts.append(
+            "<h3>Unidentifiable directions</h3><p class='note'>Moving the parameters along "
+            "these leaves the outputs unchanged to first order.</p><ul>" + "".join(dirs) + "</ul>"
+        )
+    return "\n".join(parts)
+
+
+def inspect_section(r: dict[str, Any]) -> str:
+    """What ``auvid inspect`` says of a log, with every numeric field of every topic."""
+    lg = r["log"]
+    ready = r["ready_to_fit"]
+    parts = [
+        _banner(ready, "ready to fit" if ready else "NOT ready to fit"),
+        f"<p>Log <code>{escape(str(lg['file']))}</code> ({escape(lg['format'])}); config: "
+        f"{escape(str(lg['config_source']))}.</p>",
+    ]
+    src = [
+        [escape(s["name"]), escape(s["type"]), str(s["count"]), _f(s["rate_hz"], ".2f", "-")]
+        for s in r["sources"]
+    ]
+    parts.append(_table(["topic / column", "type", "count", "rate [Hz]"], src))
+    fields = [
+        [escape(f["source"]), escape(f["type"]), escape(str(f["sample"]))]
+        for s in r["sources"]
+        for f in s.get("fields") or []
+    ]
+    if fields:
+        parts += ["<h3>Numeric fields ([signals] sources as written)</h3>"]
+        parts.append(_table(["source", "type", "first value"], fields))
+    sig = [
+        [
+            escape(name),
+            escape(v.get("unit", "")),
+            _f(v.get("min"), ".3f", "-"),
+            _f(v.get("max"), ".3f", "-"),
+            _f(v.get("mean"), ".3f", "-"),
+            str(v.get("samples", "")),
+        ]
+        for name, v in r["signals"].items()
+    ]
+    if sig:
+        if lg.get("grid"):
+            parts.append(f"<p>Grid: {escape(lg['grid'])}.</p>")
+        parts.append(_table(["signal", "unit", "min", "max", "mean", "samples read"], sig))
+    ex = r.get("excitation")
+    if ex:
+        band = ex.get("band_hz")
+        parts.append(
+            f"<p>Excitation in {escape(ex.get('signal', 'theta_r'))}: {ex['steps']} steps, range "
+            f"{ex['range_deg']:.1f} deg"
+            + (f", 90 % of its power in {band[0]:.3f}-{band[1]:.3f} Hz" if band else "")
+            + ".</p>"
+        )
+    parts += [f'<p class="bad">warning: {escape(w)}</p>' for w in r["warnings"]]
+    return "\n".join(parts)
+
+
+def _flown(c: dict[str, Any], base_dir: Path) -> dict[str, Any]:
+    """The configuration with its flown gains and their margin: as summary.json gives them,
+    or (a summary written before it did) from its design report, for its own ``flown``."""
+    if c.get("flown_gains") is not None:
+        return c
     des = load_report(base_dir / c["design_report"])
-    k = des["robust"] if flown == "robust" else (des.get(flown) or des["nominal"])
-    sampled = (des.get("sampled_margins") or {}).get(flown)
-    per = sampled or des["margins"].get(flown, {})
+    flown = c.get("flown") or "nominal"
+    k = des.get(flown) or des["nominal"]
+    per = (des.get("sampled_margins") or {}).get(flown) or des["margins"].get(flown, {})
     m = per.get("third_order") or per.get("second_order") or {}
-    return flown, k["Kp"], k["Kd"], m.get("phase_margin_deg", row.get("pm_deg_nominal_G3"))
+    return {
+        **c,
+        "flown": flown,
+        "flown_gains": {key: k[key] for key in ("Kp", "Kd", "Ki") if key in k},
+        "flown_margin": {
+            "phase_margin_deg": m.get("phase_margin_deg"),
+            "stable": m.get("closed_loop_stable", True),
+        },
+    }
+
+
+def _banner(ok: bool, text: str) -> str:
+    word = "PASS" if ok else "FAIL"
+    return f'<p class="banner {"pass" if ok else "fail"}"><b>{word}</b>: {escape(text)}</p>'
 
 
 def _batch_body(report: dict[str, Any], base_dir: Path) -> str:
+    from auvid.report.batchsummary import (
+        flown_pm_text,
+        flown_text,
+        result_line,
+        short_verdict,
+    )
+
+    configs = [_flown(c, base_dir) if c["ok"] else c for c in report["configurations"]]
+    line = report.get("result") or result_line(configs)
     rows = []
-    for c, row in zip(report["configurations"], report["rows"], strict=True):
+    for c, row in zip(configs, report["rows"], strict=True):
+        name = escape(c["name"])
         if not c["ok"]:
             rows.append(
-                [
-                    escape(c["name"]),
-                    '<span class="bad">failed</span>',
-                    escape(c["error"]),
-                    "",
-                    "",
-                    "",
-                    "",
-                ]
+                [name, '<span class="bad">failed to run</span>', escape(c["error"]), "", "", "", ""]
             )
             continue
+        failed = [g["gate"] for g in c["gates"] if not g["passed"]]
+        result = (
+            f'<span class="bad">FAIL</span> {escape(", ".join(failed))}'
+            if failed
+            else '<span class="ok">pass</span>'
+        )
         gates = (
             "<br>".join(
                 (
@@ -346,46 +498,50 @@ def _batch_body(report: dict[str, Any], base_dir: Path) -> str:
                     if g["passed"]
                     else '<span class="bad">FAIL</span> '
                 )
-                + escape(g["gate"])
+                + escape(g.get("message", g["gate"]).split(": ", 1)[-1])
                 for g in c["gates"]
             )
             or "none"
         )
-        flown, kp, kd, pm = _flown(c, row, base_dir)
+        verdict = c.get("verdict") or ""
         rows.append(
             [
-                escape(c["name"]),
-                '<span class="ok">ok</span>',
-                f"{row['J2_deg']:.3f} / {row['J3_deg']:.3f}",
-                _f(row["delta"]),
-                f"{escape(flown)}: {kp:.3f}, {kd:.3f}",
-                _f(pm, ".1f"),
+                name,
+                result,
+                f'<span title="{escape(verdict)}">{escape(short_verdict(verdict))}</span>',
+                escape(flown_text(c)),
+                escape(flown_pm_text(c)),
+                f"{_f(row['delta'])}; {row['J2_deg']:.3f} / {row['J3_deg']:.3f}",
                 gates,
             ]
         )
+    ok = report["exit_code"] == 0
     parts = [
-        f"<p>Manifest <code>{escape(report['manifest'])}</code>; exit code "
-        f"{report['exit_code']}.</p>",
+        _banner(ok, line),
+        f"<p>Manifest <code>{escape(report['manifest'])}</code>"
+        + (f"; gates: {escape(report['gates_text'])}" if report.get("gates_text") else "")
+        + f"; exit code {report['exit_code']}.</p>",
         _table(
             [
                 "configuration",
-                "status",
-                "J2 / J3 [deg]",
-                "Delta",
-                "flown: Kp, Kd",
+                "result",
+                "verdict",
+                "flown gains (rad/rad, s)",
                 "PM on G3, sampled [deg]",
+                "Delta; J2 / J3 [deg]",
                 "gates",
             ],
             rows,
+            cls="text",
         ),
     ]
-    for c in report["configurations"]:
+    for c in configs:
         if not c["ok"]:
             continue
         fit = load_report(base_dir / c["fit_report"])
         des = load_report(base_dir / c["design_report"])
         parts.append(
-            f"<details open><summary>{escape(c['name'])}</summary>"
+            f"<details><summary>{escape(c['name'])}: {escape(c.get('result', ''))}</summary>"
             f"<h3>Fit</h3>{fit_section(fit)}{_figs_html(report_figures(fit, base_dir))}"
             f"<h3>Design</h3>{design_section(des)}{_figs_html(report_figures(des, base_dir))}"
             "</details>"

@@ -114,7 +114,10 @@ def load_report(path: Path) -> dict[str, Any]:
     """A report read back from its JSON file and checked against its schema."""
     from auvid.output import add_input
 
-    hint = "give a *.fit.json, *.design.json, summary.json or stability report"
+    hint = (
+        "give a *.fit.json, *.design.json, summary.json, inspect, stability or identifiability "
+        "report"
+    )
     try:
         if not path.exists():
             raise AuvidError(f"{path}: no such report; {hint}")
