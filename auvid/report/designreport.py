@@ -10,7 +10,25 @@ from auvid.report.schemas import envelope
 if TYPE_CHECKING:
     from auvid.pipeline import Design
 
-__all__ = ["design_report"]
+__all__ = ["design_report", "UNITS"]
+
+UNITS = {
+    "Kp, gamma_p": "rad/rad",
+    "Kd, gamma_d": "s",
+    "Ki": "1/s",
+    "*_deg": "deg",
+    "*_hz": "Hz",
+    "*_s": "s",
+    "*_db": "dB",
+    "*_pct": "% of the final value",
+    "*_samples": "sample periods",
+    "A33, dA33, pe, ze": "1/s",
+    "A34, B31, dA34, dB31": "1/s^2",
+    "num, den": "G3 (3): b1 1/s^2, b0 1/s^3; a2 1/s, a1 1/s^2, a0 1/s^3",
+    "closed_loop_poles, closed_loop_poles_s": "[re, im], 1/s",
+    "closed_loop_poles_z": "[re, im], z-plane",
+    "peak_sensitivity, stable_share": "dimensionless",
+}
 
 
 def design_report(d: Design) -> dict[str, Any]:
@@ -44,5 +62,6 @@ def design_report(d: Design) -> dict[str, Any]:
         "f0_search": d.f0_search.to_dict() if d.f0_search is not None else None,
         "robustness": d.robustness.to_dict() if d.robustness is not None else None,
         "warnings": list(d.warnings),
+        "units": UNITS,
     }
     return clean(envelope("design", body))
