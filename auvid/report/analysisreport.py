@@ -16,12 +16,17 @@ STABILITY_UNITS = {
     "poles, truncated_poles, root_locus.poles": "[re, im], 1/s",
     "a32, a32_critical, root_locus.a32": "1/s^2",
     "*_ms": "m/s",
-    "model": "the coefficients of (1)/(2): a22, a33 in 1/s; a23 dimensionless; a32, a34 in 1/s^2; b21 in 1/s, b31 in 1/s^2",
+    "model": (
+        "the coefficients of (1)/(2): a22, a33 in 1/s; a23 dimensionless; a32, a34 in 1/s^2; "
+        "b21 in 1/s, b31 in 1/s^2"
+    ),
     "vehicle_parameters": "SI, as the vehicle file gives them (kg, m, m^2, kg m^2, kg/m^3, m/s, N)",
 }
 IDENTIFIABILITY_UNITS = {
     "point": "the physical model's coefficients, as in a stability report's model",
-    "singular_values": "of the Jacobian with each column scaled by the parameter (relative changes; dimensionless)",
+    "singular_values": (
+        "of the Jacobian with each column scaled by the parameter (relative changes; dimensionless)"
+    ),
     "unidentifiable_directions": "unit vectors over parameters (dimensionless)",
 }
 
