@@ -38,8 +38,8 @@ __all__ = [
 
 UNITS = {
     "J2_deg, J3_deg": "deg",
-    "A33, A34, dA33, dA34, pe, ze": "1/s",
-    "B31, dB31": "1/s^2",
+    "A33, dA33, pe, ze": "1/s",
+    "A34, B31, dA34, dB31": "1/s^2",
     "Kp": "rad/rad",
     "Kd": "s",
     "Ki": "1/s",
