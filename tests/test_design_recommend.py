@@ -216,7 +216,7 @@ def test_batch_flies_what_design_recommends_with_the_team_preference(g0_paper, g
         g0_paper, g3_paper, f0_hz=0.5, control_rate_hz=50, fin_limit_deg=1, robustness_samples=0
     )
     flown, gates = evaluate_gates(none, Gates(min_phase_margin_deg=45, require_recommended=True))
-    assert flown == "robust" and not gates[1].passed and "do not fly" in gates[1].detail
+    assert flown == "robust" and not gates[1].passed and "recommends not flying" in gates[1].detail
 
 
 def test_given_pid_gains_get_margins_and_a_step_and_keep_their_integral():

@@ -963,10 +963,10 @@ def _kill_one(monkeypatch, victim: str) -> None:
 
     real = runner_mod.run_job
 
-    def run_job(job):
+    def run_job(job, *args, **kwargs):
         if job.name == victim:
             os.kill(os.getpid(), signal.SIGKILL)
-        return real(job)
+        return real(job, *args, **kwargs)
 
     monkeypatch.setattr(runner_mod, "run_job", run_job)
 

@@ -91,7 +91,7 @@ def test_batch_page_shows_every_configuration(tmp_path):
     r = runner.invoke(app, ["report", str(out / "summary.json")])
     assert r.exit_code == 0, r.output
     page = (out / "summary.html").read_text()
-    assert "<summary>tsa</summary>" in page
+    assert "<summary>tsa: pass</summary>" in page
     assert len(_images(page)) == 7  # 2 fit figures + open loop, sensitivity, step, sampled x2
 
 

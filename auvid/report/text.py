@@ -46,9 +46,14 @@ def _loop_text(d: dict[str, Any]) -> str:
     src = lp.get("sources", {})
     if lp.get("rate_hz") is None:
         return "loop as it will run: unknown (no sample rate; give --rate-hz)"
+
+    def said(key: str) -> str:
+        where = src.get(key, "")
+        return "as given" if where == "settings" else where
+
     parts = [
-        f"{lp['rate_hz']:g} Hz ({src.get('rate_hz', '')})",
-        f"delay {1e3 * lp['delay_s']:.1f} ms ({src.get('delay_s', '')})",
+        f"{lp['rate_hz']:g} Hz ({said('rate_hz')})",
+        f"delay {1e3 * lp['delay_s']:.1f} ms ({said('delay_s')})",
     ]
     if lp.get("actuator_bandwidth_hz") is not None:
         parts.append(f"servo {lp['actuator_bandwidth_hz']:g} Hz")
@@ -56,7 +61,7 @@ def _loop_text(d: dict[str, Any]) -> str:
         parts.append(f"rate limit {lp['actuator_rate_limit_deg_s']:g} deg/s")
     lim = lp.get("fin_limit_deg")
     parts.append(
-        f"fin limit {lim:g} deg ({src.get('fin_limit_deg', '')})"
+        f"fin limit {lim:g} deg ({said('fin_limit_deg')})"
         if lim is not None
         else "fin limit unknown"
     )
@@ -527,8 +532,10 @@ def _fields_table(r: dict[str, Any]) -> Table | None:
         else None,
         caption_justify="left",
     )
-    for c in ("source", "type", "sample"):
-        t.add_column(escape(c), justify="right" if c == "sample" else "left")
+    # a source is copied from here into a config: never broken across lines
+    t.add_column("source", no_wrap=True)
+    t.add_column("type")
+    t.add_column("sample", justify="right", no_wrap=True)
     for _, f in rows:
         t.add_row(escape(f["source"]), escape(f["type"]), _sample(f["sample"]))
     cut = [s["name"] for s in r["sources"] if s.get("fields_cut")]
