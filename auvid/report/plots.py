@@ -62,6 +62,20 @@ def _plt() -> Any:
     return plt
 
 
+def _tidy(fig: Any) -> None:
+    """Fixed margins in inches, for the labels, ticks and title: a fraction of the cost of
+    tight_layout, which measured every text to place them (half the drawing time)."""
+    w, h = fig.get_size_inches()
+    fig.subplots_adjust(
+        left=0.85 / w,
+        right=1 - 0.25 / w,
+        bottom=0.55 / h,
+        top=1 - 0.5 / h,
+        hspace=0.32,
+        wspace=0.28,
+    )
+
+
 def _png(fig: Any) -> bytes:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=STYLE["dpi"])
@@ -144,7 +158,7 @@ def fit_figure(tr: Traces) -> Any:
         a.legend(loc="upper left", ncol=3)
     loop = "closed loop" if tr.closed_loop else "open loop (flown by the logged fin)"
     fig.suptitle(f"{Path(tr.name).name}: logged and simulated, {loop}")
-    fig.tight_layout()
+    _tidy(fig)
     return fig
 
 
@@ -178,7 +192,7 @@ def models_png(fr: dict[str, Any]) -> bytes:
     ax[2].set_ylabel("Im [1/s]")
     ax[2].legend(fontsize=8)
     fig.suptitle("fin to pitch: Bode and pole-zero maps")
-    fig.tight_layout()
+    _tidy(fig)
     return _png(fig)
 
 
@@ -214,7 +228,7 @@ def loop_png(lf: dict[str, Any], what: str) -> bytes:
         a.grid(True, which="both", alpha=0.3)
     ax[0].legend(fontsize=8)
     fig.suptitle(title)
-    fig.tight_layout()
+    _tidy(fig)
     return _png(fig)
 
 
@@ -237,7 +251,7 @@ def root_locus_png(stability: dict[str, Any]) -> bytes:
     if sc is not None:
         fig.colorbar(sc, ax=ax, label="a32 [1/s^2]")
     ax.set_title("root locus in a32")
-    fig.tight_layout()
+    _tidy(fig)
     return _png(fig)
 
 
@@ -271,7 +285,7 @@ def step_png(st: dict[str, Any]) -> bytes:
     for a in ax:
         a.grid(True, alpha=0.3)
     fig.suptitle(f"{st['step_deg']:g} deg pitch step on {st['model']}, the loop as it will run")
-    fig.tight_layout()
+    _tidy(fig)
     return _png(fig)
 
 
@@ -336,5 +350,5 @@ def sampled_loop_png(sf: dict[str, Any], what: str) -> bytes:
     ax[-1].set_xlabel("f [Hz]")
     ax[0].legend(fontsize=8)
     fig.suptitle(title)
-    fig.tight_layout()
+    _tidy(fig)
     return _png(fig)
