@@ -381,13 +381,13 @@ def fit(
     report = run.to_dict()
     if plots is not None:
         from auvid.output import write_bytes
-        from auvid.report.figureset import plot_paths, run_fit_figures
+        from auvid.report.figureset import list_plots, plot_paths, run_fit_figures
 
+        figs = run_fit_figures(run)
         files = [
-            write_bytes(plots / f"{log.stem}.{name}", png, "--plots")
-            for name, png in run_fit_figures(run).items()
+            write_bytes(plots / f"{log.stem}.{name}", png, "--plots") for name, png in figs.items()
         ]
-        report["plots"] = plot_paths(files, out)
+        list_plots(report, plot_paths(files, out), list(figs.values()))
     _emit(report, out, as_json, fit_summary(report))
 
 
@@ -631,13 +631,14 @@ def design(
         text = d.export(export, opts, export_gains)
     if plots is not None:
         from auvid.output import write_bytes
-        from auvid.report.figureset import design_figures, plot_paths
+        from auvid.report.figureset import design_figures, list_plots, plot_paths
 
+        figs = design_figures(report)
         files = [
             write_bytes(plots / f"{stem}.design.{name}", png, "--plots")
-            for name, png in design_figures(report).items()
+            for name, png in figs.items()
         ]
-        report["plots"] = plot_paths(files, out)
+        list_plots(report, plot_paths(files, out), list(figs.values()))
     if text is not None and params_out is not None:
         from auvid.output import write_text
 

@@ -194,3 +194,31 @@ def test_stability_identifiability_and_inspect_pages(tmp_path):
     assert "5 of 7" in page and "7 of 7" in page and "Unidentifiable directions" in page
     page = (tmp_path / "insp.html").read_text()
     assert "ready to fit" in page and "/imu/data:angular_velocity.y" in page and "deg/s" in page
+
+
+def test_a_figure_file_replaced_since_the_report_is_drawn_again(tmp_path):
+    fit = tmp_path / "f.fit.json"
+    args = [
+        "fit",
+        str(S / "vt475-tsa.json.mcap"),
+        "--out",
+        str(fit),
+        "--plots",
+        str(tmp_path / "p"),
+    ]
+    assert runner.invoke(app, args).exit_code == 0
+    rep = json.loads(fit.read_text())
+    assert rep["plots"] == ["p/vt475-tsa.json.fit.png", "p/vt475-tsa.json.bode-pz.png"]
+    assert set(rep["plots_sha256"]) == set(rep["plots"])
+    written = (tmp_path / rep["plots"][0]).read_bytes()
+    assert runner.invoke(app, ["report", str(fit)]).exit_code == 0
+    page = (tmp_path / "f.fit.html").read_text()
+    assert base64.b64encode(written).decode() in page  # embedded as written
+    other = (tmp_path / rep["plots"][1]).read_bytes()
+    (tmp_path / rep["plots"][0]).write_bytes(other)  # a later run's figure in its place
+    assert runner.invoke(app, ["report", str(fit)]).exit_code == 0
+    imgs = [
+        base64.b64decode(x)
+        for x in re.findall(r'base64,([^"]+)"', (tmp_path / "f.fit.html").read_text())
+    ]
+    assert len(imgs) == 2 and imgs[0] != other

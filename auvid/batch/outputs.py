@@ -22,6 +22,7 @@ from auvid.report.batchsummary import (
     summary_document,
     summary_markdown,
 )
+from auvid.report.figureset import list_plots
 
 __all__ = ["write_outputs", "plan_outputs", "SUMMARIES"]
 
@@ -83,7 +84,7 @@ def write_outputs(
                 written.append(path)
                 # listed relative to the reports' folder, --out itself
                 which = design_report if suffix.startswith("design.") else fit_report
-                which.setdefault("plots", []).append(path.name)
+                list_plots(which, [path.name], [png])
             written.append(write_json(fit, fit_report, "--out"))
             written.append(write_json(design, design_report, "--out"))
     doc = summary_document(results, manifest)

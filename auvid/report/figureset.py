@@ -14,6 +14,7 @@ figure (matplotlib is the cost, not the numbers).
 
 from __future__ import annotations
 
+import hashlib
 import os
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -31,6 +32,7 @@ __all__ = [
     "design_figures",
     "report_figures",
     "plot_paths",
+    "list_plots",
     "FIT_FIGURES",
 ]
 
@@ -82,6 +84,15 @@ def plot_paths(files: list[Path], report: Path | None) -> list[str]:
     return [os.path.relpath(p, base) for p in files]
 
 
+def list_plots(report: dict[str, Any], paths: list[str], pngs: list[bytes]) -> None:
+    """Record the figure files in ``report``: ``plots`` (paths) and ``plots_sha256`` (each
+    file's SHA-256, so that a file a later run replaced is drawn again, not shown)."""
+    report.setdefault("plots", []).extend(paths)
+    hashes = report.setdefault("plots_sha256", {})
+    for p, png in zip(paths, pngs, strict=True):
+        hashes[p] = hashlib.sha256(png).hexdigest()
+
+
 def _written(report: dict[str, Any], report_dir: Path) -> dict[str, bytes] | None:
     """The PNG files the report lists, by figure name; None when any is missing."""
     listed = report.get("plots") or []
@@ -100,6 +111,9 @@ def _written(report: dict[str, Any], report_dir: Path) -> dict[str, bytes] | Non
             return None
         if not data.startswith(b"\x89PNG"):
             return None
+        expected = (report.get("plots_sha256") or {}).get(p)
+        if expected is not None and hashlib.sha256(data).hexdigest() != expected:
+            return None  # replaced since the report was written
         out[_figure_name(found.name)] = data
     return out
 

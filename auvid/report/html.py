@@ -98,13 +98,27 @@ def fit_section(r: dict[str, Any]) -> str:
         share = ", ".join(f"{k} {100 * v:.0f} %" for k, v in r["explained"].items())
         parts.append(f"<p>Motion explained by the third-order model: {share}.</p>")
     if s.get("trim_deg") is not None:
+
+        def deg(v: Any) -> str:
+            return ", ".join(f"{x:.3f}" for x in (v if isinstance(v, list) else [v]))
+
         parts.append(
-            f"<p>Fin trim offset: {s['trim_deg']} deg (second order), "
-            f"{t['trim_deg']} deg (third order).</p>"
+            f"<p>Fin trim offset: {deg(s['trim_deg'])} deg (second order), "
+            f"{deg(t['trim_deg'])} deg (third order).</p>"
+        )
+    v = r.get("validation")
+    if v:
+        j2 = _f((v.get("second_order") or {}).get("J"), ".4f", "not finite")
+        j3 = _f((v.get("third_order") or {}).get("J"), ".4f", "not finite")
+        parts.append(
+            f"<p>Hold-out ({100 * v['fraction']:.0f} % of the log, {v['holdout_samples']} "
+            f"samples, not fitted): J2 = {j2}, J3 = {j3} deg.</p>"
         )
     parts.append(f"<p><b>Verdict:</b> {escape(r['verdict'])}</p>")
     for fl in r.get("flags", []):
         parts.append(f'<p class="bad">flag: {escape(fl)}</p>')
+    for w in (lg.get("conditioning") or {}).get("warnings", []):
+        parts.append(f'<p class="bad">warning: {escape(w)}</p>')
     return "\n".join(parts)
 
 
