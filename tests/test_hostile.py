@@ -948,7 +948,7 @@ def test_a_manifest_with_a_bad_config_is_refused_before_any_work(env):
 
 def test_batch_with_a_missing_log_fails_that_configuration_only(env):
     m = _manifest(env, [("good", "log.csv"), ("broken", "missing.csv")])
-    check_run(env.root, ["batch", m, "--out", "out", "--jobs", "2"], codes=(1,))
+    check_run(env.root, ["batch", m, "--out", "out", "--jobs", "2", "--no-plots"], codes=(1,))
     s = json.loads(env.p("out/summary.json").read_text())
     assert [c["ok"] for c in s["configurations"]] == [True, False]
     assert env.p("out/good.fit.json").exists() and not env.p("out/broken.fit.json").exists()
@@ -975,7 +975,7 @@ def _kill_one(monkeypatch, victim: str) -> None:
 def test_a_killed_worker_fails_its_configuration_and_the_rest_complete(env, monkeypatch, jobs):
     _kill_one(monkeypatch, "victim")
     m = _manifest(env, [("first", "log.csv"), ("victim", "log.csv"), ("last", "log.csv")])
-    r = check_run(env.root, ["batch", m, "--out", "out", "--jobs", jobs], codes=(1,))
+    r = check_run(env.root, ["batch", m, "--out", "out", "--jobs", jobs, "--no-plots"], codes=(1,))
     assert "victim" in r.stderr and "SIGKILL" in r.stderr
     s = json.loads(env.p("out/summary.json").read_text())
     assert [c["ok"] for c in s["configurations"]] == [True, False, True]
@@ -998,7 +998,7 @@ def test_a_failed_summary_write_leaves_no_configuration_reports(env, monkeypatch
 
     monkeypatch.setattr(outputs, "write_text", write_text)
     m = _manifest(env, [("good", "log.csv"), ("other", "log.csv")])
-    check_run(env.root, ["batch", m, "--out", "out"], needle="No space left")
+    check_run(env.root, ["batch", m, "--out", "out", "--no-plots"], needle="No space left")
     assert not env.p("out").exists()
 
 
