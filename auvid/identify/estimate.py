@@ -64,6 +64,7 @@ Array = NDArray[np.float64]
 
 
 POLISHED = 2  # candidates continued to convergence, per search
+REFIT_ITERATIONS = 3  # Gauss-Newton iterations of a bootstrap refit, from the optimum
 
 
 def _search(
@@ -197,7 +198,7 @@ def bootstrap_covariance(
 
         # from the optimum, where the resampled data move it by about a standard error,
         # Gauss-Newton converges in two or three iterations
-        f = gauss_newton(res, cost.weights, p, 3)
+        f = gauss_newton(res, cost.weights, p, REFIT_ITERATIONS)
         if f is not None:
             refits.append(f.x)
     if len(refits) < 10:
