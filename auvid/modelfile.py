@@ -8,7 +8,6 @@ A fit report (``reports/*.fit.json``) has the same two keys, so either works as 
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -67,28 +66,10 @@ def parse_models(data: Any, source: str) -> ModelPair:
 
 
 def load_model_file(path: str | Path) -> ModelPair:
-    from auvid.output import add_input
+    from auvid.output import read_input_json
 
     p = Path(path)
-    try:
-        if not p.exists():
-            raise ModelError(f"{p}: no such model file; give a model JSON or a fit report")
-        if not p.is_file():
-            raise ModelError(f"{p}: is not a file; give a model JSON or a fit report")
-        add_input(p)
-        if p.stat().st_size > MAX_MODEL_BYTES:
-            raise ModelError(f"{p}: {p.stat().st_size} bytes is not a model file or fit report")
-        text = p.read_text(encoding="utf-8")
-    except (OSError, ValueError) as e:  # unreadable, not UTF-8, a NUL in the path
-        raise ModelError(f"{p}: cannot be read ({e})") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise ModelError(f"{p}: not valid JSON (line {e.lineno}: {e.msg})") from None
-    except (ValueError, RecursionError) as e:  # a 5000-digit number, nesting beyond reason
-        raise ModelError(
-            f"{p}: not a model file ({type(e).__name__}: nested or sized beyond reason)"
-        ) from None
+    data = read_input_json(p, MAX_MODEL_BYTES, ModelError, "give a model JSON or a fit report")
     return parse_models(data, str(p))
 
 

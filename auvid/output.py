@@ -47,6 +47,7 @@ __all__ = [
     "clean",
     "complex_pairs",
     "install_signal_cleanup",
+    "read_input_json",
     "TEMP_SUFFIX",
 ]
 
@@ -118,6 +119,32 @@ def add_input(*paths: str | Path) -> None:
         path = Path(p)
         with contextlib.suppress(OSError, ValueError):
             cmd.inputs.append((os.path.realpath(path), _identity(path)))
+
+
+def read_input_json(path: Path, max_bytes: int, error: type[AuvidError], hint: str) -> Any:
+    """A small JSON input read whole and parsed, every failure one line of ``error`` naming
+    the file and ending in ``hint`` (what to give instead): not there, not a file, too big
+    for what it should be, unreadable, not UTF-8, not JSON, nested or sized beyond reason."""
+    try:
+        if not path.exists():
+            raise error(f"{path}: no such file; {hint}")
+        if not path.is_file():
+            raise error(f"{path}: is not a file; {hint}")
+        add_input(path)
+        size = path.stat().st_size
+        if size > max_bytes:
+            raise error(f"{path}: {size} bytes is more than it can be; {hint}")
+        text = path.read_text(encoding="utf-8")
+    except (OSError, ValueError) as e:  # unreadable, not UTF-8, a NUL in the path
+        raise error(f"{path}: cannot be read ({e})") from None
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as e:
+        raise error(f"{path}: not valid JSON (line {e.lineno}: {e.msg}); {hint}") from None
+    except (ValueError, RecursionError) as e:  # a 5000-digit integer; nesting beyond reason
+        raise error(
+            f"{path}: not valid JSON ({type(e).__name__}: nested or sized beyond reason); {hint}"
+        ) from None
 
 
 def _label(p: Path, option: str | None) -> str:

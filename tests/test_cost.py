@@ -10,10 +10,11 @@ import pytest
 
 from auvid.controller import Controller
 from auvid.identify import CostFunction
-from auvid.identify.cost import DEG
 from auvid.models import ThirdOrderModel
 from auvid.pipeline import fit
 from auvid.synth import synthesize
+
+from .reference import lsim_residual_rms
 
 G3 = ThirdOrderModel.from_tf([-1.35, -2.77], [1.0, 2.30, 1.74, 0.35])
 TRUTH = np.array([-1.35, -2.77, 2.30, 1.74, 0.35])
@@ -58,21 +59,9 @@ def test_closed_form_squared_errors_agree_with_the_residuals(flight, trim):
 def test_reported_j_is_what_simulating_the_reported_model_gives(flight):
     """An independent simulation (scipy.signal.lsim of the closed loop, zero-order hold) from
     the reported initial state, plus the reported trim's response, gives the reported J."""
-    from scipy.signal import lsim
-
-    from auvid.simulate import closed_loop, trim_input
-
     log, ctl = flight
     run = fit(log, estimate_trim=True)
     for mf in (run.second, run.third):
-        ss = mf.model.state_space()
-        sys_ = closed_loop(ss, ctl)
-        B = np.hstack([sys_.B, trim_input(ss, ctl)])
-        D = np.hstack([sys_.D, np.zeros((3, 1))])
-        u = np.column_stack([log.theta_r, np.full(log.n, math.radians(mf.trim_deg[0]))])
-        _, y, _ = lsim((sys_.A, B, sys_.C, D), u, log.t, X0=mf.initial_states[0], interp=False)
-        r = y.T - np.array([log.theta, log.q, log.delta])
-        rms = np.sqrt(np.mean(r**2, axis=1)) * DEG
-        J = float(rms @ [1.0, 1.0, 1.0])
-        assert J == pytest.approx(mf.J, rel=1e-9)
+        rms = lsim_residual_rms(mf, log, ctl)
+        assert float(rms @ [1.0, 1.0, 1.0]) == pytest.approx(mf.J, rel=1e-9)
         np.testing.assert_allclose(rms, mf.rms, rtol=1e-9)

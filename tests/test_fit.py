@@ -271,24 +271,15 @@ def test_validation_uses_the_nuisance_fitted_on_the_fitted_part():
     that changes in the held-out part is not re-fitted there)."""
     import math
 
-    from scipy.signal import lsim
-
     from auvid.controller import Controller
-    from auvid.identify.cost import DEG
-    from auvid.simulate import closed_loop, trim_input
     from auvid.synth import synthesize
+
+    from .reference import lsim_residual_rms
 
     ctl = Controller(kp=-1.0, kd=-0.5)
     log = synthesize(TRUE_G3, ctl, duration_s=100.0, trim_rad=math.radians(1.5), seed=13)
     run = fit(log, validate=0.3, estimate_trim=True)
     v = run.validation
     for mf, score in ((run.second, v.second_order), (run.third, v.third_order)):
-        ss = mf.model.state_space()
-        sys_ = closed_loop(ss, ctl)
-        B = np.hstack([sys_.B, trim_input(ss, ctl)])
-        D = np.hstack([sys_.D, np.zeros((3, 1))])
-        u = np.column_stack([log.theta_r, np.full(log.n, math.radians(mf.trim_deg[0]))])
-        _, y, _ = lsim((sys_.A, B, sys_.C, D), u, log.t, X0=mf.initial_states[0], interp=False)
-        r = (y.T - np.array([log.theta, log.q, log.delta]))[:, v.fit_samples :]
-        J = float(np.sqrt(np.mean(r**2, axis=1)) @ [1.0, 1.0, 1.0]) * DEG
-        assert score.J == pytest.approx(J, rel=1e-9)
+        rms = lsim_residual_rms(mf, log, ctl, start=v.fit_samples)
+        assert score.J == pytest.approx(float(rms @ [1.0, 1.0, 1.0]), rel=1e-9)

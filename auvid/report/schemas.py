@@ -112,26 +112,9 @@ def _consistent(kind: str, data: dict[str, Any], source: str) -> None:
 
 def load_report(path: Path) -> dict[str, Any]:
     """A report read back from its JSON file and checked against its schema."""
-    from auvid.output import add_input
+    from auvid.output import read_input_json
 
     hint = "give a *.fit.json, *.design.json, summary.json or stability report"
-    try:
-        if not path.exists():
-            raise AuvidError(f"{path}: no such report; {hint}")
-        if not path.is_file():
-            raise AuvidError(f"{path}: is not a file; {hint}")
-        add_input(path)
-        size = path.stat().st_size
-        if size > MAX_REPORT_BYTES:
-            raise AuvidError(f"{path}: {size} bytes is not an auvid report; {hint}")
-        text = path.read_text(encoding="utf-8")
-    except (OSError, ValueError) as e:  # unreadable, not UTF-8, a NUL in the path
-        raise AuvidError(f"{path}: cannot be read ({e})") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise AuvidError(f"{path}: not a JSON report ({e})") from None
-    except (ValueError, RecursionError) as e:  # a 5000-digit integer; nesting beyond reason
-        raise AuvidError(f"{path}: not a JSON report ({type(e).__name__})") from None
+    data = read_input_json(path, MAX_REPORT_BYTES, AuvidError, hint)
     validate_report(data, str(path))
     return data
