@@ -36,6 +36,7 @@ _WHERE = {
     "DesignSettings": "auvid.config.logconfig",
     "load_log_config": "auvid.config.logconfig",
     "Controller": "auvid.controller",
+    "ProgressEvent": "auvid.progress",
     "FitRun": "auvid.pipeline.fitrun",
     "Timing": "auvid.pipeline.fitrun",
     "FitResult": "auvid.identify.result",
