@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 import typer
@@ -372,3 +373,25 @@ def test_no_library_warning_reaches_the_terminal(tmp_path):
     assert out.returncode == 0, out.stderr
     assert "flag:" in out.stdout
     assert "Warning" not in out.stderr and "warn" not in out.stderr.lower(), out.stderr
+
+
+def test_output_off_a_terminal_is_plain_and_unwrapped(tmp_path):
+    """Written to a file or a CI log: no colour codes, no line broken at 80 columns, no
+    double space in the headings, rounded numbers."""
+    log = str(ROOT / "sample_logs" / "vt475-nominal.mcap")
+    fit = tmp_path / "f.json"
+    r = runner.invoke(app, ["fit", log, "--out", str(fit)])
+    out = r.output
+    assert r.exit_code == 0 and "\x1b" not in out
+    head = out.splitlines()[0]
+    assert head.startswith("auvid fit: ") and "180.0 s); config: embedded in" in head
+    verdict = next(ln for ln in out.splitlines() if ln.startswith("verdict: "))
+    assert verdict.rstrip().endswith("deg))")  # the whole verdict on its line
+    r = runner.invoke(app, ["design", str(fit), "--fin-limit-deg", "25"])
+    lines = r.output.splitlines()
+    assert "\x1b" not in r.output and "  " not in lines[0]
+    rec = next(ln for ln in lines if ln.startswith("RECOMMENDED: "))
+    assert rec.endswith(" s") and "given passes:" in rec  # one line, to its last word
+    assert max(len(ln) for ln in lines) > 120  # long lines stay long
+    for ln in lines:
+        assert not re.search(r"\d\.\d{7,}", ln), ln
