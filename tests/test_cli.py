@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 import typer
@@ -34,13 +35,50 @@ def _commands(group: typer.Typer, prefix=()):
     return out
 
 
+def _help_sources(cmd) -> list[str]:
+    """The help texts a command is built from: its own and its parameters'."""
+    texts = [cmd.help or ""]
+    texts += [getattr(p, "help", None) or "" for p in cmd.params]
+    return texts
+
+
 def test_every_command_has_help_with_an_example():
+    import re
+
+    import typer.main
+
+    root = typer.main.get_command(app)
     cmds = _commands(app)
     assert ("design",) in cmds and ("analyze", "stability") in cmds
-    for path in [(), *cmds]:
+    for path in [(), ("analyze",), *cmds]:
         r = runner.invoke(app, [*path, "--help"])
         assert r.exit_code == 0, path
-        assert "Example: auvid" in r.output, path
+        out = r.output
+        # an example on a line of its own, never rewrapped (it is copied from there)
+        assert re.search(r"^  Example: auvid \S.*$", out, re.M), (path, out)
+        cmd = root
+        for name in path:
+            cmd = cmd.commands[name]
+        flat = " ".join(out.split())
+        # help is printed as written: every bracketed word of the source appears literally
+        for text in _help_sources(cmd):
+            for word in re.findall(r"\[\[?[^\[\]]+\]\]?", text):
+                assert word in flat, (path, word)
+        # flags are shown as flags, with no value placeholder
+        assert "<bool>" not in out and "[OPTIONS]" in out, path
+        for line in out.splitlines():
+            assert len(line) <= 100, (path, line)
+
+
+def test_help_brackets_the_issue_names_survive():
+    """The words rich markup used to swallow."""
+    r = runner.invoke(app, ["analyze", "stability", "--help"])
+    assert "[vehicle]" in r.output
+    r = runner.invoke(app, ["batch", "--help"])
+    assert "[[configuration]]" in r.output
+    assert "--require-robust-feasible  " in r.output  # a flag: no metavar after it
+    r = runner.invoke(app, ["design", "--help"])
+    assert "[controller]" in " ".join(r.output.split())
 
 
 @pytest.mark.parametrize("form", [["--gains=-6.40,-4.28"], ["--gains", "-6.40,-4.28"]])
@@ -140,7 +178,7 @@ def test_inspect_every_sample_log_is_ready_to_fit(log):
     d = json.loads(r.stdout)
     assert d["ready_to_fit"] is True and d["log"]["rate_hz"] == 50.0
     assert d["excitation"]["steps"] >= 5
-    assert -15 < d["signals"]["theta"]["min_deg"] < -5
+    assert -15 < d["signals"]["theta"]["min"] < -5
 
 
 def test_inspect_the_real_bag_shows_pitch_and_what_is_missing():
@@ -150,12 +188,12 @@ def test_inspect_the_real_bag_shows_pitch_and_what_is_missing():
     r = runner.invoke(
         app, ["inspect", str(bag), "--config", str(ROOT / "configs" / "cub-pose.toml"), "--json"]
     )
-    assert r.exit_code == 0, r.output
+    assert r.exit_code == 1, r.output  # not ready to fit
     d = json.loads(r.stdout)
     th = d["signals"]["theta"]
     assert th["samples"] == 19703
-    assert th["min_deg"] == pytest.approx(-11.662, abs=1e-3)
-    assert th["max_deg"] == pytest.approx(14.690, abs=1e-3)
+    assert th["min"] == pytest.approx(-11.662, abs=1e-3)
+    assert th["max"] == pytest.approx(14.690, abs=1e-3)
     assert set(d["missing"]) == {"q", "delta", "theta_r"} and d["ready_to_fit"] is False
     topics = {s["name"] for s in d["sources"]}
     assert topics == {"/cub1/pose", "/cub1/joy_serial_status"}
@@ -168,7 +206,7 @@ def test_constant_theta_r_warns_in_inspect_and_fails_fit(tmp_path):
     cfg = str(ROOT / "configs" / "vt475-nominal.toml")
     r = runner.invoke(app, ["inspect", str(p), "--config", cfg, "--json"])
     d = json.loads(r.stdout)
-    assert r.exit_code == 0 and d["ready_to_fit"] is False
+    assert r.exit_code == 1 and d["ready_to_fit"] is False
     assert any("no excitation" in w for w in d["warnings"])
     out = tmp_path / "flat.fit.json"
     r = runner.invoke(app, ["fit", str(p), "--config", cfg, "--out", str(out)])
@@ -335,3 +373,25 @@ def test_no_library_warning_reaches_the_terminal(tmp_path):
     assert out.returncode == 0, out.stderr
     assert "flag:" in out.stdout
     assert "Warning" not in out.stderr and "warn" not in out.stderr.lower(), out.stderr
+
+
+def test_output_off_a_terminal_is_plain_and_unwrapped(tmp_path):
+    """Written to a file or a CI log: no colour codes, no line broken at 80 columns, no
+    double space in the headings, rounded numbers."""
+    log = str(ROOT / "sample_logs" / "vt475-nominal.mcap")
+    fit = tmp_path / "f.json"
+    r = runner.invoke(app, ["fit", log, "--out", str(fit)])
+    out = r.output
+    assert r.exit_code == 0 and "\x1b" not in out
+    head = out.splitlines()[0]
+    assert head.startswith("auvid fit: ") and "180.0 s); config: embedded in" in head
+    verdict = next(ln for ln in out.splitlines() if ln.startswith("verdict: "))
+    assert verdict.rstrip().endswith("deg))")  # the whole verdict on its line
+    r = runner.invoke(app, ["design", str(fit), "--fin-limit-deg", "25"])
+    lines = r.output.splitlines()
+    assert "\x1b" not in r.output and "  " not in lines[0]
+    rec = next(ln for ln in lines if ln.startswith("RECOMMENDED: "))
+    assert rec.endswith(" s") and "given passes:" in rec  # one line, to its last word
+    assert max(len(ln) for ln in lines) > 120  # long lines stay long
+    for ln in lines:
+        assert not re.search(r"\d\.\d{7,}", ln), ln

@@ -58,10 +58,14 @@ def check_run(
     """Run ``auvid args`` in ``root``; assert the hostile-input contract (no file that was
     there is changed or removed, whatever the outcome, but the outputs in ``rewrites`` that
     a successful run replaces); return the result."""
+    if args and args[0] == "inspect" and 0 in codes:
+        codes = (*codes, 1)  # inspect: 0 ready to fit, 1 not ready
     before = snapshot(root)
     r = runner.invoke(app, [str(a) for a in args])
     after = snapshot(root)
     assert r.exit_code in codes, f"exit {r.exit_code}, wanted {codes}: {r.output[-800:]}"
+    if args and args[0] == "inspect" and "--json" in args and r.exit_code in (0, 1):
+        assert json.loads(r.stdout)["ready_to_fit"] == (r.exit_code == 0), args
     assert "Traceback" not in r.output and "internal error" not in r.output, r.output[-2000:]
     assert r.exception is None or isinstance(r.exception, SystemExit), repr(r.exception)
     assert not [p for p in after if p.endswith(".auvid-tmp")], "a temporary file was left"
@@ -944,7 +948,7 @@ def test_a_manifest_with_a_bad_config_is_refused_before_any_work(env):
 
 def test_batch_with_a_missing_log_fails_that_configuration_only(env):
     m = _manifest(env, [("good", "log.csv"), ("broken", "missing.csv")])
-    check_run(env.root, ["batch", m, "--out", "out", "--jobs", "2"], codes=(1,))
+    check_run(env.root, ["batch", m, "--out", "out", "--jobs", "2", "--no-plots"], codes=(1,))
     s = json.loads(env.p("out/summary.json").read_text())
     assert [c["ok"] for c in s["configurations"]] == [True, False]
     assert env.p("out/good.fit.json").exists() and not env.p("out/broken.fit.json").exists()
@@ -959,10 +963,10 @@ def _kill_one(monkeypatch, victim: str) -> None:
 
     real = runner_mod.run_job
 
-    def run_job(job):
+    def run_job(job, *args, **kwargs):
         if job.name == victim:
             os.kill(os.getpid(), signal.SIGKILL)
-        return real(job)
+        return real(job, *args, **kwargs)
 
     monkeypatch.setattr(runner_mod, "run_job", run_job)
 
@@ -971,7 +975,7 @@ def _kill_one(monkeypatch, victim: str) -> None:
 def test_a_killed_worker_fails_its_configuration_and_the_rest_complete(env, monkeypatch, jobs):
     _kill_one(monkeypatch, "victim")
     m = _manifest(env, [("first", "log.csv"), ("victim", "log.csv"), ("last", "log.csv")])
-    r = check_run(env.root, ["batch", m, "--out", "out", "--jobs", jobs], codes=(1,))
+    r = check_run(env.root, ["batch", m, "--out", "out", "--jobs", jobs, "--no-plots"], codes=(1,))
     assert "victim" in r.stderr and "SIGKILL" in r.stderr
     s = json.loads(env.p("out/summary.json").read_text())
     assert [c["ok"] for c in s["configurations"]] == [True, False, True]
@@ -994,7 +998,7 @@ def test_a_failed_summary_write_leaves_no_configuration_reports(env, monkeypatch
 
     monkeypatch.setattr(outputs, "write_text", write_text)
     m = _manifest(env, [("good", "log.csv"), ("other", "log.csv")])
-    check_run(env.root, ["batch", m, "--out", "out"], needle="No space left")
+    check_run(env.root, ["batch", m, "--out", "out", "--no-plots"], needle="No space left")
     assert not env.p("out").exists()
 
 

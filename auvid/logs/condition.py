@@ -13,6 +13,7 @@ faster than the grid are interpolated (or held) from their stamps as they are.
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import replace
 from typing import Any
@@ -32,13 +33,25 @@ from auvid.logs.flightlog import (
     SignalConditioning,
 )
 
-__all__ = ["condition", "condition_arrays", "sample_rate", "MIN_SAMPLES"]
+__all__ = [
+    "condition",
+    "condition_arrays",
+    "sample_rate",
+    "time_unit_hint",
+    "MIN_SAMPLES",
+    "MAX_FILLED_SHARE",
+]
 
 Array = NDArray[np.float64]
 MEASURED = ("theta", "q")
 HELD = ("delta", "theta_r")
 MIN_SAMPLES = 10
+# MCAP times already in seconds: the log time and header.stamp
+MCAP_SECONDS = ("t", "log_time", "header.stamp")
 SNAP = 0.25  # a stamp this close to a grid point (fraction of the period) is on it
+# Bridged over more than this share of the log, a signal is worth a warning: the fit then
+# follows the interpolation as much as the vehicle.
+MAX_FILLED_SHARE = 0.05
 
 
 def sample_rate(t: Array) -> float:
@@ -59,11 +72,51 @@ def sample_rate(t: Array) -> float:
     return float(whole) if whole > 0 and abs(r - whole) <= 2e-3 * r else r
 
 
-def _clean(sig: RawSignal, where: str, max_gap_s: float) -> tuple[Array, Array, dict[str, Any]]:
+def time_unit_hint(t: Array, time: str, max_gap_s: float) -> str | None:
+    """When stamps ``t`` step by more than a second and a power of 1000 would make them
+    seconds at a rate a pitch log has (1 to 1000 Hz; the nearest to 50 Hz when several do):
+    the config line that says so. None otherwise."""
+    d = np.diff(t[np.isfinite(t)])
+    d = d[d > 0]
+    if d.size < 2:
+        return None
+    step = float(np.median(d))
+    if step <= 1.0:
+        return None
+    fits = [
+        (abs(math.log(step * scale * 50.0)), text, unit)
+        for scale, text, unit in (
+            (1e-3, "1e-3", "milliseconds"),
+            (1e-6, "1e-6", "microseconds"),
+            (1e-9, "1e-9", "nanoseconds"),
+        )
+        if within("rate_hz", 1.0 / (step * scale))
+    ]
+    if not fits:
+        return None
+    _, text, unit = min(fits)
+    gaps = (
+        f" (as seconds, a gap longer than max_gap_s = {max_gap_s:g} s)" if step > max_gap_s else ""
+    )
+    return (
+        f"its stamps step by {step:.4g} per sample{gaps}: if they count {unit}, set [signals] "
+        f"time = {{ source = {json.dumps(time)}, scale = {text} }}"
+    )
+
+
+def _clean(
+    sig: RawSignal, where: str, max_gap_s: float, time: str | None = None
+) -> tuple[Array, Array, dict[str, Any]]:
+    """``time``: the time column or field the stamps came from when they may be in another
+    unit than seconds (a CSV column, a message field), for the hint that says so."""
     t, v = sig.t, sig.values
     info: dict[str, Any] = {"samples": int(t.size)}
     if not np.all(np.isfinite(t)):
         raise LogError(f"{where}: {sig.name} ({sig.source}) has non-finite time stamps")
+    if time is not None:
+        hint = time_unit_hint(t, time, max_gap_s)
+        if hint is not None:
+            raise LogError(f"{where}: {sig.name} ({sig.source}): {hint}")
     d = np.diff(t)
     bad = np.nonzero(d <= 0)[0]
     if bad.size:
@@ -109,6 +162,33 @@ def _clean(sig: RawSignal, where: str, max_gap_s: float) -> tuple[Array, Array, 
     return t, v, info
 
 
+def _filled_warnings(infos: dict[str, dict[str, Any]], n: int, rate: float) -> list[str]:
+    """A warning for the signals whose bridged time (gaps in time and NaN runs, filled by
+    interpolation or hold) exceeds :data:`MAX_FILLED_SHARE` of the grid's span; signals
+    bridged alike (the columns of one CSV) share one warning."""
+    span = (n - 1) / rate if n > 1 else 0.0
+    found: dict[tuple[float, str], list[str]] = {}
+    for s, info in infos.items():
+        own = info.get("rate_hz")
+        period = 1.0 / own if own and math.isfinite(own) and own > 0 else 1.0 / rate
+        # the spans of the gaps (as the notes give them), and the NaN runs
+        filled = info.get("gap_time_s", 0.0) + info.get("filled_nan", 0) * period
+        if span > 0 and filled > MAX_FILLED_SHARE * span:
+            parts = []
+            if info.get("gaps_filled"):
+                parts.append(f"{info['gaps_filled']} gap(s) in time")
+            if info.get("filled_nan"):
+                parts.append(f"{info['filled_nan']} NaN/inf sample(s)")
+            found.setdefault((round(filled, 1), " and ".join(parts)), []).append(s)
+    return [
+        f"{', '.join(names)}: {filled:.1f} s of the {span:.1f} s log "
+        f"({100 * filled / span:.1f} %, more than {100 * MAX_FILLED_SHARE:.0f} %) is bridged "
+        f"over {how}: the fit sees interpolated or held values there; choose a window with "
+        "fewer gaps ([conditioning] start_s/end_s) or refuse them (a smaller max_gap_s)"
+        for (filled, how), names in found.items()
+    ]
+
+
 def _phase(t: Array, rate: float) -> float:
     """The time of grid point 0 that best fits stamps ``t`` sampled at ``rate``: the first
     stamp, moved by the median offset of all stamps from their nearest grid point (a median
@@ -147,8 +227,10 @@ def condition(raw: RawLog, config: LogConfig, config_source: str) -> FlightLog:
     cleaned = {}
     infos: dict[str, dict[str, Any]] = {}
     notes = list(raw.notes)
+    sc = config.signals
+    own_unit = sc.time_scale == 1.0 and (raw.format != "mcap" or sc.time not in MCAP_SECONDS)
     for s in names:
-        t, v, info = _clean(raw.signals[s], where, cc.max_gap_s)
+        t, v, info = _clean(raw.signals[s], where, cc.max_gap_s, sc.time if own_unit else None)
         if t.size < 2:
             raise LogError(f"{where}: {s} has {t.size} usable sample(s); a fit needs a flight")
         _plausibility(s, v, config.signals.unit, where)
@@ -215,6 +297,7 @@ def condition(raw: RawLog, config: LogConfig, config_source: str) -> FlightLog:
         else:
             i = np.clip(np.searchsorted(x, at, side="right") - 1, 0, t.size - 1)
             out[s] = v[i] * scale
+    warnings = _filled_warnings(infos, n, rate)
     report = Conditioning(
         signals={s: SignalConditioning(**infos[s]) for s in names},
         grid_rate_hz=float(rate),
@@ -223,6 +306,7 @@ def condition(raw: RawLog, config: LogConfig, config_source: str) -> FlightLog:
         interpolated=MEASURED,
         held=tuple(s for s in HELD if s in names),
         notes=tuple(notes),
+        warnings=tuple(warnings),
     )
     return FlightLog(
         path=raw.path,

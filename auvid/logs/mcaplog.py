@@ -28,9 +28,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auvid.config import SIGNALS, LogConfig, SignalSpec
+from auvid.config.logconfig import LOG_TIME
 from auvid.errors import LogError
 from auvid.logs.fields import parse_path, pitch_from_quaternion, resolve, to_float
 from auvid.logs.flightlog import RawLog, RawSignal, SourceInfo
+from auvid.logs.listing import FieldInfo
 
 __all__ = [
     "read_mcap",
@@ -130,6 +132,7 @@ class McapScan:
         self.messages: dict[str, list[Any]] = {}
         self.counts: dict[str, int] = {}
         self.first_last: dict[str, tuple[int, int]] = {}
+        self.first: dict[str, Any] = {}  # topic -> its first Message record
         self.metadata: dict[str, dict[str, str]] = {}
         self.error: str | None = None
         self.bytes_read = 0
@@ -163,6 +166,7 @@ def scan_mcap(path: Path, keep_topics: set[str] | None = None) -> McapScan:
                     scan.first_last[topic] = (min(a, rec.log_time), max(b, rec.log_time))
                     if topic in keep:
                         scan.messages.setdefault(topic, []).append(rec)
+                    scan.first.setdefault(topic, rec)
                 elif isinstance(rec, Channel):
                     scan.channels[rec.id] = rec
                     scan.counts.setdefault(rec.topic, 0)
@@ -286,9 +290,12 @@ def _signal(
     where: str,
     t_ref_ns: int,
     cache: dict[str, list[Any]],
+    time_scale: float = 1.0,
 ) -> RawSignal:
     """Times are seconds after ``t_ref_ns``, taken in integer nanoseconds first: float seconds
-    since the epoch would lose the sub-microsecond resolution that the grid relies on."""
+    since the epoch would lose the sub-microsecond resolution that the grid relies on. A
+    ``time_mode`` other than log time and ``header.stamp`` is a numeric field of each
+    message, times ``time_scale`` seconds."""
     topic = spec.topic
     if topic not in scan.counts:
         topics = sorted(scan.counts)
@@ -308,7 +315,11 @@ def _signal(
         )
     tokens = parse_path(spec.field_path) if spec.field_path else []
     label = f"{where}: [signals] {name} = {spec.source!r}"
-    fast = _fast_signal(scan, topic, msgs, tokens, spec, time_mode, label, t_ref_ns, cache)
+    tfield = None if time_mode in ("header.stamp", *LOG_TIME) else parse_path(time_mode)
+    tlabel = f"{where}: [signals] time = {time_mode!r} in {topic!r}"
+    fast = _fast_signal(
+        scan, topic, msgs, tokens, spec, time_mode, label, t_ref_ns, cache, tfield, time_scale
+    )
     if fast is not None:
         t_fast, v_fast = fast
         return RawSignal(name, spec.source, t_fast, spec.scale * v_fast + spec.offset)
@@ -322,7 +333,9 @@ def _signal(
         else:
             val = to_float(raw, label)
         v[i] = val
-        if time_mode == "header.stamp":
+        if tfield is not None:
+            t[i] = to_float(resolve(obj, tfield, tlabel), tlabel) * time_scale
+        elif time_mode == "header.stamp":
             t[i] = _stamp(obj, label, t_ref_ns)
         else:
             t[i] = (m.log_time - t_ref_ns) * 1e-9
@@ -339,6 +352,8 @@ def _fast_signal(
     label: str,
     t_ref_ns: int,
     cache: dict[str, list[Any]],
+    tfield: list[str | int] | None = None,
+    time_scale: float = 1.0,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
     """Times and values of a ROS 2 signal by :mod:`auvid.logs.cdrfast`, or None (decode all)."""
     channel = scan.channels[msgs[0].channel_id]
@@ -378,6 +393,11 @@ def _fast_signal(
         if col is None:
             return None
         v = col
+    if tfield is not None:
+        tcol = column(tfield)
+        if tcol is None:
+            return None  # the full decoder names what is wrong with the field
+        return np.asarray(tcol, dtype=float) * time_scale, v
     if time_mode == "header.stamp":
         sec, nsec = column(["header", "stamp", "sec"]), column(["header", "stamp", "nanosec"])
         if sec is None or nsec is None:
@@ -502,7 +522,8 @@ def read_mcap(
                 "record; pass --config configs/<vehicle>.toml"
             )
         missing = {s: "no config: pass --config to map the signals" for s in SIGNALS}
-        return RawLog(str(path), "mcap", {}, _sources(scan), notes, None, missing), None, "none"
+        sources = _sources(scan, str(path), partial)
+        return RawLog(str(path), "mcap", {}, sources, notes, None, missing), None, "none"
     if config is None:
         used = f"embedded in {path.name}"
     else:
@@ -515,22 +536,56 @@ def read_mcap(
     missing = {}
     for s, spec in cfg.signals.mapped().items():
         try:
-            signals[s] = _signal(scan, s, spec, cfg.signals.time, str(path), t_ref, cache)
+            signals[s] = _signal(
+                scan, s, spec, cfg.signals.time, str(path), t_ref, cache, cfg.signals.time_scale
+            )
         except LogError as e:
             if not partial:
                 raise
             missing[s] = str(e)
-    raw = RawLog(str(path), "mcap", signals, _sources(scan), notes, embedded, missing)
+    raw = RawLog(
+        str(path), "mcap", signals, _sources(scan, str(path), partial), notes, embedded, missing
+    )
     return raw, cfg, used
 
 
-def _sources(scan: McapScan) -> tuple[SourceInfo, ...]:
+def _sources(scan: McapScan, where: str, with_fields: bool) -> tuple[SourceInfo, ...]:
+    """Each topic with its type, count and rate; ``with_fields`` (inspection): and the
+    numeric fields of its first message."""
     out = []
     for topic, count in sorted(scan.counts.items()):
         a, b = scan.first_last.get(topic, (0, 0))
         rate = (count - 1) / ((b - a) * 1e-9) if count > 1 and b > a else None
-        out.append(SourceInfo(topic, scan.topic_type(topic), count, rate))
+        fields, cut = _fields(scan, topic, where) if with_fields else (None, False)
+        out.append(SourceInfo(topic, scan.topic_type(topic), count, rate, fields, cut))
     return tuple(out)
+
+
+def _fields(scan: McapScan, topic: str, where: str) -> tuple[tuple[FieldInfo, ...] | None, bool]:
+    """The numeric fields of ``topic``'s first message (None: no message, or it cannot be
+    decoded; the listing is a help, never a reason to fail)."""
+    from auvid.logs.listing import numeric_fields, ros2_field_types
+
+    msg = scan.first.get(topic)
+    if msg is None:
+        return None, False
+    channel = scan.channels.get(msg.channel_id)
+    if channel is None:
+        return None, False
+    try:
+        obj = _decoder(scan, channel, where)(msg.data)
+    except Exception:  # any decoder's own failure: listed without fields
+        return None, False
+    schema = scan.schemas.get(channel.schema_id)
+    types, root = None, None
+    if schema is not None and schema.encoding == "ros2msg":
+        root = schema.name
+        try:
+            types = ros2_field_types(schema.name, schema.data.decode("utf-8", "replace"))
+        except Exception:  # an odd schema text: types from the values instead
+            types = None
+    fields, cut = numeric_fields(obj, topic, types, root)
+    return tuple(fields), cut
 
 
 def _topics(cfg: LogConfig) -> set[str]:

@@ -114,7 +114,10 @@ def load_report(path: Path) -> dict[str, Any]:
     """A report read back from its JSON file and checked against its schema."""
     from auvid.output import read_input_json
 
-    hint = "give a *.fit.json, *.design.json, summary.json or stability report"
+    hint = (
+        "give a *.fit.json, *.design.json, summary.json, inspect, stability or identifiability "
+        "report"
+    )
     data = read_input_json(path, MAX_REPORT_BYTES, AuvidError, hint)
     validate_report(data, str(path))
     return data

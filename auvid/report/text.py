@@ -1,8 +1,14 @@
-"""Terminal summaries (rich). Formatting only: every number comes from a report dict."""
+"""Terminal summaries (rich). Formatting only: every number comes from a report dict.
+
+On a terminal they look as rich draws them; written to a file, a pipe or a CI log they are
+plain text: no colour or control codes, and no line broken at 80 columns (a line is as long
+as what it says).
+"""
 
 from __future__ import annotations
 
-from typing import Any
+import sys
+from typing import IO, Any
 
 from rich.console import Console, Group
 from rich.markup import escape
@@ -19,6 +25,8 @@ __all__ = [
     "identifiability_summary",
     "stability_summary",
     "print_renderable",
+    "console",
+    "is_terminal",
 ]
 
 GAIN_SETS = {"nominal": "nominal (19)", "robust": "robust (21)", "given": "given"}
@@ -38,9 +46,14 @@ def _loop_text(d: dict[str, Any]) -> str:
     src = lp.get("sources", {})
     if lp.get("rate_hz") is None:
         return "loop as it will run: unknown (no sample rate; give --rate-hz)"
+
+    def said(key: str) -> str:
+        where = src.get(key, "")
+        return "as given" if where == "settings" else where
+
     parts = [
-        f"{lp['rate_hz']:g} Hz ({src.get('rate_hz', '')})",
-        f"delay {1e3 * lp['delay_s']:.1f} ms ({src.get('delay_s', '')})",
+        f"{lp['rate_hz']:g} Hz ({said('rate_hz')})",
+        f"delay {1e3 * lp['delay_s']:.1f} ms ({said('delay_s')})",
     ]
     if lp.get("actuator_bandwidth_hz") is not None:
         parts.append(f"servo {lp['actuator_bandwidth_hz']:g} Hz")
@@ -48,7 +61,7 @@ def _loop_text(d: dict[str, Any]) -> str:
         parts.append(f"rate limit {lp['actuator_rate_limit_deg_s']:g} deg/s")
     lim = lp.get("fin_limit_deg")
     parts.append(
-        f"fin limit {lim:g} deg ({src.get('fin_limit_deg', '')})"
+        f"fin limit {lim:g} deg ({said('fin_limit_deg')})"
         if lim is not None
         else "fin limit unknown"
     )
@@ -60,8 +73,8 @@ def _sampled_table(d: dict[str, Any]) -> Table | None:
     if not sm:
         return None
     t = Table(
-        title="Sampled loop (ZOH + delay + servo)  (PM deg / fc Hz / GM dB / delay margin ms "
-        "/ peak |S|)",
+        title="Margins of the sampled loop (ZOH, delay, servo): PM deg / fc Hz / GM dB / delay "
+        "margin ms / peak |S|",
         title_justify="left",
     )
     t.add_column("gains")
@@ -146,10 +159,10 @@ def design_summary(d: dict[str, Any]) -> Group:
     s = d["settings"]
     head = Text.assemble(
         ("auvid design", "bold"),
-        f"  f0 = {s['f0_hz']:g} Hz, D = {s['damping']:.4f}, safety = {s['safety']:g}",
-        f"   model: {d.get('model', {}).get('source', '')}",
+        f": f0 = {s['f0_hz']:g} Hz, D = {s['damping']:.4f}, safety = {s['safety']:g}; model: "
+        f"{d.get('model', {}).get('source', '')}",
     )
-    gains = Table(title="PD gains  (delta = -(Kp theta + Kd q))", title_justify="left")
+    gains = Table(title="PD gains, delta = -(Kp (theta - theta_r) + Kd q)", title_justify="left")
     for c in ("gain set", "Kp [rad/rad]", "Kd [s]", "gamma_p", "gamma_d"):
         gains.add_column(escape(c), justify="right" if c != "gain set" else "left")
     gains.add_row("nominal (19)", _f(d["nominal"]["Kp"]), _f(d["nominal"]["Kd"]), "", "")
@@ -164,7 +177,7 @@ def design_summary(d: dict[str, Any]) -> Group:
         gains.add_row(escape(_given_label(d) + ki), _f(g["Kp"]), _f(g["Kd"]), "", "")
 
     table = Table(
-        title="Margins of the open loop Gc G  (PM deg / fa Hz / GM dB / peak |S|)",
+        title="Margins of the open loop Gc G (Table 2): PM deg / fa Hz / GM dB / peak |S|",
         title_justify="left",
     )
     table.add_column("gains")
@@ -299,8 +312,38 @@ def stability_summary(s: dict[str, Any]) -> Group:
     return Group(*parts)
 
 
+def is_terminal(stream: IO[str] | None = None) -> bool:
+    """Whether ``stream`` (default stdout) is a terminal a person reads."""
+    stream = sys.stdout if stream is None else stream
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError, OSError):  # closed, or not a real stream
+        return False
+
+
+# Off a terminal a line is as long as what it says: a width no table reaches.
+PLAIN_WIDTH = 10_000
+
+
+def console(stderr: bool = False) -> Console:
+    """A rich Console on stdout (or stderr): rich's own on a terminal; plain text off one."""
+    stream = sys.stderr if stderr else sys.stdout
+    if is_terminal(stream):
+        return Console(stderr=stderr, highlight=False)
+    return Console(
+        stderr=stderr,
+        width=PLAIN_WIDTH,
+        color_system=None,
+        no_color=True,
+        highlight=False,
+        soft_wrap=True,
+        emoji=False,
+        force_terminal=False,
+    )
+
+
 def print_renderable(obj: Any, stderr: bool = False) -> None:
-    Console(stderr=stderr, highlight=False).print(obj)
+    console(stderr).print(obj)
 
 
 def g3_text(num: list[float], den: list[float], html: bool = False) -> str:
@@ -322,7 +365,7 @@ def fit_summary(r: dict[str, Any]) -> Group:
     lg = r["log"]
     head = Text.assemble(
         ("auvid fit", "bold"),
-        f"  {lg['file']} ({lg['format']}, "
+        f": {lg['file']} ({lg['format']}, "
         f"{lg['samples']} samples at {lg['rate_hz']:g} Hz, "
         f"{lg['duration_s']:.1f} s); config: {lg['config_source']}",
     )
@@ -379,6 +422,8 @@ def fit_summary(r: dict[str, Any]) -> Group:
     parts.append(Text(f"verdict: {r['verdict']}", style="bold"))
     for fl in r["flags"]:
         parts.append(Text(f"flag: {fl}", style="yellow"))
+    for w in (lg.get("conditioning") or {}).get("warnings", []):
+        parts.append(Text(f"warning: {w}", style="yellow"))
     v = r.get("validation")
     if v:
         parts.append(
@@ -405,32 +450,36 @@ def inspect_summary(r: dict[str, Any]) -> Group:
         return _partial_inspect_summary(r)
     head = Text.assemble(
         ("auvid inspect", "bold"),
-        f"  {lg['file']} ({lg['format']}), {lg['duration_s']:.1f} s; config: {lg['config_source']}",
+        f": {lg['file']} ({lg['format']}), {lg['duration_s']:.1f} s; config: {lg['config_source']}",
     )
-    src = _sources_table(r)
-    sig = Table(
-        title=f"signals on the {lg['rate_hz']:g} Hz grid ({lg['samples']} samples)",
-        title_justify="left",
-    )
-    for c in ("signal", "min [deg]", "max [deg]", "mean [deg]", "rate found [Hz]", "notes"):
-        sig.add_column(escape(c))
+    parts: list[Any] = [head, _sources_table(r)]
+    fields = _fields_table(r)
+    if fields is not None:
+        parts.append(fields)
+    sig = Table(title=f"signals on the grid: {lg.get('grid', '')}", title_justify="left")
+    for c in ("signal", "unit", "min", "max", "mean", "samples read", "rate found [Hz]", "notes"):
+        sig.add_column(escape(c), justify="left" if c in ("signal", "unit", "notes") else "right")
     cond = lg["conditioning"]["signals"]
     for name, v in r["signals"].items():
         c = cond.get(name, {})
-        note = f"{c['filled_nan']} NaN bridged" if c.get("filled_nan") else ""
+        notes = []
+        if c.get("filled_nan"):
+            notes.append(f"{c['filled_nan']} NaN bridged")
+        if c.get("gaps_filled"):
+            notes.append(f"{c['gaps_filled']} gaps filled")
         sig.add_row(
             name,
-            f"{v['min_deg']:.2f}",
-            f"{v['max_deg']:.2f}",
-            f"{v['mean_deg']:.2f}",
+            v["unit"],
+            f"{v['min']:.2f}",
+            f"{v['max']:.2f}",
+            f"{v['mean']:.2f}",
+            str(v.get("samples", "")),
             _f(c.get("rate_hz"), ".2f", "-"),
-            note,
+            ", ".join(notes),
         )
     ex = r["excitation"]
     band = ex.get("band_hz")
-    parts: list[Any] = [
-        head,
-        src,
+    parts += [
         sig,
         Text(
             f"excitation in {ex.get('signal', 'theta_r')}: {ex['steps']} steps, range "
@@ -442,19 +491,63 @@ def inspect_summary(r: dict[str, Any]) -> Group:
         parts.append(Text(f"note: {n}"))
     for w in r["warnings"]:
         parts.append(Text(f"warning: {w}", style="yellow"))
-    parts.append(
-        Text(
-            "ready to fit" if r["ready_to_fit"] else "NOT ready to fit",
-            style="bold green" if r["ready_to_fit"] else "bold red",
-        )
-    )
+    parts.append(_readiness(r))
     return Group(*parts)
+
+
+def _readiness(r: dict[str, Any]) -> Text:
+    if not r["ready_to_fit"]:
+        return Text("NOT ready to fit (exit code 1)", style="bold red")
+    if r["warnings"]:
+        return Text("ready to fit, with the warnings above", style="bold yellow")
+    return Text("ready to fit", style="bold green")
+
+
+def _sample(v: Any) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, int):
+        return str(v)
+    return f"{v:.6g}"
+
+
+def _fields_table(r: dict[str, Any]) -> Table | None:
+    """Every numeric field of every topic (for MCAP; for CSV the columns), as a [signals]
+    source is written, with its type and the first message's value."""
+    rows = [(s, f) for s in r["sources"] for f in s.get("fields") or []]
+    if not rows:
+        return None
+    mcap = any(":" in f["source"] for _, f in rows)
+    t = Table(
+        title=escape(
+            "numeric fields, each as a [signals] source is written, with the first "
+            + ("message's value" if mcap else "row's value")
+        ),
+        title_justify="left",
+        caption=escape(
+            'a quaternion\'s sample is the pitch that transform = "pitch_from_quaternion" '
+            "makes of it"
+        )
+        if any(f["type"].startswith("quaternion") for _, f in rows)
+        else None,
+        caption_justify="left",
+    )
+    # a source is copied from here into a config: never broken across lines
+    t.add_column("source", no_wrap=True)
+    t.add_column("type")
+    t.add_column("sample", justify="right", no_wrap=True)
+    for _, f in rows:
+        t.add_row(escape(f["source"]), escape(f["type"]), _sample(f["sample"]))
+    cut = [s["name"] for s in r["sources"] if s.get("fields_cut")]
+    if cut:
+        t.caption = escape(f"{t.caption or ''} (listing cut short for {', '.join(cut)})".strip())
+    return t
 
 
 def _sources_table(r: dict[str, Any]) -> Table:
     src = Table(title="topics / columns", title_justify="left")
     for c in ("name", "type", "count", "rate [Hz]"):
-        src.add_column(escape(c))
+        src.add_column(escape(c), justify="right" if c in ("count", "rate [Hz]") else "left")
     for s in r["sources"]:
         src.add_row(
             escape(s["name"]), escape(s["type"]), str(s["count"]), _f(s["rate_hz"], ".2f", "-")
@@ -467,36 +560,35 @@ def _partial_inspect_summary(r: dict[str, Any]) -> Group:
     parts: list[Any] = [
         Text.assemble(
             ("auvid inspect", "bold"),
-            f"  {lg['file']} ({lg['format']}); config: {lg['config_source']}",
+            f": {lg['file']} ({lg['format']}); config: {lg['config_source']}",
         ),
         _sources_table(r),
     ]
+    fields = _fields_table(r)
+    if fields is not None:
+        parts.append(fields)
     if r["signals"]:
         sig = Table(title="signals found (not all four: no common grid)", title_justify="left")
-        for c in (
-            "signal",
-            "source",
-            "samples",
-            "rate [Hz]",
-            "min [deg]",
-            "max [deg]",
-            "mean [deg]",
-        ):
+        for c in ("signal", "unit", "source", "samples", "rate [Hz]", "min", "max", "mean"):
             sig.add_column(escape(c))
         for name, v in r["signals"].items():
             sig.add_row(
                 name,
+                v["unit"],
                 escape(v["source"]),
                 str(v["samples"]),
                 _f(v["rate_hz"], ".2f", "-"),
-                _f(v["min_deg"], ".3f", "-"),
-                _f(v["max_deg"], ".3f", "-"),
-                _f(v["mean_deg"], ".3f", "-"),
+                _f(v["min"], ".3f", "-"),
+                _f(v["max"], ".3f", "-"),
+                _f(v["mean"], ".3f", "-"),
             )
         parts.append(sig)
     for n in lg.get("notes", []):
         parts.append(Text(f"note: {n}"))
     for k, why in r["missing"].items():
         parts.append(Text(f"missing {k}: {why}", style="yellow"))
-    parts.append(Text("NOT ready to fit", style="bold red"))
+    for w in r["warnings"]:
+        if not any(w == f"{k}: {why}" for k, why in r["missing"].items()):
+            parts.append(Text(f"warning: {w}", style="yellow"))
+    parts.append(_readiness(r))
     return Group(*parts)
