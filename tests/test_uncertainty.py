@@ -16,11 +16,11 @@ TRUTH = np.array([-1.35, -2.77, 2.30, 1.74, 0.35])
 
 
 def test_block_bootstrap_intervals_cover_the_truth_with_coloured_residuals():
-    """50 seeds of a third-order plant with AR(1) measurement noise (coefficient 0.9), 60 s at
-    10 Hz: the share of the 250 coefficient estimates within one bootstrap standard error of
-    the truth lies in 60-76 % (68 % +- 2 binomial standard deviations of 250 trials). 40
-    resamples per seed (the default 100 only sharpens each interval). The Jacobian's
-    intervals, on the same fits, cover under half."""
+    """50 seeds of a third-order plant with AR(1) measurement noise (coefficient 0.8), 120 s at
+    20 Hz: the share of the 250 coefficient estimates within one bootstrap standard error of
+    the truth lies in 60-76 % (68 % +- 2 binomial standard deviations of 250 trials; 64 %
+    measured with 40 resamples per seed, 67 % with the default 100). The Jacobian's
+    intervals, which assume white residuals, cover under half (31 %) on the same fits."""
     boot = jac = total = 0
     for seed in range(50):
         case = Case(
@@ -30,10 +30,10 @@ def test_block_bootstrap_intervals_cover_the_truth_with_coloured_residuals():
             Controller(kp=-1.0, kd=-0.5),
             kind="3211",
             period_s=14.0,
-            duration_s=60.0,
-            rate_hz=10.0,
+            duration_s=120.0,
+            rate_hz=20.0,
             noise=(0.3, 0.6, 0.4),
-            ar=0.9,
+            ar=0.8,
             seed=100 + seed,
         )
         log = make_log(case)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -52,26 +54,52 @@ def jacobian_covariance(cost: Cost, order: int, p: Array, r: Array | None = None
 
 BOOTSTRAP_SAMPLES = 100
 BOOTSTRAP_METHOD = (
-    "moving-block bootstrap of the residuals ({B} refits, blocks of {block} samples): honest "
-    "when the residuals are coloured"
+    "moving-block bootstrap of the residuals ({B} refits, blocks of {block} samples, the "
+    "Politis-White length): honest when the residuals are coloured"
 )
 
 
+def _politis_white(x: Array) -> float:
+    """The optimal block length of a moving-block bootstrap of the series x: Politis and
+    White (2004), with the correction of Patton, Politis and White (2009),
+    b = (2 G^2 / D)^(1/3) N^(1/3). G and D come from the autocovariances under a flat-top lag
+    window, twice as wide as the lag after which the autocorrelation stays insignificant
+    (within 2 sqrt(log10 N / N) for K_N lags in a row)."""
+    n = x.size
+    x = x - x.mean()
+    f = np.fft.rfft(x, 2 * n)
+    acov = np.fft.irfft(f * np.conj(f))[:n] / n
+    if acov[0] <= 0:
+        return 1.0
+    rho = acov / acov[0]
+    kn = max(5, int(math.sqrt(math.log10(n))))
+    crit = 2.0 * math.sqrt(math.log10(n) / n)
+    m = n // 2
+    for k in range(1, n - kn):
+        if np.all(np.abs(rho[k : k + kn]) < crit):
+            m = k
+            break
+    M = min(2 * m, n - 1)
+    lags = np.abs(np.arange(-M, M + 1))
+    t = lags / M if M > 0 else np.zeros(1)
+    lam = np.where(t <= 0.5, 1.0, np.where(t <= 1.0, 2.0 * (1.0 - t), 0.0))
+    R = acov[lags]
+    G = float(np.sum(lam * lags * R))
+    g0 = float(np.sum(lam * R))
+    D = 4.0 / 3.0 * g0**2
+    if D <= 0:
+        return 1.0
+    return float((2.0 * G**2 / D) ** (1.0 / 3.0) * n ** (1.0 / 3.0))
+
+
 def block_length(r: Array) -> int:
-    """A block longer than the residuals' correlation: twice the lag where the slowest
-    channel's autocorrelation first falls below 1/e, at least N^(1/3), at most N / 10."""
+    """The block length for residuals r (channels x samples): the longest of the channels'
+    Politis-White lengths, at least 1 sample and at most N / 4. Blocks must span several
+    correlation times: twice the 1/e lag (tried first) left the standard errors of AR(0.8)
+    residuals 20 % low."""
     n = r.shape[1]
-    lo, hi = max(1, round(n ** (1 / 3))), max(1, n // 10)
-    lag = 1
-    for row in r:
-        x = row - row.mean()
-        f = np.fft.rfft(x, 2 * n)
-        acf = np.fft.irfft(f * np.conj(f))[:n]
-        if acf[0] <= 0:
-            continue
-        below = np.flatnonzero(acf / acf[0] < 1 / np.e)
-        lag = max(lag, int(below[0]) if below.size else n)
-    return int(min(max(2 * lag, lo), hi))
+    best = max((_politis_white(row) for row in r), default=1.0)
+    return int(min(max(round(best), 1), max(1, n // 4)))
 
 
 def resample_blocks(r: Array, block: int, rng: np.random.Generator) -> Array:
