@@ -552,7 +552,14 @@ def design(
     plots: Annotated[
         Path | None, typer.Option("--plots", metavar="DIR", help="Write PNG figures here.")
     ] = None,
-    out: OutOpt = None,
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            "--out",
+            metavar="FILE",
+            help="JSON report. Default: reports/<model stem>.design.json.",
+        ),
+    ] = None,
     as_json: JsonOpt = False,
     quiet: QuietOpt = False,
 ) -> None:
@@ -584,6 +591,14 @@ def design(
         raise DesignError.bad_value("export", export, f"use one of {', '.join(FORMATS)}")
     if export is not None and params_out is None:
         raise DesignError(f"--export {export}: give --params-out FILE to write it to")
+    if export is not None and params_out is not None:
+        implied = EXPORT_SUFFIXES.get(params_out.suffix.lower())
+        if implied is not None and implied != export:
+            want = [k for k, v in EXPORT_SUFFIXES.items() if v == export][0]
+            raise DesignError(
+                f"--params-out {params_out}: a {params_out.suffix} file reads as {implied}, "
+                f"not {export}; name it *{want} (or choose --export {implied})"
+            )
     names = tuple(n.strip() for n in ros2_names.split(","))
     if len(names) != 3 or not all(names):
         raise DesignError(f"--ros2-names {ros2_names!r}: give three names, e.g. kp,kd,ki")
@@ -593,6 +608,7 @@ def design(
     from auvid.output import check_target
 
     stem = model.name.removesuffix(".json").removesuffix(".fit")
+    out = out if out is not None else Path("reports") / f"{stem}.design.json"
     for target, flag in ((out, "--out"), (params_out, "--params-out")):
         if target is not None:
             check_target(target, flag)
@@ -686,7 +702,12 @@ def batch(
         typer.Option("--require-robust-feasible", help="Gate: Proposition 6.1 and (22) must hold."),
     ] = None,
     f0: Annotated[
-        float | None, typer.Option("--f0", metavar="HZ", help="Design f0 for every configuration.")
+        str | None,
+        typer.Option(
+            "--f0",
+            metavar="HZ",
+            help='Design f0 for every configuration, Hz, or "auto" (see auvid design --help).',
+        ),
     ] = None,
     damping: Annotated[
         float | None, typer.Option("--damping", metavar="D", help="Design damping ratio.")
@@ -742,7 +763,9 @@ def batch(
     for j in manifest.jobs:
         add_input(*j.logs, *([j.config] if j.config else []))
     design_over = {
-        k: v for k, v in (("f0_hz", f0), ("damping", damping), ("safety", safety)) if v is not None
+        k: v
+        for k, v in (("f0_hz", _parse_f0(f0)), ("damping", damping), ("safety", safety))
+        if v is not None
     }
     gate_over: dict[str, Any] = {}
     if min_phase_margin is not None:
@@ -937,6 +960,11 @@ def simulate(
     path = write_log(out, log, out.stem, controller, encoding, seed)
     commit()
     typer.echo(f"wrote {path} ({log.t.size} samples at {rate:g} Hz, profile {profile})")
+    if path.suffix.lower() == ".csv":  # an MCAP carries its config; a CSV does not
+        table = ", ".join(f"{k} = {v:g}" for k, v in controller.items())
+        typer.echo(
+            f'to fit it, give a config (unit = "deg") whose [controller] has {table}', err=True
+        )
 
 
 def _noise(text: str) -> tuple[float, float, float]:

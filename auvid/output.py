@@ -204,6 +204,14 @@ def _check_place(p: Path, label: str) -> None:
         raise AuvidError(f"{label}: {ancestor} is a file, not a folder")
     if not os.access(ancestor, os.W_OK | os.X_OK):
         raise AuvidError(f"{label}: cannot write in {ancestor} (permission denied)")
+    # Permission bits do not tell everything (root, read-only mounts, /proc): write and
+    # remove a probe file where the first new file or folder will go.
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".auvid-probe-", dir=ancestor)
+    except OSError as e:
+        raise AuvidError(f"{label}: cannot write in {ancestor} ({e.strerror})") from None
+    os.close(fd)
+    os.unlink(probe)
 
 
 def _mkdirs(d: Path, cmd: _Command | None) -> None:

@@ -102,6 +102,10 @@ def test_readme_python_api_gives_what_the_cli_gives(readme_api, tmp_path):
 def test_fit_run_and_design_show_the_paper_tables_in_a_notebook(readme_api):
     run, d = readme_api["run"], readme_api["d"]
     assert re.match(r"<FitRun vt475-nominal: J2 = \d\.\d{4}, J3 = \d\.\d{4} deg", repr(run))
+    # the README quotes the repr: its numbers must be the ones a reader gets
+    readme = (ROOT / "README.md").read_text()
+    quoted = re.search(r"print\(run\)  # (<FitRun [^;]*;)", readme).group(1)
+    assert repr(run).startswith(quoted)
     md = run._repr_markdown_()
     assert "| J [deg] |" in md and f"{run.third.J:.4f}" in md and "Verdict" in md
     html = run._repr_html_()

@@ -81,7 +81,7 @@ def test_batch_writes_every_output_and_exits_0(two, tmp_path):
     assert fit["plots"] == ["tsa.fit.png", "tsa.bode-pz.png"]
     assert all((out / p).read_bytes().startswith(b"\x89PNG") for p in fit["plots"])
     suite = ET.parse(out / "junit.xml").getroot()
-    assert suite.get("tests") == "6" and suite.get("failures") == "0"  # run + 2 gates each
+    assert suite.get("tests") == "8" and suite.get("failures") == "0"  # run + 3 gates each
 
 
 def test_results_do_not_depend_on_jobs(two, tmp_path):

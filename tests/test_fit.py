@@ -200,7 +200,11 @@ def test_wrong_controller_signs_are_flagged(nominal):
     wrong = fit(log, controller=replace(ctl, kp=-ctl.kp, kd=-ctl.kd))
     assert wrong.explained["delta"] < 0.5
     assert any("[controller]" in f.message for f in wrong.flags)
-    assert {f.code for f in wrong.flags if f.untrustworthy} == {"explains_little"}
+    # and the logged fin itself does not follow the configured law: flagged from the log alone
+    assert {f.code for f in wrong.flags if f.untrustworthy} == {
+        "explains_little",
+        "controller_mismatch",
+    }
 
 
 def test_six_short_manoeuvres_of_one_configuration_fit_jointly(tmp_path):

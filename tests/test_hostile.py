@@ -547,7 +547,7 @@ def test_real_bags_without_pitch_are_one_line(env):
         check_run(
             env.root,
             ["fit", local, "--config", hf.CONFIGS / "vt475-ros2.toml", "--out", "f.json"],
-            needle="Topics",
+            needle="its topics",
         )
         check_run(env.root, ["inspect", local, "--json"], codes=(0,))
 
@@ -708,6 +708,9 @@ def _fit_report(env) -> dict[str, Any]:
         lambda d: d["second_order"].update(A33=1e300),
         lambda d: d["log"].update(file_resolved="/dev/zero"),
         lambda d: d.update(config={"signals": "x"}),
+        lambda d: d.update(config=1.0),
+        lambda d: d.update(config={"design": 5}),
+        lambda d: d.update(config={"controller": [1]}),
     ],
 )
 def test_bad_fit_reports_are_one_line(env, mutate):

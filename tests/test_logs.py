@@ -77,7 +77,7 @@ def test_bags_without_pitch_list_their_topics(bag):
     p = REAL_DATA / bag
     if not p.exists():
         pytest.skip("../shared/data/real is not present in this clone")
-    with pytest.raises(LogError, match="Topics: ") as e:
+    with pytest.raises(LogError, match="; its topics: ") as e:
         read_log(p, NOMINAL_CFG.parent / "vt475-ros2.toml")
     assert "/" in str(e.value)
 

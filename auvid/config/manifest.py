@@ -90,13 +90,14 @@ class Gates:
     """What a configuration must reach. ``flown``: the gains the team prefers to fly
     ("robust" or "nominal"); the recommendation of ``auvid design`` takes them when they pass
     its checks, another set when they do not (:func:`auvid.batch.gates.flown_gains`).
-    ``require_recommended``: fail when auvid recommends not flying at all."""
+    ``require_recommended``: fail when auvid recommends not flying at all (on by default: a
+    gate that passes what auvid itself says not to fly is a confident wrong answer)."""
 
     min_phase_margin_deg: float | None = None
     max_delta: float | None = None
     require_robust_feasible: bool = False
     flown: str = "robust"
-    require_recommended: bool = False
+    require_recommended: bool = True
 
     def __post_init__(self) -> None:
         for key in ("min_phase_margin_deg", "max_delta"):
@@ -147,7 +148,7 @@ def parse_gates(where: str, t: dict[str, Any]) -> Gates:
         ),
         "flown": flown,
         "require_recommended": boolean(
-            where, "require_recommended", t.get("require_recommended", False)
+            where, "require_recommended", t.get("require_recommended", True)
         ),
     }
     return settings(where, Gates, values)

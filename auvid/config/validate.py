@@ -61,7 +61,10 @@ def read_toml(path: str | Path) -> dict[str, Any]:
 
 
 def check_keys(where: str, table: dict[str, Any], allowed: Sequence[str]) -> None:
-    """Refuse a key that is not in ``allowed``, naming the nearest valid one."""
+    """Refuse a table that is not one, and a key that is not in ``allowed``, naming the
+    nearest valid one."""
+    if not isinstance(table, dict):
+        raise ConfigError(f"{where}: must be a table of keys, not {show(table)}")
     for key in table:
         if key not in allowed:
             near = difflib.get_close_matches(key, list(allowed), n=1, cutoff=0.5)

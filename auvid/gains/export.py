@@ -107,8 +107,9 @@ def _ros2(e: Exported, o: ExportOptions) -> str:
 def _px4(e: Exported, o: ExportOptions) -> str:
     if o.fin_per_command_deg is None:
         raise DesignError(
-            "--export px4 needs the fin deflection at PX4's pitch_u = 1: give "
-            "--fin-per-command-deg (deg, e.g. the fin limit when full command is full fin)"
+            "the px4 export needs the fin deflection at PX4's pitch_u = 1: give "
+            "fin_per_command_deg (on the command line --fin-per-command-deg; deg, e.g. the fin "
+            "limit when full command is full fin)"
         )
     p = px4_parameters(e.gains, e.B31, o.fin_per_command_deg)
     s_deg = o.fin_per_command_deg * math.copysign(1.0, e.B31)

@@ -290,8 +290,9 @@ class FlightMetrics:
             "duration_s": self.duration_s,
             "peak_fin_deg": self.peak_fin_deg,
             "fin_limit_deg": self.fin_limit_deg,
-            "time_saturated_s": self.time_saturated_s,
-            "saturated": self.saturated,
+            # with the limit unknown, saturation was not checked: null, never a checked zero
+            "time_saturated_s": None if self.fin_limit_deg is None else self.time_saturated_s,
+            "saturated": None if self.fin_limit_deg is None else self.saturated,
             "rms_error_deg": self.rms_error_deg,
             "max_error_deg": self.max_error_deg,
             "diverged": self.diverged,

@@ -17,6 +17,7 @@ from auvid.config import FitSettings
 from auvid.controller import Controller
 from auvid.errors import FitError, ModelError
 from auvid.identify.cost import DEG, Cost, CostFunction, JointCost, loop_input
+from auvid.identify.lawcheck import law_flags
 from auvid.identify.readiness import MIN_DURATION_S, MIN_LOG_S, fit_problems
 from auvid.identify.result import (
     SIGNAL_NAMES,
@@ -364,7 +365,10 @@ def fit_logs(
         realization=real,
         l2=l2,
         verdict=verdict(second.J, third.J, l2, band),
-        flags=tuple(model_flags(second, third, quality, em is not None, span, l2, noise)),
+        flags=tuple(
+            model_flags(second, third, quality, em is not None, span, l2, noise)
+            + law_flags(logs, controller)
+        ),
         validation=validation,
         tau_s=st.tau_s,
         fit_s=fit_s,

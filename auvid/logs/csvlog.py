@@ -164,7 +164,16 @@ def read_csv(path: Path, config: LogConfig | None, partial: bool = False) -> Raw
     if config is None:
         from auvid.config import SIGNALS
 
-        missing = {s: "no config: pass --config to map the columns" for s in SIGNALS}
+        # a column already named as auvid names the signal still needs its unit and the
+        # controller that flew it, which only a config gives
+        missing = {
+            s: (
+                "not read: the column is there, but its unit and the [controller] need --config"
+                if s in cols
+                else "no config: pass --config to map the columns"
+            )
+            for s in SIGNALS
+        }
         listed = tuple(
             SourceInfo(c, str(df[c].dtype), int(df[c].notna().sum()), None, _column_field(df[c], c))
             for c in cols

@@ -299,10 +299,12 @@ def _signal(
     topic = spec.topic
     if topic not in scan.counts:
         topics = sorted(scan.counts)
-        near = difflib.get_close_matches(topic, topics, n=1, cutoff=0.4)
-        hint = f"; did you mean {near[0]!r}?" if near else ""
+        # topics share their namespace ("/cub1/..."): compare the last parts, strictly
+        last = {t.rsplit("/", 1)[-1]: t for t in topics}
+        near = difflib.get_close_matches(topic.rsplit("/", 1)[-1], list(last), n=1, cutoff=0.7)
+        hint = f"; did you mean {last[near[0]]!r}?" if near else ""
         raise LogError(
-            f"{where}: [signals] {name}: no topic {topic!r} in the log{hint} Topics: "
+            f"{where}: [signals] {name}: no topic {topic!r} in the log{hint}; its topics: "
             f"{', '.join(topics) if topics else '(none)'}"
         )
     msgs = scan.messages.get(topic, [])

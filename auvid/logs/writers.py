@@ -256,6 +256,11 @@ def check_log_target(path: Path, encoding: str = "ros2") -> Path:
         raise AuvidError(f"--out {path}: name the log .mcap or .csv")
     if encoding not in ("ros2", "json"):
         raise AuvidError(f"--encoding {encoding!r}: use ros2 or json")
+    if suffix == ".csv" and encoding == "json":
+        raise AuvidError(
+            f"--encoding json: {path} is a CSV, which has no message encoding; name it .mcap "
+            "for JSON messages"
+        )
     return check_target(path, "--out")
 
 

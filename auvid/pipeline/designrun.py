@@ -15,7 +15,6 @@ theta_r), the recommendation, and the robustness over the fit's uncertainty.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
@@ -28,7 +27,7 @@ from auvid.analysis.decomposition import ErrorModel, error_model
 from auvid.analysis.l2 import L2Distance, l2_report
 from auvid.config import DesignSettings
 from auvid.controller import Controller
-from auvid.errors import AuvidError, DesignError
+from auvid.errors import AuvidError, DesignError, ModelError
 from auvid.gains import (
     Gains,
     MarginTable,
@@ -237,7 +236,16 @@ class Design:
                 summary["sampled_margins"] = m.to_dict()
         if rec is not None:
             head.append(f"recommendation: {rec.line()}")
+            # the design's decision, and whether it is these gains: exporting a set by name
+            # never makes it the recommended one
             summary["recommendation"] = rec.decision
+            summary["recommended_gains"] = rec.fly
+            summary["these_gains_recommended"] = rec.fly == name
+            if rec.fly != name:
+                head.append(
+                    f"warning: these {name} gains are not the ones auvid recommends"
+                    + ("" if rec.fly is None else f" (it recommends the {rec.fly} gains)")
+                )
         e = Exported(
             name=name,
             gains=sets[name],
@@ -369,12 +377,19 @@ def _context(source: DesignSource, third: ThirdOrderModel | None) -> _Context:
     if isinstance(source, SecondOrderModel):
         return _Context(ModelPair(source, third, "arguments"))
     if isinstance(source, str | Path):
-        from auvid.modelfile import load_model_file
+        from auvid.modelfile import MAX_MODEL_BYTES, parse_models
+        from auvid.output import read_input_json
+        from auvid.report.schemas import validate_report
 
-        models = load_model_file(source)
-        data = json.loads(Path(source).read_text(encoding="utf-8"))
-        if str(data.get("schema", "")).startswith("auvid.fit/"):
-            return _report_context(data, Path(source), models)
+        p = Path(source)
+        data = read_input_json(p, MAX_MODEL_BYTES, ModelError, "give a model JSON or a fit report")
+        # A document that says it is an auvid report is checked against its schema first: a
+        # damaged fit report is refused by name, never half-used.
+        if isinstance(data, dict) and str(data.get("schema", "")).startswith("auvid."):
+            validate_report(data, str(p))
+        models = parse_models(data, str(p))
+        if isinstance(data, dict) and str(data.get("schema", "")).startswith("auvid.fit/"):
+            return _report_context(data, p, models)
         return _Context(models)
     raise DesignError(
         f"cannot design from {type(source).__name__}: give a FitRun, a ModelPair, a "

@@ -249,11 +249,12 @@ def _sampled_html(d: dict[str, Any]) -> list[str]:
                 _f(st["settling_time_s"], ".2f", "-"),
                 f"{st['peak_fin_deg']:.1f}"
                 + (' <span class="bad">saturates</span>' if st["saturated"] else ""),
-                _f(st["time_saturated_s"], ".2f"),
+                _f(st["time_saturated_s"], ".2f", "not checked"),
                 "-"
                 if lg is None
                 else f"{lg['peak_fin_deg']:.1f}"
                 + (' <span class="bad">saturates</span>' if lg["saturated"] else ""),
+                "-" if lg is None else _f(lg["time_saturated_s"], ".2f", "not checked"),
             ]
         )
     if rrows:
@@ -269,6 +270,7 @@ def _sampled_html(d: dict[str, Any]) -> list[str]:
                     "peak fin [deg]",
                     "saturated [s]",
                     "logged: peak fin [deg]",
+                    "logged: saturated [s]",
                 ],
                 rrows,
             )

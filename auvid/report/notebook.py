@@ -111,7 +111,7 @@ def design_markdown(d: dict[str, Any]) -> str:
         )
     rec = d.get("recommended")
     if rec:
-        out += f"\n**{'Fly' if rec['decision'] == 'fly' else 'Do not fly'}:** {rec['line']}\n"
+        out += f"\n**Recommendation:** {rec['line']}\n"
     return out
 
 

@@ -159,7 +159,7 @@ def design_summary(d: dict[str, Any]) -> Group:
     s = d["settings"]
     head = Text.assemble(
         ("auvid design", "bold"),
-        f": f0 = {s['f0_hz']:g} Hz, D = {s['damping']:.4f}, safety = {s['safety']:g}; model: "
+        f": f0 = {s['f0_hz']:.4g} Hz, D = {s['damping']:.4f}, safety = {s['safety']:g}; model: "
         f"{d.get('model', {}).get('source', '')}",
     )
     gains = Table(title="PD gains, delta = -(Kp (theta - theta_r) + Kd q)", title_justify="left")
@@ -424,6 +424,8 @@ def fit_summary(r: dict[str, Any]) -> Group:
         parts.append(Text(f"flag: {fl}", style="yellow"))
     for w in (lg.get("conditioning") or {}).get("warnings", []):
         parts.append(Text(f"warning: {w}", style="yellow"))
+    for n in (lg.get("conditioning") or {}).get("notes", []):
+        parts.append(Text(f"note: {n}"))
     v = r.get("validation")
     if v:
         parts.append(

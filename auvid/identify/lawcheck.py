@@ -1,0 +1,143 @@
+"""Does the logged fin follow the configured controller's law?
+
+The closed-loop fit flies the model under ``[controller]``'s law, applied at once: delta =
+-(kp (theta - theta_r) + kd q + ki int(theta - theta_r) dt). When the logged fin does not
+obey that law on the logged signals (wrong gains or signs, an unstated fin limit, a digital
+autopilot that acts a sample late), both models absorb the difference as dynamics and come
+out biased, with a small J and small standard errors. The logged signals tell: this module
+compares the logged fin with the law computed from the logged theta, q and theta_r, at once
+and one or two samples late.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from auvid.controller import Controller
+from auvid.identify.result import Flag
+from auvid.logs import FlightLog
+
+__all__ = ["LawCheck", "law_check", "law_flags"]
+
+Array = np.ndarray
+
+# The law "holds" when it leaves at most this share of the fin's RMS motion unexplained, or
+# no more than this many times the mismatch's own sample-to-sample noise (white sensor noise
+# on theta, q and delta leaves a white mismatch, which is not a fault).
+LAW_HOLDS = 0.10
+NOISE_TIMES = 1.5
+# A lag is the explanation when it at least halves the mismatch.
+LAG_GAIN = 0.5
+# Beyond this share the law explains too little for the closed-loop fit to mean anything.
+LAW_FAILS = 0.5
+LAGS = (0, 1, 2)
+
+
+@dataclass(frozen=True)
+class LawCheck:
+    """RMS mismatch (deg) between the logged fin and the law, per lag in samples; the fin's
+    RMS motion (deg); the mismatch's white-noise level at lag 0 (deg); samples compared."""
+
+    mismatch_deg: dict[int, float]
+    fin_rms_deg: float
+    noise_deg: float
+    samples: int
+
+    @property
+    def best_lag(self) -> int:
+        return min(self.mismatch_deg, key=lambda k: self.mismatch_deg[k])
+
+    @property
+    def holds(self) -> bool:
+        r0 = self.mismatch_deg[0]
+        return r0 <= LAW_HOLDS * self.fin_rms_deg or r0 <= NOISE_TIMES * self.noise_deg
+
+
+def _white_level(r: Array) -> float:
+    """The standard deviation of the white part of ``r``, from its sample-to-sample
+    differences (median absolute deviation: steps and outliers left out)."""
+    d = np.diff(r)
+    if d.size == 0:
+        return 0.0
+    return float(np.median(np.abs(d - np.median(d)))) / 0.6745 / math.sqrt(2.0)
+
+
+def law_check(log: FlightLog, ctl: Controller) -> LawCheck | None:
+    """The comparison on one closed-loop log; None for an open loop, a log without theta_r,
+    or a fin that hardly moved."""
+    if not ctl.closed_loop or log.theta_r is None or log.n < 20:
+        return None
+    h = 1.0 / log.rate_hz
+    e = log.theta - log.theta_r
+    law = -(ctl.kp * e + ctl.kd * log.q)
+    if ctl.ki:
+        integral = np.concatenate([[0.0], np.cumsum(0.5 * (e[1:] + e[:-1]) * h)])
+        law = law - ctl.ki * integral  # its unknown start is the constant fitted below
+    fin = log.delta
+    fin_rms = float(np.std(fin))
+    if not math.isfinite(fin_rms) or fin_rms < 1e-6:
+        return None
+    lim = ctl.fin_limit_rad
+    mismatch: dict[int, float] = {}
+    noise = 0.0
+    for lag in LAGS:
+        demand, logged = law[: law.size - lag], fin[lag:]
+        # a constant offset between them is the trim (or the integrator's start), not a fault
+        offset = float(np.median(logged - demand))
+        if lim is not None:
+            demand = np.clip(demand + offset, -lim, lim) - offset
+        r = logged - demand
+        r = r - float(np.mean(r))
+        mismatch[lag] = float(np.sqrt(np.mean(r**2)))
+        if lag == 0:
+            noise = _white_level(r)
+    deg = math.degrees(1.0)
+    return LawCheck(
+        {k: v * deg for k, v in mismatch.items()}, fin_rms * deg, noise * deg, int(log.n)
+    )
+
+
+def law_flags(logs: list[FlightLog], ctl: Controller) -> list[Flag]:
+    """A flag for the first log whose fin does not follow the law: ``controller_delay`` when
+    it follows it a sample or two late, ``controller_mismatch`` otherwise (untrustworthy when
+    the law explains less than half of the fin's motion)."""
+    for log in logs:
+        c = law_check(log, ctl)
+        if c is None:
+            continue
+        r0, lag = c.mismatch_deg[0], c.best_lag
+        name = f"{log.path}: " if len(logs) > 1 else ""
+        # white noise on the signals cannot halve the mismatch by a lag: a lag that does is
+        # the autopilot's, however small the mismatch looks beside the noise
+        if lag > 0 and c.mismatch_deg[lag] <= LAG_GAIN * r0:
+            ms = 1e3 * lag / log.rate_hz
+            return [
+                Flag(
+                    "controller_delay",
+                    f"{name}the logged fin follows [controller]'s law {lag} sample(s) "
+                    f"({ms:.0f} ms) late: RMS mismatch {r0:.3g} deg at once, "
+                    f"{c.mismatch_deg[lag]:.3g} deg {lag} sample(s) later, of {c.fin_rms_deg:.3g} "
+                    "deg of fin motion. The fit flies the law at once, so both models carry "
+                    "that delay as dynamics and are biased; a digital autopilot or a logged "
+                    "servo position does this. Judge the gains by the sampled margins with "
+                    "[design] delay_s, not by the fit's standard errors",
+                )
+            ]
+        if c.holds:
+            continue
+        share = r0 / c.fin_rms_deg
+        return [
+            Flag(
+                "controller_mismatch",
+                f"{name}the logged fin does not follow [controller]'s law: RMS mismatch "
+                f"{r0:.3g} deg of {c.fin_rms_deg:.3g} deg of fin motion ({100 * share:.0f} %). "
+                "The fit flies that law, so the models are biased: check kp, kd, ki and their "
+                "signs and units, fin_limit_deg, and that delta is the commanded fin (slow "
+                "sensor noise on theta or q that the autopilot did not see also does this)",
+                share > LAW_FAILS,
+            )
+        ]
+    return []
