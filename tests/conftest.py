@@ -16,14 +16,25 @@ from hypothesis import settings  # noqa: E402
 
 from auvid.models import SecondOrderModel, ThirdOrderModel  # noqa: E402
 
-# CI runs the property tests on a fixed set of examples, so a run is reproducible; elsewhere
-# hypothesis explores anew each time.
-settings.register_profile("ci", derandomize=True, print_blob=True)
-if os.environ.get("CI"):
-    settings.load_profile("ci")
+# The property tests run on a fixed set of examples, so that `make test` passes or fails
+# the same way on every machine; AUVID_EXPLORE=1 lets hypothesis explore anew (how the
+# fuzzing finds new cases: add each one it finds to tests/test_hostile.py).
+settings.register_profile("fixed", derandomize=True, print_blob=True)
+if not os.environ.get("AUVID_EXPLORE"):
+    settings.load_profile("fixed")
 
 ROOT = Path(__file__).resolve().parents[1]
 REAL_DATA = ROOT.parent / "shared" / "data" / "real"
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _outside_the_project(tmp_path_factory: pytest.TempPathFactory):
+    """Commands write their default outputs (reports/...) under the working folder: the
+    suite runs in a folder of its own, so that it never writes into the project."""
+    here = Path.cwd()
+    os.chdir(tmp_path_factory.mktemp("cwd"))
+    yield
+    os.chdir(here)
 
 
 @pytest.fixture

@@ -226,3 +226,32 @@ def test_export_writes_what_is_recommended_and_refuses_what_is_not(tmp_path):
         ],
     )
     assert r.exit_code == 2 and "--export-gains 'given'" in r.stderr
+
+
+def test_an_exported_set_says_whether_it_is_the_recommended_one(exported):
+    """Exporting the robust set by name, when auvid recommends another, says so in the file."""
+    files, ref = exported
+    doc = json.loads(files["json"].read_text())
+    rec = ref.recommendation
+    assert doc["recommendation"] == rec.decision and doc["recommended_gains"] == rec.fly
+    assert doc["these_gains_recommended"] == (rec.fly == "robust")
+    if rec.fly != "robust":
+        assert any("not the ones auvid recommends" in n for n in doc["notes"])
+
+
+def test_design_writes_its_report_by_default_and_nulls_unchecked_saturation(tmp_path):
+    """Like fit, design writes reports/<model stem>.design.json under the working folder; with
+    no fin limit, the time saturated is null (not checked), never a checked 0."""
+    import os
+
+    here = os.getcwd()
+    os.chdir(tmp_path)
+    try:
+        r = runner.invoke(app, ["design", MODEL, "--rate-hz", "50", "--samples", "0"])
+    finally:
+        os.chdir(here)
+    assert r.exit_code == 0, r.output
+    d = json.loads((tmp_path / "reports" / "vt475-nominal.model.design.json").read_text())
+    step = d["responses"]["nominal"]["step"]
+    assert step["fin_limit_deg"] is None
+    assert step["time_saturated_s"] is None and step["saturated"] is None

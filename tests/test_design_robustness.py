@@ -11,6 +11,8 @@ from auvid.gains import Gains
 from auvid.gains.robustness import assess_robustness, gaussian_models
 from auvid.gains.sampled import ControlLoop, sampled_margins
 
+from .conftest import ROOT
+
 LOOP = ControlLoop(50, 0.02)
 ROBUST = Gains(-6.40, -4.28)
 
@@ -74,7 +76,7 @@ def test_a_wide_uncertainty_counts_unstable_draws_and_withholds_the_percentile(g
 
 
 def test_the_design_reports_robustness_for_the_recommended_gains_reproducibly():
-    run = auvid.fit(auvid.read_log("sample_logs/vt475-tsa.json.mcap"))
+    run = auvid.fit(auvid.read_log(ROOT / "sample_logs" / "vt475-tsa.json.mcap"))
     a = auvid.design(run, robustness_samples=60, seed=5)
     b = auvid.design(run, robustness_samples=60, seed=5)
     assert a.robustness == b.robustness

@@ -4,8 +4,8 @@ and command lines, under the contract of the hostile-input tests.
 Each example runs in a fresh folder holding copies of its inputs and asserts: exit 0 with
 finite numbers in every JSON written, or exit 2 with at most two lines on stderr and no
 traceback (batch: also 1 or 3, its documented codes); in both cases no temporary file left,
-no input changed, and no file written outside the outputs the command was given. CI runs a
-fixed set of examples (the "ci" profile of conftest.py); elsewhere hypothesis explores anew.
+no input changed, and no file written outside the outputs the command was given. Every run takes a
+fixed set of examples (the "fixed" profile of conftest.py); AUVID_EXPLORE=1 explores anew.
 """
 
 from __future__ import annotations

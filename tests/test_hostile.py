@@ -1117,3 +1117,46 @@ def test_the_bounds_table_in_configs_readme_is_the_one_in_the_code():
     start = doc.index("<!-- bounds: generated")
     table = doc[doc.index("\n", start) + 1 : doc.index("<!-- /bounds -->")]
     assert table == markdown_table()
+
+
+# --- found by a new user's pass ---------------------------------------------------------
+
+
+def test_outputs_where_nothing_can_be_written_are_refused_before_the_work(env):
+    """Permission bits say yes for root on /proc; the probe file says no, before any fit."""
+    if not Path("/proc").is_dir():
+        pytest.skip("no /proc here")
+    m = _manifest(env, [("good", "log.csv")])
+    check_run(env.root, ["batch", m, "--out", "/proc/x"], needle="cannot write in /proc")
+    check_run(env.root, ["batch", m, "--junit", "/proc/j.xml"], needle="cannot write in /proc")
+    check_run(env.root, ["fit", env.mcap, "--out", "/proc/x.json"], needle="/proc")
+
+
+def test_export_suffix_that_says_another_format_is_refused(env):
+    check_run(env.root, ["fit", env.mcap, "--out", "f.json"], codes=(0,))
+    args = ["design", "f.json", "--out", "d.json", "--export", "px4", "--params-out", "x.yaml"]
+    check_run(env.root, [*args, "--fin-per-command-deg", "25"], needle="name it *.params")
+
+
+def test_simulate_json_encoding_into_a_csv_is_refused(env):
+    args = ["simulate", env.model, "--out", "s.csv", "--encoding", "json"]
+    check_run(env.root, args, needle="--encoding json")
+
+
+def test_a_salvaged_fit_says_so_in_the_terminal_and_the_report(env):
+    cut = hf.write(env.p("cut.mcap"), env.mcap.read_bytes()[:300_000])
+    args = ["fit", cut, "--salvage", "--config", hf.CONFIGS / "vt475-ros2.toml", "--out", "c.json"]
+    r = check_run(env.root, args, codes=(0,))
+    assert "note: damaged MCAP: used the intact part only" in r.stdout
+    notes = json.loads(env.p("c.json").read_text())["log"]["conditioning"]["notes"]
+    assert any(n.startswith("damaged MCAP") for n in notes)
+
+
+def test_batch_takes_f0_auto_as_design_does(env):
+    m = _manifest(env, [("good", "log.csv")])
+    args = ["batch", m, "--out", "o", "--f0", "auto", "--no-plots"]
+    r = check_run(env.root, args, codes=(0, 1, 3))
+    assert "Invalid value" not in r.stderr
+    (c,) = json.loads(env.p("o/summary.json").read_text())["configurations"]
+    assert "auto" in json.dumps(c)  # the configuration designed (or failed) at f0 "auto"
+    check_run(env.root, ["batch", m, "--out", "o2", "--f0", "fast"], needle='or "auto"')
