@@ -195,6 +195,8 @@ FLAGS = {
     "export": "--export",
     "export_gains": "--export-gains",
     "fin_per_command_deg": "--fin-per-command-deg",
+    "ros2_node": "--ros2-node",
+    "ros2_names": "--ros2-names",
 }
 # The arguments that name files a command reads: no output of the command may replace them.
 INPUT_ARGS = ("log", "config", "model", "report_file", "inputs", "vehicle")

@@ -28,6 +28,22 @@ class Controller:
     fin_limit_rad: float | None = None
     anti_windup: bool = False
 
+    def __post_init__(self) -> None:
+        """Gains and fin limit inside what a pitch loop can be (:mod:`auvid.config.bounds`):
+        a NaN or a negative fin limit from a script is refused here, not deep in a fit."""
+        from auvid.config.bounds import check
+        from auvid.errors import ConfigError
+
+        for k in ("kp", "kd", "ki"):
+            check(k, getattr(self, k), error=ConfigError)
+        if self.fin_limit_rad is not None:
+            check("fin_limit_deg", math.degrees(self.fin_limit_rad), error=ConfigError)
+
+    @property
+    def has_gains(self) -> bool:
+        """Whether the loop is closed by anything: a closed loop with every gain 0 is not."""
+        return bool(self.kp or self.kd or self.ki)
+
     @property
     def type(self) -> str:
         """The config file's ``type``: "pid" (closed loop) or "none" (open loop)."""

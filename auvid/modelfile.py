@@ -62,6 +62,11 @@ def parse_models(data: Any, source: str) -> ModelPair:
             raise ModelError(f"{source}: {e}") from None
         for k in ("b1", "b0", "a2", "a1", "a0"):  # after den is made monic
             _coefficient(source, "third_order", k, getattr(g3, k))
+        if g3.b1 == 0 and g3.b0 == 0:  # as B31 = 0 is refused: the fin would do nothing
+            raise ModelError(
+                f"{source}: third_order num = [0, 0]: the fin has no effect on pitch; check "
+                "the model (b1, b0)"
+            )
     return ModelPair(g0, g3, source)
 
 

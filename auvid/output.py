@@ -137,8 +137,14 @@ def read_input_json(path: Path, max_bytes: int, error: type[AuvidError], hint: s
         text = path.read_text(encoding="utf-8")
     except (OSError, ValueError) as e:  # unreadable, not UTF-8, a NUL in the path
         raise error(f"{path}: cannot be read ({e})") from None
+
+    def no_constant(name: str) -> Any:
+        # NaN and Infinity are not JSON, and auvid never writes them: a file that holds one
+        # was edited or made elsewhere, and its number would be rendered as if it meant one
+        raise error(f"{path}: holds {name}, which is not a JSON number; {hint}")
+
     try:
-        return json.loads(text)
+        return json.loads(text, parse_constant=no_constant)
     except json.JSONDecodeError as e:
         raise error(f"{path}: not valid JSON (line {e.lineno}: {e.msg}); {hint}") from None
     except (ValueError, RecursionError) as e:  # a 5000-digit integer; nesting beyond reason

@@ -75,7 +75,7 @@ def test_f0_auto_on_the_nominal_sample_is_where_the_fin_binds(nominal_fit):
     assert any("nominal: peak fin" in b for b in fs["binding"])
 
 
-@pytest.mark.parametrize(("fin_limit", "binds"), [(25.0, "fin"), (400.0, "PM")])
+@pytest.mark.parametrize(("fin_limit", "binds"), [(25.0, "fin"), (90.0, "PM")])
 def test_f0_auto_matches_a_brute_force_grid(fin_limit, binds, g0_paper, g3_paper):
     """Every f0 of a 61-point grid over the search range designed in full: the highest that
     is recommended lies at or below the search's answer, the next grid point above fails, and
@@ -267,7 +267,7 @@ def test_bad_design_input_gives_one_line_naming_the_flag_and_exit_2(
     [
         ["--rate-hz", "1"],  # 1 Hz: the hold and a 1 s delay destabilise every set
         ["--rate-hz", "50", "--gains=5,2"],  # wrong-signed gains
-        ["--rate-hz", "50", "--delay-s", "0.8"],  # a long delay
+        ["--rate-hz", "50", "--delay-s", "0.4"],  # a long delay (20 samples)
         ["--rate-hz", "5", "--actuator-bandwidth-hz", "0.05", "--actuator-rate-limit-deg-s", "1"],
     ],
 )

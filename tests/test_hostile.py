@@ -21,6 +21,7 @@ from typing import Any
 import pytest
 from typer.testing import CliRunner
 
+import auvid
 from auvid.cli import app
 
 from . import hostile_files as hf
@@ -1160,3 +1161,119 @@ def test_batch_takes_f0_auto_as_design_does(env):
     (c,) = json.loads(env.p("o/summary.json").read_text())["configurations"]
     assert "auto" in json.dumps(c)  # the configuration designed (or failed) at f0 "auto"
     check_run(env.root, ["batch", m, "--out", "o2", "--f0", "fast"], needle='or "auto"')
+
+
+# --- found by an attacker's pass --------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["--ros2-names", "kp,kp,kp"], "must differ"),
+        (["--ros2-names", "#kp,kd,ki"], "--ros2-names"),
+        (["--ros2-node", "a: b"], "--ros2-node"),
+        (["--ros2-node", ""], "--ros2-node"),
+        (["--ros2-node", "x\n  evil: 1"], "--ros2-node"),
+    ],
+)
+def test_ros2_names_that_would_not_parse_as_yaml_are_refused(env, args, needle):
+    check_run(env.root, ["fit", env.mcap, "--out", "f.json"], codes=(0,))
+    base = ["design", "f.json", "--out", "d.json", "--export-gains", "nominal"]
+    check_run(env.root, [*base, "--params-out", "p.yaml", *args], needle=needle)
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["--fin-per-command-deg", "1e-12", "--params-out", "p.params"], "--fin-per-command"),
+        (["--fin-per-command-deg", "1e9", "--params-out", "p.params"], "--fin-per-command"),
+        (["--step-deg", "1000"], "--step-deg"),
+        (["--delay-s", "100"], "--delay-s"),
+        (["--delay-s", "0.45", "--rate-hz", "200"], "samples"),
+        (["--samples", "1000000000"], "--samples"),
+        (["--fin-limit-deg", "91"], "--fin-limit-deg"),
+        (["--damping", "1e-300"], "--damping"),
+        (["--seed", "99999999999999999999"], "--seed"),
+        (["--actuator-bandwidth-hz", "1e-9"], "--actuator-bandwidth-hz"),
+        (["--actuator-rate-limit-deg-s", "1e-9"], "--actuator-rate-limit-deg-s"),
+        (["--min-gain-margin", "1e9"], "--min-gain-margin"),
+    ],
+)
+def test_design_loop_values_beyond_their_bounds_are_refused(env, args, needle):
+    check_run(env.root, ["fit", env.mcap, "--out", "f.json"], codes=(0,))
+    check_run(env.root, ["design", "f.json", "--out", "d.json", *args], needle=needle)
+
+
+def test_a_closed_loop_with_no_gains_is_refused(env):
+    cfg = hf.config(env.p("zero.toml"), controller="[controller]\nkp = 0.0\nkd = 0.0\n")
+    check_run(env.root, ["fit", env.csv, "--config", cfg, "--out", "f.json"], needle="no gains")
+
+
+def test_controllers_from_scripts_are_checked():
+    from auvid.errors import ConfigError
+
+    for kw in ({"kp": math.nan}, {"kp": 1e9}, {"kp": -1.0, "fin_limit_rad": -0.1}):
+        with pytest.raises(ConfigError):
+            auvid.Controller(**kw)
+
+
+def test_nan_in_a_report_is_refused_not_rendered(env):
+    check_run(env.root, ["fit", env.mcap, "--out", "f.json"], codes=(0,))
+    text = env.p("f.json").read_text()
+    hf.write(env.p("n.json"), text.replace('"J": ', '"J": NaN, "x": ', 1))
+    check_run(env.root, ["report", "n.json", "--html", "n.html"], needle="holds NaN")
+
+
+def test_wide_and_repeated_csv_headers(env):
+    n = 20_000
+    head = "t,theta,q,delta,theta_r," + ",".join(f"c{i}" for i in range(n))
+    hf.write(env.p("wide.csv"), head + "\n" + ",".join(["0"] * (n + 5)) + "\n")
+    check_run(env.root, ["inspect", "wide.csv"], needle="columns")
+    hf.write(env.p("dup.csv"), "t,theta,q,delta,theta_r,theta\n0,1,2,3,4,5\n0.1,1,2,3,4,5\n")
+    check_run(env.root, ["inspect", "dup.csv"], needle="appears twice")
+
+
+def test_junit_in_place_of_the_out_folder_is_refused_before_the_work(env):
+    m = _manifest(env, [("good", "log.csv")])
+    check_run(env.root, ["batch", m, "--out", "out", "--junit", "out"], needle="--junit")
+
+
+def test_an_empty_manifest_says_what_a_manifest_is(env):
+    hf.write(env.p("empty.toml"), "")
+    check_run(env.root, ["batch", "empty.toml"], needle="[[configuration]]")
+
+
+def test_a_model_whose_fin_does_nothing_is_refused(env):
+    d = json.loads(env.model.read_text())
+    d["third_order"]["num"] = [0, 0]
+    hf.write(env.p("m0.json"), json.dumps(d))
+    check_run(env.root, ["design", "m0.json", "--out", "d.json"], needle="no effect")
+
+
+def test_control_characters_in_a_header_reach_the_terminal_escaped(env):
+    text = env.csv.read_text().replace("theta_r", "\x1b[2Jtheta_r", 1)
+    hf.write(env.p("esc.csv"), text)
+    r = check_run(env.root, ["inspect", "esc.csv", "--config", env.cfg], codes=(1,))
+    assert "\x1b[2J" not in r.output and "\\x1b[2J" in r.output
+
+
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda: auvid.read_log(None),
+        lambda: auvid.read_log(5),
+        lambda: auvid.read_log(hf.S / "vt475-nominal.mcap", config={"a": 1}),
+        lambda: auvid.fit(None),
+        lambda: auvid.fit([5]),
+        lambda: auvid.fit(hf.S / "vt475-nominal.mcap", progress=5),
+        lambda: auvid.FlightLog.from_arrays(
+            t=[0.0, 1.0], theta=[1j, 2j], q=[0.0, 0.0], delta=[0.0, 0.0]
+        ),
+        lambda: auvid.FlightLog.from_arrays(
+            t=[0.0, 1.0], theta=[True, False], q=[0.0, 0.0], delta=[0.0, 0.0]
+        ),
+    ],
+)
+def test_the_library_refuses_wrong_types_with_its_own_error(call):
+    with pytest.raises(auvid.AuvidError):
+        call()

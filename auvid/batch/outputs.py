@@ -61,6 +61,13 @@ def plan_outputs(manifest: Manifest, out_dir: Path, junit: Path | None) -> list[
         check_target(p, "--out")
     if junit is not None:
         check_target(junit, "--junit")
+        # the folder --out will become, or one inside it that a report's path passes through
+        real = os.path.realpath(junit)
+        if any(os.path.realpath(p.parent) == real for p in paths):
+            raise AuvidError(
+                f"--junit {junit}: is the folder --out writes the reports into; give a file "
+                "name, e.g. junit.xml"
+            )
         if any(os.path.realpath(junit) == os.path.realpath(p) for p in paths):
             raise AuvidError(
                 f"--junit {junit}: is also one of the reports the batch writes to --out; "

@@ -107,7 +107,7 @@ BOUNDS: dict[str, Bound] = {
     # Fit and design settings.
     "starts": Bound(0.0, 100.0, "", "the number of extra random starts"),
     "f0_hz": Bound(0.001, 10.0, "Hz", "the closed-loop natural frequency"),
-    "damping": Bound(0.0, 10.0, "", "the damping ratio D", lo_open=True),
+    "damping": Bound(0.001, 10.0, "", "the damping ratio D"),
     "safety": Bound(1.0, 100.0, "", "the safety factor"),
     "seed": Bound(0.0, 2.0**32 - 1, "", "a random seed"),
     # Models: every coefficient, and B31 (the fin's authority) must not vanish.
@@ -125,6 +125,15 @@ BOUNDS: dict[str, Bound] = {
         0.0, 100.0, "", "a hydrodynamic coefficient", magnitude=True, nonzero_min=1e-6
     ),
     "weight_N": Bound(0.0, 1e7, "N", "a weight", nonzero_min=1e-3),
+    # The loop a design is checked in, and the checks.
+    "control_rate_hz": Bound(1.0, 2000.0, "Hz", "a controller rate"),
+    "delay_s": Bound(0.0, 2.0, "s", "a loop delay"),
+    "actuator_bandwidth_hz": Bound(0.01, 1000.0, "Hz", "a servo bandwidth"),
+    "actuator_rate_limit_deg_s": Bound(0.1, 1e5, "deg/s", "a servo rate limit"),
+    "step_deg": Bound(0.0, 90.0, "deg", "a pitch step", lo_open=True),
+    "min_gain_margin_db": Bound(0.0, 60.0, "dB", "a gain margin"),
+    "robustness_samples": Bound(0.0, 10_000.0, "", "the number of models drawn"),
+    "fin_per_command_deg": Bound(0.1, 90.0, "deg", "the fin at full command"),
     # Batch gates.
     "min_phase_margin_deg": Bound(-180.0, 180.0, "deg", "a phase margin"),
     "max_delta": Bound(0.0, 1e6, "", "a Delta(G0, G3) limit"),
@@ -180,7 +189,10 @@ APPLIES = {
     "amplitude_deg": "`simulate --amplitude`",
     "noise_sd": "`simulate --noise` (each of theta, q, delta)",
     "trim_deg": "`simulate --trim`",
-    "fin_limit_deg": "`[controller] fin_limit_deg`, `simulate --fin-limit`",
+    "fin_limit_deg": (
+        "`[controller] fin_limit_deg`, `[design] fin_limit_deg`, `design --fin-limit-deg`, "
+        "`simulate --fin-limit`"
+    ),
     "scale": "`[signals] <signal>.scale`",
     "time_scale": "`[signals] time.scale`",
     "offset": "`[signals] <signal>.offset`",
@@ -194,7 +206,7 @@ APPLIES = {
     "f0_hz": "`[design] f0_hz`, `--f0`",
     "damping": "`[design] damping`, `--damping`",
     "safety": "`[design] safety`, `--safety`",
-    "seed": "`simulate --seed`",
+    "seed": "`simulate --seed`, `[design] seed`, `design --seed`",
     "coefficient": "every coefficient of a model file or fit report (A33, A34, B31, num, den)",
     "B31": "B31 of a model file or fit report",
     "mass_kg": "`[vehicle] m_kg`, `mx_kg`, `mz_kg`",
@@ -206,6 +218,16 @@ APPLIES = {
     "position_m": "`[vehicle] xf_m`, `xcg_m`, `zcg_m`",
     "hydro_coefficient": "`[vehicle] CD0`, `CLa`, `CLd`, `Cma`, `Cmq`",
     "weight_N": "`[vehicle] Fw_N`",
+    "control_rate_hz": "`[design] control_rate_hz`, `design --rate-hz`",
+    "delay_s": "`[design] delay_s`, `design --delay-s` (and at most 25 controller samples)",
+    "actuator_bandwidth_hz": "`[design] actuator_bandwidth_hz`, `design --actuator-bandwidth-hz`",
+    "actuator_rate_limit_deg_s": (
+        "`[design] actuator_rate_limit_deg_s`, `design --actuator-rate-limit-deg-s`"
+    ),
+    "step_deg": "`[design] step_deg`, `design --step-deg`",
+    "min_gain_margin_db": "`[design] min_gain_margin_db`, `design --min-gain-margin`",
+    "robustness_samples": "`[design] robustness_samples`, `design --samples`",
+    "fin_per_command_deg": "`design --fin-per-command-deg`",
     "min_phase_margin_deg": "`[gates] min_phase_margin_deg`, `--min-phase-margin`",
     "max_delta": "`[gates] max_delta`, `--max-delta`",
     "jobs": "`batch --jobs`",

@@ -202,6 +202,10 @@ def _optional_positive(param: str, value: float | None, reason: str, zero_ok: bo
         raise DesignError.bad_value(param, value, reason)
 
 
+# The longest loop delay, in controller samples, the sampled analysis models (a state each).
+MAX_DELAY_SAMPLES = 25
+
+
 @dataclass(frozen=True)
 class DesignSettings:
     """``[design]``: the design, the loop it will fly in, and what it must reach.
@@ -283,6 +287,29 @@ class DesignSettings:
             v = getattr(self, k)
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:
                 raise DesignError.bad_value(k, v, "give a whole number >= 0")
+        # what the loop can physically be (auvid.config.bounds): an absurd delay or sample
+        # count would otherwise allocate gigabytes deep in the sampled analysis
+        for k in (
+            "control_rate_hz",
+            "delay_s",
+            "actuator_bandwidth_hz",
+            "actuator_rate_limit_deg_s",
+            "fin_limit_deg",
+            "step_deg",
+            "min_gain_margin_db",
+            "robustness_samples",
+            "seed",
+        ):
+            if getattr(self, k) is not None:
+                check(k, getattr(self, k), error=DesignError)
+        if self.delay_s is not None and self.control_rate_hz is not None:
+            if self.delay_s * self.control_rate_hz > MAX_DELAY_SAMPLES + 1e-9:
+                raise DesignError.bad_value(
+                    "delay_s",
+                    self.delay_s,
+                    f"at most {MAX_DELAY_SAMPLES} samples of the {self.control_rate_hz:g} Hz "
+                    f"controller ({MAX_DELAY_SAMPLES / self.control_rate_hz:g} s); is it in ms?",
+                )
 
     @property
     def auto_f0(self) -> bool:

@@ -229,8 +229,14 @@ def read_batch_inputs(inputs: list[Path]) -> Manifest:
     if len(inputs) == 1 and "configuration" in read_toml(inputs[0]):
         return load_manifest(inputs[0])
     for p in inputs:
-        if len(inputs) > 1 and "configuration" in read_toml(p):
+        t = read_toml(p)
+        if len(inputs) > 1 and "configuration" in t:
             raise ConfigError(f"{p}: is a manifest; give a manifest alone, or log configs")
+        if "logs" not in t:
+            raise ConfigError(
+                f"{p}: has neither [[configuration]] tables (a manifest) nor logs = [...] (a "
+                "log config that lists its logs); see configs/payloads.toml"
+            )
     return manifest_from_configs(inputs)
 
 

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -55,6 +56,38 @@ class ExportOptions:
     ros2_names: tuple[str, str, str] = ("kp", "kd", "ki")
     vehicle_id: int = 1
     component_id: int = 1
+
+    def __post_init__(self) -> None:
+        if self.fin_per_command_deg is not None:
+            from auvid.config.bounds import check
+
+            check("fin_per_command_deg", self.fin_per_command_deg, error=DesignError)
+        # names land unquoted in YAML: only what ROS 2 itself takes, so that the file parses
+        # and reads back as the gains
+        if not isinstance(self.ros2_node, str) or not ROS2_NODE.fullmatch(self.ros2_node):
+            raise DesignError.bad_value(
+                "ros2_node",
+                self.ros2_node,
+                "a ROS 2 node name: letters, digits and _, not starting with a digit (a "
+                "namespace may lead with /)",
+            )
+        names = tuple(self.ros2_names)
+        if len(names) != 3 or not all(
+            isinstance(n, str) and ROS2_PARAM.fullmatch(n) for n in names
+        ):
+            raise DesignError.bad_value(
+                "ros2_names",
+                ",".join(map(str, names)),
+                "three ROS 2 parameter names (letters, digits, _ and ., starting with a letter)",
+            )
+        if len(set(names)) != 3:
+            raise DesignError.bad_value(
+                "ros2_names", ",".join(names), "the three names must differ (kp, kd, ki)"
+            )
+
+
+ROS2_NODE = re.compile(r"/?[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*")
+ROS2_PARAM = re.compile(r"[A-Za-z][A-Za-z0-9_]*(\.[A-Za-z][A-Za-z0-9_]*)*")
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from auvid.errors import ModelError
+from auvid.errors import DesignError, ModelError
 from auvid.gains.laws import Gains
 from auvid.gains.sampled import ControlLoop, sampled_margins
 from auvid.models import SecondOrderModel, ThirdOrderModel
@@ -112,7 +112,11 @@ def assess_robustness(
     for i, g in enumerate(models):
         if progress is not None:
             progress(ProgressEvent("robustness", i, done=i, total=len(models)))
-        m = sampled_margins(g.state_space(), gains, loop, points=POINTS)
+        try:
+            m = sampled_margins(g.state_space(), gains, loop, points=POINTS)
+        except DesignError:  # a drawn model too unstable to sample: counted as unstable
+            pms.append(-math.inf)
+            continue
         if not m.stable:
             pms.append(-math.inf)
         else:

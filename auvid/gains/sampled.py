@@ -20,6 +20,7 @@ A fin rate limit and the fin limit are not linear: they enter the flown response
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -91,6 +92,15 @@ class ControlLoop:
                 "margins (Table 2) are the loop's; give the controller's own rate",
             )
         _positive("delay_s", self.delay_s, "the computation delay must be >= 0 s", True)
+        from auvid.config.logconfig import MAX_DELAY_SAMPLES
+
+        if self.delay_s * self.rate_hz > MAX_DELAY_SAMPLES + 1e-9:
+            raise DesignError.bad_value(
+                "delay_s",
+                self.delay_s,
+                f"at most {MAX_DELAY_SAMPLES} samples of the {self.rate_hz:g} Hz controller "
+                f"({MAX_DELAY_SAMPLES / self.rate_hz:g} s); is it in ms?",
+            )
         _positive(
             "actuator_bandwidth_hz", self.actuator_bandwidth_hz, "the servo bandwidth must be > 0"
         )
@@ -204,7 +214,13 @@ def loop_gain(dp: DiscretePlant, gains: Gains, w_rad_s: Array) -> CArray:
     z = np.exp(1j * w * dp.h)
     n = dp.A.shape[0]
     M = z[:, None, None] * np.eye(n)[None] - dp.A[None]
-    X = np.linalg.solve(M, np.broadcast_to(dp.B, (w.size, n, 1)))[..., 0]
+    try:
+        X = np.linalg.solve(M, np.broadcast_to(dp.B, (w.size, n, 1)))[..., 0]
+    except np.linalg.LinAlgError:  # z exactly at a pole (an integrator at w = 0): L is infinite
+        X = np.full((w.size, n), np.nan, dtype=complex)
+        for i in range(w.size):
+            with contextlib.suppress(np.linalg.LinAlgError):
+                X[i] = np.linalg.solve(M[i], dp.B[:, 0])
     P = X @ dp.C.T  # (N, 2): P_theta, P_q
     k_theta: Any = gains.Kp
     if gains.is_pid:
@@ -321,6 +337,13 @@ def sampled_margins(
     by Brent's method; the phase crossovers include w = 0 and Nyquist, where L is real.
     """
     dp = discrete_plant(plant, loop)
+    if not (np.all(np.isfinite(dp.A)) and np.all(np.isfinite(dp.B))):
+        # exp(p h) overflows: a pole so far in the right half plane that one sample period
+        # multiplies the state beyond float range
+        raise DesignError(
+            f"the model cannot be sampled at {loop.rate_hz:g} Hz: a pole grows beyond float "
+            "range within one period (it is violently unstable)"
+        )
     wN = loop.nyquist_rad_s
     grid = np.geomspace(W_MIN, wN * (1 - 1e-9), points)
     L = loop_gain(dp, gains, grid)

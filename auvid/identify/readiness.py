@@ -53,6 +53,11 @@ def fit_problems(
             f"holding out {st.validate:g} of the log leaves fewer than {MIN_HOLDOUT} samples "
             "to validate on; hold out more (--validate 0.3 is usual)"
         )
+    if controller.closed_loop and not controller.has_gains:
+        out.append(
+            "[controller] kp = kd = ki = 0: a closed loop with no gains cannot have flown this "
+            'log; give the gains that flew, or type = "none" for an open-loop log'
+        )
     if controller.closed_loop and log.theta_r is None:
         out.append(
             "has no theta_r, so it cannot be flown closed loop; map theta_r in [signals], or "

@@ -6,10 +6,11 @@ in, a :class:`FlightLog` on a uniform grid out, carrying the config it was read 
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 from auvid.config import LogConfig, load_log_config
-from auvid.errors import LogError
+from auvid.errors import ConfigError, LogError
 from auvid.logs.condition import condition
 from auvid.logs.flightlog import Conditioning, FlightLog, RawLog, SignalConditioning
 
@@ -88,7 +89,14 @@ def read_log(
     carries the config it was read with (``log.config``) and which one that was
     (``log.config_source``).
     """
-    cfg = load_log_config(config) if isinstance(config, str | Path) else config
-    raw, used_cfg, used = read_raw(path, cfg, salvage)
+    if not isinstance(path, str | os.PathLike):
+        raise LogError(f"read_log: give the log's path (str or Path), not {type(path).__name__}")
+    if config is not None and not isinstance(config, str | os.PathLike | LogConfig):
+        raise ConfigError(
+            f"read_log: config must be a config file's path or a LogConfig, not "
+            f"{type(config).__name__}"
+        )
+    cfg = load_log_config(config) if isinstance(config, str | os.PathLike) else config
+    raw, used_cfg, used = read_raw(Path(path), cfg, salvage)
     assert used_cfg is not None  # a full read raises when there is no config
     return condition(raw, used_cfg, used)

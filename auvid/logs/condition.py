@@ -360,6 +360,10 @@ def condition_arrays(
 
 
 def _array(name: str, key: str, values: Any) -> Array:
+    kind = np.asarray(values).dtype.kind
+    if kind in "cbUSMm":  # complex, boolean, text, times: a float conversion would lie
+        what = {"c": "complex", "b": "true/false"}.get(kind, "non-numeric")
+        raise LogError(f"{name}: {key} holds {what} values; give real numbers")
     try:
         a = np.asarray(values, dtype=float)
     except (TypeError, ValueError):

@@ -12,6 +12,7 @@ from __future__ import annotations
 import difflib
 import math
 import mmap
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +30,8 @@ DELIMITERS = (",", ";", "\t", "|")
 SAMPLE_BYTES = 64 * 1024
 # About 2 GB of float columns once parsed; a longer log is cut or recorded as MCAP.
 MAX_CSV_BYTES = 2**30
+# A pitch-axis log needs five columns; a wide export of every topic may hold hundreds.
+MAX_CSV_COLUMNS = 10_000
 
 
 def _content_lines(text: str) -> list[tuple[int, str]]:
@@ -132,7 +135,27 @@ def read_csv(path: Path, config: LogConfig | None, partial: bool = False) -> Raw
         raise LogError(f"{path}: cannot be read ({e.strerror})") from None
     df.columns = [str(c).strip() for c in df.columns]
     cols = list(df.columns)
-    twice = sorted({c for c in cols if cols.count(c) > 1})
+    if len(cols) > MAX_CSV_COLUMNS:
+        raise LogError(
+            f"{path}: {len(cols)} columns; auvid reads CSV logs of up to {MAX_CSV_COLUMNS}: "
+            "keep the pitch-axis columns (e.g. t, theta, q, delta, theta_r)"
+        )
+    counts = Counter(cols)
+    # pandas renames a repeated name "x" to "x.1": look at the header as written
+    if any(c.rsplit(".", 1)[0] in counts for c in cols if "." in c):
+        raw = pd.read_csv(
+            path,
+            sep=sep,
+            engine="c",
+            header=None,
+            nrows=1,
+            comment=None if inline else "#",
+            skiprows=header_line - 1 if inline else None,
+            skipinitialspace=True,
+            encoding="utf-8-sig",
+        )
+        counts = Counter(str(c).strip() for c in raw.iloc[0].tolist())
+    twice = sorted(c for c, k in counts.items() if k > 1)
     if twice:
         raise LogError(f"{path}: column {twice[0][:40]!r} appears twice in the header; rename one")
 
@@ -141,7 +164,7 @@ def read_csv(path: Path, config: LogConfig | None, partial: bool = False) -> Raw
             near = difflib.get_close_matches(name, cols, n=1, cutoff=0.4)
             hint = f"; did you mean {near[0]!r}?" if near else ""
             shown = ", ".join(c[:40] for c in cols[:50]) + (", ..." if len(cols) > 50 else "")
-            raise LogError(f"{path}: no column {name!r} for {what}{hint} Columns: {shown}")
+            raise LogError(f"{path}: no column {name!r} for {what}{hint}; its columns: {shown}")
         cells = df[name]
         if pd.api.types.is_bool_dtype(cells.dtype):
             raise LogError(
@@ -174,9 +197,10 @@ def read_csv(path: Path, config: LogConfig | None, partial: bool = False) -> Raw
             )
             for s in SIGNALS
         }
+        present = df.notna().sum().to_numpy()
         listed = tuple(
-            SourceInfo(c, str(df[c].dtype), int(df[c].notna().sum()), None, _column_field(df[c], c))
-            for c in cols
+            SourceInfo(c, str(dt), int(k), None, _column_field(df[c], c))
+            for c, dt, k in zip(cols, df.dtypes, present, strict=True)
         )
         return RawLog(str(path), "csv", {}, listed, missing=missing)
     t = column(config.signals.time, "time ([signals] time)") * config.signals.time_scale
@@ -204,15 +228,16 @@ def read_csv(path: Path, config: LogConfig | None, partial: bool = False) -> Raw
             missing[s] = str(e)
             continue
         signals[s] = RawSignal(s, spec.source, t, spec.scale * v + spec.offset)
+    present = df.notna().sum().to_numpy()  # once for all columns, not a pass per column
     sources = tuple(
         SourceInfo(
             c,
-            str(df[c].dtype),
-            int(df[c].notna().sum()),
+            str(dt),
+            int(k),
             rate,
             _column_field(df[c], c) if partial else None,
         )
-        for c in cols
+        for c, dt, k in zip(cols, df.dtypes, present, strict=True)
     )
     return RawLog(str(path), "csv", signals, sources, missing=missing)
 

@@ -197,7 +197,23 @@ def fit(
     """
     t0 = time.perf_counter()
     cfg = load_log_config(config) if isinstance(config, str | Path) else config
-    inputs = [logs] if isinstance(logs, FlightLog | str | Path) else list(logs)
+    inputs = [logs] if isinstance(logs, FlightLog | str | Path) else logs
+    if not isinstance(inputs, list | tuple):
+        raise FitError(
+            f"fit: give a FlightLog, a log's path, or a list of them; not {type(logs).__name__}"
+        )
+    inputs = list(inputs)
+    for x in inputs:
+        if not isinstance(x, FlightLog | str | Path):
+            raise FitError(f"fit: a log must be a FlightLog or a path, not {type(x).__name__}")
+    if config is not None and not isinstance(config, str | Path | LogConfig):
+        raise FitError(
+            f"fit: config must be a config file's path or a LogConfig, not {type(config).__name__}"
+        )
+    if controller is not None and not isinstance(controller, Controller):
+        raise FitError(f"fit: controller must be a Controller, not {type(controller).__name__}")
+    if progress is not None and not callable(progress):
+        raise FitError("fit: progress must be a function of one ProgressEvent")
     if not inputs:
         raise FitError("no logs to fit")
     _import_readers(inputs)

@@ -11,7 +11,7 @@ import sys
 from typing import IO, Any
 
 from rich.console import Console, Group
-from rich.markup import escape
+from rich.markup import escape as _markup_escape
 from rich.table import Table
 from rich.text import Text
 
@@ -258,7 +258,7 @@ def design_summary(d: dict[str, Any]) -> Group:
             )
         )
     for w in d.get("warnings", []):
-        parts.append(Text(f"warning: {w}", style="bold yellow"))
+        parts.append(Text(printable(f"warning: {w}"), style="bold yellow"))
     rec = recommendation_text(d)
     if rec is not None:
         parts.append(rec)
@@ -308,7 +308,7 @@ def stability_summary(s: dict[str, Any]) -> Group:
         crit_txt = "; ".join(cross) if cross else "no change of stability from 0.05 to 20 m/s"
         parts.append(Text(f"speed V0 = {s['speed_ms']:.3f} m/s; {crit_txt}"))
     for w in s["warnings"]:
-        parts.append(Text(f"warning: {w}", style="bold yellow"))
+        parts.append(Text(printable(f"warning: {w}"), style="bold yellow"))
     return Group(*parts)
 
 
@@ -340,6 +340,17 @@ def console(stderr: bool = False) -> Console:
         emoji=False,
         force_terminal=False,
     )
+
+
+def printable(text: Any) -> str:
+    """``text`` with control characters shown as escapes: names from a log (a CSV header, a
+    topic) reach the terminal as text, never as terminal commands."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(text))
+
+
+def escape(text: Any) -> str:
+    """Printable, and safe from rich's markup."""
+    return _markup_escape(printable(text))
 
 
 def print_renderable(obj: Any, stderr: bool = False) -> None:
@@ -421,11 +432,11 @@ def fit_summary(r: dict[str, Any]) -> Group:
         parts.append(Text(f"motion explained by the third-order model: {share}"))
     parts.append(Text(f"verdict: {r['verdict']}", style="bold"))
     for fl in r["flags"]:
-        parts.append(Text(f"flag: {fl}", style="yellow"))
+        parts.append(Text(printable(f"flag: {fl}"), style="yellow"))
     for w in (lg.get("conditioning") or {}).get("warnings", []):
-        parts.append(Text(f"warning: {w}", style="yellow"))
+        parts.append(Text(printable(f"warning: {w}"), style="yellow"))
     for n in (lg.get("conditioning") or {}).get("notes", []):
-        parts.append(Text(f"note: {n}"))
+        parts.append(Text(printable(f"note: {n}")))
     v = r.get("validation")
     if v:
         parts.append(
@@ -490,9 +501,9 @@ def inspect_summary(r: dict[str, Any]) -> Group:
         ),
     ]
     for n in lg["conditioning"].get("notes", []):
-        parts.append(Text(f"note: {n}"))
+        parts.append(Text(printable(f"note: {n}")))
     for w in r["warnings"]:
-        parts.append(Text(f"warning: {w}", style="yellow"))
+        parts.append(Text(printable(f"warning: {w}"), style="yellow"))
     parts.append(_readiness(r))
     return Group(*parts)
 
@@ -586,11 +597,11 @@ def _partial_inspect_summary(r: dict[str, Any]) -> Group:
             )
         parts.append(sig)
     for n in lg.get("notes", []):
-        parts.append(Text(f"note: {n}"))
+        parts.append(Text(printable(f"note: {n}")))
     for k, why in r["missing"].items():
-        parts.append(Text(f"missing {k}: {why}", style="yellow"))
+        parts.append(Text(printable(f"missing {k}: {why}"), style="yellow"))
     for w in r["warnings"]:
         if not any(w == f"{k}: {why}" for k, why in r["missing"].items()):
-            parts.append(Text(f"warning: {w}", style="yellow"))
+            parts.append(Text(printable(f"warning: {w}"), style="yellow"))
     parts.append(_readiness(r))
     return Group(*parts)
