@@ -12,14 +12,23 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["Controller"]
+__all__ = ["Controller", "MAX_DELAY_SAMPLES"]
+
+# The longest loop delay, in controller samples, that auvid models (a state each).
+MAX_DELAY_SAMPLES = 25
 
 
 @dataclass(frozen=True)
 class Controller:
     """PID gains of the flight controller, or an open loop (``closed_loop=False``: the logged
     delta drives the model). ``fin_limit_rad``: fin saturation, simulated when set;
-    ``anti_windup``: the integrator holds while the fin is saturated."""
+    ``anti_windup``: the integrator holds while the fin is saturated.
+
+    ``sampled``: a digital autopilot that runs at the log's samples: the fin it commands from
+    sample k's theta, q and theta_r is held until the next command, and reaches the fin
+    ``delay_samples`` samples later (the integrator sums h e[k], the law using its sum up to
+    the previous sample). Without it the law acts continuously, as in the paper's Figure 9.
+    """
 
     kp: float = 0.0
     kd: float = 0.0
@@ -27,6 +36,8 @@ class Controller:
     closed_loop: bool = True
     fin_limit_rad: float | None = None
     anti_windup: bool = False
+    sampled: bool = False
+    delay_samples: int = 0
 
     def __post_init__(self) -> None:
         """Gains and fin limit inside what a pitch loop can be (:mod:`auvid.config.bounds`):
@@ -38,6 +49,21 @@ class Controller:
             check(k, getattr(self, k), error=ConfigError)
         if self.fin_limit_rad is not None:
             check("fin_limit_deg", math.degrees(self.fin_limit_rad), error=ConfigError)
+        d = self.delay_samples
+        if isinstance(d, bool) or not isinstance(d, int) or not 0 <= d <= MAX_DELAY_SAMPLES:
+            raise ConfigError.bad_value(
+                "delay_samples", d, f"give a whole number of samples, 0 to {MAX_DELAY_SAMPLES}"
+            )
+        if d and not self.sampled:
+            raise ConfigError.bad_value(
+                "delay_samples", d, "a delay in samples needs sampled = true (a digital loop)"
+            )
+        if self.sampled and self.fin_limit_rad is not None:
+            raise ConfigError(
+                "sampled = true with fin_limit_deg: a saturating digital loop is "
+                "not simulated yet; fit a part of the log within the fin limit "
+                "([conditioning] start_s, end_s) without fin_limit_deg"
+            )
 
     @property
     def has_gains(self) -> bool:
@@ -66,4 +92,6 @@ class Controller:
             "ki": self.ki,
             "fin_limit_deg": self.fin_limit_deg,
             "anti_windup": self.anti_windup,
+            "sampled": self.sampled,
+            "delay_samples": self.delay_samples,
         }

@@ -41,6 +41,9 @@ __all__ = [
     "discretise",
     "SampledLoop",
     "sampled_loop",
+    "digital_loop",
+    "loop_of",
+    "loop_states",
     "simulate_linear",
     "trim_input",
     "simulate_saturated",
@@ -186,15 +189,27 @@ class SampledLoop:
         self, sys: ClosedLoop, h: float, eig: NDArray[Any], B_extra: Array | None = None
     ) -> None:
         B = sys.B if B_extra is None else np.hstack([sys.B, B_extra])
-        self.Ad, self.Bd = discretise(sys.A, B, h)
-        self.C = sys.C
-        self.D = np.hstack([sys.D, np.zeros((sys.C.shape[0], B.shape[1] - sys.D.shape[1]))])
-        self.n, self.p = sys.A.shape[0], sys.C.shape[0]
+        Ad, Bd = discretise(sys.A, B, h)
+        D = np.hstack([sys.D, np.zeros((sys.C.shape[0], B.shape[1] - sys.D.shape[1]))])
+        rho = float(np.max(np.exp(eig.real * h))) if eig.size else 0.0
+        self._setup(Ad, Bd, sys.C, D, rho)
+
+    @classmethod
+    def discrete(cls, Ad: Array, Bd: Array, C: Array, D: Array, rho: float) -> SampledLoop:
+        """A loop given in discrete time already (a digital controller's), ``rho`` the
+        largest |eigenvalue| of Ad."""
+        loop = cls.__new__(cls)
+        loop._setup(Ad, Bd, C, D, rho)
+        return loop
+
+    def _setup(self, Ad: Array, Bd: Array, C: Array, D: Array, rho: float) -> None:
+        self.Ad, self.Bd, self.C, self.D = Ad, Bd, C, D
+        self.n, self.p = Ad.shape[0], C.shape[0]
         L = self.L = CHUNK
         self.P = _powers(self.Ad, L)
         CP = self.C @ self.P[:L]  # C Ad^l, (L, p, n)
         self.CPm = np.ascontiguousarray(CP.transpose(1, 2, 0))  # [j, n, l]
-        self.rho = float(np.max(np.exp(eig.real * h))) if eig.size else 0.0
+        self.rho = rho
         self._gm: dict[int, tuple[Array, Array]] = {}
 
     def _input(self, i: int) -> tuple[Array, Array]:
@@ -304,6 +319,78 @@ def sampled_loop(sys: ClosedLoop, h: float, B_extra: Array | None = None) -> Sam
     return SampledLoop(sys, h, eig, B_extra)
 
 
+def digital_loop(
+    plant: StateSpaceMatrices, ctl: Controller, h: float, trim: bool
+) -> SampledLoop | None:
+    """The loop of a digital autopilot (``ctl.sampled``) at the samples: the plant under a fin
+    held between samples, commanded u[k] = -(kp e[k] + kd q[k] + ki xi[k]) with
+    xi[k+1] = xi[k] + h e[k], reaching the fin ``ctl.delay_samples`` samples later. State: the
+    plant's, the integrator's (ki != 0), then the commands in flight, newest first. Inputs:
+    theta_r, and with ``trim`` a constant fin offset the plant sees. Outputs [theta, q,
+    delta] with delta the fin the plant was commanded at that sample. None when unstable."""
+    Phi, Gam = discretise(plant.A, plant.B, h)
+    n = plant.A.shape[0]
+    cq, cth = plant.C[0:1], plant.C[1:2]
+    k = -ctl.kp * cth - ctl.kd * cq  # u = k x + kp theta_r - ki xi
+    ni = 1 if ctl.ki != 0.0 else 0
+    d = ctl.delay_samples
+    nz = n + ni + d
+    Ad = np.zeros((nz, nz))
+    Bd = np.zeros((nz, 2 if trim else 1))
+    C = np.zeros((3, nz))
+    D = np.zeros((3, Bd.shape[1]))
+    # the command u[k] as a row over (state, theta_r)
+    u_row = np.zeros(nz)
+    u_row[:n] = k[0]
+    if ni:
+        u_row[n] = -ctl.ki
+    u_in = ctl.kp
+    if d == 0:  # the fin is the command
+        fin_row, fin_in = u_row, u_in
+    else:  # the fin is the oldest command in flight
+        fin_row, fin_in = np.zeros(nz), 0.0
+        fin_row[n + ni + d - 1] = 1.0
+    Ad[:n] = Gam @ fin_row[None, :]
+    Ad[:n, :n] += Phi
+    Bd[:n, 0] = Gam[:, 0] * fin_in
+    if trim:
+        Bd[:n, 1] = Gam[:, 0]
+    if ni:  # xi[k+1] = xi[k] + h (theta[k] - theta_r[k])
+        Ad[n, :n] += h * cth[0]
+        Ad[n, n] += 1.0
+        Bd[n, 0] = -h
+    if d:
+        b = n + ni
+        Ad[b] = u_row  # the newest command in flight
+        Bd[b, 0] = u_in
+        for j in range(1, d):
+            Ad[b + j, b + j - 1] = 1.0
+    C[0, :n], C[1, :n], C[2] = cth[0], cq[0], fin_row
+    D[2, 0] = fin_in
+    eig = np.linalg.eigvals(Ad)
+    rho = float(np.max(np.abs(eig))) if eig.size else 0.0
+    if not rho < 1.0:
+        return None
+    return SampledLoop.discrete(Ad, Bd, C, D, rho)
+
+
+def loop_of(
+    plant: StateSpaceMatrices, ctl: Controller, h: float, trim: bool = False
+) -> SampledLoop | None:
+    """The sampled closed loop the controller ``ctl`` makes around ``plant`` (continuous as
+    in Figure 9, or digital), with a trim input when asked; None when it is unstable."""
+    if ctl.closed_loop and ctl.sampled:
+        return digital_loop(plant, ctl, h, trim)
+    return sampled_loop(closed_loop(plant, ctl), h, trim_input(plant, ctl) if trim else None)
+
+
+def loop_states(plant: StateSpaceMatrices, ctl: Controller) -> int:
+    """How many states the loop of :func:`loop_of` has."""
+    ni = 1 if (ctl.closed_loop and ctl.ki != 0.0) else 0
+    d = ctl.delay_samples if (ctl.closed_loop and ctl.sampled) else 0
+    return plant.A.shape[0] + ni + d
+
+
 def trim_input(plant: StateSpaceMatrices, ctl: Controller) -> Array:
     """Where a constant fin offset (trim, rad) enters the closed loop's state: the plant's fin
     input; the integrator, if any, does not see it. The logged delta is the controller's
@@ -403,7 +490,18 @@ def simulate(
     trim: float = 0.0,
 ) -> Array | None:
     """Outputs [theta, q, delta] (closed loop) or [theta, q] (open loop), p x N, or None.
-    ``trim``: a constant fin offset the plant sees on top of the fin (rad)."""
+    ``trim``: a constant fin offset the plant sees on top of the fin (rad). A digital loop's
+    commands in flight, when ``x0`` leaves them out, start at 0."""
+    if ctl.closed_loop and ctl.sampled:
+        z0 = np.zeros(loop_states(plant, ctl))
+        x0 = np.asarray(x0, dtype=float)
+        z0[: x0.size] = x0
+        digital = digital_loop(plant, ctl, h, bool(trim))
+        if digital is None:
+            return None
+        drive = np.column_stack([u, np.full(u.size, trim)]) if trim else u
+        yd = digital.run(drive, z0)[0]
+        return yd if np.all(np.isfinite(yd)) else None
     sys = closed_loop(plant, ctl)
     if trim:
         loop = sampled_loop(sys, h, trim_input(plant, ctl))

@@ -52,7 +52,8 @@ def test_a_fin_that_acts_late_is_a_controller_delay(sample, lag):
     assert c.best_lag == lag and c.mismatch_deg[lag] < 1e-9
     (flag,) = law_flags([log], CTL)
     assert flag.code == "controller_delay" and not flag.untrustworthy
-    assert f"{lag} sample(s) ({20 * lag} ms) late" in flag.message
+    assert f"{lag} sample(s) ({20 * lag} ms) later" in flag.message
+    assert f"delay_samples = {lag}" in flag.message
 
 
 def test_gains_that_did_not_fly_are_a_controller_mismatch(sample):

@@ -27,7 +27,7 @@ from auvid.config.validate import (
     string,
     table,
 )
-from auvid.controller import Controller
+from auvid.controller import MAX_DELAY_SAMPLES, Controller
 from auvid.errors import ConfigError, DesignError, FitError
 
 __all__ = [
@@ -202,10 +202,6 @@ def _optional_positive(param: str, value: float | None, reason: str, zero_ok: bo
         raise DesignError.bad_value(param, value, reason)
 
 
-# The longest loop delay, in controller samples, the sampled analysis models (a state each).
-MAX_DELAY_SAMPLES = 25
-
-
 @dataclass(frozen=True)
 class DesignSettings:
     """``[design]``: the design, the loop it will fly in, and what it must reach.
@@ -360,7 +356,16 @@ def _drop_none(d: dict[str, Any]) -> dict[str, Any]:
 
 
 TOP_KEYS = ("name", "logs", "signals", "controller", "conditioning", "fit", "design")
-CONTROLLER_KEYS = ("type", "kp", "kd", "ki", "fin_limit_deg", "anti_windup")
+CONTROLLER_KEYS = (
+    "type",
+    "kp",
+    "kd",
+    "ki",
+    "fin_limit_deg",
+    "anti_windup",
+    "sampled",
+    "delay_samples",
+)
 
 
 def _signal(where: str, key: str, value: Any) -> SignalSpec:
@@ -449,14 +454,19 @@ def parse_controller(where: str, ctl: dict[str, Any]) -> Controller:
     gains = {
         k: check(k, number(where, k, ctl.get(k, 0.0)), where=where) for k in ("kp", "kd", "ki")
     }
-    return Controller(
-        kp=gains["kp"],
-        kd=gains["kd"],
-        ki=gains["ki"],
-        closed_loop=ctype == "pid",
-        fin_limit_rad=None if lim is None else math.radians(lim),
-        anti_windup=boolean(where, "anti_windup", ctl.get("anti_windup", False)),
-    )
+    flags = {k: boolean(where, k, ctl.get(k, False)) for k in ("anti_windup", "sampled")}
+    try:
+        return Controller(
+            kp=gains["kp"],
+            kd=gains["kd"],
+            ki=gains["ki"],
+            closed_loop=ctype == "pid",
+            fin_limit_rad=None if lim is None else math.radians(lim),
+            delay_samples=integer(where, "delay_samples", ctl.get("delay_samples", 0)),
+            **flags,
+        )
+    except ConfigError as e:
+        raise ConfigError(f"{where}: {e}") from None
 
 
 def _numbers(where: str, t: dict[str, Any], cls: type) -> dict[str, Any]:

@@ -92,7 +92,7 @@ class ControlLoop:
                 "margins (Table 2) are the loop's; give the controller's own rate",
             )
         _positive("delay_s", self.delay_s, "the computation delay must be >= 0 s", True)
-        from auvid.config.logconfig import MAX_DELAY_SAMPLES
+        from auvid.controller import MAX_DELAY_SAMPLES
 
         if self.delay_s * self.rate_hz > MAX_DELAY_SAMPLES + 1e-9:
             raise DesignError.bad_value(

@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from auvid.controller import Controller
 from auvid.logs.flightlog import FlightLog
 from auvid.models import StateSpaceMatrices, second_order_matrices, third_order_matrices
-from auvid.simulate import closed_loop, sampled_loop, simulate_saturated, trim_input
+from auvid.simulate import loop_of, simulate_saturated
 
 __all__ = ["DEG", "Cost", "CostFunction", "JointCost", "model_matrices", "loop_input"]
 
@@ -149,6 +149,11 @@ class CostFunction(Cost):
         if c.closed_loop and c.ki != 0.0:
             e0 = self.theta0 - float(self.u[0])
             plant.append(-(self.delta0 + c.kp * e0 + c.kd * self.q0) / c.ki)
+        if c.closed_loop and c.sampled and c.delay_samples:
+            # a digital loop's commands in flight at the start are the fins logged next:
+            # the command j + 1 samples old reaches the fin at sample d - 1 - j
+            d = c.delay_samples
+            plant += [float(self.log.delta[d - 1 - j]) for j in range(d)]
         return np.array(plant)
 
     def _linear(self, order: int, p: Array, coef: Array | None = None) -> _Linear | None:
@@ -161,8 +166,7 @@ class CostFunction(Cost):
         that is validated on the rest) instead of fitting them here."""
         ss = model_matrices(order, p)
         x0 = self.x0(order, p)
-        extra = trim_input(ss, self.ctl) if self.estimate_trim else None
-        loop = sampled_loop(closed_loop(ss, self.ctl), self.h, extra)
+        loop = loop_of(ss, self.ctl, self.h, self.estimate_trim)
         if loop is None:
             return None
         e = np.zeros(x0.size)

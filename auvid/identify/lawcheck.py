@@ -83,8 +83,10 @@ def law_check(log: FlightLog, ctl: Controller) -> LawCheck | None:
     lim = ctl.fin_limit_rad
     mismatch: dict[int, float] = {}
     noise = 0.0
+    base = ctl.delay_samples if ctl.sampled else 0  # the delay the config already states
     for lag in LAGS:
-        demand, logged = law[: law.size - lag], fin[lag:]
+        shift = base + lag
+        demand, logged = law[: law.size - shift], fin[shift:]
         # a constant offset between them is the trim (or the integrator's start), not a fault
         offset = float(np.median(logged - demand))
         if lim is not None:
@@ -114,16 +116,17 @@ def law_flags(logs: list[FlightLog], ctl: Controller) -> list[Flag]:
         # the autopilot's, however small the mismatch looks beside the noise
         if lag > 0 and c.mismatch_deg[lag] <= LAG_GAIN * r0:
             ms = 1e3 * lag / log.rate_hz
+            stated = ctl.delay_samples if ctl.sampled else 0
             return [
                 Flag(
                     "controller_delay",
                     f"{name}the logged fin follows [controller]'s law {lag} sample(s) "
-                    f"({ms:.0f} ms) late: RMS mismatch {r0:.3g} deg at once, "
-                    f"{c.mismatch_deg[lag]:.3g} deg {lag} sample(s) later, of {c.fin_rms_deg:.3g} "
-                    "deg of fin motion. The fit flies the law at once, so both models carry "
-                    "that delay as dynamics and are biased; a digital autopilot or a logged "
-                    "servo position does this. Judge the gains by the sampled margins with "
-                    "[design] delay_s, not by the fit's standard errors",
+                    f"({ms:.0f} ms) later than the config says: RMS mismatch {r0:.3g} deg as "
+                    f"configured, {c.mismatch_deg[lag]:.3g} deg {lag} sample(s) later, of "
+                    f"{c.fin_rms_deg:.3g} deg of fin motion. The fit flies the law as "
+                    "configured, so both models carry that delay as dynamics and are biased. "
+                    "A digital autopilot does this: set [controller] sampled = true and "
+                    f"delay_samples = {stated + lag}",
                 )
             ]
         if c.holds:

@@ -1,0 +1,87 @@
+"""A digital autopilot ([controller] sampled = true, delay_samples): simulated exactly, and
+identified without the bias a continuous law would leave."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import auvid
+from auvid.analysis.l2 import l2_distance, l2_norm
+from auvid.config.logconfig import parse_controller
+from auvid.errors import ConfigError
+from auvid.models import ThirdOrderModel
+from auvid.simulate import discretise, simulate
+from auvid.synth import synthesize
+
+TRUE_G3 = ThirdOrderModel.from_tf([-1.35, -2.77], [1.0, 2.30, 1.74, 0.35])
+
+
+def _autopilot(plant, ctl, u, h, trim, x0):
+    """The autopilot as its code runs, one sample at a time: read theta and q, command
+    u = -(kp e + kd q + ki xi), add h e to xi, and the command reaches the fin d samples
+    later; the plant integrates the held fin (plus the trim) over the period."""
+    Ad, Bd = discretise(plant.A, plant.B, h)
+    x = np.array(x0, float)
+    xi, flight = 0.0, [0.0] * ctl.delay_samples
+    out = np.empty((3, u.size))
+    for k in range(u.size):
+        q, th = plant.C @ x
+        e = th - u[k]
+        cmd = -(ctl.kp * e + ctl.kd * q + ctl.ki * xi)
+        if ctl.delay_samples:
+            fin, flight = flight[-1], [cmd, *flight[:-1]]
+        else:
+            fin = cmd
+        out[:, k] = th, q, fin
+        xi += h * e
+        x = Ad @ x + Bd[:, 0] * (fin + trim)
+    return out
+
+
+@pytest.mark.parametrize("delay", [0, 1, 3])
+@pytest.mark.parametrize("ki", [0.0, -0.2])
+@pytest.mark.parametrize("trim", [0.0, 0.03])
+def test_the_digital_loop_is_the_autopilot_sample_by_sample(delay, ki, trim):
+    """Same arithmetic in another order: equal to 1e-12 rad over 600 samples."""
+    plant = TRUE_G3.state_space()
+    ctl = auvid.Controller(kp=-1.0, kd=-0.5, ki=ki, sampled=True, delay_samples=delay)
+    rng = np.random.default_rng(delay)
+    u = np.repeat(rng.normal(0.0, 0.1, 15), 40)
+    x0 = np.array([0.01, -0.02, 0.05])
+    y = simulate(plant, ctl, u, x0, 0.05, trim)
+    assert np.max(np.abs(y - _autopilot(plant, ctl, u, 0.05, trim, x0))) < 1e-12
+
+
+@pytest.mark.parametrize(("rate", "delay"), [(20.0, 2), (10.0, 1)])
+def test_a_digital_autopilot_is_identified_when_the_config_says_so(rate, delay):
+    """A 180 s log of a digital autopilot with its delay. Declared, the fit lands within 1 %
+    of the truth in L2 (measured 0.3 %: the noise of 180 s of data) and raises no flag.
+    Flown as a continuous law, the model is off by more than 4 % (measured 6-9 %) and the
+    log itself says why: the fin follows the law ``delay`` samples late."""
+    ctl = auvid.Controller(kp=-1.0, kd=-0.5, sampled=True, delay_samples=delay)
+    log = synthesize(TRUE_G3, ctl, rate_hz=rate, seed=5)
+    run = auvid.fit(log)
+    n = l2_norm(TRUE_G3)
+    assert l2_distance(run.third.model, TRUE_G3) < 0.01 * n
+    assert not run.flags
+    cont = auvid.fit(log, controller=replace(ctl, sampled=False, delay_samples=0))
+    assert l2_distance(cont.third.model, TRUE_G3) > 0.04 * n
+    (flag,) = [f for f in cont.flags if f.code == "controller_delay"]
+    assert f"delay_samples = {delay}" in flag.message
+
+
+def test_the_config_reads_and_checks_a_digital_controller():
+    c = parse_controller("x", {"kp": -1.0, "kd": -0.5, "sampled": True, "delay_samples": 2})
+    assert (c.sampled, c.delay_samples) == (True, 2)
+    assert c.to_dict()["sampled"] is True and c.to_dict()["delay_samples"] == 2
+    for bad, needle in (
+        ({"kp": -1.0, "delay_samples": 1}, "sampled = true"),
+        ({"kp": -1.0, "sampled": True, "delay_samples": 99}, "0 to 25"),
+        ({"kp": -1.0, "sampled": True, "delay_samples": 1.5}, "delay_samples"),
+        ({"kp": -1.0, "sampled": True, "fin_limit_deg": 20.0}, "not simulated yet"),
+    ):
+        with pytest.raises(ConfigError, match=needle):
+            parse_controller("x [controller]", bad)
