@@ -85,3 +85,13 @@ def test_the_config_reads_and_checks_a_digital_controller():
     ):
         with pytest.raises(ConfigError, match=needle):
             parse_controller("x [controller]", bad)
+
+
+def test_the_design_flies_the_gains_in_the_autopilot_the_fit_identified_under():
+    """No delay given: the sampled margins use the fit's delay_samples (2 at 20 Hz: 100 ms),
+    not the default one sample, and say where it came from."""
+    ctl = auvid.Controller(kp=-1.0, kd=-0.5, sampled=True, delay_samples=2)
+    run = auvid.fit(synthesize(TRUE_G3, ctl, rate_hz=20.0, seed=5))
+    d = auvid.design(run, f0_hz=0.5, robustness_samples=0)
+    assert d.loop.delay_s == pytest.approx(0.1, abs=1e-12)
+    assert "delay_samples = 2" in d.to_dict()["loop"]["sources"]["delay_s"]

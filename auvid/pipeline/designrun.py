@@ -416,7 +416,15 @@ def _loop(st: DesignSettings, ctx: _Context) -> tuple[ControlLoop | None, dict[s
         src["rate_hz"] = "unknown"
         return None, src
     delay = st.delay_s
-    src["delay_s"] = "settings" if delay is not None else "one sample period, the default"
+    ctl = ctx.controller
+    if delay is not None:
+        src["delay_s"] = "settings"
+    elif ctl is not None and ctl.sampled and ctx.rate_hz is not None:
+        # the digital autopilot the fit identified under: its own delay, in seconds
+        delay = ctl.delay_samples / float(ctx.rate_hz)
+        src["delay_s"] = f"the log's [controller] delay_samples = {ctl.delay_samples}"
+    else:
+        src["delay_s"] = "one sample period, the default"
     rl = st.actuator_rate_limit_deg_s
     loop = ControlLoop(
         rate_hz=rate,
