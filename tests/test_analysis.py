@@ -87,3 +87,12 @@ def test_warning_when_truncated_model_is_stable_but_plant_is_not(vehicle):
     assert s.warnings and "truncated" in s.warnings[0]
     ok = stability_analysis(vehicle.model(), vehicle)
     assert ok.stable and not ok.warnings and ok.speed_critical_ms is None
+
+
+def test_the_speed_scan_holds_the_vehicles_own_speed():
+    """0.05 to 20 m/s, widened to a quarter and twice V0: a 50 m/s vehicle is scanned to
+    100 m/s, not stopped at 20 below its own speed."""
+    from auvid.analysis.stability import speed_range
+
+    assert speed_range(None) == (0.05, 20.0) and speed_range(2.0) == (0.05, 20.0)
+    assert speed_range(50.0) == (0.05, 100.0) and speed_range(0.1) == (0.025, 20.0)

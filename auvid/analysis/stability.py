@@ -21,6 +21,7 @@ __all__ = [
     "critical_a32",
     "critical_speed",
     "speed_crossings",
+    "speed_range",
     "root_locus_a32",
     "stability_analysis",
 ]
@@ -50,8 +51,16 @@ def root_locus_a32(model: PhysicalModel, a32_values: Array) -> NDArray[np.comple
     return np.array([replace(model, a32=float(a)).poles() for a in a32_values])
 
 
+def speed_range(v0_ms: float | None) -> tuple[float, float]:
+    """The speeds scanned for stability changes: 0.05 to 20 m/s, widened to hold a quarter
+    and twice the vehicle's own speed."""
+    if v0_ms is None:
+        return 0.05, 20.0
+    return min(0.05, v0_ms / 4.0), max(20.0, 2.0 * v0_ms)
+
+
 def speed_crossings(
-    vehicle: VehicleParameters, v_min_ms: float = 0.05, v_max_ms: float = 20.0
+    vehicle: VehicleParameters, v_min_ms: float | None = None, v_max_ms: float | None = None
 ) -> list[tuple[float, bool]]:
     """Speeds in [v_min, v_max] where the plant changes stability, as (V0, stable_above).
 
@@ -59,6 +68,10 @@ def speed_crossings(
     speed or below one; each crossing is found on a log grid and refined with brentq.
     """
     from scipy.optimize import brentq
+
+    lo, hi = speed_range(vehicle.V0_ms)
+    v_min_ms = lo if v_min_ms is None else v_min_ms
+    v_max_ms = hi if v_max_ms is None else v_max_ms
 
     def worst(v: float) -> float:
         return _max_real_pole(vehicle.at_speed(v).model())
@@ -73,7 +86,7 @@ def speed_crossings(
 
 
 def critical_speed(
-    vehicle: VehicleParameters, v_min_ms: float = 0.05, v_max_ms: float = 20.0
+    vehicle: VehicleParameters, v_min_ms: float | None = None, v_max_ms: float | None = None
 ) -> float | None:
     """The stability crossing in speed nearest the vehicle's own V0 (None: no crossing)."""
     crossings = speed_crossings(vehicle, v_min_ms, v_max_ms)

@@ -334,6 +334,9 @@ def _stable(ok: bool) -> str:
 
 def stability_section(r: dict[str, Any]) -> str:
     """What ``auvid analyze stability`` prints, as a table, and the root locus (Figure 6)."""
+    from auvid.analysis.stability import speed_range
+
+    lo, hi = speed_range(r.get("speed_ms"))
     from auvid.report.fmt import poles_text
     from auvid.report.plots import root_locus_png
 
@@ -361,7 +364,7 @@ def stability_section(r: dict[str, Any]) -> str:
             [
                 "critical speed [m/s]",
                 _f(r.get("speed_critical_ms"), ".3f", "none"),
-                escape(crossings or "no change of stability from 0.05 to 20 m/s"),
+                escape(crossings or f"no change of stability from {lo:g} to {hi:g} m/s"),
             ]
         )
     parts = [_table(["quantity", "value", "note"], rows, cls="text")]

@@ -305,7 +305,12 @@ def stability_summary(s: dict[str, Any]) -> Group:
             f"{'stable' if c['stable_above'] else 'UNSTABLE'} above {c['speed_ms']:.3f} m/s"
             for c in s["speed_crossings"]
         ]
-        crit_txt = "; ".join(cross) if cross else "no change of stability from 0.05 to 20 m/s"
+        from auvid.analysis.stability import speed_range
+
+        lo, hi = speed_range(s.get("speed_ms"))
+        crit_txt = (
+            "; ".join(cross) if cross else f"no change of stability from {lo:g} to {hi:g} m/s"
+        )
         parts.append(Text(f"speed V0 = {s['speed_ms']:.3f} m/s; {crit_txt}"))
     for w in s["warnings"]:
         parts.append(Text(printable(f"warning: {w}"), style="bold yellow"))
