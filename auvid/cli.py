@@ -896,6 +896,15 @@ def simulate(
         float,
         typer.Option("--trim", metavar="DEG", help="Constant fin offset the plant sees, deg."),
     ] = 0.0,
+    delay_samples: Annotated[
+        int | None,
+        typer.Option(
+            "--digital",
+            metavar="N",
+            help="Fly a digital autopilot at the log's rate, N samples from command to fin "
+            "(as [controller] sampled = true, delay_samples = N). Default: the continuous law.",
+        ),
+    ] = None,
     seed: Annotated[
         int, typer.Option("--seed", metavar="N", help="Random seed (deterministic).")
     ] = 0,
@@ -941,9 +950,20 @@ def simulate(
     plant = pair.third_order if order == 3 else pair.second_order
     if plant is None:
         raise AuvidError(f"--order {order}: {model} has no third-order model; use --order 2")
-    ctl = Controller(
-        kp=kp, kd=kd, ki=ki, fin_limit_rad=None if fin_limit is None else math.radians(fin_limit)
+    digital: dict[str, Any] = (
+        {} if delay_samples is None else {"sampled": True, "delay_samples": delay_samples}
     )
+    try:
+        ctl = Controller(
+            kp=kp,
+            kd=kd,
+            ki=ki,
+            fin_limit_rad=None if fin_limit is None else math.radians(fin_limit),
+            **digital,
+        )
+    except AuvidError as e:
+        flag = "--digital" if getattr(e, "param", None) == "delay_samples" else "--fin-limit"
+        raise AuvidError(f"{flag}: {e}") from None
     log = synthesize(
         plant,
         ctl,
@@ -956,14 +976,17 @@ def simulate(
         trim_rad=math.radians(trim),
         seed=seed,
     )
-    controller: dict[str, Any] = {"kp": kp, "kd": kd, "ki": ki}
+    controller: dict[str, Any] = {"kp": kp, "kd": kd, "ki": ki, **digital}
     if fin_limit is not None:
         controller["fin_limit_deg"] = fin_limit
     path = write_log(out, log, out.stem, controller, encoding, seed)
     commit()
     typer.echo(f"wrote {path} ({log.t.size} samples at {rate:g} Hz, profile {profile})")
     if path.suffix.lower() == ".csv":  # an MCAP carries its config; a CSV does not
-        table = ", ".join(f"{k} = {v:g}" for k, v in controller.items())
+        table = ", ".join(
+            f"{k} = {str(v).lower() if isinstance(v, bool) else f'{v:g}'}"
+            for k, v in controller.items()
+        )
         typer.echo(
             f'to fit it, give a config (unit = "deg") whose [controller] has {table}', err=True
         )

@@ -95,3 +95,24 @@ def test_the_design_flies_the_gains_in_the_autopilot_the_fit_identified_under():
     d = auvid.design(run, f0_hz=0.5, robustness_samples=0)
     assert d.loop.delay_s == pytest.approx(0.1, abs=1e-12)
     assert "delay_samples = 2" in d.to_dict()["loop"]["sources"]["delay_s"]
+
+
+def test_simulate_flies_a_digital_autopilot_and_the_log_carries_it(tmp_path):
+    """`auvid simulate --digital 2` writes an MCAP whose embedded config names the digital
+    loop, so `auvid fit` needs nothing more: within 1 % of the truth in L2 (measured 0.55 %)."""
+    from typer.testing import CliRunner
+
+    from auvid.cli import app
+
+    from .conftest import ROOT
+
+    out = tmp_path / "d.mcap"
+    model = ROOT / "sample_logs" / "vt475-nominal.model.json"
+    r = CliRunner().invoke(
+        app,
+        ["simulate", str(model), "--out", str(out), "--digital", "2", "--kp", "-1", "--kd", "-0.5"],
+    )
+    assert r.exit_code == 0, r.output
+    run = auvid.fit(out)
+    assert (run.controller.sampled, run.controller.delay_samples) == (True, 2)
+    assert l2_distance(run.third.model, TRUE_G3) < 0.01 * l2_norm(TRUE_G3) and not run.flags
