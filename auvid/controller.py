@@ -12,10 +12,24 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["Controller", "MAX_DELAY_SAMPLES"]
+__all__ = ["Controller", "MAX_DELAY_SAMPLES", "check_delay"]
 
 # The longest loop delay, in controller samples, that auvid models (a state each).
 MAX_DELAY_SAMPLES = 25
+
+
+def check_delay(delay_s: float, rate_hz: float) -> None:
+    """Refuse a loop delay of more than :data:`MAX_DELAY_SAMPLES` controller samples (a
+    DesignError naming ``delay_s``): each sample of delay is a state of the sampled loop."""
+    from auvid.errors import DesignError
+
+    if delay_s * rate_hz > MAX_DELAY_SAMPLES + 1e-9:
+        raise DesignError.bad_value(
+            "delay_s",
+            delay_s,
+            f"at most {MAX_DELAY_SAMPLES} samples of the {rate_hz:g} Hz controller "
+            f"({MAX_DELAY_SAMPLES / rate_hz:g} s); is it in ms?",
+        )
 
 
 @dataclass(frozen=True)

@@ -27,7 +27,7 @@ from auvid.config.validate import (
     string,
     table,
 )
-from auvid.controller import MAX_DELAY_SAMPLES, Controller
+from auvid.controller import Controller, check_delay
 from auvid.errors import ConfigError, DesignError, FitError
 
 __all__ = [
@@ -299,13 +299,7 @@ class DesignSettings:
             if getattr(self, k) is not None:
                 check(k, getattr(self, k), error=DesignError)
         if self.delay_s is not None and self.control_rate_hz is not None:
-            if self.delay_s * self.control_rate_hz > MAX_DELAY_SAMPLES + 1e-9:
-                raise DesignError.bad_value(
-                    "delay_s",
-                    self.delay_s,
-                    f"at most {MAX_DELAY_SAMPLES} samples of the {self.control_rate_hz:g} Hz "
-                    f"controller ({MAX_DELAY_SAMPLES / self.control_rate_hz:g} s); is it in ms?",
-                )
+            check_delay(self.delay_s, self.control_rate_hz)
 
     @property
     def auto_f0(self) -> bool:

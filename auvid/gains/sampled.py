@@ -92,15 +92,9 @@ class ControlLoop:
                 "margins (Table 2) are the loop's; give the controller's own rate",
             )
         _positive("delay_s", self.delay_s, "the computation delay must be >= 0 s", True)
-        from auvid.controller import MAX_DELAY_SAMPLES
+        from auvid.controller import check_delay
 
-        if self.delay_s * self.rate_hz > MAX_DELAY_SAMPLES + 1e-9:
-            raise DesignError.bad_value(
-                "delay_s",
-                self.delay_s,
-                f"at most {MAX_DELAY_SAMPLES} samples of the {self.rate_hz:g} Hz controller "
-                f"({MAX_DELAY_SAMPLES / self.rate_hz:g} s); is it in ms?",
-            )
+        check_delay(self.delay_s, self.rate_hz)
         _positive(
             "actuator_bandwidth_hz", self.actuator_bandwidth_hz, "the servo bandwidth must be > 0"
         )
