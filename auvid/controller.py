@@ -9,6 +9,7 @@ gives the fin limit in degrees, and :meth:`Controller.to_dict` writes it back th
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 from typing import Any
 
@@ -59,6 +60,17 @@ class Controller:
         from auvid.config.bounds import check
         from auvid.errors import ConfigError
 
+        for k in ("closed_loop", "anti_windup", "sampled"):
+            if not isinstance(getattr(self, k), bool):
+                raise ConfigError.bad_value(k, getattr(self, k), "give true or false")
+        if isinstance(self.delay_samples, numbers.Integral) and not isinstance(
+            self.delay_samples, bool
+        ):
+            object.__setattr__(self, "delay_samples", int(self.delay_samples))  # numpy ints
+        if self.fin_limit_rad is not None and (
+            isinstance(self.fin_limit_rad, bool) or not isinstance(self.fin_limit_rad, numbers.Real)
+        ):
+            raise ConfigError.bad_value("fin_limit_rad", self.fin_limit_rad, "give a number (rad)")
         for k in ("kp", "kd", "ki"):
             check(k, getattr(self, k), error=ConfigError)
         if self.fin_limit_rad is not None:
@@ -67,6 +79,11 @@ class Controller:
         if isinstance(d, bool) or not isinstance(d, int) or not 0 <= d <= MAX_DELAY_SAMPLES:
             raise ConfigError.bad_value(
                 "delay_samples", d, f"give a whole number of samples, 0 to {MAX_DELAY_SAMPLES}"
+            )
+        if self.sampled and not self.closed_loop:
+            raise ConfigError(
+                'sampled = true with type = "none": an open-loop log has no autopilot law to '
+                "sample; drop sampled and delay_samples"
             )
         if d and not self.sampled:
             raise ConfigError.bad_value(

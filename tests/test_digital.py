@@ -116,3 +116,44 @@ def test_simulate_flies_a_digital_autopilot_and_the_log_carries_it(tmp_path):
     run = auvid.fit(out)
     assert (run.controller.sampled, run.controller.delay_samples) == (True, 2)
     assert l2_distance(run.third.model, TRUE_G3) < 0.01 * l2_norm(TRUE_G3) and not run.flags
+
+
+def test_a_digital_pid_with_delay_starts_its_integrator_from_the_command_in_flight():
+    """With ki and a delay, the command at the start is the fin logged delay samples later;
+    starting the integrator from the first logged fin biased G3 badly (J3 1.8 deg on a clean
+    log). Within 1 % of the truth in L2, and no flag."""
+    ctl = auvid.Controller(kp=-1.0, kd=-0.5, ki=-0.5, sampled=True, delay_samples=2)
+    log = synthesize(TRUE_G3, ctl, rate_hz=50.0, seed=7)
+    run = auvid.fit(log)
+    assert l2_distance(run.third.model, TRUE_G3) < 0.01 * l2_norm(TRUE_G3)
+    assert not run.flags
+
+
+def test_a_digital_loop_needs_more_samples_than_its_delay():
+    from auvid.errors import FitError
+
+    log = synthesize(TRUE_G3, auvid.Controller(kp=-1.0, kd=-0.5), rate_hz=5.0, seed=1)
+    short = auvid.FlightLog.from_arrays(
+        t=log.t[:110],
+        theta=log.theta[:110],
+        q=log.q[:110],
+        delta=log.delta[:110],
+        theta_r=log.theta_r[:110],
+        unit="rad",
+    )  # 22 s: long enough to fit, too short for 25 samples of delay
+    ctl = auvid.Controller(kp=-1.0, kd=-0.5, sampled=True, delay_samples=25)
+    with pytest.raises(FitError, match="too few for a digital loop"):
+        auvid.fit(short, controller=ctl)
+
+
+def test_controller_fields_are_checked_as_the_config_checks_them():
+    for kw, needle in (
+        ({"kp": -1.0, "sampled": "false"}, "true or false"),
+        ({"kp": -1.0, "closed_loop": "no"}, "true or false"),
+        ({"kp": -1.0, "fin_limit_rad": "0.3"}, "a number"),
+        ({"closed_loop": False, "sampled": True}, "open-loop"),
+    ):
+        with pytest.raises(ConfigError, match=needle):
+            auvid.Controller(**kw)
+    c = auvid.Controller(kp=-1.0, sampled=True, delay_samples=np.int64(2))
+    assert c.delay_samples == 2 and type(c.delay_samples) is int

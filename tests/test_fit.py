@@ -287,3 +287,22 @@ def test_validation_uses_the_nuisance_fitted_on_the_fitted_part():
     for mf, score in ((run.second, v.second_order), (run.third, v.third_order)):
         rms = lsim_residual_rms(mf, log, ctl, start=v.fit_samples)
         assert score.J == pytest.approx(float(rms @ [1.0, 1.0, 1.0]), rel=1e-9)
+
+
+def test_a_coefficient_beyond_what_a_pitch_axis_can_be_is_a_degenerate_fit():
+    """B31 = 5e-12 with a trim of 1e8 deg (a PID loop trading the trim against the fin's
+    effect): flagged untrustworthy, never reported as a model to design on."""
+    from auvid.identify.result import ModelFit, _out_of_range
+
+    g0 = ModelFit(2, (-0.8, -0.2, -5e-12), 1.0, (1.0, 1.0, 1.0), 10, True, (1.0,))
+    g3 = ModelFit(3, (-1.35, -2.77, 2.3, 1.74, 0.35), 1.0, (1.0, 1.0, 1.0), 10, True, (1.0,))
+    assert _out_of_range(g0, g3) == "G0's B31 = -5e-12"
+    ok = ModelFit(2, (-0.8, -0.2, -1.8), 1.0, (1.0, 1.0, 1.0), 10, True, (1.0,), trim_deg=(1e8,))
+    assert "fin trim" in _out_of_range(ok, g3)
+    assert _out_of_range(replace_trim(ok), g3) == ""
+
+
+def replace_trim(mf):
+    from dataclasses import replace
+
+    return replace(mf, trim_deg=(1.5,))

@@ -1277,3 +1277,11 @@ def test_control_characters_in_a_header_reach_the_terminal_escaped(env):
 def test_the_library_refuses_wrong_types_with_its_own_error(call):
     with pytest.raises(auvid.AuvidError):
         call()
+
+
+@pytest.mark.parametrize("names", ["on,off,yes", "true,false,null", "kp,kd,no"])
+def test_ros2_names_a_yaml_reader_would_take_for_booleans_are_refused(env, names):
+    check_run(env.root, ["fit", env.mcap, "--out", "f.json"], codes=(0,))
+    args = ["design", "f.json", "--export-gains", "nominal", "--params-out", "p.yaml"]
+    check_run(env.root, [*args, "--ros2-names", names], needle="YAML word")
+    check_run(env.root, [*args, "--ros2-node", "true"], needle="YAML word")

@@ -52,7 +52,7 @@ def test_a_fin_that_acts_late_is_a_controller_delay(sample, lag):
     assert c.best_lag == lag and c.mismatch_deg[lag] < 1e-9
     (flag,) = law_flags([log], CTL)
     assert flag.code == "controller_delay" and not flag.untrustworthy
-    assert f"{lag} sample(s) ({20 * lag} ms) later" in flag.message
+    assert f"{lag} sample(s) ({20 * lag} ms) after its sample, the config says 0" in flag.message
     assert f"delay_samples = {lag}" in flag.message
 
 
@@ -89,3 +89,22 @@ def test_open_loop_and_logs_without_theta_r_are_not_checked(sample):
         t=sample.t, theta=sample.theta, q=sample.q, delta=sample.delta, unit="rad"
     )
     assert law_check(log, CTL) is None
+
+
+def test_a_stated_delay_longer_than_the_logs_is_caught_and_corrected(sample):
+    """A continuous-law log configured as a digital loop 1 sample late: the check finds the
+    fin at lag 0 and says so, with the delay_samples to set."""
+    digital = Controller(kp=-1.0, kd=-0.5, sampled=True, delay_samples=1)
+    c = law_check(sample, digital)
+    assert c.stated == 1 and c.best_lag == 0
+    (flag,) = law_flags([sample], digital)
+    assert flag.code == "controller_delay" and "delay_samples = 0" in flag.message
+
+
+def test_a_delay_beyond_what_auvid_models_says_so(sample):
+    law = _law(sample)
+    lag = 27
+    fin = np.concatenate([np.full(lag, law[0]), law[:-lag]])
+    (flag,) = law_flags([_with_fin(sample, fin)], CTL)
+    assert flag.code == "controller_delay" and flag.untrustworthy
+    assert "more than the 25 samples auvid models" in flag.message

@@ -449,6 +449,7 @@ def parse_controller(where: str, ctl: dict[str, Any]) -> Controller:
         k: check(k, number(where, k, ctl.get(k, 0.0)), where=where) for k in ("kp", "kd", "ki")
     }
     flags = {k: boolean(where, k, ctl.get(k, False)) for k in ("anti_windup", "sampled")}
+    delay = integer(where, "delay_samples", ctl.get("delay_samples", 0))
     try:
         return Controller(
             kp=gains["kp"],
@@ -456,7 +457,7 @@ def parse_controller(where: str, ctl: dict[str, Any]) -> Controller:
             ki=gains["ki"],
             closed_loop=ctype == "pid",
             fin_limit_rad=None if lim is None else math.radians(lim),
-            delay_samples=integer(where, "delay_samples", ctl.get("delay_samples", 0)),
+            delay_samples=delay,
             **flags,
         )
     except ConfigError as e:

@@ -64,26 +64,39 @@ class ExportOptions:
             check("fin_per_command_deg", self.fin_per_command_deg, error=DesignError)
         # names land unquoted in YAML: only what ROS 2 itself takes, so that the file parses
         # and reads back as the gains
-        if not isinstance(self.ros2_node, str) or not ROS2_NODE.fullmatch(self.ros2_node):
+        if not _name(self.ros2_node, ROS2_NODE):
             raise DesignError.bad_value(
                 "ros2_node",
                 self.ros2_node,
                 "a ROS 2 node name: letters, digits and _, not starting with a digit (a "
-                "namespace may lead with /)",
+                "namespace may lead with /), not a YAML word such as true or null",
             )
         names = tuple(self.ros2_names)
-        if len(names) != 3 or not all(
-            isinstance(n, str) and ROS2_PARAM.fullmatch(n) for n in names
-        ):
+        if len(names) != 3 or not all(_name(n, ROS2_PARAM) for n in names):
             raise DesignError.bad_value(
                 "ros2_names",
                 ",".join(map(str, names)),
-                "three ROS 2 parameter names (letters, digits, _ and ., starting with a letter)",
+                "three ROS 2 parameter names (letters, digits, _ and ., starting with a letter; "
+                "not a YAML word such as on, off, true or null)",
             )
         if len(set(names)) != 3:
             raise DesignError.bad_value(
                 "ros2_names", ",".join(names), "the three names must differ (kp, kd, ki)"
             )
+
+
+# Words a YAML 1.1 reader (ROS 2's) takes as booleans or null, not as names.
+YAML_WORDS = frozenset("y yes n no true false on off null".split())
+
+
+def _name(text: object, pattern: re.Pattern[str]) -> bool:
+    """A name that lands unquoted in YAML and reads back as itself."""
+    return (
+        isinstance(text, str)
+        and len(text) <= 255
+        and pattern.fullmatch(text) is not None
+        and text.strip("/").lower() not in YAML_WORDS
+    )
 
 
 ROS2_NODE = re.compile(r"/?[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*")

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from auvid.controller import Controller
+from auvid.controller import MAX_DELAY_SAMPLES, Controller
 from auvid.identify.result import Flag
 from auvid.logs import FlightLog
 
@@ -29,19 +29,24 @@ Array = np.ndarray
 # on theta, q and delta leaves a white mismatch, which is not a fault).
 LAW_HOLDS = 0.10
 NOISE_TIMES = 1.5
-# A lag is the explanation when it at least halves the mismatch.
-LAG_GAIN = 0.5
+# A lag is the explanation when it cuts the mismatch by a quarter or more (the stated lag is
+# the best by far on a correct config: the mismatch is then the white noise, larger at every
+# other lag).
+LAG_GAIN = 0.75
 # Beyond this share the law explains too little for the closed-loop fit to mean anything.
 LAW_FAILS = 0.5
-LAGS = (0, 1, 2)
+# Lags tried: every delay auvid can model, and two beyond it (to say when a log's is more).
+MAX_LAG = MAX_DELAY_SAMPLES + 2
 
 
 @dataclass(frozen=True)
 class LawCheck:
-    """RMS mismatch (deg) between the logged fin and the law, per lag in samples; the fin's
-    RMS motion (deg); the mismatch's white-noise level at lag 0 (deg); samples compared."""
+    """RMS mismatch (deg) between the logged fin and the law, per lag in samples (the fin
+    that many samples after the law's sample); the lag the config states; the fin's RMS
+    motion (deg); the mismatch's white-noise level at the stated lag (deg); samples."""
 
     mismatch_deg: dict[int, float]
+    stated: int
     fin_rms_deg: float
     noise_deg: float
     samples: int
@@ -52,7 +57,7 @@ class LawCheck:
 
     @property
     def holds(self) -> bool:
-        r0 = self.mismatch_deg[0]
+        r0 = self.mismatch_deg[self.stated]
         return r0 <= LAW_HOLDS * self.fin_rms_deg or r0 <= NOISE_TIMES * self.noise_deg
 
 
@@ -83,10 +88,13 @@ def law_check(log: FlightLog, ctl: Controller) -> LawCheck | None:
     lim = ctl.fin_limit_rad
     mismatch: dict[int, float] = {}
     noise = 0.0
-    base = ctl.delay_samples if ctl.sampled else 0  # the delay the config already states
-    for lag in LAGS:
-        shift = base + lag
-        demand, logged = law[: law.size - shift], fin[shift:]
+    stated = ctl.delay_samples if ctl.sampled else 0
+    # every lag that leaves at least half the log (and 20 samples) to compare
+    longest = min(MAX_LAG, log.n - max(20, log.n // 2))
+    if stated > longest:
+        return None
+    for lag in range(longest + 1):
+        demand, logged = law[: law.size - lag], fin[lag:]
         # a constant offset between them is the trim (or the integrator's start), not a fault
         offset = float(np.median(logged - demand))
         if lim is not None:
@@ -94,39 +102,52 @@ def law_check(log: FlightLog, ctl: Controller) -> LawCheck | None:
         r = logged - demand
         r = r - float(np.mean(r))
         mismatch[lag] = float(np.sqrt(np.mean(r**2)))
-        if lag == 0:
+        if lag == stated:
             noise = _white_level(r)
     deg = math.degrees(1.0)
     return LawCheck(
-        {k: v * deg for k, v in mismatch.items()}, fin_rms * deg, noise * deg, int(log.n)
+        {k: v * deg for k, v in mismatch.items()}, stated, fin_rms * deg, noise * deg, int(log.n)
     )
 
 
 def law_flags(logs: list[FlightLog], ctl: Controller) -> list[Flag]:
     """A flag for the first log whose fin does not follow the law: ``controller_delay`` when
-    it follows it a sample or two late, ``controller_mismatch`` otherwise (untrustworthy when
-    the law explains less than half of the fin's motion)."""
+    it follows it at another lag than the config states (0 to 27 samples tried; untrustworthy
+    beyond what auvid models), ``controller_mismatch`` otherwise (untrustworthy when the law
+    explains less than half of the fin's motion)."""
     for log in logs:
         c = law_check(log, ctl)
         if c is None:
             continue
-        r0, lag = c.mismatch_deg[0], c.best_lag
+        r0, lag = c.mismatch_deg[c.stated], c.best_lag
         name = f"{log.path}: " if len(logs) > 1 else ""
-        # white noise on the signals cannot halve the mismatch by a lag: a lag that does is
-        # the autopilot's, however small the mismatch looks beside the noise
-        if lag > 0 and c.mismatch_deg[lag] <= LAG_GAIN * r0:
+        # white noise on the signals leaves the stated lag the best on a correct config: a
+        # lag that does clearly better is the autopilot's, however small the mismatch looks
+        if lag != c.stated and c.mismatch_deg[lag] <= LAG_GAIN * r0:
             ms = 1e3 * lag / log.rate_hz
-            stated = ctl.delay_samples if ctl.sampled else 0
+            if lag > MAX_DELAY_SAMPLES:
+                advice = (
+                    f"that is more than the {MAX_DELAY_SAMPLES} samples auvid models: log the "
+                    "fin command the autopilot computes, or log at a lower rate"
+                )
+            elif ctl.fin_limit_rad is not None:
+                advice = (
+                    f"a digital loop (sampled = true, delay_samples = {lag}) is not simulated "
+                    "with a fin limit yet: fit a window in which the fin stays within its "
+                    "limit, without fin_limit_deg"
+                )
+            else:
+                advice = f"set [controller] sampled = true and delay_samples = {lag}"
             return [
                 Flag(
                     "controller_delay",
                     f"{name}the logged fin follows [controller]'s law {lag} sample(s) "
-                    f"({ms:.0f} ms) later than the config says: RMS mismatch {r0:.3g} deg as "
-                    f"configured, {c.mismatch_deg[lag]:.3g} deg {lag} sample(s) later, of "
+                    f"({ms:.0f} ms) after its sample, the config says {c.stated}: RMS mismatch "
+                    f"{r0:.3g} deg as configured, {c.mismatch_deg[lag]:.3g} deg at {lag}, of "
                     f"{c.fin_rms_deg:.3g} deg of fin motion. The fit flies the law as "
-                    "configured, so both models carry that delay as dynamics and are biased. "
-                    "A digital autopilot does this: set [controller] sampled = true and "
-                    f"delay_samples = {stated + lag}",
+                    "configured, so both models carry the difference as dynamics and are "
+                    f"biased; {advice}",
+                    lag > MAX_DELAY_SAMPLES,
                 )
             ]
         if c.holds:

@@ -53,6 +53,12 @@ def fit_problems(
             f"holding out {st.validate:g} of the log leaves fewer than {MIN_HOLDOUT} samples "
             "to validate on; hold out more (--validate 0.3 is usual)"
         )
+    d = controller.delay_samples if controller.closed_loop and controller.sampled else 0
+    if d and log.n < 4 * d + 20:
+        out.append(
+            f"{log.n} samples are too few for a digital loop with delay_samples = {d}: the "
+            f"fit needs at least {4 * d + 20}; check delay_samples, or log longer"
+        )
     if controller.closed_loop and not controller.has_gains:
         out.append(
             "[controller] kp = kd = ki = 0: a closed loop with no gains cannot have flown this "

@@ -288,6 +288,29 @@ def _resolution_flags(
     return flags
 
 
+def _out_of_range(second: ModelFit, third: ModelFit) -> str:
+    """The first coefficient or trim outside :mod:`auvid.config.bounds` (what a model file
+    may hold), as "name = value"; "" when all are inside."""
+    from auvid.config.bounds import within
+
+    g0, g3 = second.model, third.model
+    assert isinstance(g0, SecondOrderModel) and isinstance(g3, ThirdOrderModel)
+    if not within("B31", g0.B31):
+        return f"G0's B31 = {g0.B31:.3g}"
+    for name, v in (("A33", g0.A33), ("A34", g0.A34)):
+        if not within("coefficient", v):
+            return f"G0's {name} = {v:.3g}"
+    for name in ("b1", "b0", "a2", "a1", "a0"):
+        v = getattr(g3, name)
+        if not within("coefficient", v):
+            return f"G3's {name} = {v:.3g}"
+    for mf in (second, third):
+        for t in mf.trim_deg or ():
+            if not within("trim_deg", t):
+                return f"the fitted fin trim {t:.3g} deg"
+    return ""
+
+
 def model_flags(
     second: ModelFit,
     third: ModelFit,
@@ -327,6 +350,19 @@ def model_flags(
                     "nothing new",
                 )
             )
+    out_of_range = _out_of_range(second, third)
+    if out_of_range:
+        flags.append(
+            Flag(
+                "degenerate_fit",
+                f"{out_of_range}: beyond what a pitch axis can be, so the optimum is "
+                "degenerate (the search traded one coefficient against another; with a PID "
+                "loop, often the fin trim against the fin's effect, as the integrator absorbs "
+                "both). Refit with [fit] estimate_trim = false, or log a manoeuvre with more "
+                "fin motion",
+                True,
+            )
+        )
     if not second.converged or not third.converged:
         flags.append(Flag("search_limit", "a search stopped at its iteration limit"))
     if not g0.is_stable():

@@ -426,13 +426,22 @@ def _loop(st: DesignSettings, ctx: _Context) -> tuple[ControlLoop | None, dict[s
     else:
         src["delay_s"] = "one sample period, the default"
     rl = st.actuator_rate_limit_deg_s
-    loop = ControlLoop(
-        rate_hz=rate,
-        delay_s=delay if delay is not None else 1.0 / rate,
-        actuator_bandwidth_hz=st.actuator_bandwidth_hz,
-        actuator_rate_limit_rad_s=None if rl is None else math.radians(rl),
-        fin_limit_rad=None if lim_deg is None else math.radians(lim_deg),
-    )
+    try:
+        loop = ControlLoop(
+            rate_hz=rate,
+            delay_s=delay if delay is not None else 1.0 / rate,
+            actuator_bandwidth_hz=st.actuator_bandwidth_hz,
+            actuator_rate_limit_rad_s=None if rl is None else math.radians(rl),
+            fin_limit_rad=None if lim_deg is None else math.radians(lim_deg),
+        )
+    except DesignError as e:
+        if getattr(e, "param", None) != "delay_s" or src["delay_s"] == "settings":
+            raise
+        # the delay was not given: say where it came from, not a flag nobody passed
+        raise DesignError(
+            f"the loop delay {delay:g} s ({src['delay_s']}) at {rate:g} Hz: "
+            f"{getattr(e, 'reason', e)}; give delay_s (--delay-s) or another rate"
+        ) from None
     return loop, src
 
 

@@ -142,7 +142,15 @@ def report_figures(report: dict[str, Any], report_dir: Path) -> dict[str, bytes]
     if written is not None:
         return written
     if report_kind(report) == "fit":
+        from auvid.errors import ModelError
         from auvid.report.figures import report_traces
 
-        return fit_figures(report_traces(report), parse_models(report, str(report["log"]["file"])))
+        try:
+            pair = parse_models(report, str(report["log"]["file"]))
+        except ModelError:
+            codes = {f.get("code") for f in report.get("flag_details") or []}
+            if "degenerate_fit" in codes:  # flagged by the fit itself: its page, no figures
+                return {}
+            raise
+        return fit_figures(report_traces(report), pair)
     return design_figures(report)

@@ -18,3 +18,20 @@ def poles_text(poles: list[list[float]]) -> str:
     for re, im in poles:
         parts.append(f"{re:.3f}" if abs(im) < 1e-12 else f"{re:.3f}{im:+.3f}j")
     return ", ".join(parts)
+
+
+def controller_text(c: dict[str, Any] | None) -> str:
+    """The controller that flew, in a line: its law's gains and how it ran."""
+    if not c:
+        return "controller: unknown"
+    if c.get("type") == "none":
+        return "controller: none (open loop: the logged fin drives the model)"
+    gains = ", ".join(f"{k} = {c[k]:g}" for k in ("kp", "kd", "ki") if c.get(k))
+    if c.get("sampled"):
+        how = f"digital at the log's samples, {c.get('delay_samples', 0)} sample(s) to the fin"
+    else:
+        how = "continuous law"
+    lim = c.get("fin_limit_deg")
+    return f"controller: {gains or 'no gains'} ({how}" + (
+        f"; fin limit {lim:g} deg)" if lim is not None else ")"
+    )

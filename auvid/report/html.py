@@ -14,7 +14,7 @@ from typing import Any
 
 from auvid.errors import AuvidError
 from auvid.report.figureset import report_figures
-from auvid.report.fmt import num
+from auvid.report.fmt import controller_text, num
 from auvid.report.schemas import load_report, report_kind
 from auvid.report.text import g3_text
 
@@ -73,7 +73,8 @@ def fit_section(r: dict[str, Any]) -> str:
     parts = [
         f"<p>Log <code>{escape(str(lg['file']))}</code> ({escape(lg['format'])}), "
         f"{lg['samples']} samples at {lg['rate_hz']:g} Hz, {lg['duration_s']:.1f} s; config: "
-        f"{escape(str(lg['config_source']))}.</p>",
+        f"{escape(str(lg['config_source']))}. "
+        f"{escape(controller_text(r.get('controller')))}.</p>",
         "<h3>RMS errors (33) and cost J (32)</h3>",
         _table(["", "second order", "third order"], rows),
         "<h3>Models</h3>",

@@ -15,7 +15,7 @@ from rich.markup import escape as _markup_escape
 from rich.table import Table
 from rich.text import Text
 
-from auvid.report.fmt import num, poles_text
+from auvid.report.fmt import controller_text, num, poles_text
 
 __all__ = [
     "g3_text",
@@ -383,7 +383,8 @@ def fit_summary(r: dict[str, Any]) -> Group:
         ("auvid fit", "bold"),
         f": {lg['file']} ({lg['format']}, "
         f"{lg['samples']} samples at {lg['rate_hz']:g} Hz, "
-        f"{lg['duration_s']:.1f} s); config: {lg['config_source']}",
+        f"{lg['duration_s']:.1f} s); config: {lg['config_source']}\n"
+        + printable(controller_text(r.get("controller"))),
     )
     s, t = r["second_order"], r["third_order"]
     tab = Table(title="RMS errors (33) and cost J (32)", title_justify="left")
