@@ -157,3 +157,16 @@ def test_controller_fields_are_checked_as_the_config_checks_them():
             auvid.Controller(**kw)
     c = auvid.Controller(kp=-1.0, sampled=True, delay_samples=np.int64(2))
     assert c.delay_samples == 2 and type(c.delay_samples) is int
+
+
+def test_a_joint_fits_design_does_not_depend_on_the_order_of_its_logs():
+    """Two logs of one configuration at 50 and 20 Hz: the design flies the longest (here the
+    faster on a tie), whichever came first."""
+    ctl = auvid.Controller(kp=-1.0, kd=-0.5)
+    a = synthesize(TRUE_G3, ctl, rate_hz=50.0, duration_s=60.0, seed=1)
+    b = synthesize(TRUE_G3, ctl, rate_hz=20.0, duration_s=60.0, seed=2)
+    rates = {
+        auvid.design(auvid.fit(logs), f0_hz=0.5, robustness_samples=0).loop.rate_hz
+        for logs in ([a, b], [b, a])
+    }
+    assert rates == {50.0}

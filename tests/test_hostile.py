@@ -1266,6 +1266,13 @@ def test_control_characters_in_a_header_reach_the_terminal_escaped(env):
         lambda: auvid.fit(None),
         lambda: auvid.fit([5]),
         lambda: auvid.fit(hf.S / "vt475-nominal.mcap", progress=5),
+        lambda: auvid.load_manifest(None),
+        lambda: auvid.run_batch(None),
+        lambda: auvid.run_batch(auvid.load_manifest(hf.CONFIGS / "payloads.toml"), on_done=3),
+        lambda: auvid.design(hf.MODEL, given=(1, 2)),
+        lambda: auvid.design(hf.MODEL, settings={"f0_hz": 0.5}),
+        lambda: auvid.design(hf.MODEL, force="no"),
+        lambda: auvid.design(hf.MODEL, 3),
         lambda: auvid.FlightLog.from_arrays(
             t=[0.0, 1.0], theta=[1j, 2j], q=[0.0, 0.0], delta=[0.0, 0.0]
         ),

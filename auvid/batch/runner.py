@@ -154,6 +154,13 @@ def run_batch(
 
     from auvid.config.bounds import check
 
+    if not isinstance(manifest, Manifest):
+        raise AuvidError(
+            f"run_batch: give a Manifest (auvid.load_manifest(path)), not {type(manifest).__name__}"
+        )
+    for name, fn in (("on_start", on_start), ("on_done", on_done)):
+        if fn is not None and not callable(fn):
+            raise AuvidError(f"run_batch: {name} must be a function")
     check_executor(executor, scheduler)
     cores = os.cpu_count() or 1
     if jobs is not None:

@@ -156,6 +156,10 @@ def parse_gates(where: str, t: dict[str, Any]) -> Gates:
 
 def load_manifest(path: str | Path) -> Manifest:
     """Read a batch manifest; log and config paths are relative to the manifest's folder."""
+    if not isinstance(path, str | os.PathLike):
+        raise ConfigError(
+            f"load_manifest: give the manifest's path (str or Path), not {type(path).__name__}"
+        )
     p = Path(path)
     data = read_toml(p)
     w = str(p)

@@ -307,7 +307,9 @@ class _Context:
 
 
 def _run_context(run: FitRun) -> _Context:
-    log = run.log
+    # a joint fit's logs may differ in rate: the design flies the longest one (the order the
+    # logs were given in must not change the design)
+    log = max(run.logs, key=lambda lg: (lg.duration_s, lg.rate_hz, lg.path))
     ref = None if log.theta_r is None else (log.t, log.theta_r)
     cov = {"second_order": run.second.covariance, "third_order": run.third.covariance}
     return _Context(
@@ -577,6 +579,20 @@ def design(
     flags make its models untrustworthy is refused unless ``force``. ``progress`` is called
     during the long steps (f0 auto, robustness) with a :class:`auvid.progress.ProgressEvent`.
     """
+    if third is not None and not isinstance(third, ThirdOrderModel):
+        raise DesignError(f"design: third must be a ThirdOrderModel, not {type(third).__name__}")
+    if given is not None and not isinstance(given, Gains):
+        raise DesignError(
+            f"design: given must be auvid.Gains(Kp, Kd[, Ki]), not {type(given).__name__}"
+        )
+    if settings is not None and not isinstance(settings, DesignSettings):
+        raise DesignError(
+            f"design: settings must be a DesignSettings, not {type(settings).__name__}; "
+            "or pass the [design] keys as keyword arguments"
+        )
+    if not isinstance(force, bool):
+        raise DesignError(f"design: force = {force!r} must be True or False")
+    options = {k: int(v) if isinstance(v, np.integer) else v for k, v in options.items()}
     ctx = _context(source, third)
     over = {
         k: v
