@@ -962,8 +962,14 @@ def simulate(
             **digital,
         )
     except AuvidError as e:
-        flag = "--digital" if getattr(e, "param", None) == "delay_samples" else "--fin-limit"
-        raise AuvidError(f"{flag}: {e}") from None
+        if getattr(e, "param", None) == "delay_samples":
+            raise AuvidError(f"--digital: {e}") from None
+        if fin_limit is not None and digital:
+            raise AuvidError(
+                "--digital with --fin-limit: a saturating digital loop is not simulated yet; "
+                "drop one of them"
+            ) from None
+        raise
     log = synthesize(
         plant,
         ctl,

@@ -130,9 +130,16 @@ def fit_second_order(
     cands += [stable_second(x) for x in random_starts(cands, st.starts, seed=2)]
     found = _search(cost, 2, cands, st, progress)
     if found is None:
+        c = cost.ctl_of_log
+        delay = (
+            f", and delay_samples = {c.delay_samples} (the fin that many samples after its command)"
+            if c.sampled and c.delay_samples
+            else ""
+        )
         raise FitError(
             f"{cost.log.path}: no stable second-order model reproduces this flight under the "
             "configured controller; check [controller] kp, kd, ki (signs: delta = -(kp e + kd q))"
+            + delay
         )
     return _model_fit(cost, 2, *found, f0)
 

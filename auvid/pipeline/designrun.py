@@ -606,7 +606,7 @@ def design(
             why = "; ".join(f.message for f in trust.untrustworthy)
             raise DesignError(
                 f"{ctx.models.source}: the fit's models are untrustworthy ({why}); fix the fit, "
-                "or design anyway with force=True (auvid design --force)"
+                "or design anyway (--force on the command line, force=True in Python)"
             )
         trust = replace(trust, forced=True)
     models = ctx.models
