@@ -19,7 +19,7 @@ test: $(STAMP)
 	$(PY) -m pytest -n auto --dist loadfile
 
 lint: $(STAMP)
-	$(VENV)/bin/ruff check auvid tests bench
+	$(VENV)/bin/ruff check .
 	$(VENV)/bin/mypy
 
 demo: $(STAMP)

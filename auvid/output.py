@@ -64,6 +64,7 @@ class _Command:
     inputs: list[tuple[str, tuple[int, int] | None]] = field(default_factory=list)
     staged: list[tuple[Path, Path]] = field(default_factory=list)  # (temporary, target)
     made_dirs: list[Path] = field(default_factory=list)
+    probed: set[str] = field(default_factory=set)  # folders a write probe succeeded in
 
     def is_input(self, target: Path) -> bool:
         real = os.path.realpath(target)
@@ -211,13 +212,19 @@ def _check_place(p: Path, label: str) -> None:
     if not os.access(ancestor, os.W_OK | os.X_OK):
         raise AuvidError(f"{label}: cannot write in {ancestor} (permission denied)")
     # Permission bits do not tell everything (root, read-only mounts, /proc): write and
-    # remove a probe file where the first new file or folder will go.
+    # remove a probe file where the first new file or folder will go, once per folder and
+    # command (a batch checks dozens of outputs in one folder).
+    where = os.path.realpath(ancestor)
+    if cmd is not None and where in cmd.probed:
+        return
     try:
         fd, probe = tempfile.mkstemp(prefix=".auvid-probe-", dir=ancestor)
     except OSError as e:
         raise AuvidError(f"{label}: cannot write in {ancestor} ({e.strerror})") from None
     os.close(fd)
     os.unlink(probe)
+    if cmd is not None:
+        cmd.probed.add(where)
 
 
 def _mkdirs(d: Path, cmd: _Command | None) -> None:

@@ -492,24 +492,17 @@ def simulate(
     """Outputs [theta, q, delta] (closed loop) or [theta, q] (open loop), p x N, or None.
     ``trim``: a constant fin offset the plant sees on top of the fin (rad). A digital loop's
     commands in flight, when ``x0`` leaves them out, start at 0."""
+    x0 = np.asarray(x0, dtype=float)
     if ctl.closed_loop and ctl.sampled:
         z0 = np.zeros(loop_states(plant, ctl))
-        x0 = np.asarray(x0, dtype=float)
         z0[: x0.size] = x0
-        digital = digital_loop(plant, ctl, h, bool(trim))
-        if digital is None:
-            return None
+        x0 = z0
+    loop = loop_of(plant, ctl, h, bool(trim))
+    y = None
+    if loop is not None:
         drive = np.column_stack([u, np.full(u.size, trim)]) if trim else u
-        yd = digital.run(drive, z0)[0]
-        return yd if np.all(np.isfinite(yd)) else None
-    sys = closed_loop(plant, ctl)
-    if trim:
-        loop = sampled_loop(sys, h, trim_input(plant, ctl))
-        y = None
-        if loop is not None:
-            y = loop.run(np.column_stack([u, np.full(u.size, trim)]), np.asarray(x0, float))[0]
-    else:
-        y = simulate_linear(sys, u, x0, h)
+        y = loop.run(drive, x0)[0]
+        y = y if np.all(np.isfinite(y)) else None
     if ctl.closed_loop and ctl.fin_limit_rad is not None:
         if y is None or np.max(np.abs(y[2])) > ctl.fin_limit_rad:
             return simulate_saturated(plant, ctl, u, x0, h, trim)

@@ -11,6 +11,7 @@ import math
 from pathlib import Path
 
 from auvid.analysis.decomposition import ErrorModel
+from auvid.controller import Controller
 from auvid.logs.writers import (
     csv_config,
     json_config,
@@ -20,7 +21,6 @@ from auvid.logs.writers import (
     write_mcap_ros2,
 )
 from auvid.models import SecondOrderModel, ThirdOrderModel
-from auvid.controller import Controller
 from auvid.synth import synthesize
 
 HERE = Path(__file__).resolve().parent

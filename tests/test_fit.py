@@ -292,6 +292,8 @@ def test_validation_uses_the_nuisance_fitted_on_the_fitted_part():
 def test_a_coefficient_beyond_what_a_pitch_axis_can_be_is_a_degenerate_fit():
     """B31 = 5e-12 with a trim of 1e8 deg (a PID loop trading the trim against the fin's
     effect): flagged untrustworthy, never reported as a model to design on."""
+    from dataclasses import replace
+
     from auvid.identify.result import ModelFit, _out_of_range
 
     g0 = ModelFit(2, (-0.8, -0.2, -5e-12), 1.0, (1.0, 1.0, 1.0), 10, True, (1.0,))
@@ -299,10 +301,4 @@ def test_a_coefficient_beyond_what_a_pitch_axis_can_be_is_a_degenerate_fit():
     assert _out_of_range(g0, g3) == "G0's B31 = -5e-12"
     ok = ModelFit(2, (-0.8, -0.2, -1.8), 1.0, (1.0, 1.0, 1.0), 10, True, (1.0,), trim_deg=(1e8,))
     assert "fin trim" in _out_of_range(ok, g3)
-    assert _out_of_range(replace_trim(ok), g3) == ""
-
-
-def replace_trim(mf):
-    from dataclasses import replace
-
-    return replace(mf, trim_deg=(1.5,))
+    assert _out_of_range(replace(ok, trim_deg=(1.5,)), g3) == ""

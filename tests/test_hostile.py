@@ -1159,7 +1159,9 @@ def test_batch_takes_f0_auto_as_design_does(env):
     r = check_run(env.root, args, codes=(0, 1, 3))
     assert "Invalid value" not in r.stderr
     (c,) = json.loads(env.p("o/summary.json").read_text())["configurations"]
-    assert "auto" in json.dumps(c)  # the configuration designed (or failed) at f0 "auto"
+    # the configuration was designed at f0 "auto": with no fin limit, that search says why
+    # it cannot run, instead of typer refusing the option
+    assert c["ok"] or 'f0_hz = "auto" needs the fin limit' in c["error"]
     check_run(env.root, ["batch", m, "--out", "o2", "--f0", "fast"], needle='or "auto"')
 
 

@@ -36,10 +36,11 @@ def _law(log, ctl=CTL):
 
 def test_the_sample_logs_follow_their_law(sample):
     """The sample was flown under its config's law with white sensor noise: the mismatch is
-    the noise itself (within 5 % of its white level), and no flag is raised."""
+    the noise itself (measured 0.5 % from its white level; 2 % allows the MAD estimate's own
+    spread over 9000 samples), and no flag is raised."""
     c = law_check(sample, CTL)
     assert c is not None and c.holds and c.best_lag == 0
-    assert c.mismatch_deg[0] == pytest.approx(c.noise_deg, rel=0.05)
+    assert c.mismatch_deg[0] == pytest.approx(c.noise_deg, rel=0.02)
     assert law_flags([sample], CTL) == []
 
 

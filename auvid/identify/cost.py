@@ -139,9 +139,7 @@ class CostFunction(Cost):
         self.q0 = _local_fit(log.t, log.q, 0.3)
         # the command at the start: the fin logged delay_samples later in a digital loop
         d = controller.delay_samples if controller.sampled else 0
-        self.delta0 = (
-            _local_fit(log.t[d:], log.delta[d:], 0.3) if d else _local_fit(log.t, log.delta, 0.3)
-        )
+        self.delta0 = _local_fit(log.t[d:], log.delta[d:], 0.3)
         self.nfev = 0
 
     def x0(self, order: int, p: Array) -> Array:

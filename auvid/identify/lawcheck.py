@@ -5,8 +5,8 @@ The closed-loop fit flies the model under ``[controller]``'s law, applied at onc
 obey that law on the logged signals (wrong gains or signs, an unstated fin limit, a digital
 autopilot that acts a sample late), both models absorb the difference as dynamics and come
 out biased, with a small J and small standard errors. The logged signals tell: this module
-compares the logged fin with the law computed from the logged theta, q and theta_r, at once
-and one or two samples late.
+compares the logged fin with the law computed from the logged theta, q and theta_r, at the
+lag the config states and at every other lag up to a little beyond what auvid models.
 """
 
 from __future__ import annotations

@@ -387,10 +387,11 @@ def _context(source: DesignSource, third: ThirdOrderModel | None) -> _Context:
         data = read_input_json(p, MAX_MODEL_BYTES, ModelError, "give a model JSON or a fit report")
         # A document that says it is an auvid report is checked against its schema first: a
         # damaged fit report is refused by name, never half-used.
-        if isinstance(data, dict) and str(data.get("schema", "")).startswith("auvid."):
+        tag = str(data.get("schema", "")) if isinstance(data, dict) else ""
+        if tag.startswith("auvid."):
             validate_report(data, str(p))
         models = parse_models(data, str(p))
-        if isinstance(data, dict) and str(data.get("schema", "")).startswith("auvid.fit/"):
+        if tag.startswith("auvid.fit/"):
             return _report_context(data, p, models)
         return _Context(models)
     raise DesignError(

@@ -336,11 +336,10 @@ def _stable(ok: bool) -> str:
 def stability_section(r: dict[str, Any]) -> str:
     """What ``auvid analyze stability`` prints, as a table, and the root locus (Figure 6)."""
     from auvid.analysis.stability import speed_range
-
-    lo, hi = speed_range(r.get("speed_ms"))
     from auvid.report.fmt import poles_text
     from auvid.report.plots import root_locus_png
 
+    lo, hi = speed_range(r.get("speed_ms"))
     rows = [
         ["third-order poles [1/s]", escape(poles_text(r["poles"])), _stable(r["stable"])],
         [
