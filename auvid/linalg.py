@@ -65,11 +65,12 @@ _THETA13 = 5.371920351148152
 def expm(A: Array) -> Array:
     """e^A by Higham's (2005) algorithm: the lowest Pade degree (3, 5, 7, 9) whose bound
     holds for the 1-norm of A, else Pade(13) on A scaled by 2^-s and squared s times.
-    Accurate to rounding for the matrices here (checked against scipy.linalg.expm)."""
+    Accurate to rounding for the matrices here (checked against scipy.linalg.expm). A batch
+    (leading axes) is computed together, at the degree and scaling its largest norm needs."""
     A = np.asarray(A, dtype=float)
-    n = A.shape[0]
+    n = A.shape[-1]
     ident = np.eye(n)
-    norm = float(np.abs(A).sum(axis=0).max()) if n else 0.0
+    norm = float(np.abs(A).sum(axis=-2).max()) if A.size else 0.0
     for m, b in _PADE.items():
         if norm <= _THETA[m]:
             powers = [ident, A @ A]

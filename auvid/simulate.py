@@ -39,10 +39,12 @@ __all__ = [
     "ClosedLoop",
     "closed_loop",
     "discretise",
+    "LoopBatch",
     "SampledLoop",
     "sampled_loop",
     "digital_loop",
     "loop_of",
+    "loop_batch",
     "loop_states",
     "simulate_linear",
     "trim_input",
@@ -52,6 +54,7 @@ __all__ = [
 
 Array = NDArray[np.float64]
 CHUNK = 16  # samples per chunk: few numpy calls, small Toeplitz blocks (measured best 16-32)
+SCAN = 2048  # chunk states found by a prefix scan up to this many chunks (32,768 samples)
 
 
 @dataclass(frozen=True)
@@ -94,40 +97,43 @@ def closed_loop(plant: StateSpaceMatrices, ctl: Controller) -> ClosedLoop:
 
 
 def discretise(A: Array, B: Array, h: float) -> tuple[Array, Array]:
-    """Ad = e^(A h) and Bd = int_0^h e^(A s) ds B (zero-order hold), B with any columns."""
-    n, m = A.shape[0], B.shape[1]
-    M = np.zeros((n + m, n + m))
-    M[:n, :n] = A * h
-    M[:n, n:] = B * h
+    """Ad = e^(A h) and Bd = int_0^h e^(A s) ds B (zero-order hold), B with any columns;
+    A and B may carry a leading batch axis."""
+    n, m = A.shape[-1], B.shape[-1]
+    M = np.zeros((*A.shape[:-2], n + m, n + m))
+    M[..., :n, :n] = A * h
+    M[..., :n, n:] = B * h
     E = expm(M)
-    return E[:n, :n], E[:n, n:]
+    return E[..., :n, :n], E[..., :n, n:]
 
 
 def _powers(M: Array, L: int) -> Array:
-    """M^0 .. M^L, shape (L + 1, n, n), by doubling: each step multiplies the powers found so
-    far by the largest one (a handful of batched products instead of L)."""
-    n = M.shape[0]
-    P = np.empty((L + 1, n, n))
-    P[0] = np.eye(n)
-    P[1] = M
+    """M^0 .. M^L of a batch of matrices M (B, n, n), shape (B, L + 1, n, n), by doubling:
+    each step multiplies the powers found so far by the largest one (a handful of batched
+    products instead of L)."""
+    b, n = M.shape[0], M.shape[1]
+    P = np.empty((b, L + 1, n, n))
+    P[:, 0] = np.eye(n)
+    P[:, 1] = M
     k = 1
     while k < L:
         m = min(k, L - k)
-        np.matmul(P[1 : m + 1], P[k], out=P[k + 1 : k + m + 1])
+        np.matmul(P[:, 1 : m + 1], P[:, k : k + 1], out=P[:, k + 1 : k + m + 1])
         k += m
     return P
 
 
 def _orbit(M: Array, X0: Array, K: int) -> Array:
-    """M^k X0 for k = 0 .. K-1 (X0: n x m), shape (K, n, m), by doubling: each step extends
-    the orbit found so far by the next power of M, one product a step."""
-    n = M.shape[0]
-    out = np.empty((K, n, X0.shape[1]))
-    out[0] = X0
+    """M^k X0 for k = 0 .. K-1 (M: B x n x n, X0: B x n x m), shape (B, K, n, m), by
+    doubling: each step extends the orbit found so far by the next power of M, one product a
+    step."""
+    b, n, m0 = X0.shape
+    out = np.empty((b, K, n, m0))
+    out[:, 0] = X0
     k, Mk = 1, M
     while k < K:
         m = min(k, K - k)
-        np.matmul(Mk, out[:m], out=out[k : k + m])
+        np.matmul(Mk[:, None], out[:, :m], out=out[:, k : k + m])
         k += m
         if k < K:
             Mk = Mk @ Mk
@@ -141,49 +147,176 @@ def _lower_toeplitz_index(L: int, shift: int, cols: int | None = None) -> tuple[
     return np.maximum(idx, 0), idx >= 0
 
 
-def _block(M: Array, E: Array, x0: Array) -> Array:
-    """States x[0..K] of x[k+1] = M x[k] + E[k] for a short K, directly:
-    x[k] = M^k x0 + sum_{j<k} M^(k-1-j) E[j] (powers of M and one product)."""
-    K, n = E.shape
-    P = _powers(M, K)
-    idx, valid = _lower_toeplitz_index(K + 1, 1, K)
-    T = np.where(valid[:, :, None, None], P[idx], 0.0)  # [k, j] -> M^(k-1-j)
-    return P @ x0 + (T.transpose(0, 2, 1, 3).reshape((K + 1) * n, K * n) @ E.ravel()).reshape(
-        K + 1, n
-    )
-
-
-def _recursion(M: Array, E: Array, x0: Array) -> Array:
-    """States x[0..K] of x[k+1] = M x[k] + E[k] (E: K x n), shape (K + 1, n).
-
-    Chunked as the outputs are: the states within a chunk are M^l times its first state plus
-    a Toeplitz product of powers of M with its inputs; the first states of the chunks follow
-    from the same recursion one level up (a short loop at the top)."""
-    K, n = E.shape
-    if K <= 64:
-        return _block(M, E, x0)
-    X = np.empty((K + 1, n))
-    L = 16
-    nc = -(-K // L)
-    Ep = np.zeros((nc * L, n))
-    Ep[:K] = E
-    Ec = Ep.reshape(nc, L * n)
-    P = _powers(M, L)
-    ends = Ec @ P[L - 1 :: -1][:L].transpose(0, 2, 1).reshape(L * n, n)  # sum M^(L-1-q) E_q
-    S = _recursion(P[L], ends, x0)
-    idx, valid = _lower_toeplitz_index(L, 1)
-    T = np.where(valid[:, :, None, None], P[idx], 0.0)  # [l, q] -> M^(l-1-q)
-    Xc = Ec @ T.transpose(1, 3, 0, 2).reshape(L * n, L * n)
-    Xc += S[:nc] @ P[:L].transpose(2, 0, 1).reshape(n, L * n)
-    X[:K] = Xc.reshape(nc * L, n)[:K]
-    X[K] = S[nc] if nc * L == K else M @ X[K - 1] + E[K - 1]
+def _scan(M: Array, E: Array, x0: Array) -> Array:
+    """States x[0..K] of x[k+1] = M x[k] + E[k] for a moderate K (batches: M B x n x n, E
+    B x K x n, x0 B x n), by a prefix scan over doubling spans: after the step with span s,
+    x[k] holds M^(k-j) x[j] summed over the last 2s values x[j] of the sequence x0, E[0], ...,
+    so log2(K) batched products give every state (sums of the same products of powers of M
+    as the recursion, in another order: accurate to rounding for a stable M)."""
+    b, K, n = E.shape
+    X = np.empty((b, K + 1, n))
+    X[:, 0] = x0
+    X[:, 1:] = E
+    Mt = M.transpose(0, 2, 1)
+    s = 1
+    while s <= K:
+        X[:, s:] += X[:, :-s] @ Mt  # the product is formed before the sum: old values only
+        s *= 2
+        if s <= K:
+            Mt = Mt @ Mt
     return X
 
 
+def _recursion(M: Array, E: Array, x0: Array) -> Array:
+    """States x[0..K] of x[k+1] = M x[k] + E[k] (batches: M B x n x n, E B x K x n, x0
+    B x n), shape (B, K + 1, n).
+
+    Chunked as the outputs are: the states within a chunk are M^l times its first state plus
+    a Toeplitz product of powers of M with its inputs; the first states of the chunks follow
+    from the same recursion one level up, and at the top from a prefix scan."""
+    b, K, n = E.shape
+    if K <= SCAN:
+        return _scan(M, E, x0)
+    X = np.empty((b, K + 1, n))
+    L = 16
+    nc = -(-K // L)
+    Ep = np.zeros((b, nc * L, n))
+    Ep[:, :K] = E
+    Ec = Ep.reshape(b, nc, L * n)
+    P = _powers(M, L)
+    # sum_q M^(L-1-q) E_q, each chunk's inputs carried to its end
+    ends = Ec @ P[:, L - 1 :: -1].transpose(0, 1, 3, 2).reshape(b, L * n, n)
+    S = _recursion(P[:, L], ends, x0)
+    idx, valid = _lower_toeplitz_index(L, 1)
+    T = np.where(valid[:, :, None, None], P[:, idx], 0.0)  # [b, l, q] -> M^(l-1-q)
+    Xc = Ec @ T.transpose(0, 2, 4, 1, 3).reshape(b, L * n, L * n)
+    Xc += S[:, :nc] @ P[:, :L].transpose(0, 3, 1, 2).reshape(b, n, L * n)
+    X[:, :K] = Xc.reshape(b, nc * L, n)[:, :K]
+    if nc * L == K:
+        X[:, K] = S[:, nc]
+    else:
+        X[:, K] = (M @ X[:, K - 1, :, None])[..., 0] + E[:, K - 1]
+    return X
+
+
+class LoopBatch:
+    """B sampled linear systems of one size, x[k+1] = Ad x[k] + Bd u[k], y[k] = C x[k] +
+    D u[k] (Bd with one column per input; arrays with a leading axis of B), all driven by the
+    same inputs and simulated together in chunks (see the module's doc): a finite-difference
+    Jacobian's candidates cost about as many numpy calls as one. ``rho``: each one's slowest
+    decay per sample."""
+
+    def __init__(self, Ad: Array, Bd: Array, C: Array, D: Array, rho: Array) -> None:
+        self.Ad, self.Bd, self.C, self.D = Ad, Bd, C, D
+        self.size, self.n, self.p = Ad.shape[0], Ad.shape[1], C.shape[1]
+        L = self.L = CHUNK
+        self.P = _powers(Ad, L)
+        CP = C[:, None] @ self.P[:, :L]  # C Ad^l, (B, L, p, n)
+        self.CPm = np.ascontiguousarray(CP.transpose(0, 2, 3, 1))  # [b, j, n, l]
+        self.rho = rho
+        self._gm: dict[int, tuple[Array, Array]] = {}
+
+    def _input(self, i: int) -> tuple[Array, Array]:
+        """For input i: the chunk Toeplitz of its Markov parameters [b, j, q, l] and the
+        vectors Ad^(L-1-q) b taking a chunk's inputs to its end state [b, q, :]."""
+        if i not in self._gm:
+            L, b = self.L, self.Bd[:, :, i]
+            h = np.empty((self.size, L, self.p))
+            h[:, 0] = self.D[:, :, i]
+            h[:, 1:] = np.einsum("bjnl,bn->blj", self.CPm[..., : L - 1], b)  # C Ad^l b
+            idx, valid = _lower_toeplitz_index(L, 0)
+            G = np.where(valid[:, :, None], h[:, idx], 0.0)  # [b, l, q, j]
+            R = (self.P[:, L - 1 :: -1] @ b[:, None, :, None])[..., 0]  # (B, L, n)
+            self._gm[i] = (np.ascontiguousarray(G.transpose(0, 3, 2, 1)), R)
+        return self._gm[i]
+
+    def _outputs(self, S: Array, N: int) -> Array:
+        """The free part S CPm[j] of every output, (B, p, nc L) with nc L >= N (chunk rows of
+        L samples are an output's consecutive samples)."""
+        nc = S.shape[-2]
+        cpm = self.CPm if S.ndim == 3 else self.CPm[:, None]  # several states per loop
+        Y = np.empty((*S.shape[:-2], self.p, nc * self.L))
+        np.matmul(S[..., None, :, :], cpm, out=Y.reshape(*Y.shape[:-1], nc, self.L))
+        return Y
+
+    def run(self, u: Array, x0: Array, i: int = 0) -> tuple[Array, Array]:
+        """Outputs (B x p x N) for input ``u`` from the states ``x0`` (B x n), and the states
+        at the chunk starts (for :meth:`state_at`). ``u`` of shape (N,) drives input ``i``;
+        of shape (N, m) it drives inputs 0 .. m-1 together."""
+        L = self.L
+        cols = [(i, u)] if u.ndim == 1 else [(k, u[:, k]) for k in range(u.shape[1])]
+        N = cols[0][1].size
+        nc = -(-N // L)
+        chunks = []
+        ends = np.zeros((self.size, nc, self.n))
+        for k, uk in cols:
+            up = np.zeros(nc * L)
+            up[:N] = uk
+            U = up.reshape(nc, L)
+            Gm, R = self._input(k)
+            ends += U @ R
+            chunks.append((U, Gm))
+        S = _recursion(self.P[:, L], ends, x0)
+        Y = self._outputs(S[:, :nc], N)
+        Y4 = Y.reshape(self.size, self.p, nc, L)
+        for U, Gm in chunks:
+            Y4 += U @ Gm
+        return Y[:, :, :N], S
+
+    def free(self, X0: Array, N: int) -> Array:
+        """Responses to the initial states X0 (B x K x n) with no input, (B, K, p, N): the
+        chunk starts are powers of Ad^L applied to them, no recursion needed."""
+        nc = -(-N // self.L)
+        starts = _orbit(self.P[:, self.L], X0.transpose(0, 2, 1), nc)  # (B, nc, n, K)
+        return self._outputs(starts.transpose(0, 3, 1, 2), N)[..., :N]
+
+    def state_at(self, u: Array, S: Array, j: int, i: int = 0) -> Array:
+        """The states (B x n) at sample j of a :meth:`run` with input ``u`` (as given to it)
+        and chunk states ``S``."""
+        c, l = divmod(j, self.L)
+        x = (self.P[:, l] @ S[:, c, :, None])[..., 0]
+        if l:
+            cols = [(i, u)] if u.ndim == 1 else [(k, u[:, k]) for k in range(u.shape[1])]
+            for k, uk in cols:
+                AB = (self.P[:, l - 1 :: -1] @ self.Bd[:, None, :, k, None])[..., 0]  # (B, l, n)
+                x = x + np.einsum("bln,l->bn", AB, uk[c * self.L : j])
+        return x
+
+    def step_state(self) -> Array:
+        """x_inf = (I - Ad)^-1 b of the second input (B x n): a unit step on it from rest
+        gives x[k] = x_inf - Ad^k x_inf (a stable loop has no pole at z = 1)."""
+        b = self.Bd[:, :, 1:2]
+        return np.asarray(np.linalg.solve(np.eye(self.n) - self.Ad, b)[..., 0], dtype=float)
+
+    def step_extra(self, N: int, free: Array | None = None) -> Array:
+        """Outputs (B x p x N) for a unit step on the second input, from rest, in closed
+        form: C x_inf minus the free response from x_inf (``free``: that response, B x p x m,
+        when already computed over :meth:`free_length` samples)."""
+        x_inf = self.step_state()
+        m = self.free_length(N)
+        if free is None:
+            free = self.free(x_inf[:, None, :], m)[:, 0]
+        y = np.empty((self.size, self.p, N))
+        y[:] = self.C @ x_inf[:, :, None]
+        y[:, :, :m] -= free[:, :, :m]
+        return y
+
+    def free_length(self, n_max: int) -> int:
+        """Samples until every free response has decayed below 1e-17 of its start. Stopping
+        there matters: decaying further it would turn subnormal, and subnormal arithmetic is
+        ~100 times slower on common CPUs."""
+        rho = float(np.max(self.rho)) if self.rho.size else 0.0
+        if rho >= 1.0:
+            return n_max
+        if rho <= 0.0:
+            return min(n_max, self.n + 1)
+        return min(n_max, int(math.ceil(-39.0 / math.log(rho))) + self.n + 1)
+
+
 class SampledLoop:
-    """A sampled linear system x[k+1] = Ad x[k] + Bd u[k], y[k] = C x[k] + D u[k] (Bd with
-    one column per input), simulated in chunks (see the module's doc). ``eig`` are the
-    continuous poles; ``rho`` is the slowest decay per sample."""
+    """One sampled linear system x[k+1] = Ad x[k] + Bd u[k], y[k] = C x[k] + D u[k] (Bd with
+    one column per input): a :class:`LoopBatch` of one, with its arrays unbatched. ``eig``
+    are the continuous poles; ``rho`` is the slowest decay per sample."""
 
     def __init__(
         self, sys: ClosedLoop, h: float, eig: NDArray[Any], B_extra: Array | None = None
@@ -192,123 +325,49 @@ class SampledLoop:
         Ad, Bd = discretise(sys.A, B, h)
         D = np.hstack([sys.D, np.zeros((sys.C.shape[0], B.shape[1] - sys.D.shape[1]))])
         rho = float(np.max(np.exp(eig.real * h))) if eig.size else 0.0
-        self._setup(Ad, Bd, sys.C, D, rho)
+        self.batch = LoopBatch(Ad[None], Bd[None], sys.C[None], D[None], np.array([rho]))
 
     @classmethod
-    def discrete(cls, Ad: Array, Bd: Array, C: Array, D: Array, rho: float) -> SampledLoop:
-        """A loop given in discrete time already (a digital controller's), ``rho`` the
-        largest |eigenvalue| of Ad."""
+    def of(cls, batch: LoopBatch) -> SampledLoop:
+        """The loop of a batch of one."""
+        assert batch.size == 1
         loop = cls.__new__(cls)
-        loop._setup(Ad, Bd, C, D, rho)
+        loop.batch = batch
         return loop
 
-    def _setup(self, Ad: Array, Bd: Array, C: Array, D: Array, rho: float) -> None:
-        self.Ad, self.Bd, self.C, self.D = Ad, Bd, C, D
-        self.n, self.p = Ad.shape[0], C.shape[0]
-        L = self.L = CHUNK
-        self.P = _powers(self.Ad, L)
-        CP = self.C @ self.P[:L]  # C Ad^l, (L, p, n)
-        self.CPm = np.ascontiguousarray(CP.transpose(1, 2, 0))  # [j, n, l]
-        self.rho = rho
-        self._gm: dict[int, tuple[Array, Array]] = {}
+    @property
+    def n(self) -> int:
+        return self.batch.n
 
-    def _input(self, i: int) -> tuple[Array, Array]:
-        """For input i: the chunk Toeplitz of its Markov parameters [q, (j, l)] and the
-        vectors Ad^(L-1-q) b taking a chunk's inputs to its end state."""
-        if i not in self._gm:
-            L, b = self.L, self.Bd[:, i]
-            h = np.empty((L, self.p))
-            h[0] = self.D[:, i]
-            h[1:] = (self.C @ self.P[: L - 1]) @ b
-            idx, valid = _lower_toeplitz_index(L, 0)
-            G = np.where(valid[:, :, None], h[idx], 0.0)  # [l, q, j]
-            R = self.P[L - 1 :: -1][:L] @ b  # (L, n)
-            self._gm[i] = (np.ascontiguousarray(G.transpose(2, 1, 0)), R)  # [j, q, l]
-        return self._gm[i]
-
-    def _outputs(self, S: Array, N: int) -> Array:
-        """The free part S CPm[j] of every output, row by row (no transposed copies: chunk
-        rows of L samples are an output's consecutive samples), (p, nc L) with nc L >= N."""
-        nc, L = S.shape[0], self.L
-        Y = np.empty((self.p, nc * L))
-        for j in range(self.p):
-            np.matmul(S, self.CPm[j], out=Y[j].reshape(nc, L))
-        return Y
+    @property
+    def rho(self) -> float:
+        return float(self.batch.rho[0])
 
     def run(self, u: Array, x0: Array, i: int = 0) -> tuple[Array, Array]:
         """Outputs (p x N) for input ``u`` from state ``x0``, and the states at the chunk
-        starts (for :meth:`state_at`). ``u`` of shape (N,) drives input ``i``; of shape
-        (N, m) it drives inputs 0 .. m-1 together."""
-        L = self.L
-        cols = [(i, u)] if u.ndim == 1 else [(k, u[:, k]) for k in range(u.shape[1])]
-        N = cols[0][1].size
-        nc = -(-N // L)
-        chunks = []
-        ends = np.zeros((nc, self.n))
-        for k, uk in cols:
-            up = np.zeros(nc * L)
-            up[:N] = uk
-            U = up.reshape(nc, L)
-            Gm, R = self._input(k)
-            ends += U @ R
-            chunks.append((U, Gm))
-        S = _recursion(self.P[L], ends, x0)
-        Y = self._outputs(S[:nc], N)
-        for U, Gm in chunks:
-            for j in range(self.p):
-                Y[j].reshape(nc, L)[:] += U @ Gm[j]
-        return Y[:, :N], S
+        starts (for :meth:`state_at`); ``u`` as :meth:`LoopBatch.run` takes it."""
+        Y, S = self.batch.run(u, np.asarray(x0, dtype=float)[None], i)
+        return Y[0], S[0]
 
     def free(self, X0: Array, N: int) -> Array:
-        """Responses to the initial states in the rows of X0 with no input, (K, p, N): the
-        chunk starts are powers of Ad^L applied to them, no recursion needed."""
-        L = self.L
-        nc = -(-N // L)
-        starts = _orbit(self.P[L], X0.T, nc)  # (nc, n, K)
-        out = np.empty((X0.shape[0], self.p, N))
-        for k in range(X0.shape[0]):
-            out[k] = self._outputs(starts[:, :, k], N)[:, :N]
-        return out
+        """Responses to the initial states in the rows of X0 with no input, (K, p, N)."""
+        return self.batch.free(X0[None], N)[0]
 
     def state_at(self, u: Array, S: Array, j: int, i: int = 0) -> Array:
-        """The state at sample j of a :meth:`run` with input ``u`` (as given to it) and chunk
-        states ``S``."""
-        c, l = divmod(j, self.L)
-        x = self.P[l] @ S[c]
-        if l:
-            cols = [(i, u)] if u.ndim == 1 else [(k, u[:, k]) for k in range(u.shape[1])]
-            for k, uk in cols:
-                x = x + (self.P[l - 1 :: -1][:l] @ self.Bd[:, k]).T @ uk[c * self.L : j]
-        return x
+        """The state at sample j of a :meth:`run` with input ``u`` and chunk states ``S``."""
+        return self.batch.state_at(u, S[None], j, i)[0]
 
     def step_state(self) -> Array:
-        """x_inf = (I - Ad)^-1 b of the second input: a unit step on it from rest gives
-        x[k] = x_inf - Ad^k x_inf (a stable loop has no pole at z = 1)."""
-        b = self.Bd[:, 1]
-        return np.asarray(np.linalg.solve(np.eye(self.n) - self.Ad, b), dtype=float)
+        """x_inf = (I - Ad)^-1 b of the second input."""
+        return self.batch.step_state()[0]
 
     def step_extra(self, N: int, free: Array | None = None) -> Array:
-        """Outputs (p x N) for a unit step on the second input, from rest, in closed form: C
-        x_inf minus the free response from x_inf (``free``: that response, when already
-        computed, over :meth:`free_length` samples)."""
-        x_inf = self.step_state()
-        m = self.free_length(N)
-        if free is None:
-            free = self.free(x_inf[None, :], m)[0]
-        y = np.empty((self.p, N))
-        y[:] = (self.C @ x_inf)[:, None]
-        y[:, :m] -= free[:, :m]
-        return y
+        """Outputs (p x N) for a unit step on the second input, from rest (see
+        :meth:`LoopBatch.step_extra`)."""
+        return self.batch.step_extra(N, None if free is None else free[None])[0]
 
     def free_length(self, n_max: int) -> int:
-        """Samples until a free response has decayed below 1e-17 of its start. Stopping there
-        matters: decaying further it would turn subnormal, and subnormal arithmetic is ~100
-        times slower on common CPUs."""
-        if self.rho >= 1.0:
-            return n_max
-        if self.rho <= 0.0:
-            return min(n_max, self.n + 1)
-        return min(n_max, int(math.ceil(-39.0 / math.log(self.rho))) + self.n + 1)
+        return self.batch.free_length(n_max)
 
 
 def sampled_loop(sys: ClosedLoop, h: float, B_extra: Array | None = None) -> SampledLoop | None:
@@ -328,6 +387,18 @@ def digital_loop(
     plant's, the integrator's (ki != 0), then the commands in flight, newest first. Inputs:
     theta_r, and with ``trim`` a constant fin offset the plant sees. Outputs [theta, q,
     delta] with delta the fin the plant was commanded at that sample. None when unstable."""
+    Ad, Bd, C, D = _digital_matrices(plant, ctl, h, trim)
+    eig = np.linalg.eigvals(Ad)
+    rho = float(np.max(np.abs(eig))) if eig.size else 0.0
+    if not rho < 1.0:
+        return None
+    return SampledLoop.of(LoopBatch(Ad[None], Bd[None], C[None], D[None], np.array([rho])))
+
+
+def _digital_matrices(
+    plant: StateSpaceMatrices, ctl: Controller, h: float, trim: bool
+) -> tuple[Array, Array, Array, Array]:
+    """Ad, Bd, C, D of :func:`digital_loop`."""
     Phi, Gam = discretise(plant.A, plant.B, h)
     n = plant.A.shape[0]
     cq, cth = plant.C[0:1], plant.C[1:2]
@@ -367,11 +438,43 @@ def digital_loop(
             Ad[b + j, b + j - 1] = 1.0
     C[0, :n], C[1, :n], C[2] = cth[0], cq[0], fin_row
     D[2, 0] = fin_in
-    eig = np.linalg.eigvals(Ad)
-    rho = float(np.max(np.abs(eig))) if eig.size else 0.0
-    if not rho < 1.0:
-        return None
-    return SampledLoop.discrete(Ad, Bd, C, D, rho)
+    return Ad, Bd, C, D
+
+
+def loop_batch(
+    plants: list[StateSpaceMatrices], ctl: Controller, h: float, trim: bool = False
+) -> tuple[LoopBatch | None, list[int]]:
+    """The sampled closed loops the controller ``ctl`` makes around each of ``plants`` (of
+    one order), as :func:`loop_of` makes them, batched: the stable ones together, and where
+    each stands in ``plants`` (an unstable or non-finite loop is left out)."""
+    if ctl.closed_loop and ctl.sampled:
+        mats = [_digital_matrices(p, ctl, h, trim) for p in plants]
+        Ad = np.stack([m[0] for m in mats])
+        finite = np.flatnonzero(np.all(np.isfinite(Ad), axis=(1, 2)))
+        rho = np.max(np.abs(np.linalg.eigvals(Ad[finite])), axis=1)
+        keep = [int(i) for i, r in zip(finite, rho, strict=True) if r < 1.0]
+        if not keep:
+            return None, []
+        Bd, C, D = (np.stack([mats[i][k] for i in keep]) for k in (1, 2, 3))
+        return LoopBatch(Ad[keep], Bd, C, D, rho[rho < 1.0]), keep
+    systems = [closed_loop(p, ctl) for p in plants]
+    A = np.stack([s.A for s in systems])
+    finite = np.flatnonzero(np.all(np.isfinite(A), axis=(1, 2)))
+    eig = np.linalg.eigvals(A[finite])
+    stable = np.all(eig.real < 0, axis=1)
+    keep = [int(i) for i in finite[stable]]
+    if not keep:
+        return None, []
+    inputs = [
+        np.hstack([systems[i].B, trim_input(plants[i], ctl)]) if trim else systems[i].B
+        for i in keep
+    ]
+    Ad, Bd = discretise(A[keep], np.stack(inputs), h)
+    C = np.stack([systems[i].C for i in keep])
+    D = np.zeros((len(keep), C.shape[1], Bd.shape[2]))
+    D[:, :, :1] = np.stack([systems[i].D for i in keep])
+    rho = np.max(np.exp(eig[stable].real * h), axis=1) if eig.shape[1] else np.zeros(len(keep))
+    return LoopBatch(Ad, Bd, C, D, rho), keep
 
 
 def loop_of(
@@ -379,9 +482,8 @@ def loop_of(
 ) -> SampledLoop | None:
     """The sampled closed loop the controller ``ctl`` makes around ``plant`` (continuous as
     in Figure 9, or digital), with a trim input when asked; None when it is unstable."""
-    if ctl.closed_loop and ctl.sampled:
-        return digital_loop(plant, ctl, h, trim)
-    return sampled_loop(closed_loop(plant, ctl), h, trim_input(plant, ctl) if trim else None)
+    batch, _ = loop_batch([plant], ctl, h, trim)
+    return None if batch is None else SampledLoop.of(batch)
 
 
 def loop_states(plant: StateSpaceMatrices, ctl: Controller) -> int:

@@ -99,6 +99,9 @@ class LsimCost(CostFunction):
             y = y + sum(ci * R for ci, R in zip(c, regs, strict=True))
         return y if np.all(np.isfinite(y)) else None
 
+    def outputs_many(self, order, ps):  # type: ignore[no-untyped-def]
+        return [self.outputs(order, p) for p in ps]  # one lsim simulation per candidate
+
     def sse(self, order, p):  # type: ignore[no-untyped-def]
         y = self.outputs(order, p)
         if y is None:

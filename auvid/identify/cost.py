@@ -21,13 +21,14 @@ from numpy.typing import NDArray
 from auvid.controller import Controller
 from auvid.logs.flightlog import FlightLog
 from auvid.models import StateSpaceMatrices, second_order_matrices, third_order_matrices
-from auvid.simulate import loop_of, simulate_saturated
+from auvid.simulate import loop_batch, simulate_saturated
 
 __all__ = ["DEG", "Cost", "CostFunction", "JointCost", "model_matrices", "loop_input"]
 
 Array = NDArray[np.float64]
 DEG = 180.0 / math.pi
 CANCEL = 1e-6  # closed-form squared errors below this share of |r|^2 are formed directly
+BATCH_SAMPLES = 2_000_000  # samples per log simulated at once (candidates x log length)
 
 
 def model_matrices(order: int, p: Array) -> StateSpaceMatrices:
@@ -91,25 +92,62 @@ class Cost:
         J = float(np.sqrt(np.maximum(e, 0.0) / self.n) @ self.weights)
         return J if math.isfinite(J) else math.inf
 
+    def outputs_many(self, order: int, ps: list[Array]) -> list[Array | None]:
+        """:meth:`outputs` of each of the candidates ``ps``."""
+        return [self.outputs(order, p) for p in ps]
+
+    def residuals_many(self, order: int, ps: list[Array]) -> list[Array | None]:
+        """Simulated minus logged outputs (channels x samples, rad) of each candidate, None
+        for an unusable one; one cost evaluation each (a batch is simulated together)."""
+        self.nfev += len(ps)
+        return [None if y is None else y - self.measured for y in self.outputs_many(order, ps)]
+
     def residuals(self, order: int, p: Array) -> Array | None:
-        """Simulated minus logged outputs (channels x samples, rad), or None when the
-        candidate is unusable; one cost evaluation."""
-        self.nfev += 1
-        y = self.outputs(order, p)
-        return None if y is None else y - self.measured
+        """:meth:`residuals_many` of one candidate."""
+        return self.residuals_many(order, [p])[0]
 
     def __call__(self, order: int, p: Array) -> float:
         self.nfev += 1
         return self.J_of_sse(self.sse(order, p))
 
 
+def _solve_each(A: Array, b: Array) -> list[Array | None]:
+    """x with A[i] x = b[i] for each of a batch, None where A[i] is singular."""
+    try:
+        return list(np.linalg.solve(A, b[..., None])[..., 0])
+    except np.linalg.LinAlgError:  # one singular system fails the batch: solve one by one
+        out: list[Array | None] = []
+        for Ai, bi in zip(A, b, strict=True):
+            try:
+                out.append(np.linalg.solve(Ai, bi))
+            except np.linalg.LinAlgError:
+                out.append(None)
+        return out
+
+
 @dataclass(frozen=True)
 class _Linear:
+    """A candidate's linear-loop outputs: ``base`` (from the measured initial state) plus
+    regressors with fitted coefficients ``coef``. Regressor a is the constant ``levels[a]``
+    (per channel) over the whole log plus ``shorts[a]`` over its first samples: the
+    unmeasured state's free response is short, the trim's step response a constant minus a
+    short free response, so neither is ever formed over the whole log."""
+
     base: Array
-    regs: list[Array]
+    levels: Array  # (regressors, channels)
+    shorts: list[Array]  # each (channels, samples it spans)
     coef: Array
     x0: Array
     products: tuple[Array, Array, Array] | None
+
+    def outputs(self) -> Array:
+        """base + sum_a coef_a regressor_a (a new array)."""
+        if not self.shorts:
+            return self.base.copy()
+        y = self.base + (self.coef @ self.levels)[:, None]
+        for c, R in zip(self.coef, self.shorts, strict=True):
+            y[:, : R.shape[1]] += c * R
+        return y
 
 
 class CostFunction(Cost):
@@ -159,53 +197,91 @@ class CostFunction(Cost):
         return np.array(plant)
 
     def _linear(self, order: int, p: Array, coef: Array | None = None) -> _Linear | None:
+        """:meth:`_linear_many` of one candidate."""
+        return self._linear_many(order, [p], coef)[0]
+
+    def _linear_many(
+        self, order: int, ps: list[Array], coef: Array | None = None
+    ) -> list[_Linear | None]:
         """The linear closed loop's outputs from the measured initial state, plus responses
         that enter linearly with coefficients fitted by weighted least squares for every
         candidate: the third-order model's unmeasured initial state (its free response phi,
         first samples only) and, with ``estimate_trim``, a constant fin offset (the step
-        response psi). outputs = base + sum(coef * regressor). None if unusable. ``coef``
-        given: use those coefficients (fitted elsewhere, e.g. on the fitted part of a log
-        that is validated on the rest) instead of fitting them here."""
-        ss = model_matrices(order, p)
-        x0 = self.x0(order, p)
-        loop = loop_of(ss, self.ctl, self.h, self.estimate_trim)
-        if loop is None:
-            return None
+        response psi). outputs = base + sum(coef * regressor). None for an unusable
+        candidate. ``coef`` given: use those coefficients (fitted elsewhere, e.g. on the
+        fitted part of a log that is validated on the rest) instead of fitting them here.
+
+        The candidates ``ps`` (of one order) are simulated together as one batch of loops."""
+        out: list[_Linear | None] = [None] * len(ps)
+        x0 = self.x0(order, ps[0])  # the measured initial state: the same for every candidate
+        loops, keep = loop_batch(
+            [model_matrices(order, p) for p in ps], self.ctl, self.h, self.estimate_trim
+        )
+        if loops is None:
+            return out
+        b = loops.size
         e = np.zeros(x0.size)
         e[0] = 1.0  # the third-order model's unmeasured state
-        base = loop.run(self.u, x0)[0]
-        if not np.all(np.isfinite(base)):
-            return None
+        base = loops.run(self.u, np.broadcast_to(x0, (b, x0.size)))[0]
+        usable = np.all(np.isfinite(base), axis=(1, 2))
         # both regressors are short free responses, computed together: the unmeasured
         # state's, and the trim's step response, which is a constant minus one
-        starts = ([e] if order == 3 else []) + ([loop.step_state()] if self.estimate_trim else [])
-        free = loop.free(np.array(starts), loop.free_length(self.n)) if starts else None
-        regs = []
+        starts = ([np.broadcast_to(e, (b, e.size))] if order == 3 else []) + (
+            [loops.step_state()] if self.estimate_trim else []
+        )
+        free = loops.free(np.stack(starts, axis=1), loops.free_length(self.n)) if starts else None
+        # the regressors as a level over the whole log plus a short part (see _Linear)
+        lv: list[Array] = []  # each (B, channels)
+        shorts: list[Array] = []  # each (B, channels, samples it spans)
         if order == 3:
             assert free is not None
-            regs.append(free[0])
+            lv.append(np.zeros(base.shape[:2]))
+            shorts.append(free[:, 0])
         if self.estimate_trim:
-            assert free is not None
-            regs.append(loop.step_extra(self.n, free[-1]))
-        if not regs:
-            return _Linear(base, [], np.zeros(0), x0, None)
-        if coef is not None:
-            x_given = x0 + coef[0] * e if order == 3 else x0
-            return _Linear(base, regs, np.asarray(coef, dtype=float), x_given, None)
+            assert free is not None  # a unit fin offset: C x_inf minus the free response
+            lv.append(np.einsum("bjn,bn->bj", loops.C, starts[-1]))
+            shorts.append(-free[:, -1])
+        m = len(shorts)
+        levels = np.stack(lv, axis=1) if m else np.zeros((b, 0, base.shape[1]))
+        if m == 0 or coef is not None:
+            c = np.zeros(0) if m == 0 else np.asarray(coef, dtype=float)
+            x_given = x0 + c[0] * e if (m and order == 3) else x0
+            for j, i in enumerate(keep):
+                if usable[j]:
+                    out[i] = _Linear(base[j], levels[j], [R[j] for R in shorts], c, x_given, None)
+            return out
         r = self.measured - base
-        m = len(regs)
-        rR = np.array([np.einsum("ij,ij->i", r[:, : R.shape[1]], R) for R in regs])
-        RR = np.empty((m, m, r.shape[0]))
+        ch, n = r.shape[1], r.shape[2]
+        sums = [R.sum(axis=2) for R in shorts]
+        rsum = r.sum(axis=2)
+        rR = np.stack(
+            [
+                levels[:, i] * rsum + np.einsum("bij,bij->bi", r[:, :, : R.shape[2]], R)
+                for i, R in enumerate(shorts)
+            ],
+            axis=1,
+        )
+        RR = np.empty((b, m, m, ch))
         for i in range(m):
             for j in range(i, m):
-                k = min(regs[i].shape[1], regs[j].shape[1])
-                RR[i, j] = RR[j, i] = np.einsum("ij,ij->i", regs[i][:, :k], regs[j][:, :k])
-        try:
-            coef = np.asarray(np.linalg.solve(RR @ self.w2, rR @ self.w2), dtype=float)
-        except np.linalg.LinAlgError:
-            return None
-        x_fit = x0 + coef[0] * e if order == 3 else x0
-        return _Linear(base, regs, coef, x_fit, (np.einsum("ij,ij->i", r, r), rR, RR))
+                k = min(shorts[i].shape[2], shorts[j].shape[2])
+                li, lj = levels[:, i], levels[:, j]
+                RR[:, i, j] = RR[:, j, i] = (
+                    li * lj * n
+                    + li * sums[j]
+                    + lj * sums[i]
+                    + np.einsum("bij,bij->bi", shorts[i][:, :, :k], shorts[j][:, :, :k])
+                )
+        coefs = _solve_each(RR @ self.w2, rR @ self.w2)
+        rr = np.einsum("bij,bij->bi", r, r)
+        for j, i in enumerate(keep):
+            cj = coefs[j]
+            if usable[j] and cj is not None:
+                x_fit = x0 + cj[0] * e if order == 3 else x0
+                out[i] = _Linear(
+                    base[j], levels[j], [R[j] for R in shorts], cj, x_fit, (rr[j], rR[j], RR[j])
+                )
+        return out
 
     def trims(self, order: int, p: Array) -> list[float] | None:
         """The fitted constant fin offset, rad (None unless ``estimate_trim``)."""
@@ -224,23 +300,33 @@ class CostFunction(Cost):
     def outputs(self, order: int, p: Array, coef: Array | None = None) -> Array | None:
         """Simulated [theta, q(, delta)] (rows) for parameters ``p``; None if unusable.
         ``coef``: nuisance coefficients to use instead of fitting them."""
-        lin = self._linear(order, p, coef)
-        y = None
-        if lin is not None:
-            y = lin.base.copy()
-            for c, R in zip(lin.coef, lin.regs, strict=True):
-                y[:, : R.shape[1]] += c * R
-        if self.ctl.closed_loop and self.ctl.fin_limit_rad is not None:
-            if y is None or np.max(np.abs(y[2])) > self.ctl.fin_limit_rad:
-                # the nuisance (unmeasured state, trim) as fitted on the linear loop: exact
-                # while the fin is free, and the saturated stretches follow from it
-                ss = model_matrices(order, p)
-                x_init = lin.x0 if lin is not None else self.x0(order, p)
-                trim = float(lin.coef[-1]) if lin is not None and self.estimate_trim else 0.0
-                y = simulate_saturated(ss, self.ctl, self.u, x_init, self.h, trim)
-        if y is None or not np.all(np.isfinite(y)):
-            return None
-        return y
+        return self._outputs_of(order, [p], coef)[0]
+
+    def outputs_many(self, order: int, ps: list[Array]) -> list[Array | None]:
+        """:meth:`outputs` of each candidate, simulated in batches of at most BATCH_SAMPLES
+        samples in all (a long log's batch stays small in memory)."""
+        size = max(1, BATCH_SAMPLES // max(self.n, 1))
+        out: list[Array | None] = []
+        for k in range(0, len(ps), size):
+            out += self._outputs_of(order, ps[k : k + size])
+        return out
+
+    def _outputs_of(
+        self, order: int, ps: list[Array], coef: Array | None = None
+    ) -> list[Array | None]:
+        out: list[Array | None] = []
+        for p, lin in zip(ps, self._linear_many(order, ps, coef), strict=True):
+            y = None if lin is None else lin.outputs()
+            if self.ctl.closed_loop and self.ctl.fin_limit_rad is not None:
+                if y is None or np.max(np.abs(y[2])) > self.ctl.fin_limit_rad:
+                    # the nuisance (unmeasured state, trim) as fitted on the linear loop:
+                    # exact while the fin is free, and the saturated stretches follow from it
+                    ss = model_matrices(order, p)
+                    x_init = lin.x0 if lin is not None else self.x0(order, p)
+                    trim = float(lin.coef[-1]) if lin is not None and self.estimate_trim else 0.0
+                    y = simulate_saturated(ss, self.ctl, self.u, x_init, self.h, trim)
+            out.append(y if y is not None and np.all(np.isfinite(y)) else None)
+        return out
 
     def sse(self, order: int, p: Array) -> Array | None:
         """Sums of squared errors per output, rad^2. For the linear loop they follow from inner
@@ -262,10 +348,7 @@ class CostFunction(Cost):
             c = lin.coef
             out = rr - 2 * (c @ rR) + np.einsum("a,b,abj->j", c, c, RR)
             if np.any(out < CANCEL * rr):
-                y = lin.base.copy()
-                for ca, R in zip(c, lin.regs, strict=True):
-                    y[:, : R.shape[1]] += ca * R
-                d = y - self.measured
+                d = lin.outputs() - self.measured
                 out = np.einsum("ij,ij->i", d, d)
         return out if np.all(np.isfinite(out)) else None
 
@@ -312,22 +395,13 @@ class JointCost(Cost):
             total += e
         return total
 
-    def residuals(self, order: int, p: Array) -> Array | None:
-        """Every log's residuals, side by side (one cost evaluation)."""
-        self.nfev += 1
-        rs = []
-        for c in self.costs:
-            y = c.outputs(order, p)
-            if y is None:
-                return None
-            rs.append(y - c.measured)
-        return np.hstack(rs)
+    def outputs_many(self, order: int, ps: list[Array]) -> list[Array | None]:
+        """Every log's outputs of each candidate, side by side."""
+        per_log = [c.outputs_many(order, ps) for c in self.costs]
+        out: list[Array | None] = []
+        for ys in zip(*per_log, strict=True):
+            out.append(None if any(y is None for y in ys) else np.hstack(ys))
+        return out
 
     def outputs(self, order: int, p: Array) -> Array | None:
-        ys = []
-        for c in self.costs:
-            y = c.outputs(order, p)
-            if y is None:
-                return None
-            ys.append(y)
-        return np.hstack(ys)
+        return self.outputs_many(order, [p])[0]

@@ -106,7 +106,7 @@ def _search(
             return None
         return s.x, s.fun, s.converged, s.start_costs
     best, start_costs = multistart_gn(
-        lambda p: cost.residuals(order, p),
+        lambda ps: cost.residuals_many(order, ps),
         cost.weights,
         starts,
         polish=POLISHED,
@@ -241,8 +241,8 @@ def bootstrap_covariance(
                 made.append(replace(lg, theta=measured(0), q=measured(1)))
         cost = _cost(made, controller, st, n_fit)
 
-        def res(x: Array, cost: Cost = cost) -> Array | None:
-            return cost.residuals(fit.order, x)
+        def res(xs: list[Array], cost: Cost = cost) -> list[Array | None]:
+            return cost.residuals_many(fit.order, xs)
 
         # from the optimum, where the resampled data move it by about a standard error,
         # Gauss-Newton converges in two or three iterations

@@ -21,6 +21,8 @@ __all__ = [
     "gauss_newton",
     "multistart_gn",
     "fd_jacobian",
+    "fd_jacobians",
+    "gauss_newton_many",
     "cost_of",
 ]
 
@@ -115,7 +117,9 @@ def probe(f: Objective, x: Array, fx: float, rel: float = 1e-3) -> tuple[Array, 
     return None
 
 
-ResidualFn = Callable[[Array], "Array | None"]
+ResidualFn = Callable[[list[Array]], "list[Array | None]"]
+"""Residuals (channels x samples) of each of a list of points, None for an unusable one: the
+points of a finite-difference Jacobian are evaluated in one call (simulated as one batch)."""
 
 
 @dataclass(frozen=True)
@@ -139,21 +143,44 @@ def cost_of(r: Array, weights: Array) -> float:
 
 def fd_jacobian(res: ResidualFn, x: Array, r: Array, rel: float) -> Array | None:
     """d r / d x by forward differences (backward where the forward point is unusable),
-    shape (parameters, channels, samples)."""
-    jac = np.empty((x.size, *r.shape))
-    for k in range(x.size):
-        step = rel * max(abs(x[k]), 1e-3)
-        for sgn in (1.0, -1.0):
+    shape (parameters, channels, samples); the forward points are evaluated together."""
+    return fd_jacobians(res, [x], [r], rel)[0]
+
+
+def fd_jacobians(
+    res: ResidualFn, xs: list[Array], rs: list[Array], rel: float
+) -> list[Array | None]:
+    """:func:`fd_jacobian` at each of the points ``xs`` (residuals ``rs`` there), the forward
+    points of all of them evaluated as one batch."""
+    moved: list[Array] = []
+    steps = []
+    for x in xs:
+        st = rel * np.maximum(np.abs(x), 1e-3)
+        steps.append(st)
+        for k in range(x.size):
             y = x.copy()
-            y[k] += sgn * step
-            ry = res(y)
-            if ry is not None and np.all(np.isfinite(ry)):
-                np.subtract(ry, r, out=jac[k])
-                jac[k] /= sgn * step
-                break
-        else:
-            return None
-    return jac
+            y[k] += st[k]
+            moved.append(y)
+    forward = res(moved) if moved else []
+    out: list[Array | None] = []
+    at = 0
+    for x, r, st in zip(xs, rs, steps, strict=True):
+        jac: Array | None = np.empty((x.size, *r.shape))
+        for k in range(x.size):
+            ry, sgn = forward[at + k], 1.0
+            if ry is None or not np.all(np.isfinite(ry)):
+                y = x.copy()
+                y[k] -= st[k]
+                ry, sgn = res([y])[0], -1.0
+                if ry is None or not np.all(np.isfinite(ry)):
+                    jac = None
+                    break
+            assert jac is not None
+            np.subtract(ry, r, out=jac[k])
+            jac[k] /= sgn * st[k]
+        at += x.size
+        out.append(jac)
+    return out
 
 
 def gauss_newton(
@@ -178,34 +205,39 @@ def gauss_newton(
     and shrinks on an accepted one. None when the start is unusable. ``on_iteration`` is
     called with J after every iteration (progress; it changes nothing).
     """
-    x = np.asarray(x0, dtype=float).copy()
-    r = res(x) if r0 is None else r0
-    if r is None or not np.all(np.isfinite(r)):
-        return None
-    J = cost_of(r, weights)
-    if not math.isfinite(J):
-        return None
-    n = r.shape[1]
-    mu = 1e-3
-    converged = False
-    S = np.zeros((x.size, x.size))  # the secant correction of the Hessian
-    prev: tuple[Array, Array] | None = None  # (step, gradient) of the last accepted step
-    use_secant = False  # which model predicted the last decrease better
-    it = 0
-    while it < max_iter:
-        it += 1
-        jac = fd_jacobian(res, x, r, rel_step)
-        if jac is None:
-            break
+    r = res([np.asarray(x0, dtype=float)])[0] if r0 is None else r0
+    return gauss_newton_many(
+        res, weights, [x0], [r], max_iter, ftol, xtol, rel_step, on_iteration=on_iteration
+    )[0]
+
+
+class _Descent:
+    """One point's Levenberg-Marquardt state (see :func:`gauss_newton`)."""
+
+    def __init__(self, x: Array, r: Array, J: float) -> None:
+        self.x, self.r, self.J = x, r, J
+        self.mu = 1e-3
+        self.S = np.zeros((x.size, x.size))  # the secant correction of the Hessian
+        self.prev: tuple[Array, Array] | None = None  # (step, gradient) of the last step
+        self.use_secant = False  # which model predicted the last decrease better
+        self.it = 0
+        self.converged = False
+        self.done = False
+        self.g = self.H = self.Hgn = self.d = np.zeros(0)
+
+    def model(self, jac: Array, weights: Array) -> None:
+        """Gradient and model Hessian at x from the residual Jacobian."""
+        r = self.r
+        n = r.shape[1]
         ss = np.maximum(np.einsum("ij,ij->i", r, r), 1e-300)
         a = weights / np.sqrt(n * ss)  # J = sum_c w_c sqrt(ss_c / n): dJ = sum a_c r_c . dr_c
         G = np.stack([jac[:, c, :] @ r[c] for c in range(r.shape[0])])  # r_c . dr_c/dp
         g = a @ G  # = grad J
-        Js = (jac * np.sqrt(a)[None, :, None]).reshape(x.size, -1)
-        H0 = Js @ Js.T
+        H0 = sum(a[c] * (jac[:, c, :] @ jac[:, c, :].T) for c in range(r.shape[0]))
         Hgn = H0 - np.einsum("c,ck,cl->kl", a / ss, G, G)
-        if prev is not None:
-            step, g_old = prev
+        S = self.S
+        if self.prev is not None:
+            step, g_old = self.prev
             y = g - g_old
             sts = float(step @ step)
             if sts > 0:
@@ -213,53 +245,117 @@ def gauss_newton(
                 # update it so that (Hgn + S) step = y
                 sSs = float(step @ S @ step)
                 if sSs > 0:
-                    S *= min(1.0, abs(float(step @ (y - Hgn @ step))) / sSs)
+                    S = S * min(1.0, abs(float(step @ (y - Hgn @ step))) / sSs)
                 e = y - (Hgn + S) @ step
                 S = (
                     S
                     + (np.outer(e, step) + np.outer(step, e)) / sts
                     - (float(e @ step) / sts**2) * np.outer(step, step)
                 )
-        H = Hgn + S if use_secant else Hgn
+        self.S = S
+        self.g, self.Hgn = g, Hgn
+        self.H = Hgn + S if self.use_secant else Hgn
         d = np.diag(H0).copy()
         d[d <= 0] = 1.0
-        accepted = False
-        while mu < 1e10:
+        self.d = d
+
+    def step(self) -> Array | None:
+        """The damped step at the current damping (raised until it is a descent direction);
+        None when the damping has run out."""
+        while self.mu < 1e10:
             try:
-                dx = np.linalg.solve(H + mu * np.diag(d), -g)
+                dx = np.linalg.solve(self.H + self.mu * np.diag(self.d), -self.g)
             except np.linalg.LinAlgError:
-                mu *= 10.0
+                self.mu *= 10.0
                 continue
-            if not float(g @ dx) < 0:  # not a descent direction: damp more
-                mu *= 4.0
+            if not float(self.g @ dx) < 0:  # not a descent direction: damp more
+                self.mu *= 4.0
                 continue
-            xn = x + dx
-            rn = res(xn)
-            Jn = cost_of(rn, weights) if rn is not None else math.inf
-            if Jn < J:
-                small = abs(J - Jn) <= ftol * max(J, 1e-300) or np.all(
-                    np.abs(dx) <= xtol * np.maximum(np.abs(x), 1e-3)
-                )
-                # which model foresaw this decrease better steers the next step
-                pred_gn = -float(g @ dx + 0.5 * dx @ Hgn @ dx)
-                pred_sec = -float(g @ dx + 0.5 * dx @ (Hgn + S) @ dx)
-                use_secant = abs(pred_sec - (J - Jn)) < abs(pred_gn - (J - Jn))
-                prev = (dx, g)
-                x, r, J = xn, rn, Jn
-                assert r is not None
-                mu = max(mu / 3.0, 1e-12)
-                accepted = True
-                converged = bool(small)
-                break
-            mu *= 4.0
+            return np.asarray(dx, dtype=float)
+        return None
+
+    def accept(self, dx: Array, rn: Array, Jn: float, ftol: float, xtol: float) -> None:
+        J, x, g, Hgn = self.J, self.x, self.g, self.Hgn
+        small = abs(J - Jn) <= ftol * max(J, 1e-300) or np.all(
+            np.abs(dx) <= xtol * np.maximum(np.abs(x), 1e-3)
+        )
+        # which model foresaw this decrease better steers the next step
+        pred_gn = -float(g @ dx + 0.5 * dx @ Hgn @ dx)
+        pred_sec = -float(g @ dx + 0.5 * dx @ (Hgn + self.S) @ dx)
+        self.use_secant = abs(pred_sec - (J - Jn)) < abs(pred_gn - (J - Jn))
+        self.prev = (dx, g)
+        self.x, self.r, self.J = x + dx, rn, Jn
+        self.mu = max(self.mu / 3.0, 1e-12)
+        self.converged = bool(small)
+
+
+def gauss_newton_many(
+    res: ResidualFn,
+    weights: Array,
+    x0s: list[Array],
+    r0s: list[Array | None],
+    max_iter: int = 30,
+    ftol: float = 1e-10,
+    xtol: float = 1e-9,
+    rel_step: float = 1e-7,
+    merge: bool = False,
+    on_iteration: Callable[[float], None] | None = None,
+) -> list[LocalFit | None]:
+    """:func:`gauss_newton` from each of ``x0s`` (with residuals ``r0s`` there), in lockstep:
+    every point takes the same steps it would take alone, but the points' Jacobians are
+    evaluated as one batch, and so are their trial steps. ``merge``: a point that comes
+    within 1e-3 (relative) of a better one is stopped there, the two being one descent."""
+    runs: list[_Descent | None] = []
+    for x0, r0 in zip(x0s, r0s, strict=True):
+        x = np.asarray(x0, dtype=float).copy()
+        J = cost_of(r0, weights) if r0 is not None and np.all(np.isfinite(r0)) else math.inf
+        runs.append(_Descent(x, r0, J) if r0 is not None and math.isfinite(J) else None)
+    live = [d for d in runs if d is not None]
+    while True:
+        active = [d for d in live if not d.done and d.it < max_iter]
+        if merge:
+            active = [d for d in active if not _merged(d, live)]
+        if not active:
+            break
+        for d in active:
+            d.it += 1
+        jacs = fd_jacobians(res, [d.x for d in active], [d.r for d in active], rel_step)
+        pending = []
+        for d, jac in zip(active, jacs, strict=True):
+            if jac is None:
+                d.done = True
+                continue
+            d.model(jac, weights)
+            pending.append(d)
+        while pending:
+            trials = [(d, d.step()) for d in pending]
+            for d, dx in trials:
+                if dx is None:  # no decrease in any direction tried: a minimum to rounding
+                    d.converged = d.done = True
+            trials = [(d, dx) for d, dx in trials if dx is not None]
+            rns = res([d.x + dx for d, dx in trials]) if trials else []
+            pending = []
+            for (d, dx), rn in zip(trials, rns, strict=True):
+                Jn = cost_of(rn, weights) if rn is not None else math.inf
+                if Jn < d.J:
+                    assert rn is not None
+                    d.accept(dx, rn, Jn, ftol, xtol)
+                    d.done = d.converged
+                else:
+                    d.mu *= 4.0
+                    pending.append(d)
         if on_iteration is not None:
-            on_iteration(J)
-        if not accepted:
-            converged = True  # no decrease in any direction tried: a minimum to within rounding
-            break
-        if converged:
-            break
-    return LocalFit(x, J, r, converged, it)
+            for d in active:
+                on_iteration(d.J)
+    return [None if d is None else LocalFit(d.x, d.J, d.r, d.converged, d.it) for d in runs]
+
+
+def _merged(d: _Descent, runs: list[_Descent]) -> bool:
+    """Whether ``d`` has come within 1e-3 (relative) of a run with a lower J."""
+    return any(
+        o is not d and o.J < d.J and np.linalg.norm(d.x - o.x) <= 1e-3 * np.linalg.norm(o.x)
+        for o in runs
+    )
 
 
 def _distinct(fits: list[LocalFit], k: int) -> list[LocalFit]:
@@ -286,25 +382,29 @@ def multistart_gn(
     convergence. Returns the best fit (None when no start was usable) and the cost each start
     reached in the first round (inf: unusable). ``on_iteration``: see :func:`gauss_newton`."""
     it = on_iteration
-    first = [gauss_newton(res, weights, x0, max_iter=1, on_iteration=it) for x0 in starts]
+    r0s = res([np.asarray(x0, dtype=float) for x0 in starts]) if starts else []
+    first = gauss_newton_many(res, weights, starts, r0s, 1, on_iteration=it)
     start_costs = tuple(f.fun if f is not None else math.inf for f in first)
     alive = [f for f in first if f is not None]
     half = _distinct(alive, max(polish, -(-len(alive) // 2)))
-    second = []
-    for f in half:
-        g = (
-            f
-            if f.converged
-            else gauss_newton(res, weights, f.x, 1, r0=f.residuals, on_iteration=it)
-        )
-        second.append(g if g is not None else f)
-    finals = []
-    for c in _distinct(second, polish):
-        done = (
-            c
-            if c.converged
-            else gauss_newton(res, weights, c.x, max_iter, r0=c.residuals, on_iteration=it)
-        )
-        finals.append(done if done is not None else c)
+    going = [f for f in half if not f.converged]
+    more = gauss_newton_many(
+        res, weights, [f.x for f in going], [f.residuals for f in going], 1, on_iteration=it
+    )
+    step2 = dict(zip(map(id, going), more, strict=True))
+    second = [f if f.converged else (step2[id(f)] or f) for f in half]
+    chosen = _distinct(second, polish)
+    going = [c for c in chosen if not c.converged]
+    done = gauss_newton_many(
+        res,
+        weights,
+        [c.x for c in going],
+        [c.residuals for c in going],
+        max_iter,
+        merge=True,
+        on_iteration=it,
+    )
+    polished = dict(zip(map(id, going), done, strict=True))
+    finals = [c if c.converged else (polished[id(c)] or c) for c in chosen]
     best = min(finals, key=lambda f: f.fun) if finals else None
     return best, start_costs

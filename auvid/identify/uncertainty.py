@@ -32,10 +32,10 @@ def jacobian_covariance(cost: Cost, order: int, p: Array, r: Array | None = None
     perturbed point, so it counts as a nuisance parameter.
     """
 
-    def res(x: Array) -> Array | None:
-        return cost.residuals(order, x)
+    def res(xs: list[Array]) -> list[Array | None]:
+        return cost.residuals_many(order, xs)
 
-    r = res(p) if r is None else r
+    r = cost.residuals(order, p) if r is None else r
     if r is None:
         return None
     jac = fd_jacobian(res, p, r, 1e-6)
