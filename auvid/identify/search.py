@@ -328,11 +328,13 @@ def gauss_newton_many(
             d.model(jac, weights)
             pending.append(d)
         while pending:
-            trials = [(d, d.step()) for d in pending]
-            for d, dx in trials:
+            trials: list[tuple[_Descent, Array]] = []
+            for d in pending:
+                dx = d.step()
                 if dx is None:  # no decrease in any direction tried: a minimum to rounding
                     d.converged = d.done = True
-            trials = [(d, dx) for d, dx in trials if dx is not None]
+                else:
+                    trials.append((d, dx))
             rns = res([d.x + dx for d, dx in trials]) if trials else []
             pending = []
             for (d, dx), rn in zip(trials, rns, strict=True):
