@@ -257,10 +257,18 @@ class LoopBatch:
             ends += U @ R
             chunks.append((U, Gm))
         S = _recursion(self.P[:, L], ends, x0)
-        Y = self._outputs(S[:, :nc], N)
-        Y4 = Y.reshape(self.size, self.p, nc, L)
-        for U, Gm in chunks:
-            Y4 += U @ Gm
+        # every output in one product per channel, free and forced parts together:
+        # [chunk state | chunk inputs ...] @ [C Ad^l ; Toeplitz of each input ...]
+        n, b = self.n, self.size
+        SU = np.empty((b, nc, n + L * len(chunks)))
+        SU[:, :, :n] = S[:, :nc]
+        W = np.empty((b, self.p, n + L * len(chunks), L))
+        W[:, :, :n] = self.CPm
+        for c, (U, Gm) in enumerate(chunks):
+            SU[:, :, n + c * L : n + (c + 1) * L] = U
+            W[:, :, n + c * L : n + (c + 1) * L] = Gm
+        Y = np.empty((b, self.p, nc * L))
+        np.matmul(SU[:, None], W, out=Y.reshape(b, self.p, nc, L))
         return Y[:, :, :N], S
 
     def free(self, X0: Array, N: int) -> Array:

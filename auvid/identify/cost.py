@@ -134,6 +134,7 @@ class _Linear:
     short free response, so neither is ever formed over the whole log."""
 
     base: Array
+    gap: Array  # measured minus base
     levels: Array  # (regressors, channels)
     shorts: list[Array]  # each (channels, samples it spans)
     coef: Array
@@ -142,9 +143,18 @@ class _Linear:
 
     def outputs(self) -> Array:
         """base + sum_a coef_a regressor_a (a new array)."""
+        return self._plus_regressors(self.base, 1.0)
+
+    def residuals(self) -> Array:
+        """outputs minus measured (a new array), without forming the outputs."""
+        return self._plus_regressors(self.gap, -1.0)
+
+    def _plus_regressors(self, a: Array, sign: float) -> Array:
+        """sign a + sum_a coef_a regressor_a."""
         if not self.shorts:
-            return self.base.copy()
-        y = self.base + (self.coef @ self.levels)[:, None]
+            return a.copy() if sign > 0 else np.negative(a)
+        level = (self.coef @ self.levels)[:, None]
+        y = a + level if sign > 0 else level - a
         for c, R in zip(self.coef, self.shorts, strict=True):
             y[:, : R.shape[1]] += c * R
         return y
@@ -179,6 +189,7 @@ class CostFunction(Cost):
         d = controller.delay_samples if controller.sampled else 0
         self.delta0 = _local_fit(log.t[d:], log.delta[d:], 0.3)
         self.nfev = 0
+        self._last: tuple[tuple[int, bytes, bytes | None], _Linear | None] | None = None
 
     def x0(self, order: int, p: Array) -> Array:
         """Initial state from the first samples: theta, q measured (local quadratic fits); the
@@ -197,8 +208,12 @@ class CostFunction(Cost):
         return np.array(plant)
 
     def _linear(self, order: int, p: Array, coef: Array | None = None) -> _Linear | None:
-        """:meth:`_linear_many` of one candidate."""
-        return self._linear_many(order, [p], coef)[0]
+        """:meth:`_linear_many` of one candidate; the last one is remembered (a fit's report
+        asks for the residuals, trims and initial states at its optimum in turn)."""
+        key = (order, np.asarray(p, float).tobytes(), None if coef is None else coef.tobytes())
+        if self._last is None or self._last[0] != key:
+            self._last = (key, self._linear_many(order, [p], coef)[0])
+        return self._last[1]
 
     def _linear_many(
         self, order: int, ps: list[Array], coef: Array | None = None
@@ -223,7 +238,8 @@ class CostFunction(Cost):
         e = np.zeros(x0.size)
         e[0] = 1.0  # the third-order model's unmeasured state
         base = loops.run(self.u, np.broadcast_to(x0, (b, x0.size)))[0]
-        usable = np.all(np.isfinite(base), axis=(1, 2))
+        r = self.measured - base
+        rr = np.einsum("bij,bij->bi", r, r)  # finite only when the whole base is
         # both regressors are short free responses, computed together: the unmeasured
         # state's, and the trim's step response, which is a constant minus one
         starts = ([np.broadcast_to(e, (b, e.size))] if order == 3 else []) + (
@@ -243,16 +259,19 @@ class CostFunction(Cost):
             shorts.append(-free[:, -1])
         m = len(shorts)
         levels = np.stack(lv, axis=1) if m else np.zeros((b, 0, base.shape[1]))
+        sums = [R.sum(axis=2) for R in shorts]
+        usable = np.all(np.isfinite(rr), axis=1)
+        for S in sums + [levels.reshape(b, -1)]:
+            usable &= np.all(np.isfinite(S), axis=1)
         if m == 0 or coef is not None:
             c = np.zeros(0) if m == 0 else np.asarray(coef, dtype=float)
             x_given = x0 + c[0] * e if (m and order == 3) else x0
             for j, i in enumerate(keep):
                 if usable[j]:
-                    out[i] = _Linear(base[j], levels[j], [R[j] for R in shorts], c, x_given, None)
+                    regs = [R[j] for R in shorts]
+                    out[i] = _Linear(base[j], r[j], levels[j], regs, c, x_given, None)
             return out
-        r = self.measured - base
         ch, n = r.shape[1], r.shape[2]
-        sums = [R.sum(axis=2) for R in shorts]
         rsum = r.sum(axis=2)
         rR = np.stack(
             [
@@ -273,14 +292,13 @@ class CostFunction(Cost):
                     + np.einsum("bij,bij->bi", shorts[i][:, :, :k], shorts[j][:, :, :k])
                 )
         coefs = _solve_each(RR @ self.w2, rR @ self.w2)
-        rr = np.einsum("bij,bij->bi", r, r)
         for j, i in enumerate(keep):
             cj = coefs[j]
-            if usable[j] and cj is not None:
+            if usable[j] and cj is not None and np.all(np.isfinite(cj)):
                 x_fit = x0 + cj[0] * e if order == 3 else x0
-                out[i] = _Linear(
-                    base[j], levels[j], [R[j] for R in shorts], cj, x_fit, (rr[j], rR[j], RR[j])
-                )
+                regs = [R[j] for R in shorts]
+                products = (rr[j], rR[j], RR[j])
+                out[i] = _Linear(base[j], r[j], levels[j], regs, cj, x_fit, products)
         return out
 
     def trims(self, order: int, p: Array) -> list[float] | None:
@@ -300,22 +318,37 @@ class CostFunction(Cost):
     def outputs(self, order: int, p: Array, coef: Array | None = None) -> Array | None:
         """Simulated [theta, q(, delta)] (rows) for parameters ``p``; None if unusable.
         ``coef``: nuisance coefficients to use instead of fitting them."""
-        return self._outputs_of(order, [p], coef)[0]
+        return self._outputs_of(order, [p], [self._linear(order, p, coef)])[0]
 
     def outputs_many(self, order: int, ps: list[Array]) -> list[Array | None]:
-        """:meth:`outputs` of each candidate, simulated in batches of at most BATCH_SAMPLES
-        samples in all (a long log's batch stays small in memory)."""
+        """:meth:`outputs` of each candidate."""
+        return self._outputs_of(order, ps, self._linear_batches(order, ps))
+
+    def residuals_many(self, order: int, ps: list[Array]) -> list[Array | None]:
+        """Residuals of each candidate; on the linear loop straight from the least-squares
+        fit (measured minus base is formed there already)."""
+        if self.ctl.closed_loop and self.ctl.fin_limit_rad is not None:
+            return super().residuals_many(order, ps)
+        self.nfev += len(ps)
+        return [None if lin is None else lin.residuals() for lin in self._linear_batches(order, ps)]
+
+    def _linear_batches(self, order: int, ps: list[Array]) -> list[_Linear | None]:
+        """:meth:`_linear_many` in batches of at most BATCH_SAMPLES samples in all (a long
+        log's batch stays small in memory); one candidate through :meth:`_linear`."""
+        if len(ps) == 1:
+            return [self._linear(order, ps[0])]
         size = max(1, BATCH_SAMPLES // max(self.n, 1))
-        out: list[Array | None] = []
+        out: list[_Linear | None] = []
         for k in range(0, len(ps), size):
-            out += self._outputs_of(order, ps[k : k + size])
+            out += self._linear_many(order, ps[k : k + size])
         return out
 
     def _outputs_of(
-        self, order: int, ps: list[Array], coef: Array | None = None
+        self, order: int, ps: list[Array], lins: list[_Linear | None]
     ) -> list[Array | None]:
+        """Outputs of each candidate from its linear loop (through the fin limit if any)."""
         out: list[Array | None] = []
-        for p, lin in zip(ps, self._linear_many(order, ps, coef), strict=True):
+        for p, lin in zip(ps, lins, strict=True):
             y = None if lin is None else lin.outputs()
             if self.ctl.closed_loop and self.ctl.fin_limit_rad is not None:
                 if y is None or np.max(np.abs(y[2])) > self.ctl.fin_limit_rad:
@@ -341,8 +374,7 @@ class CostFunction(Cost):
         if lin is None:
             return None
         if lin.products is None:
-            r = self.measured - lin.base
-            out = np.einsum("ij,ij->i", r, r)
+            out = np.einsum("ij,ij->i", lin.gap, lin.gap)
         else:
             rr, rR, RR = lin.products
             c = lin.coef
