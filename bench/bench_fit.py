@@ -41,7 +41,7 @@ import numpy as np  # noqa: E402
 
 from auvid.controller import Controller  # noqa: E402
 from auvid.identify import CostFunction, fit_logs  # noqa: E402
-from auvid.identify.cost import model_matrices  # noqa: E402
+from auvid.identify.cost import Cost, model_matrices  # noqa: E402
 from auvid.logs import read_log  # noqa: E402
 from auvid.models import ThirdOrderModel  # noqa: E402
 from auvid.simulate import closed_loop, trim_input  # noqa: E402
@@ -102,6 +102,9 @@ class LsimCost(CostFunction):
     def outputs_many(self, order, ps):  # type: ignore[no-untyped-def]
         return [self.outputs(order, p) for p in ps]  # one lsim simulation per candidate
 
+    def residuals_many(self, order, ps):  # type: ignore[no-untyped-def]
+        return Cost.residuals_many(self, order, ps)  # through outputs_many, never batched
+
     def sse(self, order, p):  # type: ignore[no-untyped-def]
         y = self.outputs(order, p)
         if y is None:
@@ -121,14 +124,30 @@ def best_fit(log, ctl, cost_type, repeats):  # type: ignore[no-untyped-def]
 
 
 def per_eval(cost, order, p, n):  # type: ignore[no-untyped-def]
-    """Seconds per cost evaluation: the best of three batches."""
+    """Seconds per cost evaluation: the best of three batches. Two points alternate, so
+    that no evaluation is the one the cost remembers from the call before."""
+    q = p * (1.0 + 1e-9)
     cost.residuals(order, p)
     best = math.inf
     for _ in range(3):
         t0 = time.perf_counter()
-        for _ in range(max(1, n // 3)):
-            cost.residuals(order, p)
+        for i in range(max(1, n // 3)):
+            cost.residuals(order, p if i % 2 else q)
         best = min(best, (time.perf_counter() - t0) / max(1, n // 3))
+    return best
+
+
+def per_eval_batched(cost, order, p, n):  # type: ignore[no-untyped-def]
+    """Seconds per cost evaluation within a finite-difference Jacobian's batch (one point
+    moved along each parameter, all simulated together), the best of three."""
+    ps = [p * (1.0 + 1e-7 * np.eye(p.size)[k]) for k in range(p.size)]
+    cost.residuals_many(order, ps)
+    best = math.inf
+    for _ in range(3):
+        t0 = time.perf_counter()
+        for _ in range(max(1, n // 3)):
+            cost.residuals_many(order, ps)
+        best = min(best, (time.perf_counter() - t0) / max(1, n // 3) / len(ps))
     return best
 
 
@@ -211,6 +230,13 @@ def main() -> None:
         (
             "one third-order evaluation: auvid / lsim",
             f"{1e6 * fast_eval:.0f} us / {1e3 * slow_eval:.1f} ms ({slow_eval / fast_eval:.0f}x)",
+        )
+    )
+    in_batch = per_eval_batched(CostFunction(log, ctl), 3, p3, 60)
+    rows.append(
+        (
+            "  the same, in a Jacobian's batch of 5",
+            f"{1e6 * in_batch:.0f} us ({slow_eval / in_batch:.0f}x)",
         )
     )
     if not args.quick:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -141,46 +141,61 @@ def cost_of(r: Array, weights: Array) -> float:
     return J if math.isfinite(J) else math.inf
 
 
+JACOBIAN_VALUES = 4_000_000  # residual values evaluated at once by a batch of Jacobians
+
+
 def fd_jacobian(res: ResidualFn, x: Array, r: Array, rel: float) -> Array | None:
     """d r / d x by forward differences (backward where the forward point is unusable),
     shape (parameters, channels, samples); the forward points are evaluated together."""
-    return fd_jacobians(res, [x], [r], rel)[0]
+    return next(fd_jacobians(res, [x], [r], rel))
 
 
 def fd_jacobians(
     res: ResidualFn, xs: list[Array], rs: list[Array], rel: float
-) -> list[Array | None]:
-    """:func:`fd_jacobian` at each of the points ``xs`` (residuals ``rs`` there), the forward
-    points of all of them evaluated as one batch."""
-    moved: list[Array] = []
-    steps = []
-    for x in xs:
-        st = rel * np.maximum(np.abs(x), 1e-3)
-        steps.append(st)
-        for k in range(x.size):
-            y = x.copy()
-            y[k] += st[k]
-            moved.append(y)
-    forward = res(moved) if moved else []
-    out: list[Array | None] = []
-    at = 0
-    for x, r, st in zip(xs, rs, steps, strict=True):
-        jac: Array | None = np.empty((x.size, *r.shape))
-        for k in range(x.size):
-            ry, sgn = forward[at + k], 1.0
-            if ry is None or not np.all(np.isfinite(ry)):
+) -> Iterator[Array | None]:
+    """:func:`fd_jacobian` at each of the points ``xs`` (residuals ``rs`` there), in turn:
+    the forward points of as many points as JACOBIAN_VALUES residual values allow are
+    evaluated as one batch (an hour-long log's Jacobians are formed one at a time)."""
+    if not xs:
+        return
+    per_point = max(1, xs[0].size * rs[0].size)
+    group = max(1, JACOBIAN_VALUES // per_point)
+    for g in range(0, len(xs), group):
+        moved: list[Array] = []
+        steps = []
+        for x in xs[g : g + group]:
+            st = rel * np.maximum(np.abs(x), 1e-3)
+            steps.append(st)
+            for k in range(x.size):
                 y = x.copy()
-                y[k] -= st[k]
-                ry, sgn = res([y])[0], -1.0
-                if ry is None or not np.all(np.isfinite(ry)):
-                    jac = None
-                    break
-            assert jac is not None
-            np.subtract(ry, r, out=jac[k])
-            jac[k] /= sgn * st[k]
-        at += x.size
-        out.append(jac)
-    return out
+                y[k] += st[k]
+                moved.append(y)
+        forward = res(moved)
+        del moved
+        at = 0
+        for x, r, st in zip(xs[g : g + group], rs[g : g + group], steps, strict=True):
+            yield _difference(res, x, r, st, forward[at : at + x.size])
+            forward[at : at + x.size] = [None] * x.size  # freed as soon as used
+            at += x.size
+
+
+def _difference(
+    res: ResidualFn, x: Array, r: Array, st: Array, forward: list[Array | None]
+) -> Array | None:
+    """The Jacobian at x from its forward points' residuals (a backward point where the
+    forward one is unusable); None when neither is usable along some parameter."""
+    jac = np.empty((x.size, *r.shape))
+    for k in range(x.size):
+        ry, sgn = forward[k], 1.0
+        if ry is None or not np.all(np.isfinite(ry)):
+            y = x.copy()
+            y[k] -= st[k]
+            ry, sgn = res([y])[0], -1.0
+            if ry is None or not np.all(np.isfinite(ry)):
+                return None
+        np.subtract(ry, r, out=jac[k])
+        jac[k] /= sgn * st[k]
+    return jac
 
 
 def gauss_newton(

@@ -158,6 +158,8 @@ def third_order_starts(g0: Array, ee3: Array) -> list[Array]:
 def random_starts(base: list[Array], k: int, seed: int = 0) -> list[Array]:
     """``k`` more starts: the base ones with every coefficient scaled by a log-uniform factor
     in [1/3, 3] (signs kept), reproducibly."""
+    if k <= 0:
+        return []
     rng = np.random.default_rng(seed)
     out = []
     for i in range(k):

@@ -67,7 +67,7 @@ def fast_numeric_field(
                 found.append(_column(raw, off, size, dt))
     if not found:
         return None
-    check = np.unique(np.linspace(0, count - 1, N_CHECK).astype(int))
+    check = sorted(set(np.linspace(0, count - 1, N_CHECK).astype(int).tolist()))
     values = [value_of(int(i)) for i in check]
     if any(isinstance(v, bool) or not isinstance(v, int | float) for v in values):
         return None  # not a numeric field in every message: the full decoder says where

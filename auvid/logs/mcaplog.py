@@ -20,6 +20,7 @@ import hashlib
 import io
 import json
 import math
+import struct
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -106,21 +107,68 @@ def _decompress(chunk: Any, budget: _Budget) -> bytes:
 def _records(f: Any, size: int) -> Iterator[Any]:
     """The records of an MCAP stream, chunks opened with :func:`_decompress`; CRCs checked:
     damage inside a compressed chunk must not pass as data."""
-    from dataclasses import replace
-
+    from mcap.opcode import Opcode
     from mcap.records import Chunk
-    from mcap.stream_reader import StreamReader, breakup_chunk
+    from mcap.stream_reader import StreamReader
+
+    class Reader(StreamReader):
+        def _read_record(self, opcode: int, length: int) -> Any:
+            if opcode == Opcode.MESSAGE_INDEX:  # unused here, and most of a scan's parsing
+                self._stream.read(length)  # read, so the data section's CRC still covers it
+                return None
+            return super()._read_record(opcode, length)
 
     budget = _Budget(size)
-    reader = StreamReader(
-        f, validate_crcs=True, emit_chunks=True, record_size_limit=max(size, 1 << 20)
-    )
+    reader = Reader(f, validate_crcs=True, emit_chunks=True, record_size_limit=max(size, 1 << 20))
     for rec in reader.records:
         if isinstance(rec, Chunk):
-            plain = replace(rec, compression="", data=_decompress(rec, budget))
-            yield from breakup_chunk(plain, validate_crc=True)
+            yield from _chunk_records(rec, _decompress(rec, budget))
         else:
             yield rec
+
+
+_RECORD = struct.Struct("<BQ")  # opcode, length
+_MESSAGE = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
+_MESSAGE_OP, _SCHEMA_OP, _CHANNEL_OP = 0x05, 0x03, 0x04
+
+
+def _chunk_records(chunk: Any, data: bytes) -> Iterator[Any]:
+    """The schemas, channels and messages inside a chunk's decompressed ``data``, its CRC
+    checked. Message records, nearly all of a log, are unpacked here with one struct call
+    each (the mcap library's reader takes about five times as long per record)."""
+    import zlib
+
+    from mcap.data_stream import ReadDataStream
+    from mcap.records import Channel, Message, Schema
+
+    if chunk.uncompressed_crc != 0 and zlib.crc32(data) != chunk.uncompressed_crc:
+        raise ValueError(
+            f"crc validation failed in Chunk, expected: {chunk.uncompressed_crc}, "
+            f"calculated: {zlib.crc32(data)}"
+        )
+    pos, end = 0, len(data)
+    while pos < end:
+        if pos + _RECORD.size > end:
+            raise ValueError("a record inside a chunk is cut short")
+        op, length = _RECORD.unpack_from(data, pos)
+        body = pos + _RECORD.size
+        pos = body + length
+        if pos > end:
+            raise ValueError("a record inside a chunk runs past the chunk's end")
+        if op == _MESSAGE_OP:
+            if length < _MESSAGE.size:
+                raise ValueError("a message record inside a chunk is shorter than its header")
+            ch, seq, log_time, publish_time = _MESSAGE.unpack_from(data, body)
+            yield Message(
+                channel_id=ch,
+                log_time=log_time,
+                data=data[body + _MESSAGE.size : pos],
+                publish_time=publish_time,
+                sequence=seq,
+            )
+        elif op in (_SCHEMA_OP, _CHANNEL_OP):
+            stream = ReadDataStream(io.BytesIO(data[body:pos]))
+            yield Schema.read(stream) if op == _SCHEMA_OP else Channel.read(stream)
 
 
 class McapScan:
