@@ -327,9 +327,16 @@ def _run_dask(
     cluster = None
     try:
         if scheduler is None:
-            cluster = LocalCluster(
-                n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None
-            )
+            # the workers are forked from this process with everything a job needs imported
+            # once (as the process pool's are), not spawned to import it each: a local
+            # cluster then costs about what the pool does
+            import dask
+
+            _warm_imports(plots)
+            with dask.config.set({"distributed.worker.multiprocessing-method": "fork"}):
+                cluster = LocalCluster(
+                    n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None
+                )
         client = Client(scheduler or cluster, timeout="10s")
     except (OSError, ValueError, TypeError) as e:  # TimeoutError is an OSError
         if cluster is not None:
