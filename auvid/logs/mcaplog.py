@@ -201,20 +201,28 @@ def scan_mcap(path: Path, keep_topics: set[str] | None = None) -> McapScan:
     scan = McapScan()
     scan.size = path.stat().st_size
     keep = keep_topics or set()
+    # per channel: [count, first log time, last log time, the kept messages or None, topic]
+    per: dict[int, list[Any]] = {}
     with path.open("rb") as f:
         try:
             for rec in _records(f, scan.size):
-                if isinstance(rec, Message):
-                    ch = scan.channels.get(rec.channel_id)
-                    if ch is None:
-                        continue
-                    topic = ch.topic
-                    scan.counts[topic] = scan.counts.get(topic, 0) + 1
-                    a, b = scan.first_last.get(topic, (rec.log_time, rec.log_time))
-                    scan.first_last[topic] = (min(a, rec.log_time), max(b, rec.log_time))
-                    if topic in keep:
-                        scan.messages.setdefault(topic, []).append(rec)
-                    scan.first.setdefault(topic, rec)
+                if type(rec) is Message:  # nearly every record: kept to a few operations
+                    st = per.get(rec.channel_id)
+                    if st is None:
+                        ch = scan.channels.get(rec.channel_id)
+                        if ch is None:
+                            continue
+                        kept = scan.messages.setdefault(ch.topic, []) if ch.topic in keep else None
+                        st = per[rec.channel_id] = [0, rec.log_time, rec.log_time, kept, ch.topic]
+                        scan.first.setdefault(ch.topic, rec)
+                    st[0] += 1
+                    t = rec.log_time
+                    if t < st[1]:
+                        st[1] = t
+                    elif t > st[2]:
+                        st[2] = t
+                    if st[3] is not None:
+                        st[3].append(rec)
                 elif isinstance(rec, Channel):
                     scan.channels[rec.id] = rec
                     scan.counts.setdefault(rec.topic, 0)
@@ -222,10 +230,14 @@ def scan_mcap(path: Path, keep_topics: set[str] | None = None) -> McapScan:
                     scan.schemas[rec.id] = rec
                 elif isinstance(rec, Metadata):
                     scan.metadata[rec.name] = dict(rec.metadata)
-                scan.bytes_read = f.tell()
+            scan.bytes_read = f.tell()
         except Exception as e:  # mcap raises several types for damaged files
             scan.error = f"{type(e).__name__}: {str(e)[:200]}".strip().rstrip(":")
             scan.bytes_read = min(f.tell(), scan.size)
+    for count, first, last, _, topic in per.values():
+        scan.counts[topic] = scan.counts.get(topic, 0) + count
+        a, b = scan.first_last.get(topic, (first, last))
+        scan.first_last[topic] = (min(a, first), max(b, last))
     return scan
 
 
