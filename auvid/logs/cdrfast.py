@@ -59,12 +59,12 @@ def fast_numeric_field(
     if isinstance(v0, bool) or not isinstance(v0, int | float):
         return None
     types = _FLOAT_TYPES if isinstance(v0, float) else _INT_TYPES
-    found: list[NDArray[Any]] = []
+    found: list[tuple[int, int, str]] = []  # (offset, size, dtype) where message 0 holds v0
     for code, size in types:
         dt = order + code
         for off in range(4, length - size + 1, size):
             if np.frombuffer(raw[0, off : off + size].tobytes(), dtype=dt)[0] == v0:
-                found.append(_column(raw, off, size, dt))
+                found.append((off, size, dt))
     if not found:
         return None
     check = sorted(set(np.linspace(0, count - 1, N_CHECK).astype(int).tolist()))
@@ -75,7 +75,12 @@ def fast_numeric_field(
         truth = np.array(values, dtype=float)
     except OverflowError:
         return None
-    same = [c for c in found if np.array_equal(c[check].astype(float), truth, equal_nan=True)]
+    sample = raw[check]
+    same = [
+        _column(raw, off, size, dt)  # the whole column only where the sample agrees
+        for off, size, dt in found
+        if np.array_equal(_column(sample, off, size, dt).astype(float), truth, equal_nan=True)
+    ]
     if not same or any(not np.array_equal(same[0], c, equal_nan=True) for c in same[1:]):
         return None  # no offset, or several that disagree: decode everything instead
     return np.asarray(same[0], dtype=float)
