@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -216,11 +217,33 @@ def loop_gain(dp: DiscretePlant, gains: Gains, w_rad_s: Array) -> CArray:
             with contextlib.suppress(np.linalg.LinAlgError):
                 X[i] = np.linalg.solve(M[i], dp.B[:, 0])
     P = X @ dp.C.T  # (N, 2): P_theta, P_q
+    return _combine(gains, z, P[:, 0], P[:, 1], dp.h)
+
+
+def _combine(gains: Gains, z: Any, p_theta: Any, p_q: Any, h: float) -> Any:
+    """L from the plant's responses P_theta, P_q at z."""
     k_theta: Any = gains.Kp
     if gains.is_pid:
-        k_theta = gains.Kp + gains.Ki * dp.h * z / (z - 1.0)
-    out: CArray = k_theta * P[:, 0] + gains.Kd * P[:, 1]
-    return out
+        k_theta = gains.Kp + gains.Ki * h * z / (z - 1.0)
+    return k_theta * p_theta + gains.Kd * p_q
+
+
+def _loop_gain_at(dp: DiscretePlant, gains: Gains) -> Callable[[float], complex]:
+    """:func:`loop_gain` at one frequency as a function of w, with its fixed parts built
+    once (a root search calls it a few thousand times in a robustness assessment)."""
+    ident = np.eye(dp.A.shape[0], dtype=complex)
+    A, b, C, h = dp.A, dp.B[:, 0], dp.C, dp.h
+
+    def L_of(w: float) -> complex:
+        z = np.exp(1j * w * h)  # a numpy scalar: z = 1 divides as loop_gain does
+        try:
+            x = np.linalg.solve(z * ident - A, b)
+        except np.linalg.LinAlgError:  # z exactly at a pole: L is infinite
+            return complex(math.nan, math.nan)
+        p = C @ x
+        return complex(_combine(gains, z, p[0], p[1], h))
+
+    return L_of
 
 
 def closed_loop_matrix(dp: DiscretePlant, gains: Gains) -> tuple[Array, Array, Array]:
@@ -342,8 +365,7 @@ def sampled_margins(
     grid = np.geomspace(W_MIN, wN * (1 - 1e-9), points)
     L = loop_gain(dp, gains, grid)
 
-    def L_of(w: float) -> complex:
-        return complex(loop_gain(dp, gains, np.array([w]))[0])
+    L_of = _loop_gain_at(dp, gains)
 
     # gain crossovers: |L| = 1
     wc = _roots(lambda w: abs(L_of(w)) - 1.0, grid, np.abs(L) - 1.0)
