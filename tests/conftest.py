@@ -12,6 +12,7 @@ from auvid.threads import limit_threads_before_import
 limit_threads_before_import()
 
 import pytest  # noqa: E402
+import typer.testing  # noqa: E402
 from hypothesis import settings  # noqa: E402
 
 from auvid.models import SecondOrderModel, ThirdOrderModel  # noqa: E402
@@ -22,6 +23,21 @@ from auvid.models import SecondOrderModel, ThirdOrderModel  # noqa: E402
 settings.register_profile("fixed", derandomize=True, print_blob=True)
 if not os.environ.get("AUVID_EXPLORE"):
     settings.load_profile("fixed")
+
+# CliRunner.invoke builds the whole command tree from the app's signatures on every call
+# (about 30 ms of annotation evaluation, a tenth of the suite's time); the tree does not
+# change, so it is built once per app.
+_build_command = typer.testing._get_command
+_commands: dict[int, tuple[object, object]] = {}
+
+
+def _command_once(app):  # type: ignore[no-untyped-def]
+    if id(app) not in _commands:
+        _commands[id(app)] = (app, _build_command(app))
+    return _commands[id(app)][1]
+
+
+typer.testing._get_command = _command_once
 
 ROOT = Path(__file__).resolve().parents[1]
 REAL_DATA = ROOT.parent / "shared" / "data" / "real"
