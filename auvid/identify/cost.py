@@ -23,7 +23,15 @@ from auvid.logs.flightlog import FlightLog
 from auvid.models import StateSpaceMatrices, second_order_matrices, third_order_matrices
 from auvid.simulate import loop_batch, simulate_saturated
 
-__all__ = ["DEG", "Cost", "CostFunction", "JointCost", "model_matrices", "loop_input"]
+__all__ = [
+    "DEG",
+    "Cost",
+    "CostFunction",
+    "JointCost",
+    "model_matrices",
+    "loop_input",
+    "residuals_across",
+]
 
 Array = NDArray[np.float64]
 DEG = 180.0 / math.pi
@@ -216,7 +224,11 @@ class CostFunction(Cost):
         return self._last[1]
 
     def _linear_many(
-        self, order: int, ps: list[Array], coef: Array | None = None
+        self,
+        order: int,
+        ps: list[Array],
+        coef: Array | None = None,
+        owners: list[CostFunction] | None = None,
     ) -> list[_Linear | None]:
         """The linear closed loop's outputs from the measured initial state, plus responses
         that enter linearly with coefficients fitted by weighted least squares for every
@@ -226,19 +238,27 @@ class CostFunction(Cost):
         candidate. ``coef`` given: use those coefficients (fitted elsewhere, e.g. on the
         fitted part of a log that is validated on the rest) instead of fitting them here.
 
-        The candidates ``ps`` (of one order) are simulated together as one batch of loops."""
+        The candidates ``ps`` (of one order) are simulated together as one batch of loops.
+        ``owners``: the cost each candidate is measured against (:func:`residuals_across`;
+        costs of the same input on the same grid), else this one."""
         out: list[_Linear | None] = [None] * len(ps)
-        x0 = self.x0(order, ps[0])  # the measured initial state: the same for every candidate
         loops, keep = loop_batch(
             [model_matrices(order, p) for p in ps], self.ctl, self.h, self.estimate_trim
         )
         if loops is None:
             return out
         b = loops.size
-        e = np.zeros(x0.size)
+        if owners is None:  # the measured initial state: the same for every candidate
+            x0 = self.x0(order, ps[0])
+            x0s = np.broadcast_to(x0, (b, x0.size))
+            measured = self.measured
+        else:
+            x0s = np.array([owners[i].x0(order, ps[i]) for i in keep])
+            measured = np.array([owners[i].measured for i in keep])
+        e = np.zeros(x0s.shape[1])
         e[0] = 1.0  # the third-order model's unmeasured state
-        base = loops.run(self.u, np.broadcast_to(x0, (b, x0.size)))[0]
-        r = self.measured - base
+        base = loops.run(self.u, x0s)[0]
+        r = measured - base
         rr = np.einsum("bij,bij->bi", r, r)  # finite only when the whole base is
         # both regressors are short free responses, computed together: the unmeasured
         # state's, and the trim's step response, which is a constant minus one
@@ -265,9 +285,9 @@ class CostFunction(Cost):
             usable &= np.all(np.isfinite(S), axis=1)
         if m == 0 or coef is not None:
             c = np.zeros(0) if m == 0 else np.asarray(coef, dtype=float)
-            x_given = x0 + c[0] * e if (m and order == 3) else x0
             for j, i in enumerate(keep):
                 if usable[j]:
+                    x_given = x0s[j] + c[0] * e if (m and order == 3) else x0s[j]
                     regs = [R[j] for R in shorts]
                     out[i] = _Linear(base[j], r[j], levels[j], regs, c, x_given, None)
             return out
@@ -295,7 +315,7 @@ class CostFunction(Cost):
         for j, i in enumerate(keep):
             cj = coefs[j]
             if usable[j] and cj is not None and np.all(np.isfinite(cj)):
-                x_fit = x0 + cj[0] * e if order == 3 else x0
+                x_fit = x0s[j] + cj[0] * e if order == 3 else x0s[j]
                 regs = [R[j] for R in shorts]
                 products = (rr[j], rR[j], RR[j])
                 out[i] = _Linear(base[j], r[j], levels[j], regs, cj, x_fit, products)
@@ -331,6 +351,34 @@ class CostFunction(Cost):
             return super().residuals_many(order, ps)
         self.nfev += len(ps)
         return [None if lin is None else lin.residuals() for lin in self._linear_batches(order, ps)]
+
+    def residuals_for(
+        self, owners: list[CostFunction], order: int, ps: list[Array]
+    ) -> list[Array | None]:
+        """Residuals of each candidate ``ps[i]`` against the data of ``owners[i]`` (costs of
+        the same input on the same grid as this one, e.g. a bootstrap's resampled logs),
+        simulated as one batch; one evaluation of each owner's."""
+        for o in owners:
+            o.nfev += 1
+        size = max(1, BATCH_SAMPLES // max(self.n, 1))
+        out: list[Array | None] = []
+        for k in range(0, len(ps), size):
+            lins = self._linear_many(order, ps[k : k + size], owners=owners[k : k + size])
+            out += [None if lin is None else lin.residuals() for lin in lins]
+        return out
+
+    def shares_input_with(self, other: Cost) -> bool:
+        """Whether ``other`` flies the same input on the same grid and loop (its candidates
+        can join this one's batches)."""
+        return (
+            isinstance(other, CostFunction)
+            and other.n == self.n
+            and other.h == self.h
+            and other.ctl == self.ctl
+            and other.estimate_trim == self.estimate_trim
+            and (other.u is self.u or np.array_equal(other.u, self.u))
+            and (self.ctl.fin_limit_rad is None or not self.ctl.closed_loop)
+        )
 
     def _linear_batches(self, order: int, ps: list[Array]) -> list[_Linear | None]:
         """:meth:`_linear_many` in batches of at most BATCH_SAMPLES samples in all (a long
@@ -437,3 +485,23 @@ class JointCost(Cost):
 
     def outputs(self, order: int, p: Array) -> Array | None:
         return self.outputs_many(order, [p])[0]
+
+
+def residuals_across(costs: list[Cost], order: int, ps: list[Array]) -> list[Array | None]:
+    """Residuals of each candidate ``ps[i]`` on ``costs[i]``: costs that fly the same input
+    on the same grid (a bootstrap's resampled copies of one log) are simulated as one batch,
+    any others each by its own."""
+    first = costs[0] if costs else None
+    if isinstance(first, CostFunction) and all(first.shares_input_with(c) for c in costs):
+        owners = [c for c in costs if isinstance(c, CostFunction)]
+        return first.residuals_for(owners, order, ps)
+    out: list[Array | None] = [None] * len(ps)
+    groups: dict[int, list[int]] = {}
+    for i, c in enumerate(costs):
+        groups.setdefault(id(c), []).append(i)
+    for idx in groups.values():
+        for i, r in zip(
+            idx, costs[idx[0]].residuals_many(order, [ps[i] for i in idx]), strict=True
+        ):
+            out[i] = r
+    return out

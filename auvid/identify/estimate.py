@@ -16,7 +16,7 @@ from auvid.analysis.l2 import band_l2, l2_report
 from auvid.config import FitSettings
 from auvid.controller import Controller
 from auvid.errors import FitError, ModelError
-from auvid.identify.cost import DEG, Cost, CostFunction, JointCost, loop_input
+from auvid.identify.cost import DEG, Cost, CostFunction, JointCost, loop_input, residuals_across
 from auvid.identify.lawcheck import law_flags
 from auvid.identify.readiness import MIN_DURATION_S, MIN_LOG_S, fit_problems
 from auvid.identify.result import (
@@ -31,7 +31,7 @@ from auvid.identify.result import (
     noise_floor,
     verdict,
 )
-from auvid.identify.search import cost_of, gauss_newton, multistart, multistart_gn
+from auvid.identify.search import cost_of, gauss_newton_many, multistart, multistart_gn
 from auvid.identify.starts import (
     equation_error_second,
     equation_error_third,
@@ -68,6 +68,7 @@ Array = NDArray[np.float64]
 
 POLISHED = 2  # candidates continued to convergence, per search
 REFIT_ITERATIONS = 3  # Gauss-Newton iterations of a bootstrap refit, from the optimum
+REFIT_GROUP = 10  # bootstrap refits run in lockstep at a time
 
 
 def _watch(cost: Cost, order: int, progress: Progress | None) -> Callable[[float], None] | None:
@@ -106,7 +107,7 @@ def _search(
             return None
         return s.x, s.fun, s.converged, s.start_costs
     best, start_costs = multistart_gn(
-        lambda ps: cost.residuals_many(order, ps),
+        lambda ps, _: cost.residuals_many(order, ps),
         cost.weights,
         starts,
         polish=POLISHED,
@@ -224,9 +225,8 @@ def bootstrap_covariance(
         per_log.append((c, r, block_length(r)))
     refits = []
     phase = f"bootstrap, {'second' if fit.order == 2 else 'third'} order"
-    for i in range(samples):
-        if progress is not None:
-            progress(ProgressEvent(phase, i, done=i, total=samples))
+
+    def resampled() -> Cost:
         made = []
         for c, r, block in per_log:
             noisy = c.measured + r - resample_blocks(r, block, rng)  # fitted - resampled
@@ -239,16 +239,24 @@ def bootstrap_covariance(
                 made.append(replace(lg, theta=measured(0), q=measured(1), delta=measured(2)))
             else:  # open loop: the fin is the input, not a measured output
                 made.append(replace(lg, theta=measured(0), q=measured(1)))
-        cost = _cost(made, controller, st, n_fit)
+        return _cost(made, controller, st, n_fit)
 
-        def res(xs: list[Array], cost: Cost = cost) -> list[Array | None]:
-            return cost.residuals_many(fit.order, xs)
+    # the refits run in lockstep, a group at a time: the resampled logs share their input,
+    # so each step's candidates of the whole group are simulated as one batch
+    for g in range(0, samples, REFIT_GROUP):
+        if progress is not None:
+            progress(ProgressEvent(phase, g, done=g, total=samples))
+        costs = [resampled() for _ in range(g, min(samples, g + REFIT_GROUP))]
+
+        def res(xs: list[Array], tags: list[int], costs: list[Cost] = costs) -> list[Array | None]:
+            return residuals_across([costs[t] for t in tags], fit.order, xs)
 
         # from the optimum, where the resampled data move it by about a standard error,
         # Gauss-Newton converges in two or three iterations
-        f = gauss_newton(res, cost.weights, p, REFIT_ITERATIONS)
-        if f is not None:
-            refits.append(f.x)
+        starts = [p] * len(costs)
+        r0s = res(starts, list(range(len(costs))))
+        fits = gauss_newton_many(res, costs[0].weights, starts, r0s, REFIT_ITERATIONS)
+        refits += [f.x for f in fits if f is not None]
     if len(refits) < 10:
         return np.full((p.size, p.size), np.nan), per_log[0][2]
     return np.cov(np.array(refits).T), per_log[0][2]

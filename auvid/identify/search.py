@@ -117,9 +117,11 @@ def probe(f: Objective, x: Array, fx: float, rel: float = 1e-3) -> tuple[Array, 
     return None
 
 
-ResidualFn = Callable[[list[Array]], "list[Array | None]"]
+ResidualFn = Callable[[list[Array], list[int]], "list[Array | None]"]
 """Residuals (channels x samples) of each of a list of points, None for an unusable one: the
-points of a finite-difference Jacobian are evaluated in one call (simulated as one batch)."""
+points of a finite-difference Jacobian are evaluated in one call (simulated as one batch).
+The second argument tags each point with the start it belongs to (a search over several
+data sets at once, such as a bootstrap's refits, measures each start against its own)."""
 
 
 @dataclass(frozen=True)
@@ -151,36 +153,41 @@ def fd_jacobian(res: ResidualFn, x: Array, r: Array, rel: float) -> Array | None
 
 
 def fd_jacobians(
-    res: ResidualFn, xs: list[Array], rs: list[Array], rel: float
+    res: ResidualFn, xs: list[Array], rs: list[Array], rel: float, tags: list[int] | None = None
 ) -> Iterator[Array | None]:
     """:func:`fd_jacobian` at each of the points ``xs`` (residuals ``rs`` there), in turn:
     the forward points of as many points as JACOBIAN_VALUES residual values allow are
     evaluated as one batch (an hour-long log's Jacobians are formed one at a time)."""
     if not xs:
         return
+    tags = list(range(len(xs))) if tags is None else tags
     per_point = max(1, xs[0].size * rs[0].size)
     group = max(1, JACOBIAN_VALUES // per_point)
     for g in range(0, len(xs), group):
         moved: list[Array] = []
+        moved_tags: list[int] = []
         steps = []
-        for x in xs[g : g + group]:
+        for x, tag in zip(xs[g : g + group], tags[g : g + group], strict=True):
             st = rel * np.maximum(np.abs(x), 1e-3)
             steps.append(st)
             for k in range(x.size):
                 y = x.copy()
                 y[k] += st[k]
                 moved.append(y)
-        forward = res(moved)
+                moved_tags.append(tag)
+        forward = res(moved, moved_tags)
         del moved
         at = 0
-        for x, r, st in zip(xs[g : g + group], rs[g : g + group], steps, strict=True):
-            yield _difference(res, x, r, st, forward[at : at + x.size])
+        for x, r, st, tag in zip(
+            xs[g : g + group], rs[g : g + group], steps, tags[g : g + group], strict=True
+        ):
+            yield _difference(res, x, r, st, forward[at : at + x.size], tag)
             forward[at : at + x.size] = [None] * x.size  # freed as soon as used
             at += x.size
 
 
 def _difference(
-    res: ResidualFn, x: Array, r: Array, st: Array, forward: list[Array | None]
+    res: ResidualFn, x: Array, r: Array, st: Array, forward: list[Array | None], tag: int
 ) -> Array | None:
     """The Jacobian at x from its forward points' residuals (a backward point where the
     forward one is unusable); None when neither is usable along some parameter."""
@@ -190,7 +197,7 @@ def _difference(
         if ry is None or not np.all(np.isfinite(ry)):
             y = x.copy()
             y[k] -= st[k]
-            ry, sgn = res([y])[0], -1.0
+            ry, sgn = res([y], [tag])[0], -1.0
             if ry is None or not np.all(np.isfinite(ry)):
                 return None
         np.subtract(ry, r, out=jac[k])
@@ -220,7 +227,7 @@ def gauss_newton(
     and shrinks on an accepted one. None when the start is unusable. ``on_iteration`` is
     called with J after every iteration (progress; it changes nothing).
     """
-    r = res([np.asarray(x0, dtype=float)])[0] if r0 is None else r0
+    r = res([np.asarray(x0, dtype=float)], [0])[0] if r0 is None else r0
     return gauss_newton_many(
         res, weights, [x0], [r], max_iter, ftol, xtol, rel_step, on_iteration=on_iteration
     )[0]
@@ -229,8 +236,8 @@ def gauss_newton(
 class _Descent:
     """One point's Levenberg-Marquardt state (see :func:`gauss_newton`)."""
 
-    def __init__(self, x: Array, r: Array, J: float) -> None:
-        self.x, self.r, self.J = x, r, J
+    def __init__(self, x: Array, r: Array, J: float, tag: int) -> None:
+        self.x, self.r, self.J, self.tag = x, r, J, tag
         self.mu = 1e-3
         self.S = np.zeros((x.size, x.size))  # the secant correction of the Hessian
         self.prev: tuple[Array, Array] | None = None  # (step, gradient) of the last step
@@ -321,10 +328,10 @@ def gauss_newton_many(
     evaluated as one batch, and so are their trial steps. ``merge``: a point that comes
     within 1e-3 (relative) of a better one is stopped there, the two being one descent."""
     runs: list[_Descent | None] = []
-    for x0, r0 in zip(x0s, r0s, strict=True):
+    for tag, (x0, r0) in enumerate(zip(x0s, r0s, strict=True)):
         x = np.asarray(x0, dtype=float).copy()
         J = cost_of(r0, weights) if r0 is not None and np.all(np.isfinite(r0)) else math.inf
-        runs.append(_Descent(x, r0, J) if r0 is not None and math.isfinite(J) else None)
+        runs.append(_Descent(x, r0, J, tag) if r0 is not None and math.isfinite(J) else None)
     live = [d for d in runs if d is not None]
     while True:
         active = [d for d in live if not d.done and d.it < max_iter]
@@ -334,7 +341,9 @@ def gauss_newton_many(
             break
         for d in active:
             d.it += 1
-        jacs = fd_jacobians(res, [d.x for d in active], [d.r for d in active], rel_step)
+        jacs = fd_jacobians(
+            res, [d.x for d in active], [d.r for d in active], rel_step, [d.tag for d in active]
+        )
         pending = []
         for d, jac in zip(active, jacs, strict=True):
             if jac is None:
@@ -350,7 +359,7 @@ def gauss_newton_many(
                     d.converged = d.done = True
                 else:
                     trials.append((d, dx))
-            rns = res([d.x + dx for d, dx in trials]) if trials else []
+            rns = res([d.x + dx for d, dx in trials], [d.tag for d, _ in trials]) if trials else []
             pending = []
             for (d, dx), rn in zip(trials, rns, strict=True):
                 Jn = cost_of(rn, weights) if rn is not None else math.inf
@@ -399,7 +408,7 @@ def multistart_gn(
     convergence. Returns the best fit (None when no start was usable) and the cost each start
     reached in the first round (inf: unusable). ``on_iteration``: see :func:`gauss_newton`."""
     it = on_iteration
-    r0s = res([np.asarray(x0, dtype=float) for x0 in starts]) if starts else []
+    r0s = res([np.asarray(x0, dtype=float) for x0 in starts], list(range(len(starts))))
     first = gauss_newton_many(res, weights, starts, r0s, 1, on_iteration=it)
     start_costs = tuple(f.fun if f is not None else math.inf for f in first)
     alive = [f for f in first if f is not None]

@@ -32,7 +32,7 @@ def jacobian_covariance(cost: Cost, order: int, p: Array, r: Array | None = None
     perturbed point, so it counts as a nuisance parameter.
     """
 
-    def res(xs: list[Array]) -> list[Array | None]:
+    def res(xs: list[Array], _: list[int]) -> list[Array | None]:
         return cost.residuals_many(order, xs)
 
     r = cost.residuals(order, p) if r is None else r

@@ -78,14 +78,18 @@ def random_third(rng, B31):  # type: ignore[no-untyped-def]
 def dense(cost, order, starts):  # type: ignore[no-untyped-def]
     best_x, best_J = None, math.inf
     for x0 in starts:
-        f = gauss_newton(lambda ps: cost.residuals_many(order, ps), cost.weights, x0, max_iter=100)
+        f = gauss_newton(
+            lambda ps, _: cost.residuals_many(order, ps), cost.weights, x0, max_iter=100
+        )
         if f is not None and f.fun < best_J:
             best_x, best_J = f.x, f.fun
     assert best_x is not None
     r = nelder_mead(lambda p: cost(order, p), best_x, 20000, order == 3, 1e-10, 1e-12, 0.01)
     if r.fun < best_J:
         best_x, best_J = np.asarray(r.x), float(r.fun)
-    f = gauss_newton(lambda ps: cost.residuals_many(order, ps), cost.weights, best_x, max_iter=100)
+    f = gauss_newton(
+        lambda ps, _: cost.residuals_many(order, ps), cost.weights, best_x, max_iter=100
+    )
     if f is not None and f.fun < best_J:
         best_x, best_J = f.x, f.fun
     return best_x, best_J
