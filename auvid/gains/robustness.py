@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from auvid.errors import DesignError, ModelError
 from auvid.gains.laws import Gains
-from auvid.gains.sampled import ControlLoop, sampled_margins
+from auvid.gains.sampled import ControlLoop, sampled_phase_margin
 from auvid.models import SecondOrderModel, ThirdOrderModel
 from auvid.progress import Progress, ProgressEvent
 
@@ -113,14 +113,14 @@ def assess_robustness(
         if progress is not None:
             progress(ProgressEvent("robustness", i, done=i, total=len(models)))
         try:
-            m = sampled_margins(g.state_space(), gains, loop, points=POINTS)
+            ok, pm = sampled_phase_margin(g.state_space(), gains, loop, points=POINTS)
         except DesignError:  # a drawn model too unstable to sample: counted as unstable
             pms.append(-math.inf)
             continue
-        if not m.stable:
+        if not ok:
             pms.append(-math.inf)
         else:
-            pms.append(math.inf if m.phase_margin_deg is None else m.phase_margin_deg)
+            pms.append(math.inf if pm is None else pm)
     v = np.array(pms)
     n = v.size
     stable = float(np.count_nonzero(v > -math.inf) / n) if n else 0.0

@@ -46,6 +46,7 @@ __all__ = [
     "loop_gain",
     "closed_loop_matrix",
     "sampled_margins",
+    "sampled_phase_margin",
 ]
 
 Array = NDArray[np.float64]
@@ -345,14 +346,7 @@ def _peak_sensitivity(L_of: Any, grid: Array, L: CArray, w_top: float) -> float:
     return float(max(S[i], -res.fun, at_nyquist))
 
 
-def sampled_margins(
-    plant: StateSpaceMatrices, gains: Gains, loop: ControlLoop, points: int = GRID_POINTS
-) -> SampledMargins:
-    """Margins and closed-loop poles of ``gains`` on ``plant`` in the loop ``loop``.
-
-    Crossovers are bracketed on ``points`` log-spaced frequencies up to Nyquist and refined
-    by Brent's method; the phase crossovers include w = 0 and Nyquist, where L is real.
-    """
+def _sampled(plant: StateSpaceMatrices, loop: ControlLoop) -> DiscretePlant:
     dp = discrete_plant(plant, loop)
     if not (np.all(np.isfinite(dp.A)) and np.all(np.isfinite(dp.B))):
         # exp(p h) overflows: a pole so far in the right half plane that one sample period
@@ -361,13 +355,15 @@ def sampled_margins(
             f"the model cannot be sampled at {loop.rate_hz:g} Hz: a pole grows beyond float "
             "range within one period (it is violently unstable)"
         )
-    wN = loop.nyquist_rad_s
-    grid = np.geomspace(W_MIN, wN * (1 - 1e-9), points)
-    L = loop_gain(dp, gains, grid)
+    return dp
 
-    L_of = _loop_gain_at(dp, gains)
 
-    # gain crossovers: |L| = 1
+def _phase_margin(
+    L_of: Callable[[float], complex], grid: Array, L: CArray
+) -> tuple[float | None, float | None, float | None]:
+    """(phase margin deg, its crossover rad/s, delay margin s) from the gain crossovers
+    |L| = 1 bracketed on ``grid`` (L there) and refined by Brent's method; of several
+    crossovers, the smallest margin."""
     wc = _roots(lambda w: abs(L_of(w)) - 1.0, grid, np.abs(L) - 1.0)
     pm, pm_w, dm = None, None, None
     for w in wc:
@@ -377,6 +373,36 @@ def sampled_margins(
             pm, pm_w = p, w
         d = math.radians(p % 360.0) / w
         dm = d if dm is None else min(dm, d)
+    return pm, pm_w, dm
+
+
+def sampled_phase_margin(
+    plant: StateSpaceMatrices, gains: Gains, loop: ControlLoop, points: int = GRID_POINTS
+) -> tuple[bool, float | None]:
+    """Whether the sampled loop of ``gains`` on ``plant`` is stable, and its phase margin
+    (deg; None: no gain crossover), exactly as :func:`sampled_margins` finds them, without
+    the rest (what a robustness assessment asks of each of its many models)."""
+    dp = _sampled(plant, loop)
+    grid = np.geomspace(W_MIN, loop.nyquist_rad_s * (1 - 1e-9), points)
+    pm = _phase_margin(_loop_gain_at(dp, gains), grid, loop_gain(dp, gains, grid))[0]
+    Acl, _, _ = closed_loop_matrix(dp, gains)
+    return bool(np.all(np.abs(np.linalg.eigvals(Acl)) < 1.0)), pm
+
+
+def sampled_margins(
+    plant: StateSpaceMatrices, gains: Gains, loop: ControlLoop, points: int = GRID_POINTS
+) -> SampledMargins:
+    """Margins and closed-loop poles of ``gains`` on ``plant`` in the loop ``loop``.
+
+    Crossovers are bracketed on ``points`` log-spaced frequencies up to Nyquist and refined
+    by Brent's method; the phase crossovers include w = 0 and Nyquist, where L is real.
+    """
+    dp = _sampled(plant, loop)
+    wN = loop.nyquist_rad_s
+    grid = np.geomspace(W_MIN, wN * (1 - 1e-9), points)
+    L = loop_gain(dp, gains, grid)
+    L_of = _loop_gain_at(dp, gains)
+    pm, pm_w, dm = _phase_margin(L_of, grid, L)
     # phase crossovers: L real and negative (including w = 0 for PD and Nyquist)
     cands = _roots(lambda w: L_of(w).imag, grid, L.imag)
     real_at = [(w, L_of(w).real) for w in cands]
