@@ -127,6 +127,12 @@ class _Stepper:
                 self._cache[key] = m
         return m
 
+    def linear(self, T: float) -> tuple[Array, Array]:
+        """Phi and the input column of a stretch of length T with the command held (no
+        rate limit), as :meth:`advance` takes it."""
+        Phi, G = self._mats("linear", T)
+        return Phi, np.ascontiguousarray(G[:, 0])
+
     def fin(self, s: Array, command: float) -> float:
         return float(s[self.n]) if self.has_servo else command
 
@@ -194,6 +200,11 @@ def fly(
     xi = 0.0
     diverged = False
     Ct, Cq = st.C[0], st.C[1]
+    segments = list(zip(bounds[:-1], bounds[1:], strict=True))
+    at_grid = [grid.index(a) if a in grid else -1 for a, _ in segments]
+    # without a rate limit every stretch of a period is one linear step: its matrices are
+    # looked up once, not per sample
+    steps = None if st.rate_limit is not None else [st.linear((b - a) * h) for a, b in segments]
     for j in range(N):
         theta_j, q_j = float(Ct @ s), float(Cq @ s)
         if not (abs(theta_j) < DIVERGED_RAD):
@@ -212,13 +223,20 @@ def fly(
         cmd[j] = max(-lim, min(lim, u))
         early = cmd[j - m - 1] if j - m - 1 >= 0 else 0.0  # lands at f h into this period
         late = cmd[j - m] if j - m >= 0 else 0.0
-        for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+        for si, (a, b) in enumerate(segments):
             c = early if (f > 0 and a < f) else late
-            if a in grid:
-                i = j * k + grid.index(a)
-                th[i], qq[i] = float(Ct @ s), float(Cq @ s)
+            if at_grid[si] >= 0:
+                i = j * k + at_grid[si]
+                if si == 0:  # the state is the sample's own
+                    th[i], qq[i] = theta_j, q_j
+                else:
+                    th[i], qq[i] = float(Ct @ s), float(Cq @ s)
                 fin_o[i], cmd_o[i], dem_o[i] = st.fin(s, c), c, u
-            s = st.advance(s, c, (b - a) * h)
+            if steps is None:
+                s = st.advance(s, c, (b - a) * h)
+            else:
+                Phi, g = steps[si]
+                s = Phi @ s + g * c
     r_out = np.repeat(np.asarray(theta_r, dtype=float), k)
     return Flight(t, th, qq, r_out, dem_o, cmd_o, fin_o, sat, h, diverged)
 
