@@ -11,10 +11,16 @@ the sampled response without approximation: x[k+1] = Ad x[k] + Bd u[k], y = C x 
 The recursion is computed in chunks of L samples with matrix products, never as a polynomial
 filter (whose coefficients lose eight digits when four poles sit near z = 1, as a PID loop's do
 at 50 Hz): within a chunk the outputs are a Toeplitz product of the Markov parameters with the
-chunk's inputs plus C Ad^l times the state at the chunk's start, and those states follow from
-a recursion over the chunks, computed the same way one level up. Everything is powers of a
+chunk's inputs plus C Ad^l times the state at the chunk's start (one product per output of
+[chunk state | chunk inputs] with [C Ad^l ; Toeplitz]), and those states follow from a
+recursion over the chunks, by a prefix scan over doubling spans. Everything is powers of a
 stable Ad and products of them: accurate to rounding, and a few dozen numpy calls for any log
-length (a 9000-sample log takes about 0.2 ms).
+length (a 9000-sample log takes about 0.1 ms).
+
+A :class:`LoopBatch` holds many loops of one size driven by the same input, every array with
+a leading axis of loops: the candidates a search evaluates together (a finite-difference
+Jacobian's points) cost about as many numpy calls as one. :class:`SampledLoop` is a batch of
+one, unbatched.
 
 Open-loop logs (``closed_loop=False``): the logged delta drives the model and the outputs are
 [theta, q]. With fin limits the loop is not linear; :func:`simulate_saturated` switches

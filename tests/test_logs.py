@@ -438,3 +438,65 @@ def test_time_scale_is_checked():
         parse_log_config(
             {"signals": {"time": {"sourse": "t"}}, "controller": {"kp": -1.0}}, "c.toml"
         )
+
+
+def _library_records(path):
+    """Schemas, channels and messages of an MCAP file as the mcap library's own reader gives
+    them (chunks broken up by it)."""
+    from mcap.records import Channel, Message, Schema
+    from mcap.stream_reader import StreamReader
+
+    with open(path, "rb") as f:
+        return [
+            r
+            for r in StreamReader(f, validate_crcs=True).records
+            if isinstance(r, Channel | Message | Schema)
+        ]
+
+
+@pytest.mark.parametrize(
+    "path",
+    [ROOT / "sample_logs" / n for n in ("vt475-nominal.mcap", "vt475-tsa.json.mcap")]
+    + [REAL_DATA / n for n in ("rosbag2_talker.mcap", "cub_stabilize_2025_11_13.mcap")],
+    ids=lambda p: p.name,
+)
+def test_chunk_records_are_the_ones_the_mcap_library_reads(path):
+    """auvid unpacks chunk contents itself (one struct call a message) and skips message
+    indexes: the schemas, channels and messages it reads are the library's, field for field
+    and in order."""
+    from mcap.records import Channel, Message, Schema
+
+    from auvid.logs.mcaplog import _records
+
+    if not path.exists():
+        pytest.skip(f"{path} is not here (the real bags sit beside the project)")
+    with open(path, "rb") as f:
+        ours = [
+            r for r in _records(f, path.stat().st_size) if isinstance(r, Channel | Message | Schema)
+        ]
+    assert ours == _library_records(path)
+    assert any(isinstance(r, Message) for r in ours)
+
+
+def test_damage_inside_a_chunk_is_named(tmp_path):
+    """A record inside a chunk that runs past the chunk's end, one cut short, a message
+    shorter than its header, and a chunk whose contents fail its CRC: each is named."""
+    import struct
+    import zlib
+    from types import SimpleNamespace
+
+    from auvid.logs.mcaplog import _chunk_records
+
+    msg = struct.pack("<BQ", 0x05, 22 + 3) + struct.pack("<HIQQ", 1, 0, 5, 5) + b"abc"
+    good = list(_chunk_records(SimpleNamespace(uncompressed_crc=zlib.crc32(msg)), msg))
+    assert good[0].data == b"abc" and good[0].log_time == 5
+    cases = {
+        "runs past": msg[:-1],
+        "cut short": msg + b"\x05\x00",
+        "shorter than its header": struct.pack("<BQ", 0x05, 4) + b"\x00" * 4,
+    }
+    for needle, data in cases.items():
+        with pytest.raises(ValueError, match=needle):
+            list(_chunk_records(SimpleNamespace(uncompressed_crc=0), data))
+    with pytest.raises(ValueError, match="crc"):
+        list(_chunk_records(SimpleNamespace(uncompressed_crc=zlib.crc32(msg) ^ 1), msg))

@@ -1,5 +1,11 @@
-"""Multi-start Nelder-Mead (Lagarias et al., as the paper uses) on a cost of a parameter
-vector: every start explored coarsely, the best polished, then probed along every axis."""
+"""The searches of J over a parameter vector.
+
+The default: Levenberg-Marquardt on the residuals of J (:func:`gauss_newton`), run from
+several points in lockstep (:func:`gauss_newton_many`: every point takes the steps it would
+take alone, while the points' finite-difference Jacobians and trial steps are each evaluated
+as one batch), with successive halving over the starts (:func:`multistart_gn`). Also the
+paper's own: multi-start Nelder-Mead (Lagarias et al.), every start explored coarsely, the
+best polished, then probed along every axis (:func:`multistart`)."""
 
 from __future__ import annotations
 

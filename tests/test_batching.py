@@ -1,0 +1,188 @@
+"""Batches give what one at a time gives: the fit's speed comes from simulating candidates
+together (a Jacobian's points, lockstep runs, a bootstrap's refits), and none of it may
+change a number beyond rounding."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from auvid.controller import Controller
+from auvid.gains.laws import Gains
+from auvid.gains.sampled import ControlLoop, sampled_margins, sampled_phase_margin
+from auvid.identify import CostFunction
+from auvid.identify import search as search_mod
+from auvid.identify.cost import residuals_across
+from auvid.identify.search import fd_jacobian, fd_jacobians, gauss_newton, gauss_newton_many
+from auvid.models import SecondOrderModel, ThirdOrderModel
+from auvid.simulate import _recursion, _scan, loop_batch, loop_of
+from auvid.synth import synthesize
+
+G3 = ThirdOrderModel.from_tf([-1.35, -2.77], [1.0, 2.30, 1.74, 0.35])
+P3 = np.array([-1.35, -2.77, 2.30, 1.74, 0.35])
+CONTROLLERS = {
+    "pd": Controller(kp=-1.0, kd=-0.5),
+    "pid": Controller(kp=-1.0, kd=-0.5, ki=-0.1),
+    "digital": Controller(kp=-1.0, kd=-0.5, sampled=True, delay_samples=2),
+    "open": Controller(closed_loop=False),
+}
+
+
+def _plants(n, seed=0):
+    """Third-order plants around G3 (each coefficient scaled by 0.7-1.4), and one with the
+    sign of its fin reversed (an unstable closed loop under these gains)."""
+    rng = np.random.default_rng(seed)
+    ps = [P3 * rng.uniform(0.7, 1.4, 5) for _ in range(n)]
+    ps.append(P3 * np.array([-1.0, -1.0, 1.0, 1.0, 1.0]))
+    return ps
+
+
+@pytest.mark.parametrize("name", list(CONTROLLERS))
+@pytest.mark.parametrize("trim", [False, True])
+def test_a_batch_of_loops_simulates_each_loop_as_alone(name, trim):
+    """A batch's outputs equal each loop's own run to 1e-12 of the signal (the same products
+    in other shapes), and an unstable loop is left out of the batch, as alone it is None."""
+    ctl = CONTROLLERS[name]
+    plants = [ThirdOrderModel(*p).state_space() for p in _plants(6)]
+    rng = np.random.default_rng(1)
+    u = np.repeat(rng.choice([-0.1, 0.1], 40), 60)
+    batch, keep = loop_batch(plants, ctl, 0.02, trim)
+    assert batch is not None
+    alone = [loop_of(pl, ctl, 0.02, trim) for pl in plants]
+    assert keep == [i for i, lp in enumerate(alone) if lp is not None]
+    x0 = np.linspace(0.01, 0.03, batch.n)
+    Y, _ = batch.run(u, np.broadcast_to(x0, (batch.size, batch.n)))
+    for j, i in enumerate(keep):
+        lp = alone[i]
+        assert lp is not None
+        y, _ = lp.run(u, x0)
+        assert_allclose(Y[j], y, rtol=0, atol=1e-12 * np.abs(y).max())
+
+
+def test_the_prefix_scan_is_the_recursion():
+    """x[k+1] = M x[k] + E[k] stepped one sample at a time, against the scan (any length) and
+    the chunked recursion above it: 1e-13 of the states, for a lightly damped M."""
+    th = 0.05
+    M = 0.999 * np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
+    rng = np.random.default_rng(2)
+    for K in (1, 2, 7, 64, 1000, 5000):
+        E = rng.normal(size=(1, K, 2))
+        x0 = np.array([[1.0, -0.5]])
+        ref = np.empty((K + 1, 2))
+        ref[0] = x0[0]
+        for k in range(K):
+            ref[k + 1] = M @ ref[k] + E[0, k]
+        for got in (_scan(M[None], E, x0)[0], _recursion(M[None], E, x0)[0]):
+            assert_allclose(got, ref, rtol=0, atol=1e-13 * np.abs(ref).max())
+
+
+@pytest.fixture(scope="module")
+def flights():
+    """A 40 s flight under each controller; the open-loop case fits the PD flight from its
+    logged fin."""
+    out = {}
+    for name, ctl in CONTROLLERS.items():
+        flown = CONTROLLERS["pd"] if name == "open" else ctl
+        log = synthesize(G3, flown, duration_s=40.0, trim_rad=math.radians(0.5), seed=3)
+        out[name] = log, ctl
+    return out
+
+
+@pytest.mark.parametrize("name", list(CONTROLLERS))
+@pytest.mark.parametrize("order", [2, 3])
+def test_residuals_of_a_batch_are_each_candidates_own(flights, name, order):
+    """residuals_many on a list equals residuals one by one (1e-12 of the residual), an
+    unusable candidate is None in both, and each counts as one evaluation."""
+    log, ctl = flights[name]
+    cost = CostFunction(log, ctl, 1.0, None, estimate_trim=name != "open")
+    ps = _plants(5) if order == 3 else [np.array([-0.9, -0.27, -1.8]) * s for s in (0.8, 1, 1.3)]
+    ps.append(np.full(ps[0].size, np.nan))
+    n0 = cost.nfev
+    many = cost.residuals_many(order, ps)
+    assert cost.nfev - n0 == len(ps)
+    for p, r in zip(ps, many, strict=True):
+        one = cost.residuals(order, p)
+        assert (r is None) == (one is None)
+        if r is not None:
+            assert one is not None
+            assert_allclose(r, one, rtol=0, atol=1e-12 * np.abs(one).max())
+    assert many[-1] is None
+
+
+def test_lockstep_runs_take_the_steps_each_takes_alone(flights):
+    """Levenberg-Marquardt from four starts in lockstep ends where each run alone ends (to
+    1e-10 relative: the batch's rounding is not the single run's), after as many
+    iterations."""
+    log, ctl = flights["pd"]
+    cost = CostFunction(log, ctl, 1.0, None, True)
+
+    def res(xs, _):
+        return cost.residuals_many(3, xs)
+
+    starts = [P3 * s for s in (0.8, 1.1, 1.25, 0.9)]
+    r0s = res(starts, list(range(4)))
+    together = gauss_newton_many(res, cost.weights, starts, r0s, 6)
+    for x0, f in zip(starts, together, strict=True):
+        alone = gauss_newton(res, cost.weights, x0, 6)
+        assert f is not None and alone is not None
+        assert f.iterations == alone.iterations
+        assert_allclose(f.x, alone.x, rtol=1e-10)
+        assert f.fun == pytest.approx(alone.fun, rel=1e-12)
+
+
+def test_jacobians_in_small_groups_are_the_batched_ones(flights, monkeypatch):
+    """A memory budget that evaluates one point's Jacobian at a time (an hour-long log) gives
+    the same Jacobians as one batch of all points."""
+    log, ctl = flights["pid"]
+    cost = CostFunction(log, ctl, 1.0, None, True)
+
+    def res(xs, _):
+        return cost.residuals_many(3, xs)
+
+    xs = [P3 * s for s in (0.9, 1.0, 1.1)]
+    rs = res(xs, [0, 1, 2])
+    whole = list(fd_jacobians(res, xs, rs, 1e-7))
+    monkeypatch.setattr(search_mod, "JACOBIAN_VALUES", 1)
+    grouped = list(fd_jacobians(res, xs, rs, 1e-7))
+    for a, b in zip(whole, grouped, strict=True):
+        assert a is not None and b is not None
+        assert_allclose(a, b, rtol=1e-6, atol=1e-9 * np.abs(a).max())
+    single = fd_jacobian(res, xs[1], rs[1], 1e-7)
+    assert single is not None and whole[1] is not None
+    assert_allclose(single, whole[1], rtol=1e-6, atol=1e-9 * np.abs(single).max())
+
+
+def test_residuals_across_resampled_logs_are_each_logs_own(flights):
+    """A bootstrap's resampled copies of one log share its input: their candidates are
+    simulated as one batch, and each residual is its own log's (1e-12)."""
+    log, ctl = flights["pid"]
+    rng = np.random.default_rng(5)
+    costs = []
+    for _ in range(4):
+        noisy = replace(log, theta=log.theta + rng.normal(0, 1e-3, log.n))
+        costs.append(CostFunction(noisy, ctl, 1.0, None, True))
+    ps = [P3 * s for s in (0.9, 1.0, 1.1, 1.2)]
+    got = residuals_across(costs, 3, ps)
+    for c, p, r in zip(costs, ps, got, strict=True):
+        one = c.residuals(3, p)
+        assert r is not None and one is not None
+        assert_allclose(r, one, rtol=0, atol=1e-12 * np.abs(one).max())
+
+
+@pytest.mark.parametrize("ki", [0.0, 0.2])
+def test_the_phase_margin_alone_is_the_full_margins_one(ki):
+    """sampled_phase_margin gives exactly the stability and phase margin sampled_margins
+    reports, on models from well damped to unstable under the gains."""
+    loop = ControlLoop(rate_hz=20.0, delay_s=0.025)  # half a sample
+    rng = np.random.default_rng(6)
+    for _ in range(12):
+        g0 = SecondOrderModel(*(np.array([-0.91, -0.27, -1.84]) * rng.uniform(0.3, 2.5, 3)))
+        for gains in (Gains(Kp=-3.0, Kd=-1.5, Ki=-ki), Gains(Kp=-40.0, Kd=-8.0, Ki=-ki)):
+            full = sampled_margins(g0.state_space(), gains, loop, points=400)
+            stable, pm = sampled_phase_margin(g0.state_space(), gains, loop, points=400)
+            assert stable == full.stable
+            assert pm == full.phase_margin_deg
