@@ -125,6 +125,17 @@ def env(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Env:
     return Env(tmp_path, csv, cfg, mcap, jmcap, model, vehicle)
 
 
+@pytest.fixture(scope="module")
+def nominal_fit(tmp_path_factory: pytest.TempPathFactory) -> bytes:
+    """The fit report of the nominal sample, fitted once for the tests that only need some
+    report to design from (its log stays where the report says)."""
+    d = tmp_path_factory.mktemp("nominal-fit")
+    shutil.copy(hf.S / "vt475-nominal.mcap", d / "nominal.mcap")
+    r = runner.invoke(app, ["fit", str(d / "nominal.mcap"), "--out", str(d / "f.json")])
+    assert r.exit_code == 0, r.output
+    return (d / "f.json").read_bytes()
+
+
 # --- --out equal to an input, and other places that must not be written -----------------
 
 
@@ -1133,8 +1144,8 @@ def test_outputs_where_nothing_can_be_written_are_refused_before_the_work(env):
     check_run(env.root, ["fit", env.mcap, "--out", "/proc/x.json"], needle="/proc")
 
 
-def test_export_suffix_that_says_another_format_is_refused(env):
-    check_run(env.root, ["fit", env.mcap, "--out", "f.json"], codes=(0,))
+def test_export_suffix_that_says_another_format_is_refused(env, nominal_fit):
+    env.p("f.json").write_bytes(nominal_fit)
     args = ["design", "f.json", "--out", "d.json", "--export", "px4", "--params-out", "x.yaml"]
     check_run(env.root, [*args, "--fin-per-command-deg", "25"], needle="name it *.params")
 
@@ -1178,8 +1189,8 @@ def test_batch_takes_f0_auto_as_design_does(env):
         (["--ros2-node", "x\n  evil: 1"], "--ros2-node"),
     ],
 )
-def test_ros2_names_that_would_not_parse_as_yaml_are_refused(env, args, needle):
-    check_run(env.root, ["fit", env.mcap, "--out", "f.json"], codes=(0,))
+def test_ros2_names_that_would_not_parse_as_yaml_are_refused(env, nominal_fit, args, needle):
+    env.p("f.json").write_bytes(nominal_fit)
     base = ["design", "f.json", "--out", "d.json", "--export-gains", "nominal"]
     check_run(env.root, [*base, "--params-out", "p.yaml", *args], needle=needle)
 
@@ -1201,8 +1212,8 @@ def test_ros2_names_that_would_not_parse_as_yaml_are_refused(env, args, needle):
         (["--min-gain-margin", "1e9"], "--min-gain-margin"),
     ],
 )
-def test_design_loop_values_beyond_their_bounds_are_refused(env, args, needle):
-    check_run(env.root, ["fit", env.mcap, "--out", "f.json"], codes=(0,))
+def test_design_loop_values_beyond_their_bounds_are_refused(env, nominal_fit, args, needle):
+    env.p("f.json").write_bytes(nominal_fit)
     check_run(env.root, ["design", "f.json", "--out", "d.json", *args], needle=needle)
 
 
@@ -1219,8 +1230,8 @@ def test_controllers_from_scripts_are_checked():
             auvid.Controller(**kw)
 
 
-def test_nan_in_a_report_is_refused_not_rendered(env):
-    check_run(env.root, ["fit", env.mcap, "--out", "f.json"], codes=(0,))
+def test_nan_in_a_report_is_refused_not_rendered(env, nominal_fit):
+    env.p("f.json").write_bytes(nominal_fit)
     text = env.p("f.json").read_text()
     hf.write(env.p("n.json"), text.replace('"J": ', '"J": NaN, "x": ', 1))
     check_run(env.root, ["report", "n.json", "--html", "n.html"], needle="holds NaN")
@@ -1289,8 +1300,8 @@ def test_the_library_refuses_wrong_types_with_its_own_error(call):
 
 
 @pytest.mark.parametrize("names", ["on,off,yes", "true,false,null", "kp,kd,no"])
-def test_ros2_names_a_yaml_reader_would_take_for_booleans_are_refused(env, names):
-    check_run(env.root, ["fit", env.mcap, "--out", "f.json"], codes=(0,))
+def test_ros2_names_a_yaml_reader_would_take_for_booleans_are_refused(env, nominal_fit, names):
+    env.p("f.json").write_bytes(nominal_fit)
     args = ["design", "f.json", "--export-gains", "nominal", "--params-out", "p.yaml"]
     check_run(env.root, [*args, "--ros2-names", names], needle="YAML word")
     check_run(env.root, [*args, "--ros2-node", "true"], needle="YAML word")
