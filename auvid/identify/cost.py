@@ -135,13 +135,14 @@ def _solve_each(A: Array, b: Array) -> list[Array | None]:
 
 @dataclass(frozen=True)
 class _Linear:
-    """A candidate's linear-loop outputs: ``base`` (from the measured initial state) plus
-    regressors with fitted coefficients ``coef``. Regressor a is the constant ``levels[a]``
+    """A candidate's linear-loop outputs: base (from the measured initial state; kept as
+    ``gap`` = ``measured`` minus base, which the residuals need) plus regressors with fitted
+    coefficients ``coef``. Regressor a is the constant ``levels[a]``
     (per channel) over the whole log plus ``shorts[a]`` over its first samples: the
     unmeasured state's free response is short, the trim's step response a constant minus a
     short free response, so neither is ever formed over the whole log."""
 
-    base: Array
+    measured: Array  # the cost's, shared
     gap: Array  # measured minus base
     levels: Array  # (regressors, channels)
     shorts: list[Array]  # each (channels, samples it spans)
@@ -151,16 +152,16 @@ class _Linear:
 
     def outputs(self) -> Array:
         """base + sum_a coef_a regressor_a (a new array)."""
-        return self._plus_regressors(self.base, 1.0)
+        return self._plus_regressors(self.measured - self.gap, 1.0)
 
     def residuals(self) -> Array:
         """outputs minus measured (a new array), without forming the outputs."""
         return self._plus_regressors(self.gap, -1.0)
 
     def _plus_regressors(self, a: Array, sign: float) -> Array:
-        """sign a + sum_a coef_a regressor_a."""
+        """sign a + sum_a coef_a regressor_a (``a`` itself when new and positive)."""
         if not self.shorts:
-            return a.copy() if sign > 0 else np.negative(a)
+            return a if sign > 0 else np.negative(a)
         level = (self.coef @ self.levels)[:, None]
         y = a + level if sign > 0 else level - a
         for c, R in zip(self.coef, self.shorts, strict=True):
@@ -257,9 +258,11 @@ class CostFunction(Cost):
             measured = np.array([owners[i].measured for i in keep])
         e = np.zeros(x0s.shape[1])
         e[0] = 1.0  # the third-order model's unmeasured state
-        base = loops.run(self.u, x0s)[0]
-        r = measured - base
+        r = measured - loops.run(self.u, x0s)[0]  # the base outputs are not kept
         rr = np.einsum("bij,bij->bi", r, r)  # finite only when the whole base is
+
+        def measured_of(j: int) -> Array:
+            return measured if measured.ndim == 2 else measured[j]
         # both regressors are short free responses, computed together: the unmeasured
         # state's, and the trim's step response, which is a constant minus one
         starts = ([np.broadcast_to(e, (b, e.size))] if order == 3 else []) + (
@@ -271,14 +274,14 @@ class CostFunction(Cost):
         shorts: list[Array] = []  # each (B, channels, samples it spans)
         if order == 3:
             assert free is not None
-            lv.append(np.zeros(base.shape[:2]))
+            lv.append(np.zeros(r.shape[:2]))
             shorts.append(free[:, 0])
         if self.estimate_trim:
             assert free is not None  # a unit fin offset: C x_inf minus the free response
             lv.append(np.einsum("bjn,bn->bj", loops.C, starts[-1]))
             shorts.append(-free[:, -1])
         m = len(shorts)
-        levels = np.stack(lv, axis=1) if m else np.zeros((b, 0, base.shape[1]))
+        levels = np.stack(lv, axis=1) if m else np.zeros((b, 0, r.shape[1]))
         sums = [R.sum(axis=2) for R in shorts]
         usable = np.all(np.isfinite(rr), axis=1)
         for S in sums + [levels.reshape(b, -1)]:
@@ -289,7 +292,7 @@ class CostFunction(Cost):
                 if usable[j]:
                     x_given = x0s[j] + c[0] * e if (m and order == 3) else x0s[j]
                     regs = [R[j] for R in shorts]
-                    out[i] = _Linear(base[j], r[j], levels[j], regs, c, x_given, None)
+                    out[i] = _Linear(measured_of(j), r[j], levels[j], regs, c, x_given, None)
             return out
         ch, n = r.shape[1], r.shape[2]
         rsum = r.sum(axis=2)
@@ -318,7 +321,7 @@ class CostFunction(Cost):
                 x_fit = x0s[j] + cj[0] * e if order == 3 else x0s[j]
                 regs = [R[j] for R in shorts]
                 products = (rr[j], rR[j], RR[j])
-                out[i] = _Linear(base[j], r[j], levels[j], regs, cj, x_fit, products)
+                out[i] = _Linear(measured_of(j), r[j], levels[j], regs, cj, x_fit, products)
         return out
 
     def trims(self, order: int, p: Array) -> list[float] | None:

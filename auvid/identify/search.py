@@ -419,6 +419,7 @@ def multistart_gn(
     start_costs = tuple(f.fun if f is not None else math.inf for f in first)
     alive = [f for f in first if f is not None]
     half = _distinct(alive, max(polish, -(-len(alive) // 2)))
+    del first, alive, r0s  # the residuals of the starts left behind (an hour's log: 9 MB each)
     going = [f for f in half if not f.converged]
     more = gauss_newton_many(
         res, weights, [f.x for f in going], [f.residuals for f in going], 1, on_iteration=it
@@ -426,6 +427,7 @@ def multistart_gn(
     step2 = dict(zip(map(id, going), more, strict=True))
     second = [f if f.converged else (step2[id(f)] or f) for f in half]
     chosen = _distinct(second, polish)
+    del half, going, more, step2, second
     going = [c for c in chosen if not c.converged]
     done = gauss_newton_many(
         res,
