@@ -490,13 +490,39 @@ def test_damage_inside_a_chunk_is_named(tmp_path):
     msg = struct.pack("<BQ", 0x05, 22 + 3) + struct.pack("<HIQQ", 1, 0, 5, 5) + b"abc"
     good = list(_chunk_records(SimpleNamespace(uncompressed_crc=zlib.crc32(msg)), msg))
     assert good[0].data == b"abc" and good[0].log_time == 5
+    # a schema record whose name says 50 bytes and holds 3
+    schema = struct.pack("<BQ", 0x03, 2 + 4 + 3) + struct.pack("<HI", 1, 50) + b"abc"
     cases = {
         "runs past": msg[:-1],
         "cut short": msg + b"\x05\x00",
         "shorter than its header": struct.pack("<BQ", 0x05, 4) + b"\x00" * 4,
+        "schema record inside a chunk is cut short": schema,
     }
     for needle, data in cases.items():
         with pytest.raises(ValueError, match=needle):
             list(_chunk_records(SimpleNamespace(uncompressed_crc=0), data))
     with pytest.raises(ValueError, match="crc"):
         list(_chunk_records(SimpleNamespace(uncompressed_crc=zlib.crc32(msg) ^ 1), msg))
+
+
+def test_a_channel_defined_twice_differently_is_damage(tmp_path):
+    """MCAP requires a repeated channel record to be identical: one that changes its topic
+    mid-file is named, with both definitions (unchunked records, written by hand)."""
+    from mcap.data_stream import RecordBuilder
+    from mcap.records import Channel, DataEnd, Footer, Header, Message, Schema
+
+    rb = RecordBuilder()
+    Header(profile="", library="test").write(rb)
+    Schema(id=1, name="pitch", encoding="jsonschema", data=b"{}").write(rb)
+    for k, topic in enumerate(["/pitch_axis", "/other"]):
+        Channel(id=1, schema_id=1, topic=topic, message_encoding="json", metadata={}).write(rb)
+        for i in range(20):
+            t = (k * 20 + i) * 10**8
+            Message(channel_id=1, sequence=i, log_time=t, publish_time=t, data=b"{}").write(rb)
+    DataEnd(data_section_crc=0).write(rb)
+    Footer(summary_start=0, summary_offset_start=0, summary_crc=0).write(rb)
+    magic = b"\x89MCAP0\r\n"
+    path = tmp_path / "redefined.mcap"
+    path.write_bytes(magic + rb.end() + magic)
+    with pytest.raises(LogError, match="channel 1 is defined twice differently"):
+        read_log(path)

@@ -5,9 +5,12 @@ whatever the parallelism."""
 
 from __future__ import annotations
 
+import contextlib
 import re
+import signal
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -310,6 +313,35 @@ def _warm_imports(plots: bool = False) -> None:
         import matplotlib.pyplot  # noqa: F401
 
 
+@contextlib.contextmanager
+def _forked_without_interrupts() -> Iterator[None]:
+    """Workers forked meanwhile inherit SIGINT ignored: Ctrl-C reaches this process, which
+    stops the cluster, rather than every worker mid-task (each printing its traceback).
+    Only the main thread may set handlers; elsewhere nothing changes."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+def _quiet_dask_logs() -> contextlib.ExitStack:
+    """Dask's own warnings (a worker killed at shutdown, a task cancelled by Ctrl-C) while
+    auvid runs the jobs: auvid reports each job's outcome itself. Restored on exit."""
+    import logging
+
+    stack = contextlib.ExitStack()
+    for name in ("distributed", "tornado"):
+        lg = logging.getLogger(name)
+        level = lg.level
+        lg.setLevel(logging.ERROR)
+        stack.callback(lg.setLevel, level)
+    return stack
+
+
 def _run_dask(
     todo: list[Job],
     n: int,
@@ -324,52 +356,56 @@ def _run_dask(
         raise AuvidError(
             "--executor dask needs Dask: pip install 'auvid[dask]' (dask and distributed)"
         ) from None
-    cluster = None
-    try:
-        if scheduler is None:
-            # the workers are forked from this process with everything a job needs imported
-            # once (as the process pool's are), not spawned to import it each: a local
-            # cluster then costs about what the pool does
-            import dask
+    with _quiet_dask_logs():  # before the workers fork: they inherit the levels
+        cluster = None
+        try:
+            if scheduler is None:
+                # the workers are forked from this process with everything a job needs imported
+                # once (as the process pool's are), not spawned to import it each: a local
+                # cluster then costs about what the pool does
+                import dask
 
-            _warm_imports(plots)
-            with dask.config.set({"distributed.worker.multiprocessing-method": "fork"}):
-                cluster = LocalCluster(
-                    n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None
-                )
-        client = Client(scheduler or cluster, timeout="10s")
-    except (OSError, ValueError, TypeError) as e:  # TimeoutError is an OSError
-        if cluster is not None:
-            cluster.close()
-        what = (
-            f"cannot reach the Dask scheduler {scheduler}"
-            if scheduler
-            else ("cannot start a local Dask cluster")
-        )
-        raise AuvidError(
-            f"--executor dask: {what} ({type(e).__name__}: {' '.join(str(e).split())[:200]})"
-        ) from None
-    try:
-        with client:
-            futs = {}
-            for i, j in enumerate(todo):
-                if on_start:
-                    on_start(j.name)
-                f = client.submit(run_job, j, plots, pure=False, key=f"auvid-{i}")
-                futs[f.key] = (f, i, j, time.perf_counter())
-            for f in as_completed([f for f, _, _, _ in futs.values()]):
-                _, i, j, t0 = futs[f.key]
-                try:
-                    r = f.result()
-                except Exception as e:  # the worker died (KilledWorker) or the task was lost
-                    r = JobResult(
-                        j.name,
-                        False,
-                        f"the Dask worker running it failed ({type(e).__name__}: "
-                        f"{' '.join(str(e).split())[:200]}); the other configurations ran",
-                        time.perf_counter() - t0,
+                _warm_imports(plots)
+                with (
+                    dask.config.set({"distributed.worker.multiprocessing-method": "fork"}),
+                    _forked_without_interrupts(),
+                ):
+                    cluster = LocalCluster(
+                        n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None
                     )
-                done(i, r)
-    finally:
-        if cluster is not None:
-            cluster.close()
+            client = Client(scheduler or cluster, timeout="10s")
+        except (OSError, ValueError, TypeError) as e:  # TimeoutError is an OSError
+            if cluster is not None:
+                cluster.close()
+            what = (
+                f"cannot reach the Dask scheduler {scheduler}"
+                if scheduler
+                else ("cannot start a local Dask cluster")
+            )
+            raise AuvidError(
+                f"--executor dask: {what} ({type(e).__name__}: {' '.join(str(e).split())[:200]})"
+            ) from None
+        try:
+            with client:
+                futs = {}
+                for i, j in enumerate(todo):
+                    if on_start:
+                        on_start(j.name)
+                    f = client.submit(run_job, j, plots, pure=False, key=f"auvid-{i}")
+                    futs[f.key] = (f, i, j, time.perf_counter())
+                for f in as_completed([f for f, _, _, _ in futs.values()]):
+                    _, i, j, t0 = futs[f.key]
+                    try:
+                        r = f.result()
+                    except Exception as e:  # the worker died (KilledWorker) or the task was lost
+                        r = JobResult(
+                            j.name,
+                            False,
+                            f"the Dask worker running it failed ({type(e).__name__}: "
+                            f"{' '.join(str(e).split())[:200]}); the other configurations ran",
+                            time.perf_counter() - t0,
+                        )
+                    done(i, r)
+        finally:
+            if cluster is not None:
+                cluster.close()

@@ -263,6 +263,7 @@ class CostFunction(Cost):
 
         def measured_of(j: int) -> Array:
             return measured if measured.ndim == 2 else measured[j]
+
         # both regressors are short free responses, computed together: the unmeasured
         # state's, and the trim's step response, which is a constant minus one
         starts = ([np.broadcast_to(e, (b, e.size))] if order == 3 else []) + (

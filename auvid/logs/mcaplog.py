@@ -127,6 +127,21 @@ def _records(f: Any, size: int) -> Iterator[Any]:
             yield rec
 
 
+class _CutShort(Exception):
+    pass
+
+
+class _Exact(io.BytesIO):
+    """A record's bytes that end where its fields say they do: a short read is damage (the
+    mcap library's stream returns whatever there is)."""
+
+    def read(self, n: int | None = -1) -> bytes:
+        data = super().read(n)
+        if n is not None and n >= 0 and len(data) != n:
+            raise _CutShort
+        return data
+
+
 _RECORD = struct.Struct("<BQ")  # opcode, length
 _MESSAGE = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
 _MESSAGE_OP, _SCHEMA_OP, _CHANNEL_OP = 0x05, 0x03, 0x04
@@ -167,8 +182,16 @@ def _chunk_records(chunk: Any, data: bytes) -> Iterator[Any]:
                 sequence=seq,
             )
         elif op in (_SCHEMA_OP, _CHANNEL_OP):
-            stream = ReadDataStream(io.BytesIO(data[body:pos]))
-            yield Schema.read(stream) if op == _SCHEMA_OP else Channel.read(stream)
+            stream = ReadDataStream(_Exact(data[body:pos]))
+            what = "schema" if op == _SCHEMA_OP else "channel"
+            try:
+                yield Schema.read(stream) if op == _SCHEMA_OP else Channel.read(stream)
+            except _CutShort:
+                raise ValueError(f"a {what} record inside a chunk is cut short") from None
+
+
+def _channel(ch: Any) -> str:
+    return f"topic {ch.topic!r}, schema {ch.schema_id}, {ch.message_encoding}"
 
 
 class McapScan:
@@ -224,9 +247,23 @@ def scan_mcap(path: Path, keep_topics: set[str] | None = None) -> McapScan:
                     if st[3] is not None:
                         st[3].append(rec)
                 elif isinstance(rec, Channel):
+                    known = scan.channels.get(rec.id)
+                    if known is not None and known != rec:
+                        raise ValueError(
+                            f"channel {rec.id} is defined twice differently ({_channel(known)}, "
+                            f"then {_channel(rec)}); MCAP requires a channel record to repeat "
+                            "unchanged"
+                        )
                     scan.channels[rec.id] = rec
                     scan.counts.setdefault(rec.topic, 0)
                 elif isinstance(rec, Schema):
+                    known_schema = scan.schemas.get(rec.id)
+                    if known_schema is not None and known_schema != rec:
+                        raise ValueError(
+                            f"schema {rec.id} is defined twice differently ("
+                            f"{known_schema.name!r}, then {rec.name!r}); MCAP requires a "
+                            "schema record to repeat unchanged"
+                        )
                     scan.schemas[rec.id] = rec
                 elif isinstance(rec, Metadata):
                     scan.metadata[rec.name] = dict(rec.metadata)
@@ -470,7 +507,9 @@ def _fast_signal(
             return None  # the full decoder names the damaged stamp
         t_ns = sec.astype(np.int64) * 10**9 + nsec.astype(np.int64) - t_ref_ns
     else:
-        t_ns = np.array([m.log_time for m in msgs], dtype=np.int64) - t_ref_ns
+        # differences in Python integers: a damaged time near 2^64 is a large number here,
+        # which the stamps' checks then name, not an overflow
+        return np.array([m.log_time - t_ref_ns for m in msgs], dtype=float) * 1e-9, v
     return np.asarray(t_ns * 1e-9, dtype=float), v
 
 
