@@ -222,3 +222,15 @@ def test_a_figure_file_replaced_since_the_report_is_drawn_again(tmp_path):
         for x in re.findall(r'base64,([^"]+)"', (tmp_path / "f.fit.html").read_text())
     ]
     assert len(imgs) == 2 and imgs[0] != other
+
+
+def test_a_recommendation_that_could_not_check_the_fin_says_so(batch):
+    """The sample configurations give no fin limit: the recommendation gate passes, and its
+    message keeps in view that saturation was not checked (a CI user reading "pass" must not
+    take it for a fin check)."""
+    _, out, doc, _ = batch
+    for c in doc["configurations"]:
+        rec = [g for g in c["gates"] if g["gate"] == "require_recommended"]
+        assert rec and rec[0]["passed"], c["name"]
+        assert "not checked" in rec[0]["message"] and "fin limit unknown" in rec[0]["message"]
+    assert "saturation not checked" in (out / "summary.md").read_text()

@@ -152,6 +152,9 @@ def evaluate_gates(design: Design, gates: Gates) -> tuple[str, list[GateResult]]
         )
     if gates.require_recommended:
         ok = rec.fly is not None
+        # what the recommendation could not check (an unknown fin limit) stays in view: a
+        # pass here is not a pass on saturation
+        unchecked = [u.split(": ", 1)[1] for u in rec.unchecked if u.startswith(f"{rec.fly}: ")]
         timed(
             GateResult(
                 "require_recommended",
@@ -159,6 +162,7 @@ def evaluate_gates(design: Design, gates: Gates) -> tuple[str, list[GateResult]]
                 ok,
                 ok,
                 f"auvid recommends the {rec.fly} gains"
+                + (f" (not checked: {'; '.join(unchecked)})" if unchecked else "")
                 if ok
                 else f"auvid recommends not flying: {rec.reason}",
             )
