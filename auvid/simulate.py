@@ -44,6 +44,7 @@ from auvid.models import StateSpaceMatrices
 __all__ = [
     "ClosedLoop",
     "closed_loop",
+    "closed_loops",
     "discretise",
     "LoopBatch",
     "SampledLoop",
@@ -79,26 +80,31 @@ class ClosedLoop:
 
 def closed_loop(plant: StateSpaceMatrices, ctl: Controller) -> ClosedLoop:
     """Close the loop of Figure 9 around ``plant`` (outputs [q, theta])."""
-    Ap, Bp = plant.A, plant.B
-    cq, cth = plant.C[0:1], plant.C[1:2]
+    return closed_loops(plant.A, plant.B, plant.C, ctl)
+
+
+def closed_loops(Ap: Array, Bp: Array, Cp: Array, ctl: Controller) -> ClosedLoop:
+    """:func:`closed_loop` of plants given by their matrices, with or without a leading axis
+    of plants (a batch closed at once)."""
+    lead = Ap.shape[:-2]
+    cq, cth = Cp[..., 0:1, :], Cp[..., 1:2, :]
     if not ctl.closed_loop:
-        return ClosedLoop(Ap, Bp, np.vstack([cth, cq]), np.zeros((2, 1)))
+        return ClosedLoop(Ap, Bp, np.concatenate([cth, cq], axis=-2), np.zeros((*lead, 2, 1)))
     k = -ctl.kp * cth - ctl.kd * cq  # delta = k x + kp theta_r - ki xi
-    n = Ap.shape[0]
+    n = Ap.shape[-1]
+    D = np.zeros((*lead, 3, 1))
+    D[..., 2, 0] = ctl.kp
     if ctl.ki == 0.0:
-        A = Ap + Bp @ k
-        B = Bp * ctl.kp
-        C = np.vstack([cth, cq, k])
-        D = np.array([[0.0], [0.0], [ctl.kp]])
-        return ClosedLoop(A, B, C, D)
-    A = np.zeros((n + 1, n + 1))
-    A[:n, :n] = Ap + Bp @ k
-    A[:n, n:] = -ctl.ki * Bp
-    A[n, :n] = cth
-    B = np.vstack([Bp * ctl.kp, [[-1.0]]])
-    C = np.zeros((3, n + 1))
-    C[0, :n], C[1, :n], C[2, :n], C[2, n] = cth, cq, k, -ctl.ki
-    D = np.array([[0.0], [0.0], [ctl.kp]])
+        C = np.concatenate([cth, cq, k], axis=-2)
+        return ClosedLoop(Ap + Bp @ k, Bp * ctl.kp, C, D)
+    A = np.zeros((*lead, n + 1, n + 1))
+    A[..., :n, :n] = Ap + Bp @ k
+    A[..., :n, n:] = -ctl.ki * Bp
+    A[..., n, :n] = cth[..., 0, :]
+    B = np.concatenate([Bp * ctl.kp, np.full((*lead, 1, 1), -1.0)], axis=-2)
+    C = np.zeros((*lead, 3, n + 1))
+    C[..., 0, :n], C[..., 1, :n] = cth[..., 0, :], cq[..., 0, :]
+    C[..., 2, :n], C[..., 2, n] = k[..., 0, :], -ctl.ki
     return ClosedLoop(A, B, C, D)
 
 
@@ -471,22 +477,23 @@ def loop_batch(
             return None, []
         Bd, C, D = (np.stack([mats[i][k] for i in keep]) for k in (1, 2, 3))
         return LoopBatch(Ad[keep], Bd, C, D, rho[rho < 1.0]), keep
-    systems = [closed_loop(p, ctl) for p in plants]
-    A = np.stack([s.A for s in systems])
-    finite = np.flatnonzero(np.all(np.isfinite(A), axis=(1, 2)))
-    eig = np.linalg.eigvals(A[finite])
+    Ap, Bp, Cp = (np.stack([getattr(p, m) for p in plants]) for m in "ABC")
+    sys = closed_loops(Ap, Bp, Cp, ctl)
+    finite = np.flatnonzero(np.all(np.isfinite(sys.A), axis=(1, 2)))
+    eig = np.linalg.eigvals(sys.A[finite])
     stable = np.all(eig.real < 0, axis=1)
     keep = [int(i) for i in finite[stable]]
     if not keep:
         return None, []
-    inputs = [
-        np.hstack([systems[i].B, trim_input(plants[i], ctl)]) if trim else systems[i].B
-        for i in keep
-    ]
-    Ad, Bd = discretise(A[keep], np.stack(inputs), h)
-    C = np.stack([systems[i].C for i in keep])
+    B = sys.B[keep]
+    if trim:  # the plant's fin input (trim_input); an integrator, if any, does not see it
+        fin = np.zeros_like(B)
+        fin[:, : Bp.shape[1]] = Bp[keep]
+        B = np.concatenate([B, fin], axis=2)
+    Ad, Bd = discretise(sys.A[keep], B, h)
+    C = sys.C[keep]
     D = np.zeros((len(keep), C.shape[1], Bd.shape[2]))
-    D[:, :, :1] = np.stack([systems[i].D for i in keep])
+    D[:, :, :1] = sys.D[keep]
     rho = np.max(np.exp(eig[stable].real * h), axis=1) if eig.shape[1] else np.zeros(len(keep))
     return LoopBatch(Ad, Bd, C, D, rho), keep
 

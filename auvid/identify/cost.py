@@ -258,7 +258,8 @@ class CostFunction(Cost):
             measured = np.array([owners[i].measured for i in keep])
         e = np.zeros(x0s.shape[1])
         e[0] = 1.0  # the third-order model's unmeasured state
-        r = measured - loops.run(self.u, x0s)[0]  # the base outputs are not kept
+        r = loops.run(self.u, x0s)[0]
+        np.subtract(measured, r, out=r)  # in place: the base outputs are not kept
         rr = np.einsum("bij,bij->bi", r, r)  # finite only when the whole base is
 
         def measured_of(j: int) -> Array:
