@@ -194,6 +194,17 @@ def _channel(ch: Any) -> str:
     return f"topic {ch.topic!r}, schema {ch.schema_id}, {ch.message_encoding}"
 
 
+def _once(known: dict[int, Any], rec: Any, kind: str, describe: Callable[[Any], str]) -> None:
+    """Record a channel or schema by its id; MCAP requires one repeated to be identical."""
+    old = known.get(rec.id)
+    if old is not None and old != rec:
+        raise ValueError(
+            f"{kind} {rec.id} is defined twice differently ({describe(old)}, then "
+            f"{describe(rec)}); MCAP requires a {kind} record to repeat unchanged"
+        )
+    known[rec.id] = rec
+
+
 class McapScan:
     """What a linear pass found: channels, schemas, per-topic messages, metadata, damage."""
 
@@ -247,24 +258,10 @@ def scan_mcap(path: Path, keep_topics: set[str] | None = None) -> McapScan:
                     if st[3] is not None:
                         st[3].append(rec)
                 elif isinstance(rec, Channel):
-                    known = scan.channels.get(rec.id)
-                    if known is not None and known != rec:
-                        raise ValueError(
-                            f"channel {rec.id} is defined twice differently ({_channel(known)}, "
-                            f"then {_channel(rec)}); MCAP requires a channel record to repeat "
-                            "unchanged"
-                        )
-                    scan.channels[rec.id] = rec
+                    _once(scan.channels, rec, "channel", _channel)
                     scan.counts.setdefault(rec.topic, 0)
                 elif isinstance(rec, Schema):
-                    known_schema = scan.schemas.get(rec.id)
-                    if known_schema is not None and known_schema != rec:
-                        raise ValueError(
-                            f"schema {rec.id} is defined twice differently ("
-                            f"{known_schema.name!r}, then {rec.name!r}); MCAP requires a "
-                            "schema record to repeat unchanged"
-                        )
-                    scan.schemas[rec.id] = rec
+                    _once(scan.schemas, rec, "schema", lambda sc: repr(sc.name))
                 elif isinstance(rec, Metadata):
                     scan.metadata[rec.name] = dict(rec.metadata)
             scan.bytes_read = f.tell()
