@@ -104,15 +104,18 @@ def _decompress(chunk: Any, budget: _Budget) -> bytes:
     return data
 
 
-def _records(f: Any, size: int) -> Iterator[Any]:
+def _records(f: Any, size: int, intact: list[int] | None = None) -> Iterator[Any]:
     """The records of an MCAP stream, chunks opened with :func:`_decompress`; CRCs checked:
-    damage inside a compressed chunk must not pass as data."""
+    damage inside a compressed chunk must not pass as data. ``intact[0]`` is kept at the
+    offset where the record being read starts: everything before it was read whole."""
+    where = intact if intact is not None else [0]
     from mcap.opcode import Opcode
     from mcap.records import Chunk
     from mcap.stream_reader import StreamReader
 
     class Reader(StreamReader):
         def _read_record(self, opcode: int, length: int) -> Any:
+            where[0] = self._stream.count - _RECORD.size  # this record's opcode and length
             if opcode == Opcode.MESSAGE_INDEX:  # unused here, and most of a scan's parsing
                 self._stream.read(length)  # read, so the data section's CRC still covers it
                 return None
@@ -235,11 +238,12 @@ def scan_mcap(path: Path, keep_topics: set[str] | None = None) -> McapScan:
     scan = McapScan()
     scan.size = path.stat().st_size
     keep = keep_topics or set()
+    intact = [0]  # where the record being read starts (all before it was read whole)
     # per channel: [count, first log time, last log time, the kept messages or None, topic]
     per: dict[int, list[Any]] = {}
     with path.open("rb") as f:
         try:
-            for rec in _records(f, scan.size):
+            for rec in _records(f, scan.size, intact):
                 if type(rec) is Message:  # nearly every record: kept to a few operations
                     st = per.get(rec.channel_id)
                     if st is None:
@@ -267,7 +271,7 @@ def scan_mcap(path: Path, keep_topics: set[str] | None = None) -> McapScan:
             scan.bytes_read = f.tell()
         except Exception as e:  # mcap raises several types for damaged files
             scan.error = f"{type(e).__name__}: {str(e)[:200]}".strip().rstrip(":")
-            scan.bytes_read = min(f.tell(), scan.size)
+            scan.bytes_read = min(intact[0], scan.size)
     for count, first, last, _, topic in per.values():
         scan.counts[topic] = scan.counts.get(topic, 0) + count
         a, b = scan.first_last.get(topic, (first, last))
