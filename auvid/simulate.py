@@ -49,7 +49,6 @@ __all__ = [
     "LoopBatch",
     "SampledLoop",
     "sampled_loop",
-    "digital_loop",
     "loop_of",
     "loop_batch",
     "loop_states",
@@ -336,16 +335,13 @@ class LoopBatch:
 class SampledLoop:
     """One sampled linear system x[k+1] = Ad x[k] + Bd u[k], y[k] = C x[k] + D u[k] (Bd with
     one column per input): a :class:`LoopBatch` of one, with its arrays unbatched. ``eig``
-    are the continuous poles; ``rho`` is the slowest decay per sample."""
+    are the continuous poles."""
 
     def __init__(
         self, sys: ClosedLoop, h: float, eig: NDArray[Any], B_extra: Array | None = None
     ) -> None:
         B = sys.B if B_extra is None else np.hstack([sys.B, B_extra])
-        Ad, Bd = discretise(sys.A, B, h)
-        D = np.hstack([sys.D, np.zeros((sys.C.shape[0], B.shape[1] - sys.D.shape[1]))])
-        rho = float(np.max(np.exp(eig.real * h))) if eig.size else 0.0
-        self.batch = LoopBatch(Ad[None], Bd[None], sys.C[None], D[None], np.array([rho]))
+        self.batch = _sampled_batch(sys.A[None], B[None], sys.C[None], sys.D[None], eig[None], h)
 
     @classmethod
     def of(cls, batch: LoopBatch) -> SampledLoop:
@@ -355,39 +351,20 @@ class SampledLoop:
         loop.batch = batch
         return loop
 
-    @property
-    def n(self) -> int:
-        return self.batch.n
-
-    @property
-    def rho(self) -> float:
-        return float(self.batch.rho[0])
-
     def run(self, u: Array, x0: Array, i: int = 0) -> tuple[Array, Array]:
         """Outputs (p x N) for input ``u`` from state ``x0``, and the states at the chunk
         starts (for :meth:`state_at`); ``u`` as :meth:`LoopBatch.run` takes it."""
         Y, S = self.batch.run(u, np.asarray(x0, dtype=float)[None], i)
         return Y[0], S[0]
 
-    def free(self, X0: Array, N: int) -> Array:
-        """Responses to the initial states in the rows of X0 with no input, (K, p, N)."""
-        return self.batch.free(X0[None], N)[0]
-
     def state_at(self, u: Array, S: Array, j: int, i: int = 0) -> Array:
         """The state at sample j of a :meth:`run` with input ``u`` and chunk states ``S``."""
         return self.batch.state_at(u, S[None], j, i)[0]
-
-    def step_state(self) -> Array:
-        """x_inf = (I - Ad)^-1 b of the second input."""
-        return self.batch.step_state()[0]
 
     def step_extra(self, N: int, free: Array | None = None) -> Array:
         """Outputs (p x N) for a unit step on the second input, from rest (see
         :meth:`LoopBatch.step_extra`)."""
         return self.batch.step_extra(N, None if free is None else free[None])[0]
-
-    def free_length(self, n_max: int) -> int:
-        return self.batch.free_length(n_max)
 
 
 def sampled_loop(sys: ClosedLoop, h: float, B_extra: Array | None = None) -> SampledLoop | None:
@@ -398,27 +375,15 @@ def sampled_loop(sys: ClosedLoop, h: float, B_extra: Array | None = None) -> Sam
     return SampledLoop(sys, h, eig, B_extra)
 
 
-def digital_loop(
-    plant: StateSpaceMatrices, ctl: Controller, h: float, trim: bool
-) -> SampledLoop | None:
-    """The loop of a digital autopilot (``ctl.sampled``) at the samples: the plant under a fin
-    held between samples, commanded u[k] = -(kp e[k] + kd q[k] + ki xi[k]) with
-    xi[k+1] = xi[k] + h e[k], reaching the fin ``ctl.delay_samples`` samples later. State: the
-    plant's, the integrator's (ki != 0), then the commands in flight, newest first. Inputs:
-    theta_r, and with ``trim`` a constant fin offset the plant sees. Outputs [theta, q,
-    delta] with delta the fin the plant was commanded at that sample. None when unstable."""
-    Ad, Bd, C, D = _digital_matrices(plant, ctl, h, trim)
-    eig = np.linalg.eigvals(Ad)
-    rho = float(np.max(np.abs(eig))) if eig.size else 0.0
-    if not rho < 1.0:
-        return None
-    return SampledLoop.of(LoopBatch(Ad[None], Bd[None], C[None], D[None], np.array([rho])))
-
-
 def _digital_matrices(
     plant: StateSpaceMatrices, ctl: Controller, h: float, trim: bool
 ) -> tuple[Array, Array, Array, Array]:
-    """Ad, Bd, C, D of :func:`digital_loop`."""
+    """Ad, Bd, C, D of the loop of a digital autopilot (``ctl.sampled``) at the samples: the
+    plant under a fin held between samples, commanded u[k] = -(kp e[k] + kd q[k] + ki xi[k])
+    with xi[k+1] = xi[k] + h e[k], reaching the fin ``ctl.delay_samples`` samples later.
+    State: the plant's, the integrator's (ki != 0), then the commands in flight, newest
+    first. Inputs: theta_r, and with ``trim`` a constant fin offset the plant sees. Outputs
+    [theta, q, delta] with delta the fin the plant was commanded at that sample."""
     Phi, Gam = discretise(plant.A, plant.B, h)
     n = plant.A.shape[0]
     cq, cth = plant.C[0:1], plant.C[1:2]
@@ -490,12 +455,20 @@ def loop_batch(
         fin = np.zeros_like(B)
         fin[:, : Bp.shape[1]] = Bp[keep]
         B = np.concatenate([B, fin], axis=2)
-    Ad, Bd = discretise(sys.A[keep], B, h)
-    C = sys.C[keep]
-    D = np.zeros((len(keep), C.shape[1], Bd.shape[2]))
-    D[:, :, :1] = sys.D[keep]
-    rho = np.max(np.exp(eig[stable].real * h), axis=1) if eig.shape[1] else np.zeros(len(keep))
-    return LoopBatch(Ad, Bd, C, D, rho), keep
+    return _sampled_batch(sys.A[keep], B, sys.C[keep], sys.D[keep], eig[stable], h), keep
+
+
+def _sampled_batch(
+    A: Array, B: Array, C: Array, D: Array, eig: NDArray[Any], h: float
+) -> LoopBatch:
+    """The :class:`LoopBatch` of continuous loops z' = A z + B u, y = C z + D u (a leading
+    axis of loops; D for the first input only, the others enter no output directly)
+    sampled at h with the inputs held, ``eig`` their poles."""
+    Ad, Bd = discretise(A, B, h)
+    Dp = np.zeros((*C.shape[:2], B.shape[2]))
+    Dp[:, :, : D.shape[2]] = D
+    rho = np.max(np.exp(eig.real * h), axis=1) if eig.shape[1] else np.zeros(A.shape[0])
+    return LoopBatch(Ad, Bd, C, Dp, rho)
 
 
 def loop_of(
@@ -558,7 +531,7 @@ def simulate_saturated(
     x0 is the plant state followed by the integrator state when ki != 0.
     """
     lim = ctl.fin_limit_rad if ctl.fin_limit_rad is not None else np.inf
-    loop = sampled_loop(closed_loop(plant, ctl), h, trim_input(plant, ctl) if trim else None)
+    loop = loop_of(plant, ctl, h, bool(trim))
     if loop is None:
         return None
     # The plant alone under the fin (no stability required: the fin is held, not fed back).

@@ -123,32 +123,30 @@ def best_fit(log, ctl, cost_type, repeats):  # type: ignore[no-untyped-def]
     return result, best
 
 
-def per_eval(cost, order, p, n):  # type: ignore[no-untyped-def]
-    """Seconds per cost evaluation: the best of three batches. Two points alternate, so
-    that no evaluation is the one the cost remembers from the call before."""
-    q = p * (1.0 + 1e-9)
-    cost.residuals(order, p)
+def _best_per_call(call, n):  # type: ignore[no-untyped-def]
+    """Seconds per call of ``call(i)``: the best of three rounds of n / 3 calls."""
+    call(0)
     best = math.inf
     for _ in range(3):
         t0 = time.perf_counter()
         for i in range(max(1, n // 3)):
-            cost.residuals(order, p if i % 2 else q)
+            call(i)
         best = min(best, (time.perf_counter() - t0) / max(1, n // 3))
     return best
 
 
+def per_eval(cost, order, p, n):  # type: ignore[no-untyped-def]
+    """Seconds per cost evaluation. Two points alternate, so that no evaluation is the one
+    the cost remembers from the call before."""
+    q = p * (1.0 + 1e-9)
+    return _best_per_call(lambda i: cost.residuals(order, p if i % 2 else q), n)
+
+
 def per_eval_batched(cost, order, p, n):  # type: ignore[no-untyped-def]
     """Seconds per cost evaluation within a finite-difference Jacobian's batch (one point
-    moved along each parameter, all simulated together), the best of three."""
+    moved along each parameter, all simulated together)."""
     ps = [p * (1.0 + 1e-7 * np.eye(p.size)[k]) for k in range(p.size)]
-    cost.residuals_many(order, ps)
-    best = math.inf
-    for _ in range(3):
-        t0 = time.perf_counter()
-        for _ in range(max(1, n // 3)):
-            cost.residuals_many(order, ps)
-        best = min(best, (time.perf_counter() - t0) / max(1, n // 3) / len(ps))
-    return best
+    return _best_per_call(lambda i: cost.residuals_many(order, ps), n) / len(ps)
 
 
 def wall(cmd: list[str], repeat: int) -> float:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import os
 from pathlib import Path
 
@@ -27,17 +28,7 @@ if not os.environ.get("AUVID_EXPLORE"):
 # CliRunner.invoke builds the whole command tree from the app's signatures on every call
 # (about 30 ms of annotation evaluation, a tenth of the suite's time); the tree does not
 # change, so it is built once per app.
-_build_command = typer.testing._get_command
-_commands: dict[int, tuple[object, object]] = {}
-
-
-def _command_once(app):  # type: ignore[no-untyped-def]
-    if id(app) not in _commands:
-        _commands[id(app)] = (app, _build_command(app))
-    return _commands[id(app)][1]
-
-
-typer.testing._get_command = _command_once
+typer.testing._get_command = functools.cache(typer.testing._get_command)
 
 ROOT = Path(__file__).resolve().parents[1]
 REAL_DATA = ROOT.parent / "shared" / "data" / "real"

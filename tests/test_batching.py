@@ -148,12 +148,14 @@ def test_jacobians_in_small_groups_are_the_batched_ones(flights, monkeypatch):
     whole = list(fd_jacobians(res, xs, rs, 1e-7))
     monkeypatch.setattr(search_mod, "JACOBIAN_VALUES", 1)
     grouped = list(fd_jacobians(res, xs, rs, 1e-7))
+    # batches of another size may round the residuals differently, by ~1e-16 of them; over
+    # a step of 1e-7 that is ~1e-9 of the Jacobian's scale
     for a, b in zip(whole, grouped, strict=True):
         assert a is not None and b is not None
-        assert_allclose(a, b, rtol=1e-6, atol=1e-9 * np.abs(a).max())
+        assert_allclose(a, b, rtol=0, atol=1e-9 * np.abs(a).max())
     single = fd_jacobian(res, xs[1], rs[1], 1e-7)
     assert single is not None and whole[1] is not None
-    assert_allclose(single, whole[1], rtol=1e-6, atol=1e-9 * np.abs(single).max())
+    assert_allclose(single, whole[1], rtol=0, atol=1e-9 * np.abs(single).max())
 
 
 def test_residuals_across_resampled_logs_are_each_logs_own(flights):

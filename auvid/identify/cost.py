@@ -252,18 +252,20 @@ class CostFunction(Cost):
         if owners is None:  # the measured initial state: the same for every candidate
             x0 = self.x0(order, ps[0])
             x0s = np.broadcast_to(x0, (b, x0.size))
-            measured = self.measured
+            measured = [self.measured] * b
         else:
             x0s = np.array([owners[i].x0(order, ps[i]) for i in keep])
-            measured = np.array([owners[i].measured for i in keep])
+            measured = [owners[i].measured for i in keep]
         e = np.zeros(x0s.shape[1])
         e[0] = 1.0  # the third-order model's unmeasured state
         r = loops.run(self.u, x0s)[0]
-        np.subtract(measured, r, out=r)  # in place: the base outputs are not kept
+        # the gap, in place: the base outputs are not kept
+        if owners is None:
+            np.subtract(self.measured, r, out=r)
+        else:
+            for j in range(b):
+                np.subtract(measured[j], r[j], out=r[j])
         rr = np.einsum("bij,bij->bi", r, r)  # finite only when the whole base is
-
-        def measured_of(j: int) -> Array:
-            return measured if measured.ndim == 2 else measured[j]
 
         # both regressors are short free responses, computed together: the unmeasured
         # state's, and the trim's step response, which is a constant minus one
@@ -294,7 +296,7 @@ class CostFunction(Cost):
                 if usable[j]:
                     x_given = x0s[j] + c[0] * e if (m and order == 3) else x0s[j]
                     regs = [R[j] for R in shorts]
-                    out[i] = _Linear(measured_of(j), r[j], levels[j], regs, c, x_given, None)
+                    out[i] = _Linear(measured[j], r[j], levels[j], regs, c, x_given, None)
             return out
         ch, n = r.shape[1], r.shape[2]
         rsum = r.sum(axis=2)
@@ -323,7 +325,7 @@ class CostFunction(Cost):
                 x_fit = x0s[j] + cj[0] * e if order == 3 else x0s[j]
                 regs = [R[j] for R in shorts]
                 products = (rr[j], rR[j], RR[j])
-                out[i] = _Linear(measured_of(j), r[j], levels[j], regs, cj, x_fit, products)
+                out[i] = _Linear(measured[j], r[j], levels[j], regs, cj, x_fit, products)
         return out
 
     def trims(self, order: int, p: Array) -> list[float] | None:
@@ -365,12 +367,8 @@ class CostFunction(Cost):
         simulated as one batch; one evaluation of each owner's."""
         for o in owners:
             o.nfev += 1
-        size = max(1, BATCH_SAMPLES // max(self.n, 1))
-        out: list[Array | None] = []
-        for k in range(0, len(ps), size):
-            lins = self._linear_many(order, ps[k : k + size], owners=owners[k : k + size])
-            out += [None if lin is None else lin.residuals() for lin in lins]
-        return out
+        lins = self._linear_batches(order, ps, owners)
+        return [None if lin is None else lin.residuals() for lin in lins]
 
     def shares_input_with(self, other: Cost) -> bool:
         """Whether ``other`` flies the same input on the same grid and loop (its candidates
@@ -385,15 +383,19 @@ class CostFunction(Cost):
             and (self.ctl.fin_limit_rad is None or not self.ctl.closed_loop)
         )
 
-    def _linear_batches(self, order: int, ps: list[Array]) -> list[_Linear | None]:
+    def _linear_batches(
+        self, order: int, ps: list[Array], owners: list[CostFunction] | None = None
+    ) -> list[_Linear | None]:
         """:meth:`_linear_many` in batches of at most BATCH_SAMPLES samples in all (a long
-        log's batch stays small in memory); one candidate through :meth:`_linear`."""
-        if len(ps) == 1:
+        log's batch stays small in memory); one candidate of this cost's through
+        :meth:`_linear`."""
+        if len(ps) == 1 and owners is None:
             return [self._linear(order, ps[0])]
         size = max(1, BATCH_SAMPLES // max(self.n, 1))
         out: list[_Linear | None] = []
         for k in range(0, len(ps), size):
-            out += self._linear_many(order, ps[k : k + size])
+            part = None if owners is None else owners[k : k + size]
+            out += self._linear_many(order, ps[k : k + size], owners=part)
         return out
 
     def _outputs_of(

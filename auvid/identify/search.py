@@ -390,6 +390,30 @@ def _merged(d: _Descent, runs: list[_Descent]) -> bool:
     )
 
 
+def _go_on(
+    res: ResidualFn,
+    weights: Array,
+    fits: list[LocalFit],
+    max_iter: int,
+    merge: bool = False,
+    on_iteration: Callable[[float], None] | None = None,
+) -> list[LocalFit]:
+    """Each of ``fits`` continued for up to ``max_iter`` iterations, in lockstep; a
+    converged one (or one that cannot go on) as it was."""
+    going = [f for f in fits if not f.converged]
+    more = gauss_newton_many(
+        res,
+        weights,
+        [f.x for f in going],
+        [f.residuals for f in going],
+        max_iter,
+        merge=merge,
+        on_iteration=on_iteration,
+    )
+    after = dict(zip(map(id, going), more, strict=True))
+    return [f if f.converged else (after[id(f)] or f) for f in fits]
+
+
 def _distinct(fits: list[LocalFit], k: int) -> list[LocalFit]:
     """The best ``k`` fits whose points differ (relative distance over 1e-3)."""
     chosen: list[LocalFit] = []
@@ -420,25 +444,9 @@ def multistart_gn(
     alive = [f for f in first if f is not None]
     half = _distinct(alive, max(polish, -(-len(alive) // 2)))
     del first, alive, r0s  # the residuals of the starts left behind (an hour's log: 9 MB each)
-    going = [f for f in half if not f.converged]
-    more = gauss_newton_many(
-        res, weights, [f.x for f in going], [f.residuals for f in going], 1, on_iteration=it
-    )
-    step2 = dict(zip(map(id, going), more, strict=True))
-    second = [f if f.converged else (step2[id(f)] or f) for f in half]
+    second = _go_on(res, weights, half, 1, on_iteration=it)
     chosen = _distinct(second, polish)
-    del half, going, more, step2, second
-    going = [c for c in chosen if not c.converged]
-    done = gauss_newton_many(
-        res,
-        weights,
-        [c.x for c in going],
-        [c.residuals for c in going],
-        max_iter,
-        merge=True,
-        on_iteration=it,
-    )
-    polished = dict(zip(map(id, going), done, strict=True))
-    finals = [c if c.converged else (polished[id(c)] or c) for c in chosen]
+    del half, second
+    finals = _go_on(res, weights, chosen, max_iter, merge=True, on_iteration=it)
     best = min(finals, key=lambda f: f.fun) if finals else None
     return best, start_costs

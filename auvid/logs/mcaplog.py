@@ -108,10 +108,11 @@ def _records(f: Any, size: int, intact: list[int] | None = None) -> Iterator[Any
     """The records of an MCAP stream, chunks opened with :func:`_decompress`; CRCs checked:
     damage inside a compressed chunk must not pass as data. ``intact[0]`` is kept at the
     offset where the record being read starts: everything before it was read whole."""
-    where = intact if intact is not None else [0]
     from mcap.opcode import Opcode
     from mcap.records import Chunk
     from mcap.stream_reader import StreamReader
+
+    where = intact if intact is not None else [0]
 
     class Reader(StreamReader):
         def _read_record(self, opcode: int, length: int) -> Any:
@@ -510,7 +511,7 @@ def _fast_signal(
     else:
         # differences in Python integers: a damaged time near 2^64 is a large number here,
         # which the stamps' checks then name, not an overflow
-        return np.array([m.log_time - t_ref_ns for m in msgs], dtype=float) * 1e-9, v
+        t_ns = np.array([m.log_time - t_ref_ns for m in msgs], dtype=float)
     return np.asarray(t_ns * 1e-9, dtype=float), v
 
 
