@@ -134,21 +134,21 @@ def _powers(M: Array, L: int) -> Array:
     return P
 
 
-def _orbit(M: Array, X0: Array, K: int) -> Array:
-    """M^k X0 for k = 0 .. K-1 (M: B x n x n, X0: B x n x m), shape (B, K, n, m), by
-    doubling: each step extends the orbit found so far by the next power of M, one product a
-    step."""
-    b, n, m0 = X0.shape
-    out = np.empty((b, K, n, m0))
-    out[:, 0] = X0
+def _power_stack(M: Array, K: int) -> Array:
+    """M^0 .. M^(K-1) of a batch of matrices M (B x n x n) stacked in rows, shape
+    (B, K n, n), by doubling: each step multiplies the stack so far by the next power of M,
+    one product a step."""
+    b, n = M.shape[0], M.shape[1]
+    V = np.empty((b, K * n, n))
+    V[:, :n] = np.eye(n)
     k, Mk = 1, M
     while k < K:
         m = min(k, K - k)
-        np.matmul(Mk[:, None], out[:, :m], out=out[:, k : k + m])
+        np.matmul(V[:, : m * n], Mk, out=V[:, k * n : (k + m) * n])
         k += m
         if k < K:
             Mk = Mk @ Mk
-    return out
+    return V
 
 
 @functools.cache
@@ -226,6 +226,13 @@ class LoopBatch:
         self.CPm = np.ascontiguousarray(CP.transpose(0, 2, 3, 1))  # [b, j, n, l]
         self.rho = rho
         self._gm: dict[int, tuple[Array, Array]] = {}
+        self._V = np.zeros((self.size, 0, self.n))
+
+    def _chunk_powers(self, K: int) -> Array:
+        """(Ad^L)^c for chunks c < K stacked in rows, (B, K n, n) (kept for the next call)."""
+        if self._V.shape[1] < K * self.n:
+            self._V = _power_stack(self.P[:, self.L], K)
+        return self._V[:, : K * self.n]
 
     def _input(self, i: int) -> tuple[Array, Array]:
         """For input i: the chunk Toeplitz of its Markov parameters [b, j, q, l] and the
@@ -250,10 +257,11 @@ class LoopBatch:
         np.matmul(S[..., None, :, :], cpm, out=Y.reshape(*Y.shape[:-1], nc, self.L))
         return Y
 
-    def run(self, u: Array, x0: Array, i: int = 0) -> tuple[Array, Array]:
+    def run(self, u: Array, x0: Array, i: int = 0, padded: bool = False) -> tuple[Array, Array]:
         """Outputs (B x p x N) for input ``u`` from the states ``x0`` (B x n), and the states
         at the chunk starts (for :meth:`state_at`). ``u`` of shape (N,) drives input ``i``;
-        of shape (N, m) it drives inputs 0 .. m-1 together."""
+        of shape (N, m) it drives inputs 0 .. m-1 together. ``padded``: the outputs of whole
+        chunks, B x p x (a multiple of L), a new contiguous array (:meth:`adjoint` takes it)."""
         L = self.L
         cols = [(i, u)] if u.ndim == 1 else [(k, u[:, k]) for k in range(u.shape[1])]
         N = cols[0][1].size
@@ -280,14 +288,46 @@ class LoopBatch:
             W[:, :, n + c * L : n + (c + 1) * L] = Gm
         Y = np.empty((b, self.p, nc * L))
         np.matmul(SU[:, None], W, out=Y.reshape(b, self.p, nc, L))
-        return Y[:, :, :N], S
+        return (Y if padded else Y[:, :, :N]), S
+
+    def free_starts(self, X0: Array, nc: int) -> Array:
+        """The states at the first sample of chunks 0 .. nc-1 of the free responses from X0
+        (B x K x n), (B, K, nc, n): powers of Ad^L applied to them, in one product."""
+        b, K = X0.shape[:2]
+        V = self._chunk_powers(nc)
+        return (V @ X0.transpose(0, 2, 1)).reshape(b, nc, self.n, K).transpose(0, 3, 1, 2)
 
     def free(self, X0: Array, N: int) -> Array:
-        """Responses to the initial states X0 (B x K x n) with no input, (B, K, p, N): the
-        chunk starts are powers of Ad^L applied to them, no recursion needed."""
-        nc = -(-N // self.L)
-        starts = _orbit(self.P[:, self.L], X0.transpose(0, 2, 1), nc)  # (B, nc, n, K)
-        return self._outputs(starts.transpose(0, 3, 1, 2), N)[..., :N]
+        """Responses to the initial states X0 (B x K x n) with no input, (B, K, p, N)."""
+        return self.free_of(self.free_starts(X0, -(-N // self.L)), N)
+
+    def free_of(self, starts: Array, N: int) -> Array:
+        """The free responses (B, K, p, N) from their chunk starts (:meth:`free_starts`)."""
+        return self._outputs(starts, N)[..., :N]
+
+    def free_products(self, starts: Array, N: int, G: Array) -> tuple[Array, Array, Array]:
+        """Inner products over samples k < N of the free responses f_a (chunk starts
+        ``starts``, B x K x nc x n, nc covering N) per output j, without forming them:
+        <f_a, f_c> (B, p, K, K), sum f_a (B, p, K), and <G, f_a> (B, p, K) with G
+        (B x p x nc L, zero from N on). A chunk's Gram matrix sum_l (C_j Ad^l)' C_j Ad^l
+        between its start states; the last, partial chunk with its own."""
+        L, b, p = self.L, self.size, self.p
+        K, nc = starts.shape[1], starts.shape[2]
+        full, rest = divmod(N, L)
+        CP = self.CPm  # [b, j, n, l]
+        X = starts[:, :, :full]
+        XW = X[:, None] @ (CP @ CP.transpose(0, 1, 3, 2))[:, :, None]  # (B, p, K, full, n)
+        RR = XW.reshape(b, p, K, -1) @ X.reshape(b, 1, K, -1).transpose(0, 1, 3, 2)
+        sums = X.sum(axis=2)[:, None] @ CP.sum(axis=3)[:, :, :, None]  # (B, p, K, 1)
+        if rest:
+            part, x = CP[..., :rest], starts[:, None, :, full]  # x: (B, 1, K, n)
+            xp = x @ part  # (B, p, K, rest): the partial chunk's samples
+            RR += xp @ xp.transpose(0, 1, 3, 2)
+            sums += xp.sum(axis=3, keepdims=True)
+        # <G, f_a>: each chunk of G against C Ad^l, then against the chunk's start state
+        Gc = G.reshape(b, p, -1, L)[:, :, :nc] @ CP.transpose(0, 1, 3, 2)  # (B, p, nc, n)
+        inner = Gc.reshape(b, p, 1, -1) @ starts.reshape(b, 1, K, -1).transpose(0, 1, 3, 2)
+        return RR, sums[..., 0], inner[:, :, 0]
 
     def state_at(self, u: Array, S: Array, j: int, i: int = 0) -> Array:
         """The states (B x n) at sample j of a :meth:`run` with input ``u`` (as given to it)

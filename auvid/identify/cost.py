@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from auvid.controller import Controller
 from auvid.logs.flightlog import FlightLog
 from auvid.models import StateSpaceMatrices, second_order_matrices, third_order_matrices
-from auvid.simulate import loop_batch, simulate_saturated
+from auvid.simulate import LoopBatch, loop_batch, simulate_saturated
 
 __all__ = [
     "DEG",
@@ -35,7 +35,6 @@ __all__ = [
 
 Array = NDArray[np.float64]
 DEG = 180.0 / math.pi
-CANCEL = 1e-6  # closed-form squared errors below this share of |r|^2 are formed directly
 BATCH_SAMPLES = 2_000_000  # samples per log simulated at once (candidates x log length)
 
 
@@ -135,38 +134,19 @@ def _solve_each(A: Array, b: Array) -> list[Array | None]:
 
 @dataclass(frozen=True)
 class _Linear:
-    """A candidate's linear-loop outputs: base (from the measured initial state; kept as
-    ``gap`` = ``measured`` minus base, which the residuals need) plus regressors with fitted
-    coefficients ``coef``. Regressor a is the constant ``levels[a]``
-    (per channel) over the whole log plus ``shorts[a]`` over its first samples: the
-    unmeasured state's free response is short, the trim's step response a constant minus a
-    short free response, so neither is ever formed over the whole log."""
+    """A candidate's linear-loop fit: its residuals (simulated minus measured, channels x
+    samples, finite), their sums of squares per channel, the nuisance coefficients ``coef``
+    and the initial state they give."""
 
     measured: Array  # the cost's, shared
-    gap: Array  # measured minus base
-    levels: Array  # (regressors, channels)
-    shorts: list[Array]  # each (channels, samples it spans)
+    residual: Array
+    sse: Array
     coef: Array
     x0: Array
-    products: tuple[Array, Array, Array] | None
 
     def outputs(self) -> Array:
-        """base + sum_a coef_a regressor_a (a new array)."""
-        return self._plus_regressors(self.measured - self.gap, 1.0)
-
-    def residuals(self) -> Array:
-        """outputs minus measured (a new array), without forming the outputs."""
-        return self._plus_regressors(self.gap, -1.0)
-
-    def _plus_regressors(self, a: Array, sign: float) -> Array:
-        """sign a + sum_a coef_a regressor_a (``a`` itself when new and positive)."""
-        if not self.shorts:
-            return a if sign > 0 else np.negative(a)
-        level = (self.coef @ self.levels)[:, None]
-        y = a + level if sign > 0 else level - a
-        for c, R in zip(self.coef, self.shorts, strict=True):
-            y[:, : R.shape[1]] += c * R
-        return y
+        """The simulated outputs (a new array)."""
+        return self.measured + self.residual
 
 
 class CostFunction(Cost):
@@ -233,11 +213,17 @@ class CostFunction(Cost):
     ) -> list[_Linear | None]:
         """The linear closed loop's outputs from the measured initial state, plus responses
         that enter linearly with coefficients fitted by weighted least squares for every
-        candidate: the third-order model's unmeasured initial state (its free response phi,
-        first samples only) and, with ``estimate_trim``, a constant fin offset (the step
-        response psi). outputs = base + sum(coef * regressor). None for an unusable
-        candidate. ``coef`` given: use those coefficients (fitted elsewhere, e.g. on the
-        fitted part of a log that is validated on the rest) instead of fitting them here.
+        candidate: the third-order model's unmeasured initial state (its free response) and,
+        with ``estimate_trim``, a constant fin offset (its step response: a constant minus a
+        free response). None for an unusable candidate. ``coef`` given: use those
+        coefficients (fitted elsewhere, e.g. on the fitted part of a log that is validated
+        on the rest) instead of fitting them here.
+
+        Every regressor is a level plus a free response, so the least-squares products come
+        without forming one: free responses from x and y have inner products x' W y (the
+        loop's output Gramian over the log), sums s x, and inner products with the base
+        residual d the adjoint of d times x. The fitted ones then add up to a single free
+        response, from the combined initial state.
 
         The candidates ``ps`` (of one order) are simulated together as one batch of loops.
         ``owners``: the cost each candidate is measured against (:func:`residuals_across`;
@@ -248,7 +234,7 @@ class CostFunction(Cost):
         )
         if loops is None:
             return out
-        b = loops.size
+        b, N = loops.size, self.n
         if owners is None:  # the measured initial state: the same for every candidate
             x0 = self.x0(order, ps[0])
             x0s = np.broadcast_to(x0, (b, x0.size))
@@ -256,77 +242,72 @@ class CostFunction(Cost):
         else:
             x0s = np.array([owners[i].x0(order, ps[i]) for i in keep])
             measured = [owners[i].measured for i in keep]
-        e = np.zeros(x0s.shape[1])
-        e[0] = 1.0  # the third-order model's unmeasured state
-        r = loops.run(self.u, x0s)[0]
-        # the gap, in place: the base outputs are not kept
+        # the base residual d, simulated minus measured, in place, zero past the log
+        Y = loops.run(self.u, x0s, padded=True)[0]
+        d = Y[:, :, :N]
         if owners is None:
-            np.subtract(self.measured, r, out=r)
+            np.subtract(d, self.measured, out=d)
         else:
             for j in range(b):
-                np.subtract(measured[j], r[j], out=r[j])
-        rr = np.einsum("bij,bij->bi", r, r)  # finite only when the whole base is
-
-        # both regressors are short free responses, computed together: the unmeasured
-        # state's, and the trim's step response, which is a constant minus one
-        starts = ([np.broadcast_to(e, (b, e.size))] if order == 3 else []) + (
-            [loops.step_state()] if self.estimate_trim else []
-        )
-        free = loops.free(np.stack(starts, axis=1), loops.free_length(self.n)) if starts else None
-        # the regressors as a level over the whole log plus a short part (see _Linear)
+                np.subtract(d[j], measured[j], out=d[j])
+        Y[:, :, N:] = 0.0
+        # the regressors: a level per channel plus a free response from X0
+        X0: list[Array] = []  # each (B, n)
         lv: list[Array] = []  # each (B, channels)
-        shorts: list[Array] = []  # each (B, channels, samples it spans)
-        if order == 3:
-            assert free is not None
-            lv.append(np.zeros(r.shape[:2]))
-            shorts.append(free[:, 0])
-        if self.estimate_trim:
-            assert free is not None  # a unit fin offset: C x_inf minus the free response
-            lv.append(np.einsum("bjn,bn->bj", loops.C, starts[-1]))
-            shorts.append(-free[:, -1])
-        m = len(shorts)
-        levels = np.stack(lv, axis=1) if m else np.zeros((b, 0, r.shape[1]))
-        sums = [R.sum(axis=2) for R in shorts]
-        usable = np.all(np.isfinite(rr), axis=1)
-        for S in sums + [levels.reshape(b, -1)]:
-            usable &= np.all(np.isfinite(S), axis=1)
-        if m == 0 or coef is not None:
-            c = np.zeros(0) if m == 0 else np.asarray(coef, dtype=float)
-            for j, i in enumerate(keep):
-                if usable[j]:
-                    x_given = x0s[j] + c[0] * e if (m and order == 3) else x0s[j]
-                    regs = [R[j] for R in shorts]
-                    out[i] = _Linear(measured[j], r[j], levels[j], regs, c, x_given, None)
-            return out
-        ch, n = r.shape[1], r.shape[2]
-        rsum = r.sum(axis=2)
-        rR = np.stack(
-            [
-                levels[:, i] * rsum + np.einsum("bij,bij->bi", r[:, :, : R.shape[2]], R)
-                for i, R in enumerate(shorts)
-            ],
-            axis=1,
-        )
-        RR = np.empty((b, m, m, ch))
-        for i in range(m):
-            for j in range(i, m):
-                k = min(shorts[i].shape[2], shorts[j].shape[2])
-                li, lj = levels[:, i], levels[:, j]
-                RR[:, i, j] = RR[:, j, i] = (
-                    li * lj * n
-                    + li * sums[j]
-                    + lj * sums[i]
-                    + np.einsum("bij,bij->bi", shorts[i][:, :, :k], shorts[j][:, :, :k])
-                )
-        coefs = _solve_each(RR @ self.w2, rR @ self.w2)
+        if order == 3:  # the unmeasured state
+            X0.append(np.broadcast_to(np.eye(loops.n)[0], (b, loops.n)))
+            lv.append(np.zeros((b, loops.p)))
+        if self.estimate_trim:  # a unit fin offset: C x_inf minus the free response from x_inf
+            x_inf = loops.step_state()
+            X0.append(-x_inf)
+            lv.append(np.einsum("bjn,bn->bj", loops.C, x_inf))
+        m = len(X0)
+        if m:
+            starts = loops.free_starts(np.stack(X0, axis=1), -(-loops.free_length(N) // loops.L))
+            levels = np.stack(lv, axis=1)
+        if m and coef is None:
+            c_fit = self._coefficients(loops, Y, starts, levels)
+        else:
+            given = np.zeros(0) if m == 0 else np.asarray(coef, dtype=float)
+            c_fit = np.broadcast_to(given, (b, m))
+        usable = np.all(np.isfinite(c_fit), axis=1)
+        if m:  # the fitted regressors: one level and one free response each candidate
+            c_safe = np.where(usable[:, None], c_fit, 0.0)
+            level = np.einsum("ba,baj->bj", c_safe, levels)
+            if np.any(level):
+                d += level[:, :, None]
+            joint = np.einsum("ba,bacn->bcn", c_safe, starts)[:, None]
+            span = min(N, joint.shape[2] * loops.L)
+            d[:, :, :span] += loops.free_of(joint, span)[:, 0]
+        sse = np.einsum("bij,bij->bi", d, d)
+        usable &= np.all(np.isfinite(sse), axis=1)  # finite only when every residual is
         for j, i in enumerate(keep):
-            cj = coefs[j]
-            if usable[j] and cj is not None and np.all(np.isfinite(cj)):
-                x_fit = x0s[j] + cj[0] * e if order == 3 else x0s[j]
-                regs = [R[j] for R in shorts]
-                products = (rr[j], rR[j], RR[j])
-                out[i] = _Linear(measured[j], r[j], levels[j], regs, cj, x_fit, products)
+            if usable[j]:
+                cj = np.array(c_fit[j])
+                x = x0s[j] + cj[0] * np.eye(x0s.shape[1])[0] if order == 3 else x0s[j].copy()
+                out[i] = _Linear(measured[j], d[j], sse[j], cj, x)
         return out
+
+    def _coefficients(self, loops: LoopBatch, D: Array, starts: Array, levels: Array) -> Array:
+        """The weighted least-squares coefficients c (B x m; nan where singular) of the
+        regressors R_a = levels[a] + the free response with chunk starts ``starts[a]`` that
+        best cancel the base residual D (B x channels x padded samples, zero past the log):
+        sum_j w2_j |D_j + sum_a c_a R_aj|^2 is least."""
+        N = self.n
+        span = min(N, starts.shape[2] * loops.L)  # where the free responses are not yet 0
+        ff, fsum, Df = loops.free_products(starts, span, D)  # (B, p, m, m), (B, p, m) x 2
+        RR = ff.transpose(0, 2, 3, 1).copy()  # (B, m, m, p)
+        rR = Df.transpose(0, 2, 1).copy()  # (B, m, p)
+        if np.any(levels):
+            fs = fsum.transpose(0, 2, 1)  # (B, m, p)
+            RR += levels[:, :, None] * levels[:, None, :] * N
+            RR += levels[:, :, None] * fs[:, None] + fs[:, :, None] * levels[:, None, :]
+            rR += levels * D.sum(axis=2)[:, None, :]
+        c = np.full(starts.shape[:2], np.nan)
+        for j, cj in enumerate(_solve_each(RR @ self.w2, -(rR @ self.w2))):
+            if cj is not None:
+                c[j] = cj
+        return c
 
     def trims(self, order: int, p: Array) -> list[float] | None:
         """The fitted constant fin offset, rad (None unless ``estimate_trim``)."""
@@ -357,7 +338,7 @@ class CostFunction(Cost):
         if self.ctl.closed_loop and self.ctl.fin_limit_rad is not None:
             return super().residuals_many(order, ps)
         self.nfev += len(ps)
-        return [None if lin is None else lin.residuals() for lin in self._linear_batches(order, ps)]
+        return [None if lin is None else lin.residual for lin in self._linear_batches(order, ps)]
 
     def residuals_for(
         self, owners: list[CostFunction], order: int, ps: list[Array]
@@ -368,7 +349,7 @@ class CostFunction(Cost):
         for o in owners:
             o.nfev += 1
         lins = self._linear_batches(order, ps, owners)
-        return [None if lin is None else lin.residuals() for lin in lins]
+        return [None if lin is None else lin.residual for lin in lins]
 
     def shares_input_with(self, other: Cost) -> bool:
         """Whether ``other`` flies the same input on the same grid and loop (its candidates
@@ -417,27 +398,11 @@ class CostFunction(Cost):
         return out
 
     def sse(self, order: int, p: Array) -> Array | None:
-        """Sums of squared errors per output, rad^2. For the linear loop they follow from inner
-        products without forming the corrected outputs:
-        |r - sum c_a R_a|^2 = |r|^2 - 2 sum c_a <r, R_a> + sum c_a c_b <R_a, R_b>.
-        That sum cancels when the regressors explain most of r; below CANCEL of |r|^2 it
-        has lost digits (its error is about 1e-16 |r|^2), and the residual is formed
-        directly instead."""
+        """Sums of squared errors per output, rad^2."""
         if self.ctl.fin_limit_rad is not None:
             return super().sse(order, p)
         lin = self._linear(order, p)
-        if lin is None:
-            return None
-        if lin.products is None:
-            out = np.einsum("ij,ij->i", lin.gap, lin.gap)
-        else:
-            rr, rR, RR = lin.products
-            c = lin.coef
-            out = rr - 2 * (c @ rR) + np.einsum("a,b,abj->j", c, c, RR)
-            if np.any(out < CANCEL * rr):
-                d = lin.outputs() - self.measured
-                out = np.einsum("ij,ij->i", d, d)
-        return out if np.all(np.isfinite(out)) else None
+        return None if lin is None else lin.sse
 
 
 class JointCost(Cost):
