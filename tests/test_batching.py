@@ -152,10 +152,11 @@ def test_jacobians_in_small_groups_are_the_batched_ones(flights, monkeypatch):
     # a step of 1e-7 that is ~1e-9 of the Jacobian's scale
     for a, b in zip(whole, grouped, strict=True):
         assert a is not None and b is not None
-        assert_allclose(a, b, rtol=0, atol=1e-9 * np.abs(a).max())
+        assert_allclose(a.jacobian, b.jacobian, rtol=0, atol=1e-9 * np.abs(a.jacobian).max())
     single = fd_jacobian(res, xs[1], rs[1], 1e-7)
     assert single is not None and whole[1] is not None
-    assert_allclose(single, whole[1], rtol=0, atol=1e-9 * np.abs(single).max())
+    J1 = single.jacobian
+    assert_allclose(J1, whole[1].jacobian, rtol=0, atol=1e-9 * np.abs(J1).max())
 
 
 def test_residuals_across_resampled_logs_are_each_logs_own(flights):
@@ -188,3 +189,41 @@ def test_the_phase_margin_alone_is_the_full_margins_one(ki):
             stable, pm = sampled_phase_margin(g0.state_space(), gains, loop, points=400)
             assert stable == full.stable
             assert pm == full.phase_margin_deg
+
+
+def test_differences_are_the_jacobian_and_fall_back_backward():
+    """On r(x) = [x0^2 t + x1, sin(x1) t] (t in [0, 1]) the differences give the analytic
+    Jacobian to the forward-difference error (step 1e-7 relative: ~1e-7 of the scale), their
+    Gram matrix equals the explicit inner products (1e-12), and a forward point that is
+    unusable (None) or not finite (inf) is replaced by a backward one."""
+    t = np.linspace(0.0, 1.0, 50)
+
+    def r_of(x):
+        return np.array([x[0] ** 2 * t + x[1], np.sin(x[1]) * t])
+
+    x = np.array([1.5, 0.7])
+    exact = np.array([[2 * x[0] * t, 0 * t], [np.ones_like(t), np.cos(x[1]) * t]])
+    for spoil in ("nothing", "inf", "none"):
+        calls = []
+
+        def res(xs, _tags, spoil=spoil, calls=calls):
+            calls.extend(y.copy() for y in xs)
+            out = [r_of(y) for y in xs]
+            if len(xs) == 2 and spoil != "nothing":  # the forward point along x1
+                out[1] = None if spoil == "none" else np.full((2, t.size), np.inf)
+            return out
+
+        d = fd_jacobian(res, x, r_of(x), 1e-7)
+        assert d is not None
+        assert_allclose(d.jacobian, exact, rtol=0, atol=1e-6)
+        X = np.concatenate([d.jacobian.transpose(1, 0, 2), r_of(x)[:, None]], axis=1)
+        assert_allclose(d.products(), X @ X.transpose(0, 2, 1), rtol=1e-12, atol=1e-12)
+        backward = [y for y in calls if np.any(y < x)]
+        assert len(backward) == (0 if spoil == "nothing" else 1)
+        if backward:  # along the parameter whose forward point was spoilt
+            assert backward[0][1] < x[1] and backward[0][0] == x[0]
+
+    def never(xs, _tags):
+        return [None] * len(xs)
+
+    assert fd_jacobian(never, x, r_of(x), 1e-7) is None

@@ -85,3 +85,38 @@ def test_saturated_simulation_converges_to_the_continuous_reference(ki, anti_win
     assert np.mean(np.abs(y[2]) >= ctl.fin_limit_rad - 1e-9) > 0.05  # it did saturate
     rms = np.sqrt(np.mean((y - ref) ** 2, axis=1))
     assert np.all(np.degrees(rms) < 0.01), np.degrees(rms)
+
+
+@pytest.mark.parametrize("N", [1, 15, 16, 17, 1003])
+def test_free_response_products_without_forming_them(N):
+    """The inner products, sums and products with a signal of free responses, taken from
+    their chunk starts, equal those of the responses formed sample by sample (x[k+1] =
+    Ad x[k], y = C x): relative 1e-13 (rounding over ~1000 samples); the log lengths cover
+    a partial first chunk, whole chunks and a partial last one."""
+    from auvid.simulate import LoopBatch
+
+    rng = np.random.default_rng(1)
+    b, n, p = 3, 4, 3
+    Ad = np.stack([np.diag(rng.uniform(0.9, 0.999, n)) + 0.01 * rng.normal(size=(n, n))] * b)
+    Ad[1] *= 0.9
+    C = rng.normal(size=(b, p, n))
+    loops = LoopBatch(Ad, rng.normal(size=(b, n, 1)), C, np.zeros((b, p, 1)), np.ones(b))
+    X0 = rng.normal(size=(b, 2, n))
+    f = np.empty((b, 2, p, N))  # the free responses, sample by sample
+    x = X0.transpose(0, 2, 1).copy()
+    for k in range(N):
+        f[..., k] = (C @ x).transpose(0, 2, 1)
+        x = Ad @ x
+    nc = -(-N // loops.L)
+    G = np.zeros((b, p, nc * loops.L))
+    G[..., :N] = rng.normal(size=(b, p, N))
+    starts = loops.free_starts(X0, nc)
+    ff, fsum, Gf = loops.free_products(starts, N, G)
+
+    def close(a, ref):
+        assert_allclose(a, ref, rtol=0, atol=1e-13 * np.abs(ref).max())
+
+    close(loops.free_of(starts, N), f)
+    close(ff, np.einsum("bajk,bcjk->bjac", f, f))
+    close(fsum, f.sum(axis=3).transpose(0, 2, 1))
+    close(Gf, np.einsum("bjk,bajk->bja", G[..., :N], f))

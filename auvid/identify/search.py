@@ -28,6 +28,7 @@ __all__ = [
     "multistart_gn",
     "fd_jacobian",
     "fd_jacobians",
+    "Differences",
     "gauss_newton_many",
     "cost_of",
 ]
@@ -152,15 +153,39 @@ def cost_of(r: Array, weights: Array) -> float:
 JACOBIAN_VALUES = 4_000_000  # residual values evaluated at once by a batch of Jacobians
 
 
-def fd_jacobian(res: ResidualFn, x: Array, r: Array, rel: float) -> Array | None:
-    """d r / d x by forward differences (backward where the forward point is unusable),
-    shape (parameters, channels, samples); the forward points are evaluated together."""
+@dataclass(frozen=True)
+class Differences:
+    """Forward differences of the residuals r (channels x samples) at a point, per channel c:
+    ``X[c, k]`` is the change of r_c over the step ``steps[k]`` along parameter k, and
+    ``X[c, -1]`` is r_c itself; shape (channels, parameters + 1, samples). ``gram`` holds
+    their inner products per channel, X[c] X[c]' (finite)."""
+
+    X: Array
+    steps: Array
+    gram: Array
+
+    @property
+    def jacobian(self) -> Array:
+        """d r / d x, shape (parameters, channels, samples)."""
+        return self.X[:, :-1].transpose(1, 0, 2) / self.steps[:, None, None]
+
+    def products(self) -> Array:
+        """Per channel the inner products of [dr_c/dx_1, .., dr_c/dx_P, r_c], shape
+        (channels, P + 1, P + 1): the Jacobian's Gram matrix, its products with r, |r|^2."""
+        s = np.append(1.0 / self.steps, 1.0)
+        return np.asarray(self.gram * s[:, None] * s[None, :])
+
+
+def fd_jacobian(res: ResidualFn, x: Array, r: Array, rel: float) -> Differences | None:
+    """d r / d x by forward differences (backward where the forward point is unusable); the
+    forward points are evaluated together. None when neither is usable along some
+    parameter."""
     return next(fd_jacobians(res, [x], [r], rel))
 
 
 def fd_jacobians(
     res: ResidualFn, xs: list[Array], rs: list[Array], rel: float, tags: list[int] | None = None
-) -> Iterator[Array | None]:
+) -> Iterator[Differences | None]:
     """:func:`fd_jacobian` at each of the points ``xs`` (residuals ``rs`` there), in turn:
     the forward points of as many points as JACOBIAN_VALUES residual values allow are
     evaluated as one batch (an hour-long log's Jacobians are formed one at a time)."""
@@ -194,21 +219,37 @@ def fd_jacobians(
 
 def _difference(
     res: ResidualFn, x: Array, r: Array, st: Array, forward: list[Array | None], tag: int
-) -> Array | None:
-    """The Jacobian at x from its forward points' residuals (a backward point where the
-    forward one is unusable); None when neither is usable along some parameter."""
-    jac = np.empty((x.size, *r.shape))
-    for k in range(x.size):
-        ry, sgn = forward[k], 1.0
-        if ry is None or not np.all(np.isfinite(ry)):
+) -> Differences | None:
+    """The differences at x from its forward points' residuals, a backward point's where
+    the forward one is unusable (None, or a difference that is not finite: its inner
+    product says so without another pass); None when neither is usable along some
+    parameter."""
+    P = x.size
+    X = np.empty((r.shape[0], P + 1, r.shape[1]))
+    X[:, P] = r
+    todo = []
+    for k in range(P):
+        if forward[k] is None:
+            todo.append(k)
+        else:
+            np.subtract(forward[k], r, out=X[:, k])
+    with np.errstate(all="ignore"):  # a difference that is not finite shows in its product
+        gram = X @ X.transpose(0, 2, 1) if not todo else None
+    if gram is not None:
+        todo = [k for k in range(P) if not np.all(np.isfinite(gram[:, k, k]))]
+    if todo:
+        for k in todo:
             y = x.copy()
             y[k] -= st[k]
-            ry, sgn = res([y], [tag])[0], -1.0
-            if ry is None or not np.all(np.isfinite(ry)):
+            back = res([y], [tag])[0]
+            if back is None:
                 return None
-        np.subtract(ry, r, out=jac[k])
-        jac[k] /= sgn * st[k]
-    return jac
+            np.subtract(r, back, out=X[:, k])
+        gram = X @ X.transpose(0, 2, 1)
+    assert gram is not None
+    if not np.all(np.isfinite(gram)):
+        return None
+    return Differences(X, st, gram)
 
 
 def gauss_newton(
@@ -253,15 +294,16 @@ class _Descent:
         self.done = False
         self.g = self.H = self.Hgn = self.d = np.zeros(0)
 
-    def model(self, jac: Array, weights: Array) -> None:
-        """Gradient and model Hessian at x from the residual Jacobian."""
-        r = self.r
-        n = r.shape[1]
-        ss = np.maximum(np.einsum("ij,ij->i", r, r), 1e-300)
+    def model(self, diffs: Differences, weights: Array) -> None:
+        """Gradient and model Hessian at x from the residuals' differences."""
+        P = self.x.size
+        M = diffs.products()  # per channel: [dr/dx, r] inner products
+        n = self.r.shape[1]
+        ss = np.maximum(M[:, P, P], 1e-300)
         a = weights / np.sqrt(n * ss)  # J = sum_c w_c sqrt(ss_c / n): dJ = sum a_c r_c . dr_c
-        G = np.stack([jac[:, c, :] @ r[c] for c in range(r.shape[0])])  # r_c . dr_c/dp
+        G = M[:, :P, P]  # r_c . dr_c/dp
         g = a @ G  # = grad J
-        H0 = sum(a[c] * (jac[:, c, :] @ jac[:, c, :].T) for c in range(r.shape[0]))
+        H0 = np.einsum("c,ckl->kl", a, M[:, :P, :P])
         Hgn = H0 - np.einsum("c,ck,cl->kl", a / ss, G, G)
         S = self.S
         if self.prev is not None:
@@ -351,11 +393,11 @@ def gauss_newton_many(
             res, [d.x for d in active], [d.r for d in active], rel_step, [d.tag for d in active]
         )
         pending = []
-        for d, jac in zip(active, jacs, strict=True):
-            if jac is None:
+        for d, diffs in zip(active, jacs, strict=True):
+            if diffs is None:
                 d.done = True
                 continue
-            d.model(jac, weights)
+            d.model(diffs, weights)
             pending.append(d)
         while pending:
             trials: list[tuple[_Descent, Array]] = []

@@ -38,9 +38,10 @@ def jacobian_covariance(cost: Cost, order: int, p: Array, r: Array | None = None
     r = cost.residuals(order, p) if r is None else r
     if r is None:
         return None
-    jac = fd_jacobian(res, p, r, 1e-6)
-    if jac is None:
+    diffs = fd_jacobian(res, p, r, 1e-6)
+    if diffs is None:
         return None
+    jac = diffs.jacobian
     sd = np.sqrt(np.mean(r**2, axis=1))
     sd = np.where(sd > 0, sd, 1.0)
     Jm = (jac / sd[None, :, None]).reshape(p.size, -1)
