@@ -228,11 +228,11 @@ def _difference(
     X = np.empty((r.shape[0], P + 1, r.shape[1]))
     X[:, P] = r
     todo = []
-    for k in range(P):
-        if forward[k] is None:
+    for k, ry in enumerate(forward):
+        if ry is None:
             todo.append(k)
         else:
-            np.subtract(forward[k], r, out=X[:, k])
+            np.subtract(ry, r, out=X[:, k])
     with np.errstate(all="ignore"):  # a difference that is not finite shows in its product
         gram = X @ X.transpose(0, 2, 1) if not todo else None
     if gram is not None:
