@@ -1,9 +1,10 @@
 """The numpy matrix exponential and Lyapunov solver against scipy's (the fit path avoids
-importing scipy.linalg: 0.1-0.2 s on every run)."""
+importing scipy.linalg: 0.1-0.2 s on every run), and auvid's median against numpy's."""
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import scipy.linalg
 from numpy.testing import assert_allclose
 
@@ -37,3 +38,14 @@ def test_lyapunov_and_balance():
     d = balance(A)
     B = A * d[None, :] / d[:, None]
     assert abs(np.log10(abs(B[0, 1]) / abs(B[1, 0]))) < abs(np.log10(abs(A[0, 1]) / abs(A[1, 0])))
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 8, 9001, 9000])
+def test_median_is_numpys(n):
+    """auvid's median (one partial sort, no numpy.ma) equals numpy's exactly, for odd and
+    even counts, with ties and on sorted input."""
+    from auvid.numeric import median
+
+    rng = np.random.default_rng(n)
+    for x in (rng.normal(size=n), np.round(rng.normal(size=n), 1), np.arange(float(n))):
+        assert median(x) == float(np.median(x))

@@ -19,6 +19,7 @@ import numpy as np
 from auvid.controller import MAX_DELAY_SAMPLES, Controller
 from auvid.identify.result import Flag
 from auvid.logs import FlightLog
+from auvid.numeric import median
 
 __all__ = ["LawCheck", "law_check", "law_flags"]
 
@@ -67,7 +68,7 @@ def _white_level(r: Array) -> float:
     d = np.diff(r)
     if d.size == 0:
         return 0.0
-    return float(np.median(np.abs(d - np.median(d)))) / 0.6745 / math.sqrt(2.0)
+    return median(np.abs(d - median(d))) / 0.6745 / math.sqrt(2.0)
 
 
 def law_check(log: FlightLog, ctl: Controller) -> LawCheck | None:
@@ -96,7 +97,7 @@ def law_check(log: FlightLog, ctl: Controller) -> LawCheck | None:
     for lag in range(longest + 1):
         demand, logged = law[: law.size - lag], fin[lag:]
         # a constant offset between them is the trim (or the integrator's start), not a fault
-        offset = float(np.median(logged - demand))
+        offset = median(logged - demand)
         if lim is not None:
             demand = np.clip(demand + offset, -lim, lim) - offset
         r = logged - demand

@@ -27,6 +27,7 @@ from auvid.analysis.l2 import BandL2, L2Distance
 from auvid.identify.cost import DEG, Cost
 from auvid.identify.uncertainty import JACOBIAN_METHOD
 from auvid.models import SecondOrderModel, ThirdOrderModel
+from auvid.numeric import median
 
 __all__ = [
     "SIGNAL_NAMES",
@@ -183,7 +184,7 @@ def noise_floor(cost: Cost) -> dict[str, float]:
     out = {}
     for i, row in enumerate(cost.measured):
         d = np.diff(row)
-        mad = float(np.median(np.abs(d - np.median(d)))) if d.size else 0.0
+        mad = median(np.abs(d - median(d))) if d.size else 0.0
         out[SIGNAL_NAMES[i]] = mad / 0.6745 / math.sqrt(2.0) * DEG
     return out
 

@@ -32,6 +32,7 @@ from auvid.logs.flightlog import (
     RawSignal,
     SignalConditioning,
 )
+from auvid.numeric import median
 
 __all__ = [
     "condition",
@@ -64,7 +65,7 @@ def sample_rate(t: Array) -> float:
         return math.nan
     d = np.diff(t)
     d = d[d > 0]
-    d = d[d <= 1.5 * np.median(d)]
+    d = d[d <= 1.5 * median(d)]
     r = 1.0 / float(np.mean(d)) if d.size and np.mean(d) > 0 else math.nan
     if not math.isfinite(r):
         return math.nan
@@ -80,7 +81,7 @@ def time_unit_hint(t: Array, time: str, max_gap_s: float) -> str | None:
     d = d[d > 0]
     if d.size < 2:
         return None
-    step = float(np.median(d))
+    step = median(d)
     if step <= 1.0:
         return None
     fits = [
@@ -194,7 +195,7 @@ def _phase(t: Array, rate: float) -> float:
     stamp, moved by the median offset of all stamps from their nearest grid point (a median
     is unmoved by a few late stamps and by quantised ones)."""
     k = (t - t[0]) * rate
-    return float(t[0] + np.median(k - np.round(k)) / rate)
+    return float(t[0] + median(k - np.round(k)) / rate)
 
 
 def _plausibility(name: str, v: Array, unit: str, where: str) -> None:
