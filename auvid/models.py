@@ -27,6 +27,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "second_order_matrices",
+    "model_arrays",
     "third_order_matrices",
     "SecondOrderModel",
     "ThirdOrderModel",
@@ -92,6 +93,27 @@ def third_order_matrices(
         C=np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]),
         D=np.zeros((2, 1)),
     )
+
+
+def model_arrays(order: int, P: Array) -> tuple[Array, Array, Array]:
+    """A, B, C of :func:`second_order_matrices` (order 2) or :func:`third_order_matrices`
+    (order 3) for each row of parameters P, stacked: a batch of candidates at once."""
+    b = P.shape[0]
+    n = order
+    A = np.zeros((b, n, n))
+    B = np.zeros((b, n, 1))
+    C = np.zeros((b, 2, n))
+    if order == 2:
+        A[:, 0, 0], A[:, 0, 1], A[:, 1, 0] = P[:, 0], P[:, 1], 1.0
+        B[:, 0, 0] = P[:, 2]
+        C[:, 0, 0] = C[:, 1, 1] = 1.0
+    else:
+        b1, b0, a2, a1, a0 = P.T
+        A[:, 0, 0], A[:, 0, 1], A[:, 0, 2] = -a2, -a1, -a0
+        A[:, 1, 0] = A[:, 2, 1] = 1.0
+        B[:, 0, 0], B[:, 1, 0] = b0 - a2 * b1, b1
+        C[:, 0, 1] = C[:, 1, 2] = 1.0
+    return A, B, C
 
 
 PHYSICAL_OUTPUTS = ("q,theta", "alpha,q,theta")

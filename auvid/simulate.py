@@ -51,6 +51,7 @@ __all__ = [
     "sampled_loop",
     "loop_of",
     "loop_batch",
+    "loop_batch_of",
     "loop_states",
     "simulate_linear",
     "trim_input",
@@ -472,8 +473,21 @@ def loop_batch(
     """The sampled closed loops the controller ``ctl`` makes around each of ``plants`` (of
     one order), as :func:`loop_of` makes them, batched: the stable ones together, and where
     each stands in ``plants`` (an unstable or non-finite loop is left out)."""
+    Ap, Bp, Cp = (np.stack([getattr(p, m) for p in plants]) for m in "ABC")
+    return loop_batch_of(Ap, Bp, Cp, ctl, h, trim)
+
+
+def loop_batch_of(
+    Ap: Array, Bp: Array, Cp: Array, ctl: Controller, h: float, trim: bool = False
+) -> tuple[LoopBatch | None, list[int]]:
+    """:func:`loop_batch` of plants given by their matrices stacked (outputs [q, theta], no
+    direct feedthrough)."""
     if ctl.closed_loop and ctl.sampled:
-        mats = [_digital_matrices(p, ctl, h, trim) for p in plants]
+        D0 = np.zeros((Cp.shape[1], Bp.shape[2]))
+        mats = [
+            _digital_matrices(StateSpaceMatrices(A, B, C, D0), ctl, h, trim)
+            for A, B, C in zip(Ap, Bp, Cp, strict=True)
+        ]
         Ad = np.stack([m[0] for m in mats])
         finite = np.flatnonzero(np.all(np.isfinite(Ad), axis=(1, 2)))
         rho = np.max(np.abs(np.linalg.eigvals(Ad[finite])), axis=1)
@@ -482,7 +496,6 @@ def loop_batch(
             return None, []
         Bd, C, D = (np.stack([mats[i][k] for i in keep]) for k in (1, 2, 3))
         return LoopBatch(Ad[keep], Bd, C, D, rho[rho < 1.0]), keep
-    Ap, Bp, Cp = (np.stack([getattr(p, m) for p in plants]) for m in "ABC")
     sys = closed_loops(Ap, Bp, Cp, ctl)
     finite = np.flatnonzero(np.all(np.isfinite(sys.A), axis=(1, 2)))
     eig = np.linalg.eigvals(sys.A[finite])

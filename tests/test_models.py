@@ -68,3 +68,18 @@ def test_bad_coefficients_are_refused():
         SecondOrderModel(A33=float("nan"), A34=-0.27, B31=-1.84)
     with pytest.raises(ModelError, match="den"):
         ThirdOrderModel.from_tf([-1.35, -2.77], [1.0, 2.3, 1.74])
+
+
+@pytest.mark.parametrize("order", [2, 3])
+def test_batched_model_arrays_are_the_models_matrices(order):
+    """The fit builds a batch's state spaces at once; each is the one-candidate builder's."""
+    from auvid.models import model_arrays, second_order_matrices, third_order_matrices
+
+    rng = np.random.default_rng(order)
+    P = rng.normal(size=(4, 3 if order == 2 else 5))
+    A, B, C = model_arrays(order, P)
+    one = second_order_matrices if order == 2 else third_order_matrices
+    for i, p in enumerate(P):
+        m = one(*p)
+        assert np.array_equal(A[i], m.A) and np.array_equal(B[i], m.B)
+        assert np.array_equal(C[i], m.C)

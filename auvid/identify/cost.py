@@ -20,8 +20,13 @@ from numpy.typing import NDArray
 
 from auvid.controller import Controller
 from auvid.logs.flightlog import FlightLog
-from auvid.models import StateSpaceMatrices, second_order_matrices, third_order_matrices
-from auvid.simulate import LoopBatch, loop_batch, simulate_saturated
+from auvid.models import (
+    StateSpaceMatrices,
+    model_arrays,
+    second_order_matrices,
+    third_order_matrices,
+)
+from auvid.simulate import LoopBatch, loop_batch_of, simulate_saturated
 
 __all__ = [
     "DEG",
@@ -229,8 +234,8 @@ class CostFunction(Cost):
         ``owners``: the cost each candidate is measured against (:func:`residuals_across`;
         costs of the same input on the same grid), else this one."""
         out: list[_Linear | None] = [None] * len(ps)
-        loops, keep = loop_batch(
-            [model_matrices(order, p) for p in ps], self.ctl, self.h, self.estimate_trim
+        loops, keep = loop_batch_of(
+            *model_arrays(order, np.array(ps, dtype=float)), self.ctl, self.h, self.estimate_trim
         )
         if loops is None:
             return out
