@@ -41,13 +41,13 @@ def jacobian_covariance(cost: Cost, order: int, p: Array, r: Array | None = None
     diffs = fd_jacobian(res, p, r, 1e-6)
     if diffs is None:
         return None
-    jac = diffs.jacobian
     sd = np.sqrt(np.mean(r**2, axis=1))
     sd = np.where(sd > 0, sd, 1.0)
-    Jm = (jac / sd[None, :, None]).reshape(p.size, -1)
+    # Jm' Jm of the channel-normalised Jacobian, from the differences' own products
+    JtJ = np.einsum("c,ckl->kl", 1.0 / sd**2, diffs.products()[:, : p.size, : p.size])
     with np.errstate(all="ignore"):
         try:
-            cov = np.linalg.inv(Jm @ Jm.T)
+            cov = np.linalg.inv(JtJ)
         except np.linalg.LinAlgError:
             return None
     return np.asarray(cov, dtype=float) if np.all(np.isfinite(cov)) else None
