@@ -20,7 +20,9 @@ length (a 9000-sample log takes about 0.1 ms).
 A :class:`LoopBatch` holds many loops of one size driven by the same input, every array with
 a leading axis of loops: the candidates a search evaluates together (a finite-difference
 Jacobian's points) cost about as many numpy calls as one. :class:`SampledLoop` is a batch of
-one, unbatched.
+one, unbatched. A free response (no input) is fixed by its states at the chunk starts, powers
+of Ad^L applied to its initial state; its inner products with another, or with a signal,
+follow from those states without forming it (:meth:`LoopBatch.free_products`).
 
 Open-loop logs (``closed_loop=False``): the logged delta drives the model and the outputs are
 [theta, q]. With fin limits the loop is not linear; :func:`simulate_saturated` switches

@@ -47,7 +47,7 @@ from auvid.models import ThirdOrderModel  # noqa: E402
 from auvid.simulate import closed_loop, trim_input  # noqa: E402
 from auvid.synth import synthesize  # noqa: E402
 
-REPEATS = 3
+REPEATS = 5
 LSIM_CALLS = [0]
 
 

@@ -225,10 +225,11 @@ class CostFunction(Cost):
         on the rest) instead of fitting them here.
 
         Every regressor is a level plus a free response, so the least-squares products come
-        without forming one: free responses from x and y have inner products x' W y (the
-        loop's output Gramian over the log), sums s x, and inner products with the base
-        residual d the adjoint of d times x. The fitted ones then add up to a single free
-        response, from the combined initial state.
+        without forming one: from the free responses' states at the chunk starts, a chunk's
+        Gram matrix of C Ad^l gives their inner products, and each chunk of the base
+        residual against C Ad^l their products with it (:meth:`LoopBatch.free_products`).
+        The fitted regressors then add up to one level and one free response, from the
+        combined initial state, added to the base residual in place.
 
         The candidates ``ps`` (of one order) are simulated together as one batch of loops.
         ``owners``: the cost each candidate is measured against (:func:`residuals_across`;
@@ -443,7 +444,7 @@ class JointCost(Cost):
         return out
 
     def sse(self, order: int, p: Array) -> Array | None:
-        """Squared errors add up over the logs (each log's in closed form where it can)."""
+        """Squared errors add up over the logs."""
         total = np.zeros(self.measured.shape[0])
         for c in self.costs:
             e = c.sse(order, p)
