@@ -264,7 +264,7 @@ class LoopBatch:
         """Outputs (B x p x N) for input ``u`` from the states ``x0`` (B x n), and the states
         at the chunk starts (for :meth:`state_at`). ``u`` of shape (N,) drives input ``i``;
         of shape (N, m) it drives inputs 0 .. m-1 together. ``padded``: the outputs of whole
-        chunks, B x p x (a multiple of L), a new contiguous array (:meth:`adjoint` takes it)."""
+        chunks, B x p x (a multiple of L), a new contiguous array."""
         L = self.L
         cols = [(i, u)] if u.ndim == 1 else [(k, u[:, k]) for k in range(u.shape[1])]
         N = cols[0][1].size
