@@ -35,6 +35,7 @@ def test_fit_reports_each_search_and_its_best_cost(watched):
         ev = [e for e in events if e.phase == phase]
         assert all(a.evaluations <= b.evaluations for a, b in zip(ev, ev[1:], strict=False))
         assert all(a.best >= b.best for a, b in zip(ev, ev[1:], strict=False))
+        assert all(a != b for a, b in zip(ev, ev[1:], strict=False))  # no event twice
         assert ev[-1].best == pytest.approx(fitted.J, rel=1e-9)  # the search's own optimum
         assert 0 < ev[-1].evaluations <= fitted.nfev
 

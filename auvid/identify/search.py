@@ -272,7 +272,8 @@ def gauss_newton(
     cannot explain the log), updated from successive gradients by the symmetric secant rule as
     NL2SOL does. Steps are accepted only when J decreases; the damping grows on a rejected step
     and shrinks on an accepted one. None when the start is unusable. ``on_iteration`` is
-    called with J after every iteration (progress; it changes nothing).
+    called with J after every iteration (progress; it changes nothing); run from several
+    points in lockstep, once a round with the lowest J.
     """
     r = res([np.asarray(x0, dtype=float)], [0])[0] if r0 is None else r0
     return gauss_newton_many(
@@ -418,9 +419,8 @@ def gauss_newton_many(
                 else:
                     d.mu *= 4.0
                     pending.append(d)
-        if on_iteration is not None:
-            for d in active:
-                on_iteration(d.J)
+        if on_iteration is not None:  # once a round: the points move together
+            on_iteration(min(d.J for d in active))
     return [None if d is None else LocalFit(d.x, d.J, d.r, d.converged, d.it) for d in runs]
 
 
