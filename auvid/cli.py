@@ -414,7 +414,9 @@ def design(
     ] = None,
     damping: Annotated[
         float | None,
-        typer.Option("--damping", metavar="D", help="Closed-loop damping ratio. Default 0.7071."),
+        typer.Option(
+            "--damping", metavar="D", help="Closed-loop damping ratio. Default 1/sqrt(2) = 0.70711."
+        ),
     ] = None,
     gains: Annotated[
         str | None,
