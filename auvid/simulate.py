@@ -578,8 +578,9 @@ def simulate_saturated(
 
     Two linear regimes, each simulated with the fast sampled filters: the closed loop while
     |delta| stays within the limit, and the plant under a constant +-limit fin (the integrator,
-    if any, keeps integrating) while the controller asks for more. A regime ends at the first
-    sample past its condition, so switching times are rounded to the samples; the state carries
+    if any, keeps integrating) while the controller asks for more on that side; a demand that
+    jumps past the other limit moves the fin there at once. A regime ends at the first sample
+    past its condition, so switching times are rounded to the samples; the state carries
     over exactly. Cost: one pass over the rest of the log per switch. With ``anti_windup`` the
     integrator holds while saturated.
 
@@ -619,7 +620,9 @@ def simulate_saturated(
         else:
             xi = xi0 + h * np.concatenate([[0.0], np.cumsum(e[:-1])])
         asked = -(ctl.kp * e + ctl.kd * q + ctl.ki * xi)
-        back = np.flatnonzero(np.abs(asked[1:]) <= lim) + 1
+        # the stretch ends where the demand is no longer beyond this limit: within it, or
+        # straight past the other one (the linear regime then starts there, at that limit)
+        back = np.flatnonzero(asked[1:] * math.copysign(1.0, fin) <= lim) + 1
         j = int(back[0]) if back.size else N - k
         out[0, k : k + j], out[1, k : k + j], out[2, k : k + j] = th[:j], q[:j], fin
         if not np.all(np.isfinite(out[:2, k : k + j])) or np.abs(out[:2, k : k + j]).max() > 1e6:

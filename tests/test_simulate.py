@@ -120,3 +120,48 @@ def test_free_response_products_without_forming_them(N):
     close(ff, np.einsum("bajk,bcjk->bjac", f, f))
     close(fsum, f.sum(axis=3).transpose(0, 2, 1))
     close(Gf, np.einsum("bjk,bajk->bja", G[..., :N], f))
+
+
+def _saturated_by_samples(plant, ctl, u, x0, h):
+    """The saturating loop stepped sample by sample (scipy's expm for the zero-order
+    holds): each sample the controller's demand, the fin at it or at the nearer limit."""
+    from scipy.linalg import expm
+
+    lim, n = ctl.fin_limit_rad, plant.A.shape[0]
+    M = np.zeros((n + 1, n + 1))
+    M[:n, :n], M[:n, n:] = plant.A * h, plant.B * h
+    E = expm(M)
+    Ad, Bd = E[:n, :n], E[:n, n:]
+    x, xi = np.array(x0[:n], float), float(x0[n]) if ctl.ki else 0.0
+    out = np.empty((3, u.size))
+    for k in range(u.size):
+        q, th = plant.C @ x
+        e = th - u[k]
+        fin = float(np.clip(-(ctl.kp * e + ctl.kd * q + ctl.ki * xi), -lim, lim))
+        out[:, k] = th, q, fin
+        x = Ad @ x + Bd[:, 0] * fin
+        xi += h * e
+    return out
+
+
+@pytest.mark.parametrize("ki", [0.0, -0.5])
+def test_saturation_follows_a_demand_that_jumps_from_one_limit_past_the_other(ki):
+    """A stiff loop on a doublet: the demand leaps from beyond one fin limit to beyond the
+    other. The fin must follow it there at once (it used to stay at the old limit for the
+    rest of the log). Agreement with the sample-by-sample loop to 1e-9 rad: both hold the
+    fin over each sample, so only rounding separates them."""
+    from auvid.simulate import simulate_saturated
+
+    ctl = Controller(kp=-3.0, kd=-1.0, ki=ki, fin_limit_rad=math.radians(10))
+    h = 0.02
+    t = np.arange(1500) * h
+    u = np.radians(10.0) * np.sign(np.sin(2 * np.pi * t / 1.2))  # a doublet, period 1.2 s
+    x0 = np.zeros(4 if ki else 3)
+    y = simulate_saturated(G3.state_space(), ctl, u, x0, h)
+    ref = _saturated_by_samples(G3.state_space(), ctl, u, x0, h)
+    lim = ctl.fin_limit_rad
+    at = np.abs(ref[2]) >= lim - 1e-12
+    flips = np.sum(at[1:] & at[:-1] & (np.sign(ref[2][1:]) != np.sign(ref[2][:-1])))
+    assert flips > 0  # the case this is about: limit to limit in one sample
+    assert y is not None
+    assert_allclose(y, ref, rtol=0, atol=1e-9)
