@@ -180,6 +180,28 @@ def test_fin_trim_and_fin_saturation_combine():
     assert l2_distance(r.third.model, TRUE_G3) < 0.05 * l2_norm(TRUE_G3)
 
 
+@pytest.mark.parametrize("limit_deg, trim_deg, seed", [(3.0, 0.6, 1), (5.0, 1.0, 1)])
+def test_a_saturating_fin_with_a_trim_still_fits_the_second_order_model(limit_deg, trim_deg, seed):
+    """A fin at 3-5 deg limits with a trim offset. The second-order equation-error start
+    used to leave the trim's ramp (B31 trim t) out and put B31 near 0, and with a fin limit
+    the search never left that start: J2 was ten times J3. Now the second-order model is
+    about as good as the third-order one (within 10 %: they differ by the true G3's third
+    pole), and the start's B31 is within 10 % of the second-order optimum's."""
+    import math
+
+    from auvid.controller import Controller
+    from auvid.identify.starts import equation_error_second
+    from auvid.synth import synthesize
+
+    ctl = Controller(kp=-2.0, kd=-1.0, fin_limit_rad=math.radians(limit_deg))
+    log = synthesize(TRUE_G3, ctl, trim_rad=math.radians(trim_deg), seed=seed)
+    assert np.mean(np.abs(np.degrees(log.delta)) > limit_deg - 0.5) > 0.02  # it saturates
+    r = fit(log)
+    assert r.second.J <= 1.1 * r.third.J
+    B31 = r.second.params[2]
+    assert equation_error_second(log, log.n)[2] == pytest.approx(B31, rel=0.1)
+
+
 def test_third_order_standard_errors_cover_the_truth(nominal):
     """The true coefficients lie within 4 standard errors of the fit (2.2 at most here): the
     Jacobian errors are of the right size, if on the optimistic side (white residuals)."""

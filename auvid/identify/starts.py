@@ -54,9 +54,10 @@ def _integrals(log: FlightLog, n: int) -> dict[str, Array]:
 
 
 def equation_error_second(log: FlightLog, n: int) -> Array:
-    """q - q(0) = A33 int q + A34 int theta + B31 int delta, by least squares."""
+    """q - q(0) = A33 int q + A34 int theta + B31 int delta + c1 t, by least squares: a fin
+    trim offset adds B31 trim t (without the ramp, a trim of 1 deg took B31 to about 0)."""
     I = _integrals(log, n)
-    M = np.column_stack([I["q1"], I["theta1"], I["delta1"], np.ones(n)])
+    M = np.column_stack([I["q1"], I["theta1"], I["delta1"], np.ones(n), I["t"]])
     c, *_ = np.linalg.lstsq(M, log.q[:n], rcond=None)
     return np.asarray(c[:3], dtype=float)
 
