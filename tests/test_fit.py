@@ -202,6 +202,23 @@ def test_a_saturating_fin_with_a_trim_still_fits_the_second_order_model(limit_de
     assert equation_error_second(log, log.n)[2] == pytest.approx(B31, rel=0.1)
 
 
+def test_a_third_order_fit_worse_than_the_second_is_flagged(nominal):
+    """G3's form contains G0's, so a third-order optimum above J2 is a failed search: the
+    flag says so and marks the fit untrustworthy; a real fit (J3 < J2) raises none."""
+    from dataclasses import replace
+
+    from auvid.identify.result import LogSpan, model_flags
+
+    log, ctl, run = nominal
+    r = run.result
+    span = LogSpan(log.t[-1] - log.t[0], log.rate_hz, ctl.closed_loop)
+    args = (r.explained, True, span, r.l2, r.noise_floor)
+    assert not any(f.code == "third_worse" for f in model_flags(r.second, r.third, *args))
+    worse = replace(r.third, J=1.01 * r.second.J)
+    flag = [f for f in model_flags(r.second, worse, *args) if f.code == "third_worse"]
+    assert len(flag) == 1 and flag[0].untrustworthy
+
+
 def test_third_order_standard_errors_cover_the_truth(nominal):
     """The true coefficients lie within 4 standard errors of the fit (2.2 at most here): the
     Jacobian errors are of the right size, if on the optimistic side (white residuals)."""

@@ -5,6 +5,8 @@ Thresholds of the verdict and flags (documented in the README too):
   * ``REL_DELTA_SUFFICES``: Delta(G0, G3) / ||G0|| at or below it -> second order suffices;
   * ``REL_DJ_NEGLIGIBLE``: (J2 - J3) / J2 below it -> the log cannot tell the models apart;
   * ``CANCELLATION``: |zero - nearest pole| / |pole| below it -> G3 has a near cancellation;
+  * ``THIRD_WORSE``: J3 above J2 by more than this share -> the third-order search failed
+    (G3's form contains G0's);
   * ``POOR_FIT``: a signal whose RMS error exceeds half its RMS is flagged (a wrong sign or
     unit in the config is the usual cause);
   * ``SLOWEST_CYCLES``, ``FASTEST_PER_SAMPLE``: poles slower than this many cycles over the
@@ -51,6 +53,7 @@ SIGNAL_NAMES = ("theta", "q", "delta")
 REL_DELTA_SUFFICES = 0.25
 REL_DJ_NEGLIGIBLE = 0.02
 CANCELLATION = 0.1
+THIRD_WORSE = 1e-6  # J3 above J2 by more than this share: the third-order search failed
 POOR_FIT = 0.5
 SLOWEST_CYCLES = 0.2  # a pole slower than 0.2 cycles over the log's duration is not resolved
 FASTEST_PER_SAMPLE = 3.0  # |p| h above this: a mode faster than the sampling resolves
@@ -361,6 +364,16 @@ def model_flags(
                 "loop, often the fin trim against the fin's effect, as the integrator absorbs "
                 "both). Refit with [fit] estimate_trim = false, or log a manoeuvre with more "
                 "fin motion",
+                True,
+            )
+        )
+    if math.isfinite(second.J) and third.J > second.J * (1.0 + THIRD_WORSE):
+        flags.append(
+            Flag(
+                "third_worse",
+                f"the third-order fit ends worse than the second-order one (J3 = "
+                f"{third.J:.4g} > J2 = {second.J:.4g} deg), though G3's form contains G0's: "
+                "its search failed, so G3 and the error model are not to be trusted",
                 True,
             )
         )
