@@ -8,6 +8,7 @@ import json
 import math
 import pkgutil
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -216,3 +217,21 @@ def test_no_module_imports_a_private_name_from_another():
                     if alias.name.startswith("_") and alias.name != "__version__":
                         offenders.append(f"{path.relative_to(ROOT)}: {alias.name}")
     assert not offenders, offenders
+
+
+@pytest.mark.parametrize("name, value", [("q", np.inf), ("theta", np.nan), ("theta_r", np.nan)])
+def test_a_hand_built_log_with_a_non_finite_sample_is_refused_by_name(name, value):
+    """The readers never pass a non-finite sample; a FlightLog built by hand can. The fit
+    refuses it in one message naming the signal and the sample (an inf in q used to hang
+    the equation-error start, a NaN to raise a LinAlgError)."""
+    from dataclasses import replace
+
+    from auvid.logs import read_log
+
+    log = read_log(Path(__file__).parents[1] / "sample_logs" / "vt475-nominal.mcap")
+    v = getattr(log, name).copy()
+    v[100] = value
+    with pytest.raises(
+        auvid.AuvidError, match=rf"{name} has 1 non-finite value\(s\) \(the first at sample 100\)"
+    ):
+        auvid.fit(replace(log, **{name: v}))

@@ -31,6 +31,17 @@ def fit_problems(
     needs (:data:`MIN_LOG_S` for one log of a joint fit)."""
     st = settings or FitSettings()
     out: list[str] = []
+    for name in ("t", "theta", "q", "delta", "theta_r"):
+        v = getattr(log, name)
+        bad = np.flatnonzero(~np.isfinite(v)) if v is not None else np.zeros(0, dtype=int)
+        if bad.size:  # the readers never let one through: a FlightLog built by hand
+            out.append(
+                f"{name} has {bad.size} non-finite value(s) (the first at sample {bad[0]}); "
+                "a fit needs finite samples: build the log with FlightLog.from_arrays, "
+                "which conditions them as a file's signals are"
+            )
+    if out:
+        return out  # the checks below need finite numbers
     if log.duration_s < minimum_s:
         more = (
             "; fit several short manoeuvres of one configuration together (a manifest entry "
