@@ -261,12 +261,14 @@ class CostFunction(Cost):
         X0: list[Array] = []  # each (B, n)
         lv: list[Array] = []  # each (B, channels)
         if order == 3:  # the unmeasured state
-            X0.append(np.broadcast_to(np.eye(loops.n)[0], (b, loops.n)))
+            e1 = np.zeros((b, loops.n))
+            e1[:, 0] = 1.0
+            X0.append(e1)
             lv.append(np.zeros((b, loops.p)))
         if self.estimate_trim:  # a unit fin offset: C x_inf minus the free response from x_inf
             x_inf = loops.step_state()
             X0.append(-x_inf)
-            lv.append(np.einsum("bjn,bn->bj", loops.C, x_inf))
+            lv.append((loops.C @ x_inf[:, :, None])[:, :, 0])
         m = len(X0)
         if m:
             starts = loops.free_starts(np.stack(X0, axis=1), -(-loops.free_length(N) // loops.L))
@@ -279,7 +281,7 @@ class CostFunction(Cost):
         usable = np.all(np.isfinite(c_fit), axis=1)
         if m:  # the fitted regressors: one level and one free response each candidate
             c_safe = np.where(usable[:, None], c_fit, 0.0)
-            level = np.einsum("ba,baj->bj", c_safe, levels)
+            level = (c_safe[:, None] @ levels)[:, 0]
             if np.any(level):
                 d += level[:, :, None]
             joint = np.einsum("ba,bacn->bcn", c_safe, starts)[:, None]
@@ -290,7 +292,9 @@ class CostFunction(Cost):
         for j, i in enumerate(keep):
             if usable[j]:
                 cj = np.array(c_fit[j])
-                x = x0s[j] + cj[0] * np.eye(x0s.shape[1])[0] if order == 3 else x0s[j].copy()
+                x = x0s[j].copy()
+                if order == 3:
+                    x[0] += cj[0]
                 out[i] = _Linear(measured[j], d[j], sse[j], cj, x)
         return out
 
