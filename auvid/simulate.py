@@ -505,12 +505,15 @@ def loop_batch_of(
     keep = [int(i) for i in finite[stable]]
     if not keep:
         return None, []
-    B = sys.B[keep]
+    if len(keep) < Ap.shape[0]:  # leave the others out (when all are kept, no copies)
+        sys = ClosedLoop(sys.A[keep], sys.B[keep], sys.C[keep], sys.D[keep])
+        Bp, eig = Bp[keep], eig[stable]
+    B = sys.B
     if trim:  # the plant's fin input (trim_input); an integrator, if any, does not see it
-        fin = np.zeros_like(B)
-        fin[:, : Bp.shape[1]] = Bp[keep]
-        B = np.concatenate([B, fin], axis=2)
-    return _sampled_batch(sys.A[keep], B, sys.C[keep], sys.D[keep], eig[stable], h), keep
+        B = np.zeros((*sys.B.shape[:2], 2))
+        B[:, :, :1] = sys.B
+        B[:, : Bp.shape[1], 1:] = Bp
+    return _sampled_batch(sys.A, B, sys.C, sys.D, eig, h), keep
 
 
 def _sampled_batch(
