@@ -74,12 +74,7 @@ def _sorted_roots(coeffs: Array) -> NDArray[np.complex128]:
 
 def second_order_matrices(A33: float, A34: float, B31: float) -> StateSpaceMatrices:
     """States [q, theta] of (5); no validation, for the fit's inner loop."""
-    return StateSpaceMatrices(
-        A=np.array([[A33, A34], [1.0, 0.0]]),
-        B=np.array([[B31], [0.0]]),
-        C=np.eye(2),
-        D=np.zeros((2, 1)),
-    )
+    return _one(2, (A33, A34, B31))
 
 
 def third_order_matrices(
@@ -87,17 +82,19 @@ def third_order_matrices(
 ) -> StateSpaceMatrices:
     """States [x, q, theta] of (3) with x = q' - b1 delta; then theta' = q,
     q' = x + b1 delta and x' = -a2 x - a1 q - a0 theta + (b0 - a2 b1) delta."""
-    return StateSpaceMatrices(
-        A=np.array([[-a2, -a1, -a0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]),
-        B=np.array([[b0 - a2 * b1], [b1], [0.0]]),
-        C=np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]),
-        D=np.zeros((2, 1)),
-    )
+    return _one(3, (b1, b0, a2, a1, a0))
+
+
+def _one(order: int, p: tuple[float, ...]) -> StateSpaceMatrices:
+    A, B, C = model_arrays(order, np.array([p], dtype=float))
+    return StateSpaceMatrices(A=A[0], B=B[0], C=C[0], D=np.zeros((2, 1)))
 
 
 def model_arrays(order: int, P: Array) -> tuple[Array, Array, Array]:
-    """A, B, C of :func:`second_order_matrices` (order 2) or :func:`third_order_matrices`
-    (order 3) for each row of parameters P, stacked: a batch of candidates at once."""
+    """A, B, C of the second-order (order 2, rows [A33, A34, B31]) or third-order model
+    (order 3, rows [b1, b0, a2, a1, a0]) for each row of parameters P, stacked: a batch of
+    candidates at once (:func:`second_order_matrices`, :func:`third_order_matrices` give one,
+    with the states they have)."""
     b = P.shape[0]
     n = order
     A = np.zeros((b, n, n))

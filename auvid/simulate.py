@@ -300,10 +300,6 @@ class LoopBatch:
         V = self._chunk_powers(nc)
         return (V @ X0.transpose(0, 2, 1)).reshape(b, nc, self.n, K).transpose(0, 3, 1, 2)
 
-    def free(self, X0: Array, N: int) -> Array:
-        """Responses to the initial states X0 (B x K x n) with no input, (B, K, p, N)."""
-        return self.free_of(self.free_starts(X0, -(-N // self.L)), N)
-
     def free_of(self, starts: Array, N: int) -> Array:
         """The free responses (B, K, p, N) from their chunk starts (:meth:`free_starts`)."""
         return self._outputs(starts, N)[..., :N]
@@ -350,19 +346,6 @@ class LoopBatch:
         b = self.Bd[:, :, 1:2]
         return np.asarray(np.linalg.solve(np.eye(self.n) - self.Ad, b)[..., 0], dtype=float)
 
-    def step_extra(self, N: int, free: Array | None = None) -> Array:
-        """Outputs (B x p x N) for a unit step on the second input, from rest, in closed
-        form: C x_inf minus the free response from x_inf (``free``: that response, B x p x m,
-        when already computed over :meth:`free_length` samples)."""
-        x_inf = self.step_state()
-        m = self.free_length(N)
-        if free is None:
-            free = self.free(x_inf[:, None, :], m)[:, 0]
-        y = np.empty((self.size, self.p, N))
-        y[:] = self.C @ x_inf[:, :, None]
-        y[:, :, :m] -= free[:, :, :m]
-        return y
-
     def free_length(self, n_max: int) -> int:
         """Samples until every free response has decayed below 1e-17 of its start. Stopping
         there matters: decaying further it would turn subnormal, and subnormal arithmetic is
@@ -403,11 +386,6 @@ class SampledLoop:
     def state_at(self, u: Array, S: Array, j: int, i: int = 0) -> Array:
         """The state at sample j of a :meth:`run` with input ``u`` and chunk states ``S``."""
         return self.batch.state_at(u, S[None], j, i)[0]
-
-    def step_extra(self, N: int, free: Array | None = None) -> Array:
-        """Outputs (p x N) for a unit step on the second input, from rest (see
-        :meth:`LoopBatch.step_extra`)."""
-        return self.batch.step_extra(N, None if free is None else free[None])[0]
 
 
 def sampled_loop(sys: ClosedLoop, h: float, B_extra: Array | None = None) -> SampledLoop | None:

@@ -71,15 +71,22 @@ def test_bad_coefficients_are_refused():
 
 
 @pytest.mark.parametrize("order", [2, 3])
-def test_batched_model_arrays_are_the_models_matrices(order):
-    """The fit builds a batch's state spaces at once; each is the one-candidate builder's."""
-    from auvid.models import model_arrays, second_order_matrices, third_order_matrices
+def test_each_row_of_a_batch_of_model_arrays_realises_its_transfer_function(order):
+    """The fit builds a batch's state spaces at once: each row's theta / delta is its own
+    parameters' transfer function (B31 / (s^2 - A33 s - A34), or G3's), to 1e-10."""
+    from auvid.models import StateSpaceMatrices, model_arrays
 
     rng = np.random.default_rng(order)
-    P = rng.normal(size=(4, 3 if order == 2 else 5))
+    P = (
+        rng.uniform(0.3, 3.0, size=(4, 3 if order == 2 else 5))
+        * rng.choice([-1, 1], 5)[: 3 if order == 2 else 5]
+    )
     A, B, C = model_arrays(order, P)
-    one = second_order_matrices if order == 2 else third_order_matrices
     for i, p in enumerate(P):
-        m = one(*p)
-        assert np.array_equal(A[i], m.A) and np.array_equal(B[i], m.B)
-        assert np.array_equal(C[i], m.C)
+        num, den = _theta_tf(StateSpaceMatrices(A[i], B[i], C[i], np.zeros((2, 1))))
+        if order == 2:
+            want_num, want_den = [p[2]], [1.0, -p[0], -p[1]]
+        else:
+            want_num, want_den = p[:2], [1.0, *p[2:]]
+        assert_allclose(num, want_num, rtol=1e-10)
+        assert_allclose(den, want_den, rtol=1e-10)

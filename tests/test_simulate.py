@@ -148,8 +148,8 @@ def _saturated_by_samples(plant, ctl, u, x0, h):
 def test_saturation_follows_a_demand_that_jumps_from_one_limit_past_the_other(ki):
     """A stiff loop on a doublet: the demand leaps from beyond one fin limit to beyond the
     other. The fin must follow it there at once (it used to stay at the old limit for the
-    rest of the log). Agreement with the sample-by-sample loop to 1e-9 rad: both hold the
-    fin over each sample, so only rounding separates them."""
+    rest of the log). Agreement with the sample-by-sample loop to 1e-12 rad: both hold the
+    fin over each sample, so only rounding separates them (1e-15 measured)."""
     from auvid.simulate import simulate_saturated
 
     ctl = Controller(kp=-3.0, kd=-1.0, ki=ki, fin_limit_rad=math.radians(10))
@@ -164,4 +164,4 @@ def test_saturation_follows_a_demand_that_jumps_from_one_limit_past_the_other(ki
     flips = np.sum(at[1:] & at[:-1] & (np.sign(ref[2][1:]) != np.sign(ref[2][:-1])))
     assert flips > 0  # the case this is about: limit to limit in one sample
     assert y is not None
-    assert_allclose(y, ref, rtol=0, atol=1e-9)
+    assert_allclose(y, ref, rtol=0, atol=1e-12)

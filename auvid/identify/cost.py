@@ -343,8 +343,8 @@ class CostFunction(Cost):
         return self._outputs_of(order, ps, self._linear_batches(order, ps))
 
     def residuals_many(self, order: int, ps: list[Array]) -> list[Array | None]:
-        """Residuals of each candidate; on the linear loop straight from the least-squares
-        fit (measured minus base is formed there already)."""
+        """Residuals of each candidate; on the linear loop the ones the least-squares fit
+        formed (through :meth:`Cost.residuals_many` when the fin saturates)."""
         if self.ctl.closed_loop and self.ctl.fin_limit_rad is not None:
             return super().residuals_many(order, ps)
         self.nfev += len(ps)

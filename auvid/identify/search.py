@@ -227,26 +227,24 @@ def _difference(
     P = x.size
     X = np.empty((r.shape[0], P + 1, r.shape[1]))
     X[:, P] = r
-    todo = []
     for k, ry in enumerate(forward):
         if ry is None:
-            todo.append(k)
+            X[:, k] = np.nan  # unusable: its product says so, as a non-finite difference's
         else:
             np.subtract(ry, r, out=X[:, k])
-    with np.errstate(all="ignore"):  # a difference that is not finite shows in its product
-        gram = X @ X.transpose(0, 2, 1) if not todo else None
-    if gram is not None:
-        todo = [k for k in range(P) if not np.all(np.isfinite(gram[:, k, k]))]
-    if todo:
-        for k in todo:
-            y = x.copy()
-            y[k] -= st[k]
-            back = res([y], [tag])[0]
-            if back is None:
-                return None
-            np.subtract(r, back, out=X[:, k])
+    with np.errstate(all="ignore"):
         gram = X @ X.transpose(0, 2, 1)
-    assert gram is not None
+    todo = [k for k in range(P) if not np.all(np.isfinite(gram[:, k, k]))]
+    for k in todo:
+        y = x.copy()
+        y[k] -= st[k]
+        back = res([y], [tag])[0]
+        if back is None:
+            return None
+        np.subtract(r, back, out=X[:, k])
+    if todo:
+        with np.errstate(all="ignore"):
+            gram = X @ X.transpose(0, 2, 1)
     if not np.all(np.isfinite(gram)):
         return None
     return Differences(X, st, gram)

@@ -41,10 +41,12 @@ def jacobian_covariance(cost: Cost, order: int, p: Array, r: Array | None = None
     diffs = fd_jacobian(res, p, r, 1e-6)
     if diffs is None:
         return None
-    sd = np.sqrt(np.mean(r**2, axis=1))
-    sd = np.where(sd > 0, sd, 1.0)
-    # Jm' Jm of the channel-normalised Jacobian, from the differences' own products
-    JtJ = np.einsum("c,ckl->kl", 1.0 / sd**2, diffs.products()[:, : p.size, : p.size])
+    # Jm' Jm of the channel-normalised Jacobian, from the differences' own products (the
+    # last of which per channel is |r|^2, n times the channel's mean square)
+    M = diffs.products()
+    var = M[:, p.size, p.size] / r.shape[1]
+    var = np.where(var > 0, var, 1.0)
+    JtJ = np.einsum("c,ckl->kl", 1.0 / var, M[:, : p.size, : p.size])
     with np.errstate(all="ignore"):
         try:
             cov = np.linalg.inv(JtJ)

@@ -302,13 +302,7 @@ def make_log(case: Case) -> FlightLog:
             y = _sampled_loop(plant, ctl, u, x0p, h)
         else:
             xi0 = [-ctl.kp * case.theta0_deg * DEG / ctl.ki] if ctl.ki else []
-            y = simulate(plant, ctl, u, np.concatenate([x0p, xi0]), h)
-            if trim:
-                from auvid.simulate import closed_loop, sampled_loop, trim_input
-
-                loop = sampled_loop(closed_loop(plant, ctl), h, trim_input(plant, ctl))
-                assert loop is not None
-                y = y + trim * loop.step_extra(n)
+            y = simulate(plant, ctl, u, np.concatenate([x0p, xi0]), h, trim)
         theta_r = u
         delta = y[2]
     else:
