@@ -134,6 +134,66 @@ def test_lockstep_runs_take_the_steps_each_takes_alone(flights):
         assert f.fun == pytest.approx(alone.fun, rel=1e-12)
 
 
+def test_differences_evaluated_ahead_change_no_step(flights, monkeypatch):
+    """A trial point's forward points evaluated with it (the next iteration's differences,
+    ahead) give the descent it takes without them: the same iterations and end (1e-10: the
+    batches differ, so does their rounding), in fewer batches; the differences it ends with
+    are the ones formed at its end point afresh (1e-9 of the Jacobian's scale: see the
+    small-groups test)."""
+    log, ctl = flights["pid"]
+    cost = CostFunction(log, ctl, 1.0, None, True)
+    calls = [0]
+
+    def res(xs, _):
+        calls[0] += 1
+        return cost.residuals_many(3, xs)
+
+    starts = [P3 * s for s in (0.8, 1.2)]
+    r0s = res(starts, [0, 1])
+    calls[0] = 0
+    ahead = search_mod.gauss_newton_many(res, cost.weights, starts, r0s, 8)
+    batches_ahead = calls[0]
+    monkeypatch.setattr(search_mod, "JACOBIAN_VALUES", 1)  # no room to evaluate ahead
+    calls[0] = 0
+    plain = search_mod.gauss_newton_many(res, cost.weights, starts, r0s, 8)
+    assert calls[0] > batches_ahead
+    for a, b in zip(ahead, plain, strict=True):
+        assert a is not None and b is not None
+        assert a.iterations == b.iterations
+        assert_allclose(a.x, b.x, rtol=1e-10)
+        assert a.fun == pytest.approx(b.fun, rel=1e-12)
+        assert a.descent is not None and a.descent.jac is not None
+        fresh = fd_jacobian(res, a.x, a.residuals, 1e-7)
+        assert fresh is not None
+        J = fresh.jacobian
+        assert_allclose(a.descent.jac.jacobian, J, rtol=0, atol=1e-9 * np.abs(J).max())
+
+
+def test_a_continued_descent_is_the_uninterrupted_one(flights):
+    """Successive halving stops a descent after an iteration and continues the better ones:
+    continued, a descent takes the steps it would have taken never stopped (its damping and
+    curvature correction kept), to 1e-10. Begun afresh from where it stopped, it took other
+    steps: 2e-3 apart after 5 iterations here."""
+    log, ctl = flights["pd"]
+    cost = CostFunction(log, ctl, 1.0, None, True)
+
+    def res(xs, _):
+        return cost.residuals_many(3, xs)
+
+    starts = [P3 * s for s in (0.7, 1.3)]
+    r0s = res(starts, [0, 1])
+    whole = gauss_newton_many(res, cost.weights, starts, r0s, 5)
+    first = gauss_newton_many(res, cost.weights, starts, r0s, 1)
+    fits = [f for f in first if f is not None]
+    assert len(fits) == 2 and all(f.descent is not None for f in fits)
+    resumed = search_mod._go_on(res, cost.weights, fits, 4)
+    for w, f in zip(whole, resumed, strict=True):
+        assert w is not None
+        assert f.iterations == w.iterations
+        assert_allclose(f.x, w.x, rtol=1e-10)
+        assert f.fun == pytest.approx(w.fun, rel=1e-12)
+
+
 def test_jacobians_in_small_groups_are_the_batched_ones(flights, monkeypatch):
     """A memory budget that evaluates one point's Jacobian at a time (an hour-long log) gives
     the same Jacobians as one batch of all points."""

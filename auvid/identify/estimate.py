@@ -31,7 +31,13 @@ from auvid.identify.result import (
     noise_floor,
     verdict,
 )
-from auvid.identify.search import cost_of, gauss_newton_many, multistart, multistart_gn
+from auvid.identify.search import (
+    Differences,
+    cost_of,
+    gauss_newton_many,
+    multistart,
+    multistart_gn,
+)
 from auvid.identify.starts import (
     equation_error_second,
     equation_error_third,
@@ -91,8 +97,9 @@ def _search(
     starts: list[Array],
     st: FitSettings,
     progress: Progress | None = None,
-) -> tuple[Array, float, bool, tuple[float, ...]] | None:
-    """The best point over ``starts`` by the configured method; None when none is usable."""
+) -> tuple[Array, float, bool, tuple[float, ...], Differences | None] | None:
+    """The best point over ``starts`` by the configured method, and the residuals'
+    differences there when the search formed them; None when no start is usable."""
     tick = _watch(cost, order, progress)
     if st.method == "nelder-mead":
 
@@ -105,7 +112,7 @@ def _search(
         s = multistart(f, starts, order == 3, 1500 if order == 2 else 3000)
         if not math.isfinite(s.fun):
             return None
-        return s.x, s.fun, s.converged, s.start_costs
+        return s.x, s.fun, s.converged, s.start_costs, None
     best, start_costs = multistart_gn(
         lambda ps, _: cost.residuals_many(order, ps),
         cost.weights,
@@ -115,7 +122,7 @@ def _search(
     )
     if best is None:
         return None
-    return best.x, best.fun, best.converged, start_costs
+    return best.x, best.fun, best.converged, start_costs, best.descent and best.descent.jac
 
 
 def fit_second_order(
@@ -171,6 +178,7 @@ def _model_fit(
     J: float,
     ok: bool,
     start_costs: tuple[float, ...],
+    diffs: Differences | None,
     nfev_before: int,
 ) -> ModelFit:
     # J and the RMS errors as reported come from the residuals themselves, never from a
@@ -179,7 +187,7 @@ def _model_fit(
     assert r is not None  # x has a finite cost
     rms = np.sqrt(np.mean(r**2, axis=1)) * DEG
     J = cost_of(r, cost.weights)
-    cov = jacobian_covariance(cost, order, x, r)
+    cov = jacobian_covariance(cost, order, x, r, diffs)
     nfev = cost.nfev - nfev_before
     stderr = None if cov is None else tuple(math.sqrt(max(v, 0.0)) for v in np.diag(cov))
     trims = cost.trims(order, x)

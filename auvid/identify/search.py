@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -134,13 +134,15 @@ data sets at once, such as a bootstrap's refits, measures each start against its
 @dataclass(frozen=True)
 class LocalFit:
     """Where a local search ended: the point, J there, its residuals (channels x samples),
-    whether it converged, and the iterations used."""
+    whether it converged, and the iterations used. ``descent``: the search's own state there
+    (its damping and curvature correction), from which :func:`_go_on` continues it."""
 
     x: Array
     fun: float
     residuals: Array
     converged: bool
     iterations: int
+    descent: _Descent | None = field(default=None, repr=False, compare=False)
 
 
 def cost_of(r: Array, weights: Array) -> float:
@@ -199,13 +201,10 @@ def fd_jacobians(
         moved_tags: list[int] = []
         steps = []
         for x, tag in zip(xs[g : g + group], tags[g : g + group], strict=True):
-            st = rel * np.maximum(np.abs(x), 1e-3)
+            st, points = _forward_points(x, rel)
             steps.append(st)
-            for k in range(x.size):
-                y = x.copy()
-                y[k] += st[k]
-                moved.append(y)
-                moved_tags.append(tag)
+            moved += points
+            moved_tags += [tag] * x.size
         forward = res(moved, moved_tags)
         del moved
         at = 0
@@ -215,6 +214,17 @@ def fd_jacobians(
             yield _difference(res, x, r, st, forward[at : at + x.size], tag)
             forward[at : at + x.size] = [None] * x.size  # freed as soon as used
             at += x.size
+
+
+def _forward_points(x: Array, rel: float) -> tuple[Array, list[Array]]:
+    """The steps of x's forward differences and the points they reach, one per parameter."""
+    st = rel * np.maximum(np.abs(x), 1e-3)
+    points = []
+    for k in range(x.size):
+        y = x.copy()
+        y[k] += st[k]
+        points.append(y)
+    return st, points
 
 
 def _difference(
@@ -292,6 +302,7 @@ class _Descent:
         self.converged = False
         self.done = False
         self.g = self.H = self.Hgn = self.d = np.zeros(0)
+        self.jac: Differences | None = None  # the differences at x, once evaluated
 
     def model(self, diffs: Differences, weights: Array) -> None:
         """Gradient and model Hessian at x from the residuals' differences."""
@@ -379,47 +390,105 @@ def gauss_newton_many(
         x = np.asarray(x0, dtype=float).copy()
         J = cost_of(r0, weights) if r0 is not None and np.all(np.isfinite(r0)) else math.inf
         runs.append(_Descent(x, r0, J, tag) if r0 is not None and math.isfinite(J) else None)
+    return _lockstep(res, weights, runs, max_iter, ftol, xtol, rel_step, merge, on_iteration)
+
+
+def _lockstep(
+    res: ResidualFn,
+    weights: Array,
+    runs: list[_Descent | None],
+    max_iter: int,
+    ftol: float = 1e-10,
+    xtol: float = 1e-9,
+    rel_step: float = 1e-7,
+    merge: bool = False,
+    on_iteration: Callable[[float], None] | None = None,
+) -> list[LocalFit | None]:
+    """The descents ``runs`` (None: an unusable start) advanced by up to ``max_iter``
+    iterations each, in lockstep (see :func:`gauss_newton_many`)."""
     live = [d for d in runs if d is not None]
+    limit = {id(d): d.it + max_iter for d in live}
     while True:
-        active = [d for d in live if not d.done and d.it < max_iter]
+        active = [d for d in live if not d.done and d.it < limit[id(d)]]
         if merge:
             active = [d for d in active if not _merged(d, live)]
         if not active:
             break
         for d in active:
             d.it += 1
+        need = [d for d in active if d.jac is None]
         jacs = fd_jacobians(
-            res, [d.x for d in active], [d.r for d in active], rel_step, [d.tag for d in active]
+            res, [d.x for d in need], [d.r for d in need], rel_step, [d.tag for d in need]
         )
+        for d, diffs in zip(need, jacs, strict=True):
+            d.jac = diffs
         pending = []
-        for d, diffs in zip(active, jacs, strict=True):
-            if diffs is None:
+        for d in active:
+            if d.jac is None:
                 d.done = True
                 continue
-            d.model(diffs, weights)
+            d.model(d.jac, weights)
             pending.append(d)
         while pending:
-            trials: list[tuple[_Descent, Array]] = []
-            for d in pending:
-                dx = d.step()
-                if dx is None:  # no decrease in any direction tried: a minimum to rounding
-                    d.converged = d.done = True
-                else:
-                    trials.append((d, dx))
-            rns = res([d.x + dx for d, dx in trials], [d.tag for d, _ in trials]) if trials else []
-            pending = []
-            for (d, dx), rn in zip(trials, rns, strict=True):
-                Jn = cost_of(rn, weights) if rn is not None else math.inf
-                if Jn < d.J:
-                    assert rn is not None
-                    d.accept(dx, rn, Jn, ftol, xtol)
-                    d.done = d.converged
-                else:
-                    d.mu *= 4.0
-                    pending.append(d)
+            pending = _trials(res, weights, pending, limit, ftol, xtol, rel_step)
         if on_iteration is not None:  # once a round: the points move together
             on_iteration(min(d.J for d in active))
-    return [None if d is None else LocalFit(d.x, d.J, d.r, d.converged, d.it) for d in runs]
+    return [None if d is None else LocalFit(d.x, d.J, d.r, d.converged, d.it, d) for d in runs]
+
+
+def _trials(
+    res: ResidualFn,
+    weights: Array,
+    pending: list[_Descent],
+    limit: dict[int, int],
+    ftol: float,
+    xtol: float,
+    rel_step: float,
+) -> list[_Descent]:
+    """One trial step of each of ``pending``, evaluated as one batch; the descents whose
+    step was rejected (their damping raised) are returned to try again.
+
+    A descent that has another iteration to go has its trial point's forward points
+    evaluated in the same batch: a step is nearly always accepted once the search is under
+    way, and then the next iteration's differences are already there (the same ones, from
+    the same points), a batch of evaluations fewer per iteration. A rejected step wastes
+    them; the first iteration of a start, where rejections are common, is the last of its
+    round in a successive halving and is not evaluated ahead."""
+    plans: list[tuple[_Descent, Array, Array | None]] = []  # descent, step, forward steps
+    points: list[Array] = []
+    tags: list[int] = []
+    room = JACOBIAN_VALUES
+    for d in pending:
+        dx = d.step()
+        if dx is None:  # no decrease in any direction tried: a minimum to rounding
+            d.converged = d.done = True
+            continue
+        y = d.x + dx
+        st = None
+        values = (y.size + 1) * d.r.size
+        if d.it < limit[id(d)] and values <= room:
+            room -= values
+            st, forward = _forward_points(y, rel_step)
+        points += [y] + ([] if st is None else forward)
+        tags += [d.tag] * (1 if st is None else 1 + y.size)
+        plans.append((d, dx, st))
+    out = res(points, tags) if points else []
+    again = []
+    at = 0
+    for d, dx, st in plans:
+        rn = out[at]
+        ahead = out[at + 1 : at + 1 + (0 if st is None else dx.size)]
+        at += 1 + len(ahead)
+        Jn = cost_of(rn, weights) if rn is not None else math.inf
+        if Jn < d.J:
+            assert rn is not None
+            d.accept(dx, rn, Jn, ftol, xtol)
+            d.jac = None if st is None else _difference(res, d.x, rn, st, ahead, d.tag)
+            d.done = d.converged
+        else:
+            d.mu *= 4.0
+            again.append(d)
+    return again
 
 
 def _merged(d: _Descent, runs: list[_Descent]) -> bool:
@@ -439,17 +508,19 @@ def _go_on(
     on_iteration: Callable[[float], None] | None = None,
 ) -> list[LocalFit]:
     """Each of ``fits`` continued for up to ``max_iter`` iterations, in lockstep; a
-    converged one (or one that cannot go on) as it was."""
+    converged one (or one that cannot go on) as it was. A fit that carries its descent goes
+    on with it, as if it had never stopped: the damping it had reached (a start that needed
+    heavy damping would otherwise have to find it again, step by rejected step) and its
+    curvature correction."""
     going = [f for f in fits if not f.converged]
-    more = gauss_newton_many(
-        res,
-        weights,
-        [f.x for f in going],
-        [f.residuals for f in going],
-        max_iter,
-        merge=merge,
-        on_iteration=on_iteration,
-    )
+    runs: list[_Descent | None] = []
+    for tag, f in enumerate(going):
+        d = f.descent
+        if d is None or d.done:
+            d = _Descent(np.array(f.x, dtype=float), f.residuals, f.fun, tag)
+        d.tag = tag
+        runs.append(d)
+    more = _lockstep(res, weights, runs, max_iter, merge=merge, on_iteration=on_iteration)
     after = dict(zip(map(id, going), more, strict=True))
     return [f if f.converged else (after[id(f)] or f) for f in fits]
 

@@ -8,7 +8,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auvid.identify.cost import Cost
-from auvid.identify.search import fd_jacobian
+from auvid.identify.search import Differences, fd_jacobian
 
 __all__ = [
     "jacobian_covariance",
@@ -23,9 +23,17 @@ Array = NDArray[np.float64]
 JACOBIAN_METHOD = "Jacobian of channel-normalised residuals at the optimum; assumes white residuals"
 
 
-def jacobian_covariance(cost: Cost, order: int, p: Array, r: Array | None = None) -> Array | None:
+def jacobian_covariance(
+    cost: Cost,
+    order: int,
+    p: Array,
+    r: Array | None = None,
+    diffs: Differences | None = None,
+) -> Array | None:
     """Covariance of the coefficients from the Jacobian of the channel-normalised residuals
     at the optimum (its diagonal gives the standard errors); None when it is singular.
+    ``diffs``: the residuals' forward differences at ``p`` if the search formed them there
+    (else they are formed here).
 
     Assumes white residuals; coloured residuals (unmodelled dynamics) make it optimistic.
     The third-order model's unmeasured initial state (and a fitted trim) is re-fitted at each
@@ -38,7 +46,8 @@ def jacobian_covariance(cost: Cost, order: int, p: Array, r: Array | None = None
     r = cost.residuals(order, p) if r is None else r
     if r is None:
         return None
-    diffs = fd_jacobian(res, p, r, 1e-6)
+    if diffs is None:
+        diffs = fd_jacobian(res, p, r, 1e-7)
     if diffs is None:
         return None
     # Jm' Jm of the channel-normalised Jacobian, from the differences' own products (the
