@@ -171,10 +171,12 @@ def _scan(M: Array, E: Array, x0: Array) -> Array:
     X = np.empty((b, K + 1, n))
     X[:, 0] = x0
     X[:, 1:] = E
+    T = np.empty_like(X)  # the products, formed before the sums: old values only
     Mt = M.transpose(0, 2, 1)
     s = 1
     while s <= K:
-        X[:, s:] += X[:, :-s] @ Mt  # the product is formed before the sum: old values only
+        np.matmul(X[:, :-s], Mt, out=T[:, s:])
+        np.add(X[:, s:], T[:, s:], out=X[:, s:])
         s *= 2
         if s <= K:
             Mt = Mt @ Mt

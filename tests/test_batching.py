@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,11 +18,15 @@ from auvid.gains.sampled import ControlLoop, sampled_margins, sampled_phase_marg
 from auvid.identify import CostFunction
 from auvid.identify import search as search_mod
 from auvid.identify.cost import residuals_across
+from auvid.identify.estimate import fit_second_order
 from auvid.identify.search import fd_jacobian, fd_jacobians, gauss_newton, gauss_newton_many
+from auvid.identify.starts import equation_error_third, third_order_starts
+from auvid.logs import read_log
 from auvid.models import SecondOrderModel, ThirdOrderModel
 from auvid.simulate import _recursion, _scan, loop_batch, loop_of
 from auvid.synth import synthesize
 
+SAMPLE = Path(__file__).resolve().parents[1] / "sample_logs" / "vt475-nominal.mcap"
 G3 = ThirdOrderModel.from_tf([-1.35, -2.77], [1.0, 2.30, 1.74, 0.35])
 P3 = np.array([-1.35, -2.77, 2.30, 1.74, 0.35])
 CONTROLLERS = {
@@ -287,3 +292,55 @@ def test_differences_are_the_jacobian_and_fall_back_backward():
         return [None] * len(xs)
 
     assert fd_jacobian(never, x, r_of(x), 1e-7) is None
+
+
+def test_a_rejected_step_is_shortened_to_the_fraction_asked():
+    """The damping after a rejected step gives a step t times as long in the scaled norm
+    (to the 1e-3 the Newton iteration stops at), from an SPD model Hessian; where H + mu D is
+    not positive definite there is no such damping (None)."""
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        A = rng.standard_normal((5, 5))
+        H = A @ A.T + np.diag(rng.uniform(1e-6, 1e-3, 5))  # ill-conditioned, as J's is
+        d = np.diag(H) * rng.uniform(0.5, 2.0, 5)
+        g = rng.standard_normal(5)
+        mu = 10.0 ** rng.uniform(-4, 0)
+
+        def length(m, H=H, d=d, g=g):
+            dx = np.linalg.solve(H + m * np.diag(d), -g)
+            return float(np.linalg.norm(np.sqrt(d) * dx))
+
+        for t in (0.1, 0.3, 0.5):
+            m = search_mod._damping_for(H, d, g, mu, t)
+            assert m is not None and m > mu
+            assert length(m) == pytest.approx(t * length(mu), rel=1e-3)
+    indefinite = np.diag([1.0, -2.0, 1.0])
+    assert search_mod._damping_for(indefinite, np.ones(3), np.ones(3), 1.0, 0.5) is None
+
+
+def test_an_overshooting_start_is_damped_in_a_few_tries(monkeypatch):
+    """On the sample's third-order fit the starts whose Gauss-Newton steps overshoot (J up
+    to inf) are damped enough within 2 rejected tries each, where raising the damping 4
+    times a try took up to 7; each try raises it at least 4 times."""
+    log = read_log(SAMPLE)
+    cost = CostFunction(log, log.config.controller, 1.0, None, True)
+    second = fit_second_order(cost)
+    starts = third_order_starts(np.array(second.params), equation_error_third(log, log.n))
+
+    def res(xs, _):
+        return cost.residuals_many(3, xs)
+
+    r0s = res(starts, list(range(len(starts))))
+    tries: dict[int, int] = {}
+    original = search_mod._Descent.reject
+
+    def reject(self, dx, Jn):
+        before = self.mu
+        original(self, dx, Jn)
+        assert self.mu >= 4.0 * before
+        tries[self.tag] = tries.get(self.tag, 0) + 1
+
+    monkeypatch.setattr(search_mod._Descent, "reject", reject)
+    gauss_newton_many(res, cost.weights, starts, r0s, 1)
+    assert tries, "no start overshot: the test no longer tests the damping"
+    assert max(tries.values()) <= 2

@@ -243,7 +243,7 @@ class CostFunction(Cost):
         b, N = loops.size, self.n
         if owners is None:  # the measured initial state: the same for every candidate
             x0 = self.x0(order, ps[0])
-            x0s = np.broadcast_to(x0, (b, x0.size))
+            x0s = np.repeat(x0[None], b, axis=0)
             measured = [self.measured] * b
         else:
             x0s = np.array([owners[i].x0(order, ps[i]) for i in keep])
@@ -281,9 +281,8 @@ class CostFunction(Cost):
         usable = np.all(np.isfinite(c_fit), axis=1)
         if m:  # the fitted regressors: one level and one free response each candidate
             c_safe = np.where(usable[:, None], c_fit, 0.0)
-            level = (c_safe[:, None] @ levels)[:, 0]
-            if np.any(level):
-                d += level[:, :, None]
+            if self.estimate_trim:  # (only the trim's regressor has a level)
+                d += (c_safe[:, None] @ levels)[:, 0][:, :, None]
             joint = np.einsum("ba,bacn->bcn", c_safe, starts)[:, None]
             span = min(N, joint.shape[2] * loops.L)
             d[:, :, :span] += loops.free_of(joint, span)[:, 0]
@@ -308,7 +307,7 @@ class CostFunction(Cost):
         ff, fsum, Df = loops.free_products(starts, span, D)  # (B, p, m, m), (B, p, m) x 2
         RR = ff.transpose(0, 2, 3, 1).copy()  # (B, m, m, p)
         rR = Df.transpose(0, 2, 1).copy()  # (B, m, p)
-        if np.any(levels):
+        if self.estimate_trim:  # (only the trim's regressor has a level)
             fs = fsum.transpose(0, 2, 1)  # (B, m, p)
             RR += levels[:, :, None] * levels[:, None, :] * N
             RR += levels[:, :, None] * fs[:, None] + fs[:, :, None] * levels[:, None, :]

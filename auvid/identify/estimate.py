@@ -122,7 +122,8 @@ def _search(
     )
     if best is None:
         return None
-    return best.x, best.fun, best.converged, start_costs, best.descent and best.descent.jac
+    diffs = best.descent.jac if best.descent is not None else None
+    return best.x, best.fun, best.converged, start_costs, diffs
 
 
 def fit_second_order(

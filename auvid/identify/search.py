@@ -354,6 +354,22 @@ class _Descent:
             return np.asarray(dx, dtype=float)
         return None
 
+    def reject(self, dx: Array, Jn: float) -> None:
+        """Raise the damping after the step ``dx`` raised J to ``Jn`` (inf: unusable): as a
+        trust region shrinks (More, 1978), to shorten the step to where a quadratic through
+        J, its slope along the step and Jn has its minimum, between 0.1 and 0.5 of the step
+        (0.1 when Jn is not finite); and at least 4 times. Raising it 4 times a try alone, a
+        start whose Gauss-Newton step overshoots took up to 7 tries (a batch each) to damp
+        it enough, since a damping below the Hessian's smallest scaled eigenvalues hardly
+        shortens the step."""
+        slope = float(self.g @ dx)
+        t = 0.1
+        curvature = Jn - self.J - slope
+        if math.isfinite(Jn) and curvature > 0:
+            t = min(0.5, max(0.1, -slope / (2.0 * curvature)))
+        mu = _damping_for(self.H, self.d, self.g, self.mu, t)
+        self.mu = max(4.0 * self.mu, mu if mu is not None else 0.0)
+
     def accept(self, dx: Array, rn: Array, Jn: float, ftol: float, xtol: float) -> None:
         J, x, g, Hgn = self.J, self.x, self.g, self.Hgn
         small = abs(J - Jn) <= ftol * max(J, 1e-300) or np.all(
@@ -367,6 +383,31 @@ class _Descent:
         self.x, self.r, self.J = x + dx, rn, Jn
         self.mu = max(self.mu / 3.0, 1e-12)
         self.converged = bool(small)
+
+
+def _damping_for(H: Array, d: Array, g: Array, mu: float, t: float) -> float | None:
+    """The damping m > ``mu`` whose step -(H + m diag(d))^-1 g is ``t`` (< 1) times as long as
+    the step at ``mu``, in the scaled norm |diag(d)^(1/2) dx|; None where H + mu diag(d) is
+    not positive definite (the length is then not monotonic in the damping). From the
+    eigenvalues of the scaled H, by Newton's method on 1/length (More and Sorensen, 1983: it
+    approaches the root from below without overshooting)."""
+    s = 1.0 / np.sqrt(d)
+    lam, Q = np.linalg.eigh(H * s[:, None] * s[None, :])
+    if not lam[0] + mu > 0:
+        return None
+    b2 = (Q.T @ (g * s)) ** 2
+    target = t * math.sqrt(float(np.sum(b2 / (lam + mu) ** 2)))
+    if not target > 0:
+        return None
+    m = mu
+    for _ in range(50):
+        e = lam + m
+        length = math.sqrt(float(np.sum(b2 / e**2)))
+        if abs(length - target) <= 1e-3 * target:
+            break
+        slope = float(np.sum(b2 / e**3)) / length**3  # d(1/length)/dm
+        m += (1.0 / target - 1.0 / length) / slope
+    return m if math.isfinite(m) else None
 
 
 def gauss_newton_many(
@@ -486,7 +527,7 @@ def _trials(
             d.jac = None if st is None else _difference(res, d.x, rn, st, ahead, d.tag)
             d.done = d.converged
         else:
-            d.mu *= 4.0
+            d.reject(dx, Jn)
             again.append(d)
     return again
 
