@@ -149,11 +149,20 @@ def per_eval_batched(cost, order, p, n):  # type: ignore[no-untyped-def]
     return _best_per_call(lambda i: cost.residuals_many(order, ps), n) / len(ps)
 
 
+# The commands run as an installed auvid runs: Python keeps the bytecode it compiles (a
+# sandbox may turn that off with PYTHONDONTWRITEBYTECODE; then every run would compile
+# auvid's modules again, some 50 ms, which no user's second run pays).
+ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+
+
 def wall(cmd: list[str], repeat: int) -> float:
+    """Median wall time of ``repeat`` runs of ``cmd``, after one untimed run (the first
+    after a change compiles and caches the bytecode)."""
+    subprocess.run(cmd, check=True, capture_output=True, cwd=ROOT, env=ENV)
     times = []
     for _ in range(repeat):
         t0 = time.perf_counter()
-        subprocess.run(cmd, check=True, capture_output=True, cwd=ROOT)
+        subprocess.run(cmd, check=True, capture_output=True, cwd=ROOT, env=ENV)
         times.append(time.perf_counter() - t0)
     return statistics.median(times)
 
@@ -308,6 +317,7 @@ def main() -> None:
                     check=True,
                     capture_output=True,
                     cwd=ROOT,
+                    env=ENV,
                 )
                 times[label] = time.perf_counter() - t0
         rows.append(

@@ -9,6 +9,7 @@ best polished, then probed along every axis (:func:`multistart`)."""
 
 from __future__ import annotations
 
+import itertools
 import math
 import warnings
 from collections.abc import Callable, Iterator
@@ -457,19 +458,25 @@ def _lockstep(
             break
         for d in active:
             d.it += 1
+        # the differences at each point are kept (for the next iteration, if the point does
+        # not move, and for the covariance, if it ends there) while they fit the budget; an
+        # hour-long log's are formed one at a time and let go once used
+        keep = sum((d.x.size + 1) * d.r.size for d in active) <= JACOBIAN_VALUES
+        pending = []
         need = [d for d in active if d.jac is None]
         jacs = fd_jacobians(
             res, [d.x for d in need], [d.r for d in need], rel_step, [d.tag for d in need]
         )
-        for d, diffs in zip(need, jacs, strict=True):
-            d.jac = diffs
-        pending = []
-        for d in active:
-            if d.jac is None:
+        ready = [(d, d.jac) for d in active if d.jac is not None]
+        diffs: Differences | None = None
+        for d, diffs in itertools.chain(ready, zip(need, jacs, strict=True)):
+            if diffs is None:
                 d.done = True
                 continue
-            d.model(d.jac, weights)
+            d.model(diffs, weights)
+            d.jac = diffs if keep else None
             pending.append(d)
+        del ready, diffs
         while pending:
             pending = _trials(res, weights, pending, limit, ftol, xtol, rel_step)
         if on_iteration is not None:  # once a round: the points move together
