@@ -3,7 +3,9 @@
 The default: Levenberg-Marquardt on the residuals of J (:func:`gauss_newton`), run from
 several points in lockstep (:func:`gauss_newton_many`: every point takes the steps it would
 take alone, while the points' finite-difference Jacobians and trial steps are each evaluated
-as one batch), with successive halving over the starts (:func:`multistart_gn`). Also the
+as one batch, a trial with its own forward points once a run is under way), with successive
+halving over the starts (:func:`multistart_gn`), which continues the better runs where they
+stopped. Also the
 paper's own: multi-start Nelder-Mead (Lagarias et al.), every start explored coarsely, the
 best polished, then probed along every axis (:func:`multistart`)."""
 
