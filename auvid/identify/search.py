@@ -424,32 +424,22 @@ def gauss_newton_many(
     rel_step: float = 1e-7,
     merge: bool = False,
     on_iteration: Callable[[float], None] | None = None,
+    resume: list[_Descent] | None = None,
 ) -> list[LocalFit | None]:
     """:func:`gauss_newton` from each of ``x0s`` (with residuals ``r0s`` there), in lockstep:
     every point takes the same steps it would take alone, but the points' Jacobians are
     evaluated as one batch, and so are their trial steps. ``merge``: a point that comes
-    within 1e-3 (relative) of a better one is stopped there, the two being one descent."""
+    within 1e-3 (relative) of a better one is stopped there, the two being one descent.
+    ``resume``: descents to continue for up to ``max_iter`` more iterations, instead of new
+    ones from ``x0s`` and ``r0s`` (see :func:`_go_on`)."""
     runs: list[_Descent | None] = []
-    for tag, (x0, r0) in enumerate(zip(x0s, r0s, strict=True)):
-        x = np.asarray(x0, dtype=float).copy()
-        J = cost_of(r0, weights) if r0 is not None and np.all(np.isfinite(r0)) else math.inf
-        runs.append(_Descent(x, r0, J, tag) if r0 is not None and math.isfinite(J) else None)
-    return _lockstep(res, weights, runs, max_iter, ftol, xtol, rel_step, merge, on_iteration)
-
-
-def _lockstep(
-    res: ResidualFn,
-    weights: Array,
-    runs: list[_Descent | None],
-    max_iter: int,
-    ftol: float = 1e-10,
-    xtol: float = 1e-9,
-    rel_step: float = 1e-7,
-    merge: bool = False,
-    on_iteration: Callable[[float], None] | None = None,
-) -> list[LocalFit | None]:
-    """The descents ``runs`` (None: an unusable start) advanced by up to ``max_iter``
-    iterations each, in lockstep (see :func:`gauss_newton_many`)."""
+    if resume is not None:
+        runs += resume
+    else:
+        for tag, (x0, r0) in enumerate(zip(x0s, r0s, strict=True)):
+            x = np.asarray(x0, dtype=float).copy()
+            J = cost_of(r0, weights) if r0 is not None and np.all(np.isfinite(r0)) else math.inf
+            runs.append(_Descent(x, r0, J, tag) if r0 is not None and math.isfinite(J) else None)
     live = [d for d in runs if d is not None]
     limit = {id(d): d.it + max_iter for d in live}
     while True:
@@ -563,14 +553,16 @@ def _go_on(
     heavy damping would otherwise have to find it again, step by rejected step) and its
     curvature correction."""
     going = [f for f in fits if not f.converged]
-    runs: list[_Descent | None] = []
+    runs: list[_Descent] = []
     for tag, f in enumerate(going):
         d = f.descent
         if d is None or d.done:
             d = _Descent(np.array(f.x, dtype=float), f.residuals, f.fun, tag)
         d.tag = tag
         runs.append(d)
-    more = _lockstep(res, weights, runs, max_iter, merge=merge, on_iteration=on_iteration)
+    more = gauss_newton_many(
+        res, weights, [], [], max_iter, merge=merge, on_iteration=on_iteration, resume=runs
+    )
     after = dict(zip(map(id, going), more, strict=True))
     return [f if f.converged else (after[id(f)] or f) for f in fits]
 
