@@ -14,8 +14,10 @@ Every figure of the README's speed table comes from one run of this script:
 6. A batch of 8 configurations: ``--jobs 2`` against ``--jobs 1``, and a Dask local cluster
    against the process pool, on the same work.
 
-``--quick`` skips the lsim search (it times 30 lsim evaluations instead), the hour-long log
-and the batch.
+7. The test suite, as ``make test`` runs it, quiet and while two CPU-bound processes run.
+
+``--quick`` skips the lsim search (it times 30 lsim evaluations instead), the hour-long log,
+the batch and the test suite.
 """
 
 from __future__ import annotations
@@ -326,6 +328,27 @@ def main() -> None:
                 f"{times['jobs 1'] / times['jobs 2']:.2f}x faster ({times['jobs 1']:.1f} s -> "
                 f"{times['jobs 2']:.1f} s); Dask {times['dask 2'] / times['jobs 2']:.2f}x the "
                 f"pool's time",
+            )
+        )
+
+    if not args.quick:  # the suite `make test` runs, quiet and with two processes competing
+        suite = [sys.executable, "-m", "pytest", "-n", "auto", "--dist", "loadfile", "-q"]
+        suite += ["-p", "no:cacheprovider"]
+        t0 = time.perf_counter()
+        subprocess.run(suite, check=True, capture_output=True, cwd=ROOT, env=ENV)
+        quiet_s = time.perf_counter() - t0
+        procs = hogs(2)
+        try:
+            t0 = time.perf_counter()
+            subprocess.run(suite, check=True, capture_output=True, cwd=ROOT, env=ENV)
+            loaded_s = time.perf_counter() - t0
+        finally:
+            for p in procs:
+                p.kill()
+        rows.append(
+            (
+                "the test suite (make test): quiet; under 2 CPU-bound processes",
+                f"{quiet_s:.0f} s; {loaded_s:.0f} s ({loaded_s / quiet_s:.2f}x)",
             )
         )
 
