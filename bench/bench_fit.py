@@ -13,7 +13,6 @@ Every figure of the README's speed table comes from one run of this script:
 5. The fit while two CPU-bound processes run, against the same fit on the quiet machine.
 6. A batch of 8 configurations: ``--jobs 2`` against ``--jobs 1``, and a Dask local cluster
    against the process pool, on the same work.
-
 7. The test suite, as ``make test`` runs it, quiet and while two CPU-bound processes run.
 
 ``--quick`` skips the lsim search (it times 30 lsim evaluations instead), the hour-long log,
