@@ -189,7 +189,9 @@ def fit(
 
     ``logs``: a :class:`FlightLog` or a path (MCAP, CSV), or a list of them. ``config``: the
     log config (a path or :class:`LogConfig`) to read paths with and take the controller and
-    ``[fit]`` settings from; by default each log's own (the MCAP-embedded one). ``controller``
+    ``[fit]`` settings from; by default the first log's own (the MCAP-embedded one), with
+    which every log of the list is read (the logs of one configuration are read alike: for
+    logs recorded differently, give FlightLogs, each read with its own). ``controller``
     replaces the config's (a log made with :meth:`FlightLog.from_arrays` needs one). The
     keyword settings replace the config's ``[fit]`` values. ``progress`` is called between
     the searches' iterations with a :class:`auvid.progress.ProgressEvent` (phase,
