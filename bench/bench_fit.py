@@ -49,6 +49,7 @@ from auvid.simulate import closed_loop, trim_input  # noqa: E402
 from auvid.synth import synthesize  # noqa: E402
 
 REPEATS = 5
+BATCH_REPEATS = 2  # a batch of 8 takes 10-20 s
 LSIM_CALLS = [0]
 
 
@@ -312,21 +313,22 @@ def main() -> None:
                 ("jobs 2", ["--jobs", "2"]),
                 ("dask 2", ["--jobs", "2", "--executor", "dask"]),
             ):
-                t0 = time.perf_counter()
-                subprocess.run(
-                    [auvid, "batch", m, "--out", f"{d}/{label.replace(' ', '')}", *extra],
-                    check=True,
-                    capture_output=True,
-                    cwd=ROOT,
-                    env=ENV,
-                )
-                times[label] = time.perf_counter() - t0
+                for k in range(BATCH_REPEATS):  # the best of as many runs each
+                    t0 = time.perf_counter()
+                    subprocess.run(
+                        [auvid, "batch", m, "--out", f"{d}/{label.replace(' ', '')}{k}", *extra],
+                        check=True,
+                        capture_output=True,
+                        cwd=ROOT,
+                        env=ENV,
+                    )
+                    times[label] = min(times.get(label, math.inf), time.perf_counter() - t0)
         rows.append(
             (
                 "batch of 8: jobs 2 vs jobs 1; Dask local cluster vs process pool",
-                f"{times['jobs 1'] / times['jobs 2']:.2f}x faster ({times['jobs 1']:.1f} s -> "
+                f"speed-up {times['jobs 1'] / times['jobs 2']:.2f}x ({times['jobs 1']:.1f} s -> "
                 f"{times['jobs 2']:.1f} s); Dask {times['dask 2'] / times['jobs 2']:.2f}x the "
-                f"pool's time",
+                f"pool's time (best of {BATCH_REPEATS} each)",
             )
         )
 
