@@ -225,9 +225,16 @@ def _friendly(fn: F) -> F:
     return wrapper  # type: ignore[return-value]
 
 
-def _emit(report: dict[str, Any], out: Path | None, as_json: bool, summary: Any) -> None:
+def _emit(
+    report: dict[str, Any],
+    out: Path | None,
+    as_json: bool,
+    summary: Any,
+    figures: list[Path] | None = None,
+) -> None:
     """Write ``report`` to ``out`` with every file the command staged before it (all or
-    none), then print JSON alone or the human summary."""
+    none), then print JSON alone or the human summary, and what was written (the report,
+    the ``figures``)."""
     from auvid.output import commit, to_json, write_json
     from auvid.report.text import print_renderable
 
@@ -240,6 +247,8 @@ def _emit(report: dict[str, Any], out: Path | None, as_json: bool, summary: Any)
         print_renderable(summary)
         if out is not None:
             typer.echo(f"wrote {out}")
+        if figures:
+            typer.echo(f"wrote {', '.join(map(str, figures))}")
 
 
 def _parse_gains(text: str) -> Any:
@@ -381,6 +390,7 @@ def fit(
             log, _config_arg(config), salvage=salvage, validate=validate, progress=progress
         )
     report = run.to_dict()
+    files: list[Path] = []
     if plots is not None:
         from auvid.output import write_bytes
         from auvid.report.figureset import list_plots, plot_paths, run_fit_figures
@@ -390,7 +400,7 @@ def fit(
             write_bytes(plots / f"{log.stem}.{name}", png, "--plots") for name, png in figs.items()
         ]
         list_plots(report, plot_paths(files, out), list(figs.values()))
-    _emit(report, out, as_json, fit_summary(report))
+    _emit(report, out, as_json, fit_summary(report), files)
 
 
 @app.command(short_help="Design PD pitch gains, check them, and say which to fly.")
@@ -649,6 +659,7 @@ def design(
             fin_per_command_deg=fin_per_command, ros2_node=ros2_node, ros2_names=names
         )
         text = d.export(export, opts, export_gains)
+    files: list[Path] = []
     if plots is not None:
         from auvid.output import write_bytes
         from auvid.report.figureset import design_figures, list_plots, plot_paths
@@ -663,7 +674,7 @@ def design(
         from auvid.output import write_text
 
         write_text(params_out, text, "--params-out")  # staged: written with the report
-    _emit(report, out, as_json, design_summary(report))
+    _emit(report, out, as_json, design_summary(report), files)
     if text is not None and params_out is not None and not as_json:
         typer.echo(f"wrote {params_out} ({export})")
 

@@ -206,9 +206,16 @@ def test_a_figure_file_replaced_since_the_report_is_drawn_again(tmp_path):
         "--plots",
         str(tmp_path / "p"),
     ]
-    assert runner.invoke(app, args).exit_code == 0
+    res = runner.invoke(app, args)
+    assert res.exit_code == 0
     rep = json.loads(fit.read_text())
     assert rep["plots"] == ["p/vt475-tsa.json.fit.png", "p/vt475-tsa.json.bode-pz.png"]
+    # the terminal says where the figures went, as it says where the report went
+    wrote = [ln for ln in res.output.splitlines() if ln.startswith("wrote ")]
+    assert wrote == [
+        f"wrote {fit}",
+        f"wrote {tmp_path / rep['plots'][0]}, {tmp_path / rep['plots'][1]}",
+    ]
     assert set(rep["plots_sha256"]) == set(rep["plots"])
     written = (tmp_path / rep["plots"][0]).read_bytes()
     assert runner.invoke(app, ["report", str(fit)]).exit_code == 0
