@@ -316,6 +316,14 @@ def test_a_rejected_step_is_shortened_to_the_fraction_asked():
             assert length(m) == pytest.approx(t * length(mu), rel=1e-3)
     indefinite = np.diag([1.0, -2.0, 1.0])
     assert search_mod._damping_for(indefinite, np.ones(3), np.ones(3), 1.0, 0.5) is None
+    # nothing to shorten, or numbers that are not: no damping (the rejection raises it x4)
+    unusable = [
+        (np.eye(2), np.ones(2), np.zeros(2)),
+        (np.array([[1.0, np.nan], [np.nan, 1.0]]), np.ones(2), np.ones(2)),
+        (np.diag([1e300, 1.0]), np.ones(2), np.array([1e300, 1.0])),
+    ]
+    for H, d, g in unusable:
+        assert search_mod._damping_for(H, d, g, 1e-3, 0.3) is None
 
 
 def test_an_overshooting_start_is_damped_in_a_few_tries(monkeypatch):

@@ -391,26 +391,30 @@ class _Descent:
 def _damping_for(H: Array, d: Array, g: Array, mu: float, t: float) -> float | None:
     """The damping m > ``mu`` whose step -(H + m diag(d))^-1 g is ``t`` (< 1) times as long as
     the step at ``mu``, in the scaled norm |diag(d)^(1/2) dx|; None where H + mu diag(d) is
-    not positive definite (the length is then not monotonic in the damping). From the
-    eigenvalues of the scaled H, by Newton's method on 1/length (More and Sorensen, 1983: it
-    approaches the root from below without overshooting)."""
-    s = 1.0 / np.sqrt(d)
-    lam, Q = np.linalg.eigh(H * s[:, None] * s[None, :])
-    if not lam[0] + mu > 0:
-        return None
-    b2 = (Q.T @ (g * s)) ** 2
-    target = t * math.sqrt(float(np.sum(b2 / (lam + mu) ** 2)))
-    if not target > 0:
-        return None
-    m = mu
-    for _ in range(50):
-        e = lam + m
-        length = math.sqrt(float(np.sum(b2 / e**2)))
-        if abs(length - target) <= 1e-3 * target:
-            break
-        slope = float(np.sum(b2 / e**3)) / length**3  # d(1/length)/dm
-        m += (1.0 / target - 1.0 / length) / slope
-    return m if math.isfinite(m) else None
+    not positive definite (the length is then not monotonic in the damping) or the numbers
+    are not finite. From the eigenvalues of the scaled H, by Newton's method on 1/length
+    (More and Sorensen, 1983: it approaches the root from below without overshooting)."""
+    with np.errstate(all="ignore"):
+        try:
+            s = 1.0 / np.sqrt(d)
+            lam, Q = np.linalg.eigh(H * s[:, None] * s[None, :])
+            if not lam[0] + mu > 0:
+                return None
+            b2 = (Q.T @ (g * s)) ** 2
+            target = t * float(np.sqrt(np.sum(b2 / (lam + mu) ** 2)))
+            if not 0 < target < math.inf:
+                return None
+            m = mu
+            for _ in range(50):
+                e = lam + m
+                length = float(np.sqrt(np.sum(b2 / e**2)))
+                if abs(length - target) <= 1e-3 * target:
+                    break
+                slope = float(np.sum(b2 / e**3)) / length**3  # d(1/length)/dm
+                m += (1.0 / target - 1.0 / length) / slope
+        except (np.linalg.LinAlgError, ArithmeticError):
+            return None
+    return m if math.isfinite(m) and m > mu else None
 
 
 def gauss_newton_many(
