@@ -162,16 +162,21 @@ def test_differences_evaluated_ahead_change_no_step(flights, monkeypatch):
     calls[0] = 0
     plain = search_mod.gauss_newton_many(res, cost.weights, starts, r0s, 8)
     assert calls[0] > batches_ahead
+    ends = 0
     for a, b in zip(ahead, plain, strict=True):
         assert a is not None and b is not None
         assert a.iterations == b.iterations
         assert_allclose(a.x, b.x, rtol=1e-10)
         assert a.fun == pytest.approx(b.fun, rel=1e-12)
-        assert a.descent is not None and a.descent.jac is not None
+        assert a.descent is not None
+        if a.descent.jac is None:  # its last step was a retry, not evaluated ahead
+            continue
+        ends += 1
         fresh = fd_jacobian(res, a.x, a.residuals, 1e-7)
         assert fresh is not None
         J = fresh.jacobian
         assert_allclose(a.descent.jac.jacobian, J, rtol=0, atol=1e-9 * np.abs(J).max())
+    assert ends, "no descent ended with its differences: the test no longer tests them"
 
 
 def test_a_continued_descent_is_the_uninterrupted_one(flights):

@@ -306,6 +306,7 @@ class _Descent:
         self.done = False
         self.g = self.H = self.Hgn = self.d = np.zeros(0)
         self.jac: Differences | None = None  # the differences at x, once evaluated
+        self.accepted = False  # whether its last trial step was accepted
 
     def model(self, diffs: Differences, weights: Array) -> None:
         """Gradient and model Hessian at x from the residuals' differences."""
@@ -372,6 +373,7 @@ class _Descent:
             t = min(0.5, max(0.1, -slope / (2.0 * curvature)))
         mu = _damping_for(self.H, self.d, self.g, self.mu, t)
         self.mu = max(4.0 * self.mu, mu if mu is not None else 0.0)
+        self.accepted = False
 
     def accept(self, dx: Array, rn: Array, Jn: float, ftol: float, xtol: float) -> None:
         J, x, g, Hgn = self.J, self.x, self.g, self.Hgn
@@ -386,6 +388,7 @@ class _Descent:
         self.x, self.r, self.J = x + dx, rn, Jn
         self.mu = max(self.mu / 3.0, 1e-12)
         self.converged = bool(small)
+        self.accepted = True
 
 
 def _damping_for(H: Array, d: Array, g: Array, mu: float, t: float) -> float | None:
@@ -492,12 +495,12 @@ def _trials(
     """One trial step of each of ``pending``, evaluated as one batch; the descents whose
     step was rejected (their damping raised) are returned to try again.
 
-    A descent that has another iteration to go has its trial point's forward points
-    evaluated in the same batch: a step is nearly always accepted once the search is under
-    way, and then the next iteration's differences are already there (the same ones, from
-    the same points), a batch of evaluations fewer per iteration. A rejected step wastes
-    them; the first iteration of a start, where rejections are common, is the last of its
-    round in a successive halving and is not evaluated ahead."""
+    A descent that is under way (its last step was accepted) and has another iteration to
+    go has its trial point's forward points evaluated in the same batch: such a step is
+    nearly always accepted, and then the next iteration's differences are already there
+    (the same ones, from the same points), a batch of evaluations fewer per iteration. A
+    rejected step wastes them, so a retry is not evaluated ahead, nor a start's first
+    iteration (the last of its round in a successive halving)."""
     plans: list[tuple[_Descent, Array, Array | None]] = []  # descent, step, forward steps
     points: list[Array] = []
     tags: list[int] = []
@@ -510,7 +513,7 @@ def _trials(
         y = d.x + dx
         st = None
         values = (y.size + 1) * d.r.size
-        if d.it < limit[id(d)] and values <= room:
+        if d.accepted and d.it < limit[id(d)] and values <= room:
             room -= values
             st, forward = _forward_points(y, rel_step)
         points += [y] + ([] if st is None else forward)
