@@ -21,6 +21,7 @@ from auvid.identify.cost import residuals_across
 from auvid.identify.estimate import fit_second_order
 from auvid.identify.search import fd_jacobian, fd_jacobians, gauss_newton, gauss_newton_many
 from auvid.identify.starts import equation_error_third, third_order_starts
+from auvid.identify.uncertainty import jacobian_covariance
 from auvid.logs import read_log
 from auvid.models import SecondOrderModel, ThirdOrderModel
 from auvid.simulate import _recursion, _scan, loop_batch, loop_of
@@ -357,3 +358,43 @@ def test_an_overshooting_start_is_damped_in_a_few_tries(monkeypatch):
     gauss_newton_many(res, cost.weights, starts, r0s, 1)
     assert tries, "no start overshot: the test no longer tests the damping"
     assert max(tries.values()) <= 2
+
+
+def test_no_differences_ahead_where_the_fin_saturates(flights):
+    """A saturating loop's candidates are simulated one by one, so evaluating differences
+    ahead would only waste a rejected step's: with ``ahead=False`` no batch holds a trial
+    with its forward points (sizes 1 + 5 a point), as with ``ahead=True`` some do."""
+    log, ctl = flights["pd"]
+    cost = CostFunction(log, ctl, 1.0, None, True)
+    starts = [P3 * s for s in (0.8, 1.2)]
+    r0s = cost.residuals_many(3, starts)
+    for ahead in (True, False):
+        sizes: list[int] = []
+
+        def res(xs, _, sizes=sizes):
+            sizes.append(len(xs))
+            return cost.residuals_many(3, xs)
+
+        gauss_newton_many(res, cost.weights, starts, r0s, 8, ahead=ahead)
+        assert any(s in (6, 12) for s in sizes) == ahead, sizes
+
+
+def test_a_saturating_fits_covariance_forms_its_own_differences():
+    """Where the fin saturates J is only piecewise smooth: the covariance never takes the
+    search's differences (steps of 1e-7) but forms its own over steps of 1e-6, the same
+    whether or not differences are offered."""
+    ctl = Controller(kp=-3.0, kd=-1.0, fin_limit_rad=math.radians(5))
+    log = synthesize(G3, ctl, duration_s=30.0, amplitude_rad=math.radians(20), seed=6)
+    cost = CostFunction(log, ctl, 1.0, None, True)
+    assert cost.saturable and not CostFunction(log, CONTROLLERS["pd"]).saturable
+
+    def res(xs, _):
+        return cost.residuals_many(3, xs)
+
+    r = cost.residuals(3, P3)
+    assert r is not None
+    offered = fd_jacobian(res, P3, r, 1e-7)
+    own = jacobian_covariance(cost, 3, P3, r)
+    given = jacobian_covariance(cost, 3, P3, r, offered)
+    assert own is not None and given is not None
+    assert_allclose(given, own, rtol=1e-12)

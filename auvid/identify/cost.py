@@ -75,6 +75,13 @@ class Cost:
     def outputs(self, order: int, p: Array) -> Array | None:
         raise NotImplementedError
 
+    @property
+    def saturable(self) -> bool:
+        """Whether the fin limit can make the loop nonlinear: J is then only piecewise smooth
+        (a fin's switching times fall on samples), and every candidate is simulated alone."""
+        c = self.ctl_of_log
+        return c.closed_loop and c.fin_limit_rad is not None
+
     def trims(self, order: int, p: Array) -> list[float] | None:
         """Fitted fin offsets (rad), one per log; None when not estimated."""
         return None

@@ -119,6 +119,7 @@ def _search(
         starts,
         polish=POLISHED,
         on_iteration=tick,
+        ahead=not cost.saturable,
     )
     if best is None:
         return None

@@ -432,13 +432,16 @@ def gauss_newton_many(
     merge: bool = False,
     on_iteration: Callable[[float], None] | None = None,
     resume: list[_Descent] | None = None,
+    ahead: bool = True,
 ) -> list[LocalFit | None]:
     """:func:`gauss_newton` from each of ``x0s`` (with residuals ``r0s`` there), in lockstep:
     every point takes the same steps it would take alone, but the points' Jacobians are
     evaluated as one batch, and so are their trial steps. ``merge``: a point that comes
     within 1e-3 (relative) of a better one is stopped there, the two being one descent.
     ``resume``: descents to continue for up to ``max_iter`` more iterations, instead of new
-    ones from ``x0s`` and ``r0s`` (see :func:`_go_on`)."""
+    ones from ``x0s`` and ``r0s`` (see :func:`_go_on`). ``ahead``: evaluate differences
+    ahead (see :func:`_trials`); not worth it where a batch costs what its candidates do
+    alone (a saturating loop)."""
     runs: list[_Descent | None] = []
     if resume is not None:
         runs += resume
@@ -477,7 +480,7 @@ def gauss_newton_many(
             pending.append(d)
         del ready, diffs
         while pending:
-            pending = _trials(res, weights, pending, limit, ftol, xtol, rel_step)
+            pending = _trials(res, weights, pending, limit, ftol, xtol, rel_step, ahead)
         if on_iteration is not None:  # once a round: the points move together
             on_iteration(min(d.J for d in active))
     return [None if d is None else LocalFit(d.x, d.J, d.r, d.converged, d.it, d) for d in runs]
@@ -491,6 +494,7 @@ def _trials(
     ftol: float,
     xtol: float,
     rel_step: float,
+    ahead: bool = True,
 ) -> list[_Descent]:
     """One trial step of each of ``pending``, evaluated as one batch; the descents whose
     step was rejected (their damping raised) are returned to try again.
@@ -513,7 +517,7 @@ def _trials(
         y = d.x + dx
         st = None
         values = (y.size + 1) * d.r.size
-        if d.accepted and d.it < limit[id(d)] and values <= room:
+        if ahead and d.accepted and d.it < limit[id(d)] and values <= room:
             room -= values
             st, forward = _forward_points(y, rel_step)
         points += [y] + ([] if st is None else forward)
@@ -524,13 +528,13 @@ def _trials(
     at = 0
     for d, dx, st in plans:
         rn = out[at]
-        ahead = out[at + 1 : at + 1 + (0 if st is None else dx.size)]
-        at += 1 + len(ahead)
+        fwd = out[at + 1 : at + 1 + (0 if st is None else dx.size)]
+        at += 1 + len(fwd)
         Jn = cost_of(rn, weights) if rn is not None else math.inf
         if Jn < d.J:
             assert rn is not None
             d.accept(dx, rn, Jn, ftol, xtol)
-            d.jac = None if st is None else _difference(res, d.x, rn, st, ahead, d.tag)
+            d.jac = None if st is None else _difference(res, d.x, rn, st, fwd, d.tag)
             d.done = d.converged
         else:
             d.reject(dx, Jn)
@@ -553,6 +557,7 @@ def _go_on(
     max_iter: int,
     merge: bool = False,
     on_iteration: Callable[[float], None] | None = None,
+    ahead: bool = True,
 ) -> list[LocalFit]:
     """Each of ``fits`` continued for up to ``max_iter`` iterations, in lockstep; a
     converged one (or one that cannot go on) as it was. A fit that carries its descent goes
@@ -568,7 +573,15 @@ def _go_on(
         d.tag = tag
         runs.append(d)
     more = gauss_newton_many(
-        res, weights, [], [], max_iter, merge=merge, on_iteration=on_iteration, resume=runs
+        res,
+        weights,
+        [],
+        [],
+        max_iter,
+        merge=merge,
+        on_iteration=on_iteration,
+        resume=runs,
+        ahead=ahead,
     )
     after = dict(zip(map(id, going), more, strict=True))
     return [f if f.converged else (after[id(f)] or f) for f in fits]
@@ -592,11 +605,13 @@ def multistart_gn(
     polish: int = 2,
     max_iter: int = 40,
     on_iteration: Callable[[float], None] | None = None,
+    ahead: bool = True,
 ) -> tuple[LocalFit | None, tuple[float, ...]]:
     """Successive halving over the starts: one Gauss-Newton iteration from every start, one
     more for the better half, then the ``polish`` best distinct ones continued to
     convergence. Returns the best fit (None when no start was usable) and the cost each start
-    reached in the first round (inf: unusable). ``on_iteration``: see :func:`gauss_newton`."""
+    reached in the first round (inf: unusable). ``on_iteration``: see :func:`gauss_newton`;
+    ``ahead``: see :func:`gauss_newton_many`."""
     it = on_iteration
     r0s = res([np.asarray(x0, dtype=float) for x0 in starts], list(range(len(starts))))
     first = gauss_newton_many(res, weights, starts, r0s, 1, on_iteration=it)
@@ -604,9 +619,9 @@ def multistart_gn(
     alive = [f for f in first if f is not None]
     half = _distinct(alive, max(polish, -(-len(alive) // 2)))
     del first, alive, r0s  # the residuals of the starts left behind (an hour's log: 9 MB each)
-    second = _go_on(res, weights, half, 1, on_iteration=it)
+    second = _go_on(res, weights, half, 1, on_iteration=it, ahead=ahead)
     chosen = _distinct(second, polish)
     del half, second
-    finals = _go_on(res, weights, chosen, max_iter, merge=True, on_iteration=it)
+    finals = _go_on(res, weights, chosen, max_iter, merge=True, on_iteration=it, ahead=ahead)
     best = min(finals, key=lambda f: f.fun) if finals else None
     return best, start_costs

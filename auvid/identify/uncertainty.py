@@ -33,7 +33,10 @@ def jacobian_covariance(
     """Covariance of the coefficients from the Jacobian of the channel-normalised residuals
     at the optimum (its diagonal gives the standard errors); None when it is singular.
     ``diffs``: the residuals' forward differences at ``p`` if the search formed them there
-    (else they are formed here).
+    (else they are formed here, with steps of 1e-7 relative, as the search's). Where the fin
+    can saturate, J is only piecewise smooth (switching times fall on samples): the
+    differences are then always formed here, over steps of 1e-6, which stride more of those
+    steps (still only a rough figure there).
 
     Assumes white residuals; coloured residuals (unmodelled dynamics) make it optimistic.
     The third-order model's unmeasured initial state (and a fitted trim) is re-fitted at each
@@ -46,8 +49,8 @@ def jacobian_covariance(
     r = cost.residuals(order, p) if r is None else r
     if r is None:
         return None
-    if diffs is None:
-        diffs = fd_jacobian(res, p, r, 1e-7)
+    if diffs is None or cost.saturable:
+        diffs = fd_jacobian(res, p, r, 1e-6 if cost.saturable else 1e-7)
     if diffs is None:
         return None
     # Jm' Jm of the channel-normalised Jacobian, from the differences' own products (the
