@@ -115,14 +115,18 @@ class LsimCost(CostFunction):
         return np.einsum("ij,ij->i", d, d)
 
 
-def best_fit(log, ctl, cost_type, repeats):  # type: ignore[no-untyped-def]
-    """The best compute time of ``repeats`` fits (the machine is shared), and the result."""
-    best, result = math.inf, None
+def best_fits(log, ctl, cost_types, repeats):  # type: ignore[no-untyped-def]
+    """For each cost type, the result and the best compute time of ``repeats`` fits (the
+    machine is shared). The types take turns, so that each meets the same moments of the
+    machine: a burst of other work cannot fall on one side's repeats alone."""
+    best = [math.inf] * len(cost_types)
+    results = [None] * len(cost_types)
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        result = fit_logs([log], ctl, cost_type=cost_type)
-        best = min(best, time.perf_counter() - t0)
-    return result, best
+        for i, cost_type in enumerate(cost_types):
+            t0 = time.perf_counter()
+            results[i] = fit_logs([log], ctl, cost_type=cost_type)
+            best[i] = min(best[i], time.perf_counter() - t0)
+    return list(zip(results, best, strict=True))
 
 
 def _best_per_call(call, n):  # type: ignore[no-untyped-def]
@@ -226,7 +230,10 @@ def main() -> None:
     read_s = time.perf_counter() - t0
     ctl = log.config.controller
     fit_logs([log], ctl)  # warm up (imports, caches)
-    r_fast, t_fast = best_fit(log, ctl, CostFunction, REPEATS)
+    LSIM_CALLS[0] = 0
+    fits = best_fits(log, ctl, [CostFunction] + ([] if args.quick else [LsimCost]), REPEATS)
+    lsim_calls = LSIM_CALLS[0]
+    r_fast, t_fast = fits[0]
     n_eval = r_fast.second.nfev + r_fast.third.nfev
     rows.append(("both fits, compute, 180 s @ 50 Hz", f"{t_fast:.3f} s"))
     rows.append(("cost evaluations, both fits", f"{n_eval}"))
@@ -249,15 +256,14 @@ def main() -> None:
         )
     )
     if not args.quick:
-        LSIM_CALLS[0] = 0
-        r_slow, t_slow = best_fit(log, ctl, LsimCost, REPEATS)
+        r_slow, t_slow = fits[1]
         nfev_slow = r_slow.second.nfev + r_slow.third.nfev
-        assert LSIM_CALLS[0] >= REPEATS * nfev_slow, (LSIM_CALLS[0], nfev_slow)
+        assert lsim_calls >= REPEATS * nfev_slow, (lsim_calls, nfev_slow)
         rows.append(
             (
                 "the same search with lsim in every evaluation",
                 f"{t_slow:.1f} s: auvid {t_slow / t_fast:.0f}x faster; J3 {r_fast.third.J:.6f} "
-                f"vs {r_slow.third.J:.6f} deg; {LSIM_CALLS[0]} lsim calls for "
+                f"vs {r_slow.third.J:.6f} deg; {lsim_calls} lsim calls for "
                 f"{REPEATS} x {nfev_slow} evaluations",
             )
         )
@@ -298,7 +304,7 @@ def main() -> None:
     procs = hogs(2)
     try:
         time.sleep(0.5)
-        _, t_loaded = best_fit(log, ctl, CostFunction, REPEATS)
+        t_loaded = best_fits(log, ctl, [CostFunction], REPEATS)[0][1]
     finally:
         for p in procs:
             p.kill()
