@@ -3,6 +3,9 @@ the recommended gains' stable share and 5th-percentile phase margin on them."""
 
 from __future__ import annotations
 
+import io
+import json
+
 import numpy as np
 import pytest
 
@@ -88,3 +91,58 @@ def test_the_design_reports_robustness_for_the_recommended_gains_reproducibly():
     assert pm - 5 < a.robustness.phase_margin_p5_deg <= a.robustness.phase_margin_median_deg
     c = auvid.design(run, robustness_samples=60, seed=6)
     assert c.robustness.phase_margin_p5_deg != a.robustness.phase_margin_p5_deg
+
+
+@pytest.fixture(scope="module")
+def sample_report(tmp_path_factory):
+    d = tmp_path_factory.mktemp("rob")
+    path = d / "base.fit.json"
+    run = auvid.fit(auvid.read_log(ROOT / "sample_logs" / "vt475-nominal.mcap"))
+    path.write_text(json.dumps(run.to_dict()))
+    return d, json.loads(path.read_text())
+
+
+def _with_covariance(sample_report, name, cov):
+    d, report = sample_report
+    report = json.loads(json.dumps(report))
+    report["third_order"]["uncertainty"]["covariance"] = cov
+    path = d / f"{name}.fit.json"
+    path.write_text(json.dumps(report))
+    return path
+
+
+def test_a_covariance_that_is_not_one_gives_no_robustness(sample_report):
+    """A negative-definite covariance (a hand-edited report; a degenerate fit's can be
+    indefinite) would draw every model at the fitted one and report no spread at all: the
+    design says why it gives no robustness instead."""
+    path = _with_covariance(sample_report, "neg", (-np.eye(5)).tolist())
+    d = auvid.design(path, robustness_samples=20)
+    assert d.robustness is None
+    assert any("not positive semi-definite" in w for w in d.warnings), d.warnings
+
+
+@pytest.mark.parametrize("cov", [[[1.0]], [[1.0, 2.0], [3.0]]])
+def test_a_malformed_covariance_is_named(sample_report, cov):
+    """A covariance of the wrong shape is refused naming the file and the field."""
+    path = _with_covariance(sample_report, "bad", cov)
+    with pytest.raises(auvid.AuvidError) as e:
+        auvid.design(path, robustness_samples=20)
+    msg = str(e.value)
+    assert str(path) in msg and "third_order.uncertainty.covariance" in msg and "5 x 5" in msg
+
+
+def test_draws_without_a_gain_crossover_are_not_called_unstable(sample_report):
+    """Draws whose loop gain never reaches 1 have no phase margin: when they are more than
+    5 % of a stable set, the line says so, not that over 5 % are unstable."""
+    from rich.console import Console
+
+    from auvid.report.text import design_summary
+
+    path = _with_covariance(sample_report, "huge", (1e300 * np.eye(5)).tolist())
+    d = auvid.design(path, robustness_samples=20)
+    assert d.robustness is not None and d.robustness.phase_margin_p5_deg is None
+    assert d.robustness.stable_share >= 0.95
+    out = io.StringIO()
+    Console(file=out, width=1000).print(design_summary(d.to_dict()))
+    line = [ln for ln in out.getvalue().splitlines() if ln.startswith("robustness")]
+    assert line and "over 5 % unstable" not in line[0] and "no gain crossover" in line[0], line

@@ -324,6 +324,23 @@ def _run_context(run: FitRun) -> _Context:
     )
 
 
+def _shape_of(value: Any) -> str:
+    """How a JSON value that should be a square matrix is shaped, for a message."""
+    try:
+        return " x ".join(map(str, np.shape(np.asarray(value, dtype=float)))) or "a number"
+    except (TypeError, ValueError):
+        return "a table of rows of unequal length or of non-numbers"
+
+
+def _negative_eigenvalue(cov: Any) -> float | None:
+    """The most negative eigenvalue of a covariance, where it is negative beyond rounding
+    (1e-9 of the largest in size); None for a positive semi-definite one."""
+    C = np.asarray(cov, dtype=float)
+    w = np.linalg.eigvalsh(0.5 * (C + C.T))
+    scale = float(np.max(np.abs(w))) if w.size else 0.0
+    return float(w[0]) if w.size and w[0] < -1e-9 * scale else None
+
+
 def _report_context(data: dict[str, Any], path: Path, models: ModelPair) -> _Context:
     """A fit report: its [design], log rate, [controller], flags and covariances; its log is
     re-read (when it is still where the report says) for the logged theta_r."""
@@ -350,9 +367,18 @@ def _report_context(data: dict[str, Any], path: Path, models: ModelPair) -> _Con
     except (AuvidError, KeyError, OSError) as e:
         notes.append(f"the fit's log could not be re-read, no logged flight ({e})")
     cov = {}
-    for k in ("second_order", "third_order"):
+    for k, size in (("second_order", 3), ("third_order", 5)):
         c = ((data.get(k) or {}).get("uncertainty") or {}).get("covariance")
         if c is not None:
+            try:
+                C = np.asarray(c, dtype=float)
+            except (TypeError, ValueError):
+                C = np.zeros(0)
+            if C.shape != (size, size) or not np.all(np.isfinite(C)):
+                raise ModelError(
+                    f"{where}: {k}.uncertainty.covariance must be {size} x {size} finite "
+                    f"numbers (one row per coefficient), not {_shape_of(c)}; re-run auvid fit"
+                )
             cov[k] = c
     flags = tuple(
         Flag(str(f["code"]), str(f["message"]), bool(f.get("untrustworthy", False)))
@@ -736,6 +762,11 @@ def design(
         if cov is None:
             if ctx.trust is not None:
                 notes.append(f"no covariance of the {jname.replace('_', '-')} fit: no robustness")
+        elif (low := _negative_eigenvalue(cov)) is not None:
+            notes.append(
+                f"the {jname.replace('_', '-')} fit's covariance is not positive semi-definite "
+                f"(eigenvalue {low:.3g}): no robustness"
+            )
         else:
             draws = gaussian_models(judged, cov, st.robustness_samples, st.seed)
             rob = assess_robustness(

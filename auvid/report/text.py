@@ -250,11 +250,14 @@ def design_summary(d: dict[str, Any]) -> Group:
     rob = d.get("robustness")
     if rob:
         p5 = rob["phase_margin_p5_deg"]
+        # no 5th percentile: too many unstable loops, or (stable) too many without a gain
+        # crossover, whose margin is unbounded
+        why = "over 5 % unstable" if rob["stable_share"] < 0.95 else "no gain crossover"
         parts.append(
             Text(
                 f"robustness ({rob['gains']} gains, {rob['samples']} models drawn from the "
                 f"{rob['source']}, seed {rob['seed']}): {100 * rob['stable_share']:.1f} % stable,"
-                f" 5th percentile PM {_f(p5, '.1f', 'n/a (over 5 % unstable)')} deg"
+                f" 5th percentile PM {_f(p5, '.1f', f'n/a ({why})')} deg"
             )
         )
     for w in d.get("warnings", []):
