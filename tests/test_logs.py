@@ -358,6 +358,30 @@ def test_nanosecond_time_column_with_a_scale_gives_the_seconds_log(tmp_path):
     assert b.config.to_dict()["signals"]["time"] == {"source": "t", "scale": 1e-9}
 
 
+def test_epoch_nanosecond_stamps_fit_as_the_seconds_log(tmp_path):
+    """Epoch nanoseconds scaled to seconds are good to ~2e-7 s only, so a stamp at the end
+    of the initial-state fit's 0.3 s may round below it: the fit must not take one sample
+    more for that (it did: J2 moved by 2.7e-4). Both J to 1e-9 of the seconds log's."""
+    import pandas as pd
+
+    from auvid import fit, read_log
+
+    src = ROOT / "sample_logs" / "vt475-nominal.csv"
+    df = pd.read_csv(src)
+    df["t"] = (1_765_000_000 * 10**9 + np.round(df["t"] * 1e9)).astype("int64")
+    ns = tmp_path / "ns.csv"
+    df.to_csv(ns, index=False)
+    cfg = tmp_path / "ns.toml"
+    text = (ROOT / "configs" / "vt475-nominal.toml").read_text()
+    cfg.write_text(text.replace('time = "t"', 'time = { source = "t", scale = 1e-9 }'))
+    b = read_log(ns, cfg)
+    assert b.t[15] - b.t[0] < 0.3  # the stamp that rounds below the span's end
+    a = fit(read_log(src, ROOT / "configs" / "vt475-nominal.toml"))
+    c = fit(b)
+    assert c.second.J == pytest.approx(a.second.J, rel=1e-9)
+    assert c.third.J == pytest.approx(a.third.J, rel=1e-9)
+
+
 def test_nanosecond_time_column_without_a_scale_says_which_scale(tmp_path):
     import pandas as pd
 

@@ -57,8 +57,13 @@ def loop_input(log: FlightLog, controller: Controller) -> Array:
 
 
 def _local_fit(t: Array, y: Array, span_s: float) -> float:
-    """Value at t[0] of a quadratic fitted over the first ``span_s`` seconds (filters noise)."""
-    m = max(5, int(np.searchsorted(t, t[0] + span_s)))
+    """Value at t[0] of a quadratic fitted over the first ``span_s`` seconds (filters noise).
+    The span ends half a sample short, so that a sample at its very end is left out whether
+    its stamp rounds just below or just above it (stamps of 1.7e9 s, as epoch nanoseconds
+    scaled to seconds, are only good to 2e-7 s)."""
+    k = min(t.size - 1, 10)
+    half = 0.5 * (t[k] - t[0]) / k if k > 0 else 0.0
+    m = max(5, int(np.searchsorted(t, t[0] + span_s - half)))
     return float(np.polyfit(t[:m] - t[0], y[:m], 2)[2])
 
 
