@@ -111,10 +111,12 @@ def _with_covariance(sample_report, name, cov):
     return path
 
 
-def test_a_covariance_that_is_not_one_gives_no_robustness(sample_report):
+def test_a_covariance_that_is_not_one_gives_no_robustness(sample_report, g3_paper):
     """A negative-definite covariance (a hand-edited report; a degenerate fit's can be
     indefinite) would draw every model at the fitted one and report no spread at all: the
     design says why it gives no robustness instead."""
+    with pytest.raises(auvid.AuvidError, match="not positive semi-definite"):
+        gaussian_models(g3_paper, -np.eye(5), 5, seed=0)
     path = _with_covariance(sample_report, "neg", (-np.eye(5)).tolist())
     d = auvid.design(path, robustness_samples=20)
     assert d.robustness is None

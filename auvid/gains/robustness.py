@@ -50,20 +50,23 @@ def gaussian_models(
 ) -> list[PlantModel]:
     """``n`` models with coefficients drawn from N(model's, covariance), in the order of
     ``ModelFit.param_names`` (A33, A34, B31 or b1, b0, a2, a1, a0). A covariance that is only
-    semi-definite (a direction the log does not inform) is drawn along its eigenvectors."""
+    semi-definite (a direction the log does not inform) is drawn along its eigenvectors; one
+    with an eigenvalue negative beyond rounding (1e-9 of the largest) is no covariance, and
+    is refused (drawn, it would put every model at the mean and show no spread at all)."""
     mean = _params(model)
     C = np.asarray(covariance, dtype=float)
     if C.shape != (mean.size, mean.size) or not np.all(np.isfinite(C)):
         raise ModelError(
             f"covariance of shape {C.shape} does not match the {mean.size} coefficients"
         )
-    C = 0.5 * (C + C.T)
+    w, V = np.linalg.eigh(0.5 * (C + C.T))
+    if w[0] < -1e-9 * float(np.max(np.abs(w))):
+        raise ModelError(f"covariance is not positive semi-definite (eigenvalue {w[0]:.3g})")
     rng = np.random.default_rng(seed)
     Z = rng.standard_normal((n, mean.size))
     try:
-        Lc = np.linalg.cholesky(C)
+        Lc = np.linalg.cholesky(0.5 * (C + C.T))
     except np.linalg.LinAlgError:
-        w, V = np.linalg.eigh(C)
         Lc = V * np.sqrt(np.clip(w, 0.0, None))
     return [_model(model, mean + Lc @ z) for z in Z]
 

@@ -356,7 +356,7 @@ class CostFunction(Cost):
     def residuals_many(self, order: int, ps: list[Array]) -> list[Array | None]:
         """Residuals of each candidate; on the linear loop the ones the least-squares fit
         formed (through :meth:`Cost.residuals_many` when the fin saturates)."""
-        if self.ctl.closed_loop and self.ctl.fin_limit_rad is not None:
+        if self.saturable:
             return super().residuals_many(order, ps)
         self.nfev += len(ps)
         return [None if lin is None else lin.residual for lin in self._linear_batches(order, ps)]
@@ -382,7 +382,7 @@ class CostFunction(Cost):
             and other.ctl == self.ctl
             and other.estimate_trim == self.estimate_trim
             and (other.u is self.u or np.array_equal(other.u, self.u))
-            and (self.ctl.fin_limit_rad is None or not self.ctl.closed_loop)
+            and not self.saturable
         )
 
     def _linear_batches(
@@ -405,22 +405,22 @@ class CostFunction(Cost):
     ) -> list[Array | None]:
         """Outputs of each candidate from its linear loop (through the fin limit if any)."""
         out: list[Array | None] = []
+        lim = self.ctl.fin_limit_rad if self.saturable else None
         for p, lin in zip(ps, lins, strict=True):
             y = None if lin is None else lin.outputs()
-            if self.ctl.closed_loop and self.ctl.fin_limit_rad is not None:
-                if y is None or np.max(np.abs(y[2])) > self.ctl.fin_limit_rad:
-                    # the nuisance (unmeasured state, trim) as fitted on the linear loop:
-                    # exact while the fin is free, and the saturated stretches follow from it
-                    ss = model_matrices(order, p)
-                    x_init = lin.x0 if lin is not None else self.x0(order, p)
-                    trim = float(lin.coef[-1]) if lin is not None and self.estimate_trim else 0.0
-                    y = simulate_saturated(ss, self.ctl, self.u, x_init, self.h, trim)
+            if lim is not None and (y is None or np.max(np.abs(y[2])) > lim):
+                # the nuisance (unmeasured state, trim) as fitted on the linear loop: exact
+                # while the fin is free, and the saturated stretches follow from it
+                ss = model_matrices(order, p)
+                x_init = lin.x0 if lin is not None else self.x0(order, p)
+                trim = float(lin.coef[-1]) if lin is not None and self.estimate_trim else 0.0
+                y = simulate_saturated(ss, self.ctl, self.u, x_init, self.h, trim)
             out.append(y if y is not None and np.all(np.isfinite(y)) else None)
         return out
 
     def sse(self, order: int, p: Array) -> Array | None:
         """Sums of squared errors per output, rad^2."""
-        if self.ctl.fin_limit_rad is not None:
+        if self.saturable:
             return super().sse(order, p)
         lin = self._linear(order, p)
         return None if lin is None else lin.sse

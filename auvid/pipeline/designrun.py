@@ -324,21 +324,16 @@ def _run_context(run: FitRun) -> _Context:
     )
 
 
-def _shape_of(value: Any) -> str:
-    """How a JSON value that should be a square matrix is shaped, for a message."""
+def _matrix_problem(value: Any, size: int) -> str | None:
+    """What keeps a JSON value from being a size x size matrix of finite numbers, for a
+    message; None when it is one."""
     try:
-        return " x ".join(map(str, np.shape(np.asarray(value, dtype=float)))) or "a number"
+        C = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         return "a table of rows of unequal length or of non-numbers"
-
-
-def _negative_eigenvalue(cov: Any) -> float | None:
-    """The most negative eigenvalue of a covariance, where it is negative beyond rounding
-    (1e-9 of the largest in size); None for a positive semi-definite one."""
-    C = np.asarray(cov, dtype=float)
-    w = np.linalg.eigvalsh(0.5 * (C + C.T))
-    scale = float(np.max(np.abs(w))) if w.size else 0.0
-    return float(w[0]) if w.size and w[0] < -1e-9 * scale else None
+    if C.shape != (size, size):
+        return " x ".join(map(str, C.shape)) or "a number"
+    return None if np.all(np.isfinite(C)) else "with values that are not finite"
 
 
 def _report_context(data: dict[str, Any], path: Path, models: ModelPair) -> _Context:
@@ -370,14 +365,11 @@ def _report_context(data: dict[str, Any], path: Path, models: ModelPair) -> _Con
     for k, size in (("second_order", 3), ("third_order", 5)):
         c = ((data.get(k) or {}).get("uncertainty") or {}).get("covariance")
         if c is not None:
-            try:
-                C = np.asarray(c, dtype=float)
-            except (TypeError, ValueError):
-                C = np.zeros(0)
-            if C.shape != (size, size) or not np.all(np.isfinite(C)):
+            problem = _matrix_problem(c, size)
+            if problem is not None:
                 raise ModelError(
                     f"{where}: {k}.uncertainty.covariance must be {size} x {size} finite "
-                    f"numbers (one row per coefficient), not {_shape_of(c)}; re-run auvid fit"
+                    f"numbers (one row per coefficient), not {problem}; re-run auvid fit"
                 )
             cov[k] = c
     flags = tuple(
@@ -759,16 +751,16 @@ def design(
     if loop is not None and st.robustness_samples > 0:
         target = rec.fly or next((n for n in order if n in sets), "nominal")
         cov = ctx.covariances.get(jname)
+        draws: list[Any] = []
         if cov is None:
             if ctx.trust is not None:
                 notes.append(f"no covariance of the {jname.replace('_', '-')} fit: no robustness")
-        elif (low := _negative_eigenvalue(cov)) is not None:
-            notes.append(
-                f"the {jname.replace('_', '-')} fit's covariance is not positive semi-definite "
-                f"(eigenvalue {low:.3g}): no robustness"
-            )
         else:
-            draws = gaussian_models(judged, cov, st.robustness_samples, st.seed)
+            try:
+                draws = gaussian_models(judged, cov, st.robustness_samples, st.seed)
+            except ModelError as e:  # a covariance that is not one (a degenerate fit's)
+                notes.append(f"the {jname.replace('_', '-')} fit's {e}: no robustness")
+        if draws:
             rob = assess_robustness(
                 draws,
                 sets[target],
