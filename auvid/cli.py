@@ -927,7 +927,7 @@ def simulate(
     \b
     Example: auvid simulate sample_logs/vt475-nominal.model.json --out /tmp/sim.mcap --seed 1
     """
-    from auvid.controller import Controller
+    from auvid.control import Controller
     from auvid.logs.writers import check_log_target, write_log
     from auvid.modelfile import load_model_file
     from auvid.output import commit

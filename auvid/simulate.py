@@ -1,11 +1,10 @@
-"""The closed loop of Figure 9, simulated fast and exactly.
+"""The closed loop of Figure 9, simulated fast and exactly, for any law.
 
-A pitch model (outputs q, theta) under the flight controller
-
-    delta = -(kp (theta - theta_r) + kd q + ki xi),   xi' = theta - theta_r
-
-is one linear system from theta_r to [theta, q, delta]. The logged theta_r is held constant
-between samples (zero-order hold), so the exact discretisation expm([[A, B], [0, 0]] h) gives
+A pitch model (outputs q, theta) under a law (:mod:`auvid.control`: the paper's PID, a
+digital autopilot, any discrete state space) is one linear system from theta_r to [theta, q,
+delta] (:mod:`auvid.control.loop` assembles it). The logged theta_r is held constant between
+samples (zero-order hold), so the exact discretisation expm([[A, B], [0, 0]] h) of a
+continuous loop, or a discrete law's loop at its ticks (every N-th tick a log sample), gives
 the sampled response without approximation: x[k+1] = Ad x[k] + Bd u[k], y = C x + D u.
 
 The recursion is computed in chunks of L samples with matrix products, never as a polynomial
@@ -33,21 +32,26 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from auvid.controller import Controller
-from auvid.linalg import expm
+from auvid.control.law import Law, LawMatrices
+from auvid.control.loop import (
+    ClosedLoop,
+    close_discrete,
+    continuous_loops,
+    discrete_plants,
+    discretise,
+    lift,
+    split_delay,
+)
+from auvid.control.pid import PID
 from auvid.models import StateSpaceMatrices
 
 __all__ = [
-    "ClosedLoop",
     "closed_loop",
-    "closed_loops",
-    "discretise",
     "LoopBatch",
     "SampledLoop",
     "sampled_loop",
@@ -55,6 +59,8 @@ __all__ = [
     "loop_batch",
     "loop_batch_of",
     "loop_states",
+    "loop_state",
+    "ticks_per_sample",
     "simulate_linear",
     "trim_input",
     "simulate_saturated",
@@ -64,61 +70,6 @@ __all__ = [
 Array = NDArray[np.float64]
 CHUNK = 16  # samples per chunk: few numpy calls, small Toeplitz blocks (measured best 16-32)
 SCAN = 2048  # chunk states found by a prefix scan up to this many chunks (32,768 samples)
-
-
-@dataclass(frozen=True)
-class ClosedLoop:
-    """z' = A z + B u, y = C z + D u with u = theta_r (closed loop) or delta (open loop).
-
-    Outputs y are [theta, q, delta] closed loop and [theta, q] open loop; z is the plant state
-    followed by the integrator state when ki != 0.
-    """
-
-    A: Array
-    B: Array
-    C: Array
-    D: Array
-
-
-def closed_loop(plant: StateSpaceMatrices, ctl: Controller) -> ClosedLoop:
-    """Close the loop of Figure 9 around ``plant`` (outputs [q, theta])."""
-    return closed_loops(plant.A, plant.B, plant.C, ctl)
-
-
-def closed_loops(Ap: Array, Bp: Array, Cp: Array, ctl: Controller) -> ClosedLoop:
-    """:func:`closed_loop` of plants given by their matrices, with or without a leading axis
-    of plants (a batch closed at once)."""
-    lead = Ap.shape[:-2]
-    cq, cth = Cp[..., 0:1, :], Cp[..., 1:2, :]
-    if not ctl.closed_loop:
-        return ClosedLoop(Ap, Bp, np.concatenate([cth, cq], axis=-2), np.zeros((*lead, 2, 1)))
-    k = -ctl.kp * cth - ctl.kd * cq  # delta = k x + kp theta_r - ki xi
-    n = Ap.shape[-1]
-    D = np.zeros((*lead, 3, 1))
-    D[..., 2, 0] = ctl.kp
-    if ctl.ki == 0.0:
-        C = np.concatenate([cth, cq, k], axis=-2)
-        return ClosedLoop(Ap + Bp @ k, Bp * ctl.kp, C, D)
-    A = np.zeros((*lead, n + 1, n + 1))
-    A[..., :n, :n] = Ap + Bp @ k
-    A[..., :n, n:] = -ctl.ki * Bp
-    A[..., n, :n] = cth[..., 0, :]
-    B = np.concatenate([Bp * ctl.kp, np.full((*lead, 1, 1), -1.0)], axis=-2)
-    C = np.zeros((*lead, 3, n + 1))
-    C[..., 0, :n], C[..., 1, :n] = cth[..., 0, :], cq[..., 0, :]
-    C[..., 2, :n], C[..., 2, n] = k[..., 0, :], -ctl.ki
-    return ClosedLoop(A, B, C, D)
-
-
-def discretise(A: Array, B: Array, h: float) -> tuple[Array, Array]:
-    """Ad = e^(A h) and Bd = int_0^h e^(A s) ds B (zero-order hold), B with any columns;
-    A and B may carry a leading batch axis."""
-    n, m = A.shape[-1], B.shape[-1]
-    M = np.zeros((*A.shape[:-2], n + m, n + m))
-    M[..., :n, :n] = A * h
-    M[..., :n, n:] = B * h
-    E = expm(M)
-    return E[..., :n, :n], E[..., :n, n:]
 
 
 def _powers(M: Array, L: int) -> Array:
@@ -398,87 +349,29 @@ def sampled_loop(sys: ClosedLoop, h: float, B_extra: Array | None = None) -> Sam
     return SampledLoop(sys, h, eig, B_extra)
 
 
-def _digital_matrices(
-    plant: StateSpaceMatrices, ctl: Controller, h: float, trim: bool
-) -> tuple[Array, Array, Array, Array]:
-    """Ad, Bd, C, D of the loop of a digital autopilot (``ctl.sampled``) at the samples: the
-    plant under a fin held between samples, commanded u[k] = -(kp e[k] + kd q[k] + ki xi[k])
-    with xi[k+1] = xi[k] + h e[k], reaching the fin ``ctl.delay_samples`` samples later.
-    State: the plant's, the integrator's (ki != 0), then the commands in flight, newest
-    first. Inputs: theta_r, and with ``trim`` a constant fin offset the plant sees. Outputs
-    [theta, q, delta] with delta the fin the plant was commanded at that sample."""
-    Phi, Gam = discretise(plant.A, plant.B, h)
-    n = plant.A.shape[0]
-    cq, cth = plant.C[0:1], plant.C[1:2]
-    k = -ctl.kp * cth - ctl.kd * cq  # u = k x + kp theta_r - ki xi
-    ni = 1 if ctl.ki != 0.0 else 0
-    d = ctl.delay_samples
-    nz = n + ni + d
-    Ad = np.zeros((nz, nz))
-    Bd = np.zeros((nz, 2 if trim else 1))
-    C = np.zeros((3, nz))
-    D = np.zeros((3, Bd.shape[1]))
-    # the command u[k] as a row over (state, theta_r)
-    u_row = np.zeros(nz)
-    u_row[:n] = k[0]
-    if ni:
-        u_row[n] = -ctl.ki
-    u_in = ctl.kp
-    if d == 0:  # the fin is the command
-        fin_row, fin_in = u_row, u_in
-    else:  # the fin is the oldest command in flight
-        fin_row, fin_in = np.zeros(nz), 0.0
-        fin_row[n + ni + d - 1] = 1.0
-    Ad[:n] = Gam @ fin_row[None, :]
-    Ad[:n, :n] += Phi
-    Bd[:n, 0] = Gam[:, 0] * fin_in
-    if trim:
-        Bd[:n, 1] = Gam[:, 0]
-    if ni:  # xi[k+1] = xi[k] + h (theta[k] - theta_r[k])
-        Ad[n, :n] += h * cth[0]
-        Ad[n, n] += 1.0
-        Bd[n, 0] = -h
-    if d:
-        b = n + ni
-        Ad[b] = u_row  # the newest command in flight
-        Bd[b, 0] = u_in
-        for j in range(1, d):
-            Ad[b + j, b + j - 1] = 1.0
-    C[0, :n], C[1, :n], C[2] = cth[0], cq[0], fin_row
-    D[2, 0] = fin_in
-    return Ad, Bd, C, D
-
-
 def loop_batch(
-    plants: list[StateSpaceMatrices], ctl: Controller, h: float, trim: bool = False
+    plants: list[StateSpaceMatrices], law: Law, h: float, trim: bool = False
 ) -> tuple[LoopBatch | None, list[int]]:
-    """The sampled closed loops the controller ``ctl`` makes around each of ``plants`` (of
-    one order), as :func:`loop_of` makes them, batched: the stable ones together, and where
-    each stands in ``plants`` (an unstable or non-finite loop is left out)."""
+    """The sampled closed loops ``law`` makes around each of ``plants`` (of one order), as
+    :func:`loop_of` makes them, batched: the stable ones together, and where each stands in
+    ``plants`` (an unstable or non-finite loop is left out)."""
     Ap, Bp, Cp = (np.stack([getattr(p, m) for p in plants]) for m in "ABC")
-    return loop_batch_of(Ap, Bp, Cp, ctl, h, trim)
+    return loop_batch_of(Ap, Bp, Cp, law, h, trim)
+
+
+def ticks_per_sample(law: Law, h: float) -> int:
+    """How many ticks of a discrete ``law`` fall in one log sample of period ``h``."""
+    return max(1, int(round(h / law.period_for(h))))
 
 
 def loop_batch_of(
-    Ap: Array, Bp: Array, Cp: Array, ctl: Controller, h: float, trim: bool = False
+    Ap: Array, Bp: Array, Cp: Array, law: Law, h: float, trim: bool = False
 ) -> tuple[LoopBatch | None, list[int]]:
     """:func:`loop_batch` of plants given by their matrices stacked (outputs [q, theta], no
     direct feedthrough)."""
-    if ctl.closed_loop and ctl.sampled:
-        D0 = np.zeros((Cp.shape[1], Bp.shape[2]))
-        mats = [
-            _digital_matrices(StateSpaceMatrices(A, B, C, D0), ctl, h, trim)
-            for A, B, C in zip(Ap, Bp, Cp, strict=True)
-        ]
-        Ad = np.stack([m[0] for m in mats])
-        finite = np.flatnonzero(np.all(np.isfinite(Ad), axis=(1, 2)))
-        rho = np.max(np.abs(np.linalg.eigvals(Ad[finite])), axis=1)
-        keep = [int(i) for i, r in zip(finite, rho, strict=True) if r < 1.0]
-        if not keep:
-            return None, []
-        Bd, C, D = (np.stack([mats[i][k] for i in keep]) for k in (1, 2, 3))
-        return LoopBatch(Ad[keep], Bd, C, D, rho[rho < 1.0]), keep
-    sys = closed_loops(Ap, Bp, Cp, ctl)
+    if law.closed_loop and law.discrete:
+        return _discrete_batch(Ap, Bp, Cp, law, h, trim)
+    sys = continuous_loops(Ap, Bp, Cp, law)
     finite = np.flatnonzero(np.all(np.isfinite(sys.A), axis=(1, 2)))
     eig = np.linalg.eigvals(sys.A[finite])
     stable = np.all(eig.real < 0, axis=1)
@@ -489,11 +382,31 @@ def loop_batch_of(
         sys = ClosedLoop(sys.A[keep], sys.B[keep], sys.C[keep], sys.D[keep])
         Bp, eig = Bp[keep], eig[stable]
     B = sys.B
-    if trim:  # the plant's fin input (trim_input); an integrator, if any, does not see it
+    if trim:  # the plant's fin input (trim_input); the law's states do not see it
         B = np.zeros((*sys.B.shape[:2], 2))
         B[:, :, :1] = sys.B
         B[:, : Bp.shape[1], 1:] = Bp
     return _sampled_batch(sys.A, B, sys.C, sys.D, eig, h), keep
+
+
+def _discrete_batch(
+    Ap: Array, Bp: Array, Cp: Array, law: Law, h: float, trim: bool
+) -> tuple[LoopBatch | None, list[int]]:
+    """The loops of a discrete law at its ticks, seen at the log's samples (every N-th tick,
+    theta_r held over the N ticks between samples)."""
+    m = law.matrices(h)
+    assert m.period_s is not None
+    dp = discrete_plants(Ap, Bp, Cp, m.period_s, law.delay_samples)
+    Ad, Bd, C, D = close_discrete(dp, m, law.fin_per_command_rad, trim)
+    Ad, Bd = lift(Ad, Bd, ticks_per_sample(law, h))
+    finite = np.flatnonzero(np.all(np.isfinite(Ad), axis=(1, 2)))
+    rho = np.max(np.abs(np.linalg.eigvals(Ad[finite])), axis=1)
+    keep = [int(i) for i, r in zip(finite, rho, strict=True) if r < 1.0]
+    if not keep:
+        return None, []
+    if len(keep) < Ap.shape[0]:
+        Ad, Bd, C, D = Ad[keep], Bd[keep], C[keep], D[keep]
+    return LoopBatch(Ad, Bd, C, D, rho[rho < 1.0]), keep
 
 
 def _sampled_batch(
@@ -510,27 +423,58 @@ def _sampled_batch(
 
 
 def loop_of(
-    plant: StateSpaceMatrices, ctl: Controller, h: float, trim: bool = False
+    plant: StateSpaceMatrices, law: Law, h: float, trim: bool = False
 ) -> SampledLoop | None:
-    """The sampled closed loop the controller ``ctl`` makes around ``plant`` (continuous as
-    in Figure 9, or digital), with a trim input when asked; None when it is unstable."""
-    batch, _ = loop_batch([plant], ctl, h, trim)
+    """The sampled closed loop ``law`` makes around ``plant`` (continuous as in Figure 9, or
+    digital), with a trim input when asked; None when it is unstable."""
+    batch, _ = loop_batch([plant], law, h, trim)
     return None if batch is None else SampledLoop.of(batch)
 
 
-def loop_states(plant: StateSpaceMatrices, ctl: Controller) -> int:
+def closed_loop(plant: StateSpaceMatrices, law: Law) -> ClosedLoop:
+    """The continuous loop of Figure 9 around ``plant`` (outputs [q, theta])."""
+    return continuous_loops(plant.A, plant.B, plant.C, law)
+
+
+def law_states(law: Law, h: float) -> int:
+    """How many states the law itself has in a loop of log period ``h``."""
+    return law.matrices(h).states if law.closed_loop else 0
+
+
+def commands_in_flight(law: Law) -> int:
+    """How many commands are on their way to the fin in a discrete loop (states of it)."""
+    if not (law.closed_loop and law.discrete):
+        return 0
+    m, f = split_delay(law.delay_samples)
+    return m + (1 if f > 0 else 0)
+
+
+def loop_state(
+    plant_x: Array, law: Law, h: float, law_x: Array | None = None, commands: Array | None = None
+) -> Array:
+    """The state of :func:`loop_of`'s loop from its parts: the plant's, then the law's, then
+    (a discrete loop) the commands in flight, newest first; parts not given start at 0."""
+    nb, nl = commands_in_flight(law), law_states(law, h)
+    n = plant_x.size
+    z = np.zeros(n + nl + nb)
+    z[:n] = plant_x
+    if law_x is not None and nl:
+        z[n : n + nl] = law_x
+    if commands is not None and nb:
+        z[n + nl :] = commands
+    return z
+
+
+def loop_states(plant: StateSpaceMatrices, law: Law, h: float) -> int:
     """How many states the loop of :func:`loop_of` has."""
-    ni = 1 if (ctl.closed_loop and ctl.ki != 0.0) else 0
-    d = ctl.delay_samples if (ctl.closed_loop and ctl.sampled) else 0
-    return plant.A.shape[0] + ni + d
+    return plant.A.shape[0] + commands_in_flight(law) + law_states(law, h)
 
 
-def trim_input(plant: StateSpaceMatrices, ctl: Controller) -> Array:
-    """Where a constant fin offset (trim, rad) enters the closed loop's state: the plant's fin
-    input; the integrator, if any, does not see it. The logged delta is the controller's
+def trim_input(plant: StateSpaceMatrices, law: Law) -> Array:
+    """Where a constant fin offset (trim, rad) enters a continuous closed loop's state: the
+    plant's fin input; the law's states do not see it. The logged delta is the law's
     command, without the offset."""
-    extra = 1 if (ctl.closed_loop and ctl.ki != 0.0) else 0
-    return np.vstack([plant.B, np.zeros((extra, 1))])
+    return np.vstack([plant.B, np.zeros((law_states(law, 0.0), 1))])
 
 
 def simulate_linear(sys: ClosedLoop, u: Array, x0: Array, h: float) -> Array | None:
@@ -546,9 +490,30 @@ def simulate_linear(sys: ClosedLoop, u: Array, x0: Array, h: float) -> Array | N
     return y if np.all(np.isfinite(y)) else None
 
 
+def _law_while_saturated(
+    law: Law, m: LawMatrices, x0: Array, W: Array, h: float
+) -> tuple[Array, Array]:
+    """A continuous law's states (nl x M) and commands (M) while the fin is held at a limit:
+    the law goes on integrating its inputs ``W`` (3 x M: theta_r, theta, q at the samples),
+    one Euler step a sample, unless it holds when saturated (anti-windup)."""
+    M = W.shape[1]
+    if not m.states or law.holds_when_saturated:
+        X = np.repeat(x0[:, None], M, axis=1)
+    elif not np.any(m.A):  # integrators: a running sum
+        BW = m.B @ W
+        X = x0[:, None] + h * np.concatenate([np.zeros((m.states, 1)), np.cumsum(BW[:, :-1], 1)], 1)
+    else:
+        X = np.empty((m.states, M))
+        x = x0.copy()
+        for k in range(M):
+            X[:, k] = x
+            x = x + h * (m.A @ x + m.B @ W[:, k])
+    return X, law.fin_per_command_rad * (m.C @ X + m.D @ W)[0]
+
+
 def simulate_saturated(
     plant: StateSpaceMatrices,
-    ctl: Controller,
+    law: Law,
     u: Array,
     x0: Array,
     h: float,
@@ -560,24 +525,24 @@ def simulate_saturated(
     saturates (it stands for buoyancy and centre-of-gravity moments, not for the actuator).
 
     Two linear regimes, each simulated with the fast sampled filters: the closed loop while
-    |delta| stays within the limit, and the plant under a constant +-limit fin (the integrator,
-    if any, keeps integrating) while the controller asks for more on that side; a demand that
-    jumps past the other limit moves the fin there at once. A regime ends at the first sample
-    past its condition, so switching times are rounded to the samples; the state carries
-    over exactly. Cost: one pass over the rest of the log per switch. With ``anti_windup`` the
-    integrator holds while saturated.
+    |delta| stays within the limit, and the plant under a constant +-limit fin (the law
+    keeps integrating) while the law asks for more on that side; a demand that jumps past
+    the other limit moves the fin there at once. A regime ends at the first sample past its
+    condition, so switching times are rounded to the samples; the state carries over
+    exactly. Cost: one pass over the rest of the log per switch. A law that holds when
+    saturated (anti-windup) keeps its state while saturated.
 
-    x0 is the plant state followed by the integrator state when ki != 0.
+    x0 is the plant state followed by the law's (a continuous law).
     """
-    lim = ctl.fin_limit_rad if ctl.fin_limit_rad is not None else np.inf
-    loop = loop_of(plant, ctl, h, bool(trim))
+    lim = law.fin_limit_rad if law.fin_limit_rad is not None else np.inf
+    loop = loop_of(plant, law, h, bool(trim))
     if loop is None:
         return None
     # The plant alone under the fin (no stability required: the fin is held, not fed back).
-    popen = closed_loop(plant, replace(ctl, closed_loop=False))
+    popen = closed_loop(plant, PID(closed_loop=False))
     ploop = SampledLoop(popen, h, np.linalg.eigvals(plant.A))
+    m = law.matrices(None)
     n, N = plant.A.shape[0], u.size
-    has_i = ctl.ki != 0.0
     out = np.empty((3, N))
     z = np.array(x0, dtype=float)
     k = 0
@@ -596,13 +561,7 @@ def simulate_saturated(
         with np.errstate(over="ignore", invalid="ignore"):
             yp, Sp = ploop.run(held, z[:n])
         th, q = yp[0], yp[1]
-        e = th - u[k:]
-        xi0 = z[n] if has_i else 0.0
-        if ctl.anti_windup:  # conditional integration: the integrator waits for the fin
-            xi = np.full(e.size, xi0)
-        else:
-            xi = xi0 + h * np.concatenate([[0.0], np.cumsum(e[:-1])])
-        asked = -(ctl.kp * e + ctl.kd * q + ctl.ki * xi)
+        X, asked = _law_while_saturated(law, m, z[n:], np.vstack([u[k:], th, q]), h)
         # the stretch ends where the demand is no longer beyond this limit: within it, or
         # straight past the other one (the linear regime then starts there, at that limit)
         back = np.flatnonzero(asked[1:] * math.copysign(1.0, fin) <= lim) + 1
@@ -613,34 +572,34 @@ def simulate_saturated(
         if not back.size:
             break
         xp = ploop.state_at(held, Sp, j)
-        z = np.concatenate([xp, [xi[j]]]) if has_i else xp
+        z = np.concatenate([xp, X[:, j]])
         k += j
     return out
 
 
 def simulate(
     plant: StateSpaceMatrices,
-    ctl: Controller,
+    law: Law,
     u: Array,
     x0: Array,
     h: float,
     trim: float = 0.0,
 ) -> Array | None:
     """Outputs [theta, q, delta] (closed loop) or [theta, q] (open loop), p x N, or None.
-    ``trim``: a constant fin offset the plant sees on top of the fin (rad). A digital loop's
-    commands in flight, when ``x0`` leaves them out, start at 0."""
+    ``trim``: a constant fin offset the plant sees on top of the fin (rad). ``x0``: the
+    plant's state and the law's, or the whole loop's state (:func:`loop_state`); a digital
+    loop's commands in flight, when ``x0`` leaves them out, start at 0."""
     x0 = np.asarray(x0, dtype=float)
-    if ctl.closed_loop and ctl.sampled:
-        z0 = np.zeros(loop_states(plant, ctl))
-        z0[: x0.size] = x0
-        x0 = z0
-    loop = loop_of(plant, ctl, h, bool(trim))
+    n = plant.A.shape[0]
+    if x0.size != loop_states(plant, law, h):
+        x0 = loop_state(x0[:n], law, h, law_x=x0[n:] if x0.size > n else None)
+    loop = loop_of(plant, law, h, bool(trim))
     y = None
     if loop is not None:
         drive = np.column_stack([u, np.full(u.size, trim)]) if trim else u
         y = loop.run(drive, x0)[0]
         y = y if np.all(np.isfinite(y)) else None
-    if ctl.closed_loop and ctl.fin_limit_rad is not None:
-        if y is None or np.max(np.abs(y[2])) > ctl.fin_limit_rad:
-            return simulate_saturated(plant, ctl, u, x0, h, trim)
+    if law.closed_loop and law.fin_limit_rad is not None:
+        if y is None or np.max(np.abs(y[2])) > law.fin_limit_rad:
+            return simulate_saturated(plant, law, u, x0, h, trim)
     return y

@@ -14,11 +14,11 @@ from numpy.typing import NDArray
 
 from auvid.config import LogConfig
 from auvid.config.bounds import check
-from auvid.controller import Controller
+from auvid.control import PID, Law
 from auvid.errors import AuvidError
 from auvid.logs.flightlog import FlightLog
 from auvid.models import SecondOrderModel, ThirdOrderModel
-from auvid.simulate import simulate
+from auvid.simulate import loop_state, simulate
 
 __all__ = ["PROFILES", "MAX_SAMPLES", "MIN_SAMPLES", "profile", "synthesize", "check_samples"]
 
@@ -88,7 +88,7 @@ def profile(
 
 def synthesize(
     model: SecondOrderModel | ThirdOrderModel,
-    controller: Controller,
+    controller: Law,
     *,
     kind: str = "steps",
     amplitude_rad: float = math.radians(10.0),
@@ -132,25 +132,31 @@ def synthesize(
         raise AuvidError.bad_value("noise_rad", noise_rad, "give three SDs: theta, q, delta")
     for sd in noise_rad:
         check("noise_sd", float(sd) * deg, param="noise_deg", error=AuvidError)
-    for key in ("kp", "kd", "ki"):
-        check(key, getattr(controller, key), error=AuvidError)
-    if controller.kp == 0 and controller.ki == 0:
+    if controller.discrete and controller.fin_limit_rad is not None:
         raise AuvidError(
-            "kp = ki = 0: theta_r reaches the fin only through kp and ki, so the log would show "
-            "no response to the command"
+            "a digital law with a fin limit: a saturating digital loop is not simulated yet; "
+            "drop the fin limit or fly the law continuously"
         )
+    if isinstance(controller, PID):
+        for key in ("kp", "kd", "ki"):
+            check(key, getattr(controller, key), error=AuvidError)
+        if controller.kp == 0 and controller.ki == 0:
+            raise AuvidError(
+                "kp = ki = 0: theta_r reaches the fin only through kp and ki, so the log would "
+                "show no response to the command"
+            )
     check_samples(duration_s, rate_hz, period_s)
     rng = np.random.default_rng(seed)
     n = int(round(duration_s * rate_hz)) + 1
     t = np.arange(n) / rate_hz
     theta_r = profile(kind, t, amplitude_rad, period_s, rng)
     ss = model.state_space()
-    x0 = np.zeros(ss.A.shape[0] + (1 if controller.ki != 0.0 else 0))
-    x0[ss.A.shape[0] - 1] = theta0_rad  # theta is the last plant state of every auvid model
-    if controller.ki != 0.0:
-        # Start the integrator where delta(0) is the trim command for theta0 (delta = 0).
-        x0[-1] = -controller.kp * theta0_rad / controller.ki
-    y = simulate(ss, controller, theta_r, x0, 1.0 / rate_hz, trim_rad)
+    h = 1.0 / rate_hz
+    plant_x = np.zeros(ss.A.shape[0])
+    plant_x[-1] = theta0_rad  # theta is the last plant state of every auvid model
+    # The law starts where delta(0) is the trim command for theta0 (delta = 0).
+    law_x = controller.initial_state(np.array([0.0, theta0_rad, 0.0]), 0.0, h)
+    y = simulate(ss, controller, theta_r, loop_state(plant_x, controller, h, law_x), h, trim_rad)
     if y is None:
         raise AuvidError("this model and controller give an unstable closed loop; no log made")
     sds = np.asarray(noise_rad, dtype=float)

@@ -40,7 +40,7 @@ limit_threads_before_import()
 
 import numpy as np  # noqa: E402
 
-from auvid.controller import Controller  # noqa: E402
+from auvid.control import Controller  # noqa: E402
 from auvid.identify import CostFunction, fit_logs  # noqa: E402
 from auvid.identify.cost import Cost, model_matrices  # noqa: E402
 from auvid.logs import read_log  # noqa: E402
@@ -178,7 +178,7 @@ import resource, sys, time
 sys.path.insert(0, {root!r})
 from auvid.threads import limit_threads_before_import
 limit_threads_before_import()
-from auvid.controller import Controller
+from auvid.control import Controller
 from auvid.models import ThirdOrderModel
 from auvid.pipeline import fit
 from auvid.synth import synthesize

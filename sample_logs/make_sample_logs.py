@@ -11,7 +11,7 @@ import math
 from pathlib import Path
 
 from auvid.analysis.decomposition import ErrorModel
-from auvid.controller import Controller
+from auvid.control import Controller
 from auvid.logs.writers import (
     csv_config,
     json_config,

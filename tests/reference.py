@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from auvid.controller import Controller
+from auvid.control import Controller
 from auvid.identify import ModelFit
 from auvid.identify.cost import DEG
 from auvid.logs.flightlog import FlightLog

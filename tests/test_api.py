@@ -156,7 +156,7 @@ def test_flight_log_from_arrays_is_conditioned_like_a_file(tmp_path):
 
 
 def test_an_open_loop_log_from_arrays_needs_no_theta_r():
-    from auvid.controller import Controller
+    from auvid.control import Controller
     from auvid.synth import synthesize
 
     g3 = auvid.ThirdOrderModel.from_tf([-1.35, -2.77], [1.0, 2.30, 1.74, 0.35])

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from auvid.controller import Controller
+from auvid.control import Controller
 from auvid.gains.laws import Gains
 from auvid.gains.sampled import ControlLoop, sampled_margins, sampled_phase_margin
 from auvid.identify import CostFunction

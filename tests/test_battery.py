@@ -14,7 +14,7 @@ import json
 import numpy as np
 import pytest
 
-from auvid.controller import Controller
+from auvid.control import Controller
 from auvid.identify import CostFunction
 from auvid.models import ThirdOrderModel
 from auvid.pipeline import fit

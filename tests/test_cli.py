@@ -344,7 +344,7 @@ def test_no_library_warning_reaches_the_terminal(tmp_path):
     import subprocess
     import sys
 
-    from auvid.controller import Controller
+    from auvid.control import Controller
     from auvid.logs.writers import write_csv
     from auvid.models import ThirdOrderModel
     from auvid.synth import synthesize

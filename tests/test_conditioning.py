@@ -8,7 +8,7 @@ import pytest
 from numpy.testing import assert_array_equal
 
 from auvid.config import LogConfig
-from auvid.controller import Controller
+from auvid.control import Controller
 from auvid.identify import CostFunction
 from auvid.logs.condition import condition
 from auvid.logs.flightlog import RawLog, RawSignal

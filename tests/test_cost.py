@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from auvid.controller import Controller
+from auvid.control import Controller
 from auvid.identify import CostFunction
 from auvid.identify.cost import model_matrices
 from auvid.models import ThirdOrderModel

@@ -11,9 +11,10 @@ import pytest
 import auvid
 from auvid.analysis.l2 import l2_distance, l2_norm
 from auvid.config.logconfig import parse_controller
+from auvid.control.loop import discretise
 from auvid.errors import ConfigError
 from auvid.models import ThirdOrderModel
-from auvid.simulate import discretise, simulate
+from auvid.simulate import simulate
 from auvid.synth import synthesize
 
 TRUE_G3 = ThirdOrderModel.from_tf([-1.35, -2.77], [1.0, 2.30, 1.74, 0.35])

@@ -28,7 +28,7 @@ def validated():
     cfg = load_log_config(ROOT / "configs" / "vt475-tsa.toml")
     from dataclasses import replace
 
-    from auvid.controller import Controller
+    from auvid.control import Controller
 
     c = cfg.controller
     cfg = replace(

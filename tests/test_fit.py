@@ -124,7 +124,7 @@ def test_fin_saturation_is_simulated_when_configured(tmp_path):
     import math
     from dataclasses import replace
 
-    from auvid.controller import Controller
+    from auvid.control import Controller
     from auvid.synth import synthesize
 
     ctl = Controller(kp=-2.0, kd=-1.0, fin_limit_rad=math.radians(6.0))
@@ -146,7 +146,7 @@ def test_fin_trim_offset_is_estimated_by_default():
     the setting that fixes it."""
     import math
 
-    from auvid.controller import Controller
+    from auvid.control import Controller
     from auvid.synth import synthesize
 
     ctl = Controller(kp=-1.0, kd=-0.5)
@@ -167,7 +167,7 @@ def test_fin_trim_and_fin_saturation_combine():
     under the saturated fin sees it too, and the fit reaches the true model's J."""
     import math
 
-    from auvid.controller import Controller
+    from auvid.control import Controller
     from auvid.synth import synthesize
 
     ctl = Controller(kp=-2.0, kd=-1.0, fin_limit_rad=math.radians(6.0))
@@ -189,7 +189,7 @@ def test_a_saturating_fin_with_a_trim_still_fits_the_second_order_model(limit_de
     pole), and the start's B31 is within 10 % of the second-order optimum's."""
     import math
 
-    from auvid.controller import Controller
+    from auvid.control import Controller
     from auvid.identify.starts import equation_error_second
     from auvid.synth import synthesize
 
@@ -250,7 +250,7 @@ def test_six_short_manoeuvres_of_one_configuration_fit_jointly(tmp_path):
     """Six 7 s doublets (42 s together) through a manifest: each alone is too short to fit,
     together they identify the model (J3 within 1 % of the true model's J; Delta to the truth
     within 5 % of ||G3||, the noise of 42 s of data)."""
-    from auvid.controller import Controller
+    from auvid.control import Controller
     from auvid.logs.writers import write_csv
     from auvid.synth import synthesize
 
@@ -284,7 +284,7 @@ def test_six_short_manoeuvres_of_one_configuration_fit_jointly(tmp_path):
 def test_an_open_loop_log_needs_no_theta_r(tmp_path):
     """A CSV with t, theta, q and delta only: fitted open loop, inspected by its fin; the same
     log declared closed loop is refused with a message that says how to fit it open loop."""
-    from auvid.controller import Controller
+    from auvid.control import Controller
     from auvid.synth import synthesize
 
     s = synthesize(TRUE_G3, Controller(kp=-1.0, kd=-0.5), duration_s=60.0, seed=12)
@@ -314,7 +314,7 @@ def test_validation_uses_the_nuisance_fitted_on_the_fitted_part():
     that changes in the held-out part is not re-fitted there)."""
     import math
 
-    from auvid.controller import Controller
+    from auvid.control import Controller
     from auvid.synth import synthesize
 
     from .reference import lsim_residual_rms

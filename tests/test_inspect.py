@@ -120,7 +120,7 @@ def test_grid_shorter_than_the_messages_says_why(tmp_path):
 
 
 def test_many_filled_gaps_are_a_warning(tmp_path):
-    from auvid.controller import Controller
+    from auvid.control import Controller
     from auvid.models import ThirdOrderModel
     from auvid.synth import synthesize
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import auvid
-from auvid.controller import Controller
+from auvid.control import Controller
 from auvid.identify.lawcheck import LAW_HOLDS, law_check, law_flags
 
 from .conftest import ROOT

@@ -173,7 +173,7 @@ def test_every_config_key_is_documented():
         FitSettings,
         SignalsConfig,
     )
-    from auvid.controller import Controller
+    from auvid.control import Controller
 
     doc = (ROOT / "configs" / "README.md").read_text()
     for key in Controller().to_dict():

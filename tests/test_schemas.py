@@ -196,7 +196,7 @@ def _literal(text: str):
 def _code_defaults() -> dict[tuple[str, str], object]:
     from auvid.config import ConditioningConfig, DesignSettings, FitSettings, SignalsConfig
     from auvid.config.manifest import Gates
-    from auvid.controller import Controller
+    from auvid.control import Controller
 
     out: dict[tuple[str, str], object] = {}
     for table, cls in (

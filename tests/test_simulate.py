@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from auvid.controller import Controller
+from auvid.control import Controller
 from auvid.models import SecondOrderModel, ThirdOrderModel
 from auvid.simulate import closed_loop, simulate, simulate_linear
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from auvid.controller import Controller
+from auvid.control import Controller
 from auvid.identify.estimate import bootstrap_covariance
 from auvid.pipeline import fit
 

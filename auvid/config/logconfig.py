@@ -27,7 +27,7 @@ from auvid.config.validate import (
     string,
     table,
 )
-from auvid.controller import Controller, check_delay
+from auvid.control import PID, Law, StateSpaceLaw, check_delay
 from auvid.errors import ConfigError, DesignError, FitError
 
 __all__ = [
@@ -322,7 +322,7 @@ class LogConfig:
 
     name: str = "log"
     signals: SignalsConfig = field(default_factory=SignalsConfig)
-    controller: Controller = field(default_factory=Controller)
+    controller: Law = field(default_factory=PID)
     conditioning: ConditioningConfig = field(default_factory=ConditioningConfig)
     fit: FitSettings = field(default_factory=FitSettings)
     design: DesignSettings = field(default_factory=DesignSettings)
@@ -360,6 +360,18 @@ CONTROLLER_KEYS = (
     "sampled",
     "delay_samples",
 )
+STATESPACE_KEYS = (
+    "type",
+    "rate_hz",
+    "delay_samples",
+    "A",
+    "B",
+    "C",
+    "D",
+    "fin_per_command_deg",
+    "fin_limit_deg",
+)
+CONTROLLER_TYPES = ("pid", "statespace", "none")
 
 
 def _signal(where: str, key: str, value: Any) -> SignalSpec:
@@ -432,33 +444,82 @@ def _signals(where: str, sig: dict[str, Any], closed_loop: bool) -> SignalsConfi
     )
 
 
-def parse_controller(where: str, ctl: dict[str, Any]) -> Controller:
-    """``[controller]`` -> :class:`Controller`; the fin limit is converted to radians here."""
-    check_keys(where, ctl, CONTROLLER_KEYS)
+def parse_controller(where: str, ctl: dict[str, Any]) -> Law:
+    """``[controller]`` -> the law that flew (:mod:`auvid.control`); the fin limit is
+    converted to radians here."""
     ctype = ctl.get("type", "pid")
-    if ctype not in ("pid", "none"):
-        raise ConfigError(f'{where}: type = {ctype!r}; use "pid" (closed loop) or "none"')
-    if ctype == "pid" and not any(k in ctl for k in ("kp", "kd", "ki")):
+    if ctype not in CONTROLLER_TYPES:
         raise ConfigError(
-            f'{where}: give the gains that flew (kp, kd, ki), or type = "none" for an open-loop log'
+            f"{where}: type = {ctype!r}; use "
+            + ", ".join(repr(t) for t in CONTROLLER_TYPES)
+            + ' ("pid" and "statespace" close the loop, "none" is an open-loop log)'
         )
     lim = optional_number(where, "fin_limit_deg", ctl.get("fin_limit_deg"))
     if lim is not None:
         check("fin_limit_deg", lim, where=where)
+    lim_rad = None if lim is None else math.radians(lim)
+    if ctype == "statespace":
+        return _parse_statespace(where, ctl, lim_rad)
+    check_keys(where, ctl, CONTROLLER_KEYS)
+    if ctype == "pid" and not any(k in ctl for k in ("kp", "kd", "ki")):
+        raise ConfigError(
+            f'{where}: give the gains that flew (kp, kd, ki), or type = "none" for an open-loop log'
+        )
     gains = {
         k: check(k, number(where, k, ctl.get(k, 0.0)), where=where) for k in ("kp", "kd", "ki")
     }
-    flags = {k: boolean(where, k, ctl.get(k, False)) for k in ("anti_windup", "sampled")}
+    anti_windup = boolean(where, "anti_windup", ctl.get("anti_windup", False))
+    sampled = boolean(where, "sampled", ctl.get("sampled", False))
     delay = integer(where, "delay_samples", ctl.get("delay_samples", 0))
+    if sampled and lim is not None:
+        raise ConfigError(
+            f"{where}: sampled = true with fin_limit_deg: a saturating digital loop is "
+            "not simulated yet; fit a part of the log within the fin limit "
+            "([conditioning] start_s, end_s) without fin_limit_deg"
+        )
     try:
-        return Controller(
+        return PID(
             kp=gains["kp"],
             kd=gains["kd"],
             ki=gains["ki"],
             closed_loop=ctype == "pid",
-            fin_limit_rad=None if lim is None else math.radians(lim),
+            fin_limit_rad=lim_rad,
             delay_samples=delay,
-            **flags,
+            anti_windup=anti_windup,
+            sampled=sampled,
+        )
+    except ConfigError as e:
+        raise ConfigError(f"{where}: {e}") from None
+
+
+def _parse_statespace(where: str, ctl: dict[str, Any], lim_rad: float | None) -> Law:
+    """``type = "statespace"``: A, B, C, D at ``rate_hz`` with ``delay_samples``."""
+    check_keys(where, ctl, STATESPACE_KEYS)
+    for k in ("rate_hz", "A", "B", "C", "D"):
+        if k not in ctl:
+            raise ConfigError(
+                f'{where}: type = "statespace" needs {k} (rate_hz in Hz; A n x n, B n x 3, '
+                "C 1 x n, D 1 x 3 on w = [theta_r, theta, q])"
+            )
+    rate = check(
+        "control_rate_hz", number(where, "rate_hz", ctl["rate_hz"]), param="rate_hz", where=where
+    )
+    fpc = optional_number(where, "fin_per_command_deg", ctl.get("fin_per_command_deg"))
+    if lim_rad is not None:
+        raise ConfigError(
+            f"{where}: a digital law with fin_limit_deg: a saturating digital loop is not "
+            "simulated yet; fit a part of the log within the fin limit without fin_limit_deg"
+        )
+    try:
+        return StateSpaceLaw(
+            A=ctl["A"],
+            B=ctl["B"],
+            C=ctl["C"],
+            D=ctl["D"],
+            rate_hz=rate,
+            delay_samples=integer(where, "delay_samples", ctl.get("delay_samples", 0)),
+            fin_per_command_deg=fpc,
+            fin_limit_rad=lim_rad,
         )
     except ConfigError as e:
         raise ConfigError(f"{where}: {e}") from None

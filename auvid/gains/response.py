@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from auvid.control.loop import discretise as zoh
 from auvid.gains.laws import Gains
 from auvid.gains.sampled import (
     ControlLoop,
@@ -31,7 +32,6 @@ from auvid.gains.sampled import (
     with_actuator,
 )
 from auvid.models import StateSpaceMatrices
-from auvid.simulate import discretise as zoh
 
 __all__ = [
     "SETTLING_BAND",

@@ -29,11 +29,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from auvid.control.loop import discretise as zoh
 from auvid.errors import DesignError
 from auvid.gains.laws import Gains
 from auvid.models import StateSpaceMatrices
 from auvid.output import complex_pairs
-from auvid.simulate import discretise as zoh
 
 __all__ = [
     "MAX_RATE_HZ",
@@ -94,7 +94,7 @@ class ControlLoop:
                 "margins (Table 2) are the loop's; give the controller's own rate",
             )
         _positive("delay_s", self.delay_s, "the computation delay must be >= 0 s", True)
-        from auvid.controller import check_delay
+        from auvid.control import check_delay
 
         check_delay(self.delay_s, self.rate_hz)
         _positive(

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from auvid.controller import Controller
+from auvid.control.law import Law
 from auvid.logs.flightlog import FlightLog
 from auvid.models import (
     StateSpaceMatrices,
@@ -26,7 +26,13 @@ from auvid.models import (
     second_order_matrices,
     third_order_matrices,
 )
-from auvid.simulate import LoopBatch, loop_batch_of, simulate_saturated
+from auvid.simulate import (
+    LoopBatch,
+    commands_in_flight,
+    loop_batch_of,
+    loop_state,
+    simulate_saturated,
+)
 
 __all__ = [
     "DEG",
@@ -48,7 +54,7 @@ def model_matrices(order: int, p: Array) -> StateSpaceMatrices:
     return second_order_matrices(*p) if order == 2 else third_order_matrices(*p)
 
 
-def loop_input(log: FlightLog, controller: Controller) -> Array:
+def loop_input(log: FlightLog, controller: Law) -> Array:
     """What drives the simulated loop: theta_r closed loop, the logged delta open loop."""
     if not controller.closed_loop:
         return log.delta
@@ -71,7 +77,7 @@ class Cost:
     """What every cost shares: J and the RMS errors from :meth:`sse` against ``measured``."""
 
     log: FlightLog
-    ctl_of_log: Controller
+    ctl_of_log: Law
     n: int
     measured: Array
     weights: Array
@@ -172,7 +178,7 @@ class CostFunction(Cost):
     def __init__(
         self,
         log: FlightLog,
-        controller: Controller,
+        controller: Law,
         tau_s: float = 1.0,
         n_fit: int | None = None,
         estimate_trim: bool = False,
@@ -192,7 +198,7 @@ class CostFunction(Cost):
         self.theta0 = _local_fit(log.t, log.theta, 0.3)
         self.q0 = _local_fit(log.t, log.q, 0.3)
         # the command at the start: the fin logged delay_samples later in a digital loop
-        d = controller.delay_samples if controller.sampled else 0
+        d = commands_in_flight(controller)
         self.delta0 = _local_fit(log.t[d:], log.delta[d:], 0.3)
         self.nfev = 0
         self._last: tuple[tuple[int, bytes, bytes | None], _Linear | None] | None = None
@@ -200,18 +206,18 @@ class CostFunction(Cost):
     def x0(self, order: int, p: Array) -> Array:
         """Initial state from the first samples: theta, q measured (local quadratic fits); the
         third-order model's unmeasured state starts at 0 and is estimated in :meth:`outputs`;
-        the integrator is set so that the controller's output matches the logged delta."""
-        plant = [self.q0, self.theta0] if order == 2 else [0.0, self.q0, self.theta0]
+        the law's state is set so that its command matches the logged delta; a digital loop's
+        commands in flight at the start are the fins logged next (the command j + 1 ticks old
+        reaches the fin at tick d - 1 - j)."""
+        plant = np.array([self.q0, self.theta0] if order == 2 else [0.0, self.q0, self.theta0])
         c = self.ctl
-        if c.closed_loop and c.ki != 0.0:
-            e0 = self.theta0 - float(self.u[0])
-            plant.append(-(self.delta0 + c.kp * e0 + c.kd * self.q0) / c.ki)
-        if c.closed_loop and c.sampled and c.delay_samples:
-            # a digital loop's commands in flight at the start are the fins logged next:
-            # the command j + 1 samples old reaches the fin at sample d - 1 - j
-            d = c.delay_samples
-            plant += [float(self.log.delta[d - 1 - j]) for j in range(d)]
-        return np.array(plant)
+        if not c.closed_loop:
+            return plant
+        w0 = np.array([float(self.u[0]), self.theta0, self.q0])
+        law_x = c.initial_state(w0, self.delta0 / c.fin_per_command_rad, self.h)
+        d = commands_in_flight(c)
+        flight = np.array([float(self.log.delta[d - 1 - j]) for j in range(d)])
+        return loop_state(plant, c, self.h, law_x=law_x, commands=flight)
 
     def _linear(self, order: int, p: Array, coef: Array | None = None) -> _Linear | None:
         """:meth:`_linear_many` of one candidate; the last one is remembered (a fit's report

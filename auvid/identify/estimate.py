@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 from auvid.analysis.decomposition import ErrorModel, Realization, error_model, realization
 from auvid.analysis.l2 import band_l2, l2_report
 from auvid.config import FitSettings
-from auvid.controller import Controller
+from auvid.control.law import Law
 from auvid.errors import FitError, ModelError
 from auvid.identify.cost import DEG, Cost, CostFunction, JointCost, loop_input, residuals_across
 from auvid.identify.lawcheck import law_flags
@@ -143,7 +143,7 @@ def fit_second_order(
         c = cost.ctl_of_log
         delay = (
             f", and delay_samples = {c.delay_samples} (the fin that many samples after its command)"
-            if c.sampled and c.delay_samples
+            if c.discrete and c.delay_samples
             else ""
         )
         raise FitError(
@@ -211,7 +211,7 @@ def _model_fit(
 
 def bootstrap_covariance(
     logs: list[FlightLog],
-    controller: Controller,
+    controller: Law,
     st: FitSettings,
     fit: ModelFit,
     samples: int = BOOTSTRAP_SAMPLES,
@@ -272,7 +272,7 @@ def bootstrap_covariance(
     return np.cov(np.array(refits).T), per_log[0][2]
 
 
-def _cost(logs: list[FlightLog], controller: Controller, st: FitSettings, n_fit: int) -> Cost:
+def _cost(logs: list[FlightLog], controller: Law, st: FitSettings, n_fit: int) -> Cost:
     if len(logs) == 1:
         return CostFunction(logs[0], controller, st.tau_s, n_fit, st.estimate_trim)
     return JointCost(
@@ -282,7 +282,7 @@ def _cost(logs: list[FlightLog], controller: Controller, st: FitSettings, n_fit:
 
 def _with_bootstrap(
     logs: list[FlightLog],
-    controller: Controller,
+    controller: Law,
     st: FitSettings,
     n_fit: int,
     m: ModelFit,
@@ -302,7 +302,7 @@ def _with_bootstrap(
 
 def check_usable(
     log: FlightLog,
-    controller: Controller,
+    controller: Law,
     settings: FitSettings | None = None,
     minimum_s: float = MIN_DURATION_S,
 ) -> None:
@@ -315,7 +315,7 @@ def check_usable(
 
 def fit_logs(
     logs: list[FlightLog],
-    controller: Controller,
+    controller: Law,
     settings: FitSettings | None = None,
     *,
     cost_type: type[CostFunction] = CostFunction,
@@ -406,7 +406,7 @@ def fit_logs(
 def _validate(
     fitted: CostFunction,
     log: FlightLog,
-    controller: Controller,
+    controller: Law,
     st: FitSettings,
     n_fit: int,
     second: ModelFit,

@@ -1,7 +1,8 @@
 """Does the logged fin follow the configured controller's law?
 
-The closed-loop fit flies the model under ``[controller]``'s law, applied at once: delta =
--(kp (theta - theta_r) + kd q + ki int(theta - theta_r) dt). When the logged fin does not
+The closed-loop fit flies the model under ``[controller]``'s law (:mod:`auvid.control`: the
+paper's PID delta = -(kp (theta - theta_r) + kd q + ki int(theta - theta_r) dt), a digital
+autopilot, any discrete state space). When the logged fin does not
 obey that law on the logged signals (wrong gains or signs, an unstated fin limit, a digital
 autopilot that acts a sample late), both models absorb the difference as dynamics and come
 out biased, with a small J and small standard errors. The logged signals tell: this module
@@ -16,12 +17,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from auvid.controller import MAX_DELAY_SAMPLES, Controller
+from auvid.control.law import MAX_DELAY_SAMPLES, Law
 from auvid.identify.result import Flag
 from auvid.logs import FlightLog
 from auvid.numeric import median
 
-__all__ = ["LawCheck", "law_check", "law_flags"]
+__all__ = ["LawCheck", "law_commands", "law_check", "law_flags"]
 
 Array = np.ndarray
 
@@ -71,17 +72,37 @@ def _white_level(r: Array) -> float:
     return median(np.abs(d - median(d))) / 0.6745 / math.sqrt(2.0)
 
 
-def law_check(log: FlightLog, ctl: Controller) -> LawCheck | None:
+def law_commands(log: FlightLog, law: Law) -> Array:
+    """The fin (rad) ``law`` commands from the logged theta_r, theta and q, sample by sample,
+    from a zero state: a continuous law integrated by the trapezoidal rule (its states are
+    integrators, the PID's), a discrete one run at the log's samples. An integrator's unknown
+    start is a constant offset, which :func:`law_check` fits."""
+    assert log.theta_r is not None
+    h = 1.0 / log.rate_hz
+    W = np.vstack([log.theta_r, log.theta, log.q])
+    m = law.matrices(h)
+    if not m.states:
+        u = m.D[0] @ W
+    elif m.period_s is None:
+        BW = m.B @ W
+        X = np.concatenate(
+            [np.zeros((m.states, 1)), np.cumsum(0.5 * (BW[:, 1:] + BW[:, :-1]) * h, 1)], 1
+        )
+        u = (m.C @ X)[0] + m.D[0] @ W
+    else:
+        from auvid.simulate import LoopBatch
+
+        batch = LoopBatch(m.A[None], m.B[None], m.C[None], m.D[None], np.ones(1))
+        u = batch.run(W.T, np.zeros((1, m.states)))[0][0, 0]
+    return np.asarray(law.fin_per_command_rad * u, dtype=float)
+
+
+def law_check(log: FlightLog, ctl: Law) -> LawCheck | None:
     """The comparison on one closed-loop log; None for an open loop, a log without theta_r,
     or a fin that hardly moved."""
     if not ctl.closed_loop or log.theta_r is None or log.n < 20:
         return None
-    h = 1.0 / log.rate_hz
-    e = log.theta - log.theta_r
-    law = -(ctl.kp * e + ctl.kd * log.q)
-    if ctl.ki:
-        integral = np.concatenate([[0.0], np.cumsum(0.5 * (e[1:] + e[:-1]) * h)])
-        law = law - ctl.ki * integral  # its unknown start is the constant fitted below
+    law = law_commands(log, ctl)
     fin = log.delta
     fin_rms = float(np.std(fin))
     if not math.isfinite(fin_rms) or fin_rms < 1e-6:
@@ -89,7 +110,7 @@ def law_check(log: FlightLog, ctl: Controller) -> LawCheck | None:
     lim = ctl.fin_limit_rad
     mismatch: dict[int, float] = {}
     noise = 0.0
-    stated = ctl.delay_samples if ctl.sampled else 0
+    stated = int(round(ctl.delay_samples)) if ctl.discrete else 0
     # every lag that leaves at least half the log (and 20 samples) to compare
     longest = min(MAX_LAG, log.n - max(20, log.n // 2))
     if stated > longest:
@@ -111,7 +132,7 @@ def law_check(log: FlightLog, ctl: Controller) -> LawCheck | None:
     )
 
 
-def law_flags(logs: list[FlightLog], ctl: Controller) -> list[Flag]:
+def law_flags(logs: list[FlightLog], ctl: Law) -> list[Flag]:
     """A flag for the first log whose fin does not follow the law: ``controller_delay`` when
     it follows it at another lag than the config states (0 to 27 samples tried; untrustworthy
     beyond what auvid models), ``controller_mismatch`` otherwise (untrustworthy when the law

@@ -6,9 +6,10 @@ from __future__ import annotations
 import numpy as np
 
 from auvid.config import FitSettings
-from auvid.controller import Controller
+from auvid.control.law import Law
 from auvid.identify.cost import loop_input
 from auvid.logs.flightlog import FlightLog
+from auvid.simulate import commands_in_flight
 
 __all__ = ["MIN_DURATION_S", "MIN_LOG_S", "fit_problems"]
 
@@ -22,7 +23,7 @@ CONSTANT_RAD = 1e-6
 
 def fit_problems(
     log: FlightLog,
-    controller: Controller,
+    controller: Law,
     settings: FitSettings | None = None,
     minimum_s: float = MIN_DURATION_S,
 ) -> list[str]:
@@ -64,15 +65,22 @@ def fit_problems(
             f"holding out {st.validate:g} of the log leaves fewer than {MIN_HOLDOUT} samples "
             "to validate on; hold out more (--validate 0.3 is usual)"
         )
-    d = controller.delay_samples if controller.closed_loop and controller.sampled else 0
+    d = commands_in_flight(controller)
+    if controller.discrete and controller.fin_limit_rad is not None:
+        out.append(
+            "a digital law with fin_limit_deg: a saturating digital loop is not simulated yet; "
+            "fit a part of the log within the fin limit ([conditioning] start_s, end_s) "
+            "without fin_limit_deg"
+        )
     if d and log.n < 4 * d + 20:
         out.append(
             f"{log.n} samples are too few for a digital loop with delay_samples = {d}: the "
             f"fit needs at least {4 * d + 20}; check delay_samples, or log longer"
         )
     if controller.closed_loop and not controller.has_gains:
+        what = "kp = kd = ki = 0" if controller.type == "pid" else "the law feeds nothing back"
         out.append(
-            "[controller] kp = kd = ki = 0: a closed loop with no gains cannot have flown this "
+            f"[controller] {what}: a closed loop with no gains cannot have flown this "
             'log; give the gains that flew, or type = "none" for an open-loop log'
         )
     if controller.closed_loop and log.theta_r is None:

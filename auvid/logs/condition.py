@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from auvid.config import SIGNALS, ConditioningConfig, LogConfig, SignalsConfig
 from auvid.config.bounds import BOUNDS, MAX_GRID_SAMPLES, within
-from auvid.controller import Controller
+from auvid.control import PID
 from auvid.errors import LogError
 from auvid.logs.flightlog import (
     Conditioning,
@@ -352,7 +352,7 @@ def condition_arrays(
     cfg = LogConfig(
         name=name,
         signals=SignalsConfig(unit=unit),
-        controller=Controller(closed_loop="theta_r" in raw),
+        controller=PID(closed_loop="theta_r" in raw),
         conditioning=conditioning or ConditioningConfig(),
         source="arrays",
     )

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 from auvid.analysis.decomposition import ErrorModel, error_model
 from auvid.analysis.l2 import L2Distance, l2_report
 from auvid.config import DesignSettings
-from auvid.controller import Controller
+from auvid.control import PID, Law
 from auvid.errors import AuvidError, DesignError, ModelError
 from auvid.gains import (
     Gains,
@@ -298,7 +298,7 @@ class _Context:
     models: ModelPair
     settings: DesignSettings | None = None
     rate_hz: float | None = None
-    controller: Controller | None = None
+    controller: Law | None = None
     reference: tuple[Array, Array] | None = None  # t (s), theta_r (rad)
     covariances: dict[str, Any] = field(default_factory=dict)
     uncertainty: str = ""
@@ -440,7 +440,7 @@ def _loop(st: DesignSettings, ctx: _Context) -> tuple[ControlLoop | None, dict[s
     ctl = ctx.controller
     if delay is not None:
         src["delay_s"] = "settings"
-    elif ctl is not None and ctl.sampled and ctx.rate_hz is not None:
+    elif ctl is not None and ctl.discrete and ctx.rate_hz is not None:
         # the digital autopilot the fit identified under: its own delay, in seconds
         delay = ctl.delay_samples / float(ctx.rate_hz)
         src["delay_s"] = f"the log's [controller] delay_samples = {ctl.delay_samples}"
@@ -658,7 +658,7 @@ def design(
     anti_windup = False
     if given is None and ctx.controller is not None:
         c = ctx.controller
-        if c.kp or c.kd or c.ki:
+        if isinstance(c, PID) and (c.kp or c.kd or c.ki):
             given, given_source = Gains(c.kp, c.kd, c.ki), "the log's [controller]"
             anti_windup = c.anti_windup
     sets: dict[str, Gains] = {"nominal": nominal}

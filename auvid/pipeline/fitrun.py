@@ -19,7 +19,7 @@ from typing import Any
 from auvid.analysis.decomposition import ErrorModel, Realization
 from auvid.analysis.l2 import L2Distance
 from auvid.config import LogConfig, load_log_config
-from auvid.controller import Controller
+from auvid.control import Law
 from auvid.errors import FitError
 from auvid.identify import FitResult, Flag, ModelFit, Validation, fit_logs
 from auvid.logs import FlightLog, read_log
@@ -83,7 +83,7 @@ class FitRun:
         return self.logs[0]
 
     @property
-    def controller(self) -> Controller:
+    def controller(self) -> Law:
         return self.config.controller
 
     @property
@@ -174,7 +174,7 @@ def fit(
     logs: LogInput | Sequence[LogInput],
     config: str | Path | LogConfig | None = None,
     *,
-    controller: Controller | None = None,
+    controller: Law | None = None,
     salvage: bool = False,
     tau_s: float | None = None,
     starts: int | None = None,
@@ -212,8 +212,11 @@ def fit(
         raise FitError(
             f"fit: config must be a config file's path or a LogConfig, not {type(config).__name__}"
         )
-    if controller is not None and not isinstance(controller, Controller):
-        raise FitError(f"fit: controller must be a Controller, not {type(controller).__name__}")
+    if controller is not None and not isinstance(controller, Law):
+        raise FitError(
+            "fit: controller must be a law (auvid.Controller, auvid.StateSpaceLaw), not "
+            + type(controller).__name__
+        )
     if progress is not None and not callable(progress):
         raise FitError("fit: progress must be a function of one ProgressEvent")
     if not inputs:

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from auvid.controller import Controller
+from auvid.control import Law
 from auvid.logs.flightlog import FlightLog
 from auvid.modelfile import parse_models
 from auvid.models import ModelPair
@@ -75,7 +75,7 @@ class Traces:
 
 def fit_traces(
     log: FlightLog,
-    controller: Controller,
+    controller: Law,
     models: ModelPair,
     costs: tuple[float, float],
     tau_s: float = 1.0,

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from auvid.config import FitSettings, LogConfig
-from auvid.controller import Controller
+from auvid.control import Controller
 from auvid.logs.flightlog import FlightLog
 from auvid.models import StateSpaceMatrices, ThirdOrderModel
 from auvid.simulate import simulate
@@ -269,7 +269,7 @@ def _noise(rng: np.random.Generator, sd: np.ndarray, n: int, ar: float) -> np.nd
 
 def _sampled_loop(plant: StateSpaceMatrices, ctl: Controller, u: np.ndarray, x0, h: float):
     """The plant under a controller evaluated at the samples, the fin held between them."""
-    from auvid.simulate import discretise
+    from auvid.control.loop import discretise
 
     Ad, Bd = discretise(plant.A, plant.B, h)
     x = np.array(x0, float)

@@ -87,6 +87,8 @@ def strip(doc: Any) -> Any:
         return {k: strip(v) for k, v in doc.items() if k not in VOLATILE}
     if isinstance(doc, list):
         return [strip(v) for v in doc]
+    if isinstance(doc, str):  # a path inside the project, wherever it is cloned
+        return doc.replace(f"{ROOT}/", "<root>/")
     return doc
 
 

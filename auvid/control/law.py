@@ -1,0 +1,175 @@
+"""The law that flies: one interface for a linear pitch law.
+
+A law reads w = [theta_r, theta, q] (rad, rad, rad/s) and gives the autopilot's command u.
+It is linear, in state-space form, either continuous
+
+    x' = A x + B w,          u = C x + D w,
+
+or discrete at its own loop rate (period h):
+
+    u[k] = C x[k] + D w[k],  x[k+1] = A x[k] + B w[k]
+
+(at tick k the law reads theta, q and theta_r, gives its command and updates its state). The
+command reaches the fin ``delay_samples`` loop ticks later (whole ticks from a config; a
+fraction where a design asks for a delay in seconds) and is held there (zero-order hold)
+until the next one. The fin is ``fin_per_command_rad * u``: a signed physical gain, 1 for a
+law whose command is the fin angle itself (rad). The fin limit belongs to the law too; the
+actuator (servo bandwidth, rate limit) belongs to the loop (:mod:`auvid.control.loop`).
+
+Every implementation (:class:`~auvid.control.pid.PID`,
+:class:`~auvid.control.statespace.StateSpaceLaw`) states its equations once, as
+:meth:`Law.matrices`; the loop assembly, the fit's cost, the law check, the margins, the
+flights and the export take every law through this interface.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["MAX_DELAY_SAMPLES", "LawMatrices", "Law", "check_delay", "law_response"]
+
+Array = NDArray[np.float64]
+
+# The longest loop delay, in loop ticks, that auvid models (a state each).
+MAX_DELAY_SAMPLES = 25
+
+# Columns of B and D: the law's inputs.
+THETA_R, THETA, Q = 0, 1, 2
+
+
+def check_delay(delay_s: float, rate_hz: float) -> None:
+    """Refuse a loop delay of more than :data:`MAX_DELAY_SAMPLES` loop ticks (a DesignError
+    naming ``delay_s``): each tick of delay is a state of the sampled loop."""
+    from auvid.errors import DesignError
+
+    if delay_s * rate_hz > MAX_DELAY_SAMPLES + 1e-9:
+        raise DesignError.bad_value(
+            "delay_s",
+            delay_s,
+            f"at most {MAX_DELAY_SAMPLES} samples of the {rate_hz:g} Hz controller "
+            f"({MAX_DELAY_SAMPLES / rate_hz:g} s); is it in ms?",
+        )
+
+
+@dataclass(frozen=True)
+class LawMatrices:
+    """A law's state space: ``A`` (n x n), ``B`` (n x 3), ``C`` (1 x n), ``D`` (1 x 3) on
+    w = [theta_r, theta, q]; continuous when ``period_s`` is None, else discrete at that
+    period. n may be 0 (a static law such as a PD)."""
+
+    A: Array
+    B: Array
+    C: Array
+    D: Array
+    period_s: float | None
+
+    @property
+    def states(self) -> int:
+        return int(self.A.shape[0])
+
+    def output(self, x: Array, w: Array) -> float:
+        """u = C x + D w at one instant."""
+        return float(self.C[0] @ x + self.D[0] @ w)
+
+    def step(self, x: Array, w: Array) -> tuple[float, Array]:
+        """One tick of a discrete law: the command and the next state."""
+        return self.output(x, w), self.A @ x + self.B @ w
+
+
+class Law(ABC):
+    """What every law gives the loop: its state space, its timing and its fin.
+
+    Implementations are frozen dataclasses with the fields ``fin_limit_rad`` (the fin
+    saturates there; None: unknown) and ``delay_samples`` (loop ticks from command to fin),
+    and the properties below.
+    """
+
+    #: the fin saturates there (rad; None: unknown)
+    fin_limit_rad: float | None
+    #: loop ticks from the command to the fin
+    delay_samples: float
+    #: whether the law closes the loop (an open-loop log has none)
+    closed_loop: bool
+    #: a discrete law's loop rate, Hz (None: the rate of the log it flew in)
+    rate_hz: float | None
+
+    @property
+    @abstractmethod
+    def type(self) -> str:
+        """The config's ``type``."""
+
+    @property
+    @abstractmethod
+    def discrete(self) -> bool:
+        """Whether the law runs at loop ticks (else it acts continuously)."""
+
+    @property
+    def fin_per_command_rad(self) -> float:
+        """The fin (rad, in the log's sign convention) at command +1."""
+        return 1.0
+
+    @property
+    def has_gains(self) -> bool:
+        """Whether theta, q or theta_r reach the command at all."""
+        m = self.matrices(None if not self.discrete else 1.0)
+        through = np.any(m.D != 0) or (m.states and np.any(m.C != 0) and np.any(m.B != 0))
+        return bool(through)
+
+    @property
+    def holds_when_saturated(self) -> bool:
+        """Whether the law's state holds while the fin is saturated (anti-windup)."""
+        return False
+
+    @abstractmethod
+    def matrices(self, period_s: float | None = None) -> LawMatrices:
+        """The law's state space: continuous for a continuous law; for a discrete one at its
+        own period, or at ``period_s`` when it runs at the log's rate (``rate_hz`` None)."""
+
+    def period_for(self, log_period_s: float) -> float:
+        """The loop period this law runs at in a log of period ``log_period_s``."""
+        r = self.rate_hz
+        return log_period_s if r is None else 1.0 / r
+
+    def initial_state(self, w0: Array, u0: float, period_s: float | None) -> Array:
+        """The law's state at the start of a log: the least-norm state whose command is
+        ``u0`` at inputs ``w0`` (a static law has none)."""
+        m = self.matrices(period_s)
+        if not m.states:
+            return np.zeros(0)
+        x, *_ = np.linalg.lstsq(m.C, np.array([u0 - float(m.D[0] @ w0)]), rcond=None)
+        return np.asarray(x, dtype=float)
+
+    def demand(self, m: LawMatrices, x: Array, w: Array, limit: float) -> tuple[float, Array]:
+        """One tick of a discrete law, at a fin limit of ``limit`` (rad): the command it asks
+        and its next state (a law with anti-windup overrides this)."""
+        return m.step(x, w)
+
+    @property
+    def fin_limit_deg(self) -> float | None:
+        """The limit in degrees, rounded to 12 digits so that a config's 25 deg reads back as
+        25 (degrees -> radians -> degrees is not exact in floating point)."""
+        if self.fin_limit_rad is None:
+            return None
+        return float(f"{math.degrees(self.fin_limit_rad):.12g}")
+
+    @abstractmethod
+    def to_dict(self) -> dict[str, Any]:
+        """The ``[controller]`` table that gives this law back."""
+
+
+def law_response(m: LawMatrices, z: Any) -> Any:
+    """The law's transfer from w to u at the points ``z`` (continuous: s), shape (..., 3):
+    D + C (z I - A)^-1 B."""
+    z = np.asarray(z, dtype=complex)
+    if not m.states:
+        return np.broadcast_to(m.D[0].astype(complex), (*z.shape, 3)).copy()
+    n = m.states
+    M = z[..., None, None] * np.eye(n) - m.A
+    X = np.linalg.solve(M, np.broadcast_to(m.B, (*z.shape, n, 3)))
+    return (m.C[0] @ X) + m.D[0]
