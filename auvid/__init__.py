@@ -30,7 +30,7 @@ _WHERE = {
     "load_manifest": "auvid.config.manifest",
     # what it takes and gives
     "FlightLog": "auvid.logs.flightlog",
-    "Conditioning": "auvid.logs.flightlog",
+    "Conditioning": "auvid.logs.grid",
     "LogConfig": "auvid.config.logconfig",
     "FitSettings": "auvid.config.logconfig",
     "DesignSettings": "auvid.config.logconfig",

@@ -647,7 +647,14 @@ def read_mcap(
                 raise
             missing[s] = str(e)
     raw = RawLog(
-        str(path), "mcap", signals, _sources(scan, str(path), partial), notes, embedded, missing
+        str(path),
+        "mcap",
+        signals,
+        _sources(scan, str(path), partial),
+        notes,
+        embedded,
+        missing,
+        stamps_in_seconds=cfg.signals.time in (*LOG_TIME, "header.stamp"),
     )
     return raw, cfg, used
 
