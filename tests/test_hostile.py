@@ -312,7 +312,7 @@ def test_a_large_csv_is_read_by_the_c_parser(env, monkeypatch):
     import pandas as pd
 
     from auvid.config import load_log_config
-    from auvid.logs.csvlog import read_csv
+    from auvid.logs.readers.csv import read_csv
 
     engines = []
     real = pd.read_csv
@@ -492,7 +492,7 @@ def test_a_decompression_bomb_is_refused_without_allocating_it(env):
     import tracemalloc
 
     from auvid.errors import LogError
-    from auvid.logs.mcaplog import scan_mcap
+    from auvid.logs.readers.mcap import scan_mcap
 
     p = hf.mcap_bomb(env.p("bomb.mcap"))
     assert p.stat().st_size < 64 * 1024

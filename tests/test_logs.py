@@ -132,7 +132,7 @@ def test_missing_file_and_non_log_files(tmp_path):
         read_log(tmp_path / "nope.mcap", NOMINAL_CFG)
     b = tmp_path / "x.bin"
     b.write_bytes(b"\x00\x01\x02" * 100)
-    with pytest.raises(LogError, match="neither an MCAP nor a CSV"):
+    with pytest.raises(LogError, match=r"binary content .*auvid reads MCAP \(\.mcap\) and CSV"):
         read_log(b, NOMINAL_CFG)
 
 
@@ -293,7 +293,7 @@ def test_protobuf_mcap_is_read_through_mcap_protobuf_support(tmp_path):
 
 @pytest.mark.parametrize("time_mode", ["t", "header.stamp"])
 def test_ros2_fast_path_gives_exactly_what_full_decoding_gives(time_mode, tmp_path, monkeypatch):
-    import auvid.logs.mcaplog as mcaplog
+    import auvid.logs.readers.mcap.signals as mcap_signals
 
     cfg = tmp_path / "c.toml"
     text = (ROOT / "configs" / "vt475-ros2.toml").read_text()
@@ -310,7 +310,7 @@ def test_ros2_fast_path_gives_exactly_what_full_decoding_gives(time_mode, tmp_pa
     from auvid.logs import read_raw
 
     fast, _, _ = read_raw(S / "vt475-nominal.mcap", load_log_config(cfg))
-    monkeypatch.setattr(mcaplog, "_fast_signal", lambda *a, **k: None)
+    monkeypatch.setattr(mcap_signals, "_fast_signal", lambda *a, **k: None)
     full, _, _ = read_raw(S / "vt475-nominal.mcap", load_log_config(cfg))
     for name in ("theta", "q", "delta", "theta_r"):
         assert_allclose(fast.signals[name].values, full.signals[name].values, rtol=0, atol=1e-15)
@@ -320,7 +320,7 @@ def test_ros2_fast_path_gives_exactly_what_full_decoding_gives(time_mode, tmp_pa
 def test_fast_path_declines_messages_whose_layout_varies():
     import struct
 
-    from auvid.logs.cdrfast import fast_numeric_field
+    from auvid.logs.readers.mcap.cdrfast import fast_numeric_field
 
     datas = [b"\x00\x01\x00\x00" + b"x" * (k % 3) + struct.pack("<d", float(k)) for k in range(64)]
     assert fast_numeric_field(datas, lambda i: float(i)) is None  # lengths differ
@@ -490,7 +490,7 @@ def test_chunk_records_are_the_ones_the_mcap_library_reads(path):
     and in order."""
     from mcap.records import Channel, Message, Schema
 
-    from auvid.logs.mcaplog import _records
+    from auvid.logs.readers.mcap.scan import _records
 
     if not path.exists():
         pytest.skip(f"{path} is not here (the real bags sit beside the project)")
@@ -509,7 +509,7 @@ def test_damage_inside_a_chunk_is_named(tmp_path):
     import zlib
     from types import SimpleNamespace
 
-    from auvid.logs.mcaplog import _chunk_records
+    from auvid.logs.readers.mcap.scan import _chunk_records
 
     msg = struct.pack("<BQ", 0x05, 22 + 3) + struct.pack("<HIQQ", 1, 0, 5, 5) + b"abc"
     good = list(_chunk_records(SimpleNamespace(uncompressed_crc=zlib.crc32(msg)), msg))

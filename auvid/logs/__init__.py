@@ -1,6 +1,7 @@
-"""Flight logs in: MCAP (ROS 2, JSON, protobuf) and CSV readers -> one conditioned FlightLog.
+"""Flight logs in: a reader per format (:mod:`auvid.logs.readers`, chosen by content) ->
+conditioning (:mod:`auvid.logs.condition`) -> one :class:`FlightLog`.
 
-:func:`read_log` is the entry point: a path (and a config, unless the MCAP file embeds one)
+:func:`read_log` is the entry point: a path (and a config, unless the log gives its own)
 in, a :class:`FlightLog` on a uniform grid out, carrying the config it was read with.
 """
 
@@ -13,6 +14,7 @@ from auvid.config import LogConfig, load_log_config
 from auvid.errors import ConfigError, LogError
 from auvid.logs.condition import condition
 from auvid.logs.flightlog import Conditioning, FlightLog, RawLog, SignalConditioning
+from auvid.logs.readers import read_raw, reader_for
 
 __all__ = [
     "FlightLog",
@@ -24,59 +26,12 @@ __all__ = [
     "detect_format",
 ]
 
-MCAP_MAGIC = b"\x89MCAP"
-
 
 def detect_format(path: Path) -> str:
-    """ "mcap" or "csv", from the file's first bytes; a missing, special or unreadable file
-    is a LogError. The file becomes an input of the current command (never overwritten)."""
-    from auvid.output import add_input
-
-    try:
-        if not path.exists():
-            raise LogError(f"{path}: no such log file; check the path")
-        if not path.is_file():
-            raise LogError(f"{path}: is not a file")
-        add_input(path)
-        with path.open("rb") as f:
-            head = f.read(4096)
-    except OSError as e:
-        raise LogError(f"{path}: cannot be read ({e.strerror})") from None
-    except ValueError as e:  # a NUL in the path
-        raise LogError(f"{str(path)!r}: not a usable path ({e})") from None
-    if head.startswith(MCAP_MAGIC):
-        return "mcap"
-    if not head:
-        raise LogError(f"{path}: the file is empty")
-    if path.suffix.lower() == ".mcap":
-        raise LogError(f"{path}: named .mcap but does not start with the MCAP magic bytes")
-    if b"\x00" in head:
-        raise LogError(f"{path}: neither an MCAP nor a CSV file (binary content)")
-    return "csv"
-
-
-def read_raw(
-    path: str | Path, config: LogConfig | None, salvage: bool = False, partial: bool = False
-) -> tuple[RawLog, LogConfig | None, str]:
-    """Read a log; returns the raw signals, the config used and which config that was.
-
-    ``partial`` (for inspection) records unreadable signals in ``RawLog.missing`` instead of
-    raising; the config is then None when an MCAP log has none and none was given.
-    """
-    p = Path(path)
-    fmt = detect_format(p)
-    if fmt == "mcap":
-        from auvid.logs.mcaplog import read_mcap
-
-        return read_mcap(p, config, salvage, partial)
-    from auvid.logs.csvlog import read_csv
-
-    if config is None:
-        if partial:  # inspection: the columns, for writing the config
-            return read_csv(p, None, partial), None, "none"
-        raise LogError(f"{p}: a CSV log needs --config configs/<vehicle>.toml to map its columns")
-
-    return read_csv(p, config, partial), config, config.source
+    """The name of the format the file's content is (``"mcap"``, ``"csv"``); a missing,
+    special, empty or unreadable file, or one no reader claims, is a LogError. The file
+    becomes an input of the current command (never overwritten)."""
+    return reader_for(Path(path)).name
 
 
 def read_log(
@@ -84,9 +39,9 @@ def read_log(
 ) -> FlightLog:
     """Read and condition a flight log.
 
-    ``config`` is a log config file, a :class:`LogConfig`, or None to use the config embedded
-    in an MCAP file. ``salvage`` reads the intact part of a damaged MCAP file. The log
-    carries the config it was read with (``log.config``) and which one that was
+    ``config`` is a log config file, a :class:`LogConfig`, or None to use the config the log
+    gives (embedded in an MCAP file). ``salvage`` reads the intact part of a damaged log.
+    The log carries the config it was read with (``log.config``) and which one that was
     (``log.config_source``).
     """
     if not isinstance(path, str | os.PathLike):

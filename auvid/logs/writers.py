@@ -69,7 +69,7 @@ JITTER_S = 0.002
 def embedded_record(config: dict[str, Any]) -> dict[str, str]:
     """The ``auvid`` metadata record: the config's JSON and its SHA-256, which readers
     check, so a changed digit is an error rather than a different controller."""
-    from auvid.logs.mcaplog import CHECKSUM_KEY, config_checksum
+    from auvid.logs.readers.mcap.embedded import CHECKSUM_KEY, config_checksum
 
     text = json.dumps(config)
     return {"config": text, CHECKSUM_KEY: config_checksum(text)}
