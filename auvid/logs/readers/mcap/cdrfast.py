@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["fast_numeric_field"]
+__all__ = ["fast_numeric_field", "cdr_rows"]
 
 # (numpy code, size) per Python type of the decoded value; CDR aligns a primitive of size s to
 # a multiple of s counted from the end of the 4-byte encapsulation header.
@@ -38,13 +38,9 @@ def _column(raw: NDArray[np.uint8], offset: int, size: int, dtype: str) -> NDArr
     return raw[:, offset : offset + size].copy().view(dtype).ravel()
 
 
-def fast_numeric_field(
-    datas: list[bytes], value_of: Callable[[int], Any]
-) -> NDArray[np.float64] | None:
-    """Values of one numeric field in every message, or None to decode them all instead.
-
-    ``value_of(i)`` fully decodes message i and returns the field (used on a few messages).
-    """
+def cdr_rows(datas: list[bytes]) -> NDArray[np.uint8] | None:
+    """The messages as the rows of one byte matrix, when the fast path can read them: enough
+    messages, all of one length and one byte order. None otherwise."""
     count = len(datas)
     if count < 2 * N_CHECK:
         return None
@@ -54,6 +50,24 @@ def fast_numeric_field(
     raw = np.frombuffer(b"".join(datas), dtype=np.uint8).reshape(count, length)
     if np.any(raw[:, 1] != raw[0, 1]) or raw[0, 1] not in (0, 1):
         return None
+    return raw
+
+
+def fast_numeric_field(
+    datas: list[bytes],
+    value_of: Callable[[int], Any],
+    rows: NDArray[np.uint8] | None = None,
+) -> NDArray[np.float64] | None:
+    """Values of one numeric field in every message, or None to decode them all instead.
+
+    ``value_of(i)`` fully decodes message i and returns the field (used on a few messages).
+    ``rows``: :func:`cdr_rows` of ``datas``, when several fields of the same messages are
+    read (made once, not once per field).
+    """
+    raw = cdr_rows(datas) if rows is None else rows
+    if raw is None:
+        return None
+    count, length = raw.shape
     order = "<" if raw[0, 1] == 1 else ">"
     v0 = value_of(0)
     if isinstance(v0, bool) or not isinstance(v0, int | float):

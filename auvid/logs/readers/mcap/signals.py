@@ -140,10 +140,13 @@ def _fast_signal(
         return None
     if any(m.channel_id != channel.id for m in msgs):
         return None  # several channels, maybe several layouts: decode each message
-    from auvid.logs.readers.mcap.cdrfast import fast_numeric_field
+    from auvid.logs.readers.mcap.cdrfast import cdr_rows, fast_numeric_field
 
     decode = decoder(scan, channel, label)
     datas = [m.data for m in msgs]
+    rows = cdr_rows(datas)  # once for all the fields read (a quaternion's four)
+    if rows is None:
+        return None
 
     def column(path: list[str | int]) -> NDArray[np.float64] | None:
         def value_of(i: int) -> Any:
@@ -153,7 +156,7 @@ def _fast_signal(
             except LogError:
                 return None
 
-        return fast_numeric_field(datas, value_of)
+        return fast_numeric_field(datas, value_of, rows)
 
     if spec.transform == "pitch_from_quaternion":
         q = [column([*tokens, c]) for c in ("x", "y", "z", "w")]
