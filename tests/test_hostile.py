@@ -492,7 +492,7 @@ def test_a_decompression_bomb_is_refused_without_allocating_it(env):
     import tracemalloc
 
     from auvid.errors import LogError
-    from auvid.logs.readers.mcap import scan_mcap
+    from auvid.logs.readers.mcap.scan import scan_mcap
 
     p = hf.mcap_bomb(env.p("bomb.mcap"))
     assert p.stat().st_size < 64 * 1024

@@ -225,9 +225,11 @@ class _FolderOfCsv(Reader):
         return ReadResult(replace(got.raw, format=self.name), own, "from the folder")
 
 
+READER = _FolderOfCsv()  # this module stands for a new reader module in the test below
+
+
 def test_a_folder_reader_plugs_in_without_changing_the_contract(tmp_path, monkeypatch):
-    real = readers()
-    monkeypatch.setattr(registry, "readers", lambda: (*real, _FolderOfCsv()))
+    monkeypatch.setattr(registry, "READERS", (*registry.READERS, __name__))  # one line
     folder = tmp_path / "flight"
     folder.mkdir()
     shutil.copy(S / "vt475-nominal.csv", folder / "log.csv")
@@ -240,3 +242,25 @@ def test_a_folder_reader_plugs_in_without_changing_the_contract(tmp_path, monkey
     (tmp_path / "empty").mkdir()
     with pytest.raises(LogError, match="a folder that no reader claims; auvid reads .*a folder"):
         read_log(tmp_path / "empty")
+
+
+def test_reading_a_log_imports_only_the_readers_it_asks():
+    """Magic bytes are proof: an MCAP read asks no other reader, so imports no CSV reader
+    (nor pandas); a CSV read asks MCAP's light claim only, not its reading modules or the
+    mcap library (by module names, not timing: these machines are noisy)."""
+    import subprocess
+    import sys
+
+    watched = ("auvid.logs.readers.csv", "auvid.logs.readers.mcap.read", "pandas", "mcap")
+    code = (
+        "import sys; import auvid; auvid.read_log(*sys.argv[1:]); "
+        f"print(','.join(m for m in {watched!r} if m in sys.modules))"
+    )
+    cases = {
+        (str(S / "vt475-nominal.mcap"),): "auvid.logs.readers.mcap.read,mcap",
+        (str(S / "vt475-nominal.csv"), str(NOMINAL_CFG)): "auvid.logs.readers.csv,pandas",
+    }
+    for args, imported in cases.items():
+        out = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True)
+        assert out.returncode == 0, out.stderr
+        assert out.stdout.strip() == imported, args

@@ -301,7 +301,7 @@ def _warm_imports(plots: bool = False) -> None:
     import scipy.optimize  # noqa: F401
     import scipy.signal  # noqa: F401
 
-    import auvid.logs.readers.mcap  # noqa: F401
+    import auvid.logs.readers.mcap.read  # noqa: F401
     import auvid.pipeline  # noqa: F401
 
     if plots:

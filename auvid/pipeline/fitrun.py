@@ -60,7 +60,7 @@ def _import_readers(inputs: Sequence[LogInput]) -> None:
         import mcap.stream_reader  # noqa: F401
         import mcap_ros2.decoder  # noqa: F401
 
-        import auvid.logs.readers.mcap  # noqa: F401
+        import auvid.logs.readers.mcap.read  # noqa: F401
 
 
 @dataclass(frozen=True, eq=False)

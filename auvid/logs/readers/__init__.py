@@ -1,11 +1,13 @@
 """The log readers, one module per format, and the registry that picks one by content.
 
 Every reader (:class:`~auvid.logs.readers.base.Reader`) claims a file by what it holds:
-its magic bytes, its structure, or for a folder the files that define it. The strongest
-claim wins (:class:`~auvid.logs.readers.base.Claim`); the suffix only breaks a tie, and
-decides between readers that merely cannot rule a file out (text is possibly CSV). So an
-``.mcap`` file that holds a CSV is read as CSV, and a ``.csv`` that holds MCAP as MCAP. A
-file that no reader claims is refused in one line naming the formats auvid reads.
+its magic bytes, its structure, or for a folder the files that define it
+(:class:`~auvid.logs.readers.base.Claim`). Magic bytes are proof: the readers are asked in
+:data:`READERS` order and the first to claim them takes the file (so reading an MCAP file
+imports no other reader). Otherwise the strongest claim wins; the suffix only breaks a tie,
+and decides between readers that merely cannot rule a file out (text is possibly CSV). So
+an ``.mcap`` file that holds a CSV is read as CSV, and a ``.csv`` that holds MCAP as MCAP.
+A file that no reader claims is refused in one line naming the formats auvid reads.
 
 To add a format:
 
@@ -20,7 +22,10 @@ To add a format:
    raises; ``read`` returns a :class:`ReadResult` and honours ``salvage`` (the intact part of
    a damaged log, with a note) and ``partial`` (inspection: every source listed with its
    fields, unreadable signals in ``missing``). Import heavy libraries inside the methods.
-2. Add its module to :data:`READERS`, before any reader whose claims are weaker.
+2. Add its module to :data:`READERS`: readers of magic bytes first, then those of
+   structure. Keep the module that defines ``READER`` light (the reader class, its
+   claim): the registry imports it to ask, and the work can live in modules beside it
+   that ``read`` imports, as ``mcap/`` does.
 3. Test it beside the others in ``tests/test_readers.py`` (claimed by content whatever its
    suffix; damage refused in one line) and add it to the hostile and fuzz inputs.
 """
@@ -57,15 +62,16 @@ READERS: tuple[str, ...] = (
 
 
 @functools.cache
+def _load(module: str) -> Reader:
+    reader = getattr(importlib.import_module(module), "READER", None)
+    if not isinstance(reader, Reader):
+        raise TypeError(f"{module}: a reader module defines READER, an instance of Reader")
+    return reader
+
+
 def readers() -> tuple[Reader, ...]:
-    """The registered readers, in :data:`READERS` order (imported once, when first asked)."""
-    out = []
-    for name in READERS:
-        reader = getattr(importlib.import_module(name), "READER", None)
-        if not isinstance(reader, Reader):
-            raise TypeError(f"{name}: a reader module defines READER, an instance of Reader")
-        out.append(reader)
-    return tuple(out)
+    """The registered readers, in :data:`READERS` order (each imported when first asked)."""
+    return tuple(_load(m) for m in READERS)
 
 
 def formats(among: tuple[Reader, ...] | None = None) -> str:
@@ -103,21 +109,29 @@ def probe(path: Path) -> Probe:
 
 
 def choose(found: Probe, among: tuple[Reader, ...] | None = None) -> Reader:
-    """The reader for ``found``: the strongest claim by content, the suffix breaking ties;
-    a LogError naming the formats auvid reads when no reader claims it."""
+    """The reader for ``found`` (of ``among``, by default the registered ones): the first
+    to claim its magic bytes, asked in order; else the strongest claim by content, the
+    suffix breaking ties. A LogError naming the formats auvid reads when none claims it."""
+    pool = (_load(m) for m in READERS) if among is None else iter(among)
+    claims = []
+    for reader in pool:  # in order, so that a magic claim spares importing the rest
+        if reader.folders != found.is_folder:
+            continue
+        claim = reader.claim(found)
+        if claim == Claim.MAGIC:
+            return reader
+        claims.append((claim, reader))
     candidates = readers() if among is None else among
-    kind = [r for r in candidates if r.folders == found.is_folder]
-    claims = [(r.claim(found), r) for r in kind]
     named = [r for r in candidates if found.suffix and found.suffix in r.suffixes]
     best = max((c for c, _ in claims), default=Claim.NO)
     top = [r for c, r in claims if c == best]
-    if best >= Claim.STRUCTURE:
+    if best == Claim.STRUCTURE:
         return next((r for r in top if r in named), top[0])
     if best == Claim.POSSIBLE:
         hinted = [r for r in top if r in named]
         if hinted or not named:
             return (hinted or top)[0]
-    raise LogError(f"{_refusal(found, named, bool(kind))}; auvid reads {formats(candidates)}")
+    raise LogError(f"{_refusal(found, named, bool(claims))}; auvid reads {formats(candidates)}")
 
 
 def _refusal(found: Probe, named: list[Reader], any_of_its_kind: bool) -> str:

@@ -31,7 +31,8 @@ class Claim(IntEnum):
     ``NO``: the content rules the format out. ``POSSIBLE``: nothing rules it out (text, for
     CSV); taken only when no reader claims more, and then only if the suffix names no other
     format. ``STRUCTURE``: the content has the format's structure (a header row split by a
-    delimiter). ``MAGIC``: the format's magic bytes, or the file that defines a folder.
+    delimiter); the suffix breaks a tie. ``MAGIC``: the format's magic bytes, or the file
+    that defines a folder: proof, so the first reader to claim it takes the file.
     """
 
     NO = 0
@@ -86,8 +87,9 @@ class Reader(ABC):
     a reader that finds its own config (an MCAP file's embedded one, an autopilot's
     parameters) sets it False and returns the config it used.
 
-    Heavy libraries (mcap, pandas, pyulog) are imported inside the methods that need them:
-    the registry imports every reader module to ask for claims.
+    The registry imports the module that defines ``READER`` to ask for its claim: keep it
+    light, and import heavy libraries (mcap, pandas, pyulog) and the reading's own modules
+    inside :meth:`read`.
     """
 
     name: ClassVar[str]

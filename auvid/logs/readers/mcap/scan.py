@@ -20,9 +20,8 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-__all__ = ["McapScan", "scan_mcap", "indexed_metadata", "MAGIC", "MAX_RATIO"]
+__all__ = ["McapScan", "scan_mcap", "indexed_metadata", "MAX_RATIO"]
 
-MAGIC = b"\x89MCAP"
 # Real logs compress 1-10x (the samples: 4.6-7.9x); 256x leaves room and stops a bomb.
 MAX_RATIO = 256
 MAX_SLACK_BYTES = 1 << 20

@@ -1,4 +1,4 @@
-"""The MCAP reader: the log's config (given, or embedded in the file), one scan keeping the
+"""An MCAP log read: its config (given, or embedded in the file), one scan keeping the
 messages of the configured topics, the four signals from them, and the topics listed.
 
 A truncated or corrupt file is read as far as it is intact: by default that is an error
@@ -15,35 +15,16 @@ from auvid.config.logconfig import LOG_TIME
 from auvid.errors import LogError
 from auvid.logs.listing import FieldInfo, numeric_fields
 from auvid.logs.rawlog import RawLog, RawSignal, SourceInfo
-from auvid.logs.readers.base import Claim, Probe, Reader, ReadResult
+from auvid.logs.readers.base import ReadResult
 from auvid.logs.readers.mcap.decode import decoder
 from auvid.logs.readers.mcap.embedded import METADATA_NAME, schema_types, try_embedded_config
-from auvid.logs.readers.mcap.scan import MAGIC, McapScan, indexed_metadata, scan_mcap
+from auvid.logs.readers.mcap.scan import McapScan, indexed_metadata, scan_mcap
 from auvid.logs.readers.mcap.signals import read_signal
 
-__all__ = ["McapReader", "read_mcap"]
+__all__ = ["read_mcap"]
 
 # Time modes whose stamps the reader makes seconds itself (the rest are message fields).
 SECONDS = (*LOG_TIME, "header.stamp")
-
-
-class McapReader(Reader):
-    """MCAP files: ROS 2 (CDR with ``ros2msg`` schemas), JSON and protobuf messages."""
-
-    name = "mcap"
-    title = "MCAP"
-    suffixes = (".mcap",)
-    signature = "an MCAP file starts with the magic bytes \\x89MCAP"
-    needs_config = False  # the file may embed its config
-    maps = "topics"
-
-    def claim(self, probe: Probe) -> Claim:
-        return Claim.MAGIC if probe.head.startswith(MAGIC) else Claim.NO
-
-    def read(
-        self, path: Path, config: LogConfig | None, *, salvage: bool, partial: bool
-    ) -> ReadResult:
-        return read_mcap(path, config, salvage, partial)
 
 
 def read_mcap(
@@ -173,6 +154,3 @@ def _fields(scan: McapScan, topic: str, where: str) -> tuple[tuple[FieldInfo, ..
 
 def _topics(cfg: LogConfig) -> set[str]:
     return {spec.topic for spec in cfg.signals.mapped().values()}
-
-
-READER = McapReader()
