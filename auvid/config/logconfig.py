@@ -371,6 +371,15 @@ STATESPACE_KEYS = (
     "fin_per_command_deg",
     "fin_limit_deg",
 )
+PRESET_KEYS = (
+    "type",
+    "preset",
+    "params",
+    "fin_per_command_deg",
+    "delay_samples",
+    "rate_hz",
+    "fin_limit_deg",
+)
 CONTROLLER_TYPES = ("pid", "statespace", "none")
 
 
@@ -444,9 +453,12 @@ def _signals(where: str, sig: dict[str, Any], closed_loop: bool) -> SignalsConfi
     )
 
 
-def parse_controller(where: str, ctl: dict[str, Any]) -> Law:
+def parse_controller(where: str, ctl: dict[str, Any], base_dir: Path | None = None) -> Law:
     """``[controller]`` -> the law that flew (:mod:`auvid.control`); the fin limit is
-    converted to radians here."""
+    converted to radians here. ``base_dir``: where a preset's ``params`` file is found
+    (the config file's folder)."""
+    if "preset" in ctl:
+        return _parse_preset(where, ctl, base_dir)
     ctype = ctl.get("type", "pid")
     if ctype not in CONTROLLER_TYPES:
         raise ConfigError(
@@ -488,6 +500,65 @@ def parse_controller(where: str, ctl: dict[str, Any]) -> Law:
             anti_windup=anti_windup,
             sampled=sampled,
         )
+    except ConfigError as e:
+        raise ConfigError(f"{where}: {e}") from None
+
+
+def _parse_preset(where: str, ctl: dict[str, Any], base_dir: Path | None) -> Law:
+    """``preset = "ardupilot" | "px4-mc" | "px4-uuv"`` with the autopilot's ``params``."""
+    from auvid.config.params import read_params
+    from auvid.control.presets import PRESETS, preset_law
+
+    name = ctl["preset"]
+    if name not in PRESETS:
+        raise ConfigError(
+            f"{where}: preset = {name!r} is not known; use one of "
+            + ", ".join(repr(k) for k in PRESETS)
+        )
+    for k in ("kp", "kd", "ki", "sampled", "anti_windup"):
+        if k in ctl:
+            raise ConfigError(
+                f'{where}: {k} belongs to type = "pid"; a preset takes its gains from its '
+                "params file: drop it, or drop preset"
+            )
+    if "type" in ctl and ctl["type"] != name:
+        raise ConfigError(f"{where}: type = {ctl['type']!r} with preset = {name!r}; drop type")
+    check_keys(where, ctl, PRESET_KEYS)
+    if "params" not in ctl:
+        raise ConfigError(
+            f'{where}: preset = "{name}" needs params = "FILE" (the autopilot\'s parameter file, '
+            "relative to this config)"
+        )
+    path = Path(string(where, "params", ctl["params"]))
+    if base_dir is not None and not path.is_absolute():
+        path = base_dir / path
+    pf = read_params(path)
+    kw: dict[str, Any] = {
+        "delay_samples": integer(where, "delay_samples", ctl.get("delay_samples", 0)),
+        "params_file": str(path),
+        "params_sha256": pf.sha256,
+    }
+    fpc = optional_number(where, "fin_per_command_deg", ctl.get("fin_per_command_deg"))
+    if fpc is not None:
+        if fpc == 0:
+            raise ConfigError(
+                f"{where}: fin_per_command_deg = 0: the fin would never move; give the fin "
+                "(deg, signed, in the log's delta convention) at command +1"
+            )
+        check("fin_per_command_deg", abs(fpc), param="fin_per_command_deg", where=where)
+        kw["fin_per_command_deg"] = fpc
+    if "rate_hz" in ctl:
+        kw["rate_hz"] = check(
+            "control_rate_hz",
+            number(where, "rate_hz", ctl["rate_hz"]),
+            param="rate_hz",
+            where=where,
+        )
+    lim = optional_number(where, "fin_limit_deg", ctl.get("fin_limit_deg"))
+    if lim is not None:
+        kw["fin_limit_rad"] = math.radians(check("fin_limit_deg", lim, where=where))
+    try:
+        return preset_law(name, pf.values, pf.need, **kw)
     except ConfigError as e:
         raise ConfigError(f"{where}: {e}") from None
 
@@ -588,7 +659,7 @@ def parse_log_config(data: dict[str, Any], source: str, base_dir: Path | None = 
         ConditioningConfig,
         _numbers(f"{w} [conditioning]", table(w, data, "conditioning"), ConditioningConfig),
     )
-    controller = parse_controller(f"{w} [controller]", table(w, data, "controller"))
+    controller = parse_controller(f"{w} [controller]", table(w, data, "controller"), base_dir)
     return LogConfig(
         name=name,
         signals=_signals(f"{w} [signals]", table(w, data, "signals"), controller.closed_loop),
