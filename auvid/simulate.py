@@ -61,6 +61,8 @@ __all__ = [
     "loop_states",
     "loop_state",
     "ticks_per_sample",
+    "rate_problem",
+    "delay_in_samples",
     "simulate_linear",
     "trim_input",
     "simulate_saturated",
@@ -359,9 +361,34 @@ def loop_batch(
     return loop_batch_of(Ap, Bp, Cp, law, h, trim)
 
 
+def rate_problem(law: Law, h: float) -> str | None:
+    """Why a discrete ``law`` cannot fly in a log of period ``h`` (its loop rate must be a
+    whole multiple N of the log's, within 1e-6, so that log sample j is tick j N), or None."""
+    if not (law.closed_loop and law.discrete) or law.rate_hz is None:
+        return None
+    ratio = law.rate_hz * h
+    if ratio < 1 - 1e-6 or abs(ratio - round(ratio)) > 1e-6 * ratio:
+        return (
+            f"the law's loop rate {law.rate_hz:g} Hz is not a whole multiple of the log's "
+            f"rate {1 / h:g} Hz: auvid needs log sample j to be loop tick j N; condition the "
+            "log at a rate that divides the loop rate ([conditioning] rate_hz), or give the "
+            "law's rate_hz"
+        )
+    return None
+
+
 def ticks_per_sample(law: Law, h: float) -> int:
     """How many ticks of a discrete ``law`` fall in one log sample of period ``h``."""
+    if not (law.closed_loop and law.discrete):
+        return 1
     return max(1, int(round(h / law.period_for(h))))
+
+
+def delay_in_samples(law: Law, h: float) -> float:
+    """The law's delay from command to fin in log samples (ticks / N)."""
+    if not (law.closed_loop and law.discrete):
+        return 0.0
+    return float(law.delay_samples) / ticks_per_sample(law, h)
 
 
 def loop_batch_of(

@@ -29,9 +29,11 @@ from auvid.models import (
 from auvid.simulate import (
     LoopBatch,
     commands_in_flight,
+    delay_in_samples,
     loop_batch_of,
     loop_state,
     simulate_saturated,
+    ticks_per_sample,
 )
 
 __all__ = [
@@ -198,7 +200,7 @@ class CostFunction(Cost):
         self.theta0 = _local_fit(log.t, log.theta, 0.3)
         self.q0 = _local_fit(log.t, log.q, 0.3)
         # the command at the start: the fin logged delay_samples later in a digital loop
-        d = commands_in_flight(controller)
+        d = int(math.ceil(delay_in_samples(controller, self.h)))
         self.delta0 = _local_fit(log.t[d:], log.delta[d:], 0.3)
         self.nfev = 0
         self._last: tuple[tuple[int, bytes, bytes | None], _Linear | None] | None = None
@@ -215,8 +217,8 @@ class CostFunction(Cost):
             return plant
         w0 = np.array([float(self.u[0]), self.theta0, self.q0])
         law_x = c.initial_state(w0, self.delta0 / c.fin_per_command_rad, self.h)
-        d = commands_in_flight(c)
-        flight = np.array([float(self.log.delta[d - 1 - j]) for j in range(d)])
+        d, N = commands_in_flight(c), ticks_per_sample(c, self.h)
+        flight = np.array([float(self.log.delta[(d - 1 - j) // N]) for j in range(d)])
         return loop_state(plant, c, self.h, law_x=law_x, commands=flight)
 
     def _linear(self, order: int, p: Array, coef: Array | None = None) -> _Linear | None:

@@ -21,6 +21,7 @@ from auvid.control.law import MAX_DELAY_SAMPLES, Law
 from auvid.identify.result import Flag
 from auvid.logs import FlightLog
 from auvid.numeric import median
+from auvid.simulate import delay_in_samples
 
 __all__ = ["LawCheck", "law_commands", "law_check", "law_flags"]
 
@@ -75,8 +76,9 @@ def _white_level(r: Array) -> float:
 def law_commands(log: FlightLog, law: Law) -> Array:
     """The fin (rad) ``law`` commands from the logged theta_r, theta and q, sample by sample,
     from a zero state: a continuous law integrated by the trapezoidal rule (its states are
-    integrators, the PID's), a discrete one run at the log's samples. An integrator's unknown
-    start is a constant offset, which :func:`law_check` fits."""
+    integrators, the PID's), a discrete one run at its ticks, N to a log sample, with the
+    logged signals held between samples. An integrator's unknown start is a constant
+    offset, which :func:`law_check` fits."""
     assert log.theta_r is not None
     h = 1.0 / log.rate_hz
     W = np.vstack([log.theta_r, log.theta, log.q])
@@ -90,9 +92,11 @@ def law_commands(log: FlightLog, law: Law) -> Array:
         )
         u = (m.C @ X)[0] + m.D[0] @ W
     else:
-        from auvid.simulate import LoopBatch
+        from auvid.control.loop import lift
+        from auvid.simulate import LoopBatch, ticks_per_sample
 
-        batch = LoopBatch(m.A[None], m.B[None], m.C[None], m.D[None], np.ones(1))
+        A, B = lift(m.A, m.B, ticks_per_sample(law, h))
+        batch = LoopBatch(A[None], B[None], m.C[None], m.D[None], np.ones(1))
         u = batch.run(W.T, np.zeros((1, m.states)))[0][0, 0]
     return np.asarray(law.fin_per_command_rad * u, dtype=float)
 
@@ -110,7 +114,7 @@ def law_check(log: FlightLog, ctl: Law) -> LawCheck | None:
     lim = ctl.fin_limit_rad
     mismatch: dict[int, float] = {}
     noise = 0.0
-    stated = int(round(ctl.delay_samples)) if ctl.discrete else 0
+    stated = int(round(delay_in_samples(ctl, 1.0 / log.rate_hz)))
     # every lag that leaves at least half the log (and 20 samples) to compare
     longest = min(MAX_LAG, log.n - max(20, log.n // 2))
     if stated > longest:

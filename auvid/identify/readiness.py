@@ -3,13 +3,15 @@ a log by and ``auvid inspect`` reports, so that "ready to fit" means the fit acc
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from auvid.config import FitSettings
 from auvid.control.law import Law
 from auvid.identify.cost import loop_input
 from auvid.logs.flightlog import FlightLog
-from auvid.simulate import commands_in_flight
+from auvid.simulate import delay_in_samples, rate_problem
 
 __all__ = ["MIN_DURATION_S", "MIN_LOG_S", "fit_problems"]
 
@@ -65,7 +67,10 @@ def fit_problems(
             f"holding out {st.validate:g} of the log leaves fewer than {MIN_HOLDOUT} samples "
             "to validate on; hold out more (--validate 0.3 is usual)"
         )
-    d = commands_in_flight(controller)
+    d = int(math.ceil(delay_in_samples(controller, log.dt)))
+    rate = rate_problem(controller, log.dt)
+    if rate is not None:
+        out.append(rate)
     if controller.discrete and controller.fin_limit_rad is not None:
         out.append(
             "a digital law with fin_limit_deg: a saturating digital loop is not simulated yet; "
