@@ -23,8 +23,9 @@ from auvid.identify.search import fd_jacobian, fd_jacobians, gauss_newton, gauss
 from auvid.identify.starts import equation_error_third, third_order_starts
 from auvid.identify.uncertainty import jacobian_covariance
 from auvid.logs import read_log
+from auvid.loopbatch import _recursion, _scan
 from auvid.models import SecondOrderModel, ThirdOrderModel
-from auvid.simulate import _recursion, _scan, loop_batch, loop_of
+from auvid.simulate import loop_batch, loop_of
 from auvid.synth import synthesize
 
 SAMPLE = Path(__file__).resolve().parents[1] / "sample_logs" / "vt475-nominal.mcap"

@@ -93,7 +93,7 @@ def test_free_response_products_without_forming_them(N):
     their chunk starts, equal those of the responses formed sample by sample (x[k+1] =
     Ad x[k], y = C x): relative 1e-13 (rounding over ~1000 samples); the log lengths cover
     a partial first chunk, whole chunks and a partial last one."""
-    from auvid.simulate import LoopBatch
+    from auvid.loopbatch import LoopBatch
 
     rng = np.random.default_rng(1)
     b, n, p = 3, 4, 3

@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 
 from auvid.control.law import Law
 from auvid.logs.flightlog import FlightLog
+from auvid.loopbatch import LoopBatch
 from auvid.models import (
     StateSpaceMatrices,
     model_arrays,
@@ -27,7 +28,6 @@ from auvid.models import (
     third_order_matrices,
 )
 from auvid.simulate import (
-    LoopBatch,
     commands_in_flight,
     delay_in_samples,
     loop_batch_of,

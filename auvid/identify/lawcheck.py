@@ -93,7 +93,8 @@ def law_commands(log: FlightLog, law: Law) -> Array:
         u = (m.C @ X)[0] + m.D[0] @ W
     else:
         from auvid.control.loop import lift
-        from auvid.simulate import LoopBatch, ticks_per_sample
+        from auvid.loopbatch import LoopBatch
+        from auvid.simulate import ticks_per_sample
 
         A, B = lift(m.A, m.B, ticks_per_sample(law, h))
         batch = LoopBatch(A[None], B[None], m.C[None], m.D[None], np.ones(1))
