@@ -18,7 +18,8 @@ from auvid.control import PID, Law
 from auvid.errors import AuvidError
 from auvid.logs.flightlog import FlightLog
 from auvid.models import SecondOrderModel, ThirdOrderModel
-from auvid.simulate import loop_state, simulate
+from auvid.sampling import loop_state
+from auvid.simulate import simulate
 
 __all__ = ["PROFILES", "MAX_SAMPLES", "MIN_SAMPLES", "profile", "synthesize", "check_samples"]
 

@@ -45,7 +45,7 @@ from auvid.identify import CostFunction, fit_logs  # noqa: E402
 from auvid.identify.cost import Cost, model_matrices  # noqa: E402
 from auvid.logs import read_log  # noqa: E402
 from auvid.models import ThirdOrderModel  # noqa: E402
-from auvid.simulate import closed_loop, trim_input  # noqa: E402
+from auvid.sampling import closed_loop, trim_input  # noqa: E402
 from auvid.synth import synthesize  # noqa: E402
 
 REPEATS = 5

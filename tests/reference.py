@@ -10,7 +10,7 @@ from auvid.control import Controller
 from auvid.identify import ModelFit
 from auvid.identify.cost import DEG
 from auvid.logs.flightlog import FlightLog
-from auvid.simulate import closed_loop, trim_input
+from auvid.sampling import closed_loop, trim_input
 
 
 def lsim_residual_rms(mf: ModelFit, log: FlightLog, ctl: Controller, start: int = 0):

@@ -25,7 +25,7 @@ from auvid.identify.uncertainty import jacobian_covariance
 from auvid.logs import read_log
 from auvid.loopbatch import _recursion, _scan
 from auvid.models import SecondOrderModel, ThirdOrderModel
-from auvid.simulate import loop_batch, loop_of
+from auvid.sampling import loop_batch, loop_of
 from auvid.synth import synthesize
 
 SAMPLE = Path(__file__).resolve().parents[1] / "sample_logs" / "vt475-nominal.mcap"

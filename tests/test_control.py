@@ -15,7 +15,8 @@ from auvid.config.logconfig import parse_controller
 from auvid.control import PID, StateSpaceLaw
 from auvid.errors import ConfigError
 from auvid.models import ThirdOrderModel
-from auvid.simulate import loop_state, simulate
+from auvid.sampling import loop_state
+from auvid.simulate import simulate
 
 G3 = ThirdOrderModel.from_tf([-1.35, -2.77], [1.0, 2.30, 1.74, 0.35])
 

@@ -13,7 +13,7 @@ from auvid.identify import CostFunction
 from auvid.identify.cost import model_matrices
 from auvid.models import ThirdOrderModel
 from auvid.pipeline import fit
-from auvid.simulate import closed_loop, trim_input
+from auvid.sampling import closed_loop, trim_input
 from auvid.synth import synthesize
 
 from .reference import lsim_residual_rms

@@ -10,7 +10,8 @@ from numpy.testing import assert_allclose
 
 from auvid.control import Controller
 from auvid.models import SecondOrderModel, ThirdOrderModel
-from auvid.simulate import closed_loop, simulate, simulate_linear
+from auvid.sampling import closed_loop, simulate_linear
+from auvid.simulate import simulate
 
 G3 = ThirdOrderModel.from_tf([-1.35, -2.77], [1.0, 2.30, 1.74, 0.35])
 H = 0.02

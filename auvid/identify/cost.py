@@ -27,14 +27,14 @@ from auvid.models import (
     second_order_matrices,
     third_order_matrices,
 )
-from auvid.simulate import (
+from auvid.sampling import (
     commands_in_flight,
     delay_in_samples,
     loop_batch_of,
     loop_state,
-    simulate_saturated,
     ticks_per_sample,
 )
+from auvid.simulate import simulate_saturated
 
 __all__ = [
     "DEG",

@@ -18,10 +18,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from auvid.control.law import MAX_DELAY_SAMPLES, Law
+from auvid.control.loop import lift
 from auvid.identify.result import Flag
 from auvid.logs import FlightLog
+from auvid.loopbatch import LoopBatch
 from auvid.numeric import median
-from auvid.simulate import delay_in_samples
+from auvid.sampling import delay_in_samples, ticks_per_sample
 
 __all__ = ["LawCheck", "law_commands", "law_check", "law_flags"]
 
@@ -92,10 +94,6 @@ def law_commands(log: FlightLog, law: Law) -> Array:
         )
         u = (m.C @ X)[0] + m.D[0] @ W
     else:
-        from auvid.control.loop import lift
-        from auvid.loopbatch import LoopBatch
-        from auvid.simulate import ticks_per_sample
-
         A, B = lift(m.A, m.B, ticks_per_sample(law, h))
         batch = LoopBatch(A[None], B[None], m.C[None], m.D[None], np.ones(1))
         u = batch.run(W.T, np.zeros((1, m.states)))[0][0, 0]

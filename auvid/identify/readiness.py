@@ -11,7 +11,7 @@ from auvid.config import FitSettings
 from auvid.control.law import Law
 from auvid.identify.cost import loop_input
 from auvid.logs.flightlog import FlightLog
-from auvid.simulate import delay_in_samples, rate_problem
+from auvid.sampling import delay_in_samples, rate_problem
 
 __all__ = ["MIN_DURATION_S", "MIN_LOG_S", "fit_problems"]
 
