@@ -1,8 +1,12 @@
 """The closed loop of Figure 9 simulated, fast and exactly, for any law: linear
 (:mod:`auvid.sampling`), or at its limits.
 
-With fin limits the loop is not linear; :func:`simulate_saturated` switches between two
-linear regimes (fin free, fin at its limit) at the samples.
+With fin limits the loop is not linear. A continuous law: :func:`simulate_saturated`
+switches between two linear regimes (fin free, fin at its limit) at the samples. A discrete
+law: :func:`simulate_clamped` switches, at the law's ticks, between the linear regimes its
+clamps make (the command at its bound, which the output clamp and the fin limit set; each
+clamped state, an integrator, at its bound; a PID's integrator held by its anti-windup),
+each simulated exactly as a linear loop.
 """
 
 from __future__ import annotations
@@ -13,12 +17,24 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auvid.control.law import Law, LawMatrices
+from auvid.control.loop import close_regime, discrete_plants
 from auvid.control.pid import PID
-from auvid.loopbatch import SampledLoop
+from auvid.loopbatch import LoopBatch, SampledLoop
 from auvid.models import StateSpaceMatrices
-from auvid.sampling import closed_loop, loop_of, loop_state, loop_states, sampled_batch
+from auvid.sampling import (
+    closed_loop,
+    loop_of,
+    loop_state,
+    loop_states,
+    sampled_batch,
+    ticks_per_sample,
+)
 
-__all__ = ["simulate_saturated", "simulate"]
+__all__ = ["simulate_saturated", "simulate_clamped", "simulate"]
+
+# A clamped flight that switches regime more often than this per tick chatters: unusable.
+MAX_SWITCHES_PER_TICK = 0.5
+DIVERGED = 1e6  # rad: a flight beyond this has left any model
 
 Array = NDArray[np.float64]
 
@@ -113,6 +129,126 @@ def simulate_saturated(
     return out
 
 
+class _Regimes:
+    """The linear regimes of a discrete law's loop around one plant, each built once."""
+
+    def __init__(self, plant: StateSpaceMatrices, law: Law, h: float, trim: float) -> None:
+        self.law, self.trim = law, trim
+        self.m = law.matrices(h)
+        assert self.m.period_s is not None
+        self.dp = discrete_plants(plant.A, plant.B, plant.C, self.m.period_s, law.delay_samples)
+        self.clamps = law.state_clamps
+        self.watch = [(self.m.A[i], self.m.B[i]) for i in self.clamps]
+        self.bound = law.command_bound
+        self._built: dict[tuple[int, tuple[int, ...]], SampledLoop] = {}
+
+    def loop(self, cmd: int, held: tuple[int, ...]) -> SampledLoop:
+        """The regime with the command at ``cmd`` times its bound (0: free) and each clamped
+        state at ``held[i]`` times its bound (0: free)."""
+        key = (cmd, held)
+        if key not in self._built:
+            fixed: dict[int, float | None] = {
+                i: s * b for (i, b), s in zip(self.clamps.items(), held, strict=True) if s
+            }
+            if cmd and self.law.holds_when_saturated:
+                fixed.setdefault(0, None)  # a PID's integrator waits for the fin
+            mr, a0, u0 = self.law.clamped(self.m.period_s, fixed)
+            command = None if not cmd else cmd * float(self.bound or 0.0)
+            Ad, Bd, C, D = close_regime(
+                self.dp, mr, a0, u0, command, self.law.fin_per_command_rad, self.trim, self.watch
+            )
+            with np.errstate(all="ignore"):
+                rho = np.array([np.max(np.abs(np.linalg.eigvals(Ad)))])
+            self._built[key] = SampledLoop.of(LoopBatch(Ad[None], Bd[None], C[None], D[None], rho))
+        return self._built[key]
+
+
+def _switch(
+    Y: Array, cmd: int, held: tuple[int, ...], bound: float | None, clamps: list[float]
+) -> tuple[int, int, tuple[int, ...]]:
+    """The first tick j of outputs ``Y`` (rows theta, q, fin, asked, watched...) where the
+    regime must change, and the regime from there (``len(Y[0])`` when none): a free command
+    or state enters its clamp from tick 0 on, a clamped one leaves from tick 1 on (the tick
+    a clamp is entered is the clamp's)."""
+    T = Y.shape[1]
+    # each test: (signal, its bound, its clamp now); hit where the regime must change
+    tests = [] if bound is None else [(Y[3], bound, cmd)]
+    tests += [(Y[4 + k], b, s) for k, (s, b) in enumerate(zip(held, clamps, strict=True))]
+    hits = []
+    for sig, b, s in tests:
+        hit = np.abs(sig) > b if not s else s * sig <= b
+        if s:
+            hit[:1] = False
+        hits.append(hit)
+    firsts = [int(np.argmax(h)) if h.any() else T for h in hits]
+    first = min(firsts, default=T)
+    if first == T:
+        return T, cmd, held
+    new = []
+    for (sig, b, s), f in zip(tests, firsts, strict=True):
+        if f != first:
+            new.append(s)
+            continue
+        v = float(sig[first])
+        new.append(0 if abs(v) <= b else (1 if v > 0 else -1))
+    if bound is None:
+        return first, cmd, tuple(new)
+    return first, new[0], tuple(new[1:])
+
+
+def simulate_clamped(
+    plant: StateSpaceMatrices,
+    law: Law,
+    u: Array,
+    x0: Array,
+    h: float,
+    trim: float = 0.0,
+) -> Array | None:
+    """A discrete law's loop through its clamps; outputs [theta, q, delta] at the log's
+    samples (3 x N), or None when it diverges or chatters.
+
+    At the law's ticks (N per log sample, theta_r held), regime by regime: each is a linear
+    loop (:class:`_Regimes`), run until the first tick where a clamp is entered or left,
+    where the next regime starts from the state there, exactly. The command is clamped at
+    its bound the tick it asks beyond it, and released the first tick after that it asks
+    within it; a clamped state (an integrator) is held at its bound from the tick its update
+    would pass it until the tick its update would move it back inside. ``x0``: the whole
+    loop's state (:func:`~auvid.sampling.loop_state`)."""
+    reg = _Regimes(plant, law, h, trim)
+    N = ticks_per_sample(law, h)
+    r = np.repeat(np.asarray(u, dtype=float), N)
+    T = r.size
+    drive_all = np.column_stack([r, np.ones(T)])
+    clamps = list(reg.clamps.values())
+    cmd, held = 0, tuple(0 for _ in clamps)
+    out = np.empty((3, T))
+    z = np.array(x0, dtype=float)
+    k, window, switches = 0, T, 0
+    while k < T:
+        loop = reg.loop(cmd, held)
+        end = min(T, k + window)
+        drive = drive_all[k:end]
+        with np.errstate(all="ignore"):
+            Y, S = loop.run(drive, z)
+        if not np.all(np.isfinite(Y[:3])) or np.abs(Y[:2]).max() > DIVERGED:
+            return None
+        j, new_cmd, new_held = _switch(Y, cmd, held, reg.bound, clamps)
+        if j == Y.shape[1]:  # no change within the window: on, and look further next time
+            out[:, k:end] = Y[:3]
+            z = loop.state_at(drive, S, end - k)
+            k, window = end, window * 2
+            continue
+        out[:, k : k + j] = Y[:3, :j]
+        z = loop.state_at(drive, S, j) if j else z
+        k += j
+        cmd, held = new_cmd, new_held
+        switches += 1
+        if switches > MAX_SWITCHES_PER_TICK * T + 8:
+            return None
+        window = 64
+    return out[:, ::N]
+
+
 def simulate(
     plant: StateSpaceMatrices,
     law: Law,
@@ -135,6 +271,8 @@ def simulate(
         drive = np.column_stack([u, np.full(u.size, trim)]) if trim else u
         y = loop.run(drive, x0)[0]
         y = y if np.all(np.isfinite(y)) else None
+    if law.closed_loop and law.discrete and law.saturable:
+        return simulate_clamped(plant, law, u, x0, h, trim)
     if law.closed_loop and law.fin_limit_rad is not None:
         if y is None or np.max(np.abs(y[2])) > law.fin_limit_rad:
             return simulate_saturated(plant, law, u, x0, h, trim)

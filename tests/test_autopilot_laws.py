@@ -146,3 +146,40 @@ def test_a_preset_missing_a_parameter_names_it_and_the_file(tmp_path):
         parse_controller(
             "c [controller]", {"preset": "ardupilot", "params": "v.param", "kp": 1}, tmp_path
         )
+
+
+@pytest.mark.parametrize("make", [_ardupilot, _px4_mc])
+@pytest.mark.parametrize("ticks, delay", [(1, 0), (4, 1), (5, 2)])
+def test_the_clamps_fly_as_the_firmware_applies_them(make, ticks, delay):
+    """The fin limit (3 deg: saturated about half the time), the normalised output's clamp
+    and an integrator clamp small enough to be reached, regime by regime at the ticks,
+    against the firmware loop: 1e-13 rad."""
+    from dataclasses import replace
+
+    ref, law = make(ticks / H_LOG)
+    if make is _ardupilot:
+        ref.p["ATC_RAT_PIT_IMAX"] = 0.02
+        law = replace(law, imax=0.02)
+    else:
+        ref.p["MC_PR_INT_LIM"] = 0.02
+        law = replace(law, int_lim=0.02)
+    lim = math.radians(3.0)
+    law = replace(law, delay_samples=delay, fin_limit_rad=lim)
+    r = np.repeat(np.radians([15.0, -15.0, 25.0, 0.0, 5.0]), 150)
+    ss = G3.state_space()
+    rows = fly(
+        ss,
+        ref,
+        r,
+        ticks_per_sample=ticks,
+        delay_ticks=delay,
+        fin_per_command=math.radians(FPC_DEG),
+        x0=np.zeros(3),
+        h_tick=H_LOG / ticks,
+        fin_limit=lim,
+        output_limit=1.0,
+    )
+    assert np.mean(np.abs(rows[2]) >= lim - 1e-12) > 0.3
+    y = simulate(ss, law, r, np.zeros(3), H_LOG)
+    assert y is not None
+    np.testing.assert_allclose(y, rows[:3], atol=1e-13, rtol=0)

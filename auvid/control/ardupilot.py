@@ -97,6 +97,16 @@ class ArduPilotPitch(Law):
         """The normalised output's clamp."""
         return 1.0
 
+    @property
+    def state_clamps(self) -> dict[int, float]:
+        """The integrator, clamped to +-IMAX."""
+        return {3: abs(self.imax)}
+
+    @property
+    def output_row(self) -> Array:  # type: ignore[override]
+        """u = FF T + KP E + KD D + I of the updated state."""
+        return np.array([[self.rate_ff, self.rate_p, self.rate_d, 1.0]])
+
     def matrices(self, period_s: float | None = None) -> LawMatrices:
         assert self.rate_hz is not None
         h = 1.0 / self.rate_hz
@@ -117,7 +127,7 @@ class ArduPilotPitch(Law):
         A[3] = self.rate_i * h * A[1]
         A[3, 3] += 1.0
         B[3] = self.rate_i * h * B[1]
-        cu = np.array([[self.rate_ff, self.rate_p, self.rate_d, 1.0]])
+        cu = self.output_row
         return LawMatrices(A, B, cu @ A, cu @ B, h)
 
     def initial_state(self, w0: Array, u0: float, period_s: float | None) -> Array:

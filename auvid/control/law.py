@@ -126,6 +126,58 @@ class Law(ABC):
         """Whether the law's state holds while the fin is saturated (anti-windup)."""
         return False
 
+    @property
+    def output_limit(self) -> float | None:
+        """The autopilot's clamp on its own command (+-1 for a normalised output; None:
+        none)."""
+        return None
+
+    @property
+    def state_clamps(self) -> dict[int, float]:
+        """The law's states that the autopilot clamps (its integrators), by index, each to
+        +-its bound."""
+        return {}
+
+    @property
+    def command_bound(self) -> float | None:
+        """The largest command that reaches the fin unclamped: the output clamp, or the fin
+        limit divided by the fin per command, whichever is smaller (None: neither)."""
+        bounds = [] if self.output_limit is None else [self.output_limit]
+        if self.fin_limit_rad is not None:
+            bounds.append(self.fin_limit_rad / abs(self.fin_per_command_rad))
+        return min(bounds) if bounds else None
+
+    @property
+    def saturable(self) -> bool:
+        """Whether the loop can leave its linear region: a command bound or a state clamp."""
+        return self.closed_loop and (self.command_bound is not None or bool(self.state_clamps))
+
+    #: the row c with u = c x' (the command from the updated state), for a law whose command
+    #: reads its state after the update (ArduPilot's); None: the command reads x as it is
+    output_row: Array | None = None
+
+    def clamped(
+        self, period_s: float | None, held: dict[int, float | None]
+    ) -> tuple[LawMatrices, Array, float]:
+        """The law with some states held, as an affine law x' = A x + B w + a0, u = C x + D
+        w + u0: each state in ``held`` at that value (a clamp's bound), or where it is (None:
+        an anti-windup hold)."""
+        m = self.matrices(period_s)
+        A, B = m.A.copy(), m.B.copy()
+        a0 = np.zeros(m.states)
+        for i, v in held.items():
+            A[i], B[i] = 0.0, 0.0
+            if v is None:
+                A[i, i] = 1.0
+            else:
+                a0[i] = v
+        if self.output_row is None:
+            return LawMatrices(A, B, m.C, m.D, m.period_s), a0, 0.0
+        c = self.output_row  # u = c x' + (what reads w and x directly)
+        C = c @ A + (m.C - c @ m.A)
+        D = c @ B + (m.D - c @ m.B)
+        return LawMatrices(A, B, C, D, m.period_s), a0, float(c[0] @ a0)
+
     @abstractmethod
     def matrices(self, period_s: float | None = None) -> LawMatrices:
         """The law's state space: continuous for a continuous law; for a discrete one at its

@@ -256,3 +256,64 @@ def lift(Ad: Array, Bd: Array, ticks: int) -> tuple[Array, Array]:
         S = Ad @ S + Bd
         P = Ad @ P
     return P, S
+
+
+def close_regime(
+    dp: DiscretePlant,
+    law: LawMatrices,
+    a0: Array,
+    u0: float,
+    command: float | None,
+    fin_per_command: float,
+    trim: float,
+    watch: list[tuple[Array, Array]],
+) -> tuple[Array, Array, Array, Array]:
+    """(Ad, Bd, C, D) of one linear regime of a saturating discrete loop (one plant), from
+    [theta_r, 1] to [theta, q, fin, asked, watched...] at the ticks.
+
+    ``law`` with ``a0``, ``u0`` is the affine law of the regime (states held by their
+    clamps, :meth:`auvid.control.law.Law.clamped`); ``command``: the command held at a clamp
+    (None: the law's own); ``trim``: a constant fin offset the plant sees. ``asked`` is the
+    law's own command in the regime; each ``watch`` pair (a row over the law's states, a row
+    over w) adds an output (the next value a clamped state would take unclamped). State
+    order as :func:`close_discrete`'s."""
+    N, nl = dp.A.shape[-1], law.states
+    n = dp.Gamma.shape[-2]
+    sf = fin_per_command
+    Cth, Cq = dp.C[0:1], dp.C[1:2]
+
+    def over_plant(row_w: Array) -> Array:  # a row over w, as a row over dp's state
+        return float(row_w[THETA]) * Cth[0] + float(row_w[THETA + 1]) * Cq[0]
+
+    asked_x = np.concatenate([over_plant(law.D[0]), law.C[0]])
+    asked_r, asked_1 = float(law.D[0, THETA_R]), u0
+    if command is None:
+        cmd_x, cmd_r, cmd_1 = sf * asked_x, sf * asked_r, sf * asked_1
+    else:
+        cmd_x, cmd_r, cmd_1 = np.zeros(N + nl), 0.0, sf * command
+    nz = N + nl
+    Ad, Bd = np.zeros((nz, nz)), np.zeros((nz, 2))
+    Ad[:N] = dp.B @ cmd_x[None]
+    Ad[:N, :N] += dp.A
+    Bd[:N, 0], Bd[:N, 1] = dp.B[:, 0] * cmd_r, dp.B[:, 0] * cmd_1
+    Bd[:n, 1] += dp.Gamma[:, 0] * trim
+    if nl:
+        Ad[N:, :N] = np.outer(law.B[:, THETA], Cth[0]) + np.outer(law.B[:, THETA + 1], Cq[0])
+        Ad[N:, N:] = law.A
+        Bd[N:, 0], Bd[N:, 1] = law.B[:, THETA_R], a0
+    rows = 4 + len(watch)
+    C, D = np.zeros((rows, nz)), np.zeros((rows, 2))
+    C[0, :N], C[1, :N] = Cth[0], Cq[0]
+    if dp.applied is None:
+        C[2], D[2] = cmd_x, [cmd_r, cmd_1]
+    else:
+        C[2, :N] = dp.applied
+    C[3], D[3] = asked_x, [asked_r, asked_1]
+    for k, (rx, rw) in enumerate(watch):
+        C[4 + k] = np.concatenate([over_plant(rw), rx])
+        D[4 + k, 0] = float(rw[THETA_R])
+    nb = N - n
+    if nl and nb:  # [plant, commands, law] -> [plant, law, commands]
+        perm = np.r_[0:n, N : N + nl, n:N]
+        Ad, Bd, C = Ad[perm][:, perm], Bd[perm], C[:, perm]
+    return Ad, Bd, C, D

@@ -127,6 +127,13 @@ class PID(Law):
         return self.anti_windup and self.has_integral
 
     @property
+    def output_row(self) -> Array | None:  # type: ignore[override]
+        """The design's digital PID commands from the updated integrator."""
+        if self.discrete and self.integrate == "before" and self.has_integral:
+            return np.array([[-self.ki]])
+        return None
+
+    @property
     def type(self) -> str:
         """The config file's ``type``: "pid" (closed loop) or "none" (open loop)."""
         return "pid" if self.closed_loop else "none"

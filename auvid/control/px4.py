@@ -81,6 +81,11 @@ class PX4MulticopterPitch(_Normalised):
     def type(self) -> str:
         return "px4-mc"
 
+    @property
+    def state_clamps(self) -> dict[int, float]:
+        """The integrator, clamped to +-MC_PR_INT_LIM."""
+        return {2: abs(self.int_lim)}
+
     def matrices(self, period_s: float | None = None) -> LawMatrices:
         assert self.rate_hz is not None
         h = 1.0 / self.rate_hz
