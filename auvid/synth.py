@@ -133,11 +133,6 @@ def synthesize(
         raise AuvidError.bad_value("noise_rad", noise_rad, "give three SDs: theta, q, delta")
     for sd in noise_rad:
         check("noise_sd", float(sd) * deg, param="noise_deg", error=AuvidError)
-    if controller.discrete and controller.fin_limit_rad is not None:
-        raise AuvidError(
-            "a digital law with a fin limit: a saturating digital loop is not simulated yet; "
-            "drop the fin limit or fly the law continuously"
-        )
     if isinstance(controller, PID):
         for key in ("kp", "kd", "ki"):
             check(key, getattr(controller, key), error=AuvidError)

@@ -82,7 +82,6 @@ def test_the_config_reads_and_checks_a_digital_controller():
         ({"kp": -1.0, "delay_samples": 1}, "sampled = true"),
         ({"kp": -1.0, "sampled": True, "delay_samples": 99}, "0 to 25"),
         ({"kp": -1.0, "sampled": True, "delay_samples": 1.5}, "delay_samples"),
-        ({"kp": -1.0, "sampled": True, "fin_limit_deg": 20.0}, "not simulated yet"),
     ):
         with pytest.raises(ConfigError, match=needle):
             parse_controller("x [controller]", bad)

@@ -483,12 +483,6 @@ def parse_controller(where: str, ctl: dict[str, Any], base_dir: Path | None = No
     anti_windup = boolean(where, "anti_windup", ctl.get("anti_windup", False))
     sampled = boolean(where, "sampled", ctl.get("sampled", False))
     delay = integer(where, "delay_samples", ctl.get("delay_samples", 0))
-    if sampled and lim is not None:
-        raise ConfigError(
-            f"{where}: sampled = true with fin_limit_deg: a saturating digital loop is "
-            "not simulated yet; fit a part of the log within the fin limit "
-            "([conditioning] start_s, end_s) without fin_limit_deg"
-        )
     try:
         return PID(
             kp=gains["kp"],
@@ -576,11 +570,6 @@ def _parse_statespace(where: str, ctl: dict[str, Any], lim_rad: float | None) ->
         "control_rate_hz", number(where, "rate_hz", ctl["rate_hz"]), param="rate_hz", where=where
     )
     fpc = optional_number(where, "fin_per_command_deg", ctl.get("fin_per_command_deg"))
-    if lim_rad is not None:
-        raise ConfigError(
-            f"{where}: a digital law with fin_limit_deg: a saturating digital loop is not "
-            "simulated yet; fit a part of the log within the fin limit without fin_limit_deg"
-        )
     try:
         return StateSpaceLaw(
             A=ctl["A"],

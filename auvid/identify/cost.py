@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auvid.control.law import Law
+from auvid.identify.lawrun import reaches_limits
 from auvid.logs.flightlog import FlightLog
 from auvid.loopbatch import LoopBatch
 from auvid.models import (
@@ -34,7 +35,7 @@ from auvid.sampling import (
     loop_state,
     ticks_per_sample,
 )
-from auvid.simulate import simulate_saturated
+from auvid.simulate import simulate_clamped, simulate_saturated
 
 __all__ = [
     "DEG",
@@ -88,12 +89,21 @@ class Cost:
     def outputs(self, order: int, p: Array) -> Array | None:
         raise NotImplementedError
 
+    #: a discrete law's clamps were neared in the logged flight (reaches_limits)
+    near_limits: bool = False
+
     @property
     def saturable(self) -> bool:
-        """Whether the fin limit can make the loop nonlinear: J is then only piecewise smooth
-        (a fin's switching times fall on samples), and every candidate is simulated alone."""
+        """Whether the loop can be nonlinear in this fit: J is then only piecewise smooth (a
+        fin's switching times fall on samples or ticks), and every candidate is simulated
+        alone. A continuous law with a fin limit always; a discrete law whose clamps (the
+        command's bound, its clamped states) the logged flight came near."""
         c = self.ctl_of_log
-        return c.closed_loop and c.fin_limit_rad is not None
+        if not c.closed_loop:
+            return False
+        if c.discrete:
+            return self.near_limits
+        return c.fin_limit_rad is not None
 
     def trims(self, order: int, p: Array) -> list[float] | None:
         """Fitted fin offsets (rad), one per log; None when not estimated."""
@@ -202,6 +212,7 @@ class CostFunction(Cost):
         # the command at the start: the fin logged delay_samples later in a digital loop
         d = int(math.ceil(delay_in_samples(controller, self.h)))
         self.delta0 = _local_fit(log.t[d:], log.delta[d:], 0.3)
+        self.near_limits = reaches_limits(log, controller)
         self.nfev = 0
         self._last: tuple[tuple[int, bytes, bytes | None], _Linear | None] | None = None
 
@@ -416,7 +427,12 @@ class CostFunction(Cost):
         lim = self.ctl.fin_limit_rad if self.saturable else None
         for p, lin in zip(ps, lins, strict=True):
             y = None if lin is None else lin.outputs()
-            if lim is not None and (y is None or np.max(np.abs(y[2])) > lim):
+            if self.saturable and self.ctl.discrete:
+                ss = model_matrices(order, p)
+                x_init = lin.x0 if lin is not None else self.x0(order, p)
+                trim = float(lin.coef[-1]) if lin is not None and self.estimate_trim else 0.0
+                y = simulate_clamped(ss, self.ctl, self.u, x_init, self.h, trim)
+            elif lim is not None and (y is None or np.max(np.abs(y[2])) > lim):
                 # the nuisance (unmeasured state, trim) as fitted on the linear loop: exact
                 # while the fin is free, and the saturated stretches follow from it
                 ss = model_matrices(order, p)
@@ -443,6 +459,7 @@ class JointCost(Cost):
         longest = max(costs, key=lambda c: c.n)
         self.log = longest.log  # the equation-error starts use this one
         self.ctl_of_log = longest.ctl_of_log
+        self.near_limits = any(c.near_limits for c in costs)
         self.n = sum(c.n for c in costs)
         self.measured = np.hstack([c.measured for c in costs])
         self.weights = costs[0].weights

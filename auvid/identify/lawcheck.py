@@ -18,14 +18,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from auvid.control.law import MAX_DELAY_SAMPLES, Law
-from auvid.control.loop import lift
+from auvid.identify.lawrun import law_commands
 from auvid.identify.result import Flag
 from auvid.logs import FlightLog
-from auvid.loopbatch import LoopBatch
 from auvid.numeric import median
-from auvid.sampling import delay_in_samples, ticks_per_sample
+from auvid.sampling import delay_in_samples
 
-__all__ = ["LawCheck", "law_commands", "law_check", "law_flags"]
+__all__ = ["LawCheck", "law_check", "law_flags"]
 
 Array = np.ndarray
 
@@ -75,31 +74,6 @@ def _white_level(r: Array) -> float:
     return median(np.abs(d - median(d))) / 0.6745 / math.sqrt(2.0)
 
 
-def law_commands(log: FlightLog, law: Law) -> Array:
-    """The fin (rad) ``law`` commands from the logged theta_r, theta and q, sample by sample,
-    from a zero state: a continuous law integrated by the trapezoidal rule (its states are
-    integrators, the PID's), a discrete one run at its ticks, N to a log sample, with the
-    logged signals held between samples. An integrator's unknown start is a constant
-    offset, which :func:`law_check` fits."""
-    assert log.theta_r is not None
-    h = 1.0 / log.rate_hz
-    W = np.vstack([log.theta_r, log.theta, log.q])
-    m = law.matrices(h)
-    if not m.states:
-        u = m.D[0] @ W
-    elif m.period_s is None:
-        BW = m.B @ W
-        X = np.concatenate(
-            [np.zeros((m.states, 1)), np.cumsum(0.5 * (BW[:, 1:] + BW[:, :-1]) * h, 1)], 1
-        )
-        u = (m.C @ X)[0] + m.D[0] @ W
-    else:
-        A, B = lift(m.A, m.B, ticks_per_sample(law, h))
-        batch = LoopBatch(A[None], B[None], m.C[None], m.D[None], np.ones(1))
-        u = batch.run(W.T, np.zeros((1, m.states)))[0][0, 0]
-    return np.asarray(law.fin_per_command_rad * u, dtype=float)
-
-
 def law_check(log: FlightLog, ctl: Law) -> LawCheck | None:
     """The comparison on one closed-loop log; None for an open loop, a log without theta_r,
     or a fin that hardly moved."""
@@ -110,7 +84,8 @@ def law_check(log: FlightLog, ctl: Law) -> LawCheck | None:
     fin_rms = float(np.std(fin))
     if not math.isfinite(fin_rms) or fin_rms < 1e-6:
         return None
-    lim = ctl.fin_limit_rad
+    bound = ctl.command_bound
+    lim = None if bound is None else bound * abs(ctl.fin_per_command_rad)
     mismatch: dict[int, float] = {}
     noise = 0.0
     stated = int(round(delay_in_samples(ctl, 1.0 / log.rate_hz)))

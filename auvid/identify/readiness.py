@@ -71,12 +71,6 @@ def fit_problems(
     rate = rate_problem(controller, log.dt)
     if rate is not None:
         out.append(rate)
-    if controller.discrete and controller.fin_limit_rad is not None:
-        out.append(
-            "a digital law with fin_limit_deg: a saturating digital loop is not simulated yet; "
-            "fit a part of the log within the fin limit ([conditioning] start_s, end_s) "
-            "without fin_limit_deg"
-        )
     if d and log.n < 4 * d + 20:
         out.append(
             f"{log.n} samples are too few for a digital loop with delay_samples = {d}: the "
