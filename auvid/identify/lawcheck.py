@@ -18,11 +18,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from auvid.control.law import MAX_DELAY_SAMPLES, Law
-from auvid.identify.lawrun import law_commands
+from auvid.identify.lawrun import delay_in_whole_samples, law_commands
 from auvid.identify.result import Flag
 from auvid.logs import FlightLog
 from auvid.numeric import median
-from auvid.sampling import delay_in_samples
 
 __all__ = ["LawCheck", "law_check", "law_flags"]
 
@@ -88,7 +87,7 @@ def law_check(log: FlightLog, ctl: Law) -> LawCheck | None:
     lim = None if bound is None else bound * abs(ctl.fin_per_command_rad)
     mismatch: dict[int, float] = {}
     noise = 0.0
-    stated = int(round(delay_in_samples(ctl, 1.0 / log.rate_hz)))
+    stated = delay_in_whole_samples(ctl, 1.0 / log.rate_hz)
     # every lag that leaves at least half the log (and 20 samples) to compare
     longest = min(MAX_LAG, log.n - max(20, log.n // 2))
     if stated > longest:

@@ -14,7 +14,7 @@ from auvid.loopbatch import LoopBatch
 from auvid.numeric import median
 from auvid.sampling import ticks_per_sample
 
-__all__ = ["REACH", "law_commands", "reaches_limits"]
+__all__ = ["REACH", "law_commands", "delay_in_whole_samples", "reaches_limits"]
 
 Array = np.ndarray
 
@@ -24,7 +24,11 @@ def law_commands(log: FlightLog, law: Law) -> Array:
     from a zero state: a continuous law integrated by the trapezoidal rule (its states are
     integrators, the PID's), a discrete one run at its ticks, N to a log sample, with the
     logged signals held between samples. An integrator's unknown start is a constant
-    offset, which :func:`law_check` fits."""
+    offset, which :func:`law_check` fits.
+
+    A delay of d = m N + f ticks puts the fin of sample j at the command of tick (j - m) N -
+    f: the command returned for sample j is that of tick j N - f, so that the fin follows
+    it m whole samples later (:func:`delay_in_whole_samples`)."""
     assert log.theta_r is not None
     h = 1.0 / log.rate_hz
     W = np.vstack([log.theta_r, log.theta, log.q])
@@ -38,14 +42,29 @@ def law_commands(log: FlightLog, law: Law) -> Array:
         )
         u = (m.C @ X)[0] + m.D[0] @ W
     else:
-        u = _discrete_run(law, m, W, h)[0]
+        N = ticks_per_sample(law, h)
+        f = int(round(law.delay_samples)) % N
+        if f == 0:
+            u = _discrete_run(law, m, W, h)[0]
+        else:  # every tick, then the tick f before each sample (the first: tick 0)
+            ticks = _discrete_run(law, m, np.repeat(W, N, axis=1), h / N, ticks=1)[0]
+            u = ticks[np.maximum(np.arange(W.shape[1]) * N - f, 0)]
     return np.asarray(law.fin_per_command_rad * u, dtype=float)
 
 
-def _discrete_run(law: Law, m: Any, W: Array, h: float) -> Array:
+def delay_in_whole_samples(law: Law, h: float) -> int:
+    """The whole log samples of a law's delay (its ticks beyond them are in
+    :func:`law_commands`)."""
+    if not (law.closed_loop and law.discrete):
+        return 0
+    return int(round(law.delay_samples)) // ticks_per_sample(law, h)
+
+
+def _discrete_run(law: Law, m: Any, W: Array, h: float, ticks: int | None = None) -> Array:
     """A discrete law run from rest on the logged inputs ``W`` (3 x N, held over the N
-    ticks of a sample): its command, then its states, at the samples ((1 + n) x N)."""
-    A, B = lift(m.A, m.B, ticks_per_sample(law, h))
+    ticks of a sample of period ``h``; ``ticks`` given: that many): its command, then its
+    states, at the samples ((1 + n) x N)."""
+    A, B = lift(m.A, m.B, ticks_per_sample(law, h) if ticks is None else ticks)
     n = m.states
     C = np.vstack([m.C, np.eye(n)])
     D = np.vstack([m.D, np.zeros((n, 3))])

@@ -137,3 +137,33 @@ def fly(
                 rows[:, j] = theta, q, applied, u
             x = Phi @ x + Gam * (applied + trim)
     return rows
+
+
+class Lead:
+    """A research vehicle's discrete lead on the pitch error with rate feedback, written as
+    its difference equations: u[k] = -K (e[k] + (b - a) x[k]) - kd q[k], x[k+1] = b x[k] +
+    e[k] (the lead (z - a) / (z - b) on e = theta - theta_r)."""
+
+    def __init__(self, K: float, a: float, b: float, kd: float) -> None:
+        self.K, self.a, self.b, self.kd = K, a, b, kd
+        self.x = 0.0
+
+    def step(self, r: float, theta: float, q: float) -> float:
+        e = theta - r
+        u = -self.K * (e + (self.b - self.a) * self.x) - self.kd * q
+        self.x = self.b * self.x + e
+        return u
+
+    def law(self, rate_hz: float, delay: int):
+        """The same law as auvid writes any discrete law: (A, B, C, D) on [theta_r, theta, q]."""
+        from auvid.control import StateSpaceLaw
+
+        K, a, b, kd = self.K, self.a, self.b, self.kd
+        return StateSpaceLaw(
+            A=[[b]],
+            B=[[-1.0, 1.0, 0.0]],
+            C=[[-K * (b - a)]],
+            D=[[K, -K, -kd]],
+            rate_hz=rate_hz,
+            delay_samples=delay,
+        )

@@ -1,0 +1,77 @@
+"""Fits under the laws autopilots fly: logs flown by the firmware's own update order
+(tests/laws/firmware.py, written apart from auvid's control/) from a known plant, fitted
+under auvid's law: J3 within 0.5 % of the true model's J on the same log (measured within
+0.07 %: the fit explains the noise slightly better than the truth), at loop rates 1x, 4x
+and 5x the log's, with and without a tick of delay; and the law check flags a parameter
+file that does not say what flew."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import auvid
+from auvid.identify.cost import CostFunction
+from tests.laws.firmware import Lead, fly
+from tests.test_autopilot_laws import FPC_DEG, G3, _ardupilot, _px4_mc, _px4_uuv
+
+H_LOG = 1 / 25
+TRUE_P = np.array([-1.35, -2.77, 2.30, 1.74, 0.35])
+
+
+def _lead(rate):
+    ref = Lead(K=-2.0, a=0.95, b=0.7, kd=-0.5)
+    return ref, ref.law(rate, 0)
+
+
+def _flown(make, ticks, delay, seed=1, duration_s=120.0):
+    """A log: 3 s at rest, then steps of +-5 or +-10 deg every 12 s; noise 0.2 deg, 0.5
+    deg/s, 0.3 deg on theta, q, delta."""
+    rng = np.random.default_rng(seed)
+    ref, law = make(ticks / H_LOG)
+    law = replace(law, delay_samples=delay)
+    n_steps = int((duration_s - 3) / 12)
+    r = np.concatenate(
+        [
+            np.zeros(int(3 / H_LOG)),
+            np.repeat(rng.choice(np.radians([-10, -5, 5, 10]), n_steps), int(12 / H_LOG)),
+        ]
+    )
+    fpc = math.radians(FPC_DEG) if make is not _lead else 1.0
+    rows = fly(
+        G3.state_space(),
+        ref,
+        r,
+        ticks_per_sample=ticks,
+        delay_ticks=delay,
+        fin_per_command=fpc,
+        x0=np.zeros(3),
+        h_tick=H_LOG / ticks,
+    )
+    noise = np.radians([0.2, 0.5, 0.3])[:, None] * rng.standard_normal((3, r.size))
+    y = rows[:3] + noise
+    t = np.arange(r.size) * H_LOG
+    log = auvid.FlightLog.from_arrays(t=t, theta=y[0], q=y[1], delta=y[2], theta_r=r, unit="rad")
+    return log, law
+
+
+@pytest.mark.parametrize("make", [_ardupilot, _px4_mc, _px4_uuv, _lead])
+@pytest.mark.parametrize("ticks, delay", [(1, 0), (1, 1), (4, 0), (4, 1), (5, 0), (5, 1)])
+def test_a_log_flown_by_an_autopilot_fits_to_the_truth_under_its_law(make, ticks, delay):
+    log, law = _flown(make, ticks, delay)
+    run = auvid.fit(log, controller=law)
+    j_true = CostFunction(log, law, estimate_trim=True)(3, TRUE_P)
+    assert run.third.J == pytest.approx(j_true, rel=5e-3)
+    assert not [f for f in run.flags if f.code.startswith("controller")]
+
+
+def test_a_parameter_file_that_does_not_say_what_flew_is_flagged():
+    """The rate loop's P doubled in the file: the law check names the mismatch."""
+    log, law = _flown(_ardupilot, 4, 0)
+    wrong = replace(law, rate_p=2 * law.rate_p)
+    run = auvid.fit(log, controller=wrong)
+    (flag,) = [f for f in run.flags if f.code == "controller_mismatch"]
+    assert "does not follow" in flag.message
