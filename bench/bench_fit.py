@@ -14,6 +14,9 @@ Every figure of the README's speed table comes from one run of this script:
 6. A batch of 8 configurations: ``--jobs 2`` against ``--jobs 1``, and a Dask local cluster
    against the process pool, on the same work.
 7. The test suite, as ``make test`` runs it, quiet and while two CPU-bound processes run.
+8. A 180 s log at 50 Hz flown by the px4-mc cascade at 200 Hz with a tick of delay: both
+   fits' compute time against the same search with ``scipy.signal.dlsim`` of the same
+   discrete loop in every evaluation.
 
 ``--quick`` skips the lsim search (it times 30 lsim evaluations instead), the hour-long log,
 the batch and the test suite.
@@ -113,6 +116,67 @@ class LsimCost(CostFunction):
             return None
         d = y - self.measured
         return np.einsum("ij,ij->i", d, d)
+
+
+class DlsimCost(LsimCost):
+    """J of a discrete law's log with every evaluation simulated by scipy.signal.dlsim of
+    the loop at the law's ticks, lifted to the log's samples (the law's N ticks with
+    theta_r held), nuisance responses included: the straightforward implementation."""
+
+    def outputs(self, order, p, coef=None):  # type: ignore[no-untyped-def]
+        from scipy.signal import dlsim
+
+        from auvid.control.loop import close_discrete, discrete_plants, lift
+        from auvid.sampling import ticks_per_sample
+
+        ss = model_matrices(order, p)
+        m = self.ctl.matrices(self.h)
+        dp = discrete_plants(ss.A, ss.B, ss.C, m.period_s, self.ctl.delay_samples)
+        Ad, Bd, C, D = close_discrete(dp, m, self.ctl.fin_per_command_rad, self.estimate_trim)
+        Ad, Bd = lift(Ad, Bd, ticks_per_sample(self.ctl, self.h))
+        if not np.all(np.abs(np.linalg.eigvals(Ad)) < 1):
+            return None
+        x0 = self.x0(order, p)
+
+        def sim(u, X0, B=Bd[:, :1], Dm=D[:, :1]):  # type: ignore[no-untyped-def]
+            LSIM_CALLS[0] += 1
+            return dlsim((Ad, B, C, Dm, self.h), u, x0=X0)[1].T
+
+        y = sim(self.u, x0)
+        regs = []
+        if order == 3:
+            e = np.zeros(x0.size)
+            e[0] = 1.0
+            regs.append(sim(np.zeros_like(self.u), e))
+        if self.estimate_trim:
+            regs.append(sim(np.ones_like(self.u), np.zeros(x0.size), Bd[:, 1:], D[:, 1:]))
+        if regs:
+            r = self.measured - y
+            RR = np.array([[np.einsum("ij,ij->i", a, b) @ self.w2 for b in regs] for a in regs])
+            rR = np.array([np.einsum("ij,ij->i", r, a) @ self.w2 for a in regs])
+            c = np.linalg.solve(RR, rR)
+            y = y + sum(ci * R for ci, R in zip(c, regs, strict=True))
+        return y if np.all(np.isfinite(y)) else None
+
+
+def px4_mc_log():  # type: ignore[no-untyped-def]
+    """180 s at 50 Hz flown by the px4-mc cascade at 200 Hz, a tick of delay."""
+    from auvid.control.px4 import PX4MulticopterPitch
+
+    law = PX4MulticopterPitch(
+        pitch_p=3.0,
+        rate_p=0.3,
+        rate_i=0.1,
+        rate_d=0.01,
+        rate_ff=0.02,
+        int_lim=10.0,
+        dgyro_cutoff_hz=20.0,
+        rate_hz=200.0,
+        delay_samples=1,
+        fin_per_command_deg=-20.0,
+    )
+    g3 = ThirdOrderModel.from_tf([-1.35, -2.77], [1.0, 2.30, 1.74, 0.35])
+    return synthesize(g3, law, duration_s=180.0, rate_hz=50.0, seed=4), law
 
 
 def best_fits(log, ctl, cost_types, repeats):  # type: ignore[no-untyped-def]
@@ -291,6 +355,25 @@ def main() -> None:
             (
                 "1 h @ 100 Hz (360,000 samples)",
                 f"{float(secs):.1f} s, {nfev} evaluations, {float(mb):.0f} MB peak",
+            )
+        )
+
+    plog, plaw = px4_mc_log()
+    fit_logs([plog], plaw)
+    LSIM_CALLS[0] = 0
+    # the baseline takes minutes a fit: one of it, between auvid's repeats
+    ((p_fast, tp_fast),) = best_fits(plog, plaw, [CostFunction], REPEATS)
+    pfits = [(p_fast, tp_fast)] + ([] if args.quick else best_fits(plog, plaw, [DlsimCost], 1))
+    ((p_again, tp_again),) = best_fits(plog, plaw, [CostFunction], REPEATS)
+    tp_fast = min(tp_fast, tp_again)
+    rows.append(("px4-mc @ 200 Hz, 180 s @ 50 Hz: both fits, compute", f"{tp_fast:.3f} s"))
+    if not args.quick:
+        p_slow, tp_slow = pfits[1]
+        rows.append(
+            (
+                "  the same search with dlsim in every evaluation",
+                f"{tp_slow:.1f} s: auvid {tp_slow / tp_fast:.0f}x faster; J3 "
+                f"{p_fast.third.J:.6f} vs {p_slow.third.J:.6f} deg; {LSIM_CALLS[0]} dlsim calls",
             )
         )
 
