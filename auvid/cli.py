@@ -292,9 +292,9 @@ EXPORT_SUFFIXES = {
 
 
 def _bounded(key: str, value: Any, flag: str) -> Any:
-    """``value`` when inside the bound ``key`` of :mod:`auvid.config.bounds`, else the
+    """``value`` when inside the bound ``key`` of :mod:`auvid.bounds`, else the
     one-line error that names the flag, the value and the range."""
-    from auvid.config.bounds import check
+    from auvid.bounds import check
 
     return check(key, value, flag=flag, error=AuvidError)
 
@@ -838,7 +838,7 @@ def report(
     """
     from auvid.output import check_target, commit, write_text
     from auvid.report.html import render
-    from auvid.report.schemas import load_report
+    from auvid.schemas import load_report
 
     data = load_report(report_file)  # checked against its schema
     out = html if html is not None else report_file.with_name(report_file.stem + ".html")

@@ -11,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from auvid.config.bounds import check
+from auvid.bounds import check
 from auvid.errors import ModelError, show
 from auvid.models import ModelPair, SecondOrderModel, ThirdOrderModel
 

@@ -12,8 +12,8 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from auvid.bounds import check
 from auvid.config import LogConfig
-from auvid.config.bounds import check
 from auvid.control import PID, Law
 from auvid.errors import AuvidError
 from auvid.logs.flightlog import FlightLog

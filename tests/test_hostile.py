@@ -766,7 +766,7 @@ def test_a_batch_summary_cannot_point_outside_its_folder(env):
 
 
 def test_every_report_kind_validates_against_its_shipped_schema(env):
-    from auvid.report.schemas import KINDS, load_report
+    from auvid.schemas import KINDS, load_report
 
     made = {
         "fit": ["fit", env.csv, "--config", env.cfg, "--out", "fit.json"],
@@ -1123,7 +1123,7 @@ def test_sigterm_to_a_running_simulate_leaves_nothing(env):
 
 
 def test_the_bounds_table_in_configs_readme_is_the_one_in_the_code():
-    from auvid.config.bounds import markdown_table
+    from auvid.bounds import markdown_table
 
     doc = (hf.CONFIGS / "README.md").read_text()
     start = doc.index("<!-- bounds: generated")

@@ -12,7 +12,7 @@ import pytest
 from typer.testing import CliRunner
 
 from auvid.cli import app
-from auvid.report.schemas import KINDS, schema, validate_report
+from auvid.schemas import KINDS, schema, validate_report
 
 from .conftest import ROOT
 from .schemadoc import undocumented

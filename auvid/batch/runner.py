@@ -155,7 +155,7 @@ def run_batch(
     """
     import os
 
-    from auvid.config.bounds import check
+    from auvid.bounds import check
 
     if not isinstance(manifest, Manifest):
         raise AuvidError(

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from auvid.config.bounds import check
+from auvid.bounds import check
 from auvid.config.validate import (
     boolean,
     check_keys,
@@ -283,7 +283,7 @@ class DesignSettings:
             v = getattr(self, k)
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:
                 raise DesignError.bad_value(k, v, "give a whole number >= 0")
-        # what the loop can physically be (auvid.config.bounds): an absurd delay or sample
+        # what the loop can physically be (auvid.bounds): an absurd delay or sample
         # count would otherwise allocate gigabytes deep in the sampled analysis
         for k in (
             "control_rate_hz",

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from auvid.config.bounds import check
+from auvid.bounds import check
 from auvid.config.logconfig import DesignSettings, load_log_config, parse_design_settings
 from auvid.config.validate import (
     boolean,

@@ -5,14 +5,14 @@ from __future__ import annotations
 from dataclasses import fields
 from pathlib import Path
 
-from auvid.config.bounds import check
+from auvid.bounds import check
 from auvid.config.validate import check_keys, number, read_toml, string
 from auvid.errors import AuvidError, ConfigError
 from auvid.models import VehicleParameters
 
 __all__ = ["load_vehicle", "PARAMETER_BOUNDS"]
 
-# Which bound of :mod:`auvid.config.bounds` each parameter of equation (2) keeps to.
+# Which bound of :mod:`auvid.bounds` each parameter of equation (2) keeps to.
 PARAMETER_BOUNDS = {
     "m_kg": "mass_kg",
     "mx_kg": "mass_kg",

@@ -60,7 +60,7 @@ class PID(Law):
     def __post_init__(self) -> None:
         """Gains and fin limit inside what a pitch loop can be (the bounds table): a NaN or a
         negative fin limit from a script is refused here, not deep in a fit."""
-        from auvid.config.bounds import check
+        from auvid.bounds import check
         from auvid.errors import ConfigError
 
         for k in ("closed_loop", "anti_windup", "sampled"):

@@ -59,7 +59,7 @@ class ExportOptions:
 
     def __post_init__(self) -> None:
         if self.fin_per_command_deg is not None:
-            from auvid.config.bounds import check
+            from auvid.bounds import check
 
             check("fin_per_command_deg", self.fin_per_command_deg, error=DesignError)
         # names land unquoted in YAML: only what ROS 2 itself takes, so that the file parses

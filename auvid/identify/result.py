@@ -293,9 +293,9 @@ def _resolution_flags(
 
 
 def _out_of_range(second: ModelFit, third: ModelFit) -> str:
-    """The first coefficient or trim outside :mod:`auvid.config.bounds` (what a model file
+    """The first coefficient or trim outside :mod:`auvid.bounds` (what a model file
     may hold), as "name = value"; "" when all are inside."""
-    from auvid.config.bounds import within
+    from auvid.bounds import within
 
     g0, g3 = second.model, third.model
     assert isinstance(g0, SecondOrderModel) and isinstance(g3, ThirdOrderModel)

@@ -24,8 +24,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from auvid.bounds import BOUNDS, MAX_GRID_SAMPLES, within
 from auvid.config import SIGNALS, ConditioningConfig, LogConfig, SignalsConfig
-from auvid.config.bounds import BOUNDS, MAX_GRID_SAMPLES, within
 from auvid.control import PID
 from auvid.errors import LogError
 from auvid.logs.rawlog import RawLog, RawSignal

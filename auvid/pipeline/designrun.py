@@ -399,7 +399,7 @@ def _context(source: DesignSource, third: ThirdOrderModel | None) -> _Context:
     if isinstance(source, str | Path):
         from auvid.modelfile import MAX_MODEL_BYTES, parse_models
         from auvid.output import read_input_json
-        from auvid.report.schemas import validate_report
+        from auvid.schemas import validate_report
 
         p = Path(source)
         data = read_input_json(p, MAX_MODEL_BYTES, ModelError, "give a model JSON or a fit report")

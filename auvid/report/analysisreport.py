@@ -8,7 +8,7 @@ from auvid.analysis.markov import Identifiability
 from auvid.analysis.stability import StabilityAnalysis
 from auvid.models import VehicleParameters
 from auvid.output import clean
-from auvid.report.schemas import envelope
+from auvid.schemas import envelope
 
 __all__ = ["identifiability_report", "stability_report", "STABILITY_UNITS", "IDENTIFIABILITY_UNITS"]
 

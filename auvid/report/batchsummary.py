@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 from auvid.output import clean
 from auvid.report.fmt import num
-from auvid.report.schemas import envelope
+from auvid.schemas import envelope
 
 if TYPE_CHECKING:
     from auvid.batch.runner import JobResult

@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 from auvid.output import clean
-from auvid.report.schemas import envelope
+from auvid.schemas import envelope
 
 if TYPE_CHECKING:
     from auvid.pipeline import Design

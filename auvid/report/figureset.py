@@ -136,7 +136,7 @@ def _figure_name(file: str) -> str:
 def report_figures(report: dict[str, Any], report_dir: Path) -> dict[str, bytes]:
     """The figures of a fit or design report: the files its run wrote when they are all
     there, else drawn (a fit's log is re-read and both models flown on it again)."""
-    from auvid.report.schemas import report_kind
+    from auvid.schemas import report_kind
 
     written = _written(report, report_dir)
     if written is not None:

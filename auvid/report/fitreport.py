@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Any
 from auvid.identify import CANCELLATION, REL_DELTA_SUFFICES, REL_DJ_NEGLIGIBLE, ModelFit
 from auvid.models import ThirdOrderModel
 from auvid.output import clean, complex_pairs
-from auvid.report.schemas import envelope
+from auvid.schemas import envelope
 
 if TYPE_CHECKING:
     from auvid.pipeline import FitRun

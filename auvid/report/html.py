@@ -15,8 +15,8 @@ from typing import Any
 from auvid.errors import AuvidError
 from auvid.report.figureset import report_figures
 from auvid.report.fmt import controller_text, num
-from auvid.report.schemas import load_report, report_kind
 from auvid.report.text import g3_text
+from auvid.schemas import load_report, report_kind
 
 __all__ = ["render", "fit_section", "design_section"]
 

@@ -11,7 +11,7 @@ from auvid.config import LogConfig
 from auvid.identify.readiness import fit_problems
 from auvid.logs.flightlog import FlightLog, RawLog
 from auvid.output import clean
-from auvid.report.schemas import envelope
+from auvid.schemas import envelope
 
 __all__ = ["inspect_report", "partial_inspect_report", "grid_note", "signal_unit", "UNITS"]
 

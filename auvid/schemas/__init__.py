@@ -1,7 +1,7 @@
 """Report documents: the envelope every report carries, and reading one back, checked.
 
 Every report is a JSON object with ``schema`` (``auvid.<kind>/1``) and ``auvid_version``;
-the shipped JSON Schemas (``report/schema/<kind>.schema.json``) describe each kind: fit,
+the shipped JSON Schemas (``auvid/schemas/<kind>.schema.json``) describe each kind: fit,
 design, batch, inspect, stability and identifiability. :func:`load_report` checks a report
 against its schema (and the few rules a schema cannot state, such as a batch summary's rows
 matching its configurations), so whatever reads a loaded report can rely on its shape; a
@@ -41,7 +41,7 @@ def schema(kind: str) -> dict[str, Any]:
     """The shipped JSON Schema of a report kind."""
     from importlib.resources import files
 
-    text = files("auvid.report").joinpath("schema", f"{kind}.schema.json").read_text("utf-8")
+    text = files("auvid.schemas").joinpath(f"{kind}.schema.json").read_text("utf-8")
     loaded: dict[str, Any] = json.loads(text)
     return loaded
 
