@@ -46,9 +46,9 @@ _WHERE = {
     "ModelFit": "auvid.identify.result",
     "Flag": "auvid.identify.result",
     "Validation": "auvid.identify.result",
-    "Design": "auvid.pipeline.designrun",
+    "Design": "auvid.pipeline.designresult",
     "Manifest": "auvid.config.manifest",
-    "JobResult": "auvid.batch.runner",
+    "JobResult": "auvid.batch.result",
     "GateResult": "auvid.batch.gates",
     # models
     "SecondOrderModel": "auvid.models",

@@ -393,7 +393,8 @@ def fit(
     files: list[Path] = []
     if plots is not None:
         from auvid.output import write_bytes
-        from auvid.report.figureset import list_plots, plot_paths, run_fit_figures
+        from auvid.pipeline.fitrun import run_fit_figures
+        from auvid.report.figureset import list_plots, plot_paths
 
         figs = run_fit_figures(run)
         files = [
@@ -766,10 +767,10 @@ def batch(
     """
     from auvid.batch import exit_code, run_batch, with_overrides, write_outputs
     from auvid.batch.outputs import plan_outputs
+    from auvid.batch.progress import BatchProgress
     from auvid.batch.runner import check_executor
     from auvid.config.manifest import read_batch_inputs
     from auvid.output import add_input, commit
-    from auvid.report.batchprogress import BatchProgress
 
     check_executor(executor, scheduler)
     if jobs is not None:

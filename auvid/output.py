@@ -38,6 +38,7 @@ __all__ = [
     "command",
     "add_input",
     "check_target",
+    "is_one_of",
     "commit",
     "write_atomic",
     "write_bytes",
@@ -152,6 +153,25 @@ def read_input_json(path: Path, max_bytes: int, error: type[AuvidError], hint: s
         raise error(
             f"{path}: not valid JSON ({type(e).__name__}: nested or sized beyond reason); {hint}"
         ) from None
+
+
+def is_one_of(target: str | Path, paths: Iterable[str | Path]) -> bool:
+    """Whether ``target`` is one of the files among ``paths`` (names that are not a file,
+    such as a config's "defaults", never match): the same real path, or the same file by
+    device and inode (a hard link). What a library call reads outside a command, where
+    :func:`add_input` keeps no list, is checked against its outputs with this."""
+    t = Path(target)
+    real, ident = os.path.realpath(t), _identity(t)
+    for p in paths:
+        q = Path(p)
+        try:
+            if not q.is_file():
+                continue
+        except (OSError, ValueError):
+            continue
+        if os.path.realpath(q) == real or (ident is not None and _identity(q) == ident):
+            return True
+    return False
 
 
 def _label(p: Path, option: str | None) -> str:

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import auvid
-from auvid.report.figures import run_traces
+from auvid.pipeline.fitrun import run_traces
 from auvid.report.plots import fit_figure
 
 from .conftest import ROOT

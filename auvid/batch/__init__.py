@@ -5,16 +5,16 @@ runs them, :func:`evaluate_gates` judges each design, :func:`write_outputs` writ
 reports and summaries, and :func:`exit_code` says what CI should do.
 """
 
-from auvid.batch.gates import (
+from auvid.batch.gates import GateResult, evaluate_gates
+from auvid.batch.outputs import write_outputs
+from auvid.batch.result import (
     EXIT_GATE_FAILED,
     EXIT_OK,
     EXIT_RUN_FAILED,
-    GateResult,
-    evaluate_gates,
+    JobResult,
     exit_code,
 )
-from auvid.batch.outputs import write_outputs
-from auvid.batch.runner import JobResult, run_batch, run_job
+from auvid.batch.runner import run_batch, run_job
 from auvid.config.manifest import (
     Gates,
     Job,

@@ -1,21 +1,18 @@
-"""Gates: what a configuration's design must reach, and the exit code of a batch.
+"""Gates: what a configuration's design must reach, and which gains it would fly.
 
-Exit codes (:func:`exit_code`): 0 all ran and passed, 1 a configuration failed to run, 3 a
-gate failed (1 wins when both happen).
+A batch's exit code from its gates is :func:`auvid.batch.result.exit_code`.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 from auvid.config.manifest import Gates
 
 if TYPE_CHECKING:
-    from auvid.batch.runner import JobResult
     from auvid.pipeline import Design
 
 __all__ = [
@@ -23,13 +20,7 @@ __all__ = [
     "evaluate_gates",
     "flown_gains",
     "flown_margin",
-    "exit_code",
-    "EXIT_OK",
-    "EXIT_RUN_FAILED",
-    "EXIT_GATE_FAILED",
 ]
-
-EXIT_OK, EXIT_RUN_FAILED, EXIT_GATE_FAILED = 0, 1, 3
 
 
 @dataclass(frozen=True)
@@ -175,11 +166,3 @@ def evaluate_gates(design: Design, gates: Gates) -> tuple[str, list[GateResult]]
             )
         )
     return flown, out
-
-
-def exit_code(results: Sequence[JobResult]) -> int:
-    if any(not r.ok for r in results):
-        return EXIT_RUN_FAILED
-    if any(not r.gates_passed for r in results):
-        return EXIT_GATE_FAILED
-    return EXIT_OK

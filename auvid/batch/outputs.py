@@ -12,16 +12,12 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
-from auvid.batch.runner import JobResult
+from auvid.batch.result import JobResult
+from auvid.batch.summary import junit_xml, summary_csv, summary_document
 from auvid.config.manifest import Manifest
 from auvid.errors import AuvidError
 from auvid.output import check_target, write_bytes, write_json, write_text
-from auvid.report.batchsummary import (
-    junit_xml,
-    summary_csv,
-    summary_document,
-    summary_markdown,
-)
+from auvid.report.batchsummary import batch_markdown
 from auvid.report.figureset import list_plots
 
 __all__ = ["write_outputs", "plan_outputs", "SUMMARIES"]
@@ -97,7 +93,7 @@ def write_outputs(
     doc = summary_document(results, manifest)
     written.append(write_json(out_dir / "summary.json", doc, "--out"))
     written.append(write_text(out_dir / "summary.csv", summary_csv(results), "--out"))
-    written.append(write_text(out_dir / "summary.md", summary_markdown(results, manifest), "--out"))
+    written.append(write_text(out_dir / "summary.md", batch_markdown(doc), "--out"))
     if junit is not None:
         written.append(write_text(junit, junit_xml(results), "--junit"))
     return written

@@ -11,66 +11,16 @@ import signal
 import threading
 import time
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
 from typing import Any
 
-from auvid.batch.gates import GateResult, evaluate_gates
+from auvid.batch.gates import evaluate_gates
+from auvid.batch.result import JobResult
 from auvid.config.manifest import Job, Manifest
 from auvid.errors import AuvidError
 from auvid.pipeline import Design, FitRun
 from auvid.threads import one_thread
 
-__all__ = ["JobResult", "run_job", "run_batch", "check_executor"]
-
-
-@dataclass(frozen=True, eq=False)
-class JobResult:
-    """One configuration's outcome: the fit and design when it ran, else its error."""
-
-    name: str
-    ok: bool
-    error: str | None
-    seconds: float
-    run: FitRun | None = None
-    design: Design | None = None
-    flown: str | None = None
-    gates: tuple[GateResult, ...] = ()
-    figures: dict[str, bytes] | None = None  # file suffix -> PNG (fit.png, design.step.png)
-
-    @property
-    def gates_passed(self) -> bool | None:
-        return all(g.passed for g in self.gates) if self.ok else None
-
-    @property
-    def result(self) -> str:
-        """ "pass" (ran, every gate passed), "fail" (a gate failed) or "failed to run"."""
-        if not self.ok:
-            return "failed to run"
-        return "pass" if self.gates_passed else "fail"
-
-    def to_dict(self) -> dict[str, Any]:
-        """The configuration's entry in summary.json (without its reports): its result, the
-        fit's verdict, the set that would be flown with its gains and phase margin."""
-        from auvid.batch.gates import flown_margin
-
-        out: dict[str, Any] = {
-            "name": self.name,
-            "ok": self.ok,
-            "error": self.error,
-            "result": self.result,
-        }
-        if self.ok and self.run is not None and self.design is not None and self.flown:
-            pm, stable, on = flown_margin(self.design, self.flown)
-            out["verdict"] = self.run.verdict
-            out["flown"] = self.flown
-            out["flown_gains"] = self.design.gain_sets()[self.flown].to_dict()
-            out["flown_margin"] = {"phase_margin_deg": pm, "stable": stable, "on": on}
-        elif self.ok:
-            out["flown"] = self.flown
-        out["gates"] = [g.to_dict() for g in self.gates]
-        out["gates_passed"] = self.gates_passed
-        out["seconds"] = self.seconds
-        return out
+__all__ = ["run_job", "run_batch", "check_executor"]
 
 
 @one_thread
@@ -99,7 +49,8 @@ def run_job(job: Job, plots: bool = False) -> JobResult:
 
 
 def _figures(run: FitRun, d: Design) -> dict[str, bytes] | None:
-    from auvid.report.figureset import design_figures, run_fit_figures
+    from auvid.pipeline.fitrun import run_fit_figures
+    from auvid.report.figureset import design_figures
 
     try:
         figs = dict(run_fit_figures(run))

@@ -33,14 +33,27 @@ import json
 import math
 import re
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from auvid.errors import DesignError
 from auvid.gains.laws import Gains
 
-__all__ = ["FORMATS", "ExportOptions", "Exported", "px4_parameters", "export_gains"]
+__all__ = [
+    "FORMATS",
+    "SUFFIXES",
+    "ExportOptions",
+    "Exported",
+    "check_format",
+    "export_format",
+    "check_exportable",
+    "px4_parameters",
+    "export_gains",
+]
 
 FORMATS = ("ros2", "px4", "toml", "json")
+# The file suffixes that say a format (the one a file of that format is named with first).
+SUFFIXES = {".yaml": "ros2", ".yml": "ros2", ".params": "px4", ".toml": "toml", ".json": "json"}
 LAW = "delta = -(Kp (theta - theta_r) + Kd q + Ki int(theta - theta_r) dt)"
 MAV_PARAM_TYPE_REAL32 = 9
 
@@ -116,13 +129,68 @@ class Exported:
     summary: dict[str, Any] = field(default_factory=dict)
 
 
-def px4_parameters(gains: Gains, B31: float, fin_per_command_deg: float) -> dict[str, float]:
-    """UUV_PITCH_P and UUV_PITCH_D for auvid's ``gains`` (module docstring)."""
+def check_format(fmt: object) -> str:
+    """``fmt`` when it is one of :data:`FORMATS`, else refused naming the keyword ``export``."""
+    if not isinstance(fmt, str) or fmt not in FORMATS:
+        raise DesignError.bad_value("export", fmt, f"use one of {', '.join(FORMATS)}")
+    return fmt
+
+
+def export_format(path: str | Path, fmt: str | None = None) -> str:
+    """The format of an export to ``path``: ``fmt`` when given (one of :data:`FORMATS`), else
+    what the file's suffix says (:data:`SUFFIXES`); refused when neither says one or the
+    suffix says another (a ``.yaml`` file holding PX4 parameters)."""
+    p = Path(path)
+    implied = SUFFIXES.get(p.suffix.lower())
+    if fmt is None:
+        if implied is None:
+            raise DesignError.bad_value(
+                "params_out",
+                p,
+                f"give export (--export) as one of {', '.join(FORMATS)}; the suffix "
+                f"{p.suffix or '(none)'} does not say which",
+            )
+        return implied
+    check_format(fmt)
+    if implied is not None and implied != fmt:
+        want = next(k for k, v in SUFFIXES.items() if v == fmt)
+        raise DesignError.bad_value(
+            "params_out",
+            p,
+            f"a {p.suffix} file reads as {implied}, not {fmt}; name it *{want}, or export "
+            f"{implied} (--export {implied})",
+        )
+    return fmt
+
+
+def check_exportable(fmt: str, options: ExportOptions, gains: Gains | None = None) -> None:
+    """Refuse an export that cannot be written, before anything is computed for it: an
+    unknown format; for PX4, no fin deflection per command, or ``gains`` (when known) with
+    an integral term, which PX4's law does not have."""
+    check_format(fmt)
+    if fmt != "px4":
+        return
+    if options.fin_per_command_deg is None:
+        raise DesignError(
+            "the px4 export needs the fin deflection at PX4's pitch_u = 1: give "
+            "fin_per_command_deg (on the command line --fin-per-command-deg; deg, e.g. the fin "
+            "limit when full command is full fin)"
+        )
+    if gains is not None:
+        _px4_law(gains)
+
+
+def _px4_law(gains: Gains) -> None:
     if gains.is_pid:
         raise DesignError(
             f"Ki = {gains.Ki:g}: PX4's UUV attitude controller has no integral term; export "
             "PD gains (nominal or robust) to PX4"
         )
+
+
+def px4_parameters(gains: Gains, B31: float, fin_per_command_deg: float) -> dict[str, float]:
+    """UUV_PITCH_P and UUV_PITCH_D for auvid's ``gains`` (module docstring)."""
+    _px4_law(gains)
     if not (math.isfinite(fin_per_command_deg) and fin_per_command_deg > 0):
         raise DesignError.bad_value(
             "fin_per_command_deg",
@@ -151,12 +219,8 @@ def _ros2(e: Exported, o: ExportOptions) -> str:
 
 
 def _px4(e: Exported, o: ExportOptions) -> str:
-    if o.fin_per_command_deg is None:
-        raise DesignError(
-            "the px4 export needs the fin deflection at PX4's pitch_u = 1: give "
-            "fin_per_command_deg (on the command line --fin-per-command-deg; deg, e.g. the fin "
-            "limit when full command is full fin)"
-        )
+    check_exportable("px4", o)
+    assert o.fin_per_command_deg is not None
     p = px4_parameters(e.gains, e.B31, o.fin_per_command_deg)
     s_deg = o.fin_per_command_deg * math.copysign(1.0, e.B31)
     notes = [
@@ -217,6 +281,4 @@ def export_gains(e: Exported, fmt: str, options: ExportOptions | None = None) ->
     """The file text of ``e`` in ``fmt`` (one of :data:`FORMATS`)."""
     o = options or ExportOptions()
     writers = {"ros2": _ros2, "px4": _px4, "toml": _toml, "json": _json}
-    if fmt not in writers:
-        raise DesignError.bad_value("export", fmt, f"use one of {', '.join(FORMATS)}")
-    return writers[fmt](e, o)
+    return writers[check_format(fmt)](e, o)

@@ -10,7 +10,8 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from auvid.pipeline.designrun import Design, design
+    from auvid.pipeline.designresult import Design
+    from auvid.pipeline.designrun import design
     from auvid.pipeline.fitrun import FitRun, Timing, fit
 
 __all__ = ["FitRun", "Timing", "fit", "Design", "design"]
@@ -19,7 +20,7 @@ _WHERE = {
     "FitRun": "auvid.pipeline.fitrun",
     "Timing": "auvid.pipeline.fitrun",
     "fit": "auvid.pipeline.fitrun",
-    "Design": "auvid.pipeline.designrun",
+    "Design": "auvid.pipeline.designresult",
     "design": "auvid.pipeline.designrun",
 }
 

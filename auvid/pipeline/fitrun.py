@@ -6,6 +6,9 @@ The same function serves the command line, batch runs and a notebook::
     run = auvid.fit(log)                       # or auvid.fit("x.csv", config="cfg.toml")
     run.second.model, run.third.model, run.verdict, run.flags
     run.to_dict()                              # the fit report
+
+The fit report (schema ``auvid.fit/1``) is built here, from the run; :mod:`auvid.report`
+renders it (and draws the run's figures, :func:`run_fit_figures`).
 """
 
 from __future__ import annotations
@@ -14,20 +17,34 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from auvid.analysis.decomposition import ErrorModel, Realization
 from auvid.analysis.l2 import L2Distance
 from auvid.config import LogConfig, load_log_config
 from auvid.control import Law
 from auvid.errors import FitError
-from auvid.identify import FitResult, Flag, ModelFit, Validation, fit_logs
+from auvid.identify import (
+    CANCELLATION,
+    REL_DELTA_SUFFICES,
+    REL_DJ_NEGLIGIBLE,
+    FitResult,
+    Flag,
+    ModelFit,
+    Validation,
+    fit_logs,
+)
 from auvid.logs import FlightLog, read_log
 from auvid.models import ModelPair, SecondOrderModel, ThirdOrderModel
+from auvid.output import clean, complex_pairs
 from auvid.progress import Progress
+from auvid.schemas import envelope
 from auvid.threads import one_thread
 
-__all__ = ["Timing", "FitRun", "fit"]
+if TYPE_CHECKING:
+    from auvid.report.figures import Traces
+
+__all__ = ["Timing", "FitRun", "fit", "fit_report", "run_traces", "run_fit_figures", "UNITS"]
 
 LogInput = FlightLog | str | Path
 
@@ -130,8 +147,6 @@ class FitRun:
 
     def to_dict(self) -> dict[str, Any]:
         """The fit report (schema ``auvid.fit/1``)."""
-        from auvid.report.fitreport import fit_report
-
         return fit_report(self)
 
     def __repr__(self) -> str:
@@ -150,6 +165,97 @@ class FitRun:
         from auvid.report.notebook import fit_html
 
         return fit_html(self.to_dict())
+
+
+UNITS = {
+    "J": "deg",
+    "rms": {"theta": "deg", "q": "deg/s", "delta": "deg"},
+    "coefficients": "paper's units (same in deg and rad)",
+}
+
+
+def _trim_value(m: ModelFit) -> float | list[float] | None:
+    """One number for one log, a list for several, None when the trim was not estimated."""
+    if m.trim_deg is None:
+        return None
+    return m.trim_deg[0] if len(m.trim_deg) == 1 else list(m.trim_deg)
+
+
+def _model_block(m: ModelFit) -> dict[str, Any]:
+    return {
+        **m.model.to_dict(),
+        "J": m.J,
+        "rms": m.rms_dict(),
+        "trim_deg": _trim_value(m),
+        "initial_states": [list(x) for x in m.initial_states],
+        "uncertainty": {
+            "stderr": m.stderr_dict(),
+            "covariance": [list(row) for row in m.covariance] if m.covariance else None,
+            "parameters": list(m.param_names),
+            "method": m.uncertainty_method,
+        },
+        "search": {"nfev": m.nfev, "converged": m.converged, "start_costs": list(m.start_costs)},
+    }
+
+
+def fit_report(run: FitRun) -> dict[str, Any]:
+    """Both models (Table 1), the error model, L2, verdict, flags, validation, the logs and
+    config they came from, the thresholds, units and timing."""
+    r = run.result
+    g3 = r.third.model
+    assert isinstance(g3, ThirdOrderModel)
+    third = _model_block(r.third)
+    third["poles"] = complex_pairs(g3.poles())
+    third["zeros"] = complex_pairs(g3.zeros())
+    third["realization"] = r.realization.to_dict() if r.realization else None
+    body = {
+        "second_order": _model_block(r.second),
+        "third_order": third,
+        "error_model": r.error_model.to_dict() if r.error_model else None,
+        "l2": {**r.l2.to_dict(), "band": r.band_l2.to_dict() if r.band_l2 else None},
+        "verdict": r.verdict,
+        "flags": [f.message for f in r.flags],
+        "flag_details": [f.to_dict() for f in r.flags],
+        "validation": r.validation.to_dict() if r.validation else None,
+        "tau_s": r.tau_s,
+        "explained": r.explained,
+        "noise_floor": r.noise_floor,
+        "log": {**run.log.to_dict(), "sources": [s.to_dict() for s in run.log.sources]},
+        "logs": [lg.to_dict() for lg in run.logs],
+        "controller": run.config.controller.to_dict(),
+        "config": run.config.to_dict(),
+        "thresholds": {
+            "rel_delta_suffices": REL_DELTA_SUFFICES,
+            "rel_dJ_negligible": REL_DJ_NEGLIGIBLE,
+            "cancellation": CANCELLATION,
+        },
+        "units": UNITS,
+        "timing": run.timing.to_dict(),
+    }
+    return clean(envelope("fit", body))
+
+
+def run_traces(run: FitRun) -> Traces:
+    """The traces of a fit in memory (its first log), for its figures."""
+    from auvid.report.figures import fit_traces
+
+    st = run.config.fit
+    return fit_traces(
+        run.log,
+        run.controller,
+        run.models,
+        (run.second.J, run.third.J),
+        st.tau_s,
+        st.estimate_trim,
+        st.validate if len(run.logs) == 1 else 0.0,
+    )
+
+
+def run_fit_figures(run: FitRun) -> dict[str, bytes]:
+    """The figures of a fit in memory (its first log), by name, as PNG bytes."""
+    from auvid.report.figureset import fit_figures
+
+    return fit_figures(run_traces(run), run.models)
 
 
 def _read(

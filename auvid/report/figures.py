@@ -1,16 +1,16 @@
 """The numbers behind each figure: flown traces of a fit, frequency responses of models and
 loops. Kept apart from :mod:`auvid.report.plots`, which only draws what this module returns.
 
-A fit's traces come from the run in memory (``auvid fit --plots``) or, for a report read
-back from its file (``auvid report``), from its log re-read at the path resolved when the
-report was written.
+A fit's traces come from the log and models in memory (:func:`fit_traces`; a run's are
+:func:`auvid.pipeline.fitrun.run_traces`) or, for a report read back from its file (``auvid
+report``), from its log re-read at the path resolved when the report was written.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,14 +20,10 @@ from auvid.logs.flightlog import FlightLog
 from auvid.modelfile import parse_models
 from auvid.models import ModelPair
 
-if TYPE_CHECKING:
-    from auvid.pipeline import FitRun
-
 __all__ = [
     "SimTrace",
     "Traces",
     "fit_traces",
-    "run_traces",
     "report_traces",
     "model_frequency_response",
     "loop_frequency_response",
@@ -124,20 +120,6 @@ def fit_traces(
         fin_limit_deg=controller.fin_limit_deg,
         holdout_s=float(log.t[n_fit]) if n_fit < log.n else None,
         tau_s=tau_s,
-    )
-
-
-def run_traces(run: FitRun) -> Traces:
-    """The traces of a fit in memory (its first log)."""
-    st = run.config.fit
-    return fit_traces(
-        run.log,
-        run.controller,
-        run.models,
-        (run.second.J, run.third.J),
-        st.tau_s,
-        st.estimate_trim,
-        st.validate if len(run.logs) == 1 else 0.0,
     )
 
 

@@ -23,12 +23,10 @@ from auvid.modelfile import parse_models
 from auvid.models import ModelPair
 
 if TYPE_CHECKING:
-    from auvid.pipeline import FitRun
     from auvid.report.figures import Traces
 
 __all__ = [
     "fit_figures",
-    "run_fit_figures",
     "design_figures",
     "report_figures",
     "plot_paths",
@@ -45,13 +43,6 @@ def fit_figures(traces: Traces, models: ModelPair) -> dict[str, bytes]:
     from auvid.report.plots import fit_png, models_png
 
     return {"fit.png": fit_png(traces), "bode-pz.png": models_png(model_frequency_response(models))}
-
-
-def run_fit_figures(run: FitRun) -> dict[str, bytes]:
-    """The figures of a fit in memory (its first log)."""
-    from auvid.report.figures import run_traces
-
-    return fit_figures(run_traces(run), run.models)
 
 
 def design_figures(report: dict[str, Any]) -> dict[str, bytes]:

@@ -6,12 +6,10 @@ from __future__ import annotations
 
 import time
 from types import TracebackType
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
+from auvid.batch.result import JobResult
 from auvid.report.text import console, is_terminal
-
-if TYPE_CHECKING:
-    from auvid.batch.runner import JobResult
 
 __all__ = ["BatchProgress", "outcome"]
 
