@@ -201,7 +201,7 @@ APPLIES = {
     "kp": "`[controller] kp`, `simulate --kp`",
     "kd": "`[controller] kd`, `simulate --kd`",
     "ki": "`[controller] ki`, `simulate --ki`",
-    "gain": "`design --gains` (each of Kp, Kd)",
+    "gain": "`design --gains` (each of Kp, Kd, Ki), `auvid.design(given=...)`",
     "starts": "`[fit] starts`",
     "f0_hz": "`[design] f0_hz`, `--f0`",
     "damping": "`[design] damping`, `--damping`",
