@@ -9,7 +9,7 @@ from types import TracebackType
 from typing import Any
 
 from auvid.batch.result import JobResult
-from auvid.report.text import console, is_terminal
+from auvid.report.console import console, is_terminal
 
 __all__ = ["BatchProgress", "outcome"]
 

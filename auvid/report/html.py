@@ -203,6 +203,26 @@ def _sampled_html(d: dict[str, Any]) -> list[str]:
         + (f"fin limit {lim:g} deg." if lim is not None else "fin limit unknown.")
         + "</p>",
     ]
+    parts.append(_sampled_margins_html(d))
+    parts += _responses_html(d)
+    fs = d.get("f0_search")
+    if fs:
+        parts.append(
+            f"<p>f0 auto: {fs['f0_hz']:.4g} Hz ({escape(fs['gains'])} gains); binding just "
+            f"above: {escape('; '.join(fs['binding']))}.</p>"
+        )
+    rob = d.get("robustness")
+    if rob:
+        parts.append(
+            f"<p>Robustness: {escape(rob['gains'])} gains on {rob['samples']} models drawn from "
+            f"the {escape(rob['source'])}: {100 * rob['stable_share']:.1f} % stable, 5th "
+            f"percentile PM {_f(rob['phase_margin_p5_deg'], '.1f', 'n/a')} deg.</p>"
+        )
+    return parts
+
+
+def _sampled_margins_html(d: dict[str, Any]) -> str:
+    """Each set's margins in the sampled loop, on both models."""
     rows = []
     for gname, per in d.get("sampled_margins", {}).items():
         for mname, m in per.items():
@@ -224,21 +244,24 @@ def _sampled_html(d: dict[str, Any]) -> list[str]:
                     ok,
                 ]
             )
-    parts.append(
-        _table(
-            [
-                "gains",
-                "model",
-                "PM [deg]",
-                "fc [Hz]",
-                "GM [dB]",
-                "delay margin [ms]",
-                "peak |S|",
-                "closed loop",
-            ],
-            rows,
-        )
+    return _table(
+        [
+            "gains",
+            "model",
+            "PM [deg]",
+            "fc [Hz]",
+            "GM [dB]",
+            "delay margin [ms]",
+            "peak |S|",
+            "closed loop",
+        ],
+        rows,
     )
+
+
+def _responses_html(d: dict[str, Any]) -> list[str]:
+    """Each set flown: the pitch step, and the logged theta_r."""
+    parts: list[str] = []
     rrows = []
     for gname, r in d.get("responses", {}).items():
         st, lg = r["step"], r.get("logged")
@@ -275,19 +298,6 @@ def _sampled_html(d: dict[str, Any]) -> list[str]:
                 ],
                 rrows,
             )
-        )
-    fs = d.get("f0_search")
-    if fs:
-        parts.append(
-            f"<p>f0 auto: {fs['f0_hz']:.4g} Hz ({escape(fs['gains'])} gains); binding just "
-            f"above: {escape('; '.join(fs['binding']))}.</p>"
-        )
-    rob = d.get("robustness")
-    if rob:
-        parts.append(
-            f"<p>Robustness: {escape(rob['gains'])} gains on {rob['samples']} models drawn from "
-            f"the {escape(rob['source'])}: {100 * rob['stable_share']:.1f} % stable, 5th "
-            f"percentile PM {_f(rob['phase_margin_p5_deg'], '.1f', 'n/a')} deg.</p>"
         )
     return parts
 

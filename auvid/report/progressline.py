@@ -13,7 +13,7 @@ from types import TracebackType
 from typing import IO
 
 from auvid.progress import ProgressEvent
-from auvid.report.text import is_terminal
+from auvid.report.console import is_terminal
 
 __all__ = ["ProgressLine", "DELAY_S"]
 

@@ -1,4 +1,5 @@
-"""Terminal summaries (rich). Formatting only: every number comes from a report dict.
+"""Terminal summaries (rich) of every report: fit, inspect, the analyses, and the design's
+(:mod:`auvid.report.designtext`). Formatting only: every number comes from a report dict.
 
 On a terminal they look as rich draws them; written to a file, a pipe or a CI log they are
 plain text: no colour or control codes, and no line broken at 80 columns (a line is as long
@@ -7,16 +8,18 @@ as what it says).
 
 from __future__ import annotations
 
-import sys
-from typing import IO, Any
+from typing import Any
 
-from rich.console import Console, Group
-from rich.markup import escape as _markup_escape
+from rich.console import Group
 from rich.table import Table
 from rich.text import Text
 
+from auvid.report.console import console, escape, is_terminal, print_renderable, printable
+from auvid.report.designtext import design_summary
 from auvid.report.fmt import controller_text, num, poles_text
 
+# The design's summary and the terminal's helpers are named here too: every summary a
+# command prints comes from this module.
 __all__ = [
     "g3_text",
     "fit_summary",
@@ -29,243 +32,9 @@ __all__ = [
     "is_terminal",
 ]
 
-GAIN_SETS = {"nominal": "nominal (19)", "robust": "robust (21)", "given": "given"}
-
 
 def _f(x: Any, fmt: str = ".3f", none: str = "inf") -> str:
     return num(x, fmt, none)
-
-
-def _given_label(d: dict[str, Any]) -> str:
-    src = d.get("given_source")
-    return "given" if src in (None, "given") else f"given ({src})"
-
-
-def _loop_text(d: dict[str, Any]) -> str:
-    lp = d.get("loop") or {}
-    src = lp.get("sources", {})
-    if lp.get("rate_hz") is None:
-        return "loop as it will run: unknown (no sample rate; give --rate-hz)"
-
-    def said(key: str) -> str:
-        where = src.get(key, "")
-        return "as given" if where == "settings" else where
-
-    parts = [
-        f"{lp['rate_hz']:g} Hz ({said('rate_hz')})",
-        f"delay {1e3 * lp['delay_s']:.1f} ms ({said('delay_s')})",
-    ]
-    if lp.get("actuator_bandwidth_hz") is not None:
-        parts.append(f"servo {lp['actuator_bandwidth_hz']:g} Hz")
-    if lp.get("actuator_rate_limit_deg_s") is not None:
-        parts.append(f"rate limit {lp['actuator_rate_limit_deg_s']:g} deg/s")
-    lim = lp.get("fin_limit_deg")
-    parts.append(
-        f"fin limit {lim:g} deg ({said('fin_limit_deg')})"
-        if lim is not None
-        else "fin limit unknown"
-    )
-    return "loop as it will run: " + ", ".join(parts)
-
-
-def _sampled_table(d: dict[str, Any]) -> Table | None:
-    sm = d.get("sampled_margins") or {}
-    if not sm:
-        return None
-    t = Table(
-        title="Margins of the sampled loop (ZOH, delay, servo): PM deg / fc Hz / GM dB / delay "
-        "margin ms / peak |S|",
-        title_justify="left",
-    )
-    t.add_column("gains")
-    models = [m for m in ("second_order", "third_order") if m in sm.get("nominal", {})]
-    for m in models:
-        t.add_column(m.replace("_", "-") + " model", justify="right")
-    for name, per in sm.items():
-        cells = []
-        for m in models:
-            mm = per[m]
-            flag = "" if mm["closed_loop_stable"] else "  UNSTABLE"
-            dm = mm["delay_margin_s"]
-            dm_ms = _f(None if dm is None else 1e3 * dm, ".0f")
-            cells.append(
-                f"{_f(mm['phase_margin_deg'], '.1f', '-')} / {_f(mm['crossover_hz'], '.3f', '-')}"
-                f" / {_f(mm['gain_margin_db'], '.1f')} / {dm_ms} / {mm['peak_sensitivity']:.2f}"
-                f"{flag}"
-            )
-        t.add_row(GAIN_SETS.get(name, name), *cells)
-    return t
-
-
-def _response_table(d: dict[str, Any]) -> Table | None:
-    rs = d.get("responses") or {}
-    if not rs:
-        return None
-    first = next(iter(rs.values()))
-    step = first["step"]["step_deg"]
-    t = Table(
-        title=f"Flown on the {first['model'].replace('_', '-')} model: a {step:g} deg pitch step"
-        " (and the logged theta_r)",
-        title_justify="left",
-    )
-    for c in (
-        "gains",
-        "overshoot %",
-        "rise s",
-        "settle s",
-        "fin deg",
-        "sat. s",
-        "log: fin deg",
-        "sat. s",
-    ):
-        t.add_column(escape(c), justify="left" if c == "gains" else "right")
-    for name, r in rs.items():
-        st, lg = r["step"], r.get("logged")
-        sat = _f(st["time_saturated_s"], ".2f") if st["fin_limit_deg"] is not None else "?"
-        row = [
-            GAIN_SETS.get(name, name),
-            _f(st["overshoot_pct"], ".1f", "-"),
-            _f(st["rise_time_s"], ".2f", "-"),
-            _f(st["settling_time_s"], ".2f", "-"),
-            f"{st['peak_fin_deg']:.1f}" + (" SAT" if st["saturated"] else ""),
-            sat,
-        ]
-        if lg is not None:
-            lsat = _f(lg["time_saturated_s"], ".2f") if lg["fin_limit_deg"] is not None else "?"
-            row += [f"{lg['peak_fin_deg']:.1f}" + (" SAT" if lg["saturated"] else ""), lsat]
-        else:
-            row += ["-", "-"]
-        t.add_row(*row)
-    return t
-
-
-def recommendation_text(d: dict[str, Any]) -> Text | None:
-    """The recommendation line, green to fly, red not to."""
-    rec = d.get("recommended")
-    if not rec:
-        return None
-    fly = rec["decision"] == "fly"
-    return Text(
-        ("RECOMMENDED: " if fly else "DO NOT FLY: ") + rec["line"].split(": ", 1)[-1]
-        if not fly
-        else "RECOMMENDED: " + rec["line"],
-        style="bold green" if fly else "bold red",
-    )
-
-
-def design_summary(d: dict[str, Any]) -> Group:
-    """Gains, margins (the paper's Table 2 layout), the error model and the checks; the
-    sampled loop's margins, the flown responses and the recommendation."""
-    s = d["settings"]
-    head = Text.assemble(
-        ("auvid design", "bold"),
-        f": f0 = {s['f0_hz']:.4g} Hz, D = {s['damping']:.4f}, safety = {s['safety']:g}; model: "
-        f"{d.get('model', {}).get('source', '')}",
-    )
-    gains = Table(title="PD gains, delta = -(Kp (theta - theta_r) + Kd q)", title_justify="left")
-    for c in ("gain set", "Kp [rad/rad]", "Kd [s]", "gamma_p", "gamma_d"):
-        gains.add_column(escape(c), justify="right" if c != "gain set" else "left")
-    gains.add_row("nominal (19)", _f(d["nominal"]["Kp"]), _f(d["nominal"]["Kd"]), "", "")
-    rb = d.get("robust")
-    if rb and rb["Kp"] is not None:
-        gains.add_row(
-            "robust (21)", _f(rb["Kp"]), _f(rb["Kd"]), _f(rb["gamma_p"]), _f(rb["gamma_d"])
-        )
-    if d.get("given"):
-        g = d["given"]
-        ki = f", Ki = {g['Ki']:.3f} 1/s" if "Ki" in g else ""
-        gains.add_row(escape(_given_label(d) + ki), _f(g["Kp"]), _f(g["Kd"]), "", "")
-
-    table = Table(
-        title="Margins of the open loop Gc G (Table 2): PM deg / fa Hz / GM dB / peak |S|",
-        title_justify="left",
-    )
-    table.add_column("gains")
-    models = [m for m in ("second_order", "third_order") if m in d["margins"]["nominal"]]
-    for m in models:
-        table.add_column(m.replace("_", "-") + " model", justify="right")
-    for name, per in d["margins"].items():
-        cells = []
-        for m in models:
-            mm = per[m]
-            flag = "" if mm["closed_loop_stable"] else "  UNSTABLE"
-            cells.append(
-                f"{_f(mm['phase_margin_deg'], '.2f')} / {_f(mm['actuator_bandwidth_hz'])} / "
-                f"{_f(mm['gain_margin_db'], '.1f')} / {_f(mm['peak_sensitivity'])}{flag}"
-            )
-        table.add_row(GAIN_SETS.get(name, name), *cells)
-
-    parts: list[Any] = [head, gains, table]
-    parts.append(Text(_loop_text(d)))
-    for extra in (_sampled_table(d), _response_table(d)):
-        if extra is not None:
-            parts.append(extra)
-    em = d.get("error_model")
-    if em:
-        parts.append(
-            Text(
-                f"error model (7): dA33 = {em['dA33']:.3f}, dA34 = {em['dA34']:.3f}, "
-                f"dB31 = {em['dB31']:.3f}, pe = {em['pe']:.3f}, ze = {em['ze']:.3f}"
-            )
-        )
-    l2 = d.get("l2")
-    if l2:
-        parts.append(
-            Text(
-                f"L2 (40): ||G0|| = {_f(l2['G0'])}, ||G3|| = {_f(l2['G3'])}, "
-                f"Delta(G0, G3) = {_f(l2['delta'], '.4f')}"
-            )
-        )
-    if rb:
-        ok = "feasible" if rb["feasible"] else "NOT feasible"
-        parts.append(
-            Text(
-                f"robust design: {ok} (Proposition 6.1)", style="green" if rb["feasible"] else "red"
-            )
-        )
-        for msg in rb["messages"]:
-            parts.append(Text(f"  - {msg}", style="yellow"))
-    for name, v in d.get("verification", {}).items():
-        r = v["routh"]
-        routh = (
-            f"Routh k2={r['k2']:.3f} k1={r['k1']:.3f} k0={r['k0']:.3f} -> "
-            if r is not None
-            else "PID (no Routh (26)) -> "
-        )
-        parts.append(
-            Text(
-                f"third-order check, {name} gains: {routh}"
-                f"{'stable' if v['stable'] else 'UNSTABLE'}; "
-                f"poles {poles_text(v['closed_loop_poles'])}"
-            )
-        )
-    fs = d.get("f0_search")
-    if fs:
-        parts.append(
-            Text(
-                f"f0 auto: {fs['f0_hz']:.4g} Hz ({fs['gains']} gains); binding just above it: "
-                + "; ".join(fs["binding"])
-            )
-        )
-    rob = d.get("robustness")
-    if rob:
-        p5 = rob["phase_margin_p5_deg"]
-        # no 5th percentile: too many unstable loops, or (stable) too many without a gain
-        # crossover, whose margin is unbounded
-        why = "over 5 % unstable" if rob["stable_share"] < 0.95 else "no gain crossover"
-        parts.append(
-            Text(
-                f"robustness ({rob['gains']} gains, {rob['samples']} models drawn from the "
-                f"{rob['source']}, seed {rob['seed']}): {100 * rob['stable_share']:.1f} % stable,"
-                f" 5th percentile PM {_f(p5, '.1f', f'n/a ({why})')} deg"
-            )
-        )
-    for w in d.get("warnings", []):
-        parts.append(Text(printable(f"warning: {w}"), style="bold yellow"))
-    rec = recommendation_text(d)
-    if rec is not None:
-        parts.append(rec)
-    return Group(*parts)
 
 
 def identifiability_summary(results: list[dict[str, Any]]) -> Group:
@@ -318,51 +87,6 @@ def stability_summary(s: dict[str, Any]) -> Group:
     for w in s["warnings"]:
         parts.append(Text(printable(f"warning: {w}"), style="bold yellow"))
     return Group(*parts)
-
-
-def is_terminal(stream: IO[str] | None = None) -> bool:
-    """Whether ``stream`` (default stdout) is a terminal a person reads."""
-    stream = sys.stdout if stream is None else stream
-    try:
-        return bool(stream.isatty())
-    except (AttributeError, ValueError, OSError):  # closed, or not a real stream
-        return False
-
-
-# Off a terminal a line is as long as what it says: a width no table reaches.
-PLAIN_WIDTH = 10_000
-
-
-def console(stderr: bool = False) -> Console:
-    """A rich Console on stdout (or stderr): rich's own on a terminal; plain text off one."""
-    stream = sys.stderr if stderr else sys.stdout
-    if is_terminal(stream):
-        return Console(stderr=stderr, highlight=False)
-    return Console(
-        stderr=stderr,
-        width=PLAIN_WIDTH,
-        color_system=None,
-        no_color=True,
-        highlight=False,
-        soft_wrap=True,
-        emoji=False,
-        force_terminal=False,
-    )
-
-
-def printable(text: Any) -> str:
-    """``text`` with control characters shown as escapes: names from a log (a CSV header, a
-    topic) reach the terminal as text, never as terminal commands."""
-    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(text))
-
-
-def escape(text: Any) -> str:
-    """Printable, and safe from rich's markup."""
-    return _markup_escape(printable(text))
-
-
-def print_renderable(obj: Any, stderr: bool = False) -> None:
-    console(stderr).print(obj)
 
 
 def g3_text(num: list[float], den: list[float], html: bool = False) -> str:
