@@ -10,8 +10,6 @@ An unknown or misspelt key is an error that names it and the nearest valid key.
 from auvid.config.logconfig import (
     SIGNALS,
     ConditioningConfig,
-    DesignSettings,
-    FitSettings,
     LogConfig,
     SignalsConfig,
     SignalSpec,
@@ -19,6 +17,7 @@ from auvid.config.logconfig import (
     parse_log_config,
 )
 from auvid.config.manifest import Gates, Job, Manifest, load_manifest, manifest_from_configs
+from auvid.config.settings import DesignSettings, FitSettings
 from auvid.config.validate import read_toml
 from auvid.config.vehicle import load_vehicle
 

@@ -2,9 +2,10 @@
 conditioning, fit and design. TOML (or an MCAP ``auvid`` metadata record) -> frozen
 dataclasses, every key validated; all keys are documented in ``configs/README.md``.
 
-The settings dataclasses (:class:`FitSettings`, :class:`DesignSettings`,
-:class:`ConditioningConfig`) check their own values, so a bad value is refused the same way
-from a file, the command line or Python; their errors name the parameter as spelt here.
+The settings dataclasses (:class:`ConditioningConfig` here; :class:`FitSettings` and
+:class:`DesignSettings` in :mod:`auvid.config.settings`) check their own values, so a bad value
+is refused the same way from a file, the command line or Python; their errors name the
+parameter as spelt here.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from auvid.bounds import check
+from auvid.config.settings import DesignSettings, FitSettings, as_dict
 from auvid.config.validate import (
     boolean,
     check_keys,
@@ -27,8 +29,8 @@ from auvid.config.validate import (
     string,
     table,
 )
-from auvid.control import PID, Law, StateSpaceLaw, check_delay
-from auvid.errors import ConfigError, DesignError, FitError
+from auvid.control import PID, Law, StateSpaceLaw
+from auvid.errors import ConfigError
 
 __all__ = [
     "SIGNALS",
@@ -112,10 +114,6 @@ class SignalsConfig:
         }
 
 
-def _as_dict(obj: Any) -> dict[str, Any]:
-    return {k.name: getattr(obj, k.name) for k in fields(obj)}
-
-
 @dataclass(frozen=True)
 class ConditioningConfig:
     """``[conditioning]``: the uniform grid and the window.
@@ -141,179 +139,7 @@ class ConditioningConfig:
             raise ConfigError.bad_value("end_s", self.end_s, "must be after start_s")
 
     def to_dict(self) -> dict[str, Any]:
-        return _as_dict(self)
-
-
-FIT_METHODS = ("gauss-newton", "nelder-mead")
-UNCERTAINTY_METHODS = ("jacobian", "bootstrap")
-
-
-@dataclass(frozen=True)
-class FitSettings:
-    """``[fit]``: ``tau_s`` weights q_rms in J (s); ``method``: the local search
-    ("gauss-newton", or "nelder-mead" as the paper used); ``starts``: extra random starting
-    points of each search beyond the standard set; ``validate``: held-out final fraction;
-    ``estimate_trim``: also fit a constant fin offset; ``uncertainty``: standard errors from
-    the Jacobian at the optimum or from a block bootstrap of the residuals."""
-
-    tau_s: float = 1.0
-    starts: int = 0
-    validate: float = 0.0
-    estimate_trim: bool = True
-    method: str = "gauss-newton"
-    uncertainty: str = "jacobian"
-
-    def __post_init__(self) -> None:
-        check("tau_s", self.tau_s, error=FitError)
-        if isinstance(self.starts, bool) or not isinstance(self.starts, int) or self.starts < 0:
-            raise FitError.bad_value("starts", self.starts, "give a whole number >= 0")
-        check("starts", self.starts, error=FitError)
-        if self.method not in FIT_METHODS:
-            raise FitError.bad_value("method", self.method, f"use one of {', '.join(FIT_METHODS)}")
-        if self.uncertainty not in UNCERTAINTY_METHODS:
-            raise FitError.bad_value(
-                "uncertainty", self.uncertainty, f"use one of {', '.join(UNCERTAINTY_METHODS)}"
-            )
-        if (
-            isinstance(self.validate, bool)
-            or not isinstance(self.validate, int | float)
-            or not (math.isfinite(self.validate) and 0 <= self.validate < 0.9)
-        ):
-            raise FitError.bad_value(
-                "validate", self.validate, "give the held-out fraction, 0 <= v < 0.9 (e.g. 0.3)"
-            )
-        if not isinstance(self.estimate_trim, bool):
-            raise FitError.bad_value("estimate_trim", self.estimate_trim, "must be true or false")
-
-    def to_dict(self) -> dict[str, Any]:
-        return _as_dict(self)
-
-
-PREFER = ("robust", "nominal")
-
-
-def _optional_positive(param: str, value: float | None, reason: str, zero_ok: bool = False) -> None:
-    if value is None:
-        return
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise DesignError.bad_value(param, value, reason)
-    ok = math.isfinite(value) and (value >= 0 if zero_ok else value > 0)
-    if not ok:
-        raise DesignError.bad_value(param, value, reason)
-
-
-@dataclass(frozen=True)
-class DesignSettings:
-    """``[design]``: the design, the loop it will fly in, and what it must reach.
-
-    ``f0_hz``: closed-loop natural frequency, Hz, or ``"auto"`` (the highest f0 whose
-    recommended gains meet every threshold); ``damping`` D; ``safety`` factor >= 1 on
-    gamma_p, gamma_d of (23).
-
-    The loop as it will run: ``control_rate_hz`` (None: the log's rate), ``delay_s`` from the
-    sample to the fin command (None: one sample period), a first-order fin servo
-    ``actuator_bandwidth_hz`` and ``actuator_rate_limit_deg_s`` (None: none), the
-    ``fin_limit_deg`` (None: the log's [controller] fin_limit_deg, if any).
-
-    What the gains must reach: ``min_phase_margin_deg`` and ``min_gain_margin_db`` on the
-    sampled loop; the fin within its limit on a ``step_deg`` pitch step. ``prefer``:
-    "robust" or "nominal" first (None: from the fit). ``robustness_samples`` models drawn
-    from the fit's uncertainty (0: none) with ``seed``.
-    """
-
-    f0_hz: float | str = 0.5
-    damping: float = 1 / math.sqrt(2)
-    safety: float = 1.0
-    control_rate_hz: float | None = None
-    delay_s: float | None = None
-    actuator_bandwidth_hz: float | None = None
-    actuator_rate_limit_deg_s: float | None = None
-    fin_limit_deg: float | None = None
-    step_deg: float = 10.0
-    min_phase_margin_deg: float = 45.0
-    min_gain_margin_db: float = 6.0
-    prefer: str | None = None
-    robustness_samples: int = 200
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        if self.f0_hz != "auto" and not (
-            isinstance(self.f0_hz, int | float)
-            and not isinstance(self.f0_hz, bool)
-            and math.isfinite(self.f0_hz)
-            and self.f0_hz > 0
-        ):
-            raise DesignError.bad_value(
-                "f0_hz", self.f0_hz, 'the closed-loop natural frequency must be > 0 Hz, or "auto"'
-            )
-        for key in ("f0_hz", "damping", "safety"):
-            if key != "f0_hz" or self.f0_hz != "auto":
-                check(key, getattr(self, key), error=DesignError)
-        if not (math.isfinite(self.damping) and self.damping > 0):
-            raise DesignError.bad_value("damping", self.damping, "the damping ratio D must be > 0")
-        if not (math.isfinite(self.safety) and self.safety >= 1.0):
-            raise DesignError.bad_value(
-                "safety", self.safety, "the safety factor must be >= 1 (1 is the bound)"
-            )
-        _optional_positive("control_rate_hz", self.control_rate_hz, "the rate must be > 0 Hz")
-        _optional_positive("delay_s", self.delay_s, "the delay must be >= 0 s", zero_ok=True)
-        _optional_positive(
-            "actuator_bandwidth_hz", self.actuator_bandwidth_hz, "the bandwidth must be > 0 Hz"
-        )
-        _optional_positive(
-            "actuator_rate_limit_deg_s", self.actuator_rate_limit_deg_s, "must be > 0 deg/s"
-        )
-        _optional_positive("fin_limit_deg", self.fin_limit_deg, "the fin limit must be > 0 deg")
-        _optional_positive("step_deg", self.step_deg, "the pitch step must be > 0 deg")
-        for k in ("min_phase_margin_deg", "min_gain_margin_db"):
-            v = getattr(self, k)
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-                raise DesignError.bad_value(k, v, "must be a finite number")
-        if not 0 <= self.min_phase_margin_deg < 180:
-            raise DesignError.bad_value(
-                "min_phase_margin_deg", self.min_phase_margin_deg, "give 0 to 180 deg"
-            )
-        if self.min_gain_margin_db < 0:
-            raise DesignError.bad_value(
-                "min_gain_margin_db", self.min_gain_margin_db, "must be >= 0 dB"
-            )
-        if self.prefer is not None and self.prefer not in PREFER:
-            raise DesignError.bad_value("prefer", self.prefer, 'use "robust" or "nominal"')
-        for k in ("robustness_samples", "seed"):
-            v = getattr(self, k)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-                raise DesignError.bad_value(k, v, "give a whole number >= 0")
-        # what the loop can physically be (auvid.bounds): an absurd delay or sample
-        # count would otherwise allocate gigabytes deep in the sampled analysis
-        for k in (
-            "control_rate_hz",
-            "delay_s",
-            "actuator_bandwidth_hz",
-            "actuator_rate_limit_deg_s",
-            "fin_limit_deg",
-            "step_deg",
-            "min_gain_margin_db",
-            "robustness_samples",
-            "seed",
-        ):
-            if getattr(self, k) is not None:
-                check(k, getattr(self, k), error=DesignError)
-        if self.delay_s is not None and self.control_rate_hz is not None:
-            check_delay(self.delay_s, self.control_rate_hz)
-
-    @property
-    def auto_f0(self) -> bool:
-        return self.f0_hz == "auto"
-
-    @property
-    def w0(self) -> float:
-        """The closed-loop natural frequency, rad/s."""
-        if not isinstance(self.f0_hz, int | float):
-            raise DesignError('f0_hz = "auto" has no frequency until the search has run')
-        return 2.0 * math.pi * self.f0_hz
-
-    def to_dict(self) -> dict[str, Any]:
-        return _as_dict(self)
+        return as_dict(self)
 
 
 @dataclass(frozen=True)

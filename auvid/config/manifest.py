@@ -11,7 +11,8 @@ from pathlib import Path
 from typing import Any
 
 from auvid.bounds import check
-from auvid.config.logconfig import DesignSettings, load_log_config, parse_design_settings
+from auvid.config.logconfig import load_log_config, parse_design_settings
+from auvid.config.settings import DesignSettings
 from auvid.config.validate import (
     boolean,
     check_keys,
