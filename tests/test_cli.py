@@ -291,7 +291,7 @@ def test_more_user_mistakes_give_one_line_and_exit_2(args, needle, tmp_path, mon
 def test_design_report_validates_against_its_schema():
     import jsonschema
 
-    schema = json.loads((ROOT / "auvid" / "report" / "schema" / "design.schema.json").read_text())
+    schema = json.loads((ROOT / "auvid" / "schemas" / "design.schema.json").read_text())
     for args in ([], ["--gains=-6.40,-4.28"]):
         d = json.loads(runner.invoke(app, ["design", MODEL, "--json", *args]).stdout)
         jsonschema.validate(d, schema)

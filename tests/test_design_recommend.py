@@ -275,7 +275,7 @@ def test_odd_but_valid_loops_give_finite_numbers_and_say_what_is_wrong(args):
     import jsonschema
 
     d = _design_json(MODEL, *args)
-    schema = json.loads((ROOT / "auvid" / "report" / "schema" / "design.schema.json").read_text())
+    schema = json.loads((ROOT / "auvid" / "schemas" / "design.schema.json").read_text())
     jsonschema.validate(d, schema)
     rec = d["recommended"]
     if rec["decision"] == "do_not_fly":

@@ -89,7 +89,7 @@ def test_fit_cli_is_deterministic_and_validates_schema(tmp_path):
         )
         assert res.exit_code == 0, res.output
     a, b = json.loads(out1.read_text()), json.loads(out2.read_text())
-    schema = json.loads((ROOT / "auvid" / "report" / "schema" / "fit.schema.json").read_text())
+    schema = json.loads((ROOT / "auvid" / "schemas" / "fit.schema.json").read_text())
     jsonschema.validate(a, schema)
     a.pop("timing"), b.pop("timing")
     assert a == b
