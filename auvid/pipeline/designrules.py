@@ -165,7 +165,7 @@ def _settings_given(options: dict[str, Any]) -> dict[str, Any]:
     if unknown:
         near = difflib.get_close_matches(unknown[0], KEYWORDS, n=1)
         hint = f"; did you mean {near[0]!r}?" if near else f"; valid: {', '.join(SETTINGS)}"
-        raise DesignError(f"unknown design setting {unknown[0]!r}{hint}")
+        raise DesignError(f"design: unknown keyword {unknown[0]!r}{hint}")
     DesignSettings(**over)  # each value as it would be taken, before any work
     return over
 
