@@ -19,10 +19,9 @@ from .conftest import ROOT
 
 PACKAGE = ROOT / "auvid"
 
-# Cycles still there, each to be broken by work under way; remove its line when it is.
-KNOWN_CYCLES = {
-    frozenset({"auvid.logs.condition", "auvid.logs.flightlog"}),  # the readers' rework
-}
+# Cycles still there, each to be broken by work under way (remove its line when it is):
+# none now.
+KNOWN_CYCLES: set[frozenset[str]] = set()
 
 
 def _modules() -> dict[str, Path]:
