@@ -94,6 +94,8 @@ _WHERE = {
     "export_gains": "auvid.gains.export",
     # simulated flights
     "synthesize": "auvid.synth",
+    "simulate_log": "auvid.simlog",
+    "SimulatedLog": "auvid.simlog",
     # errors
     "AuvidError": "auvid.errors",
 }

@@ -9,11 +9,14 @@ Messages name the file, key or value at fault and say how to fix it.
 A bad value of a named setting (``f0_hz``, ``validate``) carries ``param``, ``value`` and
 ``reason``: the library names the parameter as the Python API and the config files spell it,
 and the command line, which knows its own flags, rewrites the name as the flag
-(``f0_hz = -1`` becomes ``--f0 -1``).
+(``f0_hz = -1`` becomes ``--f0-hz -1``). A rule that weighs several settings names the others
+too (``also``): ``duration_s = 3, log_rate_hz = 1: ...`` in Python is
+``--duration-s 3 --log-rate-hz 1: ...`` on the command line.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 __all__ = [
@@ -36,22 +39,40 @@ class AuvidError(Exception):
         self.value = value
         self.reason = message
         self.where = ""
+        self.also: dict[str, Any] = {}
 
     @classmethod
-    def bad_value(cls, param: str, value: Any, reason: str, where: str = "") -> AuvidError:
-        """``[where: ]param = value: reason``, with the parts kept for the command line."""
+    def bad_value(
+        cls,
+        param: str,
+        value: Any,
+        reason: str,
+        where: str = "",
+        *,
+        also: Mapping[str, Any] | None = None,
+    ) -> AuvidError:
+        """``[where: ]param = value[, other = value ...]: reason``, with the parts kept for the
+        command line. ``also``: the other settings the rule weighs, by name, with their values."""
         prefix = f"{where}: " if where else ""
-        err = cls(f"{prefix}{param} = {show(value)}: {reason}", param=param, value=value)
+        given = ", ".join(f"{k} = {show(v)}" for k, v in {param: value, **(also or {})}.items())
+        err = cls(f"{prefix}{given}: {reason}", param=param, value=value)
         err.reason = reason
         err.where = where
+        err.also = dict(also or {})
         return err
 
-    def with_flag(self, flag: str) -> str:
+    def with_flag(self, flag: str, flags: Mapping[str, str] | None = None) -> str:
         """The message with the parameter written as a command-line flag (unless the value
-        came from a file, which the message names)."""
+        came from a file, which the message names); ``flags`` spells the settings of ``also``
+        (one it lacks keeps its name)."""
         if self.param is None or self.where:
             return str(self)
-        return f"{flag} {show(self.value)}: {self.reason}"
+        spelt = {**(flags or {}), self.param: flag}
+        given = " ".join(
+            f"{spelt[k]} {show(v)}" if k in spelt else f"{k} = {show(v)}"
+            for k, v in {self.param: self.value, **self.also}.items()
+        )
+        return f"{given}: {self.reason}"
 
 
 def show(value: Any) -> str:

@@ -21,7 +21,15 @@ from auvid.models import SecondOrderModel, ThirdOrderModel
 from auvid.sampling import loop_state
 from auvid.simulate import simulate
 
-__all__ = ["PROFILES", "MAX_SAMPLES", "MIN_SAMPLES", "profile", "synthesize", "check_samples"]
+__all__ = [
+    "PROFILES",
+    "MAX_SAMPLES",
+    "MIN_SAMPLES",
+    "profile",
+    "synthesize",
+    "check_samples",
+    "no_response",
+]
 
 Array = NDArray[np.float64]
 PROFILES = ("steps", "doublet", "3211", "chirp", "multisine")
@@ -31,26 +39,47 @@ MIN_SAMPLES = 10
 MAX_SAMPLES = 1_000_000
 
 
-def check_samples(duration_s: float, rate_hz: float, period_s: float) -> int:
+def check_samples(
+    duration_s: float, rate_hz: float, period_s: float, *, rate_key: str = "rate_hz"
+) -> int:
     """The number of samples of a simulated log, refused when too few or too many, or when a
-    profile period would not span two samples."""
+    profile period would not span two samples. The message names the settings as
+    ``duration_s``, ``period_s`` and ``rate_key`` (the caller's name for the log's rate)."""
     n = int(round(duration_s * rate_hz)) + 1
     if n < MIN_SAMPLES:
-        raise AuvidError(
-            f"a log of {duration_s:g} s at {rate_hz:g} Hz has {n} samples; a log needs at "
-            f"least {MIN_SAMPLES} (--duration, --rate)"
+        raise AuvidError.bad_value(
+            "duration_s",
+            duration_s,
+            f"a log of {n} samples; a log needs at least {MIN_SAMPLES}",
+            also={rate_key: rate_hz},
         )
     if n > MAX_SAMPLES:
-        raise AuvidError(
-            f"a log of {duration_s:g} s at {rate_hz:g} Hz has {n} samples; auvid simulates at "
-            f"most {MAX_SAMPLES}: shorten the log or lower the rate (--duration, --rate)"
+        raise AuvidError.bad_value(
+            "duration_s",
+            duration_s,
+            f"a log of {n} samples; auvid simulates at most {MAX_SAMPLES}: shorten the log or "
+            "lower the rate",
+            also={rate_key: rate_hz},
         )
     if period_s * rate_hz < 2:
-        raise AuvidError(
-            f"a profile period of {period_s:g} s at {rate_hz:g} Hz spans less than two samples "
-            "(--period, --rate)"
+        raise AuvidError.bad_value(
+            "period_s",
+            period_s,
+            "a profile period spans less than two samples",
+            also={rate_key: rate_hz},
         )
     return n
+
+
+def no_response(kp: float, ki: float) -> AuvidError:
+    """The refusal of a loop whose command never reaches the fin (kp = ki = 0)."""
+    return AuvidError.bad_value(
+        "kp",
+        kp,
+        "theta_r reaches the fin only through kp and ki, so the log would show no response to "
+        "the command; give the gains that fly",
+        also={"ki": ki},
+    )
 
 
 def profile(
@@ -137,10 +166,7 @@ def synthesize(
         for key in ("kp", "kd", "ki"):
             check(key, getattr(controller, key), error=AuvidError)
         if controller.kp == 0 and controller.ki == 0:
-            raise AuvidError(
-                "kp = ki = 0: theta_r reaches the fin only through kp and ki, so the log would "
-                "show no response to the command"
-            )
+            raise no_response(controller.kp, controller.ki)
     check_samples(duration_s, rate_hz, period_s)
     rng = np.random.default_rng(seed)
     n = int(round(duration_s * rate_hz)) + 1

@@ -1,0 +1,176 @@
+"""``auvid simulate`` as one call: a model in, a flight log file out::
+
+    s = auvid.simulate_log("sample_logs/vt475-nominal.model.json", "sim.mcap", seed=1)
+    s.path, s.log.rate_hz, s.controller
+
+Settings are in the units a user gives them (degrees, seconds, Hz, as the command line's
+flags); :func:`auvid.synth.synthesize` flies the loop in radians. Every setting is checked
+here, before any work, and a bad one is refused naming its keyword (``log_rate_hz = 0``);
+the command line names its flag instead (``--log-rate-hz 0``). A rule that weighs two
+settings names both: a loop that the command would never move (``kp = ki = 0``), a log too
+short or too long for its rate (``duration_s = 3, log_rate_hz = 1``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from auvid.bounds import check
+from auvid.control import PID
+from auvid.errors import AuvidError
+from auvid.logs.flightlog import FlightLog
+from auvid.logs.writers import check_log_target, write_log
+from auvid.modelfile import load_model_file
+from auvid.models import ModelPair, SecondOrderModel, ThirdOrderModel
+from auvid.synth import PROFILES, check_samples, no_response, synthesize
+
+__all__ = ["SimulatedLog", "simulate_log", "check_simulation"]
+
+ORDERS = (2, 3)
+
+
+@dataclass(frozen=True)
+class SimulatedLog:
+    """A simulated log as written: its ``path``, the flight (``log``, rad and rad/s on the
+    log's grid) and the ``[controller]`` table its config records (fin limit in degrees)."""
+
+    path: Path
+    log: FlightLog
+    controller: dict[str, Any]
+
+
+def check_simulation(
+    *,
+    order: int,
+    kp: float,
+    kd: float,
+    ki: float,
+    fin_limit_deg: float | None,
+    delay_samples: int | None,
+    profile: str,
+    amplitude_deg: float,
+    period_s: float,
+    duration_s: float,
+    log_rate_hz: float,
+    noise_deg: tuple[float, float, float],
+    trim_deg: float,
+    seed: int,
+) -> None:
+    """Refuse, before any work, a simulation :func:`simulate_log` could not or should not
+    run: each setting against :mod:`auvid.bounds`, then the rules between them."""
+    if order not in ORDERS:
+        raise AuvidError.bad_value("order", order, "fly the second- or third-order model: 2 or 3")
+    if profile not in PROFILES:
+        raise AuvidError.bad_value("profile", profile, f"use one of {', '.join(PROFILES)}")
+    for key, bound, value in (
+        ("log_rate_hz", "rate_hz", log_rate_hz),
+        ("duration_s", "duration_s", duration_s),
+        ("period_s", "period_s", period_s),
+        ("amplitude_deg", "amplitude_deg", amplitude_deg),
+        ("trim_deg", "trim_deg", trim_deg),
+        ("kp", "kp", kp),
+        ("kd", "kd", kd),
+        ("ki", "ki", ki),
+        ("seed", "seed", seed),
+    ):
+        check(bound, value, param=key, error=AuvidError)
+    if fin_limit_deg is not None:
+        check("fin_limit_deg", fin_limit_deg, error=AuvidError)
+    if kp == 0 and ki == 0:
+        raise no_response(kp, ki)
+    if len(noise_deg) != 3:
+        raise AuvidError.bad_value("noise_deg", noise_deg, "give three SDs: theta, q, delta")
+    for sd in noise_deg:
+        check("noise_sd", sd, param="noise_deg", error=AuvidError)
+    check_samples(duration_s, log_rate_hz, period_s, rate_key="log_rate_hz")
+
+
+def simulate_log(
+    model: str | Path | ModelPair,
+    out: str | Path,
+    *,
+    order: int = 3,
+    kp: float = -2.0,
+    kd: float = -1.0,
+    ki: float = 0.0,
+    fin_limit_deg: float | None = None,
+    delay_samples: int | None = None,
+    profile: str = "steps",
+    amplitude_deg: float = 10.0,
+    period_s: float = 15.0,
+    duration_s: float = 180.0,
+    log_rate_hz: float = 50.0,
+    noise_deg: tuple[float, float, float] = (0.2, 0.5, 0.3),
+    trim_deg: float = 0.0,
+    encoding: str = "ros2",
+    seed: int = 0,
+) -> SimulatedLog:
+    """Fly ``model`` (a model file, a fit report or a :class:`ModelPair`; its ``order`` 2 or
+    3 model) under a PID controller through a commanded-pitch ``profile`` and write the log
+    to ``out`` (.mcap with ``encoding`` "ros2" or "json" messages, or .csv).
+
+    Gains ``kp`` (rad/rad), ``kd`` (s), ``ki`` (1/s); ``fin_limit_deg``: fin saturation
+    (None: none); ``delay_samples``: a digital autopilot at the log's rate, its command
+    reaching the fin that many samples later (None: the continuous law). The profile
+    (:func:`auvid.synth.profile`) of ``amplitude_deg`` and ``period_s``; a log of
+    ``duration_s`` at ``log_rate_hz``; white noise of standard deviations ``noise_deg``
+    (theta deg, q deg/s, delta deg); a constant fin offset ``trim_deg`` the plant sees;
+    everything random drawn from ``seed``.
+    """
+    check_simulation(
+        order=order,
+        kp=kp,
+        kd=kd,
+        ki=ki,
+        fin_limit_deg=fin_limit_deg,
+        delay_samples=delay_samples,
+        profile=profile,
+        amplitude_deg=amplitude_deg,
+        period_s=period_s,
+        duration_s=duration_s,
+        log_rate_hz=log_rate_hz,
+        noise_deg=noise_deg,
+        trim_deg=trim_deg,
+        seed=seed,
+    )
+    out = Path(out)
+    check_log_target(out, encoding)
+    pair = model if isinstance(model, ModelPair) else load_model_file(model)
+    plant = _plant(pair, order)
+    digital: dict[str, Any] = (
+        {} if delay_samples is None else {"sampled": True, "delay_samples": delay_samples}
+    )
+    sd_theta, sd_q, sd_delta = noise_deg
+    fin_limit_rad = None if fin_limit_deg is None else math.radians(fin_limit_deg)
+    ctl = PID(kp=kp, kd=kd, ki=ki, fin_limit_rad=fin_limit_rad, **digital)
+    log = synthesize(
+        plant,
+        ctl,
+        kind=profile,
+        amplitude_rad=math.radians(amplitude_deg),
+        period_s=period_s,
+        duration_s=duration_s,
+        rate_hz=log_rate_hz,
+        noise_rad=(math.radians(sd_theta), math.radians(sd_q), math.radians(sd_delta)),
+        trim_rad=math.radians(trim_deg),
+        seed=seed,
+    )
+    # the table as given (25 deg stays 25, not 25.000000000000004)
+    controller: dict[str, Any] = {"kp": kp, "kd": kd, "ki": ki, **digital}
+    if fin_limit_deg is not None:
+        controller["fin_limit_deg"] = fin_limit_deg
+    path = write_log(out, log, out.stem, controller, encoding, seed)
+    return SimulatedLog(path=path, log=log, controller=controller)
+
+
+def _plant(pair: ModelPair, order: int) -> SecondOrderModel | ThirdOrderModel:
+    if order == 2:
+        return pair.second_order
+    if pair.third_order is None:
+        raise AuvidError.bad_value(
+            "order", order, f"{pair.source} has no third-order model; fly order 2"
+        )
+    return pair.third_order
