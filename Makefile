@@ -25,7 +25,7 @@ lint: $(STAMP)
 
 demo: $(STAMP)
 	$(AUVID) fit sample_logs/vt475-nominal.mcap --plots reports/plots
-	$(AUVID) design reports/vt475-nominal.fit.json --f0 0.5 --fin-limit-deg 25 --out reports/vt475-nominal.design.json
+	$(AUVID) design reports/vt475-nominal.fit.json --f0-hz 0.5 --fin-limit-deg 25 --out reports/vt475-nominal.design.json
 	@echo
 	@echo "auvid is installed in $(VENV): run it as $(AUVID), or put it on your PATH first:"
 	@echo "    . $(VENV)/bin/activate      # then: auvid --help, auvid inspect LOG, ..."

@@ -89,7 +89,7 @@ def test_readme_python_api_gives_what_the_cli_gives(readme_api, tmp_path):
     fit_json, design_json = tmp_path / "f.json", tmp_path / "d.json"
     log = str(S / "vt475-nominal.mcap")
     assert runner.invoke(app, ["fit", log, "--out", str(fit_json)]).exit_code == 0
-    r = runner.invoke(app, ["design", str(fit_json), "--f0", "0.5", "--out", str(design_json)])
+    r = runner.invoke(app, ["design", str(fit_json), "--f0-hz", "0.5", "--out", str(design_json)])
     assert r.exit_code == 0, r.output
     cli_fit, cli_design = json.loads(fit_json.read_text()), json.loads(design_json.read_text())
     assert dict(_numbers(readme_api["fit_report"])) == dict(_numbers(cli_fit))
@@ -175,8 +175,8 @@ def test_library_errors_name_the_parameter_and_the_cli_its_flag(tmp_path):
     with pytest.raises(DesignError, match=r"f0_hz = -1: ") as e:
         auvid.design(MODEL, f0_hz=-1.0)
     assert e.value.param == "f0_hz"
-    r = runner.invoke(app, ["design", str(MODEL), "--f0", "-1"])
-    assert r.exit_code == 2 and r.stderr.startswith("auvid: error: --f0 -1: ")
+    r = runner.invoke(app, ["design", str(MODEL), "--f0-hz", "-1"])
+    assert r.exit_code == 2 and r.stderr.startswith("auvid: error: --f0-hz -1: ")
     log = auvid.read_log(S / "vt475-tsa.json.mcap")
     with pytest.raises(FitError, match=r"validate = 0.95: "):
         auvid.fit(log, validate=0.95)

@@ -118,7 +118,7 @@ def test_a_broken_entry_is_reported_and_the_others_still_run(tmp_path):
 def test_a_gate_above_reach_exits_3_and_names_the_configuration(two, tmp_path):
     out = tmp_path / "out"
     r = runner.invoke(
-        app, ["batch", str(two), "--out", str(out), "--min-phase-margin", "71", "--no-plots"]
+        app, ["batch", str(two), "--out", str(out), "--min-phase-margin-deg", "71", "--no-plots"]
     )
     assert r.exit_code == 3
     # sampled at 50 Hz with a one-sample delay, robust gains on G3: nominal ~68 deg, tsa ~75

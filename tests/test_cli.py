@@ -83,7 +83,7 @@ def test_help_brackets_the_issue_names_survive():
 
 @pytest.mark.parametrize("form", [["--gains=-6.40,-4.28"], ["--gains", "-6.40,-4.28"]])
 def test_design_json_with_negative_given_gains(form):
-    r = runner.invoke(app, ["design", MODEL, "--f0", "0.5", *form, "--json"])
+    r = runner.invoke(app, ["design", MODEL, "--f0-hz", "0.5", *form, "--json"])
     assert r.exit_code == 0, r.output
     d = json.loads(r.stdout)
     assert d["schema"] == "auvid.design/1"
@@ -128,7 +128,7 @@ def test_design_without_model_uses_newest_fit_report(tmp_path, monkeypatch):
     [
         (["design", "nope.json"], "nope.json"),
         (["design", MODEL, "--gains", "1,2,3,4"], "--gains"),
-        (["design", MODEL, "--f0", "-1"], "--f0"),
+        (["design", MODEL, "--f0-hz", "-1"], "--f0-hz"),
         (["design", MODEL, "--safety", "0.5"], "--safety"),
         (["analyze", "stability", "nope.toml"], "nope.toml"),
     ],
@@ -226,7 +226,7 @@ def test_simulate_is_deterministic_for_a_seed(tmp_path):
                 str(tmp_path / name),
                 "--seed",
                 seed,
-                "--duration",
+                "--duration-s",
                 "30",
                 "--profile",
                 "3211",
@@ -252,7 +252,7 @@ def test_simulated_ros2_log_fits_back_to_its_model(tmp_path):
             "1",
             "--profile",
             "doublet",
-            "--duration",
+            "--duration-s",
             "120",
             "--kp=-1.5",
         ],
@@ -272,7 +272,7 @@ def test_simulated_ros2_log_fits_back_to_its_model(tmp_path):
     ("args", "needle"),
     [
         (["simulate", MODEL, "--out", "x.txt"], "--out"),
-        (["simulate", MODEL, "--out", "x.csv", "--noise", "1,2"], "--noise"),
+        (["simulate", MODEL, "--out", "x.csv", "--noise-deg", "1,2"], "--noise-deg"),
         (["simulate", MODEL, "--out", "x.csv", "--profile", "sawtooth"], "sawtooth"),
         (["fit", "nope.mcap"], "nope.mcap"),
         (["inspect", "nope.csv"], "nope.csv"),

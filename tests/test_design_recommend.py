@@ -66,7 +66,7 @@ def test_the_nominal_sample_says_what_to_fly_and_why(nominal_fit):
 def test_f0_auto_on_the_nominal_sample_is_where_the_fin_binds(nominal_fit):
     """The fastest f0 whose nominal gains keep a 10 deg step within 25 deg of fin: the
     first sample asks Kp x step, so |A34 + w0^2| / |B31| = 2.5, solved for f0."""
-    d = _design_json(nominal_fit, "--fin-limit-deg", "25", "--f0", "auto")
+    d = _design_json(nominal_fit, "--fin-limit-deg", "25", "--f0-hz", "auto")
     fs, g0 = d["f0_search"], d["second_order"]
     f_fin = math.sqrt(2.5 * abs(g0["B31"]) - g0["A34"]) / (2 * math.pi)
     assert fs["f0_hz"] <= f_fin <= fs["f0_hz"] * (1 + REL_TOL)
@@ -99,9 +99,9 @@ def test_f0_auto_matches_a_brute_force_grid(fin_limit, binds, g0_paper, g3_paper
 
 
 def test_f0_auto_needs_the_loop_and_the_fin_limit():
-    r = runner.invoke(app, ["design", MODEL, "--f0", "auto"])
+    r = runner.invoke(app, ["design", MODEL, "--f0-hz", "auto"])
     assert r.exit_code == 2 and "--rate-hz" in r.stderr
-    r = runner.invoke(app, ["design", MODEL, "--f0", "auto", "--rate-hz", "50"])
+    r = runner.invoke(app, ["design", MODEL, "--f0-hz", "auto", "--rate-hz", "50"])
     assert r.exit_code == 2 and "--fin-limit-deg" in r.stderr and "Traceback" not in r.output
 
 
@@ -239,11 +239,11 @@ def test_given_pid_gains_get_margins_and_a_step_and_keep_their_integral():
         (["--actuator-bandwidth-hz", "-2"], "--actuator-bandwidth-hz -2: "),
         (["--actuator-rate-limit-deg-s", "0"], "--actuator-rate-limit-deg-s 0: "),
         (["--step-deg", "0"], "--step-deg 0: "),
-        (["--min-phase-margin", "200"], "--min-phase-margin 200: "),
-        (["--min-gain-margin", "-3"], "--min-gain-margin -3: "),
+        (["--min-phase-margin-deg", "200"], "--min-phase-margin-deg 200: "),
+        (["--min-gain-margin-db", "-3"], "--min-gain-margin-db -3: "),
         (["--prefer", "fastest"], "--prefer 'fastest': "),
         (["--samples", "-5"], "--samples -5: "),
-        (["--f0", "fast"], "--f0 'fast': "),
+        (["--f0-hz", "fast"], "--f0-hz 'fast': "),
         (["--gains", "1,2,x"], "--gains"),
         (["--export", "xml", "--params-out", "x.xml"], "--export 'xml': "),
         (["--export", "px4"], "--params-out"),

@@ -60,7 +60,7 @@ def seeds(tmp_path_factory: pytest.TempPathFactory) -> Files:
                 str(hf.MODEL),
                 "--out",
                 str(d / name),
-                "--duration",
+                "--duration-s",
                 "20",
                 "--encoding",
                 enc,
@@ -342,8 +342,8 @@ def model_files(draw: Any) -> str:
 def test_random_model_files(seeds, model, f0):
     files = {"m.json": model.encode()}
     with folder(files) as root:
-        contract(root, ["design", "m.json", "--f0", f0, "--out", "d.json"], ("d.json",))
-        contract(root, ["simulate", "m.json", "--out", "s.csv", "--duration", "12"], ("s.csv",))
+        contract(root, ["design", "m.json", "--f0-hz", f0, "--out", "d.json"], ("d.json",))
+        contract(root, ["simulate", "m.json", "--out", "s.csv", "--duration-s", "12"], ("s.csv",))
 
 
 INSIDE = st.one_of(
@@ -366,7 +366,7 @@ def test_design_on_any_model_within_the_bounds(g0, g3, f0, damping, gains):
     model: dict[str, Any] = {"second_order": dict(zip(("A33", "A34", "B31"), g0, strict=True))}
     if g3 is not None:
         model["third_order"] = {"num": list(g3[:2]), "den": [1.0, *g3[2:]]}
-    args = ["design", "m.json", "--f0", repr(f0), "--damping", repr(damping), "--out", "d.json"]
+    args = ["design", "m.json", "--f0-hz", repr(f0), "--damping", repr(damping), "--out", "d.json"]
     if gains is not None:
         args.append(f"--gains={gains[0]!r},{gains[1]!r}")
     with folder({"m.json": json.dumps(model).encode()}) as root:
@@ -507,7 +507,7 @@ OPTIONS: dict[tuple[str, ...], dict[str, list[str] | None]] = {
         "--json": None,
     },
     ("design",): {
-        "--f0": NUMS,
+        "--f0-hz": NUMS,
         "--damping": NUMS,
         "--safety": NUMS,
         "--out": PATHS,
@@ -520,14 +520,14 @@ OPTIONS: dict[tuple[str, ...], dict[str, list[str] | None]] = {
         "--kp": NUMS,
         "--kd": NUMS,
         "--ki": NUMS,
-        "--fin-limit": NUMS,
+        "--fin-limit-deg": NUMS,
         "--profile": ["steps", "chirp", "x"],
-        "--amplitude": NUMS,
-        "--period": NUMS,
-        "--duration": NUMS,
-        "--rate": ["50", "1000", "0", "nan", "1e12"],
-        "--noise": ["0,0,0", "nan,0,0", "1,2", "1,1,1"],
-        "--trim": NUMS,
+        "--amplitude-deg": NUMS,
+        "--period-s": NUMS,
+        "--duration-s": NUMS,
+        "--log-rate-hz": ["50", "1000", "0", "nan", "1e12"],
+        "--noise-deg": ["0,0,0", "nan,0,0", "1,2", "1,1,1"],
+        "--trim-deg": NUMS,
         "--seed": ["0", "-1", "3", str(2**70)],
         "--encoding": ["ros2", "json", "x"],
     },
@@ -535,9 +535,9 @@ OPTIONS: dict[tuple[str, ...], dict[str, list[str] | None]] = {
         "--out": PATHS,
         "--jobs": ["1", "2", "0", "-1"],
         "--junit": PATHS,
-        "--min-phase-margin": NUMS,
+        "--min-phase-margin-deg": NUMS,
         "--max-delta": NUMS,
-        "--f0": NUMS,
+        "--f0-hz": NUMS,
         "--executor": ["process", "dask", "x"],
         "--scheduler": ["x", "tcp://h:1"],
     },

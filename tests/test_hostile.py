@@ -576,12 +576,12 @@ def test_logs_that_are_not_files(env, path):
 @pytest.mark.parametrize(
     ("args", "needle"),
     [
-        (["--f0", "1e200"], "--f0"),
-        (["--f0", "1e-300"], "--f0"),
-        (["--f0", "1e100"], "--f0"),
-        (["--f0", "nan"], "--f0"),
-        (["--f0", "inf"], "--f0"),
-        (["--f0", "0"], "--f0"),
+        (["--f0-hz", "1e200"], "--f0-hz"),
+        (["--f0-hz", "1e-300"], "--f0-hz"),
+        (["--f0-hz", "1e100"], "--f0-hz"),
+        (["--f0-hz", "nan"], "--f0-hz"),
+        (["--f0-hz", "inf"], "--f0-hz"),
+        (["--f0-hz", "0"], "--f0-hz"),
         (["--damping", "1e200"], "--damping"),
         (["--damping", "0"], "--damping"),
         (["--damping", "-nan"], "--damping"),
@@ -591,7 +591,7 @@ def test_logs_that_are_not_files(env, path):
         (["--gains=nan,1"], "--gains"),
         (["--gains", "a,b"], "--gains"),
         (["--gains", ","], "--gains"),
-        (["--f0", "abc"], "--f0"),
+        (["--f0-hz", "abc"], "--f0-hz"),
     ],
 )
 def test_design_with_extreme_numbers_is_one_line(env, args, needle):
@@ -801,38 +801,38 @@ def test_every_report_kind_validates_against_its_shipped_schema(env):
 @pytest.mark.parametrize(
     "args",
     [
-        ["--rate", "0"],
-        ["--rate", "-50"],
-        ["--rate", "1e12"],
-        ["--rate", "nan"],
-        ["--rate", "2e5"],
-        ["--duration", "-5"],
-        ["--duration", "inf"],
-        ["--duration", "0"],
-        ["--duration", "1e9"],
-        ["--duration", "0.1"],
-        ["--period", "0"],
-        ["--period", "nan"],
-        ["--period", "0.001"],
+        ["--log-rate-hz", "0"],
+        ["--log-rate-hz", "-50"],
+        ["--log-rate-hz", "1e12"],
+        ["--log-rate-hz", "nan"],
+        ["--log-rate-hz", "2e5"],
+        ["--duration-s", "-5"],
+        ["--duration-s", "inf"],
+        ["--duration-s", "0"],
+        ["--duration-s", "1e9"],
+        ["--duration-s", "0.1"],
+        ["--period-s", "0"],
+        ["--period-s", "nan"],
+        ["--period-s", "0.001"],
         ["--kp", "nan"],
         ["--kp", "1e300"],
         ["--kp", "0", "--kd", "0"],
         ["--ki", "inf"],
         ["--seed", "-1"],
         ["--seed", str(2**70)],
-        ["--noise", "inf,0,0"],
-        ["--noise", "nan,0,0"],
-        ["--noise", "1,2"],
-        ["--noise", "a,b,c"],
-        ["--noise", "-1,0,0"],
-        ["--amplitude", "nan"],
-        ["--amplitude", "1e308"],
-        ["--amplitude", "0"],
-        ["--trim", "nan"],
-        ["--trim", "1e9"],
-        ["--fin-limit", "0"],
-        ["--fin-limit", "nan"],
-        ["--fin-limit", "-5"],
+        ["--noise-deg", "inf,0,0"],
+        ["--noise-deg", "nan,0,0"],
+        ["--noise-deg", "1,2"],
+        ["--noise-deg", "a,b,c"],
+        ["--noise-deg", "-1,0,0"],
+        ["--amplitude-deg", "nan"],
+        ["--amplitude-deg", "1e308"],
+        ["--amplitude-deg", "0"],
+        ["--trim-deg", "nan"],
+        ["--trim-deg", "1e9"],
+        ["--fin-limit-deg", "0"],
+        ["--fin-limit-deg", "nan"],
+        ["--fin-limit-deg", "-5"],
         ["--order", "5"],
         ["--profile", "sawtooth"],
         ["--encoding", "xml"],
@@ -847,7 +847,7 @@ def test_simulate_at_high_rates_writes_ros2_logs(env):
     """ROS 2 stamps are jittered by at most a tenth of the period: 500 Hz works."""
     check_run(
         env.root,
-        ["simulate", env.model, "--out", "fast.mcap", "--rate", "500", "--duration", "12"],
+        ["simulate", env.model, "--out", "fast.mcap", "--log-rate-hz", "500", "--duration-s", "12"],
         codes=(0,),
     )
     r = check_run(env.root, ["inspect", "fast.mcap", "--json"], codes=(0,))
@@ -923,10 +923,10 @@ def test_batch_names_are_unique_in_every_mode(env):
         (["--executor", "dask", "--scheduler", "not an address"], "--scheduler"),
         (["--executor", "dask", "--scheduler", "tcp://host:99999"], "--scheduler"),
         (["--executor", "threads"], "--executor"),
-        (["--min-phase-margin", "nan"], "--min-phase-margin"),
-        (["--min-phase-margin", "1e300"], "--min-phase-margin"),
+        (["--min-phase-margin-deg", "nan"], "--min-phase-margin-deg"),
+        (["--min-phase-margin-deg", "1e300"], "--min-phase-margin-deg"),
         (["--max-delta", "-1"], "--max-delta"),
-        (["--f0", "1e200"], "--f0"),
+        (["--f0-hz", "1e200"], "--f0-hz"),
         (["--damping", "0"], "--damping"),
         (["--junit", "."], "--junit"),
         (["--junit", "log.csv"], "input"),
@@ -1025,7 +1025,7 @@ def test_a_failed_summary_write_leaves_no_configuration_reports(env, monkeypatch
     [
         ["fit", "--bogus"],
         ["fit"],
-        ["design", "--f0"],
+        ["design", "--f0-hz"],
         ["batch", "--jobs", "1.5", "x"],
         ["nosuch"],
         ["simulate", "m.json"],
@@ -1100,9 +1100,9 @@ def test_sigterm_to_a_running_simulate_leaves_nothing(env):
             str(env.model),
             "--out",
             "long.mcap",
-            "--duration",
+            "--duration-s",
             "4000",
-            "--rate",
+            "--log-rate-hz",
             "50",
         ],
         cwd=env.root,
@@ -1166,14 +1166,14 @@ def test_a_salvaged_fit_says_so_in_the_terminal_and_the_report(env):
 
 def test_batch_takes_f0_auto_as_design_does(env):
     m = _manifest(env, [("good", "log.csv")])
-    args = ["batch", m, "--out", "o", "--f0", "auto", "--no-plots"]
+    args = ["batch", m, "--out", "o", "--f0-hz", "auto", "--no-plots"]
     r = check_run(env.root, args, codes=(0, 1, 3))
     assert "Invalid value" not in r.stderr
     (c,) = json.loads(env.p("o/summary.json").read_text())["configurations"]
     # the configuration was designed at f0 "auto": with no fin limit, that search says why
     # it cannot run, instead of typer refusing the option
     assert c["ok"] or 'f0_hz = "auto" needs the fin limit' in c["error"]
-    check_run(env.root, ["batch", m, "--out", "o2", "--f0", "fast"], needle='or "auto"')
+    check_run(env.root, ["batch", m, "--out", "o2", "--f0-hz", "fast"], needle='or "auto"')
 
 
 # --- found by an attacker's pass --------------------------------------------------------
@@ -1209,7 +1209,7 @@ def test_ros2_names_that_would_not_parse_as_yaml_are_refused(env, nominal_fit, a
         (["--seed", "99999999999999999999"], "--seed"),
         (["--actuator-bandwidth-hz", "1e-9"], "--actuator-bandwidth-hz"),
         (["--actuator-rate-limit-deg-s", "1e-9"], "--actuator-rate-limit-deg-s"),
-        (["--min-gain-margin", "1e9"], "--min-gain-margin"),
+        (["--min-gain-margin-db", "1e9"], "--min-gain-margin-db"),
     ],
 )
 def test_design_loop_values_beyond_their_bounds_are_refused(env, nominal_fit, args, needle):

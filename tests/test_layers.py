@@ -149,7 +149,17 @@ def test_every_file_the_package_reads_is_package_data():
 
 
 # The parts restructured so far; the rest of auvid/ joins as it is reworked.
-SIZED = ("pipeline", "report", "batch", "config", "schemas", "bounds.py", "output.py")
+SIZED = (
+    "pipeline",
+    "report",
+    "batch",
+    "config",
+    "schemas",
+    "bounds.py",
+    "output.py",
+    "cli",
+    "simlog.py",
+)
 
 
 def test_modules_and_functions_stay_a_readable_size():

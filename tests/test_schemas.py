@@ -67,7 +67,7 @@ def reports(tmp_path_factory) -> dict[str, list[dict]]:
         [
             "design",
             str(fit),
-            "--f0",
+            "--f0-hz",
             "auto",
             "--fin-limit-deg",
             "25",

@@ -1,0 +1,71 @@
+"""``auvid fit LOG``: second- and third-order pitch models from a log."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from auvid.cli.app import command
+from auvid.cli.exits import emit
+from auvid.cli.figures import check_figures, write_figures
+from auvid.cli.options import (
+    ConfigOpt,
+    JsonOpt,
+    LogArg,
+    PlotsOpt,
+    QuietOpt,
+    SalvageOpt,
+    out_option,
+)
+from auvid.cli.parse import log_config
+
+__all__ = ["fit"]
+
+
+@command(short_help="Identify second- and third-order pitch models from a log.")
+def fit(
+    log: LogArg,
+    config: ConfigOpt = None,
+    out: Annotated[
+        Path | None, out_option("JSON report. Default: reports/<log stem>.fit.json.")
+    ] = None,
+    plots: PlotsOpt = None,
+    validate: Annotated[
+        float | None,
+        typer.Option(
+            "--validate", metavar="FRACTION", help="Hold out this final fraction, e.g. 0.3."
+        ),
+    ] = None,
+    salvage: SalvageOpt = False,
+    as_json: JsonOpt = False,
+    quiet: QuietOpt = False,
+) -> None:
+    """Identify second- and third-order pitch models by closed-loop simulation (J of (32)):
+    Table 1 in the terminal, the JSON report to --out. A fit that takes more than a second
+    shows its progress on stderr when that is a terminal.
+
+    \b
+    Example: auvid fit sample_logs/vt475-nominal.mcap --plots reports/plots
+    Example: auvid fit flight.csv --config configs/vt475-nominal.toml --validate 0.3
+    """
+    from auvid.output import check_target
+    from auvid.pipeline import fit as run_fit
+    from auvid.report.progressline import ProgressLine
+    from auvid.report.text import fit_summary
+
+    out = out if out is not None else Path("reports") / f"{log.stem}.fit.json"
+    check_target(out, "--out")
+    check_figures(plots, f"{log.stem}.fit")
+    with ProgressLine(quiet) as progress:
+        run = run_fit(
+            log, log_config(config), salvage=salvage, validate=validate, progress=progress
+        )
+    report = run.to_dict()
+    files: list[Path] = []
+    if plots is not None:
+        from auvid.pipeline.fitrun import run_fit_figures
+
+        files = write_figures(plots, log.stem, run_fit_figures(run), report, out)
+    emit(report, out, as_json, fit_summary(report), files)

@@ -1,0 +1,148 @@
+"""``auvid simulate MODEL --out LOG``: a flight log flown by a model under a controller
+(:func:`auvid.simulate_log`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from auvid.cli.app import command
+from auvid.cli.options import LogRateHzOpt, fin_limit_deg_option, names, out_option
+from auvid.errors import AuvidError
+
+__all__ = ["simulate"]
+
+FinLimitDegOpt = Annotated[float | None, fin_limit_deg_option("none")]
+ModelArg = Annotated[Path, typer.Argument(metavar="MODEL", help="Model JSON or fit report to fly.")]
+OutOpt = Annotated[Path, out_option("Log to write: .mcap or .csv.")]
+OrderOpt = Annotated[
+    int, typer.Option("--order", metavar="2|3", help="Fly the second- or third-order model.")
+]
+KpOpt = Annotated[float, typer.Option("--kp", metavar="KP", help="Controller kp, rad/rad.")]
+KdOpt = Annotated[float, typer.Option("--kd", metavar="KD", help="Controller kd, s.")]
+KiOpt = Annotated[float, typer.Option("--ki", metavar="KI", help="Controller ki, 1/s.")]
+ProfileOpt = Annotated[
+    str,
+    typer.Option("--profile", metavar="NAME", help="steps, doublet, 3211, chirp or multisine."),
+]
+AmplitudeDegOpt = Annotated[
+    float, typer.Option(*names("--amplitude-deg"), metavar="DEG", help="theta_r amplitude, deg.")
+]
+PeriodSOpt = Annotated[
+    float, typer.Option(*names("--period-s"), metavar="S", help="Profile period, s.")
+]
+DurationSOpt = Annotated[
+    float, typer.Option(*names("--duration-s"), metavar="S", help="Log length, s.")
+]
+NoiseDegOpt = Annotated[
+    str,
+    typer.Option(
+        *names("--noise-deg"),
+        metavar="TH,Q,DE",
+        help="Noise SD of theta (deg), q (deg/s), delta (deg).",
+    ),
+]
+EncodingOpt = Annotated[
+    str,
+    typer.Option(
+        "--encoding",
+        metavar="ros2|json",
+        help="MCAP messages: ros2 (sensor_msgs/Imu, std_msgs/Float64) or json.",
+    ),
+]
+TrimDegOpt = Annotated[
+    float,
+    typer.Option(
+        *names("--trim-deg"), metavar="DEG", help="Constant fin offset the plant sees, deg."
+    ),
+]
+DigitalOpt = Annotated[
+    int | None,
+    typer.Option(
+        "--digital",
+        metavar="N",
+        help="Fly a digital autopilot at the log's rate, N samples from command to fin "
+        "(as [controller] sampled = true, delay_samples = N). Default: the continuous law.",
+    ),
+]
+SeedOpt = Annotated[int, typer.Option("--seed", metavar="N", help="Random seed (deterministic).")]
+
+
+@command(short_help="Make a flight log from a model and a controller.")
+def simulate(
+    model: ModelArg,
+    out: OutOpt,
+    order: OrderOpt = 3,
+    kp: KpOpt = -2.0,
+    kd: KdOpt = -1.0,
+    ki: KiOpt = 0.0,
+    fin_limit_deg: FinLimitDegOpt = None,
+    profile: ProfileOpt = "steps",
+    amplitude_deg: AmplitudeDegOpt = 10.0,
+    period_s: PeriodSOpt = 15.0,
+    duration_s: DurationSOpt = 180.0,
+    log_rate_hz: LogRateHzOpt = 50.0,
+    noise_deg: NoiseDegOpt = "0.2,0.5,0.3",
+    encoding: EncodingOpt = "ros2",
+    trim_deg: TrimDegOpt = 0.0,
+    delay_samples: DigitalOpt = None,
+    seed: SeedOpt = 0,
+) -> None:
+    """Make a flight log from a model, a PD/PID controller and a commanded-pitch profile.
+
+    \b
+    Example: auvid simulate sample_logs/vt475-nominal.model.json --out /tmp/sim.mcap --seed 1
+    """
+    from auvid.output import commit
+    from auvid.simlog import simulate_log
+
+    s = simulate_log(
+        model,
+        out,
+        order=order,
+        kp=kp,
+        kd=kd,
+        ki=ki,
+        fin_limit_deg=fin_limit_deg,
+        delay_samples=delay_samples,
+        profile=profile,
+        amplitude_deg=amplitude_deg,
+        period_s=period_s,
+        duration_s=duration_s,
+        log_rate_hz=log_rate_hz,
+        noise_deg=_noise(noise_deg),
+        trim_deg=trim_deg,
+        encoding=encoding,
+        seed=seed,
+    )
+    commit()
+    typer.echo(f"wrote {s.path} ({s.log.t.size} samples at {log_rate_hz:g} Hz, profile {profile})")
+    if s.path.suffix.lower() == ".csv":  # an MCAP carries its config; a CSV does not
+        typer.echo(
+            f'to fit it, give a config (unit = "deg") whose [controller] has '
+            f"{_table(s.controller)}",
+            err=True,
+        )
+
+
+def _noise(text: str) -> tuple[float, float, float]:
+    """``--noise-deg theta,q,delta``: three standard deviations (deg, deg/s, deg)."""
+    try:
+        sd = [float(x) for x in text.split(",")]
+    except ValueError:
+        sd = []
+    if len(sd) != 3:
+        raise AuvidError.bad_value(
+            "noise_deg", text, "give three SDs theta,q,delta, e.g. 0.2,0.5,0.3"
+        )
+    return (sd[0], sd[1], sd[2])
+
+
+def _table(controller: dict[str, Any]) -> str:
+    """A ``[controller]`` table on one line, as a config writes it."""
+    return ", ".join(
+        f"{k} = {str(v).lower() if isinstance(v, bool) else f'{v:g}'}"
+        for k, v in controller.items()
+    )
