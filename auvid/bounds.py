@@ -178,20 +178,21 @@ def check(
 # Where each bound applies, for the table in configs/README.md.
 APPLIES = {
     "rate_hz": (
-        "`[conditioning] rate_hz`, the rate of theta when it sets the grid, `simulate --rate`"
+        "`[conditioning] rate_hz`, the rate of theta when it sets the grid, "
+        "`simulate --log-rate-hz`"
     ),
-    "duration_s": "`simulate --duration`",
-    "period_s": "`simulate --period`",
+    "duration_s": "`simulate --duration-s`",
+    "period_s": "`simulate --period-s`",
     "max_gap_s": "`[conditioning] max_gap_s`",
     "start_s": "`[conditioning] start_s`",
     "end_s": "`[conditioning] end_s`",
     "tau_s": "`[fit] tau_s`",
-    "amplitude_deg": "`simulate --amplitude`",
-    "noise_sd": "`simulate --noise` (each of theta, q, delta)",
-    "trim_deg": "`simulate --trim`",
+    "amplitude_deg": "`simulate --amplitude-deg`",
+    "noise_sd": "`simulate --noise-deg` (each of theta, q, delta)",
+    "trim_deg": "`simulate --trim-deg`",
     "fin_limit_deg": (
         "`[controller] fin_limit_deg`, `[design] fin_limit_deg`, `design --fin-limit-deg`, "
-        "`simulate --fin-limit`"
+        "`simulate --fin-limit-deg`"
     ),
     "scale": "`[signals] <signal>.scale`",
     "time_scale": "`[signals] time.scale`",
@@ -203,7 +204,7 @@ APPLIES = {
     "ki": "`[controller] ki`, `simulate --ki`",
     "gain": "`design --gains` (each of Kp, Kd, Ki), `auvid.design(given=...)`",
     "starts": "`[fit] starts`",
-    "f0_hz": "`[design] f0_hz`, `--f0`",
+    "f0_hz": "`[design] f0_hz`, `--f0-hz`",
     "damping": "`[design] damping`, `--damping`",
     "safety": "`[design] safety`, `--safety`",
     "seed": "`simulate --seed`, `[design] seed`, `design --seed`",
@@ -225,10 +226,10 @@ APPLIES = {
         "`[design] actuator_rate_limit_deg_s`, `design --actuator-rate-limit-deg-s`"
     ),
     "step_deg": "`[design] step_deg`, `design --step-deg`",
-    "min_gain_margin_db": "`[design] min_gain_margin_db`, `design --min-gain-margin`",
+    "min_gain_margin_db": "`[design] min_gain_margin_db`, `design --min-gain-margin-db`",
     "robustness_samples": "`[design] robustness_samples`, `design --samples`",
     "fin_per_command_deg": "`design --fin-per-command-deg`",
-    "min_phase_margin_deg": "`[gates] min_phase_margin_deg`, `--min-phase-margin`",
+    "min_phase_margin_deg": "`[gates] min_phase_margin_deg`, `--min-phase-margin-deg`",
     "max_delta": "`[gates] max_delta`, `--max-delta`",
     "jobs": "`batch --jobs`",
 }
