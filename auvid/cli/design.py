@@ -1,9 +1,5 @@
 """``auvid design [MODEL]``: PD pitch gains, checked in the loop as it will run, and which
-to fly.
-
-The rules on export (the file's suffix, the ROS 2 names) are checked here before the design
-runs; they move into :mod:`auvid.pipeline.designrun` so that the API applies them too.
-"""
+to fly (:func:`auvid.design`, which also applies every rule on the export)."""
 
 from __future__ import annotations
 
@@ -34,17 +30,8 @@ from auvid.errors import DesignError
 
 if TYPE_CHECKING:
     from auvid.gains import Gains
-    from auvid.gains.export import ExportOptions
 
-__all__ = ["design", "EXPORT_SUFFIXES"]
-
-EXPORT_SUFFIXES = {
-    ".yaml": "ros2",
-    ".yml": "ros2",
-    ".params": "px4",
-    ".toml": "toml",
-    ".json": "json",
-}
+__all__ = ["design"]
 
 FinLimitDegOpt = Annotated[
     float | None, fin_limit_deg_option("fin_limit_deg of the log's [controller]")
@@ -205,31 +192,29 @@ def design(
     from auvid.report.text import design_summary
 
     given = _gains(gains) if gains is not None else None
-    request = _export_request(export, params_out, fin_per_command_deg, ros2_node, ros2_names)
     model, stem, out = _model_and_outputs(model, out, params_out, plots)
     with ProgressLine(quiet) as progress:
         d = run_design(model, given=given, force=force, progress=progress, **_settings(ctx))
-    report = d.to_dict()
-    text = d.export(*request, export_gains) if request is not None else None
+    report = d.to_dict()  # the export, if asked, is staged: written with the report
     files = []
     if plots is not None:
         from auvid.report.figureset import design_figures
 
         files = write_figures(plots, f"{stem}.design", design_figures(report), report, out)
-    _stage_params(params_out, text)
     emit(report, out, as_json, design_summary(report), files)
-    if request is not None and not as_json:
-        typer.echo(f"wrote {params_out} ({request[0]})")
+    if params_out is not None and not as_json:
+        from auvid.gains.export import export_format
+
+        typer.echo(f"wrote {params_out} ({export_format(params_out, export)})")
 
 
 def _settings(ctx: typer.Context) -> dict[str, Any]:
-    """The design settings given on the command line: each parameter of the command named as
-    a ``[design]`` key (:class:`auvid.DesignSettings`) goes to the library under that key."""
-    from dataclasses import fields
+    """The design settings and the export given on the command line: each parameter of the
+    command named as a keyword of :func:`auvid.design` (a ``[design]`` key, an export's)
+    goes to the library under that keyword."""
+    from auvid.pipeline.designrules import EXPORT_KEYWORDS, SETTINGS
 
-    from auvid.config import DesignSettings
-
-    keys = {f.name for f in fields(DesignSettings)}
+    keys = {*SETTINGS, *EXPORT_KEYWORDS}
     given = {k: v for k, v in ctx.params.items() if k in keys and v is not None}
     if "f0_hz" in given:
         given["f0_hz"] = parse_f0(given["f0_hz"])
@@ -258,55 +243,6 @@ def _gains(text: str) -> Gains:
     return Gains(*values)
 
 
-def _export_format(export: str | None, params_out: Path | None) -> str | None:
-    """The export format: ``--export``, or what the suffix of ``--params-out`` says; refused
-    when neither says, when it is not one auvid writes, or when the two disagree."""
-    from auvid.gains.export import FORMATS
-
-    implied = EXPORT_SUFFIXES.get(params_out.suffix.lower()) if params_out is not None else None
-    if export is None and params_out is not None:
-        export = implied
-        if export is None:
-            raise DesignError(
-                f"--params-out {params_out}: give --export ({', '.join(FORMATS)}); the suffix "
-                "does not say which"
-            )
-    if export is not None and export not in FORMATS:
-        raise DesignError.bad_value("export", export, f"use one of {', '.join(FORMATS)}")
-    if export is not None and params_out is None:
-        raise DesignError(f"--export {export}: give --params-out FILE to write it to")
-    if export is not None and params_out is not None and implied not in (None, export):
-        want = [k for k, v in EXPORT_SUFFIXES.items() if v == export][0]
-        raise DesignError(
-            f"--params-out {params_out}: a {params_out.suffix} file reads as {implied}, "
-            f"not {export}; name it *{want} (or choose --export {implied})"
-        )
-    return export
-
-
-def _export_request(
-    export: str | None,
-    params_out: Path | None,
-    fin_per_command_deg: float | None,
-    ros2_node: str,
-    ros2_names: str,
-) -> tuple[str, ExportOptions] | None:
-    """The export asked for, checked before the design runs: its format and what it needs
-    beyond the gains (PX4's fin per command, the ROS 2 names); None without one."""
-    from auvid.gains.export import ExportOptions
-
-    export = _export_format(export, params_out)
-    names = tuple(n.strip() for n in ros2_names.split(","))
-    if len(names) != 3 or not all(names):
-        raise DesignError(f"--ros2-names {ros2_names!r}: give three names, e.g. kp,kd,ki")
-    if export is None:
-        return None
-    opts = ExportOptions(
-        fin_per_command_deg=fin_per_command_deg, ros2_node=ros2_node, ros2_names=names
-    )
-    return export, opts
-
-
 def _model_and_outputs(
     model: Path | None, out: Path | None, params_out: Path | None, plots: Path | None
 ) -> tuple[Path, str, Path]:
@@ -326,11 +262,3 @@ def _model_and_outputs(
             check_target(target, flag)
     check_figures(plots, f"{stem}.design.step")
     return model, stem, out
-
-
-def _stage_params(params_out: Path | None, text: str | None) -> None:
-    """Stage the exported parameters: written with the report, all or none."""
-    from auvid.output import write_text
-
-    if text is not None and params_out is not None:
-        write_text(params_out, text, "--params-out")
