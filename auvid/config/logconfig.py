@@ -42,6 +42,8 @@ __all__ = [
     "LogConfig",
     "parse_log_config",
     "load_log_config",
+    "ConfigTable",
+    "load_config_table",
 ]
 
 SIGNALS = ("theta", "q", "delta", "theta_r")
@@ -154,6 +156,9 @@ class LogConfig:
     design: DesignSettings = field(default_factory=DesignSettings)
     logs: tuple[str, ...] = ()
     source: str = "defaults"
+    # the table it was parsed from (keys as the user gave them), for a merge over a config
+    # that a log gives (auvid.config.merge); None for a config built in code
+    given: ConfigTable | None = field(default=None, compare=False, repr=False)
 
     def to_dict(self) -> dict[str, Any]:
         """The config as the tables of its file (parse_log_config reads it back; unset
@@ -169,6 +174,31 @@ class LogConfig:
                 "logs": list(self.logs),
             }
         )
+
+
+@dataclass(frozen=True)
+class ConfigTable:
+    """A log config as its file gives it, before validation: the TOML ``data``, where it came
+    from (``source``) and the folder its relative paths are taken from (``base_dir``). A
+    partial config (only the keys a user wants to override) is one of these: a reader that
+    finds its own config merges it key by key (:func:`auvid.config.merge.merge_config`)
+    before :func:`parse_log_config` validates the whole."""
+
+    data: dict[str, Any]
+    source: str
+    base_dir: Path | None = None
+
+    def parse(self) -> LogConfig:
+        """The table as a complete config (every key validated)."""
+        return parse_log_config(self.data, self.source, self.base_dir)
+
+
+def load_config_table(path: str | Path) -> ConfigTable:
+    """Read a config file's TOML without validating it yet (a partial config is allowed)."""
+    data = read_toml(path)
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: a log config must be a table of tables")
+    return ConfigTable(data, str(path), Path(path).parent)
 
 
 def _drop_none(d: dict[str, Any]) -> dict[str, Any]:
@@ -201,6 +231,7 @@ PRESET_KEYS = (
     "type",
     "preset",
     "params",
+    "params_from",
     "fin_per_command_deg",
     "delay_samples",
     "rate_hz",
@@ -349,10 +380,14 @@ def _parse_preset(where: str, ctl: dict[str, Any], base_dir: Path | None) -> Law
             f'{where}: preset = "{name}" needs params = "FILE" (the autopilot\'s parameter file, '
             "relative to this config)"
         )
-    path = Path(string(where, "params", ctl["params"]))
-    if base_dir is not None and not path.is_absolute():
-        path = base_dir / path
-    pf = read_params(path)
+    if isinstance(ctl["params"], dict):  # the values themselves (a log's own parameters)
+        pf = _inline_params(where, ctl["params"], ctl.get("params_from"))
+        path = Path(pf.path)
+    else:
+        path = Path(string(where, "params", ctl["params"]))
+        if base_dir is not None and not path.is_absolute():
+            path = base_dir / path
+        pf = read_params(path)
     kw: dict[str, Any] = {
         "delay_samples": integer(where, "delay_samples", ctl.get("delay_samples", 0)),
         "params_file": str(path),
@@ -379,6 +414,25 @@ def _parse_preset(where: str, ctl: dict[str, Any], base_dir: Path | None) -> Law
         kw["fin_limit_rad"] = math.radians(check("fin_limit_deg", lim, where=where))
     try:
         return preset_law(name, pf.values, pf.need, **kw)
+    except ConfigError as e:
+        raise ConfigError(f"{where}: {e}") from None
+
+
+def _inline_params(where: str, table: dict[str, Any], origin: Any) -> Any:
+    """``params = { ATC_ANG_PIT_P = 6.0, ... }``: the parameters given in the config (as a
+    log's zero config writes them, ``params_from`` naming the log) -> a ParamFile."""
+    from auvid.config.params import parse_params
+
+    w = f"{where} params"
+    label = f"parameters of {string(where, 'params_from', origin)}" if origin else w
+    lines = []
+    for name, value in table.items():
+        v = number(w, str(name), value)
+        lines.append(f"{name},{v!r}")
+    if not lines:
+        raise ConfigError(f"{w}: an empty table; give the parameters, or a params file")
+    try:
+        return parse_params("\n".join(lines) + "\n", label)
     except ConfigError as e:
         raise ConfigError(f"{where}: {e}") from None
 
@@ -475,6 +529,7 @@ def parse_log_config(data: dict[str, Any], source: str, base_dir: Path | None = 
         _numbers(f"{w} [conditioning]", table(w, data, "conditioning"), ConditioningConfig),
     )
     controller = parse_controller(f"{w} [controller]", table(w, data, "controller"), base_dir)
+    given = ConfigTable(data, source, base_dir)
     return LogConfig(
         name=name,
         signals=_signals(f"{w} [signals]", table(w, data, "signals"), controller.closed_loop),
@@ -484,6 +539,7 @@ def parse_log_config(data: dict[str, Any], source: str, base_dir: Path | None = 
         design=parse_design_settings(f"{w} [design]", table(w, data, "design")),
         logs=logs,
         source=source,
+        given=given,
     )
 
 

@@ -13,6 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 if TYPE_CHECKING:
+    from auvid.logs.autopilot import AutopilotIdentity, LogParameters, Timeline
     from auvid.logs.listing import FieldInfo
 
 __all__ = ["RawSignal", "RawLog", "SourceInfo"]
@@ -22,12 +23,25 @@ Array = NDArray[np.float64]
 
 @dataclass(frozen=True, eq=False)
 class RawSignal:
-    """One signal as read: its own time stamps (s) and values (config units, scaled)."""
+    """One signal as read: its own time stamps (s) and values (config units, scaled).
+
+    ``unit`` is the unit the log itself gave the field (a DataFlash FMTU unit, ``"rad"`` for
+    a ULog quaternion's pitch, ``"normalised"`` for an autopilot's command); empty where
+    the format does not say."""
 
     name: str
     source: str
     t: Array
     values: Array
+    unit: str = ""
+
+    @property
+    def rate_hz(self) -> float | None:
+        """The mean rate of the stamps (None with fewer than two)."""
+        n = self.t.size
+        if n < 2 or not self.t[-1] > self.t[0]:
+            return None
+        return float((n - 1) / (self.t[-1] - self.t[0]))
 
 
 @dataclass(frozen=True)
@@ -69,6 +83,12 @@ class RawLog:
     scale would make them seconds). ``about`` is what the file says of itself, for
     inspection (the profile and library that wrote an MCAP file; an autopilot's name,
     firmware and vehicle type).
+
+    Autopilot logs also give, where the format holds them: ``parameters`` (as set at the
+    start and as changed in flight), ``autopilot`` (who wrote the log) and ``timeline``
+    (arming and mode changes), on the signals' time base; ``config_choices`` says where
+    each key of a config the reader chose itself came from (``"signals.theta"`` ->
+    ``"vehicle_attitude.q"``). All are None or empty for formats that hold none (MCAP, CSV).
     """
 
     path: str
@@ -80,3 +100,23 @@ class RawLog:
     missing: dict[str, str] = field(default_factory=dict)  # signal -> why (partial reads)
     stamps_in_seconds: bool = False
     about: dict[str, str] = field(default_factory=dict)
+    parameters: LogParameters | None = None
+    autopilot: AutopilotIdentity | None = None
+    timeline: Timeline | None = None
+    config_choices: dict[str, str] = field(default_factory=dict)
+
+    def autopilot_dict(self) -> dict[str, Any]:
+        """The autopilot part for a report: identity, parameter count and changes, timeline
+        and the chosen config's sources (empty for a log without them)."""
+        out: dict[str, Any] = {}
+        if self.autopilot is not None:
+            out["identity"] = self.autopilot.to_dict()
+        if self.parameters is not None:
+            p = self.parameters.to_dict()
+            p.pop("initial")
+            out["parameters"] = p
+        if self.timeline is not None:
+            out["timeline"] = self.timeline.to_dict()
+        if self.config_choices:
+            out["config_choices"] = dict(self.config_choices)
+        return out

@@ -17,7 +17,9 @@ To add a format:
    ``suffixes`` and ``signature``; ``folders = True`` when the format is a folder (a ROS 2
    bag: metadata.yaml beside .db3 or .mcap files), ``needs_config = False`` when the log can
    give its own config (embedded, or from an autopilot's parameters: the reader then
-   returns the config it used). ``claim`` looks only at the :class:`Probe` (the first
+   returns the config it used), and ``merges_config = True`` when a user's config is
+   merged over the log's own key by key (:mod:`auvid.config.merge`: the autopilot
+   readers, :mod:`~auvid.logs.readers.zeroconfig`). ``claim`` looks only at the :class:`Probe` (the first
    :data:`~auvid.logs.readers.base.HEAD_BYTES` bytes, or the folder's names) and never
    raises; ``read`` returns a :class:`ReadResult` and honours ``salvage`` (the intact part of
    a damaged log, with a note) and ``partial`` (inspection: every source listed with its
@@ -34,9 +36,11 @@ from __future__ import annotations
 
 import functools
 import importlib
+from typing import cast
 from pathlib import Path
 
 from auvid.config import LogConfig
+from auvid.config.logconfig import ConfigTable
 from auvid.errors import LogError
 from auvid.logs.readers.base import HEAD_BYTES, MAX_NAMES, Claim, Probe, Reader, ReadResult
 
@@ -57,7 +61,12 @@ __all__ = [
 # One line per format, strongest claims first (ties go to the earlier one).
 READERS: tuple[str, ...] = (
     "auvid.logs.readers.mcap",  # MCAP: ROS 2 (CDR), JSON and protobuf messages
+    "auvid.logs.readers.ulog",  # PX4 ULog
+    # "auvid.logs.readers.dataflash",  # ArduPilot DataFlash (.bin)
+    # "auvid.logs.readers.rosbag1",  # ROS 1 bags
+    # "auvid.logs.readers.tlog",  # MAVLink telemetry (.tlog): by its packets' structure
     "auvid.logs.readers.csv",  # CSV: any common delimiter; text it cannot rule out
+    # "auvid.logs.readers.rosbag2",  # ROS 2 bag folders (metadata.yaml with .db3 or .mcap)
 )
 
 
@@ -158,19 +167,29 @@ def reader_for(path: Path) -> Reader:
 
 
 def read_raw(
-    path: str | Path, config: LogConfig | None, salvage: bool = False, partial: bool = False
+    path: str | Path,
+    config: LogConfig | ConfigTable | None,
+    salvage: bool = False,
+    partial: bool = False,
 ) -> ReadResult:
     """Read a log by the reader that claims it; returns the raw signals, the config used and
     which config that was (unpacks as ``raw, config, used``).
+
+    ``config`` may be partial (a :class:`~auvid.config.logconfig.ConfigTable`, or a
+    LogConfig parsed from a file) for a reader that gives its own config
+    (``merges_config``): it is merged over the log's key by key
+    (:mod:`auvid.config.merge`). Other readers take it as the whole config.
 
     ``partial`` (for inspection) records unreadable signals in ``RawLog.missing`` instead of
     raising; the config is then None when the log has none and none was given.
     """
     p = Path(path)
     reader = reader_for(p)
+    if isinstance(config, ConfigTable) and not reader.merges_config:
+        config = config.parse()
     if config is None and reader.needs_config and not partial:
         raise LogError(
             f"{p}: a {reader.title} log needs --config configs/<vehicle>.toml to map its "
             f"{reader.maps}"
         )
-    return reader.read(p, config, salvage=salvage, partial=partial)
+    return reader.read(p, cast(LogConfig | None, config), salvage=salvage, partial=partial)

@@ -85,7 +85,10 @@ class Reader(ABC):
     ``needs_config``: a log of this format cannot say where its signals are (CSV columns),
     so a full read without a config is refused, naming what the config maps (``maps``);
     a reader that finds its own config (an MCAP file's embedded one, an autopilot's
-    parameters) sets it False and returns the config it used.
+    parameters) sets it False and returns the config it used. ``merges_config``: a user's
+    config may be partial, and the reader merges it over the log's own key by key
+    (:func:`auvid.config.merge.merge_config`); ``read`` then takes a
+    :class:`~auvid.config.logconfig.ConfigTable` too.
 
     The registry imports the module that defines ``READER`` to ask for its claim: keep it
     light, and import heavy libraries (mcap, pandas, pyulog) and the reading's own modules
@@ -98,6 +101,7 @@ class Reader(ABC):
     signature: ClassVar[str]
     folders: ClassVar[bool] = False
     needs_config: ClassVar[bool] = True
+    merges_config: ClassVar[bool] = False
     maps: ClassVar[str] = "signals"
 
     @abstractmethod

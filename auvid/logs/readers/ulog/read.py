@@ -1,0 +1,440 @@
+"""A ULog read by pyulog: the messages the config needs (pyulog's message filter), the
+parameters, who wrote it, the arming and mode timeline, and the signals.
+
+The log's formats are checked before its data is parsed (a format nested too deeply, or
+one whose messages would exceed a ULog message's 65535 bytes, is refused), so a hostile
+file is refused in bounded memory. A log cut off mid-write is read to its last whole
+message with a note saying how much was lost; a log pyulog finds corrupt inside is refused
+unless ``salvage``.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from auvid.config import LogConfig
+from auvid.config.logconfig import ConfigTable
+from auvid.errors import LogError
+from auvid.logs.autopilot import (
+    ArmingChange,
+    AutopilotIdentity,
+    LogParameters,
+    ModeChange,
+    ParameterChange,
+    Timeline,
+)
+from auvid.logs.listing import MAX_FIELDS, FieldInfo
+from auvid.logs.rawlog import RawLog, RawSignal, SourceInfo
+from auvid.logs.readers.base import ReadResult
+from auvid.logs.readers.common import (
+    corrupt_refusal,
+    pitch_wxyz,
+    quiet,
+    rate_hz,
+    signal_from_arrays,
+    truncation_note,
+)
+from auvid.logs.readers.zeroconfig import SignalChoice, resolve_config, zero_config
+
+__all__ = ["read_ulog", "DEFAULT_SIGNALS", "MAV_TYPES", "px4_version"]
+
+Array = NDArray[np.float64]
+QUAT = "pitch_from_quaternion"
+
+#: each signal's places in a PX4 log, newest first: (message, field, transform, unit)
+DEFAULT_SIGNALS: dict[str, tuple[tuple[str, str, str | None, str], ...]] = {
+    "theta": (("vehicle_attitude", "q", QUAT, "rad"),),
+    "q": (
+        ("vehicle_angular_velocity", "xyz[1]", None, "rad/s"),
+        ("vehicle_attitude", "pitchspeed", None, "rad/s"),
+    ),
+    "theta_r": (
+        ("vehicle_attitude_setpoint", "q_d", QUAT, "rad"),
+        ("vehicle_attitude_setpoint", "pitch_body", None, "rad"),
+    ),
+    "delta": (
+        ("vehicle_torque_setpoint", "xyz[1]", None, "normalised"),
+        ("actuator_controls_0", "control[1]", None, "normalised"),
+    ),
+}
+TIMELINE_MESSAGES = ("vehicle_status", "vehicle_control_mode")
+MAV_TYPES = {
+    0: "generic",
+    1: "fixed wing",
+    2: "quadrotor",
+    3: "coaxial helicopter",
+    4: "helicopter",
+    10: "ground rover",
+    11: "surface boat",
+    12: "submarine",
+    13: "hexarotor",
+    14: "octorotor",
+    15: "tricopter",
+    19: "VTOL tiltrotor",
+    20: "VTOL",
+    21: "VTOL tailsitter",
+    22: "VTOL",
+    29: "dodecarotor",
+}
+ARMED = 2  # vehicle_status.arming_state ARMED, in the old numbering and the new
+MAX_FORMAT_DEPTH = 16
+MAX_MESSAGE_BYTES = 0xFFFF  # a ULog message's size is a uint16
+
+
+class _Tracked(io.RawIOBase):
+    """The file as pyulog reads it, remembering where the last read that came up short
+    began: a log cut off mid-message ends there."""
+
+    def __init__(self, path: Path) -> None:
+        self._f = path.open("rb")
+        self.short_at: int | None = None
+        self._prev = 0
+
+    def read(self, n: int = -1) -> bytes:
+        at = self._f.tell()
+        data = self._f.read(n)
+        if n is not None and n >= 0 and len(data) < n and self.short_at is None:
+            # a short body means its header (the read before) began the lost message
+            self.short_at = self._prev if n != 3 and n > len(data) else at
+        self._prev = at
+        return data
+
+    def seek(self, offset: int, whence: int = 0) -> int:
+        return self._f.seek(offset, whence)
+
+    def tell(self) -> int:
+        return self._f.tell()
+
+    def readable(self) -> bool:
+        return True
+
+    def seekable(self) -> bool:
+        return True
+
+    def close(self) -> None:
+        self._f.close()
+        super().close()
+
+
+def px4_version(release: Any) -> str | None:
+    """ver_sw_release (0xAABBCCTT: major, minor, patch, type) as ``v1.15.0`` plus the type
+    when not a release (``dev``, ``alpha``, ``beta``, ``rc``)."""
+    if not isinstance(release, int) or release <= 0:
+        return None
+    major, minor, patch, kind = (release >> 24) & 0xFF, (release >> 16) & 0xFF, (
+        release >> 8
+    ) & 0xFF, release & 0xFF
+    tag = {0: " dev", 64: " alpha", 128: " beta", 192: " rc", 255: ""}.get(kind, "")
+    return f"v{major}.{minor}.{patch}{tag}"
+
+
+def _check_formats(path: Path, formats: dict[str, Any]) -> None:
+    """Refuse formats that would make pyulog's data parse unbounded: nested deeper than
+    :data:`MAX_FORMAT_DEPTH`, recursive, or larger than a message can be."""
+    from pyulog import ULog
+
+    sizes: dict[str, int] = {}
+
+    def size(name: str, depth: int) -> int:
+        if name in sizes:
+            return sizes[name]
+        if depth > MAX_FORMAT_DEPTH:
+            raise LogError(
+                f"{path}: not a usable ULog file: message formats nested deeper than "
+                f"{MAX_FORMAT_DEPTH} (or recursive) at {name!r}"
+            )
+        fmt = formats.get(name)
+        if fmt is None:
+            raise LogError(f"{path}: not a usable ULog file: format {name!r} is not defined")
+        total = 0
+        for type_name, array_size, _ in fmt.fields:
+            n = max(int(array_size), 1)
+            if type_name in ULog._UNPACK_TYPES:
+                total += n * ULog.get_field_size(type_name)
+            else:
+                total += n * size(type_name, depth + 1)
+            if total > MAX_MESSAGE_BYTES:
+                raise LogError(
+                    f"{path}: not a usable ULog file: format {name!r} would be larger than a "
+                    f"ULog message can be ({MAX_MESSAGE_BYTES} bytes)"
+                )
+        sizes[name] = total
+        return total
+
+    for name in formats:
+        size(name, 0)
+
+
+@dataclass
+class _Parsed:
+    ulog: Any
+    kept_bytes: int | None  # where the cut-off message began (None: ends whole)
+    size: int
+
+
+def _parse(path: Path, topics: list[str] | None) -> _Parsed:
+    """pyulog's parse of ``path`` (only ``topics``, or all), bounded and quiet; every
+    failure a LogError naming the file."""
+    from pyulog import ULog
+
+    size = path.stat().st_size
+    try:
+        with quiet():
+            head = ULog(str(path), parse_header_only=True)
+        _check_formats(path, head.message_formats)
+        tracked = _Tracked(path)
+        with quiet():
+            ulog = ULog(tracked, topics)  # closes the file
+    except LogError:
+        raise
+    except MemoryError:
+        raise LogError(f"{path}: not a usable ULog file (it claims more memory than a log can)")
+    except Exception as e:  # pyulog's own failures: a header or definitions it cannot parse
+        raise LogError(f"{path}: not a readable ULog file ({type(e).__name__}: {e})"[:300]) from None
+    return _Parsed(ulog, tracked.short_at, size)
+
+
+def _datasets(ulog: Any) -> dict[str, Any]:
+    """Each message by name (instance 0; other instances as ``name.N``)."""
+    out = {}
+    for d in ulog.data_list:
+        out[d.name if d.multi_id == 0 else f"{d.name}.{d.multi_id}"] = d
+    return out
+
+
+def _seconds(ulog: Any, stamps_us: Any) -> Array:
+    return (np.asarray(stamps_us, dtype=np.float64) - float(ulog.start_timestamp)) * 1e-6
+
+
+def _identity(ulog: Any) -> AutopilotIdentity:
+    info = ulog.msg_info_dict
+    params = ulog.initial_parameters
+    sources = {"autopilot": "sys_name" if "sys_name" in info else "ULog magic"}
+    name = str(info.get("sys_name") or "PX4")
+    firmware = px4_version(info.get("ver_sw_release"))
+    sw = info.get("ver_sw")
+    if isinstance(sw, str) and sw:
+        firmware = f"{firmware} ({sw[:8]})" if firmware else sw[:8]
+    if firmware:
+        sources["firmware"] = "ver_sw_release, ver_sw"
+    mav = params.get("MAV_TYPE")
+    mav_type = int(mav) if isinstance(mav, int | float) and math.isfinite(mav) else None
+    vtype = MAV_TYPES.get(mav_type, f"MAV_TYPE {mav_type}") if mav_type is not None else None
+    if mav_type is not None:
+        sources["vehicle_type"] = "MAV_TYPE"
+    hw = info.get("ver_hw")
+    if isinstance(hw, str) and hw and vtype:
+        vtype = f"{vtype} on {hw}"
+    return AutopilotIdentity("PX4" if "px4" in name.lower() else name, firmware, vtype, mav_type, sources)
+
+
+def _value(v: Any) -> float:
+    """A parameter as the autopilot holds it: a float32 as its shortest decimal (0.15, not
+    0.15000000596), an int32 as it is."""
+    return float(str(np.float32(v))) if isinstance(v, float) else float(v)
+
+
+def _parameters(ulog: Any) -> LogParameters:
+    initial = {
+        str(k): _value(v)
+        for k, v in ulog.initial_parameters.items()
+        if isinstance(v, int | float) and math.isfinite(v)
+    }
+    changes = []
+    for ts, name, value in ulog.changed_parameters:
+        if isinstance(value, int | float) and math.isfinite(value):
+            t = (float(ts) - float(ulog.start_timestamp)) * 1e-6
+            changes.append(ParameterChange(str(name), _value(value), t))
+    changes.sort(key=lambda c: c.t_s)
+    return LogParameters(initial, tuple(changes), "ULog parameters")
+
+
+def _timeline(ulog: Any, sets: dict[str, Any]) -> Timeline | None:
+    from auvid.logs.flying import px4_mode_name
+
+    start = 0.0
+    end = (float(ulog.last_timestamp) - float(ulog.start_timestamp)) * 1e-6
+    vs = sets.get("vehicle_status")
+    if vs is None or "arming_state" not in vs.data or "nav_state" not in vs.data:
+        return None
+    t = _seconds(ulog, vs.data["timestamp"])
+    arm = np.asarray(vs.data["arming_state"]) == ARMED
+    nav = np.asarray(vs.data["nav_state"]).astype(int)
+    arming = [ArmingChange(float(t[0]), bool(arm[0]))] if t.size else []
+    for i in np.flatnonzero(arm[1:] != arm[:-1]) + 1:
+        arming.append(ArmingChange(float(t[i]), bool(arm[i])))
+    att = _attitude_flag(ulog, sets.get("vehicle_control_mode"))
+    modes = []
+    change = [0, *(np.flatnonzero(nav[1:] != nav[:-1]) + 1)] if t.size else []
+    for i in change:
+        n = int(nav[i])
+        flag = att(float(t[i])) if n == 14 else None  # OFFBOARD: as the log says
+        modes.append(ModeChange(float(t[i]), px4_mode_name(n), n, flag))
+    return Timeline(
+        tuple(arming),
+        tuple(modes),
+        start,
+        max(end, float(t[-1]) if t.size else 0.0),
+        "vehicle_status.arming_state",
+        "vehicle_status.nav_state",
+    )
+
+
+def _attitude_flag(ulog: Any, vcm: Any) -> Any:
+    """vehicle_control_mode.flag_control_attitude_enabled at a time (None where not logged)."""
+    key = "flag_control_attitude_enabled"
+    if vcm is None or key not in vcm.data:
+        return lambda t: None
+    tv = _seconds(ulog, vcm.data["timestamp"])
+    flags = np.asarray(vcm.data[key]).astype(bool)
+
+    def at(t: float) -> bool | None:
+        i = int(np.searchsorted(tv, t + 0.5, side="right")) - 1  # the state just after
+        return bool(flags[i]) if i >= 0 else None
+
+    return at
+
+
+def _field(d: Any, field: str, transform: str | None, where: str) -> Array:
+    """A field of a message as float64 (``q`` with the quaternion transform: the pitch of
+    q[0..3], w x y z)."""
+    data = d.data
+    if transform == QUAT:
+        keys = [f"{field}[{i}]" for i in range(4)]
+        if not all(k in data for k in keys):
+            raise LogError(
+                f"{where}: {d.name} has no quaternion {field}[0..3] for pitch_from_quaternion; "
+                f"it has: {', '.join(_names(d))}"
+            )
+        return pitch_wxyz(*(data[k] for k in keys))
+    if transform is not None:
+        raise LogError(f"{where}: transform {transform!r} is not known for ULog fields")
+    if field not in data:
+        raise LogError(f"{where}: {d.name} has no field {field!r}; it has: {', '.join(_names(d))}")
+    return np.asarray(data[field], dtype=np.float64)
+
+
+def _names(d: Any) -> list[str]:
+    return [f.field_name for f in d.field_data if f.field_name != "timestamp"][:40]
+
+
+def _found(sets: dict[str, Any]) -> tuple[dict[str, SignalChoice], dict[str, str]]:
+    """Where each signal is in this log (the first of its places that is there)."""
+    found: dict[str, SignalChoice] = {}
+    missing: dict[str, str] = {}
+    for s, places in DEFAULT_SIGNALS.items():
+        for msg, field, transform, unit in places:
+            d = sets.get(msg)
+            key = f"{field}[0]" if transform == QUAT else field
+            if d is not None and key in d.data:
+                found[s] = SignalChoice(f"{msg}:{field}", unit, transform)
+                break
+        else:
+            where = " or ".join(f"{m}.{f}" for m, f, _, _ in places)
+            missing[s] = f"the log has no {where}"
+    return found, missing
+
+
+def _sources(ulog: Any, sets: dict[str, Any], with_fields: bool) -> tuple[SourceInfo, ...]:
+    out = []
+    for name, d in sorted(sets.items()):
+        t = _seconds(ulog, d.data["timestamp"]) if "timestamp" in d.data else np.zeros(0)
+        fields = None
+        cut = False
+        if with_fields:
+            fl = []
+            for f in d.field_data:
+                if f.field_name == "timestamp":
+                    continue
+                col = d.data.get(f.field_name)
+                sample = col[0].item() if col is not None and len(col) else None
+                fl.append(FieldInfo(f"{name}:{f.field_name}", f.type_str, sample))
+            cut = len(fl) > MAX_FIELDS
+            fields = tuple(fl[:MAX_FIELDS])
+        out.append(SourceInfo(name, "ULog message", int(t.size), rate_hz(t), fields, cut))
+    return tuple(out)
+
+
+def read_ulog(
+    path: Path, config: LogConfig | ConfigTable | None, salvage: bool, partial: bool
+) -> ReadResult:
+    """Read a ULog (module docstring); ``config`` None: the log's own config."""
+    user_topics: set[str] = set()
+    if isinstance(config, LogConfig):
+        user_topics = {spec.topic for spec in config.signals.mapped().values()}
+    elif isinstance(config, ConfigTable):
+        sig = config.data.get("signals")
+        if isinstance(sig, dict):
+            for v in sig.values():
+                src = v.get("source") if isinstance(v, dict) else v
+                if isinstance(src, str) and ":" in src:
+                    user_topics.add(src.split(":", 1)[0])
+    wanted = {m for places in DEFAULT_SIGNALS.values() for m, _, _, _ in places}
+    topics = None if partial else sorted(wanted | user_topics | set(TIMELINE_MESSAGES))
+    parsed = _parse(path, topics)
+    ulog = parsed.ulog
+    notes: list[str] = []
+    if ulog.file_corruption:
+        if not salvage:
+            raise corrupt_refusal(path, "ULog", "pyulog found records it could not parse")
+        notes.append("corrupt ULog: used the records pyulog could parse (--salvage)")
+    if parsed.kept_bytes is not None and parsed.kept_bytes < parsed.size:
+        notes.append(truncation_note("ULog", parsed.kept_bytes, parsed.size))
+    sets = _datasets(ulog)
+    identity = _identity(ulog)
+    params = _parameters(ulog)
+    timeline = _timeline(ulog, sets)
+    found, missing = _found(sets)
+    zero = zero_config(path.name, identity, params, found, timeline, missing)
+    cfg, used, choices = resolve_config(path, zero, config, partial)
+    signals: dict[str, RawSignal] = {}
+    missing_out: dict[str, str] = {}
+    if cfg is None:
+        missing_out = {s: zero.problem or "no config" for s in ("theta", "q", "delta", "theta_r")}
+    else:
+        for s, spec in cfg.signals.mapped().items():
+            where = f"{path}: [signals] {s} = {spec.source!r}"
+            try:
+                d = sets.get(spec.topic)
+                if d is None:
+                    raise LogError(
+                        missing.get(s) if s in missing and spec.topic in _default_topics(s)
+                        else f"{where}: the log has no message {spec.topic!r}"
+                    )
+                v = _field(d, spec.field_path, spec.transform, where)
+                unit = found[s].unit if s in found and found[s].source == spec.source else ""
+                signals[s] = signal_from_arrays(
+                    s, spec, _seconds(ulog, d.data["timestamp"]), v, unit
+                )
+            except LogError as e:
+                if not partial:
+                    msg = str(e)
+                    raise LogError(msg if msg.startswith(str(path)) else f"{path}: {msg}") from None
+                missing_out[s] = str(e)
+    raw = RawLog(
+        str(path),
+        "ulog",
+        signals,
+        _sources(ulog, sets, partial),
+        tuple(notes),
+        None,
+        missing_out,
+        stamps_in_seconds=True,
+        about=identity.about(),
+        parameters=params,
+        autopilot=identity,
+        timeline=timeline,
+        config_choices=choices,
+    )
+    return ReadResult(raw, cfg, used)
+
+
+def _default_topics(signal: str) -> set[str]:
+    return {m for m, _, _, _ in DEFAULT_SIGNALS[signal]}
