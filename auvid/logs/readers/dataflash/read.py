@@ -270,6 +270,11 @@ def _read(
         missing_out = {s: zero.problem or "no config" for s in ("theta", "q", "delta", "theta_r")}
     else:
         for s, spec in cfg.signals.mapped().items():
+            if ":" not in spec.source and s in missing:  # not in the log, and not mapped
+                if not partial:
+                    raise LogError(f"{path}: {s}: {missing[s]}")
+                missing_out[s] = missing[s]
+                continue
             try:
                 signals[s] = _signal(path, index, s, spec, t0, found, missing)
             except LogError as e:
