@@ -63,10 +63,10 @@ READERS: tuple[str, ...] = (
     "auvid.logs.readers.mcap",  # MCAP: ROS 2 (CDR), JSON and protobuf messages
     "auvid.logs.readers.ulog",  # PX4 ULog
     "auvid.logs.readers.dataflash",  # ArduPilot DataFlash (.bin)
-    # "auvid.logs.readers.rosbag1",  # ROS 1 bags
+    "auvid.logs.readers.rosbag1",  # ROS 1 bags
     "auvid.logs.readers.tlog",  # MAVLink telemetry (.tlog): by its packets' structure
     "auvid.logs.readers.csv",  # CSV: any common delimiter; text it cannot rule out
-    # "auvid.logs.readers.rosbag2",  # ROS 2 bag folders (metadata.yaml with .db3 or .mcap)
+    "auvid.logs.readers.rosbag2",  # ROS 2 bag folders (metadata.yaml with .db3 or .mcap)
 )
 
 
