@@ -30,7 +30,10 @@ from .conftest import REAL_DATA, ROOT
 runner = CliRunner()
 S = ROOT / "sample_logs"
 NOMINAL_CFG = ROOT / "configs" / "vt475-nominal.toml"
-READS = "auvid reads MCAP (.mcap) and CSV (.csv)"
+READS = (
+    "auvid reads MCAP (.mcap), PX4 ULog (.ulg), ArduPilot DataFlash (.bin), ROS 1 bag (.bag), "
+    "MAVLink telemetry (.tlog), CSV (.csv) and ROS 2 bag (a folder)"
+)
 
 
 def _one_line_refusal(args: list[str], needle: str) -> None:
@@ -46,7 +49,7 @@ def _one_line_refusal(args: list[str], needle: str) -> None:
 # --- what no reader claims ----------------------------------------------------------------
 
 
-@pytest.mark.parametrize("name", ["flight.bin", "flight", "flight.ulg"])
+@pytest.mark.parametrize("name", ["flight.dat", "flight", "flight.log"])
 def test_a_file_no_reader_claims_is_refused_naming_the_formats(tmp_path, name):
     p = tmp_path / name
     p.write_bytes(b"\x00\x01\x02\xff" * 256)
@@ -78,13 +81,13 @@ def test_an_empty_file_is_one_line(tmp_path):
         _one_line_refusal(["fit", str(p), "--config", str(NOMINAL_CFG)], "the file is empty")
 
 
-def test_a_folder_is_refused_while_no_reader_reads_folders(tmp_path):
+def test_a_folder_that_is_no_bag_is_refused_naming_the_formats(tmp_path):
     folder = tmp_path / "bag"
     folder.mkdir()
-    (folder / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
-    with pytest.raises(LogError, match=re.escape(f"is a folder, not a log file; {READS}")):
+    (folder / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")  # no storage
+    with pytest.raises(LogError, match=re.escape(f"a folder that no reader claims; {READS}")):
         read_log(folder)
-    _one_line_refusal(["inspect", str(folder)], "is a folder")
+    _one_line_refusal(["inspect", str(folder)], "a folder that no reader claims")
     _one_line_refusal(["fit", str(folder)], READS)
 
 
@@ -159,13 +162,13 @@ def test_the_registry_lists_each_reader_once():
     names = [r.name for r in listed]
     assert len(set(names)) == len(names)
     assert all(formats().count(r.describe()) == 1 for r in listed), formats()
-    assert formats() == "MCAP (.mcap) and CSV (.csv)"
+    assert formats() == READS.removeprefix("auvid reads ")
 
 
 @given(
     head=st.binary(min_size=1, max_size=600),
     more=st.integers(0, 10),
-    suffix=st.sampled_from([".mcap", ".csv", ""]),
+    suffix=st.sampled_from([".mcap", ".csv", ".ulg", ".bin", ".tlog", ".bag", ""]),
 )
 def test_claims_never_raise_and_a_choice_is_a_reader_or_one_line(head, more, suffix):
     found = Probe(Path(f"x{suffix}"), head=head, size=len(head) + more)
