@@ -592,3 +592,58 @@ def test_random_command_lines(seeds, line):
     codes = (0, 1, 2, 3) if args[0] == "batch" else (0, 2)
     with folder(files) as root:
         contract(root, args, outputs, codes)
+
+
+# --- autopilot logs and bags: truncate, flip, splice -----------------------------------------
+
+
+@pytest.fixture(scope="module")
+def autopilot_seeds(tmp_path_factory: pytest.TempPathFactory) -> Files:
+    """Short logs of each new reader: a PX4 UUV ULog, an ArduSub DataFlash log, the real
+    telemetry log's head, and a ROS 1 bag."""
+    from auvid.logs.writers_autopilot import simulate_flight, write_dataflash, write_ulog
+
+    from .test_readers_autopilot import ARDUSUB, TLOG, UUV, _bags
+
+    d = tmp_path_factory.mktemp("autopilot-seeds")
+    modes = ((0.0, 0), (5.0, 3))
+    uuv = simulate_flight("px4-uuv", UUV, duration_s=20, rate_hz=25, lead_in_s=5, modes=modes)
+    sub = simulate_flight(
+        "ardupilot", ARDUSUB, duration_s=20, lead_in_s=5, modes=((0.0, 19), (5.0, 0)),
+        firmware="ArduSub V4.5.1 (abcdef12)",
+    )
+    out = Files(
+        {
+            "log.ulg": write_ulog(d / "log.ulg", uuv).read_bytes(),
+            "log.bin": write_dataflash(d / "log.bin", sub).read_bytes(),
+            "log.bag": _bags(d)["ros1.bag"].read_bytes(),
+        }
+    )
+    if TLOG.exists():
+        out["log.tlog"] = TLOG.read_bytes()[:60_000]
+    return out
+
+
+@FUZZ
+@given(name=st.sampled_from(["log.ulg", "log.bin", "log.tlog", "log.bag"]), ops=st.lists(mutation, max_size=3))
+def test_damaged_autopilot_logs_and_bags(autopilot_seeds, name, ops):
+    """No traceback: a damaged log reads (with notes) or is refused in one line naming it,
+    by the library and by inspect."""
+    from auvid.errors import AuvidError
+    from auvid.logs import read_raw
+
+    if name not in autopilot_seeds:
+        name = "log.ulg"
+    files = {name: mutate(autopilot_seeds[name], ops)}
+    if name == "log.bag":
+        from .test_readers_autopilot import BAG_CONFIG
+
+        files["bag.toml"] = BAG_CONFIG.encode()
+    with folder(files) as root:
+        for salvage in (False, True):
+            try:
+                read_raw(root / name, None, salvage=salvage, partial=True)
+            except AuvidError as e:
+                assert "\n" not in str(e) and name in str(e), str(e)
+        args = ["inspect", name, "--json"] + (["--config", "bag.toml"] if name == "log.bag" else [])
+        contract(root, args, ())

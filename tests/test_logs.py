@@ -233,7 +233,7 @@ def test_sample_logs_are_deterministic_and_match_the_committed_ones(tmp_path):
         cfgs.mkdir()
         mod.main(logs, cfgs)
         runs.append({p.name: p.read_bytes() for p in [*logs.iterdir(), *cfgs.iterdir()]})
-    assert len(runs[0]) == 15 and runs[0] == runs[1]
+    assert len(runs[0]) == 17 and runs[0] == runs[1]
     for name in ("vt475-nominal.csv", "vt475-sonar.csv", "vt475-tsa.csv"):
         made = pd.read_csv(tmp_path / "logs0" / name)
         committed = pd.read_csv(S / name)
