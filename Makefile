@@ -32,6 +32,7 @@ demo: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) bench/bench_fit.py
+	$(PY) bench/bench_readers.py
 
 sample-logs: $(STAMP)
 	$(PY) sample_logs/make_sample_logs.py

@@ -609,7 +609,11 @@ def autopilot_seeds(tmp_path_factory: pytest.TempPathFactory) -> Files:
     modes = ((0.0, 0), (5.0, 3))
     uuv = simulate_flight("px4-uuv", UUV, duration_s=20, rate_hz=25, lead_in_s=5, modes=modes)
     sub = simulate_flight(
-        "ardupilot", ARDUSUB, duration_s=20, lead_in_s=5, modes=((0.0, 19), (5.0, 0)),
+        "ardupilot",
+        ARDUSUB,
+        duration_s=20,
+        lead_in_s=5,
+        modes=((0.0, 19), (5.0, 0)),
         firmware="ArduSub V4.5.1 (abcdef12)",
     )
     out = Files(
@@ -625,7 +629,10 @@ def autopilot_seeds(tmp_path_factory: pytest.TempPathFactory) -> Files:
 
 
 @FUZZ
-@given(name=st.sampled_from(["log.ulg", "log.bin", "log.tlog", "log.bag"]), ops=st.lists(mutation, max_size=3))
+@given(
+    name=st.sampled_from(["log.ulg", "log.bin", "log.tlog", "log.bag"]),
+    ops=st.lists(mutation, max_size=3),
+)
 def test_damaged_autopilot_logs_and_bags(autopilot_seeds, name, ops):
     """No traceback: a damaged log reads (with notes) or is refused in one line naming it,
     by the library and by inspect."""

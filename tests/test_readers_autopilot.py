@@ -365,8 +365,10 @@ def _bags(tmp_path):
             c = w.add_connection("/pitch", "auv_msgs/msg/Pitch", typestore=ts)
             for k in range(300):
                 m = cls(pitch=math.sin(k / 20), rate=math.cos(k / 20) / 20, fin=0.1, cmd=0.0)
-                raw = ts.serialize_ros1(m, cls.__msgtype__) if name == "ros1.bag" else (
-                    ts.serialize_cdr(m, cls.__msgtype__)
+                raw = (
+                    ts.serialize_ros1(m, cls.__msgtype__)
+                    if name == "ros1.bag"
+                    else (ts.serialize_cdr(m, cls.__msgtype__))
                 )
                 w.write(c, 1_000_000_000 + k * 20_000_000, raw)
         out[name] = path
@@ -415,7 +417,11 @@ def test_help_and_csv_or_mcap_reads_import_no_autopilot_library():
         "    except SystemExit: pass\n"
         f"print(','.join(m for m in {libs!r} if m in sys.modules), file=sys.stderr)"
     )
-    for args in ((), (str(s / "vt475-nominal.mcap"),), (str(s / "vt475-nominal.csv"), str(ROOT / "configs" / "vt475-nominal.toml"))):
+    for args in (
+        (),
+        (str(s / "vt475-nominal.mcap"),),
+        (str(s / "vt475-nominal.csv"), str(ROOT / "configs" / "vt475-nominal.toml")),
+    ):
         out = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True)
         assert out.returncode == 0, out.stderr
         assert out.stderr.strip().splitlines()[-1:] in ([], [""]), (args, out.stderr)

@@ -320,7 +320,6 @@ def flying_spans(raw: RawLog, law_parameters: Iterable[str] = ()) -> Flying:
     armed_modes = ", ".join(seen_modes) if seen_modes else "none logged"
     return Flying(
         (),
-        f"armed only in modes where the pitch loop is open ({armed_modes}; "
-        f"{tl.mode_source})",
+        f"armed only in modes where the pitch loop is open ({armed_modes}; {tl.mode_source})",
         tuple(splits),
     )

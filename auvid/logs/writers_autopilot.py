@@ -25,6 +25,7 @@ import struct
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -179,7 +180,12 @@ def _ulog_topic(
     msg_id: int, fields: list[tuple[str, str, int]], t_us: NDArray[np.int64], values: dict
 ) -> _Stream:
     """``D`` messages of one subscription: header, msg_id, then the fields packed."""
-    spec = [("size", "<u2"), ("type", "u1"), ("msg_id", "<u2"), ("timestamp", "<u8")]
+    spec: list[tuple[Any, ...]] = [
+        ("size", "<u2"),
+        ("type", "u1"),
+        ("msg_id", "<u2"),
+        ("timestamp", "<u8"),
+    ]
     for type_name, name, count in fields:
         base = _ULOG_TYPES[type_name]
         spec.append((name, base, (count,)) if count > 1 else (name, base))
@@ -235,7 +241,12 @@ def write_ulog(
             )
         )
         topics.append(
-            ("vehicle_attitude_setpoint", [("float", "pitch_body", 1)], {"pitch_body": f.theta_r}, t_us)
+            (
+                "vehicle_attitude_setpoint",
+                [("float", "pitch_body", 1)],
+                {"pitch_body": f.theta_r},
+                t_us,
+            )
         )
         ctl = np.zeros((f.q.size, 8))
         ctl[:, 1] = f.command
@@ -249,7 +260,11 @@ def write_ulog(
     topics.append(
         (
             "vehicle_status",
-            [("uint8_t", "arming_state", 1), ("uint8_t", "nav_state", 1), ("uint8_t", "vehicle_type", 1)],
+            [
+                ("uint8_t", "arming_state", 1),
+                ("uint8_t", "nav_state", 1),
+                ("uint8_t", "vehicle_type", 1),
+            ],
             {"arming_state": arming, "nav_state": nav, "vehicle_type": 1},
             st_t,
         )
@@ -259,8 +274,12 @@ def write_ulog(
         rate = filler_bytes_per_s / size
         ft = start_us + np.round(np.arange(0, f.t_s[-1], 1.0 / rate) * 1e6).astype(np.int64)
         topics.append(
-            ("sensor_combined", [("float", "gyro_rad", 3), ("float", "accelerometer_m_s2", 7)],
-             {"gyro_rad": 0.0}, ft)
+            (
+                "sensor_combined",
+                [("float", "gyro_rad", 3), ("float", "accelerometer_m_s2", 7)],
+                {"gyro_rad": 0.0},
+                ft,
+            )
         )
     out = bytearray(ULOG_MAGIC + b"\x01" + struct.pack("<Q", start_us))
     out += _ulog_msg(b"B", bytes(8) + bytes(8) + bytes(24))
@@ -274,8 +293,8 @@ def write_ulog(
     for name, fields, _, _ in topics:
         out += _ulog_format(name, fields)
     params = {"MAV_TYPE": float(f.mav_type), **f.parameters}
-    for k, v in params.items():
-        out += _ulog_param(k, v)
+    for pname, pvalue in params.items():
+        out += _ulog_param(pname, pvalue)
     for i, (name, _, _, _) in enumerate(topics):
         out += _ulog_msg(b"A", struct.pack("<BH", 0, i) + name.encode())
     streams = [_ulog_topic(i, fields, t, vals) for i, (_, fields, vals, t) in enumerate(topics)]
@@ -307,9 +326,23 @@ def _status(
 
 # --- DataFlash ------------------------------------------------------------------------------
 
-_DF_NUMPY = {"Q": "<u8", "c": "<i2", "C": "<u2", "f": "<f4", "B": "u1", "b": "i1", "I": "<u4",
-             "d": "<f8", "N": "S16", "Z": "S64", "M": "u1", "n": "S4", "h": "<i2", "H": "<u2",
-             "i": "<i4"}
+_DF_NUMPY = {
+    "Q": "<u8",
+    "c": "<i2",
+    "C": "<u2",
+    "f": "<f4",
+    "B": "u1",
+    "b": "i1",
+    "I": "<u4",
+    "d": "<f8",
+    "N": "S16",
+    "Z": "S64",
+    "M": "u1",
+    "n": "S4",
+    "h": "<i2",
+    "H": "<u2",
+    "i": "<i4",
+}
 
 
 @dataclass(frozen=True)
@@ -333,34 +366,88 @@ class _DFType:
 def _df_types(att_floats: bool) -> dict[str, _DFType]:
     att_fmt = "Qffffffff" if att_floats else "QccccCCCC"
     types = [
-        _DFType(128, "FMT", "BBnNZ", ("Type", "Length", "Name", "Format", "Columns"), "-----", "-----"),
+        _DFType(
+            128, "FMT", "BBnNZ", ("Type", "Length", "Name", "Format", "Columns"), "-----", "-----"
+        ),
         _DFType(177, "FMTU", "QBNN", ("TimeUS", "FmtType", "UnitIds", "MultIds"), "s---", "F---"),
         _DFType(178, "UNIT", "QbZ", ("TimeUS", "Id", "Label"), "s--", "F--"),
         _DFType(179, "MULT", "Qbd", ("TimeUS", "Id", "Mult"), "s--", "F--"),
         _DFType(64, "PARM", "QNf", ("TimeUS", "Name", "Value"), "s--", "F--"),
         _DFType(65, "MSG", "QZ", ("TimeUS", "Message"), "s-", "F-"),
         _DFType(66, "MODE", "QMBB", ("TimeUS", "Mode", "ModeNum", "Rsn"), "s---", "F---"),
-        _DFType(67, "ARM", "QBIBB", ("TimeUS", "ArmState", "ArmChecks", "Forced", "Method"),
-                "s----", "F----"),
+        _DFType(
+            67,
+            "ARM",
+            "QBIBB",
+            ("TimeUS", "ArmState", "ArmChecks", "Forced", "Method"),
+            "s----",
+            "F----",
+        ),
         _DFType(68, "EV", "QB", ("TimeUS", "Id"), "s-", "F-"),
-        _DFType(30, "ATT", att_fmt,
-                ("TimeUS", "DesRoll", "Roll", "DesPitch", "Pitch", "DesYaw", "Yaw", "ErrRP", "ErrYaw"),
-                "sddddhhdh", "F" + ("0" if att_floats else "B") * 8),
-        _DFType(31, "RATE", "Qfffffffff",
-                ("TimeUS", "RDes", "R", "ROut", "PDes", "P", "POut", "YDes", "Y", "YOut"),
-                "skk-kk-kk-", "F000000000"),
-        _DFType(32, "IMU", "QBffffff",
-                ("TimeUS", "I", "GyrX", "GyrY", "GyrZ", "AccX", "AccY", "AccZ"),
-                "s#EEEooo", "F-000000"),
-        _DFType(33, "XKF1", "QBfffffffffffff",
-                ("TimeUS", "C", "Roll", "Pitch", "Yaw", "VN", "VE", "VD", "dPD", "PN", "PE", "PD",
-                 "GX", "GY", "GZ"), "s#dddnnnnmmmkkk", "F-0000000000000"),
+        _DFType(
+            30,
+            "ATT",
+            att_fmt,
+            ("TimeUS", "DesRoll", "Roll", "DesPitch", "Pitch", "DesYaw", "Yaw", "ErrRP", "ErrYaw"),
+            "sddddhhdh",
+            "F" + ("0" if att_floats else "B") * 8,
+        ),
+        _DFType(
+            31,
+            "RATE",
+            "Qfffffffff",
+            ("TimeUS", "RDes", "R", "ROut", "PDes", "P", "POut", "YDes", "Y", "YOut"),
+            "skk-kk-kk-",
+            "F000000000",
+        ),
+        _DFType(
+            32,
+            "IMU",
+            "QBffffff",
+            ("TimeUS", "I", "GyrX", "GyrY", "GyrZ", "AccX", "AccY", "AccZ"),
+            "s#EEEooo",
+            "F-000000",
+        ),
+        _DFType(
+            33,
+            "XKF1",
+            "QBfffffffffffff",
+            (
+                "TimeUS",
+                "C",
+                "Roll",
+                "Pitch",
+                "Yaw",
+                "VN",
+                "VE",
+                "VD",
+                "dPD",
+                "PN",
+                "PE",
+                "PD",
+                "GX",
+                "GY",
+                "GZ",
+            ),
+            "s#dddnnnnmmmkkk",
+            "F-0000000000000",
+        ),
     ]
     return {t.name: t for t in types}
 
 
-_DF_UNITS = {"-": "", "s": "s", "d": "deg", "h": "degheading", "k": "deg/s", "E": "rad/s",
-             "o": "m/s/s", "n": "m/s", "m": "m", "#": "instance"}
+_DF_UNITS = {
+    "-": "",
+    "s": "s",
+    "d": "deg",
+    "h": "degheading",
+    "k": "deg/s",
+    "E": "rad/s",
+    "o": "m/s/s",
+    "n": "m/s",
+    "m": "m",
+    "#": "instance",
+}
 _DF_MULTS = {"-": 0.0, "0": 1.0, "B": 1e-2, "F": 1e-6}
 
 
@@ -381,41 +468,54 @@ def write_dataflash(
     (for a log of realistic size)."""
     f = flight
     types = _df_types(att_floats)
-    us = lambda s: start_us + np.round(np.asarray(s, dtype=np.float64) * 1e6).astype(np.int64)  # noqa: E731
+
+    def us(s: Any) -> NDArray[np.int64]:
+        return start_us + np.round(np.asarray(s, dtype=np.float64) * 1e6).astype(np.int64)
+
     head: list[bytes] = []
     fmt = types["FMT"]
-    for t in types.values():
+    for ty in types.values():
         head.append(
             fmt.rows(
                 1,
-                Type=t.type,
-                Length=t.dtype().itemsize,
-                Name=t.name.encode(),
-                Format=t.format.encode(),
-                Columns=",".join(t.columns).encode(),
+                Type=ty.type,
+                Length=ty.dtype().itemsize,
+                Name=ty.name.encode(),
+                Format=ty.format.encode(),
+                Columns=",".join(ty.columns).encode(),
             ).tobytes()
         )
     t_head = np.zeros(0, dtype=np.int64)
     for uid, label in _DF_UNITS.items():
-        head.append(types["UNIT"].rows(1, TimeUS=start_us, Id=ord(uid), Label=label.encode()).tobytes())
+        head.append(
+            types["UNIT"].rows(1, TimeUS=start_us, Id=ord(uid), Label=label.encode()).tobytes()
+        )
     for mid, mult in _DF_MULTS.items():
         head.append(types["MULT"].rows(1, TimeUS=start_us, Id=ord(mid), Mult=mult).tobytes())
-    for t in types.values():
-        if t.name != "FMT":
+    for ty in types.values():
+        if ty.name != "FMT":
             head.append(
-                types["FMTU"].rows(
-                    1, TimeUS=start_us, FmtType=t.type, UnitIds=t.units.encode(), MultIds=t.mults.encode()
-                ).tobytes()
+                types["FMTU"]
+                .rows(
+                    1,
+                    TimeUS=start_us,
+                    FmtType=ty.type,
+                    UnitIds=ty.units.encode(),
+                    MultIds=ty.mults.encode(),
+                )
+                .tobytes()
             )
     head.append(types["MSG"].rows(1, TimeUS=start_us, Message=f.firmware.encode()).tobytes())
     names = list(f.parameters)
     head.append(
-        types["PARM"].rows(
+        types["PARM"]
+        .rows(
             len(names),
             TimeUS=start_us,
             Name=np.array([n.encode() for n in names], dtype="S16"),
             Value=np.array([f.parameters[n] for n in names]),
-        ).tobytes()
+        )
+        .tobytes()
     )
     streams: list[_Stream] = [_Stream(t_head, np.zeros((0, 1), np.uint8))]
     t = us(f.t_s)
@@ -437,11 +537,17 @@ def write_dataflash(
     if f.modes:
         tm = us([m for m, _ in f.modes])
         numbers = [n for _, n in f.modes]
-        streams.append(_Stream(tm, types["MODE"].rows(len(numbers), TimeUS=tm, Mode=numbers,
-                                                      ModeNum=numbers, Rsn=1)))
+        streams.append(
+            _Stream(
+                tm,
+                types["MODE"].rows(len(numbers), TimeUS=tm, Mode=numbers, ModeNum=numbers, Rsn=1),
+            )
+        )
     for tc, name, value in f.changes:
         tcu = us([tc])
-        streams.append(_Stream(tcu, types["PARM"].rows(1, TimeUS=tcu, Name=name.encode(), Value=value)))
+        streams.append(
+            _Stream(tcu, types["PARM"].rows(1, TimeUS=tcu, Name=name.encode(), Value=value))
+        )
     if filler_bytes_per_s > 0:
         rate = filler_bytes_per_s / types["XKF1"].dtype().itemsize
         tf = us(np.arange(0.0, float(f.t_s[-1]), 1.0 / rate))

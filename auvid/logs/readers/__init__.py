@@ -18,8 +18,9 @@ To add a format:
    bag: metadata.yaml beside .db3 or .mcap files), ``needs_config = False`` when the log can
    give its own config (embedded, or from an autopilot's parameters: the reader then
    returns the config it used), and ``merges_config = True`` when a user's config is
-   merged over the log's own key by key (:mod:`auvid.config.merge`: the autopilot
-   readers, :mod:`~auvid.logs.readers.zeroconfig`). ``claim`` looks only at the :class:`Probe` (the first
+   merged over the log's own key by key (:mod:`auvid.config.merge`; the autopilot
+   readers build theirs with :mod:`~auvid.logs.readers.zeroconfig`). ``claim`` looks only
+   at the :class:`Probe` (the first
    :data:`~auvid.logs.readers.base.HEAD_BYTES` bytes, or the folder's names) and never
    raises; ``read`` returns a :class:`ReadResult` and honours ``salvage`` (the intact part of
    a damaged log, with a note) and ``partial`` (inspection: every source listed with its
@@ -36,8 +37,8 @@ from __future__ import annotations
 
 import functools
 import importlib
-from typing import cast
 from pathlib import Path
+from typing import cast
 
 from auvid.config import LogConfig
 from auvid.config.logconfig import ConfigTable

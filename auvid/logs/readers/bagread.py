@@ -37,9 +37,11 @@ def _open(path: Path) -> Any:
             reader = AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
             reader.open()
     except RecursionError:
-        raise LogError(f"{path}: not a usable bag: its message definitions nest too deeply")
+        raise LogError(
+            f"{path}: not a usable bag: its message definitions nest too deeply"
+        ) from None
     except MemoryError:
-        raise LogError(f"{path}: not a usable bag (it claims more memory than a bag can)")
+        raise LogError(f"{path}: not a usable bag (it claims more memory than a bag can)") from None
     except Exception as e:  # rosbags' ReaderError and the rest
         raise LogError(
             f"{path}: not a readable bag ({type(e).__name__}: {e}); a bag cut off while it was "
@@ -78,9 +80,7 @@ def read_bag(
         reader.close()
 
 
-def _read(
-    reader: Any, path: Path, config: LogConfig | None, partial: bool, fmt: str
-) -> ReadResult:
+def _read(reader: Any, path: Path, config: LogConfig | None, partial: bool, fmt: str) -> ReadResult:
     conns = list(reader.connections)
     by_topic: dict[str, list[Any]] = {}
     for c in conns:

@@ -50,9 +50,7 @@ def pitch_wxyz(w: Array, x: Array, y: Array, z: Array) -> Array:
     return np.asarray(out, dtype=np.float64)
 
 
-def signal_from_arrays(
-    name: str, spec: SignalSpec, t_s: Array, raw: Array, unit: str
-) -> RawSignal:
+def signal_from_arrays(name: str, spec: SignalSpec, t_s: Array, raw: Array, unit: str) -> RawSignal:
     """A signal from its stamps (s) and raw values (the log's unit), scaled as ``spec``
     says (``scale * raw + offset``)."""
     values = np.asarray(raw, dtype=np.float64) * spec.scale + spec.offset

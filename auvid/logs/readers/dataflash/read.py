@@ -53,7 +53,9 @@ VEHICLES = {
     "APM:Copter": ("ArduCopter", "multicopter", 2),
     "APM:Plane": ("ArduPlane", "fixed wing", 1),
 }
-_FIRMWARE = re.compile(r"^(ArduSub|ArduCopter|ArduPlane|ArduRover|Rover|APM:Copter|APM:Plane)\s+(\S.*)$")
+_FIRMWARE = re.compile(
+    r"^(ArduSub|ArduCopter|ArduPlane|ArduRover|Rover|APM:Copter|APM:Plane)\s+(\S.*)$"
+)
 EV_ARMED, EV_DISARMED = 10, 11  # AP_Logger's LogEvent
 ELEVATOR = 19  # SERVOn_FUNCTION of the elevator
 SIGNAL_TYPES = ("ATT", "RATE", "IMU", "RCOU", "PIDP")
@@ -141,7 +143,7 @@ def _timeline(index: DataFlashIndex, identity: AutopilotIdentity, t0: float) -> 
     modes = []
     mode = index.records("MODE", None)
     if mode is not None:
-        numbers = mode.columns.get("ModeNum", mode.columns.get("Mode"))
+        numbers = mode.columns.get("ModeNum", mode.columns.get("Mode")) or []
         for ti, n in zip(_times(mode) - t0, numbers, strict=False):
             k = int(n)
             modes.append(ModeChange(float(ti), table.get(k, (f"mode {k}", False))[0], k))
@@ -173,7 +175,9 @@ def _found(
             unit = unit_of(name, col)
             if unit is None:
                 continue
-            scale = {"deg": DEG, "deg/s": DEG, "cdeg": DEG / 100, "cdeg/s": DEG / 100}.get(unit, 1.0)
+            scale = {"deg": DEG, "deg/s": DEG, "cdeg": DEG / 100, "cdeg/s": DEG / 100}.get(
+                unit, 1.0
+            )
             if not unit:
                 unit = "normalised" if col.endswith("Out") else "as logged"
             found[signal] = SignalChoice(f"{name}:{col}", unit, None, scale)
@@ -247,7 +251,9 @@ def read_dataflash(
     except (LogError, KeyError, ValueError, TypeError, IndexError) as e:
         if isinstance(e, LogError):
             raise
-        raise LogError(f"{path}: not a usable DataFlash log ({type(e).__name__}: {e})"[:300]) from None
+        raise LogError(
+            f"{path}: not a usable DataFlash log ({type(e).__name__}: {e})"[:300]
+        ) from None
 
 
 def _read(

@@ -11,7 +11,6 @@ parse is the reference the tests check these against.
 
 from __future__ import annotations
 
-import mmap
 import struct
 from dataclasses import dataclass
 from pathlib import Path
@@ -65,7 +64,9 @@ class DataFlashIndex:
         self.path = path
         self.reader = reader
         self.size = int(reader.data_len)
-        self.data = np.frombuffer(reader.data_map, dtype=np.uint8) if self.size else np.zeros(0, np.uint8)
+        self.data = (
+            np.frombuffer(reader.data_map, dtype=np.uint8) if self.size else np.zeros(0, np.uint8)
+        )
         self.formats = reader.formats
         self.name_to_id: dict[str, int] = dict(reader.name_to_id)
         self.units = dict(reader.unit_lookup)
@@ -93,9 +94,7 @@ class DataFlashIndex:
         return 0 if t is None else int(self._offsets.get(t, np.zeros(0)).size)
 
     def counts(self) -> dict[str, int]:
-        return {
-            self.formats[t].name: int(o.size) for t, o in self._offsets.items() if o.size
-        }
+        return {self.formats[t].name: int(o.size) for t, o in self._offsets.items() if o.size}
 
     def columns_of(self, name: str) -> list[str]:
         t = self.name_to_id.get(name)
@@ -189,17 +188,31 @@ def _codes(msg_struct: str) -> list[str] | None:
     return out
 
 
-def open_index(path: Path) -> DataFlashIndex:
-    """Index a DataFlash file with DFReader (quietly); every failure a LogError naming it."""
+def _indexer() -> type:
+    """DFReader_binary without its clock search: without GPS (every underwater log), that
+    search parses every message of the log in Python; auvid's times are TimeUS itself."""
     from pymavlink import DFReader
 
+    class Indexer(DFReader.DFReader_binary):
+        def init_clock(self) -> None:
+            self._rewind(keep_messages=True)
+            self.clock = DFReader.DFReaderClock_usec()
+            self._rewind(keep_messages=True)
+
+    return Indexer
+
+
+def open_index(path: Path) -> DataFlashIndex:
+    """Index a DataFlash file with DFReader (quietly); every failure a LogError naming it."""
     try:
         with quiet():
-            reader = DFReader.DFReader_binary(str(path), zero_time_base=False)
-    except (ValueError, mmap.error) as e:
+            reader = _indexer()(str(path), zero_time_base=False)
+    except (OSError, ValueError) as e:
         raise LogError(f"{path}: not a readable DataFlash log ({e})"[:300]) from None
     except MemoryError:
-        raise LogError(f"{path}: not a usable DataFlash log (it claims more memory than a log can)")
+        raise LogError(
+            f"{path}: not a usable DataFlash log (it claims more memory than a log can)"
+        ) from None
     except Exception as e:  # DFReader's own: an FMT it cannot parse, a bad format character
         raise LogError(
             f"{path}: not a readable DataFlash log ({type(e).__name__}: {e})"[:300]

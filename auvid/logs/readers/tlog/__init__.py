@@ -59,8 +59,7 @@ class TlogReader(Reader):
     title = "MAVLink telemetry"
     suffixes = (".tlog",)
     signature = (
-        "a .tlog is records of an 8-byte time (us since 1970) and a MAVLink packet (\\xfe or "
-        "\\xfd)"
+        "a .tlog is records of an 8-byte time (us since 1970) and a MAVLink packet (\\xfe or \\xfd)"
     )
     needs_config = False
     merges_config = True

@@ -30,7 +30,13 @@ from auvid.logs.autopilot import (
 from auvid.logs.listing import FieldInfo
 from auvid.logs.rawlog import RawLog, RawSignal, SourceInfo
 from auvid.logs.readers.base import ReadResult
-from auvid.logs.readers.common import pitch_wxyz, quiet, rate_hz, signal_from_arrays, truncation_note
+from auvid.logs.readers.common import (
+    pitch_wxyz,
+    quiet,
+    rate_hz,
+    signal_from_arrays,
+    truncation_note,
+)
 from auvid.logs.readers.zeroconfig import SignalChoice, resolve_config, zero_config
 
 __all__ = ["read_tlog", "WANTED"]
@@ -63,7 +69,9 @@ def _scan(path: Path) -> tuple[dict[str, list[Any]], dict[str, int], int, int]:
     bad = 0
     try:
         with quiet():
-            conn = mavutil.mavlink_connection(str(path), dialect="ardupilotmega", robust_parsing=True)
+            conn = mavutil.mavlink_connection(
+                str(path), dialect="ardupilotmega", robust_parsing=True
+            )
             while True:
                 m = conn.recv_match()
                 if m is None:
@@ -81,9 +89,13 @@ def _scan(path: Path) -> tuple[dict[str, list[Any]], dict[str, int], int, int]:
             pos = conn.f.tell()
             conn.close()
     except MemoryError:
-        raise LogError(f"{path}: not a usable telemetry log (it claims more memory than a log can)")
+        raise LogError(
+            f"{path}: not a usable telemetry log (it claims more memory than a log can)"
+        ) from None
     except Exception as e:  # pymavlink's own
-        raise LogError(f"{path}: not a readable telemetry log ({type(e).__name__}: {e})"[:300]) from None
+        raise LogError(
+            f"{path}: not a readable telemetry log ({type(e).__name__}: {e})"[:300]
+        ) from None
     return by_type, counts, pos, bad
 
 
@@ -180,7 +192,9 @@ def _found(
     else:
         missing["theta"] = missing["q"] = "the log has no ATTITUDE message"
     if by_type["NAV_CONTROLLER_OUTPUT"]:
-        found["theta_r"] = SignalChoice("NAV_CONTROLLER_OUTPUT:nav_pitch", "deg", None, math.pi / 180)
+        found["theta_r"] = SignalChoice(
+            "NAV_CONTROLLER_OUTPUT:nav_pitch", "deg", None, math.pi / 180
+        )
     elif by_type["ATTITUDE_TARGET"]:
         found["theta_r"] = SignalChoice("ATTITUDE_TARGET:q", "rad", "pitch_from_quaternion")
     else:
@@ -227,7 +241,10 @@ def read_tlog(
     signals: dict[str, RawSignal] = {}
     missing_out: dict[str, str] = {}
     if cfg is None:
-        missing_out = {s: missing.get(s, zero.problem or "no config") for s in ("theta", "q", "delta", "theta_r")}
+        missing_out = {
+            s: missing.get(s, zero.problem or "no config")
+            for s in ("theta", "q", "delta", "theta_r")
+        }
     else:
         for s, spec in cfg.signals.mapped().items():
             if ":" not in spec.source and s in missing:  # not in the log, and not mapped

@@ -128,9 +128,12 @@ def px4_version(release: Any) -> str | None:
     when not a release (``dev``, ``alpha``, ``beta``, ``rc``)."""
     if not isinstance(release, int) or release <= 0:
         return None
-    major, minor, patch, kind = (release >> 24) & 0xFF, (release >> 16) & 0xFF, (
-        release >> 8
-    ) & 0xFF, release & 0xFF
+    major, minor, patch, kind = (
+        (release >> 24) & 0xFF,
+        (release >> 16) & 0xFF,
+        (release >> 8) & 0xFF,
+        release & 0xFF,
+    )
     tag = {0: " dev", 64: " alpha", 128: " beta", 192: " rc", 255: ""}.get(kind, "")
     return f"v{major}.{minor}.{patch}{tag}"
 
@@ -195,9 +198,13 @@ def _parse(path: Path, topics: list[str] | None) -> _Parsed:
     except LogError:
         raise
     except MemoryError:
-        raise LogError(f"{path}: not a usable ULog file (it claims more memory than a log can)")
+        raise LogError(
+            f"{path}: not a usable ULog file (it claims more memory than a log can)"
+        ) from None
     except Exception as e:  # pyulog's own failures: a header or definitions it cannot parse
-        raise LogError(f"{path}: not a readable ULog file ({type(e).__name__}: {e})"[:300]) from None
+        raise LogError(
+            f"{path}: not a readable ULog file ({type(e).__name__}: {e})"[:300]
+        ) from None
     return _Parsed(ulog, tracked.short_at, size)
 
 
@@ -232,7 +239,9 @@ def _identity(ulog: Any) -> AutopilotIdentity:
     hw = info.get("ver_hw")
     if isinstance(hw, str) and hw and vtype:
         vtype = f"{vtype} on {hw}"
-    return AutopilotIdentity("PX4" if "px4" in name.lower() else name, firmware, vtype, mav_type, sources)
+    return AutopilotIdentity(
+        "PX4" if "px4" in name.lower() else name, firmware, vtype, mav_type, sources
+    )
 
 
 def _value(v: Any) -> float:
@@ -272,11 +281,12 @@ def _timeline(ulog: Any, sets: dict[str, Any]) -> Timeline | None:
         arming.append(ArmingChange(float(t[i]), bool(arm[i])))
     att = _attitude_flag(ulog, sets.get("vehicle_control_mode"))
     modes = []
-    change = [0, *(np.flatnonzero(nav[1:] != nav[:-1]) + 1)] if t.size else []
-    for i in change:
-        n = int(nav[i])
-        flag = att(float(t[i])) if n == 14 else None  # OFFBOARD: as the log says
-        modes.append(ModeChange(float(t[i]), px4_mode_name(n), n, flag))
+    edges = np.flatnonzero(nav[1:] != nav[:-1]) + 1
+    change: list[int] = [0, *(int(i) for i in edges)] if t.size else []
+    for j in change:
+        n = int(nav[j])
+        flag = att(float(t[j])) if n == 14 else None  # OFFBOARD: as the log says
+        modes.append(ModeChange(float(t[j]), px4_mode_name(n), n, flag))
     return Timeline(
         tuple(arming),
         tuple(modes),
@@ -410,7 +420,8 @@ def read_ulog(
                 d = sets.get(spec.topic)
                 if d is None:
                     raise LogError(
-                        missing.get(s) if s in missing and spec.topic in _default_topics(s)
+                        missing[s]
+                        if s in missing and spec.topic in _default_topics(s)
                         else f"{where}: the log has no message {spec.topic!r}"
                     )
                 v = _field(d, spec.field_path, spec.transform, where)
