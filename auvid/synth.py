@@ -8,6 +8,7 @@ exercise the same generator. The closed loop is simulated noise-free by
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,6 +22,9 @@ from auvid.models import SecondOrderModel, ThirdOrderModel
 from auvid.sampling import loop_state
 from auvid.simulate import simulate
 
+if TYPE_CHECKING:
+    from auvid.logs.writers_autopilot import AutopilotFlight
+
 __all__ = [
     "PROFILES",
     "MAX_SAMPLES",
@@ -29,6 +33,7 @@ __all__ = [
     "synthesize",
     "check_samples",
     "no_response",
+    "simulate_flight",
 ]
 
 Array = NDArray[np.float64]
@@ -200,4 +205,52 @@ def synthesize(
         rate_hz=rate_hz,
         config=LogConfig(name=name, controller=controller, source="simulated"),
         config_source="simulated",
+    )
+
+
+def simulate_flight(
+    preset: str,
+    parameters: dict[str, float],
+    *,
+    duration_s: float = 120.0,
+    rate_hz: float = 25.0,
+    seed: int = 0,
+    lead_in_s: float = 10.0,
+    modes: tuple[tuple[float, int], ...] = (),
+    changes: tuple[tuple[float, str, float], ...] = (),
+    mav_type: int = 12,
+    firmware: str = "",
+    kind: str = "steps",
+    fin_per_command_deg: float = -20.0,
+) -> AutopilotFlight:
+    """A flight of the paper's nominal VT475 (37) flown by ``preset`` with ``parameters``
+    (the fin is ``fin_per_command_deg`` times the law's normalised command, which is what
+    the log holds), logged at ``rate_hz``: disarmed for ``lead_in_s``, then armed to the
+    end."""
+    from auvid.control.presets import preset_law
+    from auvid.logs.writers_autopilot import AutopilotFlight
+
+    def need(name: str, why: str) -> float:
+        return parameters[name]
+
+    law = preset_law(preset, parameters, need, fin_per_command_deg=fin_per_command_deg)
+    plant = ThirdOrderModel.from_tf([-1.35, -2.77], [1.0, 2.30, 1.74, 0.35])
+    log = synthesize(
+        plant, law, kind=kind, duration_s=duration_s, rate_hz=rate_hz, seed=seed, period_s=12.0
+    )
+    t = log.t + lead_in_s
+    lead = np.arange(0.0, lead_in_s, 1.0 / rate_hz)
+    z = np.zeros(lead.size)
+    return AutopilotFlight(
+        t_s=np.concatenate([lead, t]),
+        theta=np.concatenate([z + log.theta[0], log.theta]),
+        q=np.concatenate([z, log.q]),
+        theta_r=np.concatenate([z, np.asarray(log.theta_r)]),
+        command=np.concatenate([z, log.delta / math.radians(fin_per_command_deg)]),
+        parameters=dict(parameters),
+        armed_s=(lead_in_s, float(t[-1])),
+        modes=modes,
+        changes=changes,
+        firmware=firmware,
+        mav_type=mav_type,
     )

@@ -51,7 +51,8 @@ def measure(path: Path, mode: str) -> dict:
 
 
 def one_hour_logs(d: Path) -> dict[str, Path]:
-    from auvid.logs.writers_autopilot import simulate_flight, write_dataflash, write_ulog
+    from auvid.logs.writers_autopilot import write_dataflash, write_ulog
+    from auvid.synth import simulate_flight
 
     sys.path.insert(0, str(ROOT / "sample_logs"))
     from make_sample_logs import ARDUSUB, PX4_UUV

@@ -20,9 +20,9 @@ from auvid.logs.writers import (
     write_mcap_json,
     write_mcap_ros2,
 )
-from auvid.logs.writers_autopilot import simulate_flight, write_dataflash, write_ulog
+from auvid.logs.writers_autopilot import write_dataflash, write_ulog
 from auvid.models import SecondOrderModel, ThirdOrderModel
-from auvid.synth import synthesize
+from auvid.synth import simulate_flight, synthesize
 
 HERE = Path(__file__).resolve().parent
 CONFIGS = HERE.parent / "configs"

@@ -601,7 +601,8 @@ def test_random_command_lines(seeds, line):
 def autopilot_seeds(tmp_path_factory: pytest.TempPathFactory) -> Files:
     """Short logs of each new reader: a PX4 UUV ULog, an ArduSub DataFlash log, the real
     telemetry log's head, and a ROS 1 bag."""
-    from auvid.logs.writers_autopilot import simulate_flight, write_dataflash, write_ulog
+    from auvid.logs.writers_autopilot import write_dataflash, write_ulog
+    from auvid.synth import simulate_flight
 
     from .test_readers_autopilot import ARDUSUB, TLOG, UUV, _bags
 

@@ -130,9 +130,9 @@ def test_degrees_logged_as_radians_are_caught(tmp_path):
 def test_missing_file_and_non_log_files(tmp_path):
     with pytest.raises(LogError, match="no such log file"):
         read_log(tmp_path / "nope.mcap", NOMINAL_CFG)
-    b = tmp_path / "x.bin"
+    b = tmp_path / "x.dat"
     b.write_bytes(b"\x00\x01\x02" * 100)
-    with pytest.raises(LogError, match=r"binary content .*auvid reads MCAP \(\.mcap\) and CSV"):
+    with pytest.raises(LogError, match=r"binary content .*auvid reads MCAP \(\.mcap\), PX4 ULog"):
         read_log(b, NOMINAL_CFG)
 
 

@@ -21,7 +21,8 @@ from auvid.errors import LogError
 from auvid.logs import read_log, read_raw
 from auvid.logs.flying import flying_spans
 from auvid.logs.readers import choose, probe
-from auvid.logs.writers_autopilot import simulate_flight, write_dataflash, write_ulog
+from auvid.logs.writers_autopilot import write_dataflash, write_ulog
+from auvid.synth import simulate_flight
 
 from .conftest import ROOT
 

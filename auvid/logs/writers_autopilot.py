@@ -2,8 +2,8 @@
 published specifications, with parameters, arming, modes and in-flight parameter changes.
 
 For tests, samples and benchmarks: a flight simulated under a preset law
-(:func:`simulate_flight`, from :func:`auvid.synth.synthesize`) written so that pyulog and
-pymavlink read it as they read an autopilot's own log.
+(:func:`auvid.synth.simulate_flight`) written so that pyulog and pymavlink read it as they
+read an autopilot's own log.
 
 - ULog (PX4's "ULog File Format" page): the 16-byte header (``ULog\\x01\\x12\\x35``, version 1,
   start time in us), a flag-bits message, then the definitions (``I`` info, ``F`` formats,
@@ -34,7 +34,6 @@ from auvid.output import write_bytes
 
 __all__ = [
     "AutopilotFlight",
-    "simulate_flight",
     "write_ulog",
     "write_dataflash",
     "ULOG_MAGIC",
@@ -65,55 +64,6 @@ class AutopilotFlight:
     firmware: str = ""
     mav_type: int = 12
     extra: dict[str, str] = field(default_factory=dict)
-
-
-def simulate_flight(
-    preset: str,
-    parameters: dict[str, float],
-    *,
-    duration_s: float = 120.0,
-    rate_hz: float = 25.0,
-    seed: int = 0,
-    lead_in_s: float = 10.0,
-    modes: tuple[tuple[float, int], ...] = (),
-    changes: tuple[tuple[float, str, float], ...] = (),
-    mav_type: int = 12,
-    firmware: str = "",
-    kind: str = "steps",
-    fin_per_command_deg: float = -20.0,
-) -> AutopilotFlight:
-    """A flight of the paper's nominal VT475 (37) flown by ``preset`` with ``parameters``
-    (the fin is ``fin_per_command_deg`` times the law's normalised command, which is what
-    the log holds), logged at ``rate_hz``: disarmed for ``lead_in_s``, then armed to the
-    end."""
-    from auvid.control.presets import preset_law
-    from auvid.models import ThirdOrderModel
-    from auvid.synth import synthesize
-
-    def need(name: str, why: str) -> float:
-        return parameters[name]
-
-    law = preset_law(preset, parameters, need, fin_per_command_deg=fin_per_command_deg)
-    plant = ThirdOrderModel.from_tf([-1.35, -2.77], [1.0, 2.30, 1.74, 0.35])
-    log = synthesize(
-        plant, law, kind=kind, duration_s=duration_s, rate_hz=rate_hz, seed=seed, period_s=12.0
-    )
-    t = log.t + lead_in_s
-    lead = np.arange(0.0, lead_in_s, 1.0 / rate_hz)
-    z = np.zeros(lead.size)
-    return AutopilotFlight(
-        t_s=np.concatenate([lead, t]),
-        theta=np.concatenate([z + log.theta[0], log.theta]),
-        q=np.concatenate([z, log.q]),
-        theta_r=np.concatenate([z, np.asarray(log.theta_r)]),
-        command=np.concatenate([z, log.delta / math.radians(fin_per_command_deg)]),
-        parameters=dict(parameters),
-        armed_s=(lead_in_s, float(t[-1])),
-        modes=modes,
-        changes=changes,
-        firmware=firmware,
-        mav_type=mav_type,
-    )
 
 
 # --- laying out messages --------------------------------------------------------------------

@@ -143,7 +143,9 @@ def _timeline(index: DataFlashIndex, identity: AutopilotIdentity, t0: float) -> 
     modes = []
     mode = index.records("MODE", None)
     if mode is not None:
-        numbers = mode.columns.get("ModeNum", mode.columns.get("Mode")) or []
+        numbers = mode.columns.get("ModeNum")
+        if numbers is None:
+            numbers = mode.columns.get("Mode", [])
         for ti, n in zip(_times(mode) - t0, numbers, strict=False):
             k = int(n)
             modes.append(ModeChange(float(ti), table.get(k, (f"mode {k}", False))[0], k))
