@@ -5,6 +5,10 @@ by auvid.logs.writers_autopilot, then read as inspect (every source listed) and 
 mapped signals) in a fresh process each, for the time and peak memory. The real logs in
 ../shared/data/real/autopilot are timed too, where present.
 
+A ULog is read twice in each mode: by auvid's own reader (auvid.logs.readers.ulog.scan)
+and, for the comparison, by pyulog in-process as auvid read it before (``pyulog`` rows);
+the last lines give the speed-up.
+
 Targets (issue: the logs users have): inspect <= 10 s, the fit's read well under 20 s, peak
 memory <= 1 GB for a one-hour log.
 """
@@ -24,6 +28,9 @@ CHILD = """
 import json, sys, time
 from pathlib import Path
 from auvid.logs import read_raw
+if sys.argv[3] == "pyulog":  # the reader auvid had before: pyulog, in-process
+    from auvid.logs.readers.ulog import read
+    read._parse = lambda path, topics, salvage: read.parse_pyulog(path, topics)
 t = time.perf_counter()
 raw, cfg, _ = read_raw(Path(sys.argv[1]), None, partial=sys.argv[2] == "inspect")
 dt = time.perf_counter() - t
@@ -32,9 +39,9 @@ print(json.dumps({"s": dt, "rss_mb": int(hwm) / 1024}))
 """
 
 
-def measure(path: Path, mode: str) -> dict:
+def measure(path: Path, mode: str, reader: str = "auvid") -> dict:
     out = subprocess.run(
-        [sys.executable, "-c", CHILD, str(path), mode], capture_output=True, text=True
+        [sys.executable, "-c", CHILD, str(path), mode, reader], capture_output=True, text=True
     )
     if out.returncode:
         return {
@@ -80,16 +87,25 @@ def main() -> None:
             for p in sorted(REAL.iterdir()):
                 if p.suffix in (".ulg", ".bin", ".tlog"):
                     logs[f"real {p.name}"] = p
+        speedups = []
         for name, path in logs.items():
+            readers = ("auvid", "pyulog") if path.suffix == ".ulg" else ("auvid",)
             for mode in ("inspect", "fit"):
-                r = measure(path, mode)
-                if "error" in r:
-                    print(f"{name:38s} {mode:8s} refused: {r['error'][:90]}")
-                    continue
-                print(
-                    f"{name:38s} {mode:8s} {r['size_mb']:7.1f} MB  {r['s']:6.2f} s  "
-                    f"{r['mb_s']:6.1f} MB/s  peak {r['rss_mb']:6.0f} MB"
-                )
+                got = {}
+                for reader in readers:
+                    r = got[reader] = measure(path, mode, reader)
+                    label = f"{mode} ({reader})" if reader != "auvid" else mode
+                    if "error" in r:
+                        print(f"{name:38s} {label:16s} refused: {r['error'][:90]}")
+                        continue
+                    print(
+                        f"{name:38s} {label:16s} {r['size_mb']:7.1f} MB  {r['s']:6.2f} s  "
+                        f"{r['mb_s']:6.1f} MB/s  peak {r['rss_mb']:6.0f} MB"
+                    )
+                if len(got) == 2 and not any("error" in r for r in got.values()):
+                    speedups.append((name, mode, got["pyulog"]["s"] / got["auvid"]["s"]))
+        for name, mode, x in speedups:
+            print(f"{name:38s} {mode:8s} auvid's ULog reader {x:5.1f}x pyulog")
 
 
 if __name__ == "__main__":

@@ -655,3 +655,50 @@ def test_damaged_autopilot_logs_and_bags(autopilot_seeds, name, ops):
                 assert "\n" not in str(e) and name in str(e), str(e)
         args = ["inspect", name, "--json"] + (["--config", "bag.toml"] if name == "log.bag" else [])
         contract(root, args, ())
+
+
+@FUZZ
+@given(
+    name=st.sampled_from(["log.ulg", "crafted.ulg"]),
+    ops=st.lists(mutation, min_size=1, max_size=3),
+    filtered=st.booleans(),
+)
+def test_damaged_ulogs_read_as_pyulog_reads_them_or_are_left_to_it(
+    autopilot_seeds, name, ops, filtered
+):
+    """auvid's ULog reader on a damaged log: pyulog's values exactly, or the log is left
+    to pyulog; and what it calls corrupt, pyulog calls corrupt (or refuses)."""
+    from auvid.errors import LogError
+    from auvid.logs.readers.ulog.read import parse_pyulog
+    from auvid.logs.readers.ulog.scan import Unhandled, scan_ulog
+
+    from .ulog_reference import assert_same_as_pyulog, crafted_ulog
+
+    if name == "crafted.ulg":
+        with tempfile.TemporaryDirectory() as d:
+            seed = crafted_ulog(Path(d) / name).read_bytes()
+    else:
+        seed = autopilot_seeds[name]
+    topics = ["vehicle_attitude", "vehicle_status", "topic"] if filtered else None
+    with folder({name: mutate(seed, ops)}) as root:
+        path = root / name
+        try:
+            ours: Any = scan_ulog(path, topics)
+        except (Unhandled, LogError) as e:
+            ours = e
+        try:
+            ref: Any = parse_pyulog(path, topics)
+        except LogError as e:
+            ref = e
+        if isinstance(ours, LogError):
+            assert isinstance(ref, LogError), str(ours)
+        elif isinstance(ours, Unhandled):
+            if ours.corrupt:
+                assert isinstance(ref, LogError) or ref.ulog.file_corruption, str(ours)
+        else:
+            assert not isinstance(ref, LogError), str(ref)
+            assert_same_as_pyulog(ours, ref.ulog)
+            cut = (
+                ref.kept_bytes if ref.kept_bytes is not None and ref.kept_bytes < ref.size else None
+            )
+            assert ours.kept_bytes == cut

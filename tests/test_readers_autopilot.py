@@ -1,8 +1,9 @@
 """The autopilot and bag readers: real PX4 and ArduSub logs read in place against their
 README's figures; logs auvid writes by the formats' specifications read back by pyulog and
-pymavlink as real ones are; the log's own config (signals, law, gains, rate) and a partial
---config merged over it key by key; the flying spans; damage (cut off, corrupt inside);
-content over suffix; and no autopilot library imported for --help or a CSV/MCAP read."""
+pymavlink as real ones are; auvid's own ULog reader against pyulog, value for value; the
+log's own config (signals, law, gains, rate) and a partial --config merged over it key by
+key; the flying spans; damage (cut off, corrupt inside); content over suffix; and no
+autopilot library imported for --help or a CSV/MCAP read."""
 
 from __future__ import annotations
 
@@ -25,6 +26,7 @@ from auvid.logs.writers_autopilot import write_dataflash, write_ulog
 from auvid.synth import simulate_flight
 
 from .conftest import ROOT
+from .ulog_reference import _msg, assert_same_as_pyulog, crafted_ulog
 
 AUTOPILOT = ROOT.parent / "shared" / "data" / "real" / "autopilot"
 ULG = AUTOPILOT / "px4-mc-sitl-events.ulg"
@@ -69,11 +71,20 @@ def written(tmp_path_factory):
         firmware="ArduSub V4.5.1 (abcdef12)",
     )
     uuv = simulate_flight("px4-uuv", UUV, duration_s=60, rate_hz=50, modes=((0.0, 0), (12.0, 3)))
+    uuv_changes = simulate_flight(
+        "px4-uuv",
+        UUV,
+        duration_s=30,
+        rate_hz=50,
+        modes=((0.0, 0), (5.0, 3)),
+        changes=((12.0, "UUV_PITCH_P", 3.5), (20.0, "UUV_PITCH_D", 1.25)),
+    )
     return {
         "bin": write_dataflash(d / "sub.bin", sub),
         "bin45": write_dataflash(d / "sub45.bin", sub, att_floats=True),
         "ulg": write_ulog(d / "uuv.ulg", uuv),
         "old.ulg": write_ulog(d / "old.ulg", uuv, legacy_names=True),
+        "busy.ulg": write_ulog(d / "busy.ulg", uuv_changes, filler_bytes_per_s=20_000),
         "flights": {"bin": sub, "ulg": uuv},
     }
 
@@ -203,6 +214,143 @@ def test_written_ulog_reads_in_pyulog_as_px4_writes_it(written):
     nav = u.get_dataset("vehicle_status").data["nav_state"]
     assert set(np.unique(nav)) == {0, 3}
     assert not u.file_corruption
+
+
+# --- auvid's ULog reader, with pyulog as the reference ---------------------------------------
+
+FIT_TOPICS = [
+    "actuator_controls_0",
+    "vehicle_angular_velocity",
+    "vehicle_attitude",
+    "vehicle_attitude_setpoint",
+    "vehicle_control_mode",
+    "vehicle_status",
+    "vehicle_torque_setpoint",
+]
+
+
+def _both(path, topics):
+    from pyulog import ULog
+
+    from auvid.logs.readers.ulog.scan import scan_ulog
+
+    return scan_ulog(path, topics), ULog(str(path), topics)
+
+
+@real
+@pytest.mark.parametrize("topics", [None, FIT_TOPICS], ids=["every topic", "the fit's"])
+def test_the_ulog_reader_gives_pyulogs_values_on_the_real_log(topics):
+    scan, ulog = _both(ULG, topics)
+    assert_same_as_pyulog(scan, ulog)
+    assert len(scan.data_list) == (69 if topics is None else 6)
+    assert len(scan.logged_messages) == 18 and scan.sync_count == 62
+    assert scan.kept_bytes is None
+
+
+@pytest.mark.parametrize("key", ["ulg", "old.ulg", "busy.ulg"])
+@pytest.mark.parametrize("topics", [None, FIT_TOPICS], ids=["every topic", "the fit's"])
+def test_the_ulog_reader_gives_pyulogs_values_on_written_logs(written, key, topics):
+    scan, ulog = _both(written[key], topics)
+    assert_same_as_pyulog(scan, ulog)
+    if key == "busy.ulg":  # in-flight changes, stamped as pyulog stamps them
+        assert [c[1:] for c in scan.changed_parameters] == [
+            ("UUV_PITCH_P", 3.5),
+            ("UUV_PITCH_D", 1.25),
+        ]
+
+
+@pytest.mark.parametrize("topics", [None, ["topic"], ["other"], ["none of them"]])
+def test_the_ulog_reader_decodes_every_message_type_and_layout_as_pyulog(tmp_path, topics):
+    """Nested types, arrays, inner and trailing padding, two instances of one topic, info
+    of every kind, defaults, in-flight changes and info, logging, tagged logging, dropouts,
+    syncs, removals and types both skip; DATA stamps out of order."""
+    scan, ulog = _both(crafted_ulog(tmp_path / "crafted.ulg"), topics)
+    assert_same_as_pyulog(scan, ulog)
+    if topics is None:
+        d = {(x.name, x.multi_id): x for x in scan.data_list}
+        assert "pts[1].v[2]" in d["topic", 1].data and "in.a.v[0]" in d["topic", 0].data
+        assert "_padding0[2]" in d["topic", 0].data  # inner padding is a field
+        assert not [
+            f for f in d["topic", 0].data if f.startswith("_padding1")
+        ]  # trailing: not logged
+
+
+def test_a_read_through_pyulog_gives_the_same_raw_log(written, monkeypatch):
+    """read_raw by auvid's reader and by the bounded pyulog fallback: the same signals,
+    sources, parameters, timeline and config."""
+    from auvid.logs.readers.ulog import scan
+
+    ours = [read_raw(written["busy.ulg"], None, partial=p) for p in (False, True)]
+
+    def leave(*args, **kwargs):
+        raise scan.Unhandled("the test leaves it to pyulog", 0, False)
+
+    monkeypatch.setattr(scan, "scan_ulog", leave)
+    theirs = [read_raw(written["busy.ulg"], None, partial=p) for p in (False, True)]
+    for (a, ca, ua), (b, cb, ub) in zip(ours, theirs, strict=True):
+        assert (ca, ua) == (cb, ub)
+        assert repr(a.sources) == repr(b.sources)  # repr: NaN samples compare equal
+        assert (a.parameters, a.timeline, a.autopilot, a.notes) == (
+            b.parameters,
+            b.timeline,
+            b.autopilot,
+            b.notes,
+        )
+        assert a.signals.keys() == b.signals.keys()
+        for k in a.signals:
+            assert np.array_equal(a.signals[k].t, b.signals[k].t)
+            assert np.array_equal(a.signals[k].values, b.signals[k].values, equal_nan=True)
+
+
+def _with_message(data: bytes, extra: bytes, after: bytes = b"A") -> bytes:
+    """``data`` with ``extra`` inserted before its first message of type ``after``."""
+    at = 16
+    while data[at + 2] != after[0]:
+        at += 3 + int.from_bytes(data[at : at + 2], "little")
+    return data[:at] + extra + data[at:]
+
+
+def test_what_the_ulog_reader_leaves_to_pyulog_is_read_by_pyulog(written, tmp_path):
+    """A subscription added twice, and a DATA message too short for its msg_id: pyulog's
+    own ways, so pyulog reads them (in a bounded child), as it would in-process."""
+    from auvid.logs.readers.ulog.read import parse_pyulog
+    from auvid.logs.readers.ulog.scan import Unhandled, scan_ulog
+
+    data = written["ulg"].read_bytes()
+    again = _msg("A", (0).to_bytes(1, "little") + (77).to_bytes(2, "little") + b"vehicle_status")
+    cases = {
+        "twice.ulg": _with_message(data, again, b"D"),
+        "short.ulg": data + _msg("D", b"\x01"),
+    }
+    for name, content in cases.items():
+        p = tmp_path / name
+        p.write_bytes(content)
+        with pytest.raises(Unhandled) as e:
+            scan_ulog(p)
+        assert not e.value.corrupt
+        raw, _, _ = read_raw(p, None, partial=True)
+        ref = parse_pyulog(p, None).ulog
+        assert not ref.file_corruption
+        counts = {
+            (d.name if d.multi_id == 0 else f"{d.name}.{d.multi_id}"): len(d.data["timestamp"])
+            for d in ref.data_list
+        }
+        assert {s.name: s.count for s in raw.sources} == counts, name
+
+
+def test_a_corrupt_ulog_is_refused_as_it_is_and_salvaged_by_pyulog(written, tmp_path):
+    """A DATA message of an id no subscription has: pyulog calls the log corrupt, so
+    auvid refuses it without parsing it, and --salvage reads it with pyulog."""
+    data = written["ulg"].read_bytes()
+    bad = tmp_path / "orphan.ulg"
+    bad.write_bytes(_with_message(data, _msg("D", (999).to_bytes(2, "little") + bytes(8)), b"D"))
+    with pytest.raises(LogError, match="corrupt inside .*no subscription.*pass --salvage") as e:
+        read_raw(bad, None)
+    assert str(e.value).startswith(str(bad)) and "\n" not in str(e.value)
+    raw, _, _ = read_raw(bad, None, salvage=True)
+    assert any("--salvage" in n for n in raw.notes)
+    whole, _, _ = read_raw(written["ulg"], None)
+    assert np.array_equal(raw.signals["theta"].values, whole.signals["theta"].values)
 
 
 def test_written_dataflash_reads_in_dfreader_as_ardupilot_writes_it(written):

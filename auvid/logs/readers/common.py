@@ -1,13 +1,20 @@
-"""What the autopilot and bag readers share: quiet library calls, the pitch of quaternion
-arrays, a signal from arrays by its spec, and the notes and refusals for damaged logs."""
+"""What the autopilot and bag readers share: quiet library calls, a library's parse bounded
+in a child process, the pitch of quaternion arrays, a signal from arrays by its spec, and
+the notes and refusals for damaged logs."""
 
 from __future__ import annotations
 
 import contextlib
 import io
 import math
-from collections.abc import Iterator
+import os
+import pickle
+import signal
+import subprocess
+import sys
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -18,6 +25,9 @@ from auvid.logs.rawlog import RawSignal
 
 __all__ = [
     "quiet",
+    "run_bounded",
+    "limits_for",
+    "MEMORY_LIMIT_BYTES",
     "pitch_wxyz",
     "signal_from_arrays",
     "truncation_note",
@@ -26,6 +36,13 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
+T = TypeVar("T")
+
+MEMORY_LIMIT_BYTES = 1_000_000_000  # a bounded parse of a file up to 125 MB; 8x the file above
+CPU_LIMIT_S = 3.0  # ... plus the file at 2.5 MB/s (a library that reads 4 MB/s finishes)
+MEMORY_EXIT = 3  # the child's exit status when its parse ran out of memory
+_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+_CHILD = "from auvid.logs.readers.common import _child_main; _child_main()"
 
 
 @contextlib.contextmanager
@@ -34,6 +51,89 @@ def quiet() -> Iterator[None]:
     "Failed to parse"): keep it off the user's terminal; the reader says it in one line."""
     with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
         yield
+
+
+def limits_for(size_bytes: int) -> tuple[int, float]:
+    """The address space (bytes) and CPU time (s) a bounded parse of a file of
+    ``size_bytes`` gets: 1 GB and 7 s for a file up to 10 MB, growing with larger files.
+    CPU time, not the clock's, so that a busy machine does not stop an honest parse."""
+    return max(MEMORY_LIMIT_BYTES, 8 * size_bytes), CPU_LIMIT_S + size_bytes / 2.5e6
+
+
+def run_bounded(func: Callable[..., T], *args: Any, path: Path, kind: str) -> T:
+    """``func(*args)`` in a child Python under an address-space limit and a CPU-time limit
+    (:func:`limits_for` the file at ``path``), for a library that cannot be made to refuse
+    a hostile file in bounded memory or time: a parse that outgrows them is stopped, and its
+    death is a LogError naming the file. ``func`` is a module-level function; it and its
+    result travel by pickle. A LogError it raises is raised here as it is."""
+    memory, cpu_s = limits_for(path.stat().st_size)
+    payload = pickle.dumps((func.__module__, func.__qualname__, args, memory, cpu_s))
+    env = {**os.environ, **dict.fromkeys(_THREADS, "1")}
+    slow = (
+        f"{path}: not a usable {kind} log: its parse did not finish in {cpu_s:.0f} s, as a "
+        "damaged or hostile file's may not; auvid stopped it"
+    )
+    try:
+        done = subprocess.run(
+            [sys.executable, "-c", _CHILD],
+            input=payload,
+            capture_output=True,
+            timeout=4 * cpu_s + 30,  # the clock's limit, for a child that waits
+            env=env,
+            check=False,
+        )
+    except subprocess.TimeoutExpired:
+        raise LogError(slow) from None
+    if done.returncode == -signal.SIGXCPU:
+        raise LogError(slow)
+    if done.returncode == MEMORY_EXIT or done.returncode < 0:
+        raise LogError(
+            f"{path}: not a usable {kind} log: its parse needed more than {memory / 1e9:.1f} GB "
+            "of memory, as a damaged or hostile file's may; auvid stopped it"
+        )
+    try:
+        status, value = pickle.loads(done.stdout)
+    except Exception:  # the child died before it could answer
+        status, value = "failed", f"its parse stopped with exit status {done.returncode}"
+    if status == "error":
+        raise LogError(str(value))
+    if status != "ok":
+        raise LogError(f"{path}: not a readable {kind} log ({value})"[:300])
+    return value
+
+
+def _child_main() -> None:
+    """The child of :func:`run_bounded`: the call from stdin, its result to stdout (what the
+    libraries print goes nowhere)."""
+    import importlib
+    import resource
+
+    module, name, args, memory, cpu_s = pickle.loads(sys.stdin.buffer.read())
+    for kind, want in ((resource.RLIMIT_AS, memory), (resource.RLIMIT_CPU, math.ceil(cpu_s))):
+        _, hard = resource.getrlimit(kind)
+        resource.setrlimit(
+            kind, (want if hard == resource.RLIM_INFINITY else min(want, hard), hard)
+        )
+    out = os.fdopen(os.dup(1), "wb")
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, 1)
+    os.dup2(devnull, 2)
+    try:
+        func = getattr(importlib.import_module(module), name)
+        with quiet():
+            answer = ("ok", func(*args))
+        data = pickle.dumps(answer, protocol=pickle.HIGHEST_PROTOCOL)
+    except LogError as e:
+        data = pickle.dumps(("error", str(e)))
+    except MemoryError:
+        os._exit(MEMORY_EXIT)
+    except RecursionError:
+        data = pickle.dumps(("failed", "it nests too deeply"))
+    except Exception as e:  # the library's own failure
+        data = pickle.dumps(("failed", f"{type(e).__name__}: {e}"))
+    out.write(data)
+    out.flush()
+    os._exit(0)
 
 
 def pitch_wxyz(w: Array, x: Array, y: Array, z: Array) -> Array:

@@ -1,11 +1,18 @@
-"""A ULog read by pyulog: the messages the config needs (pyulog's message filter), the
-parameters, who wrote it, the arming and mode timeline, and the signals.
+"""A ULog read: the messages the config needs, the parameters, who wrote it, the arming and
+mode timeline, and the signals.
+
+The file is read by auvid's own reader of the ULog specification (:mod:`.scan`: one walk
+over the message headers, numpy for the data, only the fields asked for decoded), whose
+values, stamps and parameters are pyulog's exactly. What that reader leaves to pyulog
+(:class:`~.scan.Unhandled`: damage, appended data, the structures pyulog reads in its own
+way) is parsed by pyulog in a child process bounded in memory and time
+(:func:`~auvid.logs.readers.common.run_bounded`), with pyulog's message filter.
 
 The log's formats are checked before its data is parsed (a format nested too deeply, or
 one whose messages would exceed a ULog message's 65535 bytes, is refused), so a hostile
 file is refused in bounded memory. A log cut off mid-write is read to its last whole
-message with a note saying how much was lost; a log pyulog finds corrupt inside is refused
-unless ``salvage``.
+message with a note saying how much was lost; a corrupt log (pyulog flags it so) is
+refused unless ``salvage``.
 """
 
 from __future__ import annotations
@@ -38,12 +45,13 @@ from auvid.logs.readers.common import (
     pitch_wxyz,
     quiet,
     rate_hz,
+    run_bounded,
     signal_from_arrays,
     truncation_note,
 )
 from auvid.logs.readers.zeroconfig import SignalChoice, resolve_config, zero_config
 
-__all__ = ["read_ulog", "DEFAULT_SIGNALS", "MAV_TYPES", "px4_version"]
+__all__ = ["read_ulog", "parse_pyulog", "DEFAULT_SIGNALS", "MAV_TYPES", "px4_version"]
 
 Array = NDArray[np.float64]
 QUAT = "pitch_from_quaternion"
@@ -84,8 +92,6 @@ MAV_TYPES = {
     29: "dodecarotor",
 }
 ARMED = 2  # vehicle_status.arming_state ARMED, in the old numbering and the new
-MAX_FORMAT_DEPTH = 16
-MAX_MESSAGE_BYTES = 0xFFFF  # a ULog message's size is a uint16
 
 
 class _Tracked(io.RawIOBase):
@@ -138,60 +144,47 @@ def px4_version(release: Any) -> str | None:
     return f"v{major}.{minor}.{patch}{tag}"
 
 
-def _check_formats(path: Path, formats: dict[str, Any]) -> None:
-    """Refuse formats that would make pyulog's data parse unbounded: nested deeper than
-    :data:`MAX_FORMAT_DEPTH`, recursive, or larger than a message can be."""
-    from pyulog import ULog
-
-    sizes: dict[str, int] = {}
-
-    def size(name: str, depth: int) -> int:
-        if name in sizes:
-            return sizes[name]
-        if depth > MAX_FORMAT_DEPTH:
-            raise LogError(
-                f"{path}: not a usable ULog file: message formats nested deeper than "
-                f"{MAX_FORMAT_DEPTH} (or recursive) at {name!r}"
-            )
-        fmt = formats.get(name)
-        if fmt is None:
-            raise LogError(f"{path}: not a usable ULog file: format {name!r} is not defined")
-        total = 0
-        for type_name, array_size, _ in fmt.fields:
-            n = max(int(array_size), 1)
-            if type_name in ULog._UNPACK_TYPES:
-                total += n * ULog.get_field_size(type_name)
-            else:
-                total += n * size(type_name, depth + 1)
-            if total > MAX_MESSAGE_BYTES:
-                raise LogError(
-                    f"{path}: not a usable ULog file: format {name!r} would be larger than a "
-                    f"ULog message can be ({MAX_MESSAGE_BYTES} bytes)"
-                )
-        sizes[name] = total
-        return total
-
-    for name in formats:
-        size(name, 0)
-
-
 @dataclass
 class _Parsed:
-    ulog: Any
+    ulog: Any  # a ULogScan, or pyulog's ULog: the same attributes
     kept_bytes: int | None  # where the cut-off message began (None: ends whole)
     size: int
 
 
-def _parse(path: Path, topics: list[str] | None) -> _Parsed:
-    """pyulog's parse of ``path`` (only ``topics``, or all), bounded and quiet; every
-    failure a LogError naming the file."""
+def _parse(path: Path, topics: list[str] | None, salvage: bool) -> _Parsed:
+    """``path`` parsed (only ``topics``, or all), by auvid's reader or, for what it leaves
+    to pyulog, by pyulog in a bounded child process; every failure a LogError naming the
+    file."""
+    from auvid.logs.readers.ulog.scan import Unhandled, scan_ulog
+
+    try:
+        scan = scan_ulog(path, topics)
+    except Unhandled as u:
+        if u.corrupt and not salvage:  # pyulog would find it corrupt: refused as it is
+            raise corrupt_refusal(path, "ULog", str(u)) from None
+        return run_bounded(parse_pyulog, path, topics, path=path, kind="ULog")
+    except OSError as e:
+        raise LogError(f"{path}: cannot be read ({e.strerror})") from None
+    except MemoryError:
+        raise LogError(
+            f"{path}: not a usable ULog file (it claims more memory than a log can)"
+        ) from None
+    return _Parsed(scan, scan.kept_bytes, scan.size)
+
+
+def parse_pyulog(path: Path, topics: list[str] | None) -> _Parsed:
+    """pyulog's parse of ``path`` (only ``topics``, or all), its formats checked first,
+    quiet; every failure a LogError naming the file. The reference and the fallback: called
+    in-process by the tests and the benchmark, in a bounded child by :func:`_parse`."""
     from pyulog import ULog
+
+    from auvid.logs.readers.ulog.scan import check_formats
 
     size = path.stat().st_size
     try:
         with quiet():
             head = ULog(str(path), parse_header_only=True)
-        _check_formats(path, head.message_formats)
+        check_formats(path, head.message_formats)
         tracked = _Tracked(path)
         with quiet():
             ulog = ULog(tracked, topics)  # closes the file
@@ -206,6 +199,12 @@ def _parse(path: Path, topics: list[str] | None) -> _Parsed:
             f"{path}: not a readable ULog file ({type(e).__name__}: {e})"[:300]
         ) from None
     return _Parsed(ulog, tracked.short_at, size)
+
+
+def _first(d: Any, field: str) -> Any:
+    """A field's first value, decoding no more of it than that where the reader allows."""
+    first = getattr(d.data, "first", None)
+    return first(field) if first is not None else d.data[field][0]
 
 
 def _datasets(ulog: Any) -> dict[str, Any]:
@@ -359,12 +358,13 @@ def _sources(ulog: Any, sets: dict[str, Any], with_fields: bool) -> tuple[Source
         fields = None
         cut = False
         if with_fields:
-            fl = []
+            fl: list[FieldInfo] = []
             for f in d.field_data:
                 if f.field_name == "timestamp":
                     continue
-                col = d.data.get(f.field_name)
-                sample = col[0].item() if col is not None and len(col) else None
+                if len(fl) > MAX_FIELDS:  # a format of thousands of fields: listed so far
+                    break
+                sample = _first(d, f.field_name).item() if f.field_name in d.data else None
                 fl.append(FieldInfo(f"{name}:{f.field_name}", f.type_str, sample))
             cut = len(fl) > MAX_FIELDS
             fields = tuple(fl[:MAX_FIELDS])
@@ -388,7 +388,7 @@ def read_ulog(
                     user_topics.add(src.split(":", 1)[0])
     wanted = {m for places in DEFAULT_SIGNALS.values() for m, _, _, _ in places}
     topics = None if partial else sorted(wanted | user_topics | set(TIMELINE_MESSAGES))
-    parsed = _parse(path, topics)
+    parsed = _parse(path, topics, salvage)
     ulog = parsed.ulog
     notes: list[str] = []
     if ulog.file_corruption:
