@@ -170,3 +170,132 @@ def flip_embedded_kp(src: Path, dst: Path) -> Path:
 
 def deep_json(depth: int = 100_000) -> str:
     return '{"a": ' * depth + "1" + "}" * depth
+
+
+# --- logs that would exhaust the machine (issue 24 item 18) ----------------------------------
+#
+# Each is at most 10 MB and, read naively, would take more than 1 GB or 10 s: a header
+# claiming a huge message, array or string, a compressed chunk that expands without bound,
+# or message definitions nested deeply or recursively. The hostile suite reads each with
+# `auvid inspect` in a child under a 1 GB address-space limit and a 10 s CPU limit.
+
+BAG_CONFIG = (
+    '[signals]\nunit = "rad"\n'
+    + "".join(f'{s} = "/x:{f}"\n' for s, f in (("theta", "a"), ("q", "a"), ("delta", "a")))
+    + 'theta_r = "/x:a"\n'
+    + CONTROLLER
+)
+
+
+def _ros1_bag(path: Path, msgdef: str, datas: list[bytes], lz4: bool = False) -> Path:
+    """A ROS 1 bag of topic /x of type ``hostile/X`` defined by ``msgdef``, its messages the
+    bytes given (not serialised by rosbags: they claim what they like)."""
+    from rosbags.rosbag1 import Writer
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    try:  # the definition's own hash, as rosbags checks it; none for one that recurses
+        ts = get_typestore(Stores.ROS1_NOETIC)
+        ts.register(get_types_from_msg(msgdef, "hostile/msg/X"))
+        md5 = ts.generate_msgdef("hostile/msg/X")[1]
+    except RecursionError:
+        md5 = "0" * 32
+    w = Writer(path)
+    if lz4:
+        w.set_compression(Writer.CompressionFormat.LZ4)
+    with w:
+        c = w.add_connection("/x", "hostile/msg/X", msgdef=msgdef, md5sum=md5)
+        for k, d in enumerate(datas):
+            w.write(c, 1_000_000_000 + k * 20_000_000, d)
+    return path
+
+
+def bag_empty_elements(path: Path) -> Path:
+    """A ROS 1 message of no fields takes no bytes: an array of 2^32 - 1 of them in 4 bytes."""
+    msgdef = "hostile/E[] items\nfloat64 a\n" + "=" * 80 + "\nMSG: hostile/E\n"
+    return _ros1_bag(path, msgdef, [struct.pack("<I", 0xFFFFFFFF) + bytes(8)] * 3)
+
+
+def bag_huge_claims(path: Path) -> Path:
+    """An array of float64 and a string that claim 4 GB each, in a few bytes."""
+    msgdef = "float64[] v\nstring s\nfloat64 a\n"
+    return _ros1_bag(path, msgdef, [struct.pack("<I", 0xFFFFFFFF) + bytes(8)] * 3)
+
+
+def bag_deep_definitions(path: Path, depth: int = 5000) -> Path:
+    """Message definitions nested ``depth`` types deep."""
+    parts = ["hostile/T0 t\nfloat64 a\n"]
+    for i in range(depth):
+        inner = f"hostile/T{i + 1} t\n" if i < depth - 1 else "float64 a\n"
+        parts.append("=" * 80 + f"\nMSG: hostile/T{i}\n{inner}")
+    return _ros1_bag(path, "".join(parts), [bytes(16)] * 3)
+
+
+def bag_recursive_definitions(path: Path) -> Path:
+    """Message definitions that contain themselves (A holds B, B holds A)."""
+    msgdef = (
+        "hostile/A x\nfloat64 a\n"
+        + "=" * 80
+        + "\nMSG: hostile/A\nhostile/B y\n"
+        + "=" * 80
+        + "\nMSG: hostile/B\nhostile/A z\n"
+    )
+    return _ros1_bag(path, msgdef, [bytes(16)] * 3)
+
+
+def _ros1_records(data: bytes, at: int) -> list[tuple[int, dict[str, bytes], int, int]]:
+    """The records of a ROS 1 bag from byte ``at``: (start, header fields, data start, end)."""
+    out = []
+    while at + 4 <= len(data):
+        (hlen,) = struct.unpack_from("<I", data, at)
+        fields, p = {}, at + 4
+        while p < at + 4 + hlen:
+            (flen,) = struct.unpack_from("<I", data, p)
+            name, _, value = data[p + 4 : p + 4 + flen].partition(b"=")
+            fields[name.decode()] = value
+            p += 4 + flen
+        (dlen,) = struct.unpack_from("<I", data, p)
+        out.append((at, fields, p + 4, p + 4 + dlen))
+        at = p + 4 + dlen
+    return out
+
+
+def _ros1_record(fields: dict[str, bytes], body: bytes) -> bytes:
+    head = b"".join(
+        struct.pack("<I", len(k) + 1 + len(v)) + k.encode() + b"=" + v for k, v in fields.items()
+    )
+    return struct.pack("<I", len(head)) + head + struct.pack("<I", len(body)) + body
+
+
+def bag_lz4_bomb(path: Path, expands_to: int = 1536 * 2**20) -> Path:
+    """A ROS 1 bag whose one LZ4 chunk truly expands to ``expands_to`` bytes (its message
+    record, then zeros), in a few MB."""
+    import lz4.frame
+
+    small = _ros1_bag(path, "float64 a\n", [bytes(8)], lz4=True).read_bytes()
+    magic = len(b"#ROSBAG V2.0\n")
+    records = _ros1_records(small, magic)
+    (h_at, h_fields, h_data, h_end) = records[0]
+    out = bytearray(small[:h_end])
+    delta = 0
+    for at, fields, data_at, end in records[1:]:
+        if fields.get("op") == b"\x05":  # the chunk
+            plain = lz4.frame.decompress(small[data_at:end])
+            comp = lz4.frame.LZ4FrameCompressor()
+            parts = [comp.begin(), comp.compress(plain)]
+            block, left = bytes(16 * 2**20), expands_to - len(plain)
+            while left > 0:
+                parts.append(comp.compress(block[: min(left, len(block))]))
+                left -= len(block)
+            parts.append(comp.flush())
+            fields = {**fields, "size": struct.pack("<I", expands_to)}
+            rec = _ros1_record(fields, b"".join(parts))
+            delta = len(rec) - (end - at)
+            out += rec
+        else:
+            out += small[at:end]
+    # the bag header's index_pos moves by what the chunk grew (its record keeps its padding)
+    (index_pos,) = struct.unpack("<Q", h_fields["index_pos"])
+    old = b"index_pos=" + h_fields["index_pos"]
+    new = b"index_pos=" + struct.pack("<Q", index_pos + delta)
+    out[:h_end] = bytes(out[:h_end]).replace(old, new, 1)
+    return write(path, bytes(out))

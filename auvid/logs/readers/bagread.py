@@ -5,6 +5,12 @@ ROS 2 types), and the four signals come from ``[signals]`` ``topic:field.path`` 
 Times: ``time = "t"`` (or ``"log_time"``) is the bag's own record time, ``"header.stamp"``
 the message's header; any other is a numeric field of each message times ``time_scale``.
 A bag rosbags cannot open (unindexed, cut off, corrupt) is one line naming the file.
+
+rosbags decompresses a chunk whole (bz2, lz4, zstd) and builds every element an array
+claims, and a ROS 1 message of no fields takes no bytes: a crafted bag of a few kilobytes
+could take any memory or time. So a bag is read in a child process bounded in memory and
+CPU time (:func:`~auvid.logs.readers.common.run_bounded`), whose death is a one-line
+refusal.
 """
 
 from __future__ import annotations
@@ -21,9 +27,9 @@ from auvid.logs.fields import parse_path, pitch_from_quaternion, resolve, to_flo
 from auvid.logs.listing import numeric_fields
 from auvid.logs.rawlog import RawLog, RawSignal, SourceInfo
 from auvid.logs.readers.base import ReadResult
-from auvid.logs.readers.common import quiet
+from auvid.logs.readers.common import quiet, run_bounded
 
-__all__ = ["read_bag", "MAX_MESSAGES"]
+__all__ = ["read_bag", "read_bag_here", "MAX_MESSAGES"]
 
 MAX_MESSAGES = 20_000_000  # per topic read
 
@@ -64,7 +70,18 @@ def _time(msg: Any, t_ns: int, t0_ns: int, mode: str, scale: float, where: str) 
 def read_bag(
     path: Path, config: LogConfig | None, salvage: bool, partial: bool, fmt: str
 ) -> ReadResult:
-    """Read a bag's signals as ``config`` maps them (module docstring)."""
+    """Read a bag's signals as ``config`` maps them (module docstring), in a bounded child."""
+    files = [p for p in path.iterdir() if p.is_file()] if path.is_dir() else [path]
+    size = sum(p.stat().st_size for p in files)
+    return run_bounded(
+        read_bag_here, path, config, salvage, partial, fmt, path=path, kind="bag", size_bytes=size
+    )
+
+
+def read_bag_here(
+    path: Path, config: LogConfig | None, salvage: bool, partial: bool, fmt: str
+) -> ReadResult:
+    """:func:`read_bag` in this process, unbounded (the child's work, and the tests')."""
     reader = _open(path)
     try:
         return _read(reader, path, config, partial, fmt)

@@ -60,17 +60,20 @@ def limits_for(size_bytes: int) -> tuple[int, float]:
     return max(MEMORY_LIMIT_BYTES, 8 * size_bytes), CPU_LIMIT_S + size_bytes / 2.5e6
 
 
-def run_bounded(func: Callable[..., T], *args: Any, path: Path, kind: str) -> T:
+def run_bounded(
+    func: Callable[..., T], *args: Any, path: Path, kind: str, size_bytes: int | None = None
+) -> T:
     """``func(*args)`` in a child Python under an address-space limit and a CPU-time limit
     (:func:`limits_for` the file at ``path``), for a library that cannot be made to refuse
     a hostile file in bounded memory or time: a parse that outgrows them is stopped, and its
     death is a LogError naming the file. ``func`` is a module-level function; it and its
-    result travel by pickle. A LogError it raises is raised here as it is."""
-    memory, cpu_s = limits_for(path.stat().st_size)
+    result travel by pickle. A LogError it raises is raised here as it is. ``size_bytes``:
+    what the limits scale with, when not the size of ``path`` (a folder's files)."""
+    memory, cpu_s = limits_for(path.stat().st_size if size_bytes is None else size_bytes)
     payload = pickle.dumps((func.__module__, func.__qualname__, args, memory, cpu_s))
     env = {**os.environ, **dict.fromkeys(_THREADS, "1")}
     slow = (
-        f"{path}: not a usable {kind} log: its parse did not finish in {cpu_s:.0f} s, as a "
+        f"{path}: not a usable {kind}: its parse did not finish in {cpu_s:.0f} s, as a "
         "damaged or hostile file's may not; auvid stopped it"
     )
     try:
@@ -88,7 +91,7 @@ def run_bounded(func: Callable[..., T], *args: Any, path: Path, kind: str) -> T:
         raise LogError(slow)
     if done.returncode == MEMORY_EXIT or done.returncode < 0:
         raise LogError(
-            f"{path}: not a usable {kind} log: its parse needed more than {memory / 1e9:.1f} GB "
+            f"{path}: not a usable {kind}: its parse needed more than {memory / 1e9:.1f} GB "
             "of memory, as a damaged or hostile file's may; auvid stopped it"
         )
     try:
@@ -98,7 +101,7 @@ def run_bounded(func: Callable[..., T], *args: Any, path: Path, kind: str) -> T:
     if status == "error":
         raise LogError(str(value))
     if status != "ok":
-        raise LogError(f"{path}: not a readable {kind} log ({value})"[:300])
+        raise LogError(f"{path}: not a readable {kind} ({value})"[:300])
     return value
 
 

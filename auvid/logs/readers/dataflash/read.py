@@ -105,8 +105,11 @@ def _parameters(index: DataFlashIndex, t0: float) -> LogParameters:
     changes: list[ParameterChange] = []
     if rec is not None:
         t = _times(rec) - t0
-        for ti, name, value in zip(t, rec["Name"], rec["Value"], strict=False):
-            v = float(str(np.float32(value)))  # PARM.Value is a float32
+        # PARM.Value is a float32: each distinct value as its shortest decimal, once
+        distinct, inverse = np.unique(np.asarray(rec["Value"], np.float32), return_inverse=True)
+        shortest = np.array([float(str(v)) for v in distinct], dtype=np.float64)
+        values = shortest[inverse.reshape(-1)].tolist() if len(distinct) else []
+        for ti, name, v in zip(t.tolist(), rec["Name"], values, strict=False):
             if not math.isfinite(v) or not name:
                 continue
             if name in initial:

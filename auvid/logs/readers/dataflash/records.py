@@ -148,8 +148,10 @@ class DataFlashIndex:
         buf = np.empty((n, width), dtype=np.uint8)
         for k in range(width):
             buf[:, k] = self.data[offs + (at + k)]
-        if code.endswith("s"):
-            return [bytes(r).split(b"\0", 1)[0].decode("latin-1") for r in buf]
+        if code.endswith("s"):  # each distinct string decoded once (a log repeats them)
+            distinct, inverse = np.unique(buf.view(f"S{width}").reshape(n), return_inverse=True)
+            text = [bytes(b).split(b"\0", 1)[0].decode("latin-1") for b in distinct.tolist()]
+            return np.asarray(text, dtype=object)[inverse.reshape(n)].tolist() if n else []
         return buf.reshape(-1).view(np.dtype(_NUMPY[code])).astype(np.float64)
 
     def _scaled(self, v: Any, fmt: Any, i: int, unit_ids: str, mult_ids: str) -> tuple[Any, str]:

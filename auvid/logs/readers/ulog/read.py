@@ -162,7 +162,7 @@ def _parse(path: Path, topics: list[str] | None, salvage: bool) -> _Parsed:
     except Unhandled as u:
         if u.corrupt and not salvage:  # pyulog would find it corrupt: refused as it is
             raise corrupt_refusal(path, "ULog", str(u)) from None
-        return run_bounded(parse_pyulog, path, topics, path=path, kind="ULog")
+        return run_bounded(parse_pyulog, path, topics, path=path, kind="ULog file")
     except OSError as e:
         raise LogError(f"{path}: cannot be read ({e.strerror})") from None
     except MemoryError:
