@@ -172,11 +172,11 @@ class PID(Law):
     def demand(self, m: LawMatrices, x: Array, w: Array, limit: float) -> tuple[float, Array]:
         """One tick: the command, and the integrator held while the demand is beyond
         ``limit`` when ``anti_windup`` (conditional integration)."""
+        e, q = float(w[1]) - float(w[0]), float(w[2])
         if not self.has_integral:
-            return float(m.D[0] @ w), x
+            return -(self.kp * e + self.kd * q), x
         h = m.period_s
         assert h is not None
-        e, q = float(w[1]) - float(w[0]), float(w[2])
         xi = float(x[0])
         if self.integrate == "before":
             xi_new = xi + h * e

@@ -89,7 +89,7 @@ class _Stepper:
     """Advances the continuous state [plant, servo] over a stretch with a constant command."""
 
     def __init__(self, plant: StateSpaceMatrices, loop: ControlLoop) -> None:
-        A, B, C = with_actuator(plant, loop)
+        A, B, C = with_actuator(plant.A, plant.B, plant.C, loop.actuator)
         self.rate_limit = loop.actuator_rate_limit_rad_s
         self.wa = (
             None
@@ -181,7 +181,7 @@ def fly(
     them). ``anti_windup``: the integrator holds while the demand exceeds the fin limit.
     """
     h = loop.period_s
-    m, f = split_delay(loop.delay_samples)
+    m_d, f = split_delay(loop.delay_samples)
     lim = loop.fin_limit_rad if loop.fin_limit_rad is not None else math.inf
     st = _Stepper(plant, loop)
     N = int(theta_r.size)
@@ -197,7 +197,9 @@ def fly(
     out_n = N * k
     t: Array = np.arange(out_n, dtype=np.float64) * (h / k)
     th, qq, fin_o, cmd_o, dem_o = (np.zeros(out_n) for _ in range(5))
-    xi = 0.0
+    law = loop.law_for(gains, anti_windup and gains.is_pid)
+    m = law.matrices()
+    x = np.zeros(m.states)
     diverged = False
     Ct, Cq = st.C[0], st.C[1]
     segments = list(zip(bounds[:-1], bounds[1:], strict=True))
@@ -212,17 +214,11 @@ def fly(
             th[j * k :] = np.nan
             qq[j * k :] = np.nan
             break
-        e = theta_j - float(theta_r[j])
-        xi_new = xi + h * e
-        u = -(gains.Kp * e + gains.Kd * q_j + gains.Ki * xi_new)
-        if abs(u) > lim and anti_windup and gains.is_pid:
-            xi_new = xi
-            u = -(gains.Kp * e + gains.Kd * q_j + gains.Ki * xi)
-        xi = xi_new
+        u, x = law.demand(m, x, np.array([float(theta_r[j]), theta_j, q_j]), lim)
         demand[j], sat[j] = u, abs(u) > lim
         cmd[j] = max(-lim, min(lim, u))
-        early = cmd[j - m - 1] if j - m - 1 >= 0 else 0.0  # lands at f h into this period
-        late = cmd[j - m] if j - m >= 0 else 0.0
+        early = cmd[j - m_d - 1] if j - m_d - 1 >= 0 else 0.0  # lands at f h into this period
+        late = cmd[j - m_d] if j - m_d >= 0 else 0.0
         for si, (a, b) in enumerate(segments):
             c = early if (f > 0 and a < f) else late
             if at_grid[si] >= 0:

@@ -29,7 +29,17 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from auvid.control.loop import discretise as zoh
+from auvid.control import check_delay
+from auvid.control.law import Law, LawMatrices, law_response
+from auvid.control.loop import (
+    Actuator,
+    DiscretePlant,
+    close_discrete,
+    discrete_plants,
+    split_delay,
+    with_actuator,
+)
+from auvid.control.pid import PID
 from auvid.errors import DesignError
 from auvid.gains.laws import Gains
 from auvid.models import StateSpaceMatrices
@@ -43,6 +53,7 @@ __all__ = [
     "SampledPlantMargins",
     "discrete_plant",
     "split_delay",
+    "with_actuator",
     "loop_gain",
     "closed_loop_matrix",
     "sampled_margins",
@@ -94,8 +105,6 @@ class ControlLoop:
                 "margins (Table 2) are the loop's; give the controller's own rate",
             )
         _positive("delay_s", self.delay_s, "the computation delay must be >= 0 s", True)
-        from auvid.control import check_delay
-
         check_delay(self.delay_s, self.rate_hz)
         _positive(
             "actuator_bandwidth_hz", self.actuator_bandwidth_hz, "the servo bandwidth must be > 0"
@@ -123,6 +132,27 @@ class ControlLoop:
     def fin_limit_deg(self) -> float | None:
         return None if self.fin_limit_rad is None else math.degrees(self.fin_limit_rad)
 
+    @property
+    def actuator(self) -> Actuator:
+        """The loop's fin servo."""
+        return Actuator(self.actuator_bandwidth_hz, self.actuator_rate_limit_rad_s)
+
+    def law_for(self, gains: Gains, anti_windup: bool = False) -> PID:
+        """The digital PID that flies ``gains`` in this loop: at its rate, with its delay
+        (whole ticks and a fraction), its integrator updated before the output, the fin
+        limit its command saturates at."""
+        return PID(
+            kp=gains.Kp,
+            kd=gains.Kd,
+            ki=gains.Ki,
+            sampled=True,
+            rate_hz=self.rate_hz,
+            delay_samples=self.delay_samples,
+            integrate="before",
+            fin_limit_rad=self.fin_limit_rad,
+            anti_windup=anti_windup,
+        )
+
     def to_dict(self) -> dict[str, Any]:
         rl = self.actuator_rate_limit_rad_s
         return {
@@ -135,77 +165,34 @@ class ControlLoop:
         }
 
 
-def with_actuator(plant: StateSpaceMatrices, loop: ControlLoop) -> tuple[Array, Array, Array]:
-    """(A, B, C) from the fin command to [theta, q]: the plant, and the servo state last when
-    there is a servo bandwidth. C's rows are theta and q."""
-    A, B = plant.A, plant.B
-    C = np.vstack([plant.C[1:2], plant.C[0:1]])  # plant outputs are [q, theta]
-    if loop.actuator_bandwidth_hz is None:
-        return A, B, C
-    wa = 2.0 * math.pi * loop.actuator_bandwidth_hz
-    n = A.shape[0]
-    Aa = np.zeros((n + 1, n + 1))
-    Aa[:n, :n], Aa[:n, n:], Aa[n, n] = A, B, -wa
-    Ba = np.zeros((n + 1, 1))
-    Ba[n, 0] = wa
-    return Aa, Ba, np.hstack([C, np.zeros((2, 1))])
-
-
-@dataclass(frozen=True)
-class DiscretePlant:
-    """z[j+1] = A z[j] + B u[j], [theta, q][j] = C z[j]: the plant seen by the controller,
-    from the command u[j] to the samples; z is the plant (and servo) state followed by the
-    commands still on their way (the delay)."""
-
-    A: Array
-    B: Array
-    C: Array
-    h: float
-
-
-def split_delay(d: float) -> tuple[int, float]:
-    """Whole samples m and fraction f of a delay of d samples; f within 1e-9 of a whole
-    sample is rounded to it (a delay of 0.02 s at 50 Hz is one sample, not 0.999...)."""
-    m = math.floor(d)
-    f = d - m
-    if f > 1 - 1e-9:
-        m, f = m + 1, 0.0
-    elif f < 1e-9:
-        f = 0.0
-    return m, f
-
-
 def discrete_plant(plant: StateSpaceMatrices, loop: ControlLoop) -> DiscretePlant:
-    """The exact discrete plant of the loop (module docstring)."""
-    A, B, C = with_actuator(plant, loop)
-    h = loop.period_s
-    n = A.shape[0]
-    m, f = split_delay(loop.delay_samples)
-    nb = m + (1 if f > 0 else 0)  # commands on their way: u[j-1] .. u[j-nb]
-    Phi, _ = zoh(A, B, h)
-    Phi_late, G0 = zoh(A, B, (1.0 - f) * h)
-    N = n + nb
-    Ad = np.zeros((N, N))
-    Bd = np.zeros((N, 1))
-    Ad[:n, :n] = Phi
-    # u[j-m]: the input itself when m = 0, else buffer slot m (u[j-k] is at n + k - 1)
-    if m == 0:
-        Bd[:n] += G0
-    else:
-        Ad[:n, n + m - 1 : n + m] += G0
-    if f > 0:
-        _, G_early = zoh(A, B, f * h)
-        Ad[:n, n + m : n + m + 1] += Phi_late @ G_early  # u[j-m-1]
-    if nb:
-        Bd[n, 0] = 1.0
-        for k in range(1, nb):
-            Ad[n + k, n + k - 1] = 1.0
-    Cd = np.hstack([C, np.zeros((2, nb))])
-    return DiscretePlant(Ad, Bd, Cd, h)
+    """The exact discrete plant of the loop, from the fin command to [theta, q]
+    (:func:`auvid.control.loop.discrete_plants`: any delay, whole ticks or not, and the
+    servo)."""
+    return discrete_plants(
+        plant.A, plant.B, plant.C, loop.period_s, loop.delay_samples, loop.actuator
+    )
 
 
-def loop_gain(dp: DiscretePlant, gains: Gains, w_rad_s: Array) -> CArray:
-    """L(e^(j w h)) = (Kp + Ki h z / (z - 1)) P_theta + Kd P_q, broken at the command."""
+def _law(gains: Gains | Law, dp: DiscretePlant) -> tuple[LawMatrices, float]:
+    """A law's matrices at the loop's period, and its fin per command: a gain set flies as
+    the digital PID of the loop (integrator updated before the output)."""
+    if isinstance(gains, Law):
+        return gains.matrices(dp.h), gains.fin_per_command_rad
+    pid = PID(kp=gains.Kp, kd=gains.Kd, ki=gains.Ki, sampled=True, integrate="before")
+    return pid.matrices(dp.h), 1.0
+
+
+def _combine(m: LawMatrices, sf: float, z: Any, p_theta: Any, p_q: Any) -> Any:
+    """L = -sf (K_theta P_theta + K_q P_q) from the plant's responses P_theta, P_q at z and
+    the law's transfer K from theta and q to its command (L broken at the fin command:
+    1 + L is the return difference)."""
+    K = law_response(m, z)
+    return -sf * (K[..., 1] * p_theta + K[..., 2] * p_q)
+
+
+def loop_gain(dp: DiscretePlant, gains: Gains | Law, w_rad_s: Array) -> CArray:
+    """L(e^(j w h)) of the law (a gain set: its digital PID), broken at the fin command."""
     w = np.atleast_1d(np.asarray(w_rad_s, dtype=float))
     z = np.exp(1j * w * dp.h)
     n = dp.A.shape[0]
@@ -218,22 +205,17 @@ def loop_gain(dp: DiscretePlant, gains: Gains, w_rad_s: Array) -> CArray:
             with contextlib.suppress(np.linalg.LinAlgError):
                 X[i] = np.linalg.solve(M[i], dp.B[:, 0])
     P = X @ dp.C.T  # (N, 2): P_theta, P_q
-    return _combine(gains, z, P[:, 0], P[:, 1], dp.h)
+    m, sf = _law(gains, dp)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.asarray(_combine(m, sf, z, P[:, 0], P[:, 1]))
 
 
-def _combine(gains: Gains, z: Any, p_theta: Any, p_q: Any, h: float) -> Any:
-    """L from the plant's responses P_theta, P_q at z."""
-    k_theta: Any = gains.Kp
-    if gains.is_pid:
-        k_theta = gains.Kp + gains.Ki * h * z / (z - 1.0)
-    return k_theta * p_theta + gains.Kd * p_q
-
-
-def _loop_gain_at(dp: DiscretePlant, gains: Gains) -> Callable[[float], complex]:
+def _loop_gain_at(dp: DiscretePlant, gains: Gains | Law) -> Callable[[float], complex]:
     """:func:`loop_gain` at one frequency as a function of w, with its fixed parts built
     once (a root search calls it a few thousand times in a robustness assessment)."""
     ident = np.eye(dp.A.shape[0], dtype=complex)
     A, b, C, h = dp.A, dp.B[:, 0], dp.C, dp.h
+    m, sf = _law(gains, dp)
 
     def L_of(w: float) -> complex:
         z = np.exp(1j * w * h)  # a numpy scalar: z = 1 divides as loop_gain does
@@ -242,33 +224,24 @@ def _loop_gain_at(dp: DiscretePlant, gains: Gains) -> Callable[[float], complex]
         except np.linalg.LinAlgError:  # z exactly at a pole: L is infinite
             return complex(math.nan, math.nan)
         p = C @ x
-        return complex(_combine(gains, z, p[0], p[1], h))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return complex(_combine(m, sf, z, p[0], p[1]))
 
     return L_of
 
 
-def closed_loop_matrix(dp: DiscretePlant, gains: Gains) -> tuple[Array, Array, Array]:
-    """(Acl, Bcl, Ccl) of the closed loop from theta_r[j] to [theta, q, u][j]. The state is
-    the discrete plant's, followed by xi[j-1] for gains with an integral term."""
-    h = dp.h
-    kth = gains.Kp + gains.Ki * h  # xi[j] = xi[j-1] + h e[j] enters u[j] at once
-    K = kth * dp.C[0] + gains.Kd * dp.C[1]  # u = -K z - Ki s + kth r
-    N = dp.A.shape[0]
-    if not gains.is_pid:
-        Acl = dp.A - dp.B @ K[None, :]
-        Bcl = dp.B * kth
-        Ccl = np.vstack([dp.C, -K[None, :]])
-        return Acl, Bcl, Ccl
-    Acl = np.zeros((N + 1, N + 1))
-    Acl[:N, :N] = dp.A - dp.B @ K[None, :]
-    Acl[:N, N:] = -gains.Ki * dp.B
-    Acl[N, :N] = h * dp.C[0]
-    Acl[N, N] = 1.0
-    Bcl = np.vstack([dp.B * kth, [[-h]]])
-    Ccl = np.zeros((3, N + 1))
-    Ccl[:2, :N] = dp.C
-    Ccl[2, :N], Ccl[2, N] = -K, -gains.Ki
-    return Acl, Bcl, Ccl
+def closed_loop_matrix(dp: DiscretePlant, gains: Gains | Law) -> tuple[Array, Array, Array]:
+    """(Acl, Bcl, Ccl) of the closed loop from theta_r[j] to [theta, q, fin][j]
+    (:func:`auvid.control.loop.close_discrete`)."""
+    m, sf = _law(gains, dp)
+    Ad, Bd, C, _ = close_discrete(dp, m, sf)
+    return Ad, Bd, C
+
+
+def _integrates(gains: Gains | Law, dp: DiscretePlant) -> bool:
+    """Whether the law has a pole at z = 1 (an integrator: L is infinite at w = 0)."""
+    m, _ = _law(gains, dp)
+    return bool(m.states and np.any(np.abs(np.linalg.eigvals(m.A) - 1.0) < 1e-12))
 
 
 @dataclass(frozen=True)
@@ -406,7 +379,7 @@ def sampled_margins(
     # phase crossovers: L real and negative (including w = 0 for PD and Nyquist)
     cands = _roots(lambda w: L_of(w).imag, grid, L.imag)
     real_at = [(w, L_of(w).real) for w in cands]
-    if not gains.is_pid:
+    if not _integrates(gains, dp):
         real_at.append((0.0, L_of(0.0).real))
     real_at.append((wN, L_of(wN).real))
     up, up_w, down = None, None, None
