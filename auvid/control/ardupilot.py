@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from auvid.control.law import Law, LawMatrices
+from auvid.control.law import Law, LawMatrices, check_range
 
 __all__ = ["ArduPilotPitch", "alpha"]
 
@@ -139,6 +139,44 @@ class ArduPilotPitch(Law):
         x = np.array([T, E, 0.0, 0.0])
         u_no_i = self.matrices(period_s).output(x, w0)  # the integrator enters u once
         return np.array([T, E, 0.0, u0 - u_no_i])
+
+    #: ranges of the gains the design sets, from ArduSub's parameter metadata (@Range{Sub})
+    RANGES = {"ATC_ANG_PIT_P": (0.0, 12.0), "ATC_RAT_PIT_P": (0.01, 0.5)}
+
+    def pd_equivalent(self) -> tuple[float, float]:
+        """With E = T - q at low frequency: u = (KP + FF) P (theta_r - theta) - (KP + KD P) q,
+        so Kp = fpc (KP + FF) P and Kd = fpc (KP + KD P) (fpc: the fin per command, rad)."""
+        f, P = self.fin_per_command_rad, self.angle_p
+        return f * (self.rate_p + self.rate_ff) * P, f * (self.rate_p + self.rate_d * P)
+
+    def with_pd(self, kp: float, kd: float) -> ArduPilotPitch:
+        """ATC_ANG_PIT_P and ATC_RAT_PIT_P solved from the PD equivalent: with a = Kp / fpc,
+        b = Kd / fpc, KP = b - KD P and KD P^2 - (b + FF) P + a = 0 (P = a / (b + FF) when
+        KD = 0; of two positive roots, the nearer the flown P)."""
+        from dataclasses import replace
+
+        f = self.fin_per_command_rad
+        a, b, kd_r, ff = kp / f, kd / f, self.rate_d, self.rate_ff
+        if kd_r == 0:
+            roots = [a / (b + ff)] if b + ff != 0 else []
+        else:
+            disc = (b + ff) ** 2 - 4 * kd_r * a
+            roots = (
+                []
+                if disc < 0
+                else [((b + ff) + sg * math.sqrt(disc)) / (2 * kd_r) for sg in (1, -1)]
+            )
+        ok = [P for P in roots if P > 0 and b - kd_r * P > 0]
+        if not ok:
+            check_range("ardupilot", "ATC_ANG_PIT_P", roots[0] if roots else math.nan, self.RANGES)
+            check_range(
+                "ardupilot", "ATC_RAT_PIT_P", b - kd_r * (roots[0] if roots else 0.0), self.RANGES
+            )
+        P = min(ok, key=lambda x: abs(x - self.angle_p))
+        KP = b - kd_r * P
+        check_range("ardupilot", "ATC_ANG_PIT_P", P, self.RANGES)
+        check_range("ardupilot", "ATC_RAT_PIT_P", KP, self.RANGES)
+        return replace(self, angle_p=P, rate_p=KP)
 
     def parameters(self) -> dict[str, float]:
         """The law's parameters by their ArduPilot names."""

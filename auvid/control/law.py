@@ -214,6 +214,24 @@ class Law(ABC):
     def to_dict(self) -> dict[str, Any]:
         """The ``[controller]`` table that gives this law back."""
 
+    def pd_equivalent(self) -> tuple[float, float]:
+        """The law's low-frequency PD equivalent (Kp rad/rad, Kd s) in the paper's sign, delta
+        = -(Kp e + Kd q): its command's dependence on theta and q at DC, filters passed."""
+        from auvid.errors import DesignError
+
+        raise DesignError(f"a {self.type} law has no PD equivalent that auvid knows")
+
+    def with_pd(self, kp: float, kd: float) -> Law:
+        """The same law with its two outer gains set so that its low-frequency PD equivalent
+        is (kp, kd), every other parameter as it is (a DesignError where no positive set of
+        its gains within their ranges gives them)."""
+        from auvid.errors import DesignError
+
+        raise DesignError(
+            f"a {self.type} law has no named outer gains for the design to set; assess it as "
+            "it flew (--gains) or give a law that has them"
+        )
+
 
 def law_response(m: LawMatrices, z: Any) -> Any:
     """The law's transfer from w to u at the points ``z`` (continuous: s), shape (..., 3):
@@ -225,3 +243,18 @@ def law_response(m: LawMatrices, z: Any) -> Any:
     M = z[..., None, None] * np.eye(n) - m.A
     X = np.linalg.solve(M, np.broadcast_to(m.B, (*z.shape, n, 3)))
     return (m.C[0] @ X) + m.D[0]
+
+
+def check_range(law: str, name: str, value: float, ranges: dict[str, tuple[float, float]]) -> None:
+    """Refuse a mapped parameter outside its autopilot's metadata range (a DesignError
+    naming the parameter, its value and the range), or that is not positive."""
+    from auvid.errors import DesignError
+
+    lo, hi = ranges.get(name, (0.0, math.inf))
+    if not (math.isfinite(value) and value > 0 and lo <= value <= hi):
+        span = f"{lo:g} to {hi:g}" if math.isfinite(hi) else f"> {lo:g}"
+        raise DesignError(
+            f"{law}: the design's gains need {name} = {value:.6g}, outside its range ({span} in "
+            "the autopilot's parameter metadata): no set of this law's gains gives them; "
+            "lower f0 (--f0) or fly another law"
+        )

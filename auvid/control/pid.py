@@ -189,6 +189,23 @@ class PID(Law):
         held = abs(u) > limit and self.anti_windup
         return u, np.array([xi if held else xi + h * e])
 
+    def pd_equivalent(self) -> tuple[float, float]:
+        return self.kp, self.kd
+
+    def with_pd(self, kp: float, kd: float) -> PID:
+        """The PD (kp, kd) in this law's loop: the designs are PD, so ki is 0."""
+        from dataclasses import replace
+
+        return replace(self, kp=kp, kd=kd, ki=0.0)
+
+    def gains_dict(self) -> dict[str, float]:
+        """Kp and Kd, and Ki when there is an integral term, as the design report writes a
+        gain set."""
+        out = {"Kp": self.kp, "Kd": self.kd}
+        if self.ki != 0.0:
+            out["Ki"] = self.ki
+        return out
+
     def to_dict(self) -> dict[str, Any]:
         """The ``[controller]`` table (fin limit in degrees, as in the file)."""
         out: dict[str, Any] = {

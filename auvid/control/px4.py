@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auvid.control.ardupilot import alpha
-from auvid.control.law import Law, LawMatrices
+from auvid.control.law import Law, LawMatrices, check_range
 
 __all__ = ["PX4MulticopterPitch", "PX4UUVPitch"]
 
@@ -110,6 +110,27 @@ class PX4MulticopterPitch(_Normalised):
         x = np.array([q, 0.0, 0.0])
         return np.array([q, 0.0, u0 - self.matrices(period_s).output(x, w0)])
 
+    #: ranges of the gains the design sets, from PX4's parameter metadata (@min, @max)
+    RANGES = {"MC_PITCH_P": (0.0, 12.0), "MC_PITCHRATE_P": (0.01, 0.6)}
+
+    def pd_equivalent(self) -> tuple[float, float]:
+        """At low frequency u = (K P + FF) P_att (theta_r - theta) - K P q (D acts on dq/dt),
+        so Kp = fpc (K P + FF) P_att and Kd = fpc K P."""
+        f, K = self.fin_per_command_rad, self.rate_k
+        return f * (K * self.rate_p + self.rate_ff) * self.pitch_p, f * K * self.rate_p
+
+    def with_pd(self, kp: float, kd: float) -> PX4MulticopterPitch:
+        """MC_PITCHRATE_P = Kd / (fpc K), MC_PITCH_P = Kp / (Kd + fpc FF)."""
+        from dataclasses import replace
+
+        f = self.fin_per_command_rad
+        rate_p = kd / (f * self.rate_k)
+        denom = kd + f * self.rate_ff
+        pitch_p = kp / denom if denom != 0 else math.nan
+        check_range("px4-mc", "MC_PITCHRATE_P", rate_p, self.RANGES)
+        check_range("px4-mc", "MC_PITCH_P", pitch_p, self.RANGES)
+        return replace(self, pitch_p=pitch_p, rate_p=rate_p)
+
     def parameters(self) -> dict[str, float]:
         assert self.rate_hz is not None
         return {
@@ -161,6 +182,20 @@ class PX4UUVPitch(_Normalised):
         return LawMatrices(
             np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((1, 0)), np.array([[P, -P, -D]]), h
         )
+
+    def pd_equivalent(self) -> tuple[float, float]:
+        """u = P (theta_r - theta) - D q: Kp = fpc P, Kd = fpc D."""
+        f = self.fin_per_command_rad
+        return f * self.pitch_p, f * self.pitch_d
+
+    def with_pd(self, kp: float, kd: float) -> PX4UUVPitch:
+        """UUV_PITCH_P = Kp / fpc, UUV_PITCH_D = Kd / fpc (PX4 gives them no range)."""
+        from dataclasses import replace
+
+        f = self.fin_per_command_rad
+        check_range("px4-uuv", "UUV_PITCH_P", kp / f, {})
+        check_range("px4-uuv", "UUV_PITCH_D", kd / f, {})
+        return replace(self, pitch_p=kp / f, pitch_d=kd / f)
 
     def parameters(self) -> dict[str, float]:
         return {"UUV_PITCH_P": self.pitch_p, "UUV_PITCH_D": self.pitch_d}
