@@ -168,9 +168,14 @@ class ArduPilotPitch(Law):
             )
         ok = [P for P in roots if P > 0 and b - kd_r * P > 0]
         if not ok:
-            check_range("ardupilot", "ATC_ANG_PIT_P", roots[0] if roots else math.nan, self.RANGES)
-            check_range(
-                "ardupilot", "ATC_RAT_PIT_P", b - kd_r * (roots[0] if roots else 0.0), self.RANGES
+            from auvid.errors import DesignError
+
+            raise DesignError(
+                f"ardupilot: no positive ATC_ANG_PIT_P and ATC_RAT_PIT_P give Kp = {kp:.4g}, "
+                f"Kd = {kd:.4g} with the fin per command {math.degrees(f):.4g} deg and "
+                f"ATC_RAT_PIT_D = {kd_r:g}, ATC_RAT_PIT_FF = {ff:g} as flown (the signs of the "
+                "gains and of the fin per command disagree, or D asks for more damping than Kd "
+                "leaves room for); check fin_per_command_deg, or lower ATC_RAT_PIT_D"
             )
         P = min(ok, key=lambda x: abs(x - self.angle_p))
         KP = b - kd_r * P
