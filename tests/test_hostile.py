@@ -714,7 +714,7 @@ def _fit_report(env) -> dict[str, Any]:
         lambda d: d.update(flags=[1, 2]),
         lambda d: d.update(verdict=None),
         lambda d: d["error_model"].update(pe="x"),
-        lambda d: d.update(schema="auvid.fit/2"),
+        lambda d: d.update(schema="auvid.fit/3"),
         lambda d: d.update(schema="auvid.nonsense/1"),
         lambda d: d.update(schema=5),
         lambda d: d["second_order"].update(A33=1e300),

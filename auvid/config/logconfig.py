@@ -201,6 +201,9 @@ PRESET_KEYS = (
     "type",
     "preset",
     "params",
+    "parameters",
+    "params_file",
+    "params_sha256",
     "fin_per_command_deg",
     "delay_samples",
     "rate_hz",
@@ -283,7 +286,9 @@ def parse_controller(where: str, ctl: dict[str, Any], base_dir: Path | None = No
     """``[controller]`` -> the law that flew (:mod:`auvid.control`); the fin limit is
     converted to radians here. ``base_dir``: where a preset's ``params`` file is found
     (the config file's folder)."""
-    if "preset" in ctl:
+    from auvid.control.presets import PRESETS
+
+    if "preset" in ctl or ctl.get("type") in PRESETS:
         return _parse_preset(where, ctl, base_dir)
     ctype = ctl.get("type", "pid")
     if ctype not in CONTROLLER_TYPES:
@@ -325,11 +330,12 @@ def parse_controller(where: str, ctl: dict[str, Any], base_dir: Path | None = No
 
 
 def _parse_preset(where: str, ctl: dict[str, Any], base_dir: Path | None) -> Law:
-    """``preset = "ardupilot" | "px4-mc" | "px4-uuv"`` with the autopilot's ``params``."""
-    from auvid.config.params import read_params
+    """``preset = "ardupilot" | "px4-mc" | "px4-uuv"`` with the autopilot's ``params`` file,
+    or (as a fit report writes the law that flew) ``type = "<preset>"`` with its
+    ``parameters`` inline."""
     from auvid.control.presets import PRESETS, preset_law
 
-    name = ctl["preset"]
+    name = ctl.get("preset", ctl.get("type"))
     if name not in PRESETS:
         raise ConfigError(
             f"{where}: preset = {name!r} is not known; use one of "
@@ -344,19 +350,10 @@ def _parse_preset(where: str, ctl: dict[str, Any], base_dir: Path | None) -> Law
     if "type" in ctl and ctl["type"] != name:
         raise ConfigError(f"{where}: type = {ctl['type']!r} with preset = {name!r}; drop type")
     check_keys(where, ctl, PRESET_KEYS)
-    if "params" not in ctl:
-        raise ConfigError(
-            f'{where}: preset = "{name}" needs params = "FILE" (the autopilot\'s parameter file, '
-            "relative to this config)"
-        )
-    path = Path(string(where, "params", ctl["params"]))
-    if base_dir is not None and not path.is_absolute():
-        path = base_dir / path
-    pf = read_params(path)
+    values, need, source = _preset_parameters(where, name, ctl, base_dir)
     kw: dict[str, Any] = {
         "delay_samples": integer(where, "delay_samples", ctl.get("delay_samples", 0)),
-        "params_file": str(path),
-        "params_sha256": pf.sha256,
+        **source,
     }
     fpc = optional_number(where, "fin_per_command_deg", ctl.get("fin_per_command_deg"))
     if fpc is not None:
@@ -378,9 +375,42 @@ def _parse_preset(where: str, ctl: dict[str, Any], base_dir: Path | None) -> Law
     if lim is not None:
         kw["fin_limit_rad"] = math.radians(check("fin_limit_deg", lim, where=where))
     try:
-        return preset_law(name, pf.values, pf.need, **kw)
+        return preset_law(name, values, need, **kw)
     except ConfigError as e:
         raise ConfigError(f"{where}: {e}") from None
+
+
+def _preset_parameters(
+    where: str, name: str, ctl: dict[str, Any], base_dir: Path | None
+) -> tuple[dict[str, float], Any, dict[str, Any]]:
+    """A preset's parameters (by the autopilot's names), the function that refuses a missing
+    one, and where they came from: a ``params`` file (its path and SHA-256) or an inline
+    ``parameters`` table (a fit report's, with the file it named)."""
+    from auvid.config.params import read_params
+
+    if ("params" in ctl) == ("parameters" in ctl):
+        raise ConfigError(
+            f'{where}: preset = "{name}" needs params = "FILE" (the autopilot\'s parameter '
+            "file, relative to this config), or a parameters table; give one of them"
+        )
+    if "params" in ctl:
+        path = Path(string(where, "params", ctl["params"]))
+        if base_dir is not None and not path.is_absolute():
+            path = base_dir / path
+        pf = read_params(path)
+        return pf.values, pf.need, {"params_file": str(path), "params_sha256": pf.sha256}
+    table = ctl["parameters"]
+    if not isinstance(table, dict):
+        raise ConfigError(f"{where}: parameters must be a table of NAME = value")
+    values = {str(k): number(f"{where}.parameters", str(k), v) for k, v in table.items()}
+
+    def need(param: str, why: str) -> float:
+        if param not in values:
+            raise ConfigError(f"{where}: parameters has no {param}, which {why} needs")
+        return values[param]
+
+    source = {k: ctl[k] for k in ("params_file", "params_sha256") if ctl.get(k) is not None}
+    return values, need, source
 
 
 def _parse_statespace(where: str, ctl: dict[str, Any], lim_rad: float | None) -> Law:

@@ -7,7 +7,7 @@ The same function serves the command line, batch runs and a notebook::
     run.second.model, run.third.model, run.verdict, run.flags
     run.to_dict()                              # the fit report
 
-The fit report (schema ``auvid.fit/1``) is built here, from the run; :mod:`auvid.report`
+The fit report (schema ``auvid.fit/2``) is built here, from the run; :mod:`auvid.report`
 renders it (and draws the run's figures, :func:`run_fit_figures`).
 """
 
@@ -146,7 +146,7 @@ class FitRun:
         return self.result.validation
 
     def to_dict(self) -> dict[str, Any]:
-        """The fit report (schema ``auvid.fit/1``)."""
+        """The fit report (schema ``auvid.fit/2``)."""
         return fit_report(self)
 
     def __repr__(self) -> str:

@@ -1,6 +1,7 @@
 """Report documents: the envelope every report carries, and reading one back, checked.
 
-Every report is a JSON object with ``schema`` (``auvid.<kind>/1``) and ``auvid_version``;
+Every report is a JSON object with ``schema`` (``auvid.<kind>/<version>``: :data:`VERSIONS`,
+older versions read as :data:`READS` says) and ``auvid_version``;
 the shipped JSON Schemas (``auvid/schemas/<kind>.schema.json``) describe each kind: fit,
 design, batch, inspect, stability and identifiability. :func:`load_report` checks a report
 against its schema (and the few rules a schema cannot state, such as a batch summary's rows
@@ -17,9 +18,13 @@ from typing import Any
 
 from auvid.errors import AuvidError
 
-__all__ = ["KINDS", "envelope", "report_kind", "load_report", "schema", "validate_report"]
+__all__ = ["KINDS", "VERSIONS", "READS", "envelope", "report_kind", "load_report", "schema", "validate_report"]
 
 KINDS = ("fit", "design", "batch", "inspect", "stability", "identifiability")
+# The version each kind is written at, and the versions read back (CHANGELOG.md says what
+# changed): fit 2 records any law that flew (a tagged union on its type), fit 1 a PID.
+VERSIONS = {kind: 1 for kind in KINDS} | {"fit": 2}
+READS = {kind: (1,) for kind in KINDS} | {"fit": (1, 2)}
 # A report is kilobytes; a batch summary of a thousand configurations is a few megabytes.
 MAX_REPORT_BYTES = 64 * 2**20
 
@@ -28,7 +33,7 @@ def envelope(kind: str, body: dict[str, Any]) -> dict[str, Any]:
     """Add ``schema`` and ``auvid_version`` to a report body."""
     from auvid import __version__
 
-    return {"schema": f"auvid.{kind}/1", "auvid_version": __version__, **body}
+    return {"schema": f"auvid.{kind}/{VERSIONS[kind]}", "auvid_version": __version__, **body}
 
 
 def report_kind(report: dict[str, Any]) -> str:
@@ -68,8 +73,11 @@ def validate_report(data: Any, source: str) -> str:
         raise AuvidError(
             f"{source}: schema {tag[:40]!r} is not a report kind auvid knows ({', '.join(KINDS)})"
         )
-    if tag != f"auvid.{kind}/1":
-        raise AuvidError(f"{source}: schema {tag[:40]!r}: this auvid reads auvid.{kind}/1 reports")
+    readable = [f"auvid.{kind}/{v}" for v in READS[kind]]
+    if tag not in readable:
+        raise AuvidError(
+            f"{source}: schema {tag[:40]!r}: this auvid reads {' and '.join(readable)} reports"
+        )
     try:
         error = best_match(Draft202012Validator(schema(kind)).iter_errors(data))
     except RecursionError:
