@@ -68,7 +68,6 @@ _WHERE = {
     "identifiability": "auvid.analysis.markov",
     "stability_analysis": "auvid.analysis.stability",
     # gains
-    "Gains": "auvid.gains.laws",
     "RobustDesign": "auvid.gains.laws",
     "nominal_gains": "auvid.gains.laws",
     "robust_gains": "auvid.gains.laws",

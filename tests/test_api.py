@@ -111,7 +111,7 @@ def test_fit_run_and_design_show_the_paper_tables_in_a_notebook(readme_api):
     assert "| J [deg] |" in md and f"{run.third.J:.4f}" in md and "Verdict" in md
     html = run._repr_html_()
     assert "<table>" in html and "RMS errors (33)" in html
-    assert repr(d).startswith("<Design f0 = 0.5 Hz") and f"{d.nominal.Kp:.3f}" in repr(d)
+    assert repr(d).startswith("<Design f0 = 0.5 Hz") and f"{d.nominal.kp:.3f}" in repr(d)
     md = d._repr_markdown_()
     pm = d.margins.robust.third_order.phase_margin_deg
     assert "Table 2" in md and f"{pm:.2f} deg" in md
@@ -127,7 +127,7 @@ def test_design_takes_models_files_and_runs_alike(readme_api):
     by_pair = auvid.design(pair, f0_hz=0.5)
     by_models = auvid.design(pair.second_order, pair.third_order, f0_hz=0.5)
     assert by_file.nominal == by_pair.nominal == by_models.nominal
-    assert by_file.nominal.Kp == pytest.approx(-5.217, abs=1e-3)  # (41)
+    assert by_file.nominal.kp == pytest.approx(-5.217, abs=1e-3)  # (41)
     assert isinstance(by_models.models, ModelPair) and by_models.models.source == "arguments"
     # a run's own [design] settings are the default
     run = readme_api["run"]

@@ -12,8 +12,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from auvid.control import Controller
-from auvid.gains.laws import Gains
+from auvid.control import PID, Controller
 from auvid.gains.sampled import ControlLoop, sampled_margins, sampled_phase_margin
 from auvid.identify import CostFunction
 from auvid.identify import search as search_mod
@@ -256,7 +255,10 @@ def test_the_phase_margin_alone_is_the_full_margins_one(ki):
     rng = np.random.default_rng(6)
     for _ in range(12):
         g0 = SecondOrderModel(*(np.array([-0.91, -0.27, -1.84]) * rng.uniform(0.3, 2.5, 3)))
-        for gains in (Gains(Kp=-3.0, Kd=-1.5, Ki=-ki), Gains(Kp=-40.0, Kd=-8.0, Ki=-ki)):
+        for gains in (
+            PID.gain_set(kp=-3.0, kd=-1.5, ki=-ki),
+            PID.gain_set(kp=-40.0, kd=-8.0, ki=-ki),
+        ):
             full = sampled_margins(g0.state_space(), gains, loop, points=400)
             stable, pm = sampled_phase_margin(g0.state_space(), gains, loop, points=400)
             assert stable == full.stable

@@ -11,8 +11,9 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 from auvid.analysis.decomposition import ErrorModel, error_model
+from auvid.control.pid import PID
 from auvid.errors import DesignError
-from auvid.gains import Gains, margins, nominal_gains, robust_gains, routh_check
+from auvid.gains import margins, nominal_gains, robust_gains, routh_check
 from auvid.models import SecondOrderModel
 from auvid.pipeline import design
 
@@ -21,8 +22,8 @@ D = 1 / math.sqrt(2)
 
 def test_nominal_gains_are_41(g0_paper):
     k = nominal_gains(g0_paper, 0.5, D)
-    assert_allclose([k.Kp, k.Kd], [-5.217, -1.920], atol=5e-4)  # recomputed values
-    assert_allclose([k.Kp, k.Kd], [-5.22, -1.91], atol=0.011)  # as printed
+    assert_allclose([k.kp, k.kd], [-5.217, -1.920], atol=5e-4)  # recomputed values
+    assert_allclose([k.kp, k.kd], [-5.22, -1.91], atol=0.011)  # as printed
 
 
 def test_nominal_gains_place_the_second_order_poles(g0_paper):
@@ -37,10 +38,10 @@ def test_robust_design_is_43(g0_paper, g3_paper):
     r = robust_gains(error_model(g3_paper, g0_paper), 0.5, D)
     assert r.feasible and r.condition_22
     assert_allclose([r.gamma_p, r.gamma_d], [2.124, 4.362], atol=1e-3)
-    assert_allclose([r.gains.Kp, r.gains.Kd], [-6.372, -4.290], atol=1e-3)
+    assert_allclose([r.gains.kp, r.gains.kd], [-6.372, -4.290], atol=1e-3)
     # The paper's printed (43), from its unrounded models: within the rounding effect.
     assert_allclose(
-        [r.gamma_p, r.gamma_d, r.gains.Kp, r.gains.Kd], [2.17, 4.37, -6.40, -4.28], atol=0.05
+        [r.gamma_p, r.gamma_d, r.gains.kp, r.gains.kd], [2.17, 4.37, -6.40, -4.28], atol=0.05
     )
 
 
@@ -54,7 +55,7 @@ def test_robust_design_is_43(g0_paper, g3_paper):
     ],
 )
 def test_table_2_to_its_last_digit_with_printed_gains(gains, model, pm, fa, g0_paper, g3_paper):
-    m = margins(g0_paper if model == "g0" else g3_paper, Gains(*gains))
+    m = margins(g0_paper if model == "g0" else g3_paper, PID.gain_set(*gains))
     assert m.phase_margin_deg == pytest.approx(pm, abs=0.005)
     assert m.actuator_bandwidth_hz == pytest.approx(fa, abs=0.0005)
     assert m.gain_margin_db is None  # infinite: no phase crossover
@@ -79,18 +80,18 @@ def test_table_2_with_computed_gains(g0_paper, g3_paper):
 
 def test_routh_coefficients_match_the_closed_loop_poles(g0_paper, g3_paper):
     em = error_model(g3_paper, g0_paper)
-    for k in (Gains(-5.22, -1.91), Gains(-6.40, -4.28), Gains(-0.3, 0.5)):
+    for k in (PID.gain_set(-5.22, -1.91), PID.gain_set(-6.40, -4.28), PID.gain_set(-0.3, 0.5)):
         r = routh_check(em, k)
-        poles = np.roots(np.polyadd(g3_paper.den, np.polymul([k.Kd, k.Kp], g3_paper.num)))
+        poles = np.roots(np.polyadd(g3_paper.den, np.polymul([k.kd, k.kp], g3_paper.num)))
         assert_allclose(np.poly(poles), [1.0, r.k2, r.k1, r.k0], rtol=1e-9, atol=1e-12)
         assert r.stable == bool(np.all(poles.real < 0))
 
 
 def test_peak_sensitivity_matches_a_dense_grid(g0_paper, g3_paper):
-    k = Gains(-5.22, -1.91)
+    k = PID.gain_set(-5.22, -1.91)
     ms = margins(g3_paper, k).peak_sensitivity
     w = np.geomspace(1e-3, 1e3, 200001)
-    L = np.polyval(np.polymul([k.Kd, k.Kp], g3_paper.num), 1j * w) / np.polyval(
+    L = np.polyval(np.polymul([k.kd, k.kp], g3_paper.num), 1j * w) / np.polyval(
         g3_paper.den, 1j * w
     )
     assert ms == pytest.approx(np.max(np.abs(1 / (1 + L))), rel=1e-6)
@@ -150,7 +151,7 @@ def test_proposition_6_1_robust_gains_stabilise_third_order_plant(
     r = robust_gains(em, f0, probe.min_damping * extra, safety)
     assert r.feasible
     g3 = em.third_order()
-    poles = np.roots(np.polyadd(g3.den, np.polymul([r.gains.Kd, r.gains.Kp], g3.num)))
+    poles = np.roots(np.polyadd(g3.den, np.polymul([r.gains.kd, r.gains.kp], g3.num)))
     assert np.all(poles.real < 0), poles
     assert routh_check(em, r.gains).stable
 

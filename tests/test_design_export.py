@@ -14,8 +14,8 @@ from typer.testing import CliRunner
 
 import auvid
 from auvid.cli import app
+from auvid.control.pid import PID
 from auvid.errors import DesignError
-from auvid.gains import Gains
 from auvid.gains.export import px4_parameters
 
 from .conftest import ROOT
@@ -44,7 +44,7 @@ def px4_pitch_u(theta, theta_sp, q, q_sp, P, D):
     return float(np.clip(u, -1.0, 1.0))
 
 
-@pytest.mark.parametrize("gains", [Gains(-5.217, -1.920), Gains(-6.372, -4.290)])
+@pytest.mark.parametrize("gains", [PID.gain_set(-5.217, -1.920), PID.gain_set(-6.372, -4.290)])
 @pytest.mark.parametrize("fin_deg", [25.0, 30.0])
 def test_px4_parameters_fly_auvids_law_for_small_pure_pitch_motions(gains, fin_deg, g0_paper):
     """Random small motions (|theta - theta_sp| < 2 deg, |q| < 20 deg/s, theta_sp within
@@ -64,17 +64,17 @@ def test_px4_parameters_fly_auvids_law_for_small_pure_pitch_motions(gains, fin_d
         e = math.radians(rng.uniform(-2, 2))
         q = math.radians(rng.uniform(-20, 20))
         px4 = s * px4_pitch_u(th_sp + e, th_sp, q, 0.0, P, D)
-        ours = float(np.clip(-(gains.Kp * e + gains.Kd * q), -lim, lim))
-        assert abs(px4 - ours) <= abs(gains.Kp) * abs(e) ** 3 / 6 + 1e-12
+        ours = float(np.clip(-(gains.kp * e + gains.kd * q), -lim, lim))
+        assert abs(px4 - ours) <= abs(gains.kp) * abs(e) ** 3 / 6 + 1e-12
         clipped += abs(ours) == lim
     assert 0 < clipped < 400  # both the linear range and the saturation are exercised
 
 
 def test_px4_refuses_an_integral_and_a_missing_scale():
     with pytest.raises(DesignError, match="no integral term"):
-        px4_parameters(Gains(-1.0, -0.5, -0.1), -1.84, 25.0)
+        px4_parameters(PID.gain_set(-1.0, -0.5, -0.1), -1.84, 25.0)
     with pytest.raises(DesignError, match="fin_per_command_deg = 0"):
-        px4_parameters(Gains(-1.0, -0.5), -1.84, 0.0)
+        px4_parameters(PID.gain_set(-1.0, -0.5), -1.84, 0.0)
 
 
 @pytest.fixture(scope="module")
@@ -134,14 +134,14 @@ def test_ros2_toml_and_json_read_back_to_the_gains(exported):
     files, ref = exported
     k = ref.robust.gains
     ros = yaml.safe_load(files["ros2"].read_text())
-    assert ros == {"pitch_controller": {"ros__parameters": {"kp": k.Kp, "kd": k.Kd, "ki": 0.0}}}
+    assert ros == {"pitch_controller": {"ros__parameters": {"kp": k.kp, "kd": k.kd, "ki": 0.0}}}
     # the TOML is a [controller] table a log config takes as it is
     from auvid.config.logconfig import parse_controller
 
     ctl = parse_controller("export", tomllib.loads(files["toml"].read_text())["controller"])
-    assert (ctl.kp, ctl.kd, ctl.ki) == (k.Kp, k.Kd, 0.0)
+    assert (ctl.kp, ctl.kd, ctl.ki) == (k.kp, k.kd, 0.0)
     doc = json.loads(files["json"].read_text())
-    assert (doc["gains"], doc["Kp"], doc["Kd"]) == ("robust", k.Kp, k.Kd)
+    assert (doc["gains"], doc["Kp"], doc["Kd"]) == ("robust", k.kp, k.kd)
     assert doc["units"] == {"Kp": "rad/rad", "Kd": "s", "Ki": "1/s"}
 
 
@@ -180,7 +180,7 @@ def test_export_writes_what_is_recommended_and_refuses_what_is_not(tmp_path):
     r = runner.invoke(app, ["design", MODEL, "--rate-hz", "50", "--params-out", str(out)])
     assert r.exit_code == 0, r.output
     rec = auvid.design(MODEL, control_rate_hz=50, robustness_samples=0).recommendation
-    assert tomllib.loads(out.read_text())["controller"]["kp"] == rec.gains.Kp
+    assert tomllib.loads(out.read_text())["controller"]["kp"] == rec.gains.kp
     r = runner.invoke(
         app,
         [

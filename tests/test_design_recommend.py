@@ -12,8 +12,8 @@ from typer.testing import CliRunner
 
 import auvid
 from auvid.cli import app
+from auvid.control.pid import PID
 from auvid.errors import DesignError
-from auvid.gains import Gains
 from auvid.gains.autof0 import REL_TOL
 from auvid.gains.recommend import Thresholds, preference_order
 
@@ -201,7 +201,7 @@ def test_batch_flies_what_design_recommends_with_the_team_preference(g0_paper, g
     from auvid.batch.gates import evaluate_gates, flown_gains
     from auvid.config.manifest import Gates
 
-    opts = dict(f0_hz=0.5, control_rate_hz=50, robustness_samples=0, given=Gains(-1.0, -0.5))
+    opts = dict(f0_hz=0.5, control_rate_hz=50, robustness_samples=0, given=PID.gain_set(-1.0, -0.5))
     d = auvid.design(g0_paper, g3_paper, **opts)
     assert flown_gains(d, "robust") == d.recommend("robust").fly == "robust"
     assert flown_gains(d, "nominal") == "nominal"

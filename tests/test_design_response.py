@@ -8,7 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from auvid.gains import Gains, nominal_gains
+from auvid.control.pid import PID
+from auvid.gains import nominal_gains
 from auvid.gains.response import (
     flight_metrics,
     fly,
@@ -19,7 +20,7 @@ from auvid.gains.response import (
 from auvid.gains.sampled import ControlLoop
 
 D = 1 / math.sqrt(2)
-ROBUST = Gains(-6.40, -4.28)
+ROBUST = PID.gain_set(-6.40, -4.28)
 
 
 def substepped(plant, k, rate, delay_sub, n_sub, r, lim, servo_hz, rate_limit, anti_windup):
@@ -52,10 +53,10 @@ def substepped(plant, k, rate, delay_sub, n_sub, r, lim, servo_hz, rate_limit, a
     for j in range(r.size):
         e = cth @ x - r[j]
         xn = xi + h * e
-        u = -(k.Kp * e + k.Kd * (cq @ x) + k.Ki * xn)
+        u = -(k.kp * e + k.kd * (cq @ x) + k.ki * xn)
         if anti_windup and abs(u) > lim:
             xn = xi
-            u = -(k.Kp * e + k.Kd * (cq @ x) + k.Ki * xi)
+            u = -(k.kp * e + k.kd * (cq @ x) + k.ki * xi)
         xi = xn
         queue[j * n_sub + delay_sub] = max(-lim, min(lim, u))
         th.append(cth @ x)
@@ -85,8 +86,8 @@ CASES = [
     (ROBUST, 2.0, None, 25.0, False, 1e-7),
     (ROBUST, 2.0, 60.0, 25.0, False, 1e-3),
     (ROBUST, None, 120.0, 25.0, False, 1e-3),
-    (Gains(-1.0, -0.5, -0.3), 3.0, 30.0, 5.0, True, 1e-3),
-    (Gains(-1.0, -0.5, -0.3), None, None, 5.0, False, 1e-7),
+    (PID.gain_set(-1.0, -0.5, -0.3), 3.0, 30.0, 5.0, True, 1e-3),
+    (PID.gain_set(-1.0, -0.5, -0.3), None, None, 5.0, False, 1e-7),
 ]
 
 
@@ -178,7 +179,7 @@ def test_the_fin_demand_of_a_step_from_rest_is_kp_times_the_step(g3_paper):
     step = math.radians(10)
     fl = fly_step(g3_paper.state_space(), ROBUST, loop, step)
     m = flight_metrics(fl, loop)
-    assert m.peak_fin_deg == pytest.approx(abs(ROBUST.Kp) * 10, rel=1e-12)
+    assert m.peak_fin_deg == pytest.approx(abs(ROBUST.kp) * 10, rel=1e-12)
     assert m.saturated and m.fin_limit_deg == pytest.approx(25)
     assert m.time_saturated_s == pytest.approx(np.count_nonzero(fl.saturated) / 50)
     assert np.max(np.abs(fl.command)) <= math.radians(25) + 1e-15  # never beyond the limit
@@ -193,9 +194,9 @@ def test_a_logged_theta_r_is_held_at_the_controller_samples():
 
 
 def test_an_unstable_loop_gives_no_confident_step_numbers(g3_paper):
-    """Gains of the wrong sign: the linear loop is unstable, the flight diverges (or is held
+    """PID of the wrong sign: the linear loop is unstable, the flight diverges (or is held
     by the fin limit); no final value, overshoot, rise or settling time is claimed."""
-    k = Gains(5.0, 2.0)
+    k = PID.gain_set(5.0, 2.0)
     loop = ControlLoop(50, 0.02)
     fl = fly_step(g3_paper.state_space(), k, loop, math.radians(10), 20.0)
     m = step_metrics(fl, g3_paper.state_space(), k, loop, math.radians(10))

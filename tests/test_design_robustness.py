@@ -10,14 +10,14 @@ import numpy as np
 import pytest
 
 import auvid
-from auvid.gains import Gains
+from auvid.control.pid import PID
 from auvid.gains.robustness import assess_robustness, gaussian_models
 from auvid.gains.sampled import ControlLoop, sampled_margins
 
 from .conftest import ROOT
 
 LOOP = ControlLoop(50, 0.02)
-ROBUST = Gains(-6.40, -4.28)
+ROBUST = PID.gain_set(-6.40, -4.28)
 
 
 def _params(g):

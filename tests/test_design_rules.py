@@ -14,8 +14,8 @@ from typer.testing import CliRunner
 import auvid
 import auvid.pipeline.designrun as designrun
 from auvid.cli import app
+from auvid.control.pid import PID
 from auvid.errors import AuvidError
-from auvid.gains import Gains
 from auvid.models import ModelPair, SecondOrderModel
 from auvid.output import write_json
 
@@ -92,13 +92,13 @@ def _refused(match: str, **kwargs):
                 "params_out": "g.params",
                 "fin_per_command_deg": 25.0,
                 "export_gains": "given",
-                "given": Gains(-1.0, -0.5, -0.1),
+                "given": PID.gain_set(-1.0, -0.5, -0.1),
             },
             "Ki",
             "no integral term",
         ),
-        ({"given": Gains(-1e9, -0.5)}, "given Kp", "at most"),
-        ({"given": Gains(float("nan"), -0.5)}, "given", "finite"),
+        ({"given": PID.gain_set(-1e9, -0.5)}, "given Kp", "at most"),
+        ({"given": PID.gain_set(float("nan"), -0.5)}, "given", "finite"),
         ({"fin_limit": 25.0}, "fin_limit", "did you mean 'fin_limit_deg'"),
         ({"export_gain": "nominal"}, "export_gain", "did you mean 'export_gains'"),
         ({"damping": -1.0}, "damping", "must be"),

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from auvid.gains import Gains, margins
+from auvid.control.pid import PID
+from auvid.gains import margins
 from auvid.gains.sampled import (
     ControlLoop,
     closed_loop_matrix,
@@ -22,7 +23,11 @@ from auvid.gains.sampled import (
 
 control = pytest.importorskip("control")
 
-NOMINAL, ROBUST, PID = Gains(-5.22, -1.91), Gains(-6.40, -4.28), Gains(-1.0, -0.5, -0.2)
+NOMINAL, ROBUST, GIVEN_PID = (
+    PID.gain_set(-5.22, -1.91),
+    PID.gain_set(-6.40, -4.28),
+    PID.gain_set(-1.0, -0.5, -0.2),
+)
 
 
 def _plant_tf(model, servo_hz):
@@ -44,9 +49,9 @@ def _control_loop(model, k, rate, delay_samples, servo_hz=None, form="ss"):
     Pq = control.c2d(control.ss(S.A, S.B, S.C @ S.A, S.C @ S.B), h, "zoh")
     if form == "tf":
         Pth, Pq = control.tf(Pth), control.tf(Pq)
-    L = k.Kp * Pth + k.Kd * Pq
-    if k.Ki:
-        integ = control.tf([k.Ki * h, 0.0], [1.0, -1.0], h)
+    L = k.kp * Pth + k.kd * Pq
+    if k.ki:
+        integ = control.tf([k.ki * h, 0.0], [1.0, -1.0], h)
         L = L + (control.ss(integ) if form == "ss" else integ) * Pth
     delay = control.tf([1.0], [1.0, 0.0], h)
     for _ in range(delay_samples):
@@ -73,8 +78,8 @@ CASES = [
     ("g3", ROBUST, 20, 1, None),
     ("g3", ROBUST, 20, 2, 3.0),
     ("g0", ROBUST, 10, 2, None),
-    ("g3", PID, 50, 1, None),
-    ("g3", PID, 20, 1, 2.0),
+    ("g3", GIVEN_PID, 50, 1, None),
+    ("g3", GIVEN_PID, 20, 1, 2.0),
 ]
 
 
@@ -146,7 +151,7 @@ def test_a_fractional_delay_is_exact_against_a_finer_zoh(rate, delay_s, servo, g
     for zz in z:
         # x = (zI - Phi)^-1 (late z^-m + early z^-(m+1)) u
         x = np.linalg.solve(zz * np.eye(n) - Phi, late * zz**-m + early * zz ** -(m + 1))
-        ref.append(ROBUST.Kp * (C @ x)[0, 0] + ROBUST.Kd * (Cq @ x)[0, 0])
+        ref.append(ROBUST.kp * (C @ x)[0, 0] + ROBUST.kd * (Cq @ x)[0, 0])
     dp = discrete_plant(g3_paper.state_space(), ControlLoop(rate, delay_s, servo))
     assert_allclose(loop_gain(dp, ROBUST, w), np.array(ref), rtol=1e-9)
 
@@ -172,7 +177,7 @@ def test_at_its_gain_margin_the_sampled_loop_is_on_the_edge(g3_paper):
     dp = discrete_plant(g3_paper.state_space(), loop)
 
     def rho(scale):
-        k = Gains(ROBUST.Kp * scale, ROBUST.Kd * scale)
+        k = PID.gain_set(ROBUST.kp * scale, ROBUST.kd * scale)
         return float(np.max(np.abs(np.linalg.eigvals(closed_loop_matrix(dp, k)[0]))))
 
     g = 10 ** (m.gain_margin_db / 20)

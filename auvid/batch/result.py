@@ -54,7 +54,7 @@ class JobResult:
             pm, stable, on = flown_margin(self.design, self.flown)
             out["verdict"] = self.run.verdict
             out["flown"] = self.flown
-            out["flown_gains"] = self.design.gain_sets()[self.flown].to_dict()
+            out["flown_gains"] = self.design.gain_sets()[self.flown].gains_dict()
             out["flown_margin"] = {"phase_margin_deg": pm, "stable": stable, "on": on}
         elif self.ok:
             out["flown"] = self.flown

@@ -67,12 +67,12 @@ def _row(r: JobResult) -> dict[str, Any]:
                     k: (getattr(em, k) if em is not None else None)
                     for k in ("dA33", "dA34", "dB31", "pe", "ze")
                 },
-                "Kp_nominal": d.nominal.Kp,
-                "Kd_nominal": d.nominal.Kd,
+                "Kp_nominal": d.nominal.kp,
+                "Kd_nominal": d.nominal.kd,
                 "gamma_p": rb.gamma_p if rb else None,
                 "gamma_d": rb.gamma_d if rb else None,
-                "Kp_robust": rbg.Kp if rbg else None,
-                "Kd_robust": rbg.Kd if rbg else None,
+                "Kp_robust": rbg.kp if rbg else None,
+                "Kd_robust": rbg.kd if rbg else None,
                 "robust_feasible": rb.feasible if rb else None,
             }
         )
@@ -84,7 +84,7 @@ def _row(r: JobResult) -> dict[str, Any]:
         row["flown"] = r.flown
         if r.flown is not None:
             k = d.gain_sets()[r.flown]
-            row["Kp_flown"], row["Kd_flown"] = k.Kp, k.Kd
+            row["Kp_flown"], row["Kd_flown"] = k.kp, k.kd
             row["pm_deg_flown"] = flown_margin(d, r.flown)[0]
         row["verdict"] = res.verdict
         row["flags"] = " ".join(f.code for f in res.flags)
@@ -186,7 +186,7 @@ def junit_xml(results: Sequence[JobResult]) -> str:
         out = ""
         if r.flown is not None and r.design is not None:
             k = r.design.gain_sets()[r.flown]
-            said = f"{r.result}; flies the {r.flown} gains Kp = {k.Kp:.3f}, Kd = {k.Kd:.3f}"
+            said = f"{r.result}; flies the {r.flown} gains Kp = {k.kp:.3f}, Kd = {k.kd:.3f}"
             out = f"<system-out>{escape(said)}</system-out>"
         cases.append(f'  <testcase classname={cls} name="run" time="{t}">{out}</testcase>')
         for g in r.gates:

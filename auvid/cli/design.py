@@ -29,7 +29,7 @@ from auvid.cli.parse import f0_hz as parse_f0
 from auvid.errors import DesignError
 
 if TYPE_CHECKING:
-    from auvid.gains import Gains
+    from auvid.control.pid import PID
 
 __all__ = ["design"]
 
@@ -221,12 +221,12 @@ def _settings(ctx: typer.Context) -> dict[str, Any]:
     return given
 
 
-def _gains(text: str) -> Gains:
+def _gains(text: str) -> PID:
     """``--gains KP,KD[,KI]``: two or three finite numbers, each within the gain bound."""
     import math
 
     from auvid.bounds import check
-    from auvid.gains import Gains
+    from auvid.control.pid import PID
 
     try:
         values = [float(p) for p in text.split(",")]
@@ -240,7 +240,7 @@ def _gains(text: str) -> Gains:
         raise DesignError.bad_value("gains", text, "gains must be finite")
     for k in values:
         check("gain", k, param="gains", error=DesignError)
-    return Gains(*values)
+    return PID.gain_set(*values)
 
 
 def _model_and_outputs(

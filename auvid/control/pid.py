@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -78,6 +78,50 @@ class PID(Law):
         if self.fin_limit_rad is not None:
             check("fin_limit_deg", math.degrees(self.fin_limit_rad), error=ConfigError)
         self._check_timing()
+
+    @classmethod
+    def gain_set(cls, kp: float, kd: float, ki: float = 0.0) -> PID:
+        """A designed or assessed gain set, the continuous PID (kp, kd, ki), without the
+        bounds table's check of a config's gains: a design reports the gains it comes to,
+        however large (the checks of the loop say what they mean)."""
+        obj = cls.__new__(cls)
+        for f in fields(cls):
+            object.__setattr__(obj, f.name, f.default)
+        for name, v in (("kp", kp), ("kd", kd), ("ki", ki)):
+            object.__setattr__(obj, name, float(v))
+        return obj
+
+    def digital(
+        self,
+        integrate: str,
+        rate_hz: float | None = None,
+        delay_samples: float = 0,
+        fin_limit_rad: float | None = None,
+        anti_windup: bool = False,
+    ) -> PID:
+        """This gain set as a digital autopilot at ``rate_hz`` (None: the log's) with its
+        integrator updated ``integrate`` the output, ``delay_samples`` ticks of delay, the
+        fin limit and anti-windup given; unchecked, as :meth:`gain_set` is."""
+        obj = PID.gain_set(self.kp, self.kd, self.ki)
+        for name, v in (
+            ("sampled", True),
+            ("integrate", integrate),
+            ("rate_hz", rate_hz),
+            ("delay_samples", delay_samples),
+            ("fin_limit_rad", fin_limit_rad),
+            ("anti_windup", anti_windup),
+        ):
+            object.__setattr__(obj, name, v)
+        return obj
+
+    def __repr__(self) -> str:
+        """The fields that differ from a continuous PD's defaults: ``PID(kp=-1.0, kd=-0.5)``."""
+        parts = [
+            f"{f.name}={getattr(self, f.name)!r}"
+            for f in fields(self)
+            if f.name in ("kp", "kd") or getattr(self, f.name) != f.default
+        ]
+        return f"PID({', '.join(parts)})"
 
     def _check_timing(self) -> None:
         from auvid.errors import ConfigError

@@ -7,7 +7,6 @@ autopilot (:mod:`~auvid.gains.export`)."""
 
 from auvid.gains.continuous import Margins, MarginTable, PlantMargins, margins
 from auvid.gains.laws import (
-    Gains,
     Proposition61,
     RobustDesign,
     RouthCheck,
@@ -18,7 +17,6 @@ from auvid.gains.laws import (
 )
 
 __all__ = [
-    "Gains",
     "Proposition61",
     "RobustDesign",
     "RouthCheck",

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from auvid.gains.laws import Gains
+from auvid.control.pid import PID
 from auvid.models import SecondOrderModel, ThirdOrderModel
 from auvid.output import complex_pairs
 
@@ -103,18 +103,18 @@ def _peak_sensitivity(num: NDArray[np.floating[Any]], den: NDArray[np.floating[A
     return float(max(vals[i], -res.fun, 1.0))
 
 
-def margins(model: PlantModel, gains: Gains) -> Margins:
+def margins(model: PlantModel, gains: PID) -> Margins:
     """Phase and gain margins, actuator bandwidth, peak sensitivity and closed-loop poles.
 
     Gc(s) = Kp + Kd s, or (Kd s^2 + Kp s + Ki) / s for gains with an integral term.
     """
     import control
 
-    if gains.is_pid:
-        num = np.polymul([gains.Kd, gains.Kp, gains.Ki], model.num)
+    if gains.has_integral:
+        num = np.polymul([gains.kd, gains.kp, gains.ki], model.num)
         den = np.polymul(model.den, [1.0, 0.0])
     else:
-        num = np.polymul([gains.Kd, gains.Kp], model.num)
+        num = np.polymul([gains.kd, gains.kp], model.num)
         den = model.den
     L = control.tf(num, den)
     with warnings.catch_warnings():

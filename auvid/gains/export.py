@@ -36,8 +36,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from auvid.control.pid import PID
 from auvid.errors import DesignError
-from auvid.gains.laws import Gains
 
 __all__ = [
     "FORMATS",
@@ -122,7 +122,7 @@ class Exported:
     comment lines (what was designed and how it checks) and a summary for JSON."""
 
     name: str
-    gains: Gains
+    gains: PID
     B31: float
     fin_limit_deg: float | None
     header: tuple[str, ...]
@@ -163,7 +163,7 @@ def export_format(path: str | Path, fmt: str | None = None) -> str:
     return fmt
 
 
-def check_exportable(fmt: str, options: ExportOptions, gains: Gains | None = None) -> None:
+def check_exportable(fmt: str, options: ExportOptions, gains: PID | None = None) -> None:
     """Refuse an export that cannot be written, before anything is computed for it: an
     unknown format; for PX4, no fin deflection per command, or ``gains`` (when known) with
     an integral term, which PX4's law does not have."""
@@ -180,15 +180,15 @@ def check_exportable(fmt: str, options: ExportOptions, gains: Gains | None = Non
         _px4_law(gains)
 
 
-def _px4_law(gains: Gains) -> None:
-    if gains.is_pid:
+def _px4_law(gains: PID) -> None:
+    if gains.has_integral:
         raise DesignError(
-            f"Ki = {gains.Ki:g}: PX4's UUV attitude controller has no integral term; export "
+            f"Ki = {gains.ki:g}: PX4's UUV attitude controller has no integral term; export "
             "PD gains (nominal or robust) to PX4"
         )
 
 
-def px4_parameters(gains: Gains, B31: float, fin_per_command_deg: float) -> dict[str, float]:
+def px4_parameters(gains: PID, B31: float, fin_per_command_deg: float) -> dict[str, float]:
     """UUV_PITCH_P and UUV_PITCH_D for auvid's ``gains`` (module docstring)."""
     _px4_law(gains)
     if not (math.isfinite(fin_per_command_deg) and fin_per_command_deg > 0):
@@ -198,7 +198,7 @@ def px4_parameters(gains: Gains, B31: float, fin_per_command_deg: float) -> dict
             "give the fin deflection at pitch_u = 1, deg > 0",
         )
     s = math.radians(fin_per_command_deg) * math.copysign(1.0, B31)
-    return {"UUV_PITCH_P": gains.Kp / s, "UUV_PITCH_D": gains.Kd / s}
+    return {"UUV_PITCH_P": gains.kp / s, "UUV_PITCH_D": gains.kd / s}
 
 
 def _comments(lines: tuple[str, ...], mark: str = "#") -> list[str]:
@@ -211,9 +211,9 @@ def _ros2(e: Exported, o: ExportOptions) -> str:
     lines += [
         f"{o.ros2_node}:",
         "  ros__parameters:",
-        f"    {kp}: {e.gains.Kp!r}",
-        f"    {kd}: {e.gains.Kd!r}",
-        f"    {ki}: {e.gains.Ki!r}",
+        f"    {kp}: {e.gains.kp!r}",
+        f"    {kd}: {e.gains.kd!r}",
+        f"    {ki}: {e.gains.ki!r}",
     ]
     return "\n".join(lines) + "\n"
 
@@ -253,9 +253,9 @@ def _toml(e: Exported, o: ExportOptions) -> str:
     lines += [
         "[controller]",
         'type = "pid"',
-        f"kp = {e.gains.Kp!r}",
-        f"kd = {e.gains.Kd!r}",
-        f"ki = {e.gains.Ki!r}",
+        f"kp = {e.gains.kp!r}",
+        f"kd = {e.gains.kd!r}",
+        f"ki = {e.gains.ki!r}",
     ]
     if e.fin_limit_deg is not None:
         lines.append(f"fin_limit_deg = {e.fin_limit_deg!r}")
@@ -265,9 +265,9 @@ def _toml(e: Exported, o: ExportOptions) -> str:
 def _json(e: Exported, o: ExportOptions) -> str:
     doc = {
         "gains": e.name,
-        "Kp": e.gains.Kp,
-        "Kd": e.gains.Kd,
-        "Ki": e.gains.Ki,
+        "Kp": e.gains.kp,
+        "Kd": e.gains.kd,
+        "Ki": e.gains.ki,
         "law": LAW,
         "units": {"Kp": "rad/rad", "Kd": "s", "Ki": "1/s"},
         "fin_limit_deg": e.fin_limit_deg,

@@ -1,8 +1,9 @@
 """PD pitch-controller design (section 6): nominal (19), robust (21)-(23), Routh (26).
 
 The control law is delta = -(Kp theta + Kd q) = -Gc(s) theta with Gc(s) = Kp + Kd s. For a
-conventional vehicle B31 < 0, so the gains come out negative. Gains are in rad/rad (Kp) and
-s (Kd); frequencies in Hz at the edges.
+conventional vehicle B31 < 0, so the gains come out negative. A gain set is a continuous
+:class:`~auvid.control.pid.PID` (ki = 0 for the designs): kp in rad/rad, kd in s;
+frequencies in Hz at the edges.
 """
 
 from __future__ import annotations
@@ -13,13 +14,13 @@ from typing import Any
 
 from auvid.analysis.decomposition import ErrorModel
 from auvid.config import DesignSettings
+from auvid.control.pid import PID
 from auvid.errors import DesignError
 from auvid.models import SecondOrderModel
 from auvid.output import complex_pairs
 
 __all__ = [
     "DEFAULT_DAMPING",
-    "Gains",
     "Proposition61",
     "RobustDesign",
     "RouthCheck",
@@ -30,38 +31,15 @@ __all__ = [
 ]
 
 
-@dataclass(frozen=True)
-class Gains:
-    """PD gains: Kp in rad/rad, Kd in s (rad of fin per rad/s of pitch rate), and for given
-    gains that have one, an integral gain Ki in 1/s:
-    delta = -(Kp e + Kd q + Ki int e dt), e = theta - theta_r. The designs (19), (21) are PD.
-    """
-
-    Kp: float
-    Kd: float
-    Ki: float = 0.0
-
-    @property
-    def is_pid(self) -> bool:
-        return self.Ki != 0.0
-
-    def to_dict(self) -> dict[str, float]:
-        """Kp and Kd, and Ki when there is an integral term (PD reports stay as they were)."""
-        out = {"Kp": self.Kp, "Kd": self.Kd}
-        if self.is_pid:
-            out["Ki"] = self.Ki
-        return out
-
-
 DEFAULT_DAMPING = 1 / math.sqrt(2)
 
 
-def nominal_gains(g0: SecondOrderModel, f0_hz: float, damping: float = DEFAULT_DAMPING) -> Gains:
+def nominal_gains(g0: SecondOrderModel, f0_hz: float, damping: float = DEFAULT_DAMPING) -> PID:
     """Equation (19): place the second-order closed loop at s^2 + 2 D w0 s + w0^2."""
     w0 = DesignSettings(f0_hz=f0_hz, damping=damping).w0
     if g0.B31 == 0:
         raise DesignError("B31 = 0: the fin has no effect in this model, no gains exist")
-    return Gains(Kp=(g0.A34 + w0**2) / g0.B31, Kd=(g0.A33 + 2 * damping * w0) / g0.B31)
+    return PID.gain_set(kp=(g0.A34 + w0**2) / g0.B31, kd=(g0.A33 + 2 * damping * w0) / g0.B31)
 
 
 @dataclass(frozen=True)
@@ -126,7 +104,7 @@ class RobustDesign:
 
     gamma_p: float | None
     gamma_d: float | None
-    gains: Gains | None
+    gains: PID | None
     safety: float
     Ke: float
     assumptions: Proposition61
@@ -143,8 +121,8 @@ class RobustDesign:
         return {
             "gamma_p": self.gamma_p,
             "gamma_d": self.gamma_d,
-            "Kp": self.gains.Kp if self.gains else None,
-            "Kd": self.gains.Kd if self.gains else None,
+            "Kp": self.gains.kp if self.gains else None,
+            "Kd": self.gains.kd if self.gains else None,
             "feasible": self.feasible,
             "safety": self.safety,
             "Ke": self.Ke,
@@ -172,7 +150,9 @@ def robust_gains(
     denom = -em.ze * Ke
     gp = safety * (abs(em.pe + 2 * em.ze) * abs(g.A34) + abs(em.pe + em.ze) * abs(em.dA34)) / denom
     gd = safety * (abs(em.pe + 2 * em.ze) * abs(g.A33) + abs(em.pe + em.ze) * abs(em.dA33)) / denom
-    gains = Gains(Kp=(g.A34 + w0**2 + gp) / g.B31, Kd=(g.A33 + 2 * damping * w0 + gd) / g.B31)
+    gains = PID.gain_set(
+        kp=(g.A34 + w0**2 + gp) / g.B31, kd=(g.A33 + 2 * damping * w0 + gd) / g.B31
+    )
     need = (1 + 2 * gp / w0**2) / (4 * Ke)
     cond22 = bool(damping**2 > need)
     min_d = math.sqrt(need)
@@ -204,15 +184,15 @@ class RouthCheck:
         return {"k2": self.k2, "k1": self.k1, "k0": self.k0, "stable": self.stable}
 
 
-def routh_check(em: ErrorModel, gains: Gains) -> RouthCheck:
+def routh_check(em: ErrorModel, gains: PID) -> RouthCheck:
     """Equation (26) for the third-order plant (7) under the PD law."""
     g = em.nominal
     b = g.B31 + em.dB31
     a33, a34 = g.A33 + em.dA33, g.A34 + em.dA34
     return RouthCheck(
-        k2=-em.pe - a33 + b * gains.Kd,
-        k1=em.pe * a33 - a34 + b * gains.Kp - em.ze * b * gains.Kd,
-        k0=em.pe * a34 - em.ze * b * gains.Kp,
+        k2=-em.pe - a33 + b * gains.kd,
+        k1=em.pe * a33 - a34 + b * gains.kp - em.ze * b * gains.kd,
+        k0=em.pe * a34 - em.ze * b * gains.kp,
     )
 
 

@@ -29,8 +29,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from auvid.control.pid import PID
 from auvid.errors import DesignError
-from auvid.gains.laws import Gains
 from auvid.gains.response import StepMetrics
 from auvid.gains.sampled import SampledMargins
 
@@ -92,7 +92,7 @@ class Assessment:
     judged model, and for robust gains whether Proposition 6.1 holds."""
 
     name: str
-    gains: Gains
+    gains: PID
     model: str  # "third_order" or "second_order"
     margins: SampledMargins
     step: StepMetrics | None
@@ -104,7 +104,7 @@ class Candidate:
     """One gain set's checks, in the order of preference."""
 
     name: str
-    gains: Gains
+    gains: PID
     model: str
     checks: tuple[Check, ...]
 
@@ -119,7 +119,7 @@ class Candidate:
     def to_dict(self) -> dict[str, Any]:
         return {
             "gains": self.name,
-            **self.gains.to_dict(),
+            **self.gains.gains_dict(),
             "model": self.model,
             "passed": self.passed,
             "checks": [c.to_dict() for c in self.checks],
@@ -299,7 +299,7 @@ class Recommendation:
     """The gain set to fly (``fly``; None: do not fly), why, and every candidate's checks."""
 
     fly: str | None
-    gains: Gains | None
+    gains: PID | None
     reason: str
     order: tuple[str, ...]
     order_reason: str
@@ -320,14 +320,14 @@ class Recommendation:
         if self.fly is None or self.gains is None:
             return f"do not fly: {self.reason}"
         g = self.gains
-        ki = f", Ki = {g.Ki:.3f}" if g.is_pid else ""
-        return f"fly the {self.fly} gains (Kp = {g.Kp:.3f}, Kd = {g.Kd:.3f}{ki}): {self.reason}"
+        ki = f", Ki = {g.ki:.3f}" if g.has_integral else ""
+        return f"fly the {self.fly} gains (Kp = {g.kp:.3f}, Kd = {g.kd:.3f}{ki}): {self.reason}"
 
     def to_dict(self) -> dict[str, Any]:
         return {
             "decision": self.decision,
             "gains": self.fly,
-            **({} if self.gains is None else self.gains.to_dict()),
+            **({} if self.gains is None else self.gains.gains_dict()),
             "reason": self.reason,
             "line": self.line(),
             "order": list(self.order),

@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auvid.control.loop import discretise as zoh
-from auvid.gains.laws import Gains
+from auvid.control.pid import PID
 from auvid.gains.sampled import (
     ControlLoop,
     closed_loop_matrix,
@@ -168,7 +168,7 @@ class _Stepper:
 
 def fly(
     plant: StateSpaceMatrices,
-    gains: Gains,
+    gains: PID,
     loop: ControlLoop,
     theta_r: Array,
     *,
@@ -197,7 +197,7 @@ def fly(
     out_n = N * k
     t: Array = np.arange(out_n, dtype=np.float64) * (h / k)
     th, qq, fin_o, cmd_o, dem_o = (np.zeros(out_n) for _ in range(5))
-    law = loop.law_for(gains, anti_windup and gains.is_pid)
+    law = loop.law_for(gains, anti_windup and gains.has_integral)
     m = law.matrices()
     x = np.zeros(m.states)
     diverged = False
@@ -237,7 +237,7 @@ def fly(
     return Flight(t, th, qq, r_out, dem_o, cmd_o, fin_o, sat, h, diverged)
 
 
-def step_duration(plant: StateSpaceMatrices, gains: Gains, loop: ControlLoop) -> float:
+def step_duration(plant: StateSpaceMatrices, gains: PID, loop: ControlLoop) -> float:
     """Long enough to settle: eight time constants of the slowest closed-loop pole of the
     linear sampled loop, at least 10 s and at most 120 s."""
     Acl, _, _ = closed_loop_matrix(discrete_plant(plant, loop), gains)
@@ -256,7 +256,7 @@ def step_oversample(rate_hz: float) -> int:
 
 def fly_step(
     plant: StateSpaceMatrices,
-    gains: Gains,
+    gains: PID,
     loop: ControlLoop,
     step_rad: float,
     duration_s: float | None = None,
@@ -370,7 +370,7 @@ def _crossing(t: Array, y: Array, level: float) -> float | None:
 
 
 def step_metrics(
-    fl: Flight, plant: StateSpaceMatrices, gains: Gains, loop: ControlLoop, step_rad: float
+    fl: Flight, plant: StateSpaceMatrices, gains: PID, loop: ControlLoop, step_rad: float
 ) -> StepMetrics:
     """Overshoot, rise and settling of a step flight, with its fin metrics."""
     fm = flight_metrics(fl, loop)

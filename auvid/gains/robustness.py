@@ -18,8 +18,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from auvid.control.pid import PID
 from auvid.errors import DesignError, ModelError
-from auvid.gains.laws import Gains
 from auvid.gains.sampled import ControlLoop, sampled_phase_margin
 from auvid.models import SecondOrderModel, ThirdOrderModel
 from auvid.progress import Progress, ProgressEvent
@@ -101,7 +101,7 @@ class Robustness:
 
 def assess_robustness(
     models: Sequence[PlantModel],
-    gains: Gains,
+    gains: PID,
     loop: ControlLoop,
     *,
     name: str,

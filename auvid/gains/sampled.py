@@ -41,7 +41,6 @@ from auvid.control.loop import (
 )
 from auvid.control.pid import PID
 from auvid.errors import DesignError
-from auvid.gains.laws import Gains
 from auvid.models import StateSpaceMatrices
 from auvid.output import complex_pairs
 
@@ -137,20 +136,12 @@ class ControlLoop:
         """The loop's fin servo."""
         return Actuator(self.actuator_bandwidth_hz, self.actuator_rate_limit_rad_s)
 
-    def law_for(self, gains: Gains, anti_windup: bool = False) -> PID:
+    def law_for(self, gains: PID, anti_windup: bool = False) -> PID:
         """The digital PID that flies ``gains`` in this loop: at its rate, with its delay
         (whole ticks and a fraction), its integrator updated before the output, the fin
         limit its command saturates at."""
-        return PID(
-            kp=gains.Kp,
-            kd=gains.Kd,
-            ki=gains.Ki,
-            sampled=True,
-            rate_hz=self.rate_hz,
-            delay_samples=self.delay_samples,
-            integrate="before",
-            fin_limit_rad=self.fin_limit_rad,
-            anti_windup=anti_windup,
+        return gains.digital(
+            "before", self.rate_hz, self.delay_samples, self.fin_limit_rad, anti_windup
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -174,13 +165,12 @@ def discrete_plant(plant: StateSpaceMatrices, loop: ControlLoop) -> DiscretePlan
     )
 
 
-def _law(gains: Gains | Law, dp: DiscretePlant) -> tuple[LawMatrices, float]:
-    """A law's matrices at the loop's period, and its fin per command: a gain set flies as
-    the digital PID of the loop (integrator updated before the output)."""
-    if isinstance(gains, Law):
-        return gains.matrices(dp.h), gains.fin_per_command_rad
-    pid = PID(kp=gains.Kp, kd=gains.Kd, ki=gains.Ki, sampled=True, integrate="before")
-    return pid.matrices(dp.h), 1.0
+def _law(law: Law, dp: DiscretePlant) -> tuple[LawMatrices, float]:
+    """A law's matrices at the loop's period, and its fin per command: a continuous gain set
+    flies as the digital PID of the loop (its integrator updated before the output)."""
+    if not law.discrete and isinstance(law, PID):
+        law = law.digital("before")
+    return law.matrices(dp.h), law.fin_per_command_rad
 
 
 def _combine(m: LawMatrices, sf: float, z: Any, p_theta: Any, p_q: Any) -> Any:
@@ -191,7 +181,7 @@ def _combine(m: LawMatrices, sf: float, z: Any, p_theta: Any, p_q: Any) -> Any:
     return -sf * (K[..., 1] * p_theta + K[..., 2] * p_q)
 
 
-def loop_gain(dp: DiscretePlant, gains: Gains | Law, w_rad_s: Array) -> CArray:
+def loop_gain(dp: DiscretePlant, gains: Law, w_rad_s: Array) -> CArray:
     """L(e^(j w h)) of the law (a gain set: its digital PID), broken at the fin command."""
     w = np.atleast_1d(np.asarray(w_rad_s, dtype=float))
     z = np.exp(1j * w * dp.h)
@@ -210,7 +200,7 @@ def loop_gain(dp: DiscretePlant, gains: Gains | Law, w_rad_s: Array) -> CArray:
         return np.asarray(_combine(m, sf, z, P[:, 0], P[:, 1]))
 
 
-def _loop_gain_at(dp: DiscretePlant, gains: Gains | Law) -> Callable[[float], complex]:
+def _loop_gain_at(dp: DiscretePlant, gains: Law) -> Callable[[float], complex]:
     """:func:`loop_gain` at one frequency as a function of w, with its fixed parts built
     once (a root search calls it a few thousand times in a robustness assessment)."""
     ident = np.eye(dp.A.shape[0], dtype=complex)
@@ -230,7 +220,7 @@ def _loop_gain_at(dp: DiscretePlant, gains: Gains | Law) -> Callable[[float], co
     return L_of
 
 
-def closed_loop_matrix(dp: DiscretePlant, gains: Gains | Law) -> tuple[Array, Array, Array]:
+def closed_loop_matrix(dp: DiscretePlant, gains: Law) -> tuple[Array, Array, Array]:
     """(Acl, Bcl, Ccl) of the closed loop from theta_r[j] to [theta, q, fin][j]
     (:func:`auvid.control.loop.close_discrete`)."""
     m, sf = _law(gains, dp)
@@ -238,7 +228,7 @@ def closed_loop_matrix(dp: DiscretePlant, gains: Gains | Law) -> tuple[Array, Ar
     return Ad, Bd, C
 
 
-def _integrates(gains: Gains | Law, dp: DiscretePlant) -> bool:
+def _integrates(gains: Law, dp: DiscretePlant) -> bool:
     """Whether the law has a pole at z = 1 (an integrator: L is infinite at w = 0)."""
     m, _ = _law(gains, dp)
     return bool(m.states and np.any(np.abs(np.linalg.eigvals(m.A) - 1.0) < 1e-12))
@@ -350,7 +340,7 @@ def _phase_margin(
 
 
 def sampled_phase_margin(
-    plant: StateSpaceMatrices, gains: Gains, loop: ControlLoop, points: int = GRID_POINTS
+    plant: StateSpaceMatrices, gains: PID, loop: ControlLoop, points: int = GRID_POINTS
 ) -> tuple[bool, float | None]:
     """Whether the sampled loop of ``gains`` on ``plant`` is stable, and its phase margin
     (deg; None: no gain crossover), exactly as :func:`sampled_margins` finds them, without
@@ -363,7 +353,7 @@ def sampled_phase_margin(
 
 
 def sampled_margins(
-    plant: StateSpaceMatrices, gains: Gains, loop: ControlLoop, points: int = GRID_POINTS
+    plant: StateSpaceMatrices, gains: PID, loop: ControlLoop, points: int = GRID_POINTS
 ) -> SampledMargins:
     """Margins and closed-loop poles of ``gains`` on ``plant`` in the loop ``loop``.
 

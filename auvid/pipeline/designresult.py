@@ -16,8 +16,9 @@ from typing import Any
 from auvid.analysis.decomposition import ErrorModel
 from auvid.analysis.l2 import L2Distance
 from auvid.config import DesignSettings
+from auvid.control.pid import PID
 from auvid.errors import DesignError
-from auvid.gains import Gains, MarginTable, RobustDesign, Verification
+from auvid.gains import MarginTable, RobustDesign, Verification
 from auvid.gains.autof0 import F0Search
 from auvid.gains.export import Exported, ExportOptions, export_gains
 from auvid.gains.recommend import (
@@ -92,9 +93,9 @@ class Design:
 
     settings: DesignSettings
     models: ModelPair
-    nominal: Gains
+    nominal: PID
     robust: RobustDesign | None
-    given: Gains | None
+    given: PID | None
     error_model: ErrorModel | None
     l2: L2Distance | None
     margins: MarginTable
@@ -136,7 +137,7 @@ class Design:
         """The model the loop is judged on: the third order when known."""
         return "third_order" if self.third_order is not None else "second_order"
 
-    def gain_sets(self) -> dict[str, Gains]:
+    def gain_sets(self) -> dict[str, PID]:
         """The gain sets designed or given, in table order."""
         out = {"nominal": self.nominal}
         if self.robust is not None and self.robust.gains is not None:
@@ -234,12 +235,12 @@ class Design:
 
     def __repr__(self) -> str:
         rb = self.robust.gains if self.robust is not None else None
-        robust = f", robust Kp = {rb.Kp:.3f}, Kd = {rb.Kd:.3f}" if rb else ""
+        robust = f", robust Kp = {rb.kp:.3f}, Kd = {rb.kd:.3f}" if rb else ""
         rec = self.recommendation
         fly_ = "" if rec is None else f"; {rec.fly or 'do not fly'}"
         return (
             f"<Design f0 = {self.settings.f0_hz:g} Hz, D = {self.settings.damping:.4f}: nominal "
-            f"Kp = {self.nominal.Kp:.3f}, Kd = {self.nominal.Kd:.3f}{robust}{fly_}>"
+            f"Kp = {self.nominal.kp:.3f}, Kd = {self.nominal.kd:.3f}{robust}{fly_}>"
         )
 
     def _repr_markdown_(self) -> str:
@@ -282,9 +283,9 @@ def design_report(d: Design) -> dict[str, Any]:
         "settings": d.settings.to_dict(),
         "second_order": d.second_order.to_dict(),
         "third_order": g3.to_dict() if g3 else None,
-        "nominal": d.nominal.to_dict(),
+        "nominal": d.nominal.gains_dict(),
         "robust": d.robust.to_dict() if d.robust else None,
-        "given": d.given.to_dict() if d.given else None,
+        "given": d.given.gains_dict() if d.given else None,
         "error_model": d.error_model.to_dict() if d.error_model else None,
         "l2": d.l2.to_dict() if d.l2 else None,
         "margins": d.margins.to_dict(),

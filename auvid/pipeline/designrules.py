@@ -24,8 +24,8 @@ import numpy as np
 
 from auvid.bounds import check
 from auvid.config import DesignSettings
+from auvid.control.pid import PID
 from auvid.errors import DesignError
-from auvid.gains import Gains
 from auvid.gains.export import ExportOptions, check_exportable, check_format, export_format
 from auvid.models import ThirdOrderModel
 from auvid.output import check_target, is_one_of
@@ -74,7 +74,7 @@ class Request:
     assess, the export asked (None: none)."""
 
     over: dict[str, Any]
-    given: Gains | None
+    given: PID | None
     export: ExportRequest | None
 
 
@@ -128,9 +128,10 @@ def exporting(
 def _check_types(third: Any, given: Any, settings: Any, force: Any, progress: Any) -> None:
     if third is not None and not isinstance(third, ThirdOrderModel):
         raise DesignError(f"design: third must be a ThirdOrderModel, not {type(third).__name__}")
-    if given is not None and not isinstance(given, Gains):
+    if given is not None and not isinstance(given, PID):
         raise DesignError(
-            f"design: given must be auvid.Gains(Kp, Kd[, Ki]), not {type(given).__name__}"
+            "design: given must be auvid.Controller(kp=..., kd=...[, ki=...]), not "
+            + type(given).__name__
         )
     if settings is not None and not isinstance(settings, DesignSettings):
         raise DesignError(
@@ -143,12 +144,12 @@ def _check_types(third: Any, given: Any, settings: Any, force: Any, progress: An
         raise DesignError("design: progress must be a function of one ProgressEvent")
 
 
-def _check_given(given: Gains | None) -> None:
+def _check_given(given: PID | None) -> None:
     """Gains to assess: finite, and within what a pitch loop's gains can be."""
     if given is None:
         return
     for name in ("Kp", "Kd", "Ki"):
-        v = getattr(given, name)
+        v = getattr(given, name.lower())
         if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
             raise DesignError.bad_value("given", given, f"{name} = {v!r} must be a finite number")
         check("gain", float(v), param=f"given {name}", error=DesignError)
@@ -208,8 +209,8 @@ def check_against_source(req: Request, ctx: Context) -> None:
             raise DesignError.bad_value(
                 "export_gains",
                 e.gains,
-                "this design has no given gains: give them (given=Gains(Kp, Kd), --gains), "
-                "or design from a fit whose log's [controller] flew",
+                "this design has no given gains: give them (given=auvid.Controller(kp=..., "
+                "kd=...), --gains), or design from a fit whose log's [controller] flew",
             )
         check_exportable(e.fmt, e.options, given)
     g3 = ctx.models.third_order

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from auvid.config import DesignSettings
-from auvid.gains import Gains
+from auvid.control.pid import PID
 from auvid.models import ThirdOrderModel
 from auvid.output import write_text
 from auvid.pipeline.designresult import Design, FitTrust, Responses
@@ -67,7 +67,7 @@ def design(
     f0_hz: float | str | None = None,
     damping: float | None = None,
     safety: float | None = None,
-    given: Gains | None = None,
+    given: PID | None = None,
     settings: DesignSettings | None = None,
     force: bool = False,
     progress: Progress | None = None,

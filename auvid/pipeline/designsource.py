@@ -20,7 +20,6 @@ from numpy.typing import NDArray
 from auvid.config import DesignSettings
 from auvid.control import PID, Law
 from auvid.errors import AuvidError, DesignError, ModelError
-from auvid.gains import Gains
 from auvid.identify.result import Flag
 from auvid.models import ModelPair, SecondOrderModel, ThirdOrderModel
 from auvid.pipeline.designresult import FitTrust
@@ -61,12 +60,12 @@ class Context:
     inputs: tuple[str, ...] = ()
     report_log: ReportLog | None = None
 
-    def flown_gains(self) -> Gains | None:
+    def flown_gains(self) -> PID | None:
         """The gains of the PID that flew the fit's log (None: no PID, or all its gains 0)."""
         c = self.controller
         if not isinstance(c, PID) or not (c.kp or c.kd or c.ki):
             return None
-        return Gains(c.kp, c.kd, c.ki)
+        return PID.gain_set(c.kp, c.kd, c.ki)
 
 
 def _run_context(run: FitRun) -> Context:

@@ -25,7 +25,6 @@ from auvid.config import DesignSettings
 from auvid.control import PID
 from auvid.errors import DesignError, ModelError
 from auvid.gains import (
-    Gains,
     MarginTable,
     PlantMargins,
     RobustDesign,
@@ -104,13 +103,13 @@ class GainSets:
     """The gains designed and given: where the given ones came from, and whether they fly
     with anti-windup (the log's [controller] says)."""
 
-    nominal: Gains
+    nominal: PID
     robust: RobustDesign | None
-    given: Gains | None
+    given: PID | None
     given_source: str | None
     anti_windup: bool
 
-    def sets(self) -> dict[str, Gains]:
+    def sets(self) -> dict[str, PID]:
         """The gain sets, in table order."""
         out = {"nominal": self.nominal}
         if self.robust is not None and self.robust.gains is not None:
@@ -229,7 +228,7 @@ def _order(st: DesignSettings, md: ModelDistance, names: list[str]) -> tuple[tup
 
 def _assessment(
     name: str,
-    gains: Gains,
+    gains: PID,
     plant_model: PlantModel,
     loop: ControlLoop,
     step_deg: float,
@@ -325,7 +324,7 @@ def f0_for(
     return replace(st, f0_hz=search.f0_hz), search
 
 
-def gain_sets(st: DesignSettings, ctx: Context, md: ModelDistance, given: Gains | None) -> GainSets:
+def gain_sets(st: DesignSettings, ctx: Context, md: ModelDistance, given: PID | None) -> GainSets:
     """Nominal (19) and robust (21)-(23) gains at the settings' f0; the gains ``given``, or
     else the controller that flew the fit's log."""
     assert isinstance(st.f0_hz, int | float)
@@ -357,7 +356,7 @@ def continuous_checks(models: ModelPair, md: ModelDistance, gs: GainSets) -> Con
         for name, k in sets.items():
             m3 = rows[name].third_order
             assert m3 is not None
-            routh = routh_check(em, k) if not k.is_pid else None
+            routh = routh_check(em, k) if not k.has_integral else None
             verification[name] = Verification(routh, m3.closed_loop_poles)
             if not verification[name].agrees:
                 by_routh = "stable" if routh is not None and routh.stable else "unstable"

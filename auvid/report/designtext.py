@@ -262,7 +262,7 @@ def _search_lines(d: dict[str, Any]) -> list[Text]:
 
 
 def design_summary(d: dict[str, Any]) -> Group:
-    """Gains, margins (the paper's Table 2 layout), the error model and the checks; the
+    """PID, margins (the paper's Table 2 layout), the error model and the checks; the
     sampled loop's margins, the flown responses and the recommendation."""
     parts: list[Any] = [_head(d), _gains_table(d), _margins_table(d), Text(_loop_text(d))]
     for extra in (_sampled_table(d), _response_table(d)):

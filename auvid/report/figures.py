@@ -188,16 +188,16 @@ def loop_frequency_response(design: dict[str, Any]) -> dict[str, Any]:
 
 
 def _gain_sets(design: dict[str, Any]) -> dict[str, Any]:
-    """The gain sets of a design report as :class:`auvid.gains.Gains`."""
-    from auvid.gains import Gains
+    """The gain sets of a design report as continuous :class:`auvid.control.pid.PID`."""
+    from auvid.control.pid import PID
 
-    sets = {"nominal": Gains(design["nominal"]["Kp"], design["nominal"]["Kd"])}
+    sets = {"nominal": PID.gain_set(design["nominal"]["Kp"], design["nominal"]["Kd"])}
     rb = design.get("robust")
     if rb and rb.get("Kp") is not None:
-        sets["robust"] = Gains(rb["Kp"], rb["Kd"])
+        sets["robust"] = PID.gain_set(rb["Kp"], rb["Kd"])
     g = design.get("given")
     if g:
-        sets["given"] = Gains(g["Kp"], g["Kd"], g.get("Ki", 0.0))
+        sets["given"] = PID.gain_set(g["Kp"], g["Kd"], g.get("Ki", 0.0))
     return sets
 
 

@@ -18,7 +18,16 @@ from typing import Any
 
 from auvid.errors import AuvidError
 
-__all__ = ["KINDS", "VERSIONS", "READS", "envelope", "report_kind", "load_report", "schema", "validate_report"]
+__all__ = [
+    "KINDS",
+    "VERSIONS",
+    "READS",
+    "envelope",
+    "report_kind",
+    "load_report",
+    "schema",
+    "validate_report",
+]
 
 KINDS = ("fit", "design", "batch", "inspect", "stability", "identifiability")
 # The version each kind is written at, and the versions read back (CHANGELOG.md says what

@@ -38,9 +38,9 @@ def _simulated(ki: float, *, sampled: bool = False, delay: int = 0, fin_limit_de
 
 
 def _gains(kp: float, kd: float, ki: float) -> Any:
-    from auvid.gains.laws import Gains
+    from auvid.control.pid import PID
 
-    return Gains(Kp=kp, Kd=kd, Ki=ki)
+    return PID.gain_set(kp=kp, kd=kd, ki=ki)
 
 
 def _fit_and_design(log: Any, **design: Any) -> dict[str, Any]:
