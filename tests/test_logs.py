@@ -130,9 +130,9 @@ def test_degrees_logged_as_radians_are_caught(tmp_path):
 def test_missing_file_and_non_log_files(tmp_path):
     with pytest.raises(LogError, match="no such log file"):
         read_log(tmp_path / "nope.mcap", NOMINAL_CFG)
-    b = tmp_path / "x.bin"
+    b = tmp_path / "x.dat"
     b.write_bytes(b"\x00\x01\x02" * 100)
-    with pytest.raises(LogError, match=r"binary content .*auvid reads MCAP \(\.mcap\) and CSV"):
+    with pytest.raises(LogError, match=r"binary content .*auvid reads MCAP \(\.mcap\), PX4 ULog"):
         read_log(b, NOMINAL_CFG)
 
 
@@ -233,7 +233,7 @@ def test_sample_logs_are_deterministic_and_match_the_committed_ones(tmp_path):
         cfgs.mkdir()
         mod.main(logs, cfgs)
         runs.append({p.name: p.read_bytes() for p in [*logs.iterdir(), *cfgs.iterdir()]})
-    assert len(runs[0]) == 15 and runs[0] == runs[1]
+    assert len(runs[0]) == 17 and runs[0] == runs[1]
     for name in ("vt475-nominal.csv", "vt475-sonar.csv", "vt475-tsa.csv"):
         made = pd.read_csv(tmp_path / "logs0" / name)
         committed = pd.read_csv(S / name)
