@@ -39,6 +39,14 @@ def fit(
         ),
     ] = None,
     salvage: SalvageOpt = False,
+    force: Annotated[
+        bool,
+        typer.Option(
+            "--force",
+            help="Fit flying time without pitch excitation anyway: flagged not_excited, never "
+            "a model to design on.",
+        ),
+    ] = False,
     as_json: JsonOpt = False,
     quiet: QuietOpt = False,
 ) -> None:
@@ -46,9 +54,16 @@ def fit(
     Table 1 in the terminal, the JSON report to --out. A fit that takes more than a second
     shows its progress on stderr when that is a terminal.
 
+    An autopilot's log (PX4 ULog, ArduPilot DataFlash) needs no --config: its messages and
+    parameters give the signals and the law, and a --config over it may be partial (merged
+    key by key). Only its flying time is fitted (armed, in a mode that closes the attitude
+    loop); a log that never flies the loop, or flies it without pitch excitation, exits 2
+    saying why.
+
     \b
     Example: auvid fit sample_logs/vt475-nominal.mcap --plots reports/plots
     Example: auvid fit flight.csv --config configs/vt475-nominal.toml --validate 0.3
+    Example: auvid fit sample_logs/vt475-ardusub.bin
     """
     from auvid.output import check_target
     from auvid.pipeline import fit as run_fit
@@ -60,7 +75,12 @@ def fit(
     check_figures(plots, f"{log.stem}.fit")
     with ProgressLine(quiet) as progress:
         run = run_fit(
-            log, log_config(config), salvage=salvage, validate=validate, progress=progress
+            log,
+            log_config(config),
+            salvage=salvage,
+            force=force,
+            validate=validate,
+            progress=progress,
         )
     report = run.to_dict()
     files: list[Path] = []

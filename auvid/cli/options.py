@@ -81,7 +81,11 @@ def out_option(help: str, metavar: str = "FILE") -> Any:
 # --- what a command reads -------------------------------------------------------------------
 LogArg = Annotated[
     Path,
-    typer.Argument(metavar="LOG", help="Flight log: MCAP (ROS 2, JSON, protobuf) or CSV."),
+    typer.Argument(
+        metavar="LOG",
+        help="Flight log: MCAP (ROS 2, JSON, protobuf), CSV, PX4 ULog, ArduPilot DataFlash, "
+        "MAVLink telemetry, or a ROS 1 or ROS 2 bag.",
+    ),
 ]
 VehicleArg = Annotated[
     Path,
@@ -90,11 +94,14 @@ VehicleArg = Annotated[
 ConfigOpt = Annotated[
     Path | None,
     typer.Option(
-        "--config", metavar="FILE", help="Log config TOML. Default: the one embedded in the MCAP."
+        "--config",
+        metavar="FILE",
+        help="Log config TOML; over an autopilot's log it may be partial (merged key by key). "
+        "Default: the one the log gives (embedded in the MCAP, or an autopilot's own).",
     ),
 ]
 SalvageOpt = Annotated[
-    bool, typer.Option("--salvage", help="Use the intact part of a damaged MCAP.")
+    bool, typer.Option("--salvage", help="Use the intact part of a damaged log.")
 ]
 
 # --- what it prints and writes --------------------------------------------------------------

@@ -9,16 +9,19 @@ from typing import TYPE_CHECKING
 from auvid.errors import DesignError
 
 if TYPE_CHECKING:
-    from auvid.config import LogConfig
+    from auvid.config.logconfig import ConfigTable
 
 __all__ = ["log_config", "f0_hz"]
 
 
-def log_config(config: Path | None) -> LogConfig | None:
-    """``--config FILE`` read and checked; None without one (an MCAP may embed its own)."""
-    from auvid.config import load_log_config
+def log_config(config: Path | None) -> ConfigTable | None:
+    """``--config FILE`` read as TOML, not yet validated: over an autopilot's log it may be
+    partial, and is merged over the log's own config key by key before it is checked
+    (:mod:`auvid.config.merge`); over other logs it is checked whole. None without one (an
+    MCAP may embed its own config, an autopilot's log gives its own)."""
+    from auvid.config.logconfig import load_config_table
 
-    return load_log_config(config) if config is not None else None
+    return load_config_table(config) if config is not None else None
 
 
 def f0_hz(text: str | None) -> float | str | None:

@@ -510,8 +510,9 @@ def parse_fit_settings(where: str, t: dict[str, Any]) -> FitSettings:
         kw["starts"] = integer(where, "starts", t["starts"])
     if "validate" in t:
         kw["validate"] = number(where, "validate", t["validate"])
-    if "estimate_trim" in t:
-        kw["estimate_trim"] = boolean(where, "estimate_trim", t["estimate_trim"])
+    for key in ("estimate_trim", "gating"):
+        if key in t:
+            kw[key] = boolean(where, key, t[key])
     for key in ("method", "uncertainty"):
         if key in t:
             kw[key] = string(where, key, t[key])

@@ -38,7 +38,10 @@ class FitSettings:
     ("gauss-newton", or "nelder-mead" as the paper used); ``starts``: extra random starting
     points of each search beyond the standard set; ``validate``: held-out final fraction;
     ``estimate_trim``: also fit a constant fin offset; ``uncertainty``: standard errors from
-    the Jacobian at the optimum or from a block bootstrap of the residuals."""
+    the Jacobian at the optimum or from a block bootstrap of the residuals; ``gating``: fit
+    only the time when the pitch loop flies (armed, in a mode that closes the attitude loop,
+    :mod:`auvid.logs.flying`) where the log records arming and modes; false fits the whole
+    log."""
 
     tau_s: float = 1.0
     starts: int = 0
@@ -46,6 +49,7 @@ class FitSettings:
     estimate_trim: bool = True
     method: str = "gauss-newton"
     uncertainty: str = "jacobian"
+    gating: bool = True
 
     def __post_init__(self) -> None:
         check("tau_s", self.tau_s, error=FitError)
@@ -68,9 +72,16 @@ class FitSettings:
             )
         if not isinstance(self.estimate_trim, bool):
             raise FitError.bad_value("estimate_trim", self.estimate_trim, "must be true or false")
+        if not isinstance(self.gating, bool):
+            raise FitError.bad_value("gating", self.gating, "must be true or false")
 
     def to_dict(self) -> dict[str, Any]:
-        return as_dict(self)
+        """The settings as a table; ``gating`` only when it is lifted (false), so that the
+        reports of logs without arming records (MCAP, CSV) read as they did before it."""
+        out = as_dict(self)
+        if self.gating:
+            del out["gating"]
+        return out
 
 
 PREFER = ("robust", "nominal")

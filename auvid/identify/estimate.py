@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 
 import numpy as np
@@ -22,6 +22,7 @@ from auvid.identify.readiness import MIN_DURATION_S, MIN_LOG_S, fit_problems
 from auvid.identify.result import (
     SIGNAL_NAMES,
     FitResult,
+    Flag,
     HoldoutScore,
     LogSpan,
     ModelFit,
@@ -218,14 +219,16 @@ def bootstrap_covariance(
     seed: int = 0,
     n_fit: int | None = None,
     progress: Progress | None = None,
+    laws: Sequence[Law] | None = None,
 ) -> tuple[Array, int]:
     """Covariance of ``fit``'s coefficients by a moving-block bootstrap, and the block length:
     the residuals at the optimum resampled in blocks (per log, all channels together), added
     to the fitted outputs, and the model refitted from the optimum. ``n_fit``: the fitted
-    samples of a validated log."""
+    samples of a validated log; ``laws``: each log's own law (as :func:`fit_logs`)."""
     n_fit = logs[0].n if n_fit is None else n_fit
     p = np.array(fit.params)
-    base = _cost(logs, controller, st, n_fit)
+    ctls = _laws(logs, controller, laws)
+    base = _cost(logs, ctls, st, n_fit)
     rng = np.random.default_rng(seed)
     per_log = []
     for c in base.costs if isinstance(base, JointCost) else [base]:
@@ -249,7 +252,7 @@ def bootstrap_covariance(
                 made.append(replace(lg, theta=measured(0), q=measured(1), delta=measured(2)))
             else:  # open loop: the fin is the input, not a measured output
                 made.append(replace(lg, theta=measured(0), q=measured(1)))
-        return _cost(made, controller, st, n_fit)
+        return _cost(made, ctls, st, n_fit)
 
     # the refits run in lockstep, a group at a time: the resampled logs share their input,
     # so each step's candidates of the whole group are simulated as one batch
@@ -272,11 +275,23 @@ def bootstrap_covariance(
     return np.cov(np.array(refits).T), per_log[0][2]
 
 
-def _cost(logs: list[FlightLog], controller: Law, st: FitSettings, n_fit: int) -> Cost:
+def _laws(logs: list[FlightLog], controller: Law, laws: Sequence[Law] | None) -> list[Law]:
+    """Each log's law: ``laws`` (one per log) or ``controller`` for every one."""
+    if laws is None:
+        return [controller] * len(logs)
+    if len(laws) != len(logs):
+        raise FitError(f"{len(laws)} laws for {len(logs)} logs: give one law per log")
+    return list(laws)
+
+
+def _cost(logs: list[FlightLog], laws: list[Law], st: FitSettings, n_fit: int) -> Cost:
     if len(logs) == 1:
-        return CostFunction(logs[0], controller, st.tau_s, n_fit, st.estimate_trim)
+        return CostFunction(logs[0], laws[0], st.tau_s, n_fit, st.estimate_trim)
     return JointCost(
-        [CostFunction(lg, controller, st.tau_s, None, st.estimate_trim) for lg in logs]
+        [
+            CostFunction(lg, law, st.tau_s, None, st.estimate_trim)
+            for lg, law in zip(logs, laws, strict=True)
+        ]
     )
 
 
@@ -287,9 +302,10 @@ def _with_bootstrap(
     n_fit: int,
     m: ModelFit,
     progress: Progress | None = None,
+    laws: Sequence[Law] | None = None,
 ) -> ModelFit:
     cov, block = bootstrap_covariance(
-        logs, controller, st, m, seed=m.order, n_fit=n_fit, progress=progress
+        logs, controller, st, m, seed=m.order, n_fit=n_fit, progress=progress, laws=laws
     )
     ok = bool(np.all(np.isfinite(cov)))
     return replace(
@@ -320,8 +336,13 @@ def fit_logs(
     *,
     cost_type: type[CostFunction] = CostFunction,
     progress: Progress | None = None,
+    laws: Sequence[Law] | None = None,
 ) -> FitResult:
     """Fit both models to one or several logs of the same configuration, jointly.
+
+    ``laws``: each log's own law, one per log (the flying spans of a log whose law's
+    parameters changed in flight, :mod:`auvid.identify.gating`); by default ``controller``
+    flies every log. ``controller`` is the law the result speaks of (the first span's).
 
     ``settings.estimate_trim``: also fit a constant fin offset per log (the fin angle that
     holds the vehicle level, from buoyancy and centre-of-gravity offsets), by least squares.
@@ -332,8 +353,9 @@ def fit_logs(
     st = settings or FitSettings()
     if not logs:
         raise FitError("no logs to fit")
-    for lg in logs:
-        check_usable(lg, controller, st, MIN_DURATION_S if len(logs) == 1 else MIN_LOG_S)
+    ctls = _laws(logs, controller, laws)
+    for lg, law in zip(logs, ctls, strict=True):
+        check_usable(lg, law, st, MIN_DURATION_S if len(logs) == 1 else MIN_LOG_S)
     total = sum(lg.duration_s for lg in logs)
     if total < MIN_DURATION_S:
         raise FitError(
@@ -349,17 +371,21 @@ def fit_logs(
     n_fit = log.n if st.validate <= 0 else int(round(log.n * (1.0 - st.validate)))
     cost: Cost
     if len(logs) == 1:
-        cost = cost_type(log, controller, st.tau_s, n_fit, st.estimate_trim)
+        cost = cost_type(log, ctls[0], st.tau_s, n_fit, st.estimate_trim)
     else:
         cost = JointCost(
-            [cost_type(lg, controller, st.tau_s, None, st.estimate_trim) for lg in logs]
+            [
+                cost_type(lg, law, st.tau_s, None, st.estimate_trim)
+                for lg, law in zip(logs, ctls, strict=True)
+            ]
         )
     with np.errstate(all="ignore"):  # overflowing candidates are rejected, not reported
         second = fit_second_order(cost, st, progress)
         third = fit_third_order(cost, second, st, progress)
         if st.uncertainty == "bootstrap":
             second, third = (
-                _with_bootstrap(logs, controller, st, n_fit, m, progress) for m in (second, third)
+                _with_bootstrap(logs, controller, st, n_fit, m, progress, ctls)
+                for m in (second, third)
             )
     fit_s = time.perf_counter() - t0
     g0, g3 = second.model, third.model
@@ -382,7 +408,7 @@ def fit_logs(
     validation = None
     if st.validate > 0:
         assert isinstance(cost, CostFunction)
-        validation = _validate(cost, log, controller, st, n_fit, second, third)
+        validation = _validate(cost, log, ctls[0], st, n_fit, second, third)
     return FitResult(
         second=second,
         third=third,
@@ -392,7 +418,7 @@ def fit_logs(
         verdict=verdict(second.J, third.J, l2, band),
         flags=tuple(
             model_flags(second, third, quality, em is not None, span, l2, noise)
-            + law_flags(logs, controller)
+            + _law_flags(logs, ctls)
         ),
         validation=validation,
         tau_s=st.tau_s,
@@ -401,6 +427,18 @@ def fit_logs(
         band_l2=band,
         noise_floor=noise,
     )
+
+
+def _law_flags(logs: list[FlightLog], laws: list[Law]) -> list[Flag]:
+    """The law check's flag for the first log whose fin does not follow its own law (one
+    law for all: :func:`law_flags` as it is)."""
+    if all(law is laws[0] for law in laws):
+        return law_flags(logs, laws[0])
+    for lg, law in zip(logs, laws, strict=True):
+        found = law_flags([lg], law)
+        if found:
+            return found
+    return []
 
 
 def _validate(

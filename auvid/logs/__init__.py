@@ -10,7 +10,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from auvid.config import LogConfig, load_log_config
+from auvid.config import LogConfig
+from auvid.config.logconfig import ConfigTable, load_config_table
 from auvid.errors import ConfigError, LogError
 from auvid.logs.condition import condition
 from auvid.logs.flightlog import Conditioning, FlightLog, RawLog, SignalConditioning
@@ -35,23 +36,29 @@ def detect_format(path: Path) -> str:
 
 
 def read_log(
-    path: str | Path, config: str | Path | LogConfig | None = None, salvage: bool = False
+    path: str | Path,
+    config: str | Path | LogConfig | ConfigTable | None = None,
+    salvage: bool = False,
 ) -> FlightLog:
     """Read and condition a flight log.
 
-    ``config`` is a log config file, a :class:`LogConfig`, or None to use the config the log
-    gives (embedded in an MCAP file). ``salvage`` reads the intact part of a damaged log.
-    The log carries the config it was read with (``log.config``) and which one that was
-    (``log.config_source``).
+    ``config`` is a log config file, a :class:`LogConfig` (or a
+    :class:`~auvid.config.logconfig.ConfigTable`, a config before validation), or None to
+    use the config the log gives (embedded in an MCAP file, or chosen from an autopilot's
+    messages and parameters). Over an autopilot's log a config file may be partial: it is
+    merged over the log's own key by key (:mod:`auvid.config.merge`); for other formats it
+    is the whole config. ``salvage`` reads the intact part of a damaged log. The log carries
+    the config it was read with (``log.config``) and which one that was
+    (``log.config_source``), and an autopilot's log its flying spans (``log.flying``).
     """
     if not isinstance(path, str | os.PathLike):
         raise LogError(f"read_log: give the log's path (str or Path), not {type(path).__name__}")
-    if config is not None and not isinstance(config, str | os.PathLike | LogConfig):
+    if config is not None and not isinstance(config, str | os.PathLike | LogConfig | ConfigTable):
         raise ConfigError(
             f"read_log: config must be a config file's path or a LogConfig, not "
             f"{type(config).__name__}"
         )
-    cfg = load_log_config(config) if isinstance(config, str | os.PathLike) else config
+    cfg = load_config_table(config) if isinstance(config, str | os.PathLike) else config
     raw, used_cfg, used = read_raw(Path(path), cfg, salvage)
     assert used_cfg is not None  # a full read raises when there is no config
     return condition(raw, used_cfg, used)

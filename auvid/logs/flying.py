@@ -61,15 +61,19 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from auvid.logs.autopilot import AutopilotIdentity, ModeChange, Timeline
 from auvid.logs.rawlog import RawLog
+
+if TYPE_CHECKING:
+    from auvid.control import Law
 
 __all__ = [
     "FlyingSpan",
     "Flying",
     "flying_spans",
+    "law_parameter_names",
     "mode_table",
     "ARDUSUB_MODES",
     "ARDUCOPTER_MODES",
@@ -226,11 +230,14 @@ class FlyingSpan:
 class Flying:
     """The flying spans of a log, and, when there is none, ``why`` in one phrase naming the
     message it was told from (``never armed (vehicle_status.arming_state)``). ``splits``
-    are the parameter changes (name, t_s from the first sample) that split a span."""
+    are the parameter changes (name, t_s from the first sample) that split a span.
+    ``origin_s``: the time the spans count from (the log's first sample) on the log's own
+    time base, that of its parameters and timeline."""
 
     spans: tuple[FlyingSpan, ...]
     why: str | None = None
     splits: tuple[tuple[str, float], ...] = ()
+    origin_s: float = 0.0
 
     @property
     def total_s(self) -> float:
@@ -243,6 +250,13 @@ class Flying:
         if self.splits:
             out["split_at"] = [{"parameter": n, "t_s": t} for n, t in self.splits]
         return out
+
+
+def law_parameter_names(law: Law) -> tuple[str, ...]:
+    """The autopilot parameters ``law`` flies by (a preset's: ``ATC_RAT_PIT_P``, ...), at
+    whose in-flight changes the flying time splits; none for a PID or a state space."""
+    params = getattr(law, "parameters", None)
+    return tuple(params()) if callable(params) else ()
 
 
 def _first_sample(raw: RawLog, timeline: Timeline) -> float:
@@ -314,7 +328,7 @@ def flying_spans(raw: RawLog, law_parameters: Iterable[str] = ()) -> Flying:
     if closed():
         close_at(tl.end_s)
     if spans:
-        return Flying(tuple(spans), None, tuple(splits))
+        return Flying(tuple(spans), None, tuple(splits), t0)
     if mode is None and not tl.modes:
         return Flying((), f"no mode record in the log ({tl.mode_source or 'none'})")
     armed_modes = ", ".join(seen_modes) if seen_modes else "none logged"
@@ -322,4 +336,5 @@ def flying_spans(raw: RawLog, law_parameters: Iterable[str] = ()) -> Flying:
         (),
         f"armed only in modes where the pitch loop is open ({armed_modes}; {tl.mode_source})",
         tuple(splits),
+        t0,
     )

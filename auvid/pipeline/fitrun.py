@@ -21,7 +21,8 @@ from typing import TYPE_CHECKING, Any
 
 from auvid.analysis.decomposition import ErrorModel, Realization
 from auvid.analysis.l2 import L2Distance
-from auvid.config import LogConfig, load_log_config
+from auvid.config import LogConfig
+from auvid.config.logconfig import ConfigTable, load_config_table
 from auvid.control import Law
 from auvid.errors import FitError
 from auvid.identify import (
@@ -34,6 +35,7 @@ from auvid.identify import (
     Validation,
     fit_logs,
 )
+from auvid.identify.gating import Gated, gate
 from auvid.logs import FlightLog, read_log
 from auvid.models import ModelPair, SecondOrderModel, ThirdOrderModel
 from auvid.output import clean, complex_pairs
@@ -44,7 +46,16 @@ from auvid.threads import one_thread
 if TYPE_CHECKING:
     from auvid.report.figures import Traces
 
-__all__ = ["Timing", "FitRun", "fit", "fit_report", "run_traces", "run_fit_figures", "UNITS"]
+__all__ = [
+    "Timing",
+    "FitRun",
+    "fit",
+    "fit_report",
+    "run_traces",
+    "run_fit_figures",
+    "command_units",
+    "UNITS",
+]
 
 LogInput = FlightLog | str | Path
 
@@ -83,12 +94,25 @@ def _import_readers(inputs: Sequence[LogInput]) -> None:
 @dataclass(frozen=True, eq=False)
 class FitRun:
     """One fit: the logs (fitted jointly when several), the config that applied (with any
-    settings given to :func:`fit`), the result and how long it took."""
+    settings given to :func:`fit`), the result and how long it took.
+
+    ``logs`` are what was fitted: the logs given, or of an autopilot's log its flying spans
+    (:mod:`auvid.identify.gating`), each flown by its own law (``laws``, one per log; the
+    config's controller is the first's). ``gates`` says, for each log given, how it was cut
+    (its :class:`~auvid.identify.gating.Gated`: the log as read, the spans left out, the
+    pitch excitation measured)."""
 
     logs: tuple[FlightLog, ...]
     config: LogConfig
     result: FitResult
     timing: Timing
+    laws: tuple[Law, ...] = ()
+    gates: tuple[Gated, ...] = ()
+
+    @property
+    def read_logs(self) -> tuple[FlightLog, ...]:
+        """The logs as read (before they were cut to their flying spans)."""
+        return tuple(g.log for g in self.gates) if self.gates else self.logs
 
     @property
     def name(self) -> str:
@@ -198,9 +222,47 @@ def _model_block(m: ModelFit) -> dict[str, Any]:
     }
 
 
+def command_units(law: Law) -> str | None:
+    """The line that says a fit is in the autopilot's command units (a preset law without
+    its fin per command: the log holds the normalised command, not the fin); None when
+    the fin is in degrees."""
+    if law.output_limit is None or getattr(law, "fin_per_command_deg", 0.0) is not None:
+        return None
+    return (
+        "the fit is in command units: delta and the models' fin input are the autopilot's "
+        "normalised command (1 = full command, shown as 57.3 deg), as the log holds no fin "
+        "per command; give [controller] fin_per_command_deg for the fin in degrees"
+    )
+
+
+def _piece_dict(lg: FlightLog, law: Law, controller: Law) -> dict[str, Any]:
+    """A fitted piece of an autopilot's log: its grid and span, without the log's autopilot
+    block (the report's ``log`` has it), and its own law where it is not the controller."""
+    out = {k: v for k, v in lg.to_dict().items() if k != "autopilot"}
+    if law != controller:
+        out["law"] = law.to_dict()
+    return out
+
+
+def _gating_dict(run: FitRun) -> dict[str, Any]:
+    """How the flying time was chosen: whether the logs were cut to their flying spans, the
+    time fitted, the spans left out and the pitch excitation measured."""
+    g = run.gates
+    exc = [x.excitation.to_dict() for x in g if x.excitation is not None]
+    return {
+        "applied": any(x.gated for x in g),
+        "spans": len(run.logs),
+        "fitted_s": sum(lg.duration_s for lg in run.logs),
+        "left_out": [s for x in g for s in x.left_out],
+        "excitation": exc[0] if len(exc) == 1 else (exc or None),
+    }
+
+
 def fit_report(run: FitRun) -> dict[str, Any]:
     """Both models (Table 1), the error model, L2, verdict, flags, validation, the logs and
-    config they came from, the thresholds, units and timing."""
+    config they came from, the thresholds, units and timing; for an autopilot's log also
+    where its config came from (``config_choices``), how its flying time was chosen
+    (``gating``) and whether the fit is in command units."""
     r = run.result
     g3 = r.third.model
     assert isinstance(g3, ThirdOrderModel)
@@ -208,6 +270,21 @@ def fit_report(run: FitRun) -> dict[str, Any]:
     third["poles"] = complex_pairs(g3.poles())
     third["zeros"] = complex_pairs(g3.zeros())
     third["realization"] = r.realization.to_dict() if r.realization else None
+    first = run.read_logs[0]
+    cut = any(g.gated for g in run.gates)
+    laws = run.laws or (run.config.controller,) * len(run.logs)
+    logs = [
+        _piece_dict(lg, law, run.config.controller) if cut else lg.to_dict()
+        for lg, law in zip(run.logs, laws, strict=True)
+    ]
+    extra: dict[str, Any] = {}
+    if first.config_choices:
+        extra["config_choices"] = dict(first.config_choices)
+    if any(lg.flying is not None for lg in run.read_logs):
+        extra["gating"] = _gating_dict(run)
+    units_line = command_units(run.config.controller)
+    if units_line is not None:
+        extra["command_units"] = units_line
     body = {
         "second_order": _model_block(r.second),
         "third_order": third,
@@ -220,8 +297,8 @@ def fit_report(run: FitRun) -> dict[str, Any]:
         "tau_s": r.tau_s,
         "explained": r.explained,
         "noise_floor": r.noise_floor,
-        "log": {**run.log.to_dict(), "sources": [s.to_dict() for s in run.log.sources]},
-        "logs": [lg.to_dict() for lg in run.logs],
+        "log": {**first.to_dict(), "sources": [s.to_dict() for s in first.sources]},
+        "logs": logs,
         "controller": run.config.controller.to_dict(),
         "config": run.config.to_dict(),
         "thresholds": {
@@ -231,6 +308,7 @@ def fit_report(run: FitRun) -> dict[str, Any]:
         },
         "units": UNITS,
         "timing": run.timing.to_dict(),
+        **extra,
     }
     return clean(envelope("fit", body))
 
@@ -259,12 +337,14 @@ def run_fit_figures(run: FitRun) -> dict[str, bytes]:
 
 
 def _read(
-    inputs: Sequence[LogInput], config: LogConfig | None, salvage: bool
+    inputs: Sequence[LogInput], config: LogConfig | ConfigTable | None, salvage: bool
 ) -> tuple[list[FlightLog], LogConfig | None]:
     """Read the paths among ``inputs``; every log of a configuration is read with one config
-    (the given one, or else the first log's embedded one)."""
+    (the given one, or else the first log's own: embedded, or chosen from its parameters).
+    A partial config (a ConfigTable) is merged over each log's own; the fit's config is
+    then the first log's merged one."""
     logs = []
-    cfg = config
+    cfg: LogConfig | ConfigTable | None = config
     for item in inputs:
         if isinstance(item, FlightLog):
             logs.append(item)
@@ -272,16 +352,20 @@ def _read(
         log = read_log(item, cfg, salvage)
         cfg = cfg or log.config
         logs.append(log)
+    if isinstance(cfg, ConfigTable):
+        read = [lg.config for lg in logs if lg.config is not None]
+        return logs, read[0] if read else cfg.parse()
     return logs, cfg
 
 
 @one_thread
 def fit(
     logs: LogInput | Sequence[LogInput],
-    config: str | Path | LogConfig | None = None,
+    config: str | Path | LogConfig | ConfigTable | None = None,
     *,
     controller: Law | None = None,
     salvage: bool = False,
+    force: bool = False,
     tau_s: float | None = None,
     starts: int | None = None,
     validate: float | None = None,
@@ -293,18 +377,29 @@ def fit(
     """Identify second- and third-order pitch models from one log, or several logs of one
     configuration jointly, by simulating the closed loop that flew against J (32).
 
-    ``logs``: a :class:`FlightLog` or a path (MCAP, CSV), or a list of them. ``config``: the
-    log config (a path or :class:`LogConfig`) to read paths with and take the controller and
-    ``[fit]`` settings from; by default the first log's own (the MCAP-embedded one), with
-    which every log of the list is read (the logs of one configuration are read alike: for
-    logs recorded differently, give FlightLogs, each read with its own). ``controller``
-    replaces the config's (a log made with :meth:`FlightLog.from_arrays` needs one). The
-    keyword settings replace the config's ``[fit]`` values. ``progress`` is called between
-    the searches' iterations with a :class:`auvid.progress.ProgressEvent` (phase,
-    evaluations, best J so far); it only watches.
+    ``logs``: a :class:`FlightLog` or a path (MCAP, CSV, ULog, DataFlash, ...), or a list
+    of them. ``config``: the log config (a path, a :class:`LogConfig` or a
+    :class:`~auvid.config.logconfig.ConfigTable`) to read paths with and take the controller
+    and ``[fit]`` settings from; by default the first log's own (the MCAP-embedded one, or
+    the one an autopilot's log gives from its parameters), with which every log of the list
+    is read (the logs of one configuration are read alike: for logs recorded differently,
+    give FlightLogs, each read with its own). A config file may be partial over an
+    autopilot's log: it is merged over the log's own config key by key
+    (:mod:`auvid.config.merge`). ``controller`` replaces the config's (a log made with
+    :meth:`FlightLog.from_arrays` needs one). The keyword settings replace the config's
+    ``[fit]`` values. ``progress`` is called between the searches' iterations with a
+    :class:`auvid.progress.ProgressEvent` (phase, evaluations, best J so far); it only
+    watches.
+
+    A log that records arming and modes is fitted on its flying time only (armed, in a mode
+    that closes the attitude loop; ``[fit] gating = false`` lifts it), each span with its own
+    initial state and the law in force then (:mod:`auvid.identify.gating`). A log that
+    never flies the loop, or flies it too briefly, is refused (FitError, one line saying
+    why); so is flying time without pitch excitation, unless ``force``: then it is fitted
+    and flagged ``not_excited`` (untrustworthy), with a verdict that says so.
     """
     t0 = time.perf_counter()
-    cfg = load_log_config(config) if isinstance(config, str | Path) else config
+    cfg = load_config_table(config) if isinstance(config, str | Path) else config
     inputs = [logs] if isinstance(logs, FlightLog | str | Path) else logs
     if not isinstance(inputs, list | tuple):
         raise FitError(
@@ -314,10 +409,12 @@ def fit(
     for x in inputs:
         if not isinstance(x, FlightLog | str | Path):
             raise FitError(f"fit: a log must be a FlightLog or a path, not {type(x).__name__}")
-    if config is not None and not isinstance(config, str | Path | LogConfig):
+    if config is not None and not isinstance(config, str | Path | LogConfig | ConfigTable):
         raise FitError(
             f"fit: config must be a config file's path or a LogConfig, not {type(config).__name__}"
         )
+    if not isinstance(force, bool):
+        raise FitError.bad_value("force", force, "must be True or False")
     if controller is not None and not isinstance(controller, Law):
         raise FitError(
             "fit: controller must be a law (auvid.Controller, auvid.StateSpaceLaw), not "
@@ -356,8 +453,56 @@ def fit(
         controller=controller or cfg.controller,
         fit=replace(cfg.fit, **overrides),
     )
-    result = fit_logs(flogs, cfg.controller, cfg.fit, progress=progress)
+    gates = tuple(gate(lg, cfg.controller, cfg.fit) for lg in flogs)
+    for g in gates:
+        why = g.refusal(force)
+        if why is not None:
+            raise FitError(why)
+    pieces = [p for g in gates for p in g.pieces]
+    if cfg.fit.validate > 0 and len(pieces) > 1 and len(flogs) == 1:
+        raise FitError.bad_value(
+            "validate",
+            cfg.fit.validate,
+            f"hold-out validation uses the end of one log, and the flying time of "
+            f"{flogs[0].path} is {len(pieces)} spans; fit without it, or crop to one span "
+            "with [conditioning] start_s and end_s",
+        )
+    laws = tuple(p.law for p in pieces)
+    result = fit_logs(
+        [p.log for p in pieces], cfg.controller, cfg.fit, progress=progress, laws=laws
+    )
+    if any(g.not_excited for g in gates):
+        result = _not_excited(result, [g for g in gates if g.not_excited])
     timing = Timing(
         import_s=t_import, read_s=t_read, fit_s=result.fit_s, total_s=time.perf_counter() - t0
     )
-    return FitRun(logs=tuple(flogs), config=cfg, result=result, timing=timing)
+    return FitRun(
+        logs=tuple(p.log for p in pieces),
+        config=cfg,
+        result=result,
+        timing=timing,
+        laws=laws,
+        gates=gates,
+    )
+
+
+def _not_excited(result: FitResult, gates: list[Gated]) -> FitResult:
+    """A fit forced on flying time without pitch excitation: flagged ``not_excited``
+    (untrustworthy), and a verdict that says the models are not identified."""
+    g = gates[0]
+    assert g.excitation is not None
+    what = f"{g.log.path}: {g.excitation.text()}"
+    flag = Flag(
+        "not_excited",
+        f"not excited: {what}; the models are not identified from this flight (fitted only "
+        "because --force was given): log steps or a doublet in commanded pitch",
+        untrustworthy=True,
+    )
+    return replace(
+        result,
+        flags=(flag, *result.flags),
+        verdict=(
+            f"not excited: the flight holds too little pitch motion to identify a model "
+            f"({what}); do not design on these models"
+        ),
+    )

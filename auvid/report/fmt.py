@@ -26,6 +26,15 @@ def controller_text(c: dict[str, Any] | None) -> str:
         return "controller: unknown"
     if c.get("type") == "none":
         return "controller: none (open loop: the logged fin drives the model)"
+    if isinstance(c.get("parameters"), dict):  # an autopilot's law, by its parameters
+        params = ", ".join(f"{k} = {v:g}" for k, v in c["parameters"].items())
+        rate = f" at {c['rate_hz']:g} Hz" if c.get("rate_hz") else " at the log's rate"
+        fpc = c.get("fin_per_command_deg")
+        fin = f"fin {fpc:g} deg per command" if fpc is not None else "fin per command not given"
+        return f"controller: {c['type']}{rate} ({params}; {fin})"
+    if c.get("type") == "statespace":
+        n = len(c.get("A") or [])
+        return f"controller: state space, {n} state(s), at {c.get('rate_hz', 0):g} Hz"
     gains = ", ".join(f"{k} = {c[k]:g}" for k in ("kp", "kd", "ki") if c.get(k))
     if c.get("sampled"):
         how = f"digital at the log's samples, {c.get('delay_samples', 0)} sample(s) to the fin"

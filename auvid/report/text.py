@@ -133,7 +133,7 @@ def fit_summary(r: dict[str, Any]) -> Group:
         f"B31 = {s['B31']:.4f} (+-{se.get('B31', float('nan')):.2g})\n"
         f"G3: {g3_text(t['num'], t['den'])}"
     )
-    parts: list[Any] = [head, tab, models]
+    parts: list[Any] = [head, *_flying_lines(r), tab, models]
     if s.get("trim_deg") is not None:
 
         def deg(v: Any) -> str:
@@ -188,6 +188,47 @@ def fit_summary(r: dict[str, Any]) -> Group:
         )
     )
     return Group(*parts)
+
+
+def _spans_text(spans: list[dict[str, Any]]) -> str:
+    return ", ".join(
+        f"{sp['mode'] or 'log'} {sp['start_s']:.1f}-{sp['end_s']:.1f} s" for sp in spans
+    )
+
+
+def _flying_lines(r: dict[str, Any]) -> list[Text]:
+    """What of an autopilot's log was fitted, and in which units, in a line each."""
+    out: list[Text] = []
+    g = r.get("gating")
+    if g is not None:
+        lg = r["log"]
+        if g["applied"]:
+            spans = [
+                {
+                    "start_s": x["window_s"][0],
+                    "end_s": x["window_s"][1],
+                    "mode": (x.get("flying") or [{}])[0].get("mode", ""),
+                }
+                for x in r["logs"]
+            ]
+            out.append(
+                Text(
+                    f"fitted: the flying time, {g['fitted_s']:.1f} of {lg['duration_s']:.1f} s "
+                    f"({_spans_text(spans)}; s from the log's first sample)"
+                )
+            )
+        else:
+            out.append(
+                Text(
+                    f"fitted: the whole log, {g['fitted_s']:.1f} s ([fit] gating = false; its "
+                    f"flying time is {_spans_text(lg.get('flying') or []) or 'none'})"
+                )
+            )
+        for why in g.get("left_out") or []:
+            out.append(Text(printable(f"left out: {why}"), style="yellow"))
+    if r.get("command_units"):
+        out.append(Text(printable(f"note: {r['command_units']}"), style="yellow"))
+    return out
 
 
 def inspect_summary(r: dict[str, Any]) -> Group:
