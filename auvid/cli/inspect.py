@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Annotated
 
 import typer
 
@@ -20,40 +20,42 @@ def inspect(
     log: LogArg,
     config: ConfigOpt = None,
     salvage: SalvageOpt = False,
+    write_config: Annotated[
+        Path | None,
+        typer.Option(
+            "--write-config",
+            metavar="FILE",
+            help="Write the config the log was read with (its own, or --config merged over it) "
+            "as TOML to edit and pass back as --config.",
+        ),
+    ] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """What is in a log and whether it is ready to fit: topics or columns and every numeric
     field in them (to write a config from), rates, ranges with units, gaps bridged, fin
-    saturation, the excitation.
+    saturation, the excitation. For an autopilot's log also who wrote it (autopilot,
+    firmware, vehicle), the law chosen from its parameters and where each value came from,
+    its flying spans (armed, attitude loop closed) and what its slowest signal's rate allows.
 
-    Exit codes: 0 ready to fit; 1 not ready to fit (the reasons are printed); 2 the log or
-    config cannot be read (one line).
+    Exit codes: 0 ready to fit; 1 not ready to fit (the reason in one line, the others
+    printed); 2 the log or config cannot be read (one line).
 
     \b
     Example: auvid inspect sample_logs/vt475-nominal.mcap
     Example: auvid inspect flight.mcap --json > flight.inspect.json
+    Example: auvid inspect sample_logs/vt475-ardusub.bin --write-config ardusub.toml
     """
+    from auvid.output import check_target, write_text
+    from auvid.pipeline.inspectrun import inspect_log
     from auvid.report.text import inspect_summary
 
-    report = _inspect_report(log, config, salvage)
-    emit(report, None, as_json, inspect_summary(report))
-    if not report["ready_to_fit"]:
+    if write_config is not None:
+        check_target(write_config, "--write-config")
+    found = inspect_log(log, log_config(config), salvage)
+    if write_config is not None:
+        write_text(write_config, found.config_toml(), "--write-config")
+    emit(found.report, None, as_json, inspect_summary(found.report))
+    if write_config is not None and not as_json:
+        typer.echo(f"wrote {write_config}")
+    if not found.ready:
         raise typer.Exit(code=NOT_READY)  # scripts can tell: 0 ready, 1 not ready, 2 unreadable
-
-
-def _inspect_report(log: Path, config: Path | None, salvage: bool) -> dict[str, Any]:
-    """The inspect report of ``log``: in full when its signals condition, else what could be
-    read (the signals found, and what is missing or unusable)."""
-    # The pipeline's to own (a read_log that stops short of failing); here until it does.
-    from auvid.errors import LogError
-    from auvid.logs import read_raw
-    from auvid.logs.condition import condition
-    from auvid.report.inspectreport import inspect_report, partial_inspect_report
-
-    raw, cfg, used = read_raw(log, log_config(config), salvage, partial=True)
-    if cfg is not None and not raw.missing:
-        try:
-            return inspect_report(condition(raw, cfg, used), cfg)
-        except LogError as e:  # the signals are there but unusable: say so, with the rest
-            return partial_inspect_report(raw, cfg, used, problem=str(e))
-    return partial_inspect_report(raw, cfg, used)

@@ -31,7 +31,7 @@ import numpy as np
 from auvid.config import FitSettings
 from auvid.control.law import Law
 from auvid.identify.cost import loop_input
-from auvid.identify.readiness import MIN_DURATION_S, MIN_LOG_S
+from auvid.identify.readiness import MIN_DURATION_S, MIN_LOG_S, fit_problems
 from auvid.logs.flightlog import FlightLog
 from auvid.logs.flying import Flying, FlyingSpan, law_parameter_names
 
@@ -44,6 +44,7 @@ __all__ = [
     "gate",
     "law_in_force",
     "excitation_of",
+    "fit_refusals",
 ]
 
 #: The least peak-to-peak motion of the commanded pitch within one flying span, deg, for
@@ -247,3 +248,21 @@ def gate(log: FlightLog, law: Law, settings: FitSettings | None = None) -> Gated
             f"{MIN_DURATION_S:g} s of it: {NEEDS} for longer"
         )
     return Gated(log, found, True, tuple(left_out), excitation_of(found), problem)
+
+
+def fit_refusals(g: Gated, settings: FitSettings | None = None) -> list[str]:
+    """Every reason a fit would refuse the log ``g`` was cut from, each one line naming the
+    file: the gating's refusal (:meth:`Gated.refusal`), else what
+    :func:`~auvid.identify.readiness.fit_problems` finds in each piece (what ``auvid
+    inspect`` calls not ready to fit). Empty when a fit can run."""
+    why = g.refusal()
+    if why is not None:
+        return [why]
+    minimum = MIN_DURATION_S if len(g.pieces) == 1 else MIN_LOG_S
+    out: list[str] = []
+    for p in g.pieces:
+        for problem in fit_problems(p.log, p.law, settings, minimum):
+            line = f"{g.log.path}: {problem}"
+            if line not in out:
+                out.append(line)
+    return out

@@ -89,6 +89,10 @@ class RawLog:
     (arming and mode changes), on the signals' time base; ``config_choices`` says where
     each key of a config the reader chose itself came from (``"signals.theta"`` ->
     ``"vehicle_attitude.q"``). All are None or empty for formats that hold none (MCAP, CSV).
+
+    ``embedded_config`` is the config the file gives itself, as the tables of a config file:
+    an MCAP file's ``auvid`` metadata record, or the one an autopilot's reader chose from the
+    log's messages and parameters (before a user's config is merged over it); None without.
     """
 
     path: str

@@ -244,8 +244,12 @@ def inspect_summary(r: dict[str, Any]) -> Group:
     if fields is not None:
         parts.append(fields)
     sig = Table(title=f"signals on the grid: {lg.get('grid', '')}", title_justify="left")
-    for c in ("signal", "unit", "min", "max", "mean", "samples read", "rate found [Hz]", "notes"):
-        sig.add_column(escape(c), justify="left" if c in ("signal", "unit", "notes") else "right")
+    logged = any("logged_unit" in v for v in r["signals"].values())
+    cols = ["signal", "unit", "min", "max", "mean", "samples read", "rate found [Hz]"]
+    cols += ["source", "logged unit"] if logged else []
+    for c in (*cols, "notes"):
+        left = c in ("signal", "unit", "notes", "source", "logged unit")
+        sig.add_column(escape(c), justify="left" if left else "right")
     cond = lg["conditioning"]["signals"]
     for name, v in r["signals"].items():
         c = cond.get(name, {})
@@ -254,7 +258,7 @@ def inspect_summary(r: dict[str, Any]) -> Group:
             notes.append(f"{c['filled_nan']} NaN bridged")
         if c.get("gaps_filled"):
             notes.append(f"{c['gaps_filled']} gaps filled")
-        sig.add_row(
+        cells = [
             name,
             v["unit"],
             f"{v['min']:.2f}",
@@ -262,8 +266,10 @@ def inspect_summary(r: dict[str, Any]) -> Group:
             f"{v['mean']:.2f}",
             str(v.get("samples", "")),
             _f(c.get("rate_hz"), ".2f", "-"),
-            ", ".join(notes),
-        )
+        ]
+        if logged:
+            cells += [escape(str(v.get("source", ""))), escape(str(v.get("logged_unit", "")))]
+        sig.add_row(*cells, ", ".join(notes))
     ex = r["excitation"]
     band = ex.get("band_hz")
     parts += [
@@ -274,6 +280,7 @@ def inspect_summary(r: dict[str, Any]) -> Group:
             + (f", 90 % of its power in {band[0]:.3f}-{band[1]:.3f} Hz" if band else "")
         ),
     ]
+    parts += _autopilot_lines(r)
     for n in lg["conditioning"].get("notes", []):
         parts.append(Text(printable(f"note: {n}")))
     for w in r["warnings"]:
@@ -282,9 +289,80 @@ def inspect_summary(r: dict[str, Any]) -> Group:
     return Group(*parts)
 
 
+def _autopilot_lines(r: dict[str, Any]) -> list[Text]:
+    """Who wrote an autopilot's log, the law chosen from it and where from, its flying
+    spans, what is missing and what its slowest signal's rate allows: a line each."""
+    out: list[Text] = []
+    lg = r["log"]
+    ident = (lg.get("autopilot") or {}).get("identity")
+    if ident:
+        words = [ident["autopilot"], ident.get("firmware"), ident.get("vehicle_type")]
+        src = ", ".join(f"{k} from {v}" for k, v in (ident.get("sources") or {}).items())
+        out.append(Text(printable(f"autopilot: {', '.join(w for w in words if w)} ({src})")))
+    law = r.get("law")
+    choices = r.get("config_choices") or {}
+    if law:
+        params = ", ".join(f"{k} = {v:g}" for k, v in (law.get("parameters") or {}).items())
+        # "PARM: ATC_ANG_PIT_P, ... (in force at 10.0 s)": the records and when, not the names
+        where = str(law.get("parameters_from") or "")
+        records, _, rest = where.partition(": ")
+        when = rest[rest.rfind("(") + 1 : -1] if rest.endswith(")") else ""
+        origin = ", ".join(x for x in (records, when) if x)
+        out.append(
+            Text(
+                printable(
+                    f"law: preset {law['preset']} ({law.get('chosen_because')}): {params} "
+                    f"({origin}); loop rate: {law.get('rate_from')}"
+                )
+            )
+        )
+    elif "law" in r:
+        out.append(Text("law: none chosen (see below)", style="yellow"))
+    for key in ("theta", "q", "delta", "theta_r"):
+        if f"signals.{key}" in choices and key not in r.get("signals", {}):
+            out.append(Text(printable(f"signal {key}: {choices[f'signals.{key}']}")))
+    if "flying" in lg:
+        spans = lg["flying"]
+        if spans:
+            total = sum(sp["end_s"] - sp["start_s"] for sp in spans)
+            out.append(
+                Text(
+                    printable(
+                        f"flying (armed, pitch loop closed): {_spans_text(spans)} "
+                        f"({total:.1f} s; s from the log's first sample)"
+                    )
+                )
+            )
+        else:
+            out.append(Text(printable(f"flying: none: {lg.get('not_flying')}"), style="yellow"))
+    g = r.get("gating")
+    if g:
+        for why in g.get("left_out") or []:
+            out.append(Text(printable(f"left out: {why}"), style="yellow"))
+        exc = g.get("excitation")
+        if exc:
+            out.append(
+                Text(
+                    f"pitch excitation of the flying time: {exc['signal']} moves "
+                    f"{exc['range_deg']:.2g} deg peak to peak within a span (a fit needs "
+                    f"{exc['needed_deg']:g} deg)",
+                    style="" if exc["excited"] else "yellow",
+                )
+            )
+    for k, why in (r.get("missing") or {}).items():
+        if k not in r.get("signals", {}) and r.get("excitation") is not None:
+            out.append(Text(printable(f"missing {k}: {why}"), style="yellow"))
+    rates = r.get("rates") or {}
+    if rates.get("note"):
+        out.append(Text(printable(f"rate: {rates['note']}")))
+    return out
+
+
 def _readiness(r: dict[str, Any]) -> Text:
     if not r["ready_to_fit"]:
-        return Text("NOT ready to fit (exit code 1)", style="bold red")
+        why = r.get("why_not_ready")
+        tail = f": {printable(why)}" if why else ""
+        return Text(f"NOT ready to fit (exit code 1){tail}", style="bold red")
     if r["warnings"]:
         return Text("ready to fit, with the warnings above", style="bold yellow")
     return Text("ready to fit", style="bold green")
@@ -370,6 +448,7 @@ def _partial_inspect_summary(r: dict[str, Any]) -> Group:
                 _f(v["mean"], ".3f", "-"),
             )
         parts.append(sig)
+    parts += _autopilot_lines(r)
     for n in lg.get("notes", []):
         parts.append(Text(printable(f"note: {n}")))
     for k, why in r["missing"].items():

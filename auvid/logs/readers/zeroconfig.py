@@ -21,10 +21,13 @@ command, which the choices say.
 
 A user's config (``--config``) is merged over this one key by key
 (:func:`auvid.config.merge.merge_config`): a partial config replaces only what it gives.
+A ``[controller] fin_per_command_deg`` given so makes the logged command a fin: the log's
+delta is scaled by it (the fin, rad), unless the config maps delta itself.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -197,6 +200,38 @@ def _first_flying(
     return spans[0].start_s + timeline.start_s if spans else None
 
 
+def _fin_from_command(
+    merged: dict[str, Any], own: dict[str, Any], user: dict[str, Any], choices: dict[str, str]
+) -> None:
+    """A user's ``fin_per_command_deg`` over the law the log flew makes the logged command a
+    fin: the log's delta (its normalised command) is scaled by it, in place, so that delta
+    is the fin in the config's unit (rad) and the law's output times its fin per command is
+    that fin. Only where delta is still mapped as the log maps it (a delta the user mapped
+    is taken as given), and the signals are the log's (same unit)."""
+    ctl = merged.get("controller")
+    sig = merged.get("signals")
+    fpc = ctl.get("fin_per_command_deg") if isinstance(ctl, dict) else None
+    if (
+        not isinstance(fpc, int | float)
+        or isinstance(fpc, bool)
+        or not math.isfinite(fpc)
+        or fpc == 0
+        or not isinstance(sig, dict)
+        or sig.get("unit") != own["signals"].get("unit")
+        or "delta" not in own["signals"]
+    ):
+        return
+    mine = own["signals"]["delta"]
+    user_sig = user.get("signals")
+    if isinstance(user_sig, dict) and "delta" in user_sig and user_sig["delta"] != mine:
+        return
+    spec = {"source": mine} if isinstance(mine, str) else dict(mine)
+    spec["scale"] = float(spec.get("scale", 1.0)) * math.radians(float(fpc))
+    sig["delta"] = spec
+    was = choices.get("signals.delta", spec["source"])
+    choices["signals.delta"] = f"{was} times fin_per_command_deg = {float(fpc):g} (the fin, rad)"
+
+
 def resolve_config(
     path: Path, zero: ZeroConfig, config: LogConfig | ConfigTable | None, partial: bool
 ) -> tuple[LogConfig | None, str, dict[str, str]]:
@@ -228,6 +263,7 @@ def resolve_config(
         if partial:
             return None, "none", choices
         raise LogError(f"{path}: {zero.problem}")
+    _fin_from_command(merged, zero.table, given.data, choices)
     cfg = parse_log_config(merged, given.source, given.base_dir)
     used = f"{given.source} over the config chosen from {path.name}"
     return replace(cfg, source=used), used, choices

@@ -295,7 +295,7 @@ def _read(
         signals,
         _sources(index, partial),
         tuple(notes),
-        None,
+        zero.table,  # the config the log gives itself, before a user's is merged
         missing_out,
         stamps_in_seconds=True,
         about=identity.about(),

@@ -276,7 +276,7 @@ def read_tlog(
         signals,
         tuple(sources),
         tuple(notes),
-        None,
+        zero.table,  # the config the log gives itself, before a user's is merged
         missing_out,
         stamps_in_seconds=True,
         about=identity.about(),

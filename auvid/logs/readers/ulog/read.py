@@ -440,7 +440,7 @@ def read_ulog(
         signals,
         _sources(ulog, sets, partial),
         tuple(notes),
-        None,
+        zero.table,  # the config the log gives itself, before a user's is merged
         missing_out,
         stamps_in_seconds=True,
         about=identity.about(),
