@@ -27,6 +27,8 @@ PER_COMMAND_HELP = {
     "--out": "what a command writes differs: a fit or design report, a log, a folder",
     "--seed": "what is drawn differs: the profile and noise of a log, the robustness models",
     "--min-phase-margin-deg": "design's threshold for recommending a set, batch's gate on it",
+    "--force": "what it goes past differs: design on a fit flagged untrustworthy, fit flying "
+    "time without pitch excitation",
 }
 # A value's unit, as a flag's metavar names it, and the suffix the flag's name ends with.
 UNITS = {"HZ": "-hz", "DEG": "-deg", "S": "-s", "DB": "-db", "DEG_S": "-deg-s"}

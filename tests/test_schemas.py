@@ -21,6 +21,7 @@ runner = CliRunner()
 S = ROOT / "sample_logs"
 VEHICLE = str(ROOT / "configs" / "vt475-vehicle.toml")
 REAL = ROOT.parent / "shared" / "data" / "real"
+AUTOPILOT = REAL / "autopilot"
 
 
 def _json(args: list[str]) -> dict:
@@ -99,8 +100,21 @@ def reports(tmp_path_factory) -> dict[str, list[dict]]:
                 ]
             )
         )
+    # an autopilot's log: its config_choices, flying spans, gating and command units
+    autopilot_fits = [_json(["fit", str(S / "vt475-ardusub.bin"), "--json", "--out", str(d / "a")])]
+    ungated = d / "ungated.toml"
+    ungated.write_text("[fit]\ngating = false\n")
+    autopilot_fits.append(
+        _json(["fit", str(S / "vt475-px4-uuv.ulg"), "--config", str(ungated), "--json"])
+    )
+    inspect.append(_json(["inspect", str(S / "vt475-ardusub.bin"), "--json"]))
+    if AUTOPILOT.exists():
+        for log in ("ardusub-bench-small.bin", "ardusub-surface-small.tlog"):
+            inspect.append(_json(["inspect", str(AUTOPILOT / log), "--json"]))
+        sitl = str(AUTOPILOT / "px4-mc-sitl-events.ulg")
+        autopilot_fits.append(_json(["fit", sitl, "--force", "--json", "--out", str(d / "s")]))
     return {
-        "fit": [json.loads(fit.read_text()), open_fit],
+        "fit": [json.loads(fit.read_text()), open_fit, *autopilot_fits],
         "design": [design, model_design],
         "batch": [batch],
         "inspect": inspect,

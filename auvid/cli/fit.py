@@ -17,11 +17,20 @@ from auvid.cli.options import (
     PlotsOpt,
     QuietOpt,
     SalvageOpt,
+    force_option,
     out_option,
 )
 from auvid.cli.parse import log_config
 
 __all__ = ["fit"]
+
+ForceOpt = Annotated[
+    bool,
+    force_option(
+        "Fit flying time without pitch excitation anyway: flagged not_excited, never a model "
+        "to design on."
+    ),
+]
 
 
 @command(short_help="Identify second- and third-order pitch models from a log.")
@@ -39,14 +48,7 @@ def fit(
         ),
     ] = None,
     salvage: SalvageOpt = False,
-    force: Annotated[
-        bool,
-        typer.Option(
-            "--force",
-            help="Fit flying time without pitch excitation anyway: flagged not_excited, never "
-            "a model to design on.",
-        ),
-    ] = False,
+    force: ForceOpt = False,
     as_json: JsonOpt = False,
     quiet: QuietOpt = False,
 ) -> None:

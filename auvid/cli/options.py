@@ -40,6 +40,7 @@ __all__ = [
     "fin_limit_deg_option",
     "LogRateHzOpt",
     "min_phase_margin_deg_option",
+    "force_option",
     "names",
 ]
 
@@ -180,3 +181,10 @@ def min_phase_margin_deg_option(help: str) -> Any:
     threshold for recommending a set and batch's gate on the set flown: one setting that
     each command applies in its own way, so each gives its own help."""
     return typer.Option(*names("--min-phase-margin-deg"), metavar="DEG", help=help)
+
+
+def force_option(help: str) -> Any:
+    """``--force``: go on past a refusal that a flag can stand for instead. What it goes
+    past differs by command (design: a fit flagged untrustworthy; fit: flying time without
+    pitch excitation), so each gives its own help."""
+    return typer.Option("--force", help=help)

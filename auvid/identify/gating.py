@@ -39,6 +39,7 @@ __all__ = [
     "MIN_EXCITATION_DEG",
     "NEEDS",
     "Piece",
+    "not_flying",
     "Excitation",
     "Gated",
     "gate",
@@ -145,6 +146,17 @@ class Gated:
         return out
 
 
+def not_flying(flying: Flying) -> str:
+    """Why a log has no flying span, and what auvid needs (or, where the log cannot tell
+    when the loop flies, how to fit it whole)."""
+    if not flying.told:
+        return (
+            f"{flying.why}, so auvid cannot tell when the pitch loop flies; [fit] gating = "
+            "false fits the whole log"
+        )
+    return f"{flying.why}; {NEEDS}"
+
+
 def law_in_force(law: Law, log: FlightLog, span: FlyingSpan, first: FlyingSpan) -> Law:
     """The law that flew ``span`` of ``log``: ``law`` with the log's parameters in force then,
     where ``law`` flies the log's own parameters (its values are the log's during the
@@ -212,7 +224,7 @@ def gate(log: FlightLog, law: Law, settings: FitSettings | None = None) -> Gated
         whole = (Piece(log, law),)
         return Gated(log, whole, gated=False, excitation=excitation_of(whole))
     if not flying.spans:
-        return Gated(log, (), gated=True, problem=f"{log.path}: {flying.why}; {NEEDS}")
+        return Gated(log, (), gated=True, problem=f"{log.path}: {not_flying(flying)}")
     pieces: list[Piece] = []
     left_out: list[str] = []
     for span in flying.spans:

@@ -232,12 +232,15 @@ class Flying:
     message it was told from (``never armed (vehicle_status.arming_state)``). ``splits``
     are the parameter changes (name, t_s from the first sample) that split a span.
     ``origin_s``: the time the spans count from (the log's first sample) on the log's own
-    time base, that of its parameters and timeline."""
+    time base, that of its parameters and timeline. ``told``: whether the log tells when the
+    loop flies at all (False: no mode record, or an autopilot without a mode table, so no
+    span is known rather than none flown)."""
 
     spans: tuple[FlyingSpan, ...]
     why: str | None = None
     splits: tuple[tuple[str, float], ...] = ()
     origin_s: float = 0.0
+    told: bool = True
 
     @property
     def total_s(self) -> float:
@@ -270,11 +273,13 @@ def flying_spans(raw: RawLog, law_parameters: Iterable[str] = ()) -> Flying:
     ``ATC_RAT_PIT_P``). Spans shorter than :data:`MIN_SPAN_S` are left out."""
     tl = raw.timeline
     if tl is None:
-        return Flying((), f"the {raw.format} log holds no arming or mode record")
+        return Flying((), f"the {raw.format} log holds no arming or mode record", told=False)
     table = mode_table(raw.autopilot)
     if table is None:
         who = raw.autopilot.autopilot if raw.autopilot else "this autopilot"
-        return Flying((), f"auvid has no table of the modes where {who} closes its pitch loop")
+        return Flying(
+            (), f"auvid has no table of the modes where {who} closes its pitch loop", told=False
+        )
     if not tl.ever_armed:
         return Flying((), f"never armed ({tl.arming_source})")
     t0 = _first_sample(raw, tl)
@@ -330,7 +335,7 @@ def flying_spans(raw: RawLog, law_parameters: Iterable[str] = ()) -> Flying:
     if spans:
         return Flying(tuple(spans), None, tuple(splits), t0)
     if mode is None and not tl.modes:
-        return Flying((), f"no mode record in the log ({tl.mode_source or 'none'})")
+        return Flying((), f"no mode record in the log ({tl.mode_source or 'none'})", told=False)
     armed_modes = ", ".join(seen_modes) if seen_modes else "none logged"
     return Flying(
         (),

@@ -358,6 +358,37 @@ def _read(
     return logs, cfg
 
 
+def _check_arguments(
+    logs: Any, config: Any, controller: Any, force: Any, progress: Any
+) -> list[LogInput]:
+    """The logs as a list; what :func:`fit` cannot take refused before any work."""
+    inputs = [logs] if isinstance(logs, FlightLog | str | Path) else logs
+    if not isinstance(inputs, list | tuple):
+        raise FitError(
+            f"fit: give a FlightLog, a log's path, or a list of them; not {type(logs).__name__}"
+        )
+    inputs = list(inputs)
+    for x in inputs:
+        if not isinstance(x, FlightLog | str | Path):
+            raise FitError(f"fit: a log must be a FlightLog or a path, not {type(x).__name__}")
+    if config is not None and not isinstance(config, str | Path | LogConfig | ConfigTable):
+        raise FitError(
+            f"fit: config must be a config file's path or a LogConfig, not {type(config).__name__}"
+        )
+    if not isinstance(force, bool):
+        raise FitError.bad_value("force", force, "must be True or False")
+    if controller is not None and not isinstance(controller, Law):
+        raise FitError(
+            "fit: controller must be a law (auvid.Controller, auvid.StateSpaceLaw), not "
+            + type(controller).__name__
+        )
+    if progress is not None and not callable(progress):
+        raise FitError("fit: progress must be a function of one ProgressEvent")
+    if not inputs:
+        raise FitError("no logs to fit")
+    return inputs
+
+
 @one_thread
 def fit(
     logs: LogInput | Sequence[LogInput],
@@ -399,31 +430,8 @@ def fit(
     and flagged ``not_excited`` (untrustworthy), with a verdict that says so.
     """
     t0 = time.perf_counter()
+    inputs = _check_arguments(logs, config, controller, force, progress)
     cfg = load_config_table(config) if isinstance(config, str | Path) else config
-    inputs = [logs] if isinstance(logs, FlightLog | str | Path) else logs
-    if not isinstance(inputs, list | tuple):
-        raise FitError(
-            f"fit: give a FlightLog, a log's path, or a list of them; not {type(logs).__name__}"
-        )
-    inputs = list(inputs)
-    for x in inputs:
-        if not isinstance(x, FlightLog | str | Path):
-            raise FitError(f"fit: a log must be a FlightLog or a path, not {type(x).__name__}")
-    if config is not None and not isinstance(config, str | Path | LogConfig | ConfigTable):
-        raise FitError(
-            f"fit: config must be a config file's path or a LogConfig, not {type(config).__name__}"
-        )
-    if not isinstance(force, bool):
-        raise FitError.bad_value("force", force, "must be True or False")
-    if controller is not None and not isinstance(controller, Law):
-        raise FitError(
-            "fit: controller must be a law (auvid.Controller, auvid.StateSpaceLaw), not "
-            + type(controller).__name__
-        )
-    if progress is not None and not callable(progress):
-        raise FitError("fit: progress must be a function of one ProgressEvent")
-    if not inputs:
-        raise FitError("no logs to fit")
     _import_readers(inputs)
     t_import = time.perf_counter() - t0
     flogs, cfg = _read(inputs, cfg, salvage)
@@ -453,20 +461,8 @@ def fit(
         controller=controller or cfg.controller,
         fit=replace(cfg.fit, **overrides),
     )
-    gates = tuple(gate(lg, cfg.controller, cfg.fit) for lg in flogs)
-    for g in gates:
-        why = g.refusal(force)
-        if why is not None:
-            raise FitError(why)
+    gates = _gates(flogs, cfg, force)
     pieces = [p for g in gates for p in g.pieces]
-    if cfg.fit.validate > 0 and len(pieces) > 1 and len(flogs) == 1:
-        raise FitError.bad_value(
-            "validate",
-            cfg.fit.validate,
-            f"hold-out validation uses the end of one log, and the flying time of "
-            f"{flogs[0].path} is {len(pieces)} spans; fit without it, or crop to one span "
-            "with [conditioning] start_s and end_s",
-        )
     laws = tuple(p.law for p in pieces)
     result = fit_logs(
         [p.log for p in pieces], cfg.controller, cfg.fit, progress=progress, laws=laws
@@ -484,6 +480,26 @@ def fit(
         laws=laws,
         gates=gates,
     )
+
+
+def _gates(flogs: list[FlightLog], cfg: LogConfig, force: bool) -> tuple[Gated, ...]:
+    """Each log cut to what a fit flies (:func:`auvid.identify.gating.gate`); the first
+    refusal raised as a FitError, before any fitting."""
+    gates = tuple(gate(lg, cfg.controller, cfg.fit) for lg in flogs)
+    for g in gates:
+        why = g.refusal(force)
+        if why is not None:
+            raise FitError(why)
+    n = sum(len(g.pieces) for g in gates)
+    if cfg.fit.validate > 0 and n > 1 and len(flogs) == 1:
+        raise FitError.bad_value(
+            "validate",
+            cfg.fit.validate,
+            f"hold-out validation uses the end of one log, and the flying time of "
+            f"{flogs[0].path} is {n} spans; fit without it, or crop to one span with "
+            "[conditioning] start_s and end_s",
+        )
+    return gates
 
 
 def _not_excited(result: FitResult, gates: list[Gated]) -> FitResult:

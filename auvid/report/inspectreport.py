@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from auvid.config import LogConfig
-from auvid.identify.gating import NEEDS, Gated, fit_refusals, gate
+from auvid.identify.gating import Gated, fit_refusals, gate, not_flying
 from auvid.logs.flightlog import FlightLog, RawLog
 from auvid.logs.flying import Flying, flying_spans, law_parameter_names
 from auvid.output import clean
@@ -288,7 +288,7 @@ def partial_inspect_report(
     # why a fit cannot run: the log never flies the loop, else what is missing or unusable
     reasons: list[str] = []
     if flying is not None and not flying.spans:
-        reasons.append(f"{raw.path}: {flying.why}; {NEEDS}")
+        reasons.append(f"{raw.path}: {not_flying(flying)}")
     reasons += [f"{raw.path}: {k}: {v}" for k, v in raw.missing.items()]
     if problem:
         reasons.append(problem if problem.startswith(f"{raw.path}: ") else f"{raw.path}: {problem}")
@@ -310,7 +310,7 @@ def partial_inspect_report(
                 "warnings": [f"{k}: {v}" for k, v in raw.missing.items()]
                 + ([f"the fit will refuse this log: {problem}"] if problem else [])
                 + (
-                    [f"the fit will refuse this log: {flying.why}; {NEEDS}"]
+                    [f"the fit will refuse this log: {not_flying(flying)}"]
                     if flying is not None and not flying.spans
                     else []
                 ),
