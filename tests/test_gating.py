@@ -396,3 +396,20 @@ def test_a_config_written_as_toml_reads_back_as_it_was():
     text = config_toml(table, {"signals.theta": "ATT:Pitch (deg)", "controller.rate_hz": "PARM"})
     assert tomllib.loads(text) == table
     assert "# rate_hz: PARM" in text and "# ATT:Pitch (deg)" in text
+
+
+def test_a_fit_report_of_an_autopilot_log_renders_and_rereads_its_log(tmp_path):
+    """The report's config (the law with its parameters inline) merged over the log's own
+    replaces the log's parameters: the log is re-read for the figures of its first span."""
+    fit = tmp_path / "sub.fit.json"
+    assert (
+        runner.invoke(app, ["fit", str(S / "vt475-ardusub.bin"), "--out", str(fit)]).exit_code == 0
+    )
+    page = tmp_path / "sub.html"
+    r = runner.invoke(app, ["report", str(fit), "--html", str(page)])
+    assert r.exit_code == 0, r.output
+    html = page.read_text()
+    assert "fitted: the flying time, 180.0 of 190.0 s" in html and "command units" in html
+    d = json.loads(fit.read_text())
+    log = auvid.read_log(S / "vt475-ardusub.bin", ConfigTable(d["config"], "the report"))
+    assert log.config.controller == auvid.fit(S / "vt475-ardusub.bin").controller

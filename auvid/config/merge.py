@@ -14,7 +14,8 @@ The rules, table by table:
 - ``[controller]``: a ``preset`` or ``type`` other than the log's replaces the whole table
   (another law: the log's parameters are not its parameters); otherwise key by key, so that
   ``fin_per_command_deg = -20`` alone adds the fin scale to the law the log flew, and
-  ``params = "vehicle.param"`` replaces the log's parameter values by the file's;
+  ``params = "vehicle.param"`` (or a fit report's inline ``parameters``) replaces the log's
+  parameter values by the file's;
 - ``[conditioning]``, ``[fit]``, ``[design]``: key by key.
 
 For example, with a DataFlash log whose parameters give the ardupilot preset::
@@ -66,6 +67,10 @@ def _controller(log: dict[str, Any], user: dict[str, Any]) -> dict[str, Any]:
         if key in user and user[key] != log.get(key, log.get("preset")):
             return copy.deepcopy(user)
     out = {**log, **copy.deepcopy(user)}
-    if "params" in user and "params_from" in log and "params_from" not in user:
-        del out["params_from"]  # the user's file, not the log, gives them now
+    if "params" in user or "parameters" in user:
+        # the law's parameters come from one place: the user's (a params file or table, or
+        # a fit report's inline parameters), no longer the log's
+        for key in ("params", "parameters", "params_from"):
+            if key not in user:
+                out.pop(key, None)
     return out

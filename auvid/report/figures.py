@@ -124,17 +124,23 @@ def fit_traces(
 
 
 def report_traces(report: dict[str, Any]) -> Traces:
-    """The traces of a fit report: its log re-read with the report's config."""
+    """The traces of a fit report: its log re-read with the report's config (of an
+    autopilot's log, its first flying span, as the fit drew them)."""
     from auvid.config import parse_log_config
+    from auvid.identify.gating import gate
     from auvid.logs import read_log
 
     cfg = parse_log_config(report["config"], report["log"]["config_source"])
     log = read_log(report["log"]["file_resolved"], cfg)
+    law = cfg.controller
+    pieces = gate(log, law, cfg.fit).pieces  # an autopilot's log: its first flying span
+    if pieces:
+        log, law = pieces[0].log, pieces[0].law
     so, to = report["second_order"], report["third_order"]
     v = report.get("validation") or {}
     return fit_traces(
         log,
-        cfg.controller,
+        law,
         parse_models(report, report["log"]["file"]),
         (so["J"], to["J"]),
         report.get("tau_s", 1.0),

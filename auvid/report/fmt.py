@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["num", "poles_text"]
+__all__ = ["num", "poles_text", "controller_text", "spans_text", "fitted_lines"]
 
 
 def num(x: Any, fmt: str = ".3f", none: str = "") -> str:
@@ -44,3 +44,49 @@ def controller_text(c: dict[str, Any] | None) -> str:
     return f"controller: {gains or 'no gains'} ({how}" + (
         f"; fin limit {lim:g} deg)" if lim is not None else ")"
     )
+
+
+def spans_text(spans: list[dict[str, Any]]) -> str:
+    """``[{start_s, end_s, mode}]`` as ``STABILIZE 10.0-190.0 s, ...``."""
+    return ", ".join(
+        f"{sp.get('mode') or 'log'} {sp['start_s']:.1f}-{sp['end_s']:.1f} s" for sp in spans
+    )
+
+
+def fitted_lines(r: dict[str, Any]) -> list[tuple[str, bool]]:
+    """What of an autopilot's log a fit report fitted (its flying spans, or the whole log
+    with gating off), the spans left out, and whether it is in command units: each a line,
+    and whether it is a warning."""
+    out: list[tuple[str, bool]] = []
+    g = r.get("gating")
+    if g is not None:
+        lg = r["log"]
+        if g["applied"]:
+            spans = [
+                {
+                    "start_s": x["window_s"][0],
+                    "end_s": x["window_s"][1],
+                    "mode": (x.get("flying") or [{}])[0].get("mode", ""),
+                }
+                for x in r["logs"]
+            ]
+            out.append(
+                (
+                    f"fitted: the flying time, {g['fitted_s']:.1f} of {lg['duration_s']:.1f} s "
+                    f"({spans_text(spans)}; s from the log's first sample)",
+                    False,
+                )
+            )
+        else:
+            flying = spans_text(lg.get("flying") or []) or "none"
+            out.append(
+                (
+                    f"fitted: the whole log, {g['fitted_s']:.1f} s ([fit] gating = false; its "
+                    f"flying time is {flying})",
+                    True,
+                )
+            )
+        out += [(f"left out: {why}", True) for why in g.get("left_out") or []]
+    if r.get("command_units"):
+        out.append((f"note: {r['command_units']}", True))
+    return out

@@ -14,7 +14,7 @@ from typing import Any
 
 from auvid.errors import AuvidError
 from auvid.report.figureset import report_figures
-from auvid.report.fmt import controller_text, num
+from auvid.report.fmt import controller_text, fitted_lines, num
 from auvid.report.text import g3_text
 from auvid.schemas import load_report, report_kind
 
@@ -115,6 +115,9 @@ def fit_section(r: dict[str, Any]) -> str:
             f"<p>Hold-out ({100 * v['fraction']:.0f} % of the log, {v['holdout_samples']} "
             f"samples, not fitted): J2 = {j2}, J3 = {j3} deg.</p>"
         )
+    for line, warn in fitted_lines(r):
+        cls = ' class="bad"' if warn else ""
+        parts.append(f"<p{cls}>{escape(line)}</p>")
     parts.append(f"<p><b>Verdict:</b> {escape(r['verdict'])}</p>")
     for fl in r.get("flags", []):
         parts.append(f'<p class="bad">flag: {escape(fl)}</p>')

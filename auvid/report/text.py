@@ -16,7 +16,7 @@ from rich.text import Text
 
 from auvid.report.console import console, escape, is_terminal, print_renderable, printable
 from auvid.report.designtext import design_summary
-from auvid.report.fmt import controller_text, num, poles_text
+from auvid.report.fmt import controller_text, fitted_lines, num, poles_text, spans_text
 
 # The design's summary and the terminal's helpers are named here too: every summary a
 # command prints comes from this module.
@@ -190,44 +190,11 @@ def fit_summary(r: dict[str, Any]) -> Group:
     return Group(*parts)
 
 
-def _spans_text(spans: list[dict[str, Any]]) -> str:
-    return ", ".join(
-        f"{sp['mode'] or 'log'} {sp['start_s']:.1f}-{sp['end_s']:.1f} s" for sp in spans
-    )
-
-
 def _flying_lines(r: dict[str, Any]) -> list[Text]:
     """What of an autopilot's log was fitted, and in which units, in a line each."""
     out: list[Text] = []
-    g = r.get("gating")
-    if g is not None:
-        lg = r["log"]
-        if g["applied"]:
-            spans = [
-                {
-                    "start_s": x["window_s"][0],
-                    "end_s": x["window_s"][1],
-                    "mode": (x.get("flying") or [{}])[0].get("mode", ""),
-                }
-                for x in r["logs"]
-            ]
-            out.append(
-                Text(
-                    f"fitted: the flying time, {g['fitted_s']:.1f} of {lg['duration_s']:.1f} s "
-                    f"({_spans_text(spans)}; s from the log's first sample)"
-                )
-            )
-        else:
-            out.append(
-                Text(
-                    f"fitted: the whole log, {g['fitted_s']:.1f} s ([fit] gating = false; its "
-                    f"flying time is {_spans_text(lg.get('flying') or []) or 'none'})"
-                )
-            )
-        for why in g.get("left_out") or []:
-            out.append(Text(printable(f"left out: {why}"), style="yellow"))
-    if r.get("command_units"):
-        out.append(Text(printable(f"note: {r['command_units']}"), style="yellow"))
+    for line, warn in fitted_lines(r):
+        out.append(Text(printable(line), style="yellow" if warn else ""))
     return out
 
 
@@ -328,7 +295,7 @@ def _autopilot_lines(r: dict[str, Any]) -> list[Text]:
             out.append(
                 Text(
                     printable(
-                        f"flying (armed, pitch loop closed): {_spans_text(spans)} "
+                        f"flying (armed, pitch loop closed): {spans_text(spans)} "
                         f"({total:.1f} s; s from the log's first sample)"
                     )
                 )
