@@ -413,3 +413,18 @@ def test_a_fit_report_of_an_autopilot_log_renders_and_rereads_its_log(tmp_path):
     d = json.loads(fit.read_text())
     log = auvid.read_log(S / "vt475-ardusub.bin", ConfigTable(d["config"], "the report"))
     assert log.config.controller == auvid.fit(S / "vt475-ardusub.bin").controller
+
+
+def test_the_readme_shows_the_ardusub_fit_as_auvid_prints_it(tmp_path, monkeypatch):
+    readme = (ROOT / "README.md").read_text()
+    shown = readme.split("$ auvid fit sample_logs/vt475-ardusub.bin\n", 1)[1].split("```")[0]
+    (tmp_path / "sample_logs").mkdir()
+    shutil.copy(S / "vt475-ardusub.bin", tmp_path / "sample_logs")
+    monkeypatch.chdir(tmp_path)
+    r = runner.invoke(app, ["fit", "sample_logs/vt475-ardusub.bin"])
+    assert r.exit_code == 0
+
+    def steady(text: str) -> list[str]:  # the timings vary from run to run
+        return [ln for ln in text.splitlines() if not ln.startswith("time: ")]
+
+    assert steady(r.stdout) == steady(shown)
