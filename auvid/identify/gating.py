@@ -163,13 +163,14 @@ def law_in_force(law: Law, log: FlightLog, span: FlyingSpan, first: FlyingSpan) 
     ``first`` flying span; a law given otherwise, a params file with other values or a PID,
     flies every span as it is)."""
     names = law_parameter_names(law)
-    if not names or log.parameters is None or log.flying is None:
+    logged, flying = log.parameters, log.flying
+    if not names or logged is None or flying is None:
         return law
-    own: dict[str, float] = law.parameters()  # type: ignore[attr-defined]
-    origin = log.flying.origin_s
+    own: dict[str, float] = getattr(law, "parameters")()  # noqa: B009 (a preset's, by name)
 
     def values_at(s: FlyingSpan) -> dict[str, float]:
-        return log.parameters.at(origin + 0.5 * (s.start_s + s.end_s))  # type: ignore[union-attr]
+        # mid-span: a span starts where a change falls, and never holds another
+        return logged.at(flying.origin_s + 0.5 * (s.start_s + s.end_s))
 
     start = values_at(first)
     if any(k in start and start[k] != own[k] for k in names):

@@ -287,7 +287,11 @@ def partial_inspect_report(
         log.update(flying.to_dict())
     # why a fit cannot run: the log never flies the loop, else what is missing or unusable
     reasons: list[str] = []
-    if flying is not None and not flying.spans:
+    if flying is not None and config is not None and not config.fit.gating:
+        flying_refused = False  # [fit] gating = false: the whole log is fitted
+    else:
+        flying_refused = flying is not None and not flying.spans
+    if flying is not None and flying_refused:
         reasons.append(f"{raw.path}: {not_flying(flying)}")
     reasons += [f"{raw.path}: {k}: {v}" for k, v in raw.missing.items()]
     if problem:
@@ -311,7 +315,7 @@ def partial_inspect_report(
                 + ([f"the fit will refuse this log: {problem}"] if problem else [])
                 + (
                     [f"the fit will refuse this log: {not_flying(flying)}"]
-                    if flying is not None and not flying.spans
+                    if flying is not None and flying_refused
                     else []
                 ),
                 "ready_to_fit": False,
