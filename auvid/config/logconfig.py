@@ -215,6 +215,8 @@ CONTROLLER_KEYS = (
     "anti_windup",
     "sampled",
     "delay_samples",
+    "rate_hz",
+    "integrate",
 )
 STATESPACE_KEYS = (
     "type",
@@ -345,6 +347,15 @@ def parse_controller(where: str, ctl: dict[str, Any], base_dir: Path | None = No
     anti_windup = boolean(where, "anti_windup", ctl.get("anti_windup", False))
     sampled = boolean(where, "sampled", ctl.get("sampled", False))
     delay = integer(where, "delay_samples", ctl.get("delay_samples", 0))
+    rate = None
+    if "rate_hz" in ctl:
+        rate = check(
+            "control_rate_hz",
+            number(where, "rate_hz", ctl["rate_hz"]),
+            param="rate_hz",
+            where=where,
+        )
+    integrate = string(where, "integrate", ctl.get("integrate", "after"))
     try:
         return PID(
             kp=gains["kp"],
@@ -355,6 +366,8 @@ def parse_controller(where: str, ctl: dict[str, Any], base_dir: Path | None = No
             delay_samples=delay,
             anti_windup=anti_windup,
             sampled=sampled,
+            rate_hz=rate,
+            integrate=integrate,
         )
     except ConfigError as e:
         raise ConfigError(f"{where}: {e}") from None

@@ -198,9 +198,20 @@ class Law(ABC):
         return np.asarray(x, dtype=float)
 
     def demand(self, m: LawMatrices, x: Array, w: Array, limit: float) -> tuple[float, Array]:
-        """One tick of a discrete law, at a fin limit of ``limit`` (rad): the command it asks
-        and its next state (a law with anti-windup overrides this)."""
-        return m.step(x, w)
+        """One tick of a discrete law as its autopilot runs it, with the command's bound
+        ``limit`` (in command units): the command it asks and its next state, the clamped
+        states held at their bounds (a law with anti-windup overrides this)."""
+        if not self.state_clamps:
+            return m.step(x, w)
+        x_next = m.A @ x + m.B @ w
+        for i, b in self.state_clamps.items():
+            x_next[i] = min(b, max(-b, x_next[i]))
+        c = self.output_row
+        if c is None:  # the command reads the state as it was
+            return m.output(x, w), x_next
+        # the command reads the updated, clamped state (and w, x directly where it does)
+        u = float(c[0] @ x_next + (m.C - c @ m.A)[0] @ x + (m.D - c @ m.B)[0] @ w)
+        return u, x_next
 
     @property
     def fin_limit_deg(self) -> float | None:
@@ -213,6 +224,14 @@ class Law(ABC):
     @abstractmethod
     def to_dict(self) -> dict[str, Any]:
         """The ``[controller]`` table that gives this law back."""
+
+    def timed(self, rate_hz: float, delay_samples: float, fin_limit_rad: float | None) -> Law:
+        """This law at a loop rate, with a delay (ticks) and a fin limit, all else as it is."""
+        from dataclasses import replace
+
+        return replace(  # type: ignore[type-var]
+            self, rate_hz=rate_hz, delay_samples=delay_samples, fin_limit_rad=fin_limit_rad
+        )
 
     def pd_equivalent(self) -> tuple[float, float]:
         """The law's low-frequency PD equivalent (Kp rad/rad, Kd s) in the paper's sign, delta

@@ -238,9 +238,17 @@ class PID(Law):
 
     def with_pd(self, kp: float, kd: float) -> PID:
         """The PD (kp, kd) in this law's loop: the designs are PD, so ki is 0."""
-        from dataclasses import replace
+        return self.unchecked(kp=kp, kd=kd, ki=0.0)
 
-        return replace(self, kp=kp, kd=kd, ki=0.0)
+    def unchecked(self, **changes: Any) -> PID:
+        """This law with ``changes``, not checked against a config's bounds (a design's
+        gains are what they come to)."""
+        import copy
+
+        obj = copy.copy(self)
+        for name, v in changes.items():
+            object.__setattr__(obj, name, v)
+        return obj
 
     def gains_dict(self) -> dict[str, float]:
         """Kp and Kd, and Ki when there is an integral term, as the design report writes a
@@ -264,6 +272,8 @@ class PID(Law):
         }
         if self.rate_hz is not None:
             out["rate_hz"] = self.rate_hz
+        if self.sampled and self.integrate != "after":
+            out["integrate"] = self.integrate
         return out
 
 

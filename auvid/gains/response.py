@@ -22,8 +22,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from auvid.control.law import Law
 from auvid.control.loop import discretise as zoh
-from auvid.control.pid import PID
 from auvid.gains.sampled import (
     ControlLoop,
     closed_loop_matrix,
@@ -168,7 +168,7 @@ class _Stepper:
 
 def fly(
     plant: StateSpaceMatrices,
-    gains: PID,
+    gains: Law,
     loop: ControlLoop,
     theta_r: Array,
     *,
@@ -182,7 +182,6 @@ def fly(
     """
     h = loop.period_s
     m_d, f = split_delay(loop.delay_samples)
-    lim = loop.fin_limit_rad if loop.fin_limit_rad is not None else math.inf
     st = _Stepper(plant, loop)
     N = int(theta_r.size)
     k = max(int(oversample), 1)
@@ -197,8 +196,10 @@ def fly(
     out_n = N * k
     t: Array = np.arange(out_n, dtype=np.float64) * (h / k)
     th, qq, fin_o, cmd_o, dem_o = (np.zeros(out_n) for _ in range(5))
-    law = loop.law_for(gains, anti_windup and gains.has_integral)
-    m = law.matrices()
+    law = loop.law_in(gains, anti_windup)
+    m = law.matrices(h)
+    sf = law.fin_per_command_rad
+    bound = law.command_bound if law.command_bound is not None else math.inf
     x = np.zeros(m.states)
     diverged = False
     Ct, Cq = st.C[0], st.C[1]
@@ -214,9 +215,9 @@ def fly(
             th[j * k :] = np.nan
             qq[j * k :] = np.nan
             break
-        u, x = law.demand(m, x, np.array([float(theta_r[j]), theta_j, q_j]), lim)
-        demand[j], sat[j] = u, abs(u) > lim
-        cmd[j] = max(-lim, min(lim, u))
+        u, x = law.demand(m, x, np.array([float(theta_r[j]), theta_j, q_j]), bound)
+        demand[j], sat[j] = sf * u, abs(u) > bound  # the fin asked, and whether it saturates
+        cmd[j] = sf * max(-bound, min(bound, u))
         early = cmd[j - m_d - 1] if j - m_d - 1 >= 0 else 0.0  # lands at f h into this period
         late = cmd[j - m_d] if j - m_d >= 0 else 0.0
         for si, (a, b) in enumerate(segments):
@@ -227,7 +228,7 @@ def fly(
                     th[i], qq[i] = theta_j, q_j
                 else:
                     th[i], qq[i] = float(Ct @ s), float(Cq @ s)
-                fin_o[i], cmd_o[i], dem_o[i] = st.fin(s, c), c, u
+                fin_o[i], cmd_o[i], dem_o[i] = st.fin(s, c), c, demand[j]
             if steps is None:
                 s = st.advance(s, c, (b - a) * h)
             else:
@@ -237,10 +238,10 @@ def fly(
     return Flight(t, th, qq, r_out, dem_o, cmd_o, fin_o, sat, h, diverged)
 
 
-def step_duration(plant: StateSpaceMatrices, gains: PID, loop: ControlLoop) -> float:
+def step_duration(plant: StateSpaceMatrices, gains: Law, loop: ControlLoop) -> float:
     """Long enough to settle: eight time constants of the slowest closed-loop pole of the
     linear sampled loop, at least 10 s and at most 120 s."""
-    Acl, _, _ = closed_loop_matrix(discrete_plant(plant, loop), gains)
+    Acl, _, _ = closed_loop_matrix(discrete_plant(plant, loop), loop.law_in(gains))
     rho = float(np.max(np.abs(np.linalg.eigvals(Acl))))
     if not 0 < rho < 1:
         return 120.0
@@ -256,7 +257,7 @@ def step_oversample(rate_hz: float) -> int:
 
 def fly_step(
     plant: StateSpaceMatrices,
-    gains: PID,
+    gains: Law,
     loop: ControlLoop,
     step_rad: float,
     duration_s: float | None = None,
@@ -370,12 +371,12 @@ def _crossing(t: Array, y: Array, level: float) -> float | None:
 
 
 def step_metrics(
-    fl: Flight, plant: StateSpaceMatrices, gains: PID, loop: ControlLoop, step_rad: float
+    fl: Flight, plant: StateSpaceMatrices, gains: Law, loop: ControlLoop, step_rad: float
 ) -> StepMetrics:
     """Overshoot, rise and settling of a step flight, with its fin metrics."""
     fm = flight_metrics(fl, loop)
     dp = discrete_plant(plant, loop)
-    Acl, Bcl, Ccl = closed_loop_matrix(dp, gains)
+    Acl, Bcl, Ccl = closed_loop_matrix(dp, loop.law_in(gains))
     stable = bool(np.max(np.abs(np.linalg.eigvals(Acl))) < 1.0)
     step_deg = math.degrees(step_rad)
     final = None

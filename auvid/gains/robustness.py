@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from auvid.control.pid import PID
+from auvid.control.law import Law
 from auvid.errors import DesignError, ModelError
 from auvid.gains.sampled import ControlLoop, sampled_phase_margin
 from auvid.models import SecondOrderModel, ThirdOrderModel
@@ -101,7 +101,7 @@ class Robustness:
 
 def assess_robustness(
     models: Sequence[PlantModel],
-    gains: PID,
+    gains: Law,
     loop: ControlLoop,
     *,
     name: str,

@@ -144,6 +144,20 @@ class ControlLoop:
             "before", self.rate_hz, self.delay_samples, self.fin_limit_rad, anti_windup
         )
 
+    def law_in(self, law: Law, anti_windup: bool = False) -> Law:
+        """``law`` as it flies in this loop: a continuous gain set as the loop's digital PID
+        (:meth:`law_for`); a digital law at the loop's rate, delay and fin limit, its own
+        equations and update order otherwise as they are."""
+        if isinstance(law, PID):
+            if not law.discrete:
+                return self.law_for(law, anti_windup and law.has_integral)
+            return law.unchecked(
+                rate_hz=self.rate_hz,
+                delay_samples=self.delay_samples,
+                fin_limit_rad=self.fin_limit_rad,
+            )
+        return law.timed(self.rate_hz, self.delay_samples, self.fin_limit_rad)
+
     def to_dict(self) -> dict[str, Any]:
         rl = self.actuator_rate_limit_rad_s
         return {
@@ -340,12 +354,13 @@ def _phase_margin(
 
 
 def sampled_phase_margin(
-    plant: StateSpaceMatrices, gains: PID, loop: ControlLoop, points: int = GRID_POINTS
+    plant: StateSpaceMatrices, gains: Law, loop: ControlLoop, points: int = GRID_POINTS
 ) -> tuple[bool, float | None]:
     """Whether the sampled loop of ``gains`` on ``plant`` is stable, and its phase margin
     (deg; None: no gain crossover), exactly as :func:`sampled_margins` finds them, without
     the rest (what a robustness assessment asks of each of its many models)."""
     dp = _sampled(plant, loop)
+    gains = loop.law_in(gains)
     grid = np.geomspace(W_MIN, loop.nyquist_rad_s * (1 - 1e-9), points)
     pm = _phase_margin(_loop_gain_at(dp, gains), grid, loop_gain(dp, gains, grid))[0]
     Acl, _, _ = closed_loop_matrix(dp, gains)
@@ -353,7 +368,7 @@ def sampled_phase_margin(
 
 
 def sampled_margins(
-    plant: StateSpaceMatrices, gains: PID, loop: ControlLoop, points: int = GRID_POINTS
+    plant: StateSpaceMatrices, gains: Law, loop: ControlLoop, points: int = GRID_POINTS
 ) -> SampledMargins:
     """Margins and closed-loop poles of ``gains`` on ``plant`` in the loop ``loop``.
 
@@ -361,6 +376,7 @@ def sampled_margins(
     by Brent's method; the phase crossovers include w = 0 and Nyquist, where L is real.
     """
     dp = _sampled(plant, loop)
+    gains = loop.law_in(gains)
     wN = loop.nyquist_rad_s
     grid = np.geomspace(W_MIN, wN * (1 - 1e-9), points)
     L = loop_gain(dp, gains, grid)

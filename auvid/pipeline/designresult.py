@@ -16,6 +16,7 @@ from typing import Any
 from auvid.analysis.decomposition import ErrorModel
 from auvid.analysis.l2 import L2Distance
 from auvid.config import DesignSettings
+from auvid.control.law import Law
 from auvid.control.pid import PID
 from auvid.errors import DesignError
 from auvid.gains import MarginTable, RobustDesign, Verification
@@ -112,6 +113,8 @@ class Design:
     fit: FitTrust | None = None
     assessments: dict[str, Assessment] = field(default_factory=dict)
     given_anti_windup: bool = False
+    #: the law each set flies in the loop (a set the law that flew cannot fly is absent)
+    laws: dict[str, Law] = field(default_factory=dict)
 
     def recommend(self, prefer: str | None) -> Recommendation:
         """The recommendation with ``prefer`` ("robust", "nominal" or None: from the fit)
@@ -161,7 +164,8 @@ class Design:
         plant = (self.third_order or self.second_order).state_space()
         step = math.radians(step_deg if step_deg is not None else self.settings.step_deg)
         aw = self.given_anti_windup and name == "given"
-        return fly_step(plant, sets[name], self.loop, step, anti_windup=aw)
+        law = self.laws.get(name, sets[name])
+        return fly_step(plant, law, self.loop, step, anti_windup=aw)
 
     def export(
         self, fmt: str, options: ExportOptions | None = None, gains: str | None = None
@@ -292,6 +296,11 @@ def design_report(d: Design) -> dict[str, Any]:
         "verification": {g: v.to_dict() for g, v in d.verification.items()},
         "given_source": d.given_source,
         "given_anti_windup": d.given_anti_windup,
+        "laws": (
+            {name: d.loop.law_in(law).to_dict() for name, law in d.laws.items()}
+            if d.loop is not None
+            else {}
+        ),
         "fit": d.fit.to_dict() if d.fit is not None else None,
         "loop": (
             {**d.loop.to_dict(), "sources": dict(d.loop_sources)}

@@ -61,11 +61,18 @@ class Context:
     report_log: ReportLog | None = None
 
     def flown_gains(self) -> PID | None:
-        """The gains of the PID that flew the fit's log (None: no PID, or all its gains 0)."""
+        """The gains of the law that flew the fit's log, as a continuous gain set: a PID's
+        own, an autopilot law's low-frequency PD equivalent (None: no law that has them, or
+        all its gains 0)."""
         c = self.controller
-        if not isinstance(c, PID) or not (c.kp or c.kd or c.ki):
+        if c is None or not c.closed_loop:
             return None
-        return PID.gain_set(c.kp, c.kd, c.ki)
+        if isinstance(c, PID):
+            return PID.gain_set(c.kp, c.kd, c.ki) if (c.kp or c.kd or c.ki) else None
+        try:
+            return PID.gain_set(*c.pd_equivalent())
+        except DesignError:  # a state-space law: no PD equivalent auvid knows
+            return None
 
 
 def _run_context(run: FitRun) -> Context:

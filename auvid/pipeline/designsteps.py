@@ -22,7 +22,7 @@ from dataclasses import dataclass, field, replace
 from auvid.analysis.decomposition import ErrorModel, error_model
 from auvid.analysis.l2 import L2Distance, l2_report
 from auvid.config import DesignSettings
-from auvid.control import PID
+from auvid.control import PID, Law
 from auvid.errors import DesignError, ModelError
 from auvid.gains import (
     MarginTable,
@@ -108,6 +108,10 @@ class GainSets:
     given: PID | None
     given_source: str | None
     anti_windup: bool
+    #: the law each set flies in the loop (:func:`laws_of`): the set's gains in the law that
+    #: flew; a set the law cannot fly is left out, its reason in ``unflyable``
+    laws: dict[str, Law] = field(default_factory=dict)
+    unflyable: dict[str, str] = field(default_factory=dict)
 
     def sets(self) -> dict[str, PID]:
         """The gain sets, in table order."""
@@ -166,8 +170,13 @@ def loop_for(st: DesignSettings, ctx: Context) -> LoopAsRun:
     """The loop as it will run, and where each part of it came from."""
     src: dict[str, str] = {}
     rate = st.control_rate_hz
+    ctl = ctx.controller
+    own = ctl.rate_hz if ctl is not None and ctl.closed_loop and ctl.discrete else None
     if rate is not None:
         src["rate_hz"] = "settings"
+    elif own is not None:
+        assert ctl is not None
+        rate, src["rate_hz"] = float(own), f"the {ctl.type} law's own loop rate"
     elif ctx.rate_hz is not None:
         rate, src["rate_hz"] = float(ctx.rate_hz), "the log's rate"
     lim_deg = st.fin_limit_deg
@@ -181,12 +190,11 @@ def loop_for(st: DesignSettings, ctx: Context) -> LoopAsRun:
         src["rate_hz"] = "unknown"
         return LoopAsRun(None, src)
     delay = st.delay_s
-    ctl = ctx.controller
     if delay is not None:
         src["delay_s"] = "settings"
-    elif ctl is not None and ctl.discrete and ctx.rate_hz is not None:
+    elif ctl is not None and ctl.closed_loop and ctl.discrete and (own or ctx.rate_hz):
         # the digital autopilot the fit identified under: its own delay, in seconds
-        delay = ctl.delay_samples / float(ctx.rate_hz)
+        delay = ctl.delay_samples / float(own or ctx.rate_hz or 1.0)
         src["delay_s"] = f"the log's [controller] delay_samples = {ctl.delay_samples}"
     else:
         src["delay_s"] = "one sample period, the default"
@@ -233,18 +241,22 @@ def _assessment(
     loop: ControlLoop,
     step_deg: float,
     *,
+    law: Law | None = None,
     feasible: bool | None = None,
     anti_windup: bool = False,
     margins_on: SampledMargins | None = None,
     fly_step_always: bool = True,
 ) -> tuple[Assessment, StepMetrics | None]:
+    """A set's assessment: its margins, and its step flown, in the law ``law`` (default: the
+    set's gains as the loop's digital PID)."""
     plant = plant_model.state_space()
-    m = margins_on if margins_on is not None else sampled_margins(plant, gains, loop)
+    flies = law if law is not None else gains
+    m = margins_on if margins_on is not None else sampled_margins(plant, flies, loop)
     step = None
     if fly_step_always or loop.fin_limit_rad is not None:
         rad = math.radians(step_deg)
-        fl = fly_step(plant, gains, loop, rad, anti_windup=anti_windup)
-        step = step_metrics(fl, plant, gains, loop, rad)
+        fl = fly_step(plant, flies, loop, rad, anti_windup=anti_windup)
+        step = step_metrics(fl, plant, flies, loop, rad)
     model = "third_order" if isinstance(plant_model, ThirdOrderModel) else "second_order"
     return Assessment(name, gains, model, m, step, feasible), step
 
@@ -333,12 +345,42 @@ def gain_sets(st: DesignSettings, ctx: Context, md: ModelDistance, given: PID | 
     em = md.error_model
     robust = robust_gains(em, f0, st.damping, st.safety) if em is not None else None
     if given is not None:
-        return GainSets(nominal, robust, given, "given", False)
+        return laws_of(GainSets(nominal, robust, given, "given", False), ctx.controller)
     flown = ctx.flown_gains()
     if flown is None:
-        return GainSets(nominal, robust, None, None, False)
-    assert isinstance(ctx.controller, PID)
-    return GainSets(nominal, robust, flown, "the log's [controller]", ctx.controller.anti_windup)
+        return laws_of(GainSets(nominal, robust, None, None, False), ctx.controller)
+    c = ctx.controller
+    assert c is not None
+    aw = isinstance(c, PID) and c.anti_windup
+    source = "the log's [controller]" if isinstance(c, PID) else f"the {c.type} law that flew"
+    return laws_of(GainSets(nominal, robust, flown, source, aw), c, given_flew=True)
+
+
+def laws_of(gs: GainSets, flown: Law | None, given_flew: bool = False) -> GainSets:
+    """Each set's law in the loop: the set's gains in the law that flew, every other part of
+    it as it flew (a PID's integrator order; an autopilot law's filters, feed-forward and
+    integrator, its outer gains set to the PD, :meth:`~auvid.control.law.Law.with_pd`); the
+    given set, when it is the law that flew, as it flew. Without a law that flew (a model
+    file), or under a continuous PID, each set is the loop's digital PID."""
+    laws: dict[str, Law] = {}
+    unflyable: dict[str, str] = {}
+    for name, k in gs.sets().items():
+        if (
+            flown is None
+            or not flown.closed_loop
+            or (isinstance(flown, PID) and not flown.discrete)
+        ):
+            laws[name] = k
+        elif isinstance(flown, PID):
+            laws[name] = flown.unchecked(kp=k.kp, kd=k.kd, ki=k.ki)
+        elif name == "given" and given_flew:
+            laws[name] = flown
+        else:
+            try:
+                laws[name] = flown.with_pd(k.kp, k.kd)
+            except DesignError as e:
+                unflyable[name] = str(e)
+    return replace(gs, laws=laws, unflyable=unflyable)
 
 
 def continuous_checks(models: ModelPair, md: ModelDistance, gs: GainSets) -> Continuous:
@@ -411,8 +453,12 @@ def fly_sets(ctx: Context, st: DesignSettings, loop: ControlLoop | None, gs: Gai
     assessments: dict[str, Assessment] = {}
     notes: list[str] = []
     for name, k in gs.sets().items():
-        s0 = sampled_margins(g0.state_space(), k, loop)
-        s3 = sampled_margins(g3.state_space(), k, loop) if g3 is not None else None
+        if name in gs.unflyable:
+            notes.append(f"{name} gains cannot be flown by the law that flew: {gs.unflyable[name]}")
+            continue
+        law = gs.laws.get(name, k)
+        s0 = sampled_margins(g0.state_space(), law, loop)
+        s3 = sampled_margins(g3.state_space(), law, loop) if g3 is not None else None
         sampled[name] = SampledPlantMargins(s0, s3)
         aw = gs.anti_windup if name == "given" else False
         rb = gs.robust
@@ -423,6 +469,7 @@ def fly_sets(ctx: Context, st: DesignSettings, loop: ControlLoop | None, gs: Gai
             judged,
             loop,
             st.step_deg,
+            law=law,
             feasible=feasible,
             anti_windup=aw,
             margins_on=s3 if s3 is not None else s0,
@@ -432,7 +479,7 @@ def fly_sets(ctx: Context, st: DesignSettings, loop: ControlLoop | None, gs: Gai
         logged = None
         if ref is not None:
             plant = judged.state_space()
-            logged = flight_metrics(fly(plant, k, loop, ref, anti_windup=aw), loop)
+            logged = flight_metrics(fly(plant, law, loop, ref, anti_windup=aw), loop)
         responses[name] = Responses(jname, step, logged)
         if not (s3 or s0).stable:
             notes.append(f"{name} gains do not stabilise the sampled loop")
@@ -501,9 +548,11 @@ def robustness(
         return RobustnessCheck(None, (f"the {jname.replace('_', '-')} fit's {e}: no robustness",))
     if not draws:
         return RobustnessCheck(None, ())
+    if target in gs.unflyable:
+        return RobustnessCheck(None, ())
     rob = assess_robustness(
         draws,
-        sets[target],
+        gs.laws.get(target, sets[target]),
         loop,
         name=target,
         source=ctx.uncertainty,
@@ -549,4 +598,5 @@ def assemble(
         fit=trust,
         assessments=flown.assessments,
         given_anti_windup=gs.anti_windup,
+        laws=gs.laws,
     )
