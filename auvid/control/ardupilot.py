@@ -183,6 +183,10 @@ class ArduPilotPitch(Law):
         check_range("ardupilot", "ATC_RAT_PIT_P", KP, self.RANGES)
         return replace(self, angle_p=P, rate_p=KP)
 
+    @property
+    def outer_gains(self) -> dict[str, float]:
+        return {"ATC_ANG_PIT_P": self.angle_p, "ATC_RAT_PIT_P": self.rate_p}
+
     def parameters(self) -> dict[str, float]:
         """The law's parameters by their ArduPilot names."""
         assert self.rate_hz is not None

@@ -240,6 +240,12 @@ class Law(ABC):
 
         raise DesignError(f"a {self.type} law has no PD equivalent that auvid knows")
 
+    @property
+    def outer_gains(self) -> dict[str, float]:
+        """The two gains the design sets (:meth:`with_pd`), by the autopilot's names (none
+        for a law whose gains are auvid's own)."""
+        return {}
+
     def with_pd(self, kp: float, kd: float) -> Law:
         """The same law with its two outer gains set so that its low-frequency PD equivalent
         is (kp, kd), every other parameter as it is (a DesignError where no positive set of

@@ -131,6 +131,10 @@ class PX4MulticopterPitch(_Normalised):
         check_range("px4-mc", "MC_PITCH_P", pitch_p, self.RANGES)
         return replace(self, pitch_p=pitch_p, rate_p=rate_p)
 
+    @property
+    def outer_gains(self) -> dict[str, float]:
+        return {"MC_PITCH_P": self.pitch_p, "MC_PITCHRATE_P": self.rate_p}
+
     def parameters(self) -> dict[str, float]:
         assert self.rate_hz is not None
         return {
@@ -196,6 +200,10 @@ class PX4UUVPitch(_Normalised):
         check_range("px4-uuv", "UUV_PITCH_P", kp / f, {})
         check_range("px4-uuv", "UUV_PITCH_D", kd / f, {})
         return replace(self, pitch_p=kp / f, pitch_d=kd / f)
+
+    @property
+    def outer_gains(self) -> dict[str, float]:
+        return self.parameters()
 
     def parameters(self) -> dict[str, float]:
         return {"UUV_PITCH_P": self.pitch_p, "UUV_PITCH_D": self.pitch_d}

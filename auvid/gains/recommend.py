@@ -307,6 +307,8 @@ class Recommendation:
     blockers: tuple[str, ...]
     thresholds: Thresholds
     unchecked: tuple[str, ...] = field(default=())
+    #: the gains to fly in the autopilot's own names (an autopilot law's outer gains)
+    parameters: dict[str, float] | None = None
 
     @property
     def decision(self) -> str:
@@ -321,13 +323,17 @@ class Recommendation:
             return f"do not fly: {self.reason}"
         g = self.gains
         ki = f", Ki = {g.ki:.3f}" if g.has_integral else ""
-        return f"fly the {self.fly} gains (Kp = {g.kp:.3f}, Kd = {g.kd:.3f}{ki}): {self.reason}"
+        named = "".join(f"{k} = {v:.4g}, " for k, v in (self.parameters or {}).items())
+        return (
+            f"fly the {self.fly} gains ({named}Kp = {g.kp:.3f}, Kd = {g.kd:.3f}{ki}): {self.reason}"
+        )
 
     def to_dict(self) -> dict[str, Any]:
         return {
             "decision": self.decision,
             "gains": self.fly,
             **({} if self.gains is None else self.gains.gains_dict()),
+            "parameters": self.parameters,
             "reason": self.reason,
             "line": self.line(),
             "order": list(self.order),

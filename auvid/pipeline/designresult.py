@@ -10,7 +10,7 @@ theta_r), the recommendation, and the robustness over the fit's uncertainty.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from auvid.analysis.decomposition import ErrorModel
@@ -125,7 +125,11 @@ class Design:
         )
         blockers = rec.blockers if rec is not None else ()
         th = rec.thresholds if rec is not None else Thresholds()
-        return recommend_gains(self.assessments, order, why, th, blockers)
+        new = recommend_gains(self.assessments, order, why, th, blockers)
+        law = self.laws.get(new.fly) if new.fly is not None else None
+        if law is not None and law.outer_gains:
+            new = replace(new, parameters=dict(law.outer_gains))
+        return new
 
     @property
     def second_order(self) -> SecondOrderModel:

@@ -43,6 +43,7 @@ from auvid.pipeline.designsteps import (
     loop_for,
     model_distance,
     recommend,
+    retune,
     robustness,
     trusted,
 )
@@ -102,11 +103,17 @@ def design(
     ctx = with_logged_flight(ctx)
     lp = loop_for(st, ctx)
     md = model_distance(ctx.models)
-    st, search = f0_for(st, ctx.models, md, lp.loop, progress)
+    st, search = f0_for(st, ctx.models, md, lp.loop, progress, ctx.controller)
     gs = gain_sets(st, ctx, md, given)
-    cont = continuous_checks(ctx.models, md, gs)
     flown = fly_sets(ctx, st, lp.loop, gs)
     rec = recommend(st, md, gs, flown, trust, lp.loop)
+    again = retune(st, ctx, lp.loop, rec)
+    if again is not None:  # the law that flew flies no designed set: the fastest it does
+        st, search = f0_for(again.settings, ctx.models, md, lp.loop, progress, ctx.controller)
+        gs = gain_sets(st, ctx, md, given)
+        flown = fly_sets(ctx, st, lp.loop, gs, again.note)
+        rec = recommend(st, md, gs, flown, trust, lp.loop)
+    cont = continuous_checks(ctx.models, md, gs)
     rob = robustness(ctx, st, lp.loop, md, gs, rec, progress)
     d = assemble(st, ctx, trust, lp, md, search, gs, cont, flown, rec, rob)
     _write_export(d, req)

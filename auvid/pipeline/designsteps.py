@@ -74,6 +74,7 @@ __all__ = [
     "continuous_checks",
     "fly_sets",
     "recommend",
+    "retune",
     "robustness",
     "assemble",
 ]
@@ -267,6 +268,7 @@ def _search(
     st: DesignSettings,
     loop: ControlLoop,
     progress: Progress | None = None,
+    flown: Law | None = None,
 ) -> F0Search:
     """f0 "auto" (:mod:`auvid.gains.autof0`): a recommendation among the designed sets at
     each f0 tried."""
@@ -284,13 +286,9 @@ def _search(
         return rec
 
     def evaluate(f0: float) -> Recommendation:
-        sets = {"nominal": nominal_gains(g0, f0, st.damping)}
-        feasible = None
-        if em is not None:
-            rb = robust_gains(em, f0, st.damping, st.safety)
-            if rb.gains is not None:
-                sets["robust"] = rb.gains
-                feasible = rb.feasible
+        rb = robust_gains(em, f0, st.damping, st.safety) if em is not None else None
+        gs = laws_of(GainSets(nominal_gains(g0, f0, st.damping), rb, None, None, False), flown)
+        sets = {n: k for n, k in gs.sets().items() if n not in gs.unflyable}
         order, why = _order(st, md, list(sets))
         found = {
             name: _assessment(
@@ -299,7 +297,8 @@ def _search(
                 judged,
                 loop,
                 st.step_deg,
-                feasible=feasible if name == "robust" else None,
+                law=gs.laws.get(name),
+                feasible=rb.feasible if name == "robust" and rb is not None else None,
                 fly_step_always=False,
             )[0]
             for name, k in sets.items()
@@ -316,6 +315,7 @@ def f0_for(
     md: ModelDistance,
     loop: ControlLoop | None,
     progress: Progress | None,
+    flown: Law | None = None,
 ) -> tuple[DesignSettings, F0Search | None]:
     """The settings with f0 found when it was "auto" (and how it was found); as they are
     otherwise."""
@@ -332,7 +332,7 @@ def f0_for(
             "margins alone, with any fin demand: give fin_limit_deg (--fin-limit-deg) or "
             "set fin_limit_deg in the log's [controller]"
         )
-    search = _search(models, md, st, loop, progress)
+    search = _search(models, md, st, loop, progress, flown)
     return replace(st, f0_hz=search.f0_hz), search
 
 
@@ -437,9 +437,11 @@ def _saturation_notes(
     return notes
 
 
-def fly_sets(ctx: Context, st: DesignSettings, loop: ControlLoop | None, gs: GainSets) -> Flown:
+def fly_sets(
+    ctx: Context, st: DesignSettings, loop: ControlLoop | None, gs: GainSets, why: str = ""
+) -> Flown:
     """Each set in the loop as it will run: sampled margins on both models, a pitch step and
-    the logged theta_r flown on the judged model (G3 when known)."""
+    the logged theta_r flown on the judged model (G3 when known); ``why``: a note first."""
     if loop is None:
         return Flown()
     g0, g3 = ctx.models.second_order, ctx.models.third_order
@@ -451,7 +453,7 @@ def fly_sets(ctx: Context, st: DesignSettings, loop: ControlLoop | None, gs: Gai
     sampled: dict[str, SampledPlantMargins] = {}
     responses: dict[str, Responses] = {}
     assessments: dict[str, Assessment] = {}
-    notes: list[str] = []
+    notes: list[str] = [why] if why else []
     for name, k in gs.sets().items():
         if name in gs.unflyable:
             notes.append(f"{name} gains cannot be flown by the law that flew: {gs.unflyable[name]}")
@@ -516,7 +518,47 @@ def recommend(
     """Which set to fly, by the preference order and every check of the loop as it will run;
     none when the fit was forced past its flags or the loop is unknown."""
     order, why = _order(st, md, list(gs.sets()))
-    return recommend_gains(flown.assessments, order, why, _thresholds(st), _blockers(trust, loop))
+    rec = recommend_gains(flown.assessments, order, why, _thresholds(st), _blockers(trust, loop))
+    return with_parameters(rec, gs)
+
+
+@dataclass(frozen=True)
+class Retune:
+    """The settings to design again with (f0 searched), and why."""
+
+    settings: DesignSettings
+    note: str
+
+
+def retune(
+    st: DesignSettings, ctx: Context, loop: ControlLoop | None, rec: Recommendation
+) -> Retune | None:
+    """When an autopilot's law flew and it flies none of the designed sets within the
+    thresholds at the f0 asked, the search for the fastest f0 whose designed set it does fly
+    (f0 "auto", on the two gains the law's PD maps to); None otherwise, or without the loop's
+    fin limit (the search needs it)."""
+    law = ctx.controller
+    if law is None or not law.closed_loop or isinstance(law, PID) or not law.outer_gains:
+        return None
+    if st.auto_f0 or loop is None or loop.fin_limit_rad is None:
+        return None
+    if rec.fly in ("nominal", "robust") or rec.blockers:
+        return None
+    note = (
+        f"at f0 = {st.f0_hz:g} Hz the designed gains, flown in the {law.type} law as it flies "
+        f"({rec.reason}), do not meet the thresholds: f0 searched for the fastest set the law "
+        "flies within them"
+    )
+    return Retune(replace(st, f0_hz="auto"), note)
+
+
+def with_parameters(rec: Recommendation, gs: GainSets) -> Recommendation:
+    """The recommendation with the set to fly in the autopilot's own names, where it flies in
+    an autopilot's law."""
+    law = gs.laws.get(rec.fly) if rec.fly is not None else None
+    if law is None or not law.outer_gains:
+        return rec
+    return replace(rec, parameters=dict(law.outer_gains))
 
 
 def robustness(
