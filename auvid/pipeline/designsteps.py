@@ -17,7 +17,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 from auvid.analysis.decomposition import ErrorModel, error_model
 from auvid.analysis.l2 import L2Distance, l2_report
@@ -27,7 +27,6 @@ from auvid.errors import DesignError, ModelError
 from auvid.gains import (
     MarginTable,
     PlantMargins,
-    RobustDesign,
     Verification,
     margins,
     nominal_gains,
@@ -36,26 +35,25 @@ from auvid.gains import (
 )
 from auvid.gains.autof0 import F0Search, f0_range, search_f0
 from auvid.gains.recommend import (
-    Assessment,
     Recommendation,
     Thresholds,
     preference_order,
     recommend_gains,
 )
-from auvid.gains.response import (
-    FlightMetrics,
-    StepMetrics,
-    flight_metrics,
-    fly,
-    fly_step,
-    reference_at_samples,
-    step_metrics,
-)
 from auvid.gains.robustness import Robustness, assess_robustness, gaussian_models
-from auvid.gains.sampled import ControlLoop, SampledMargins, SampledPlantMargins, sampled_margins
+from auvid.gains.sampled import ControlLoop
 from auvid.identify.result import REL_DELTA_SUFFICES
 from auvid.models import ModelPair, SecondOrderModel, ThirdOrderModel
-from auvid.pipeline.designresult import Design, FitTrust, Responses, rel_delta
+from auvid.pipeline.designflight import (
+    Flown,
+    GainSets,
+    assessment,
+    fly_sets,
+    laws_of,
+    retune,
+    with_parameters,
+)
+from auvid.pipeline.designresult import Design, FitTrust, rel_delta
 from auvid.pipeline.designsource import Context
 from auvid.progress import Progress, ProgressEvent
 
@@ -100,48 +98,12 @@ class ModelDistance:
 
 
 @dataclass(frozen=True)
-class GainSets:
-    """The gains designed and given: where the given ones came from, and whether they fly
-    with anti-windup (the log's [controller] says)."""
-
-    nominal: PID
-    robust: RobustDesign | None
-    given: PID | None
-    given_source: str | None
-    anti_windup: bool
-    #: the law each set flies in the loop (:func:`laws_of`): the set's gains in the law that
-    #: flew; a set the law cannot fly is left out, its reason in ``unflyable``
-    laws: dict[str, Law] = field(default_factory=dict)
-    unflyable: dict[str, str] = field(default_factory=dict)
-
-    def sets(self) -> dict[str, PID]:
-        """The gain sets, in table order."""
-        out = {"nominal": self.nominal}
-        if self.robust is not None and self.robust.gains is not None:
-            out["robust"] = self.robust.gains
-        if self.given is not None:
-            out["given"] = self.given
-        return out
-
-
-@dataclass(frozen=True)
 class Continuous:
     """Table 2 (``table``), each set's verification on the third order, and what they warn."""
 
     table: MarginTable
     verification: dict[str, Verification]
     notes: tuple[str, ...]
-
-
-@dataclass(frozen=True)
-class Flown:
-    """Each set in the loop as it will run: its sampled margins, its responses, its
-    assessment for the recommendation, and what they warn."""
-
-    sampled: dict[str, SampledPlantMargins] = field(default_factory=dict)
-    responses: dict[str, Responses] = field(default_factory=dict)
-    assessments: dict[str, Assessment] = field(default_factory=dict)
-    notes: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -235,33 +197,6 @@ def _order(st: DesignSettings, md: ModelDistance, names: list[str]) -> tuple[tup
     return preference_order(names, rel_delta(md.l2), st.prefer, REL_DELTA_SUFFICES)
 
 
-def _assessment(
-    name: str,
-    gains: PID,
-    plant_model: PlantModel,
-    loop: ControlLoop,
-    step_deg: float,
-    *,
-    law: Law | None = None,
-    feasible: bool | None = None,
-    anti_windup: bool = False,
-    margins_on: SampledMargins | None = None,
-    fly_step_always: bool = True,
-) -> tuple[Assessment, StepMetrics | None]:
-    """A set's assessment: its margins, and its step flown, in the law ``law`` (default: the
-    set's gains as the loop's digital PID)."""
-    plant = plant_model.state_space()
-    flies = law if law is not None else gains
-    m = margins_on if margins_on is not None else sampled_margins(plant, flies, loop)
-    step = None
-    if fly_step_always or loop.fin_limit_rad is not None:
-        rad = math.radians(step_deg)
-        fl = fly_step(plant, flies, loop, rad, anti_windup=anti_windup)
-        step = step_metrics(fl, plant, flies, loop, rad)
-    model = "third_order" if isinstance(plant_model, ThirdOrderModel) else "second_order"
-    return Assessment(name, gains, model, m, step, feasible), step
-
-
 def _search(
     models: ModelPair,
     md: ModelDistance,
@@ -291,7 +226,7 @@ def _search(
         sets = {n: k for n, k in gs.sets().items() if n not in gs.unflyable}
         order, why = _order(st, md, list(sets))
         found = {
-            name: _assessment(
+            name: assessment(
                 name,
                 k,
                 judged,
@@ -356,33 +291,6 @@ def gain_sets(st: DesignSettings, ctx: Context, md: ModelDistance, given: PID | 
     return laws_of(GainSets(nominal, robust, flown, source, aw), c, given_flew=True)
 
 
-def laws_of(gs: GainSets, flown: Law | None, given_flew: bool = False) -> GainSets:
-    """Each set's law in the loop: the set's gains in the law that flew, every other part of
-    it as it flew (a PID's integrator order; an autopilot law's filters, feed-forward and
-    integrator, its outer gains set to the PD, :meth:`~auvid.control.law.Law.with_pd`); the
-    given set, when it is the law that flew, as it flew. Without a law that flew (a model
-    file), or under a continuous PID, each set is the loop's digital PID."""
-    laws: dict[str, Law] = {}
-    unflyable: dict[str, str] = {}
-    for name, k in gs.sets().items():
-        if (
-            flown is None
-            or not flown.closed_loop
-            or (isinstance(flown, PID) and not flown.discrete)
-        ):
-            laws[name] = k
-        elif isinstance(flown, PID):
-            laws[name] = flown.unchecked(kp=k.kp, kd=k.kd, ki=k.ki)
-        elif name == "given" and given_flew:
-            laws[name] = flown
-        else:
-            try:
-                laws[name] = flown.with_pd(k.kp, k.kd)
-            except DesignError as e:
-                unflyable[name] = str(e)
-    return replace(gs, laws=laws, unflyable=unflyable)
-
-
 def continuous_checks(models: ModelPair, md: ModelDistance, gs: GainSets) -> Continuous:
     """Table 2: every set's margins on both models; on the third order, each verified by
     Routh (26) (PD gains) and by its closed-loop poles."""
@@ -419,81 +327,6 @@ def continuous_checks(models: ModelPair, md: ModelDistance, gs: GainSets) -> Con
     return Continuous(table, verification, tuple(notes))
 
 
-def _saturation_notes(
-    name: str, st: DesignSettings, step: StepMetrics, logged: FlightMetrics | None
-) -> list[str]:
-    notes = []
-    if step.fin.saturated:
-        notes.append(
-            f"{name} gains: a {st.step_deg:g} deg step asks {step.fin.peak_fin_deg:.1f} "
-            f"deg of fin, beyond the {step.fin.fin_limit_deg:g} deg limit for "
-            f"{step.fin.time_saturated_s:.2f} s"
-        )
-    if logged is not None and logged.saturated:
-        notes.append(
-            f"{name} gains: the logged theta_r saturates the fin for "
-            f"{logged.time_saturated_s:.2f} s (peak demand {logged.peak_fin_deg:.1f} deg)"
-        )
-    return notes
-
-
-def fly_sets(
-    ctx: Context, st: DesignSettings, loop: ControlLoop | None, gs: GainSets, why: str = ""
-) -> Flown:
-    """Each set in the loop as it will run: sampled margins on both models, a pitch step and
-    the logged theta_r flown on the judged model (G3 when known); ``why``: a note first."""
-    if loop is None:
-        return Flown()
-    g0, g3 = ctx.models.second_order, ctx.models.third_order
-    judged: PlantModel = g3 if g3 is not None else g0
-    jname = "third_order" if g3 is not None else "second_order"
-    ref = None
-    if ctx.reference is not None:
-        ref = reference_at_samples(ctx.reference[0], ctx.reference[1], loop.rate_hz)
-    sampled: dict[str, SampledPlantMargins] = {}
-    responses: dict[str, Responses] = {}
-    assessments: dict[str, Assessment] = {}
-    notes: list[str] = [why] if why else []
-    for name, k in gs.sets().items():
-        if name in gs.unflyable:
-            notes.append(f"{name} gains cannot be flown by the law that flew: {gs.unflyable[name]}")
-            continue
-        law = gs.laws.get(name, k)
-        s0 = sampled_margins(g0.state_space(), law, loop)
-        s3 = sampled_margins(g3.state_space(), law, loop) if g3 is not None else None
-        sampled[name] = SampledPlantMargins(s0, s3)
-        aw = gs.anti_windup if name == "given" else False
-        rb = gs.robust
-        feasible = rb.feasible if (name == "robust" and rb is not None) else None
-        a, step = _assessment(
-            name,
-            k,
-            judged,
-            loop,
-            st.step_deg,
-            law=law,
-            feasible=feasible,
-            anti_windup=aw,
-            margins_on=s3 if s3 is not None else s0,
-        )
-        assessments[name] = a
-        assert step is not None
-        logged = None
-        if ref is not None:
-            plant = judged.state_space()
-            logged = flight_metrics(fly(plant, law, loop, ref, anti_windup=aw), loop)
-        responses[name] = Responses(jname, step, logged)
-        if not (s3 or s0).stable:
-            notes.append(f"{name} gains do not stabilise the sampled loop")
-        notes += _saturation_notes(name, st, step, logged)
-    if loop.fin_limit_rad is None:
-        notes.append(
-            "fin limit unknown: fin saturation is not checked; give fin_limit_deg "
-            "(--fin-limit-deg) or set it in the log's [controller]"
-        )
-    return Flown(sampled, responses, assessments, tuple(notes))
-
-
 def _blockers(trust: FitTrust | None, loop: ControlLoop | None) -> list[str]:
     out = []
     if trust is not None and trust.untrustworthy:
@@ -520,45 +353,6 @@ def recommend(
     order, why = _order(st, md, list(gs.sets()))
     rec = recommend_gains(flown.assessments, order, why, _thresholds(st), _blockers(trust, loop))
     return with_parameters(rec, gs)
-
-
-@dataclass(frozen=True)
-class Retune:
-    """The settings to design again with (f0 searched), and why."""
-
-    settings: DesignSettings
-    note: str
-
-
-def retune(
-    st: DesignSettings, ctx: Context, loop: ControlLoop | None, rec: Recommendation
-) -> Retune | None:
-    """When an autopilot's law flew and it flies none of the designed sets within the
-    thresholds at the f0 asked, the search for the fastest f0 whose designed set it does fly
-    (f0 "auto", on the two gains the law's PD maps to); None otherwise, or without the loop's
-    fin limit (the search needs it)."""
-    law = ctx.controller
-    if law is None or not law.closed_loop or isinstance(law, PID) or not law.outer_gains:
-        return None
-    if st.auto_f0 or loop is None or loop.fin_limit_rad is None:
-        return None
-    if rec.fly in ("nominal", "robust") or rec.blockers:
-        return None
-    note = (
-        f"at f0 = {st.f0_hz:g} Hz the designed gains, flown in the {law.type} law as it flies "
-        f"({rec.reason}), do not meet the thresholds: f0 searched for the fastest set the law "
-        "flies within them"
-    )
-    return Retune(replace(st, f0_hz="auto"), note)
-
-
-def with_parameters(rec: Recommendation, gs: GainSets) -> Recommendation:
-    """The recommendation with the set to fly in the autopilot's own names, where it flies in
-    an autopilot's law."""
-    law = gs.laws.get(rec.fly) if rec.fly is not None else None
-    if law is None or not law.outer_gains:
-        return rec
-    return replace(rec, parameters=dict(law.outer_gains))
 
 
 def robustness(
