@@ -48,14 +48,16 @@ def px4_pitch_u(theta, theta_sp, q, q_sp, P, D):
 @pytest.mark.parametrize("fin_deg", [25.0, 30.0])
 def test_px4_parameters_fly_auvids_law_for_small_pure_pitch_motions(gains, fin_deg, g0_paper):
     """Random small motions (|theta - theta_sp| < 2 deg, |q| < 20 deg/s, theta_sp within
-    20 deg): the fin PX4 asks, s pitch_u with s = fin_deg sign(B31), is auvid's
+    20 deg): the fin PX4 asks, s pitch_u with s the signed fin per command (nose-up fin at
+    nose-up command: fin_deg sign(B31)), is auvid's
     delta = -(Kp (theta - theta_r) + Kd q) clipped to the same +-fin_deg. PX4's pitch error
     is sin(theta - theta_sp), so the two differ by at most |Kp| |e|^3 / 6 (1e-3 deg at
     2 deg of error): that bound is the tolerance, sample by sample."""
-    p = px4_parameters(gains, g0_paper.B31, fin_deg)
+    signed = fin_deg * math.copysign(1.0, g0_paper.B31)  # nose-up command: nose-up fin
+    p = px4_parameters(gains, g0_paper.B31, signed)
     P, D = p["UUV_PITCH_P"], p["UUV_PITCH_D"]
     assert P > 0 and D > 0  # conventional vehicle (B31 < 0): PX4's signs, as its defaults
-    s = math.radians(fin_deg) * math.copysign(1.0, g0_paper.B31)
+    s = math.radians(signed)
     rng = np.random.default_rng(7)
     lim = math.radians(fin_deg)
     clipped = 0
@@ -101,8 +103,7 @@ def exported(tmp_path_factory):
             str(out),
             "--export-gains",
             "robust",
-            "--fin-per-command-deg",
-            "25",
+            "--fin-per-command-deg=-25",
             "--samples",
             "0",
         ]
@@ -121,7 +122,7 @@ def test_the_px4_params_file_is_a_ground_station_parameter_file(exported):
     rows = [ln.split("\t") for ln in lines if not ln.startswith("#")]
     assert [r[:3] for r in rows] == [["1", "1", "UUV_PITCH_P"], ["1", "1", "UUV_PITCH_D"]]
     assert all(r[4] == "9" for r in rows)  # MAV_PARAM_TYPE_REAL32
-    want = px4_parameters(ref.robust.gains, ref.second_order.B31, 25.0)
+    want = px4_parameters(ref.robust.gains, ref.second_order.B31, -25.0)
     got = {r[2]: float(r[3]) for r in rows}
     for k, v in want.items():
         assert np.float32(got[k]) == np.float32(v)  # PX4 holds float32: exact there
@@ -205,8 +206,7 @@ def test_export_writes_what_is_recommended_and_refuses_what_is_not(tmp_path):
             "--gains=-1,-0.5,-0.1",
             "--export-gains",
             "given",
-            "--fin-per-command-deg",
-            "25",
+            "--fin-per-command-deg=-25",
             "--params-out",
             str(tmp_path / "x.params"),
         ],

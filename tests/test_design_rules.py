@@ -80,23 +80,12 @@ def _refused(match: str, **kwargs):
         ({"params_out": "g.yaml", "ros2_names": "kp,kp,kp"}, "ros2_names", "must differ"),
         ({"params_out": "g.yaml", "ros2_names": ["on", "off", "yes"]}, "ros2_names", "YAML"),
         ({"params_out": "g.yaml", "ros2_node": "true"}, "ros2_node", "YAML word"),
-        ({"params_out": "g.params"}, "fin_per_command_deg", "pitch_u = 1"),
         (
             {"params_out": "g.params", "fin_per_command_deg": 1e9},
             "fin_per_command_deg",
             "between",
         ),
         ({"params_out": "g.toml", "export_gains": "best"}, "export_gains", "nominal, robust"),
-        (
-            {
-                "params_out": "g.params",
-                "fin_per_command_deg": 25.0,
-                "export_gains": "given",
-                "given": PID.gain_set(-1.0, -0.5, -0.1),
-            },
-            "Ki",
-            "no integral term",
-        ),
         ({"given": PID.gain_set(-1e9, -0.5)}, "given Kp", "at most"),
         ({"given": PID.gain_set(float("nan"), -0.5)}, "given", "finite"),
         ({"fin_limit": 25.0}, "fin_limit", "did you mean 'fin_limit_deg'"),
@@ -113,6 +102,39 @@ def test_arguments_are_refused_naming_the_keyword_before_the_source_is_read(
     message = _refused(needle, **kwargs)
     assert keyword in message
     assert not any(tmp_path.iterdir())  # nothing written
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "keyword", "needle"),
+    [
+        ({"params_out": "g.params"}, "fin_per_command_deg", r"pitch_u = \+1"),
+        (
+            {"params_out": "g.params", "fin_per_command_deg": 25.0},
+            "fin_per_command_deg",
+            "give -25",
+        ),
+        ({"params_out": "g.param"}, "export", "an ArduPilot file holds the ardupilot law"),
+        (
+            {
+                "params_out": "g.params",
+                "fin_per_command_deg": -25.0,
+                "export_gains": "given",
+                "given": PID.gain_set(-1.0, -0.5, -0.1),
+            },
+            "Ki",
+            "no integral term",
+        ),
+    ],
+)
+def test_an_export_the_law_cannot_take_is_refused_before_any_work(
+    tmp_path, monkeypatch, no_work, kwargs, keyword, needle
+):
+    """What the export needs of the law that flew (and its model's B31: the sign of the fin
+    per command) is known once the source is read, before any work."""
+    monkeypatch.chdir(tmp_path)
+    message = _refused(needle, **kwargs)
+    assert keyword in message
+    assert not any(tmp_path.iterdir())
 
 
 def test_an_export_onto_the_model_file_is_refused_before_any_work(tmp_path, no_work):
@@ -169,7 +191,7 @@ def test_px4_refuses_the_flown_pid_before_any_work(fitted, tmp_path, no_work, mo
         source=run,
         params_out=out,
         export_gains="given",
-        fin_per_command_deg=25.0,
+        fin_per_command_deg=-25.0,
     )
 
 
@@ -204,7 +226,12 @@ def test_an_export_of_a_set_not_recommended_leaves_no_file(tmp_path):
         (["--export", "toml"], "--export", "--params-out"),
         (["--params-out", "g.yaml", "--ros2-names", "kp,kd"], "--ros2-names", "three names"),
         (["--params-out", "g.yaml", "--ros2-names", "kp,kp,kp"], "--ros2-names", "must differ"),
-        (["--params-out", "g.params"], "--fin-per-command-deg", "pitch_u = 1"),
+        (["--params-out", "g.params"], "--fin-per-command-deg", "pitch_u = +1"),
+        (
+            ["--params-out", "g.params", "--fin-per-command-deg", "25"],
+            "--fin-per-command-deg",
+            "give -25",
+        ),
         (["--params-out", "model.json"], "--params-out", "input"),
         (["--params-out", "g.toml", "--export-gains", "best"], "--export-gains", "best"),
         (["--gains=1e9,0"], "--gains", "at most"),

@@ -1147,7 +1147,7 @@ def test_outputs_where_nothing_can_be_written_are_refused_before_the_work(env):
 def test_export_suffix_that_says_another_format_is_refused(env, nominal_fit):
     env.p("f.json").write_bytes(nominal_fit)
     args = ["design", "f.json", "--out", "d.json", "--export", "px4", "--params-out", "x.yaml"]
-    check_run(env.root, [*args, "--fin-per-command-deg", "25"], needle="name it *.params")
+    check_run(env.root, [*args, "--fin-per-command-deg=-25"], needle="name it *.params")
 
 
 def test_simulate_json_encoding_into_a_csv_is_refused(env):

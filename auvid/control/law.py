@@ -240,6 +240,10 @@ class Law(ABC):
 
         raise DesignError(f"a {self.type} law has no PD equivalent that auvid knows")
 
+    def parameters(self) -> dict[str, float]:
+        """The law's parameters by its autopilot's names (none for auvid's own laws)."""
+        return {}
+
     @property
     def outer_gains(self) -> dict[str, float]:
         """The two gains the design sets (:meth:`with_pd`), by the autopilot's names (none

@@ -1,5 +1,12 @@
-"""The recommended gains as an autopilot loads them: a ROS 2 parameter file, PX4 parameters,
-auvid's own ``[controller]`` table (TOML), or JSON.
+"""The recommended gains as an autopilot loads them: a ROS 2 parameter file, PX4 or ArduPilot
+parameters, auvid's own ``[controller]`` table (TOML), or JSON.
+
+A fit flown under an autopilot's law (:mod:`auvid.control`: ardupilot, px4-mc, px4-uuv)
+exports that law with the set's gains mapped onto its two outer gains and every other
+parameter as it flew, in the autopilot's own names, units and types: ``ardupilot`` as a
+Mission Planner ``NAME,VALUE`` file (``.param``) or a QGroundControl file (``.params``);
+``px4`` as a QGroundControl ``.params`` (MC_* for px4-mc, UUV_* for px4-uuv). The fin per
+command comes from the law, as the fit flew it.
 
 auvid's law is delta = -(Kp (theta - theta_r) + Kd q + Ki int(theta - theta_r) dt), delta in
 the sign of the logged fin (for a conventional vehicle B31 < 0: a positive delta pitches the
@@ -36,6 +43,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from auvid.control.law import Law
 from auvid.control.pid import PID
 from auvid.errors import DesignError
 
@@ -48,33 +56,55 @@ __all__ = [
     "export_format",
     "check_exportable",
     "px4_parameters",
+    "check_fin_sign",
+    "parameter_file",
     "export_gains",
 ]
 
-FORMATS = ("ros2", "px4", "toml", "json")
-# The file suffixes that say a format (the one a file of that format is named with first).
-SUFFIXES = {".yaml": "ros2", ".yml": "ros2", ".params": "px4", ".toml": "toml", ".json": "json"}
+FORMATS = ("ros2", "px4", "ardupilot", "toml", "json")
+# The file suffixes that say a format (the one a file of that format is named with first),
+# and the suffixes each format's files may have.
+SUFFIXES = {
+    ".yaml": "ros2",
+    ".yml": "ros2",
+    ".params": "px4",
+    ".param": "ardupilot",
+    ".toml": "toml",
+    ".json": "json",
+}
+AGREES = {"ardupilot": (".param", ".params")}
+# MAVLink parameter types (the last column of a QGroundControl file)
+MAV_PARAM_TYPE_INT16, MAV_PARAM_TYPE_INT32 = 4, 6
+INTEGER_PARAMS = {"SCHED_LOOP_RATE": MAV_PARAM_TYPE_INT16, "IMU_GYRO_RATEMAX": MAV_PARAM_TYPE_INT32}
 LAW = "delta = -(Kp (theta - theta_r) + Kd q + Ki int(theta - theta_r) dt)"
 MAV_PARAM_TYPE_REAL32 = 9
 
 
 @dataclass(frozen=True)
 class ExportOptions:
-    """``fin_per_command_deg``: fin deflection at PX4's pitch_u = 1 (magnitude, deg; PX4
-    only); ``ros2_node`` and ``ros2_names`` (Kp, Kd, Ki): where the ROS 2 file puts them;
-    ``vehicle_id``/``component_id``: the MAVLink ids in a PX4 ``.params`` file."""
+    """``fin_per_command_deg``: the fin (deg, signed, in the logged fin's sign) at PX4's
+    pitch_u = +1, for a PX4 export of a fit flown under auvid's own PID (an autopilot's law
+    carries its own); ``ros2_node`` and ``ros2_names`` (Kp, Kd, Ki): where the ROS 2 file
+    puts them; ``vehicle_id``/``component_id``: the MAVLink ids in a QGroundControl file;
+    ``layout``: "mission-planner" (``NAME,VALUE``) or "qgc" for an ArduPilot file."""
 
     fin_per_command_deg: float | None = None
     ros2_node: str = "pitch_controller"
     ros2_names: tuple[str, str, str] = ("kp", "kd", "ki")
     vehicle_id: int = 1
     component_id: int = 1
+    layout: str = "mission-planner"
 
     def __post_init__(self) -> None:
-        if self.fin_per_command_deg is not None:
+        f = self.fin_per_command_deg
+        if f is not None:
             from auvid.bounds import check
 
-            check("fin_per_command_deg", self.fin_per_command_deg, error=DesignError)
+            if isinstance(f, bool) or not isinstance(f, int | float) or f == 0:
+                raise DesignError.bad_value(
+                    "fin_per_command_deg", f, "give the fin (deg, signed) at command +1, not 0"
+                )
+            check("fin_per_command_deg", abs(f), param="fin_per_command_deg", error=DesignError)
         # names land unquoted in YAML: only what ROS 2 itself takes, so that the file parses
         # and reads back as the gains
         if not _name(self.ros2_node, ROS2_NODE):
@@ -127,6 +157,8 @@ class Exported:
     fin_limit_deg: float | None
     header: tuple[str, ...]
     summary: dict[str, Any] = field(default_factory=dict)
+    #: the law the set flies in the loop (an autopilot's exports its parameters)
+    law: Law | None = None
 
 
 def check_format(fmt: object) -> str:
@@ -139,9 +171,13 @@ def check_format(fmt: object) -> str:
 def export_format(path: str | Path, fmt: str | None = None) -> str:
     """The format of an export to ``path``: ``fmt`` when given (one of :data:`FORMATS`), else
     what the file's suffix says (:data:`SUFFIXES`); refused when neither says one or the
-    suffix says another (a ``.yaml`` file holding PX4 parameters)."""
+    suffix says another (a ``.yaml`` file holding PX4 parameters; an ArduPilot file may be a
+    ``.param`` or a QGroundControl ``.params``)."""
     p = Path(path)
     implied = SUFFIXES.get(p.suffix.lower())
+    if fmt is not None and p.suffix.lower() in AGREES.get(fmt, ()):
+        check_format(fmt)
+        return fmt
     if fmt is None:
         if implied is None:
             raise DesignError.bad_value(
@@ -163,18 +199,39 @@ def export_format(path: str | Path, fmt: str | None = None) -> str:
     return fmt
 
 
-def check_exportable(fmt: str, options: ExportOptions, gains: PID | None = None) -> None:
+def check_exportable(
+    fmt: str, options: ExportOptions, gains: PID | None = None, law: Law | None | str = "?"
+) -> None:
     """Refuse an export that cannot be written, before anything is computed for it: an
-    unknown format; for PX4, no fin deflection per command, or ``gains`` (when known) with
-    an integral term, which PX4's law does not have."""
+    unknown format; an autopilot format for a law of another autopilot; for PX4 under
+    auvid's own PID, no fin per command, or ``gains`` (when known) with an integral term,
+    which PX4's law does not have. ``law``: the law that flew ("?": not known yet)."""
     check_format(fmt)
+    if isinstance(law, str):  # the law not known yet: what the options alone say
+        return
+    kind = law.type if law is not None and law.closed_loop else "pid"
+    if fmt == "ardupilot" and kind != "ardupilot":
+        raise DesignError.bad_value(
+            "export",
+            fmt,
+            f"an ArduPilot file holds the ardupilot law's parameters, and this fit flew the "
+            f'{kind} law; fit a log flown under [controller] preset = "ardupilot", or export '
+            "px4, ros2, toml or json",
+        )
     if fmt != "px4":
         return
+    if kind in ("px4-mc", "px4-uuv"):
+        return
+    if kind != "pid":
+        raise DesignError.bad_value(
+            "export", fmt, f"a PX4 file holds a PX4 law's parameters; this fit flew the {kind} law"
+        )
     if options.fin_per_command_deg is None:
         raise DesignError(
-            "the px4 export needs the fin deflection at PX4's pitch_u = 1: give "
-            "fin_per_command_deg (on the command line --fin-per-command-deg; deg, e.g. the fin "
-            "limit when full command is full fin)"
+            "the px4 export of auvid's PID needs the fin at PX4's pitch_u = +1: give "
+            "fin_per_command_deg (on the command line --fin-per-command-deg; deg, signed in the "
+            "logged fin's sign, e.g. minus the fin limit when full nose-up command is full fin "
+            "on a vehicle with B31 < 0)"
         )
     if gains is not None:
         _px4_law(gains)
@@ -188,17 +245,71 @@ def _px4_law(gains: PID) -> None:
         )
 
 
-def px4_parameters(gains: PID, B31: float, fin_per_command_deg: float) -> dict[str, float]:
-    """UUV_PITCH_P and UUV_PITCH_D for auvid's ``gains`` (module docstring)."""
-    _px4_law(gains)
-    if not (math.isfinite(fin_per_command_deg) and fin_per_command_deg > 0):
+def check_fin_sign(fin_per_command_deg: float, B31: float) -> None:
+    """PX4's pitch_u = +1 is a nose-up torque: the fin it gives must pitch the nose up on the
+    fitted model, a fin of the sign of B31 (a DesignError naming ``fin_per_command_deg``
+    when the sign given contradicts it)."""
+    if fin_per_command_deg * B31 < 0:
         raise DesignError.bad_value(
             "fin_per_command_deg",
             fin_per_command_deg,
-            "give the fin deflection at pitch_u = 1, deg > 0",
+            f"PX4's pitch_u = +1 is a nose-up torque, and on this model (B31 = {B31:.4g}) a "
+            f"nose-up fin is {'negative' if B31 < 0 else 'positive'}: give "
+            f"{-fin_per_command_deg:g} (the fin per command is signed, in the logged fin's sign)",
         )
-    s = math.radians(fin_per_command_deg) * math.copysign(1.0, B31)
+
+
+def px4_parameters(gains: PID, B31: float, fin_per_command_deg: float) -> dict[str, float]:
+    """UUV_PITCH_P and UUV_PITCH_D for auvid's ``gains`` (module docstring), the fin per
+    command signed (the fin at pitch_u = +1, in the logged fin's sign)."""
+    _px4_law(gains)
+    if not (math.isfinite(fin_per_command_deg) and fin_per_command_deg != 0):
+        raise DesignError.bad_value(
+            "fin_per_command_deg",
+            fin_per_command_deg,
+            "give the fin at pitch_u = +1, deg, signed and not 0",
+        )
+    check_fin_sign(fin_per_command_deg, B31)
+    s = math.radians(fin_per_command_deg)
     return {"UUV_PITCH_P": gains.kp / s, "UUV_PITCH_D": gains.kd / s}
+
+
+def parameter_file(
+    values: dict[str, float], layout: str, notes: tuple[str, ...], o: ExportOptions
+) -> str:
+    """An autopilot's parameter file: ``layout`` "mission-planner" (``NAME,VALUE``) or
+    "qgc" (tab-separated vehicle id, component id, name, value, MAVLink type), each value in
+    its type (the loop rates are integers, the gains REAL32)."""
+    lines = _comments(notes)
+    if layout == "qgc":
+        lines += [f"# Onboard parameters for Vehicle {o.vehicle_id}", "#"]
+        lines += ["# Vehicle-Id Component-Id Name Value Type"]
+    for name, v in values.items():
+        t = INTEGER_PARAMS.get(name, MAV_PARAM_TYPE_REAL32)
+        text = str(int(round(v))) if t != MAV_PARAM_TYPE_REAL32 else f"{v:.9g}"
+        if layout == "qgc":
+            lines.append(f"{o.vehicle_id}\t{o.component_id}\t{name}\t{text}\t{t}")
+        else:
+            lines.append(f"{name},{text}")
+    return "\n".join(lines) + "\n"
+
+
+def _law_notes(e: Exported, law: Law) -> tuple[str, ...]:
+    changed = ", ".join(f"{k} = {v:.6g}" for k, v in law.outer_gains.items())
+    return (
+        *e.header,
+        f"The {law.type} law as the fit flew it, its outer gains set to the {e.name} gains "
+        f"(Kp = {e.gains.kp:.6g}, Kd = {e.gains.kd:.6g}): {changed}; every other parameter "
+        "as it flew.",
+    )
+
+
+def _ardupilot(e: Exported, o: ExportOptions) -> str:
+    law = e.law
+    if law is None or law.type != "ardupilot":
+        check_exportable("ardupilot", o, e.gains, law)
+    assert law is not None
+    return parameter_file(law.parameters(), o.layout, _law_notes(e, law), o)
 
 
 def _comments(lines: tuple[str, ...], mark: str = "#") -> list[str]:
@@ -219,10 +330,13 @@ def _ros2(e: Exported, o: ExportOptions) -> str:
 
 
 def _px4(e: Exported, o: ExportOptions) -> str:
+    law = e.law
+    if law is not None and law.type in ("px4-mc", "px4-uuv"):
+        return parameter_file(law.parameters(), "qgc", _law_notes(e, law), o)
     check_exportable("px4", o)
     assert o.fin_per_command_deg is not None
     p = px4_parameters(e.gains, e.B31, o.fin_per_command_deg)
-    s_deg = o.fin_per_command_deg * math.copysign(1.0, e.B31)
+    s_deg = o.fin_per_command_deg
     notes = [
         *e.header,
         "PX4 uuv_att_control: pitch_u = -UUV_PITCH_P e_R_pitch - UUV_PITCH_D (q - q_sp), "
@@ -234,9 +348,9 @@ def _px4(e: Exported, o: ExportOptions) -> str:
         f"UUV_PITCH_P = Kp / s, UUV_PITCH_D = Kd / s with s = {s_deg:+g} deg = "
         f"{math.radians(s_deg):+.6g} rad.",
     ]
-    if e.fin_limit_deg is not None and abs(o.fin_per_command_deg - e.fin_limit_deg) > 1e-9:
+    if e.fin_limit_deg is not None and abs(abs(s_deg) - e.fin_limit_deg) > 1e-9:
         notes.append(
-            f"Note: PX4 saturates at {o.fin_per_command_deg:g} deg of fin, the design's fin "
+            f"Note: PX4 saturates at {abs(s_deg):g} deg of fin, the design's fin "
             f"limit is {e.fin_limit_deg:g} deg."
         )
     if p["UUV_PITCH_P"] < 0 or p["UUV_PITCH_D"] < 0:
@@ -280,5 +394,5 @@ def _json(e: Exported, o: ExportOptions) -> str:
 def export_gains(e: Exported, fmt: str, options: ExportOptions | None = None) -> str:
     """The file text of ``e`` in ``fmt`` (one of :data:`FORMATS`)."""
     o = options or ExportOptions()
-    writers = {"ros2": _ros2, "px4": _px4, "toml": _toml, "json": _json}
+    writers = {"ros2": _ros2, "px4": _px4, "ardupilot": _ardupilot, "toml": _toml, "json": _json}
     return writers[check_format(fmt)](e, o)

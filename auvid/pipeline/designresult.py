@@ -220,6 +220,9 @@ class Design:
                     f"warning: these {name} gains are not the ones auvid recommends"
                     + ("" if rec.fly is None else f" (it recommends the {rec.fly} gains)")
                 )
+        law = self.laws.get(name)
+        if law is not None and self.loop is not None:
+            law = self.loop.law_in(law)
         e = Exported(
             name=name,
             gains=sets[name],
@@ -227,6 +230,7 @@ class Design:
             fin_limit_deg=None if self.loop is None else self.loop.fin_limit_deg,
             header=tuple(head),
             summary=summary,
+            law=law,
         )
         return export_gains(e, fmt, options)
 

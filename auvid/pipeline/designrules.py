@@ -26,7 +26,13 @@ from auvid.bounds import check
 from auvid.config import DesignSettings
 from auvid.control.pid import PID
 from auvid.errors import DesignError
-from auvid.gains.export import ExportOptions, check_exportable, check_format, export_format
+from auvid.gains.export import (
+    ExportOptions,
+    check_exportable,
+    check_fin_sign,
+    check_format,
+    export_format,
+)
 from auvid.models import ThirdOrderModel
 from auvid.output import check_target, is_one_of
 from auvid.pipeline.designsource import Context
@@ -112,7 +118,10 @@ def exporting(
     if not isinstance(params_out, str | Path):
         raise DesignError.bad_value("params_out", params_out, "give the file's path")
     fmt = export_format(params_out, export)
-    opts: dict[str, Any] = {"fin_per_command_deg": fin_per_command_deg}
+    opts: dict[str, Any] = {
+        "fin_per_command_deg": fin_per_command_deg,
+        "layout": "qgc" if Path(params_out).suffix.lower() == ".params" else "mission-planner",
+    }
     if ros2_node is not None:
         opts["ros2_node"] = ros2_node
     if names is not None:
@@ -203,6 +212,17 @@ def check_against_source(req: Request, ctx: Context) -> None:
             "is a file this design reads (its model, fit report, log or config); writing it "
             "would destroy it: choose another file",
         )
+    check_exportable(e.fmt, e.options, None, ctx.controller)
+    if e.fmt == "px4" and e.options.fin_per_command_deg is not None:
+        law = ctx.controller
+        if law is not None and law.type in ("px4-mc", "px4-uuv"):
+            raise DesignError.bad_value(
+                "fin_per_command_deg",
+                e.options.fin_per_command_deg,
+                f"the {law.type} law that flew gives the fin per command "
+                f"({getattr(law, 'fin_per_command_deg', None)} deg); drop it",
+            )
+        check_fin_sign(e.options.fin_per_command_deg, ctx.models.second_order.B31)
     if e.gains == "given":
         given = req.given or ctx.flown_gains()
         if given is None:
@@ -212,7 +232,7 @@ def check_against_source(req: Request, ctx: Context) -> None:
                 "this design has no given gains: give them (given=auvid.Controller(kp=..., "
                 "kd=...), --gains), or design from a fit whose log's [controller] flew",
             )
-        check_exportable(e.fmt, e.options, given)
+        check_exportable(e.fmt, e.options, given, ctx.controller)
     g3 = ctx.models.third_order
     if e.gains == "robust" and (g3 is None or g3.b1 == 0):
         raise DesignError.bad_value(
