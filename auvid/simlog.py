@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from auvid.bounds import check
-from auvid.control import PID
+from auvid.control import PID, Law
 from auvid.errors import AuvidError
 from auvid.logs.flightlog import FlightLog
 from auvid.logs.writers import check_log_target, write_log
@@ -88,6 +88,26 @@ def check_simulation(
     check_samples(duration_s, log_rate_hz, period_s, rate_key="log_rate_hz")
 
 
+def _law(law: Law | str | Path, fin_limit_rad: float | None, log_rate_hz: float) -> Law:
+    """The law to fly: given, or the ``[controller]`` of a config file; with the fin limit
+    given, and a loop rate the log's rate divides."""
+    from auvid.config.logconfig import load_log_config
+    from auvid.sampling import rate_problem
+
+    if not isinstance(law, Law):
+        law = load_log_config(law).controller
+    if not law.closed_loop:
+        raise AuvidError.bad_value(
+            "law", law.type, 'a simulated flight needs a law that closes the loop, not "none"'
+        )
+    if fin_limit_rad is not None:
+        law = law.timed(law.rate_hz, law.delay_samples, fin_limit_rad)
+    problem = rate_problem(law, 1.0 / log_rate_hz)
+    if problem is not None:
+        raise AuvidError.bad_value("log_rate_hz", log_rate_hz, problem)
+    return law
+
+
 def simulate_log(
     model: str | Path | ModelPair,
     out: str | Path,
@@ -107,6 +127,7 @@ def simulate_log(
     trim_deg: float = 0.0,
     encoding: str = "ros2",
     seed: int = 0,
+    law: Law | str | Path | None = None,
 ) -> SimulatedLog:
     """Fly ``model`` (a model file, a fit report or a :class:`ModelPair`; its ``order`` 2 or
     3 model) under a PID controller through a commanded-pitch ``profile`` and write the log
@@ -118,7 +139,10 @@ def simulate_log(
     (:func:`auvid.synth.profile`) of ``amplitude_deg`` and ``period_s``; a log of
     ``duration_s`` at ``log_rate_hz``; white noise of standard deviations ``noise_deg``
     (theta deg, q deg/s, delta deg); a constant fin offset ``trim_deg`` the plant sees;
-    everything random drawn from ``seed``.
+    everything random drawn from ``seed``. ``law``: any law to fly instead of the PID
+    (:mod:`auvid.control`), or a config file whose ``[controller]`` names it (a digital law
+    runs at its own loop rate, a whole multiple of ``log_rate_hz``, the log written at
+    ``log_rate_hz``); ``fin_limit_deg``, when given, is then its fin limit.
     """
     check_simulation(
         order=order,
@@ -145,7 +169,11 @@ def simulate_log(
     )
     sd_theta, sd_q, sd_delta = noise_deg
     fin_limit_rad = None if fin_limit_deg is None else math.radians(fin_limit_deg)
-    ctl = PID(kp=kp, kd=kd, ki=ki, fin_limit_rad=fin_limit_rad, **digital)
+    ctl = (
+        PID(kp=kp, kd=kd, ki=ki, fin_limit_rad=fin_limit_rad, **digital)
+        if law is None
+        else _law(law, fin_limit_rad, log_rate_hz)
+    )
     log = synthesize(
         plant,
         ctl,
@@ -160,6 +188,8 @@ def simulate_log(
     )
     # the table as given (25 deg stays 25, not 25.000000000000004)
     controller: dict[str, Any] = {"kp": kp, "kd": kd, "ki": ki, **digital}
+    if law is not None:  # the law as a config writes it
+        controller = {k: v for k, v in ctl.to_dict().items() if v is not None}
     if fin_limit_deg is not None:
         controller["fin_limit_deg"] = fin_limit_deg
     path = write_log(out, log, out.stem, controller, encoding, seed)

@@ -68,6 +68,15 @@ DigitalOpt = Annotated[
     ),
 ]
 SeedOpt = Annotated[int, typer.Option("--seed", metavar="N", help="Random seed (deterministic).")]
+LawOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--law",
+        metavar="CONFIG",
+        help="Fly the law of this config's [controller] (any type: pid, statespace, a preset "
+        "with its params file), at its own loop rate, instead of --kp/--kd/--ki/--digital.",
+    ),
+]
 
 
 @command(short_help="Make a flight log from a model and a controller.")
@@ -89,11 +98,15 @@ def simulate(
     trim_deg: TrimDegOpt = 0.0,
     delay_samples: DigitalOpt = None,
     seed: SeedOpt = 0,
+    law: LawOpt = None,
 ) -> None:
     """Make a flight log from a model, a PD/PID controller and a commanded-pitch profile.
 
     \b
     Example: auvid simulate sample_logs/vt475-nominal.model.json --out /tmp/sim.mcap --seed 1
+
+    \b
+    Any law: --law vehicle.toml flies its [controller] (e.g. preset = "ardupilot").
     """
     from auvid.output import commit
     from auvid.simlog import simulate_log
@@ -116,6 +129,7 @@ def simulate(
         trim_deg=trim_deg,
         encoding=encoding,
         seed=seed,
+        law=law,
     )
     commit()
     typer.echo(f"wrote {s.path} ({s.log.t.size} samples at {log_rate_hz:g} Hz, profile {profile})")

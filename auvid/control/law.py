@@ -225,7 +225,9 @@ class Law(ABC):
     def to_dict(self) -> dict[str, Any]:
         """The ``[controller]`` table that gives this law back."""
 
-    def timed(self, rate_hz: float, delay_samples: float, fin_limit_rad: float | None) -> Law:
+    def timed(
+        self, rate_hz: float | None, delay_samples: float, fin_limit_rad: float | None
+    ) -> Law:
         """This law at a loop rate, with a delay (ticks) and a fin limit, all else as it is."""
         from dataclasses import replace
 
