@@ -87,6 +87,9 @@ BOUNDS: dict[str, Bound] = {
     "start_s": Bound(0.0, 1e7, "s", "a window start"),
     "end_s": Bound(0.0, 1e7, "s", "a window end", lo_open=True),
     "tau_s": Bound(0.0, 100.0, "s", "the weight of q_rms in J"),
+    "command_weight": Bound(
+        0.0, 1000.0, "deg per unit", "the weight of a command's RMS in J", lo_open=True
+    ),
     # Angles (degrees at the edges).
     "amplitude_deg": Bound(0.0, 90.0, "deg", "a pitch command amplitude", lo_open=True),
     "noise_sd": Bound(0.0, 30.0, "deg (q: deg/s)", "a noise standard deviation"),
@@ -187,6 +190,7 @@ APPLIES = {
     "start_s": "`[conditioning] start_s`",
     "end_s": "`[conditioning] end_s`",
     "tau_s": "`[fit] tau_s`",
+    "command_weight": "`[fit] command_weight`",
     "amplitude_deg": "`simulate --amplitude-deg`",
     "noise_sd": "`simulate --noise-deg` (each of theta, q, delta)",
     "trim_deg": "`simulate --trim-deg`",

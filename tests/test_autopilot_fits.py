@@ -75,3 +75,30 @@ def test_a_parameter_file_that_does_not_say_what_flew_is_flagged():
     run = auvid.fit(log, controller=wrong)
     (flag,) = [f for f in run.flags if f.code == "controller_mismatch"]
     assert "does not follow" in flag.message
+
+
+def test_a_log_of_the_autopilots_command_fits_in_command_units():
+    """No fin per command: the logged delta is the normalised command, the model's input
+    the command, J weighs the command by [fit] command_weight, and the report says delta is
+    a command. J3 within 0.5 % of the truth's J on the same log (the truth in command
+    units), and the model the fin-unit fit's with its numerator per unit command (to 1e-4:
+    the searches end at slightly different points of one basin)."""
+    log, law = _flown(_px4_uuv, 4, 1)
+    fpc = math.radians(FPC_DEG)
+    cmd_log = auvid.FlightLog.from_arrays(
+        t=log.t, theta=log.theta, q=log.q, delta=log.delta / fpc, theta_r=log.theta_r, unit="rad"
+    )
+    cmd_law = replace(law, fin_per_command_deg=None)
+    assert cmd_law.command_units
+    run = auvid.fit(cmd_log, controller=cmd_law)
+    truth = TRUE_P * np.array([fpc, fpc, 1.0, 1.0, 1.0])
+    j_true = CostFunction(cmd_log, cmd_law, estimate_trim=True)(3, truth)
+    assert run.third.J == pytest.approx(j_true, rel=5e-3)
+    in_fin = auvid.fit(log, controller=law).third.model
+    np.testing.assert_allclose(np.array(run.third.model.num) / fpc, in_fin.num, rtol=1e-4)
+    np.testing.assert_allclose(run.third.model.den, in_fin.den, rtol=1e-4)
+    doc = run.to_dict()
+    assert doc["units"]["rms"]["delta"] == "command"
+    d = auvid.design(run, f0_hz=0.2, fin_limit_deg=25, robustness_samples=0)
+    assert d.loop.fin_limit_rad is None
+    assert any("cannot be checked" in w for w in d.warnings)

@@ -523,6 +523,8 @@ def parse_fit_settings(where: str, t: dict[str, Any]) -> FitSettings:
         kw["starts"] = integer(where, "starts", t["starts"])
     if "validate" in t:
         kw["validate"] = number(where, "validate", t["validate"])
+    if "command_weight" in t:
+        kw["command_weight"] = number(where, "command_weight", t["command_weight"])
     if "estimate_trim" in t:
         kw["estimate_trim"] = boolean(where, "estimate_trim", t["estimate_trim"])
     for key in ("method", "uncertainty"):

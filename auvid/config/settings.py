@@ -32,13 +32,20 @@ FIT_METHODS = ("gauss-newton", "nelder-mead")
 UNCERTAINTY_METHODS = ("jacobian", "bootstrap")
 
 
+#: deg of fin a unit command counts as in J, when delta is the autopilot's command
+COMMAND_WEIGHT = 20.0
+
+
 @dataclass(frozen=True)
 class FitSettings:
     """``[fit]``: ``tau_s`` weights q_rms in J (s); ``method``: the local search
     ("gauss-newton", or "nelder-mead" as the paper used); ``starts``: extra random starting
     points of each search beyond the standard set; ``validate``: held-out final fraction;
     ``estimate_trim``: also fit a constant fin offset; ``uncertainty``: standard errors from
-    the Jacobian at the optimum or from a block bootstrap of the residuals."""
+    the Jacobian at the optimum or from a block bootstrap of the residuals;
+    ``command_weight``: the weight of delta's RMS in J when delta is the autopilot's
+    normalised command (a law without a fin per command): deg of fin a unit command counts
+    as (20: about a fin's travel, so that J weighs a command error as it would the fin's)."""
 
     tau_s: float = 1.0
     starts: int = 0
@@ -46,9 +53,11 @@ class FitSettings:
     estimate_trim: bool = True
     method: str = "gauss-newton"
     uncertainty: str = "jacobian"
+    command_weight: float = COMMAND_WEIGHT
 
     def __post_init__(self) -> None:
         check("tau_s", self.tau_s, error=FitError)
+        check("command_weight", self.command_weight, error=FitError)
         if isinstance(self.starts, bool) or not isinstance(self.starts, int) or self.starts < 0:
             raise FitError.bad_value("starts", self.starts, "give a whole number >= 0")
         check("starts", self.starts, error=FitError)

@@ -93,6 +93,10 @@ class ArduPilotPitch(Law):
         return 1.0 if f is None else math.radians(f)
 
     @property
+    def command_units(self) -> bool:
+        return self.fin_per_command_deg is None
+
+    @property
     def output_limit(self) -> float:
         """The normalised output's clamp."""
         return 1.0

@@ -115,6 +115,12 @@ class Law(ABC):
         return 1.0
 
     @property
+    def command_units(self) -> bool:
+        """Whether the logged delta is the autopilot's normalised command, not a fin angle
+        (an autopilot's law with no fin per command: the model's input is the command)."""
+        return False
+
+    @property
     def has_gains(self) -> bool:
         """Whether theta, q or theta_r reach the command at all."""
         m = self.matrices(None if not self.discrete else 1.0)

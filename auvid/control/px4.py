@@ -53,6 +53,10 @@ class _Normalised(Law):
         return 1.0 if f is None else math.radians(f)
 
     @property
+    def command_units(self) -> bool:
+        return self.fin_per_command_deg is None
+
+    @property
     def output_limit(self) -> float:
         return 1.0
 

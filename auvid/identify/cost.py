@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from auvid.config.settings import COMMAND_WEIGHT
 from auvid.control.law import Law
 from auvid.identify.lawrun import reaches_limits
 from auvid.logs.flightlog import FlightLog
@@ -84,6 +85,7 @@ class Cost:
     n: int
     measured: Array
     weights: Array
+    scales: Array
     nfev: int
 
     def outputs(self, order: int, p: Array) -> Array | None:
@@ -123,9 +125,10 @@ class Cost:
         return np.einsum("ij,ij->i", d, d)
 
     def rms(self, order: int, p: Array) -> Array | None:
-        """RMS errors of theta (deg), q (deg/s) and delta (deg) on the fitted samples."""
+        """RMS errors of theta (deg), q (deg/s) and delta (deg, or a command's own unit when
+        delta is the autopilot's command) on the fitted samples."""
         e = self.sse(order, p)
-        return None if e is None else np.sqrt(np.maximum(e, 0.0) / self.n) * DEG
+        return None if e is None else np.sqrt(np.maximum(e, 0.0) / self.n) * self.scales
 
     def J_of_sse(self, e: Array | None) -> float:
         """J (32) from the per-channel sums of squared errors; inf when unusable."""
@@ -194,6 +197,8 @@ class CostFunction(Cost):
         tau_s: float = 1.0,
         n_fit: int | None = None,
         estimate_trim: bool = False,
+        *,
+        command_weight: float = COMMAND_WEIGHT,
     ) -> None:
         self.log = log
         self.estimate_trim = estimate_trim
@@ -205,7 +210,12 @@ class CostFunction(Cost):
         self.u = loop_input(log, controller)[:n].copy()
         rows = [log.theta[:n], log.q[:n]] + ([log.delta[:n]] if controller.closed_loop else [])
         self.measured = np.array(rows)
-        self.weights = np.array([1.0, tau_s, 1.0][: len(rows)]) * DEG
+        # the channels' units as reported (deg, deg/s, and deg or a command's own), and their
+        # weights in J: a command counts as command_weight deg of fin per unit
+        cmd = controller.closed_loop and controller.command_units
+        self.scales = np.array([DEG, DEG, 1.0 if cmd else DEG][: len(rows)])
+        self.weights = np.array([1.0, tau_s, command_weight if cmd else 1.0][: len(rows)])
+        self.weights = self.weights * np.array([DEG, DEG, 1.0 if cmd else DEG][: len(rows)])
         self.w2 = (self.weights / DEG) ** 2  # weights of the least-squares coefficients
         self.theta0 = _local_fit(log.t, log.theta, 0.3)
         self.q0 = _local_fit(log.t, log.q, 0.3)
@@ -463,6 +473,7 @@ class JointCost(Cost):
         self.n = sum(c.n for c in costs)
         self.measured = np.hstack([c.measured for c in costs])
         self.weights = costs[0].weights
+        self.scales = costs[0].scales
         self.nfev = 0
 
     def trims(self, order: int, p: Array) -> list[float] | None:

@@ -274,9 +274,16 @@ def bootstrap_covariance(
 
 def _cost(logs: list[FlightLog], controller: Law, st: FitSettings, n_fit: int) -> Cost:
     if len(logs) == 1:
-        return CostFunction(logs[0], controller, st.tau_s, n_fit, st.estimate_trim)
+        return CostFunction(
+            logs[0], controller, st.tau_s, n_fit, st.estimate_trim, command_weight=st.command_weight
+        )
     return JointCost(
-        [CostFunction(lg, controller, st.tau_s, None, st.estimate_trim) for lg in logs]
+        [
+            CostFunction(
+                lg, controller, st.tau_s, None, st.estimate_trim, command_weight=st.command_weight
+            )
+            for lg in logs
+        ]
     )
 
 
@@ -349,10 +356,22 @@ def fit_logs(
     n_fit = log.n if st.validate <= 0 else int(round(log.n * (1.0 - st.validate)))
     cost: Cost
     if len(logs) == 1:
-        cost = cost_type(log, controller, st.tau_s, n_fit, st.estimate_trim)
+        cost = cost_type(
+            log, controller, st.tau_s, n_fit, st.estimate_trim, command_weight=st.command_weight
+        )
     else:
         cost = JointCost(
-            [cost_type(lg, controller, st.tau_s, None, st.estimate_trim) for lg in logs]
+            [
+                cost_type(
+                    lg,
+                    controller,
+                    st.tau_s,
+                    None,
+                    st.estimate_trim,
+                    command_weight=st.command_weight,
+                )
+                for lg in logs
+            ]
         )
     with np.errstate(all="ignore"):  # overflowing candidates are rejected, not reported
         second = fit_second_order(cost, st, progress)
@@ -415,7 +434,9 @@ def _validate(
     """J of both models on the samples after ``n_fit``. The nuisance parameters (the
     unmeasured initial state, the trim) are those fitted on the first ``n_fit`` samples:
     re-fitting them on the held-out part would let it see its own data."""
-    full = CostFunction(log, controller, st.tau_s, None, st.estimate_trim)
+    full = CostFunction(
+        log, controller, st.tau_s, None, st.estimate_trim, command_weight=st.command_weight
+    )
     scores: dict[str, HoldoutScore | None] = {}
     for name, mf in (("second_order", second), ("third_order", third)):
         p = np.array(mf.params)
@@ -425,9 +446,10 @@ def _validate(
             scores[name] = None
             continue
         d = (y - full.measured)[:, n_fit:]
-        r = np.sqrt(np.mean(d**2, axis=1)) * DEG
+        r0 = np.sqrt(np.mean(d**2, axis=1))
+        r = r0 * full.scales
         scores[name] = HoldoutScore(
-            J=float(r @ (full.weights / DEG)),
+            J=float(r0 @ full.weights),
             rms=dict(zip(SIGNAL_NAMES, map(float, r), strict=False)),
         )
     return Validation(

@@ -136,10 +136,14 @@ def _saturation_notes(
 ) -> list[str]:
     notes = []
     if step.fin.saturated:
+        limit = (
+            f"the {step.fin.fin_limit_deg:g} deg limit"
+            if step.fin.fin_limit_deg is not None
+            else "the command's clamp"
+        )
         notes.append(
             f"{name} gains: a {st.step_deg:g} deg step asks {step.fin.peak_fin_deg:.1f} "
-            f"deg of fin, beyond the {step.fin.fin_limit_deg:g} deg limit for "
-            f"{step.fin.time_saturated_s:.2f} s"
+            f"deg of fin, beyond {limit} for {step.fin.time_saturated_s:.2f} s"
         )
     if logged is not None and logged.saturated:
         notes.append(
@@ -198,7 +202,14 @@ def fly_sets(
         if not (s3 or s0).stable:
             notes.append(f"{name} gains do not stabilise the sampled loop")
         notes += _saturation_notes(name, st, step, logged)
-    if loop.fin_limit_rad is None:
+    ctl = ctx.controller
+    if ctl is not None and ctl.closed_loop and ctl.command_units:
+        notes.append(
+            f"delta is the autopilot's normalised command (the {ctl.type} law has no "
+            "fin_per_command_deg): a fin limit in degrees cannot be checked; the command's own "
+            "clamp (+-1) is flown; give [controller] fin_per_command_deg to check the fin"
+        )
+    elif loop.fin_limit_rad is None:
         notes.append(
             "fin limit unknown: fin saturation is not checked; give fin_limit_deg "
             "(--fin-limit-deg) or set it in the log's [controller]"

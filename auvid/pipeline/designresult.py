@@ -266,6 +266,21 @@ class Design:
         return design_html(self.to_dict())
 
 
+def _units(d: Design) -> dict[str, str]:
+    """The report's units; a law whose delta is the autopilot's command counts the fin in
+    commands (57.3 "deg" a unit)."""
+    law = next(iter(d.laws.values()), None)
+    if law is None or not (law.closed_loop and law.command_units):
+        return UNITS
+    return {
+        **UNITS,
+        "peak_fin_deg, fin_*": "the autopilot's command x 57.3 (delta is the command: the law "
+        "has no fin per command); the clamp is +-1 command",
+        "Kp, gamma_p": "command per rad",
+        "Kd, gamma_d": "command per rad/s",
+    }
+
+
 UNITS = {
     "Kp, gamma_p": "rad/rad",
     "Kd, gamma_d": "s",
@@ -321,7 +336,7 @@ def design_report(d: Design) -> dict[str, Any]:
         "f0_search": d.f0_search.to_dict() if d.f0_search is not None else None,
         "robustness": d.robustness.to_dict() if d.robustness is not None else None,
         "warnings": list(d.warnings),
-        "units": UNITS,
+        "units": _units(d),
     }
     return clean(envelope("design", body))
 

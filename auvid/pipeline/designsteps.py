@@ -143,7 +143,10 @@ def loop_for(st: DesignSettings, ctx: Context) -> LoopAsRun:
     elif ctx.rate_hz is not None:
         rate, src["rate_hz"] = float(ctx.rate_hz), "the log's rate"
     lim_deg = st.fin_limit_deg
-    if lim_deg is not None:
+    if ctl is not None and ctl.closed_loop and ctl.command_units:
+        lim_deg = None  # delta is a command: a limit in degrees says nothing of it
+        src["fin_limit_deg"] = "not checkable: delta is the autopilot's command"
+    elif lim_deg is not None:
         src["fin_limit_deg"] = "settings"
     elif ctx.controller is not None and ctx.controller.fin_limit_deg is not None:
         lim_deg, src["fin_limit_deg"] = ctx.controller.fin_limit_deg, "the log's [controller]"

@@ -167,11 +167,24 @@ class FitRun:
         return fit_html(self.to_dict())
 
 
-UNITS = {
+UNITS: dict[str, Any] = {
     "J": "deg",
     "rms": {"theta": "deg", "q": "deg/s", "delta": "deg"},
     "coefficients": "paper's units (same in deg and rad)",
 }
+
+
+def _units(law: Law) -> dict[str, Any]:
+    """The report's units: delta in the autopilot's command (J weighs it by [fit]
+    command_weight) when the law has no fin per command."""
+    if not (law.closed_loop and law.command_units):
+        return UNITS
+    return {
+        **UNITS,
+        "rms": {**UNITS["rms"], "delta": "command"},
+        "delta": "command: the autopilot's normalised command, the law having no fin per "
+        "command (the model's input is the command; B31 and b1, b0 per unit command)",
+    }
 
 
 def _trim_value(m: ModelFit) -> float | list[float] | None:
@@ -229,7 +242,7 @@ def fit_report(run: FitRun) -> dict[str, Any]:
             "rel_dJ_negligible": REL_DJ_NEGLIGIBLE,
             "cancellation": CANCELLATION,
         },
-        "units": UNITS,
+        "units": _units(run.config.controller),
         "timing": run.timing.to_dict(),
     }
     return clean(envelope("fit", body))
