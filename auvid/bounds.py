@@ -136,7 +136,9 @@ BOUNDS: dict[str, Bound] = {
     "step_deg": Bound(0.0, 90.0, "deg", "a pitch step", lo_open=True),
     "min_gain_margin_db": Bound(0.0, 60.0, "dB", "a gain margin"),
     "robustness_samples": Bound(0.0, 10_000.0, "", "the number of models drawn"),
-    "fin_per_command_deg": Bound(0.1, 90.0, "deg", "the fin at full command"),
+    "fin_per_command_deg": Bound(
+        0.1, 90.0, "deg", "the fin at command +1 (signed)", magnitude=True
+    ),
     # Batch gates.
     "min_phase_margin_deg": Bound(-180.0, 180.0, "deg", "a phase margin"),
     "max_delta": Bound(0.0, 1e6, "", "a Delta(G0, G3) limit"),
@@ -232,7 +234,7 @@ APPLIES = {
     "step_deg": "`[design] step_deg`, `design --step-deg`",
     "min_gain_margin_db": "`[design] min_gain_margin_db`, `design --min-gain-margin-db`",
     "robustness_samples": "`[design] robustness_samples`, `design --samples`",
-    "fin_per_command_deg": "`design --fin-per-command-deg`",
+    "fin_per_command_deg": "`[controller] fin_per_command_deg`, `design --fin-per-command-deg`",
     "min_phase_margin_deg": "`[gates] min_phase_margin_deg`, `--min-phase-margin-deg`",
     "max_delta": "`[gates] max_delta`, `--max-delta`",
     "jobs": "`batch --jobs`",
