@@ -93,6 +93,10 @@ class ArduPilotPitch(Law):
         return 1.0 if f is None else math.radians(f)
 
     @property
+    def command_units(self) -> bool:
+        return self.fin_per_command_deg is None
+
+    @property
     def output_limit(self) -> float:
         """The normalised output's clamp."""
         return 1.0
@@ -182,6 +186,10 @@ class ArduPilotPitch(Law):
         check_range("ardupilot", "ATC_ANG_PIT_P", P, self.RANGES)
         check_range("ardupilot", "ATC_RAT_PIT_P", KP, self.RANGES)
         return replace(self, angle_p=P, rate_p=KP)
+
+    @property
+    def outer_gains(self) -> dict[str, float]:
+        return {"ATC_ANG_PIT_P": self.angle_p, "ATC_RAT_PIT_P": self.rate_p}
 
     def parameters(self) -> dict[str, float]:
         """The law's parameters by their ArduPilot names."""

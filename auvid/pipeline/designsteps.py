@@ -17,17 +17,16 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 from auvid.analysis.decomposition import ErrorModel, error_model
 from auvid.analysis.l2 import L2Distance, l2_report
 from auvid.config import DesignSettings
-from auvid.control import PID
+from auvid.control import PID, Law
 from auvid.errors import DesignError, ModelError
 from auvid.gains import (
     MarginTable,
     PlantMargins,
-    RobustDesign,
     Verification,
     margins,
     nominal_gains,
@@ -36,26 +35,25 @@ from auvid.gains import (
 )
 from auvid.gains.autof0 import F0Search, f0_range, search_f0
 from auvid.gains.recommend import (
-    Assessment,
     Recommendation,
     Thresholds,
     preference_order,
     recommend_gains,
 )
-from auvid.gains.response import (
-    FlightMetrics,
-    StepMetrics,
-    flight_metrics,
-    fly,
-    fly_step,
-    reference_at_samples,
-    step_metrics,
-)
 from auvid.gains.robustness import Robustness, assess_robustness, gaussian_models
-from auvid.gains.sampled import ControlLoop, SampledMargins, SampledPlantMargins, sampled_margins
+from auvid.gains.sampled import ControlLoop
 from auvid.identify.result import REL_DELTA_SUFFICES
 from auvid.models import ModelPair, SecondOrderModel, ThirdOrderModel
-from auvid.pipeline.designresult import Design, FitTrust, Responses, rel_delta
+from auvid.pipeline.designflight import (
+    Flown,
+    GainSets,
+    assessment,
+    fly_sets,
+    laws_of,
+    retune,
+    with_parameters,
+)
+from auvid.pipeline.designresult import Design, FitTrust, rel_delta
 from auvid.pipeline.designsource import Context
 from auvid.progress import Progress, ProgressEvent
 
@@ -74,6 +72,7 @@ __all__ = [
     "continuous_checks",
     "fly_sets",
     "recommend",
+    "retune",
     "robustness",
     "assemble",
 ]
@@ -99,44 +98,12 @@ class ModelDistance:
 
 
 @dataclass(frozen=True)
-class GainSets:
-    """The gains designed and given: where the given ones came from, and whether they fly
-    with anti-windup (the log's [controller] says)."""
-
-    nominal: PID
-    robust: RobustDesign | None
-    given: PID | None
-    given_source: str | None
-    anti_windup: bool
-
-    def sets(self) -> dict[str, PID]:
-        """The gain sets, in table order."""
-        out = {"nominal": self.nominal}
-        if self.robust is not None and self.robust.gains is not None:
-            out["robust"] = self.robust.gains
-        if self.given is not None:
-            out["given"] = self.given
-        return out
-
-
-@dataclass(frozen=True)
 class Continuous:
     """Table 2 (``table``), each set's verification on the third order, and what they warn."""
 
     table: MarginTable
     verification: dict[str, Verification]
     notes: tuple[str, ...]
-
-
-@dataclass(frozen=True)
-class Flown:
-    """Each set in the loop as it will run: its sampled margins, its responses, its
-    assessment for the recommendation, and what they warn."""
-
-    sampled: dict[str, SampledPlantMargins] = field(default_factory=dict)
-    responses: dict[str, Responses] = field(default_factory=dict)
-    assessments: dict[str, Assessment] = field(default_factory=dict)
-    notes: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -166,12 +133,20 @@ def loop_for(st: DesignSettings, ctx: Context) -> LoopAsRun:
     """The loop as it will run, and where each part of it came from."""
     src: dict[str, str] = {}
     rate = st.control_rate_hz
+    ctl = ctx.controller
+    own = ctl.rate_hz if ctl is not None and ctl.closed_loop and ctl.discrete else None
     if rate is not None:
         src["rate_hz"] = "settings"
+    elif own is not None:
+        assert ctl is not None
+        rate, src["rate_hz"] = float(own), f"the {ctl.type} law's own loop rate"
     elif ctx.rate_hz is not None:
         rate, src["rate_hz"] = float(ctx.rate_hz), "the log's rate"
     lim_deg = st.fin_limit_deg
-    if lim_deg is not None:
+    if ctl is not None and ctl.closed_loop and ctl.command_units:
+        lim_deg = None  # delta is a command: a limit in degrees says nothing of it
+        src["fin_limit_deg"] = "not checkable: delta is the autopilot's command"
+    elif lim_deg is not None:
         src["fin_limit_deg"] = "settings"
     elif ctx.controller is not None and ctx.controller.fin_limit_deg is not None:
         lim_deg, src["fin_limit_deg"] = ctx.controller.fin_limit_deg, "the log's [controller]"
@@ -181,12 +156,11 @@ def loop_for(st: DesignSettings, ctx: Context) -> LoopAsRun:
         src["rate_hz"] = "unknown"
         return LoopAsRun(None, src)
     delay = st.delay_s
-    ctl = ctx.controller
     if delay is not None:
         src["delay_s"] = "settings"
-    elif ctl is not None and ctl.discrete and ctx.rate_hz is not None:
+    elif ctl is not None and ctl.closed_loop and ctl.discrete and (own or ctx.rate_hz):
         # the digital autopilot the fit identified under: its own delay, in seconds
-        delay = ctl.delay_samples / float(ctx.rate_hz)
+        delay = ctl.delay_samples / float(own or ctx.rate_hz or 1.0)
         src["delay_s"] = f"the log's [controller] delay_samples = {ctl.delay_samples}"
     else:
         src["delay_s"] = "one sample period, the default"
@@ -226,35 +200,13 @@ def _order(st: DesignSettings, md: ModelDistance, names: list[str]) -> tuple[tup
     return preference_order(names, rel_delta(md.l2), st.prefer, REL_DELTA_SUFFICES)
 
 
-def _assessment(
-    name: str,
-    gains: PID,
-    plant_model: PlantModel,
-    loop: ControlLoop,
-    step_deg: float,
-    *,
-    feasible: bool | None = None,
-    anti_windup: bool = False,
-    margins_on: SampledMargins | None = None,
-    fly_step_always: bool = True,
-) -> tuple[Assessment, StepMetrics | None]:
-    plant = plant_model.state_space()
-    m = margins_on if margins_on is not None else sampled_margins(plant, gains, loop)
-    step = None
-    if fly_step_always or loop.fin_limit_rad is not None:
-        rad = math.radians(step_deg)
-        fl = fly_step(plant, gains, loop, rad, anti_windup=anti_windup)
-        step = step_metrics(fl, plant, gains, loop, rad)
-    model = "third_order" if isinstance(plant_model, ThirdOrderModel) else "second_order"
-    return Assessment(name, gains, model, m, step, feasible), step
-
-
 def _search(
     models: ModelPair,
     md: ModelDistance,
     st: DesignSettings,
     loop: ControlLoop,
     progress: Progress | None = None,
+    flown: Law | None = None,
 ) -> F0Search:
     """f0 "auto" (:mod:`auvid.gains.autof0`): a recommendation among the designed sets at
     each f0 tried."""
@@ -272,22 +224,19 @@ def _search(
         return rec
 
     def evaluate(f0: float) -> Recommendation:
-        sets = {"nominal": nominal_gains(g0, f0, st.damping)}
-        feasible = None
-        if em is not None:
-            rb = robust_gains(em, f0, st.damping, st.safety)
-            if rb.gains is not None:
-                sets["robust"] = rb.gains
-                feasible = rb.feasible
+        rb = robust_gains(em, f0, st.damping, st.safety) if em is not None else None
+        gs = laws_of(GainSets(nominal_gains(g0, f0, st.damping), rb, None, None, False), flown)
+        sets = {n: k for n, k in gs.sets().items() if n not in gs.unflyable}
         order, why = _order(st, md, list(sets))
         found = {
-            name: _assessment(
+            name: assessment(
                 name,
                 k,
                 judged,
                 loop,
                 st.step_deg,
-                feasible=feasible if name == "robust" else None,
+                law=gs.laws.get(name),
+                feasible=rb.feasible if name == "robust" and rb is not None else None,
                 fly_step_always=False,
             )[0]
             for name, k in sets.items()
@@ -304,6 +253,7 @@ def f0_for(
     md: ModelDistance,
     loop: ControlLoop | None,
     progress: Progress | None,
+    flown: Law | None = None,
 ) -> tuple[DesignSettings, F0Search | None]:
     """The settings with f0 found when it was "auto" (and how it was found); as they are
     otherwise."""
@@ -320,7 +270,7 @@ def f0_for(
             "margins alone, with any fin demand: give fin_limit_deg (--fin-limit-deg) or "
             "set fin_limit_deg in the log's [controller]"
         )
-    search = _search(models, md, st, loop, progress)
+    search = _search(models, md, st, loop, progress, flown)
     return replace(st, f0_hz=search.f0_hz), search
 
 
@@ -333,12 +283,15 @@ def gain_sets(st: DesignSettings, ctx: Context, md: ModelDistance, given: PID | 
     em = md.error_model
     robust = robust_gains(em, f0, st.damping, st.safety) if em is not None else None
     if given is not None:
-        return GainSets(nominal, robust, given, "given", False)
+        return laws_of(GainSets(nominal, robust, given, "given", False), ctx.controller)
     flown = ctx.flown_gains()
     if flown is None:
-        return GainSets(nominal, robust, None, None, False)
-    assert isinstance(ctx.controller, PID)
-    return GainSets(nominal, robust, flown, "the log's [controller]", ctx.controller.anti_windup)
+        return laws_of(GainSets(nominal, robust, None, None, False), ctx.controller)
+    c = ctx.controller
+    assert c is not None
+    aw = isinstance(c, PID) and c.anti_windup
+    source = "the log's [controller]" if isinstance(c, PID) else f"the {c.type} law that flew"
+    return laws_of(GainSets(nominal, robust, flown, source, aw), c, given_flew=True)
 
 
 def continuous_checks(models: ModelPair, md: ModelDistance, gs: GainSets) -> Continuous:
@@ -377,74 +330,6 @@ def continuous_checks(models: ModelPair, md: ModelDistance, gs: GainSets) -> Con
     return Continuous(table, verification, tuple(notes))
 
 
-def _saturation_notes(
-    name: str, st: DesignSettings, step: StepMetrics, logged: FlightMetrics | None
-) -> list[str]:
-    notes = []
-    if step.fin.saturated:
-        notes.append(
-            f"{name} gains: a {st.step_deg:g} deg step asks {step.fin.peak_fin_deg:.1f} "
-            f"deg of fin, beyond the {step.fin.fin_limit_deg:g} deg limit for "
-            f"{step.fin.time_saturated_s:.2f} s"
-        )
-    if logged is not None and logged.saturated:
-        notes.append(
-            f"{name} gains: the logged theta_r saturates the fin for "
-            f"{logged.time_saturated_s:.2f} s (peak demand {logged.peak_fin_deg:.1f} deg)"
-        )
-    return notes
-
-
-def fly_sets(ctx: Context, st: DesignSettings, loop: ControlLoop | None, gs: GainSets) -> Flown:
-    """Each set in the loop as it will run: sampled margins on both models, a pitch step and
-    the logged theta_r flown on the judged model (G3 when known)."""
-    if loop is None:
-        return Flown()
-    g0, g3 = ctx.models.second_order, ctx.models.third_order
-    judged: PlantModel = g3 if g3 is not None else g0
-    jname = "third_order" if g3 is not None else "second_order"
-    ref = None
-    if ctx.reference is not None:
-        ref = reference_at_samples(ctx.reference[0], ctx.reference[1], loop.rate_hz)
-    sampled: dict[str, SampledPlantMargins] = {}
-    responses: dict[str, Responses] = {}
-    assessments: dict[str, Assessment] = {}
-    notes: list[str] = []
-    for name, k in gs.sets().items():
-        s0 = sampled_margins(g0.state_space(), k, loop)
-        s3 = sampled_margins(g3.state_space(), k, loop) if g3 is not None else None
-        sampled[name] = SampledPlantMargins(s0, s3)
-        aw = gs.anti_windup if name == "given" else False
-        rb = gs.robust
-        feasible = rb.feasible if (name == "robust" and rb is not None) else None
-        a, step = _assessment(
-            name,
-            k,
-            judged,
-            loop,
-            st.step_deg,
-            feasible=feasible,
-            anti_windup=aw,
-            margins_on=s3 if s3 is not None else s0,
-        )
-        assessments[name] = a
-        assert step is not None
-        logged = None
-        if ref is not None:
-            plant = judged.state_space()
-            logged = flight_metrics(fly(plant, k, loop, ref, anti_windup=aw), loop)
-        responses[name] = Responses(jname, step, logged)
-        if not (s3 or s0).stable:
-            notes.append(f"{name} gains do not stabilise the sampled loop")
-        notes += _saturation_notes(name, st, step, logged)
-    if loop.fin_limit_rad is None:
-        notes.append(
-            "fin limit unknown: fin saturation is not checked; give fin_limit_deg "
-            "(--fin-limit-deg) or set it in the log's [controller]"
-        )
-    return Flown(sampled, responses, assessments, tuple(notes))
-
-
 def _blockers(trust: FitTrust | None, loop: ControlLoop | None) -> list[str]:
     out = []
     if trust is not None and trust.untrustworthy:
@@ -469,7 +354,8 @@ def recommend(
     """Which set to fly, by the preference order and every check of the loop as it will run;
     none when the fit was forced past its flags or the loop is unknown."""
     order, why = _order(st, md, list(gs.sets()))
-    return recommend_gains(flown.assessments, order, why, _thresholds(st), _blockers(trust, loop))
+    rec = recommend_gains(flown.assessments, order, why, _thresholds(st), _blockers(trust, loop))
+    return with_parameters(rec, gs)
 
 
 def robustness(
@@ -501,9 +387,11 @@ def robustness(
         return RobustnessCheck(None, (f"the {jname.replace('_', '-')} fit's {e}: no robustness",))
     if not draws:
         return RobustnessCheck(None, ())
+    if target in gs.unflyable:
+        return RobustnessCheck(None, ())
     rob = assess_robustness(
         draws,
-        sets[target],
+        gs.laws.get(target, sets[target]),
         loop,
         name=target,
         source=ctx.uncertainty,
@@ -549,4 +437,5 @@ def assemble(
         fit=trust,
         assessments=flown.assessments,
         given_anti_windup=gs.anti_windup,
+        laws=gs.laws,
     )
