@@ -286,10 +286,14 @@ def _laws(logs: list[FlightLog], controller: Law, laws: Sequence[Law] | None) ->
 
 def _cost(logs: list[FlightLog], laws: list[Law], st: FitSettings, n_fit: int) -> Cost:
     if len(logs) == 1:
-        return CostFunction(logs[0], laws[0], st.tau_s, n_fit, st.estimate_trim)
+        return CostFunction(
+            logs[0], laws[0], st.tau_s, n_fit, st.estimate_trim, command_weight=st.command_weight
+        )
     return JointCost(
         [
-            CostFunction(lg, law, st.tau_s, None, st.estimate_trim)
+            CostFunction(
+                lg, law, st.tau_s, None, st.estimate_trim, command_weight=st.command_weight
+            )
             for lg, law in zip(logs, laws, strict=True)
         ]
     )
@@ -371,11 +375,15 @@ def fit_logs(
     n_fit = log.n if st.validate <= 0 else int(round(log.n * (1.0 - st.validate)))
     cost: Cost
     if len(logs) == 1:
-        cost = cost_type(log, ctls[0], st.tau_s, n_fit, st.estimate_trim)
+        cost = cost_type(
+            log, ctls[0], st.tau_s, n_fit, st.estimate_trim, command_weight=st.command_weight
+        )
     else:
         cost = JointCost(
             [
-                cost_type(lg, law, st.tau_s, None, st.estimate_trim)
+                cost_type(
+                    lg, law, st.tau_s, None, st.estimate_trim, command_weight=st.command_weight
+                )
                 for lg, law in zip(logs, ctls, strict=True)
             ]
         )
@@ -453,7 +461,9 @@ def _validate(
     """J of both models on the samples after ``n_fit``. The nuisance parameters (the
     unmeasured initial state, the trim) are those fitted on the first ``n_fit`` samples:
     re-fitting them on the held-out part would let it see its own data."""
-    full = CostFunction(log, controller, st.tau_s, None, st.estimate_trim)
+    full = CostFunction(
+        log, controller, st.tau_s, None, st.estimate_trim, command_weight=st.command_weight
+    )
     scores: dict[str, HoldoutScore | None] = {}
     for name, mf in (("second_order", second), ("third_order", third)):
         p = np.array(mf.params)
@@ -463,9 +473,10 @@ def _validate(
             scores[name] = None
             continue
         d = (y - full.measured)[:, n_fit:]
-        r = np.sqrt(np.mean(d**2, axis=1)) * DEG
+        r0 = np.sqrt(np.mean(d**2, axis=1))
+        r = r0 * full.scales
         scores[name] = HoldoutScore(
-            J=float(r @ (full.weights / DEG)),
+            J=float(r0 @ full.weights),
             rms=dict(zip(SIGNAL_NAMES, map(float, r), strict=False)),
         )
     return Validation(

@@ -10,12 +10,13 @@ theta_r), the recommendation, and the robustness over the fit's uncertainty.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from auvid.analysis.decomposition import ErrorModel
 from auvid.analysis.l2 import L2Distance
 from auvid.config import DesignSettings
+from auvid.control.law import Law
 from auvid.control.pid import PID
 from auvid.errors import DesignError
 from auvid.gains import MarginTable, RobustDesign, Verification
@@ -112,6 +113,8 @@ class Design:
     fit: FitTrust | None = None
     assessments: dict[str, Assessment] = field(default_factory=dict)
     given_anti_windup: bool = False
+    #: the law each set flies in the loop (a set the law that flew cannot fly is absent)
+    laws: dict[str, Law] = field(default_factory=dict)
 
     def recommend(self, prefer: str | None) -> Recommendation:
         """The recommendation with ``prefer`` ("robust", "nominal" or None: from the fit)
@@ -122,7 +125,11 @@ class Design:
         )
         blockers = rec.blockers if rec is not None else ()
         th = rec.thresholds if rec is not None else Thresholds()
-        return recommend_gains(self.assessments, order, why, th, blockers)
+        new = recommend_gains(self.assessments, order, why, th, blockers)
+        law = self.laws.get(new.fly) if new.fly is not None else None
+        if law is not None and law.outer_gains:
+            new = replace(new, parameters=dict(law.outer_gains))
+        return new
 
     @property
     def second_order(self) -> SecondOrderModel:
@@ -161,7 +168,8 @@ class Design:
         plant = (self.third_order or self.second_order).state_space()
         step = math.radians(step_deg if step_deg is not None else self.settings.step_deg)
         aw = self.given_anti_windup and name == "given"
-        return fly_step(plant, sets[name], self.loop, step, anti_windup=aw)
+        law = self.laws.get(name, sets[name])
+        return fly_step(plant, law, self.loop, step, anti_windup=aw)
 
     def export(
         self, fmt: str, options: ExportOptions | None = None, gains: str | None = None
@@ -212,6 +220,9 @@ class Design:
                     f"warning: these {name} gains are not the ones auvid recommends"
                     + ("" if rec.fly is None else f" (it recommends the {rec.fly} gains)")
                 )
+        law = self.laws.get(name)
+        if law is not None and self.loop is not None:
+            law = self.loop.law_in(law)
         e = Exported(
             name=name,
             gains=sets[name],
@@ -219,6 +230,7 @@ class Design:
             fin_limit_deg=None if self.loop is None else self.loop.fin_limit_deg,
             header=tuple(head),
             summary=summary,
+            law=law,
         )
         return export_gains(e, fmt, options)
 
@@ -252,6 +264,21 @@ class Design:
         from auvid.report.notebook import design_html
 
         return design_html(self.to_dict())
+
+
+def _units(d: Design) -> dict[str, str]:
+    """The report's units; a law whose delta is the autopilot's command counts the fin in
+    commands (57.3 "deg" a unit)."""
+    law = next(iter(d.laws.values()), None)
+    if law is None or not (law.closed_loop and law.command_units):
+        return UNITS
+    return {
+        **UNITS,
+        "peak_fin_deg, fin_*": "the autopilot's command x 57.3 (delta is the command: the law "
+        "has no fin per command); the clamp is +-1 command",
+        "Kp, gamma_p": "command per rad",
+        "Kd, gamma_d": "command per rad/s",
+    }
 
 
 UNITS = {
@@ -292,6 +319,11 @@ def design_report(d: Design) -> dict[str, Any]:
         "verification": {g: v.to_dict() for g, v in d.verification.items()},
         "given_source": d.given_source,
         "given_anti_windup": d.given_anti_windup,
+        "laws": (
+            {name: d.loop.law_in(law).to_dict() for name, law in d.laws.items()}
+            if d.loop is not None
+            else {}
+        ),
         "fit": d.fit.to_dict() if d.fit is not None else None,
         "loop": (
             {**d.loop.to_dict(), "sources": dict(d.loop_sources)}
@@ -304,7 +336,7 @@ def design_report(d: Design) -> dict[str, Any]:
         "f0_search": d.f0_search.to_dict() if d.f0_search is not None else None,
         "robustness": d.robustness.to_dict() if d.robustness is not None else None,
         "warnings": list(d.warnings),
-        "units": UNITS,
+        "units": _units(d),
     }
     return clean(envelope("design", body))
 

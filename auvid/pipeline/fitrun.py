@@ -191,11 +191,24 @@ class FitRun:
         return fit_html(self.to_dict())
 
 
-UNITS = {
+UNITS: dict[str, Any] = {
     "J": "deg",
     "rms": {"theta": "deg", "q": "deg/s", "delta": "deg"},
     "coefficients": "paper's units (same in deg and rad)",
 }
+
+
+def _units(law: Law) -> dict[str, Any]:
+    """The report's units: delta in the autopilot's command (J weighs it by [fit]
+    command_weight) when the law has no fin per command."""
+    if not (law.closed_loop and law.command_units):
+        return UNITS
+    return {
+        **UNITS,
+        "rms": {**UNITS["rms"], "delta": "command"},
+        "delta": "command: the autopilot's normalised command, the law having no fin per "
+        "command (the model's input is the command; B31 and b1, b0 per unit command)",
+    }
 
 
 def _trim_value(m: ModelFit) -> float | list[float] | None:
@@ -223,15 +236,16 @@ def _model_block(m: ModelFit) -> dict[str, Any]:
 
 
 def command_units(law: Law) -> str | None:
-    """The line that says a fit is in the autopilot's command units (a preset law without
-    its fin per command: the log holds the normalised command, not the fin); None when
-    the fin is in degrees."""
-    if law.output_limit is None or getattr(law, "fin_per_command_deg", 0.0) is not None:
+    """The line that says a fit is in the autopilot's command units (a law without its fin
+    per command: the log holds the normalised command, not the fin); None when the fin is in
+    degrees."""
+    if not (law.closed_loop and law.command_units):
         return None
     return (
         "the fit is in command units: delta and the models' fin input are the autopilot's "
-        "normalised command (1 = full command, shown as 57.3 deg), as the log holds no fin "
-        "per command; give [controller] fin_per_command_deg for the fin in degrees"
+        "normalised command (1 = full command; its RMS in J weighed by [fit] command_weight), "
+        "as the log holds no fin per command; give [controller] fin_per_command_deg for the "
+        "fin in degrees"
     )
 
 
@@ -306,7 +320,7 @@ def fit_report(run: FitRun) -> dict[str, Any]:
             "rel_dJ_negligible": REL_DJ_NEGLIGIBLE,
             "cancellation": CANCELLATION,
         },
-        "units": UNITS,
+        "units": _units(run.config.controller),
         "timing": run.timing.to_dict(),
         **extra,
     }
