@@ -59,8 +59,8 @@ LSIM_CALLS = [0]
 class LsimCost(CostFunction):
     """J with every evaluation simulated by scipy.signal.lsim (exact for a held input): the
     straightforward implementation a user would write from the paper. The nuisance responses
-    (the third-order model's unmeasured state, the trim) are simulated by lsim too and fitted
-    by the same weighted least squares."""
+    (the third-order model's unmeasured state, the law's initial command, the trim) are
+    simulated by lsim too and fitted by the same weighted least squares."""
 
     def outputs(self, order, p, coef=None):  # type: ignore[no-untyped-def]
         from scipy.signal import lsim
@@ -83,6 +83,9 @@ class LsimCost(CostFunction):
             e = np.zeros(x0.size)
             e[0] = 1.0
             regs.append(sim(np.zeros_like(self.u), e))
+        law_dir = self.law_direction(order)
+        if law_dir is not None:
+            regs.append(sim(np.zeros_like(self.u), law_dir))
         if self.estimate_trim:
             B = trim_input(ss, self.ctl)
             LSIM_CALLS[0] += 1
@@ -148,6 +151,9 @@ class DlsimCost(LsimCost):
             e = np.zeros(x0.size)
             e[0] = 1.0
             regs.append(sim(np.zeros_like(self.u), e))
+        law_dir = self.law_direction(order)
+        if law_dir is not None:
+            regs.append(sim(np.zeros_like(self.u), law_dir))
         if self.estimate_trim:
             regs.append(sim(np.ones_like(self.u), np.zeros(x0.size), Bd[:, 1:], D[:, 1:]))
         if regs:

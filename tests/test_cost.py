@@ -51,6 +51,9 @@ def _explicit(cost, order, p):
         e = np.zeros(x0.size)
         e[0] = 1.0
         regs.append(sim(sys_.B, np.zeros(cost.n), e))
+    law_dir = cost.law_direction(order)
+    if law_dir is not None:  # the law's initial command
+        regs.append(sim(sys_.B, np.zeros(cost.n), law_dir))
     if cost.estimate_trim:
         regs.append(sim(trim_input(ss, cost.ctl), np.ones(cost.n), np.zeros(x0.size)))
     w = np.sqrt(cost.w2)[:, None]
@@ -62,13 +65,13 @@ def _explicit(cost, order, p):
 
 @pytest.mark.parametrize("trim", [False, True])
 def test_nuisance_fit_is_the_plain_least_squares(flight, trim):
-    """The unmeasured state and trim are fitted from Gram products of free responses that
-    are never formed; the plain way (lsim over the whole log, np.linalg.lstsq) gives the
-    same fit. Random candidates around the truth (0.3x to 3x each coefficient) and extreme
-    ones (slow, fast and nearly unstable modes). Sums of squared errors to 1e-9 relative
-    (they are first-order insensitive to the coefficients, so this is the simulation's
-    agreement); coefficients to 1e-9 times the regressors' condition number (rounding in
-    the products, amplified by the solve)."""
+    """The unmeasured state, the law's initial command and the trim are fitted from Gram
+    products of free responses that are never formed; the plain way (lsim over the whole
+    log, np.linalg.lstsq) gives the same fit. Random candidates around the truth (0.3x to 3x
+    each coefficient) and extreme ones (slow, fast and nearly unstable modes). Sums of
+    squared errors to 1e-9 relative (they are first-order insensitive to the coefficients,
+    so this is the simulation's agreement); coefficients to 1e-9 times the regressors'
+    condition number (rounding in the products, amplified by the solve)."""
     log, ctl = flight
     cost = CostFunction(log, ctl, 1.0, None, trim)
     rng = np.random.default_rng(4)

@@ -145,13 +145,18 @@ app.add_typer(
 
 
 def command(
-    group: typer.Typer = app, name: str | None = None, *, short_help: str
+    group: typer.Typer = app,
+    name: str | None = None,
+    *,
+    short_help: str,
+    epilog: str | None = None,
 ) -> Callable[[F], F]:
     """Register a command function on ``group`` (the root, or ``analyze_app``): its help
-    laid out by :class:`Command`, its errors made one line by :func:`friendly`."""
+    laid out by :class:`Command` (``epilog`` after the options), its errors made one line by
+    :func:`friendly`."""
 
     def register(fn: F) -> F:
-        group.command(name, cls=Command, short_help=short_help)(friendly(fn))
+        group.command(name, cls=Command, short_help=short_help, epilog=epilog)(friendly(fn))
         return fn
 
     return register

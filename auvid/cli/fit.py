@@ -33,7 +33,22 @@ ForceOpt = Annotated[
 ]
 
 
-@command(short_help="Identify second- and third-order pitch models from a log.")
+LAW_HELP = """\
+\b
+The law that flew, the config's [controller] (README: "The law that flew"):
+  type = "pid": kp, kd, ki (rad/rad, s, 1/s); sampled = true, delay_samples = N for a
+    digital autopilot (rate_hz: its own loop rate, a whole multiple of the log's)
+  preset = "ardupilot" | "px4-mc" | "px4-uuv": params = "vehicle.param" (the autopilot's
+    parameter file, relative to the config), fin_per_command_deg (SIGNED: the fin in the
+    log's delta sign at command +1; none: delta is the command), delay_samples (ticks),
+    rate_hz (overrides SCHED_LOOP_RATE or IMU_GYRO_RATEMAX)
+  type = "statespace": rate_hz, delay_samples, A (n x n), B (n x 3), C (1 x n), D (1 x 3)
+    on w = [theta_r, theta, q] (rad, rad/s), output the fin in rad
+  type = "none": an open-loop log (the logged fin drives the model)
+"""
+
+
+@command(short_help="Identify second- and third-order pitch models from a log.", epilog=LAW_HELP)
 def fit(
     log: LogArg,
     config: ConfigOpt = None,
@@ -66,18 +81,6 @@ def fit(
     Example: auvid fit sample_logs/vt475-nominal.mcap --plots reports/plots
     Example: auvid fit flight.csv --config configs/vt475-nominal.toml --validate 0.3
     Example: auvid fit sample_logs/vt475-ardusub.bin
-
-    \b
-    The law that flew, the config's [controller] (README: "The law that flew"):
-      type = "pid": kp, kd, ki (rad/rad, s, 1/s); sampled = true, delay_samples = N for a
-        digital autopilot (rate_hz: its own loop rate, a whole multiple of the log's)
-      preset = "ardupilot" | "px4-mc" | "px4-uuv": params = "vehicle.param" (the autopilot's
-        parameter file, relative to the config), fin_per_command_deg (SIGNED: the fin in the
-        log's delta sign at command +1; none: delta is the command), delay_samples (ticks),
-        rate_hz (overrides SCHED_LOOP_RATE or IMU_GYRO_RATEMAX)
-      type = "statespace": rate_hz, delay_samples, A (n x n), B (n x 3), C (1 x n), D (1 x 3)
-        on w = [theta_r, theta, q] (rad, rad/s), output the fin in rad
-      type = "none": an open-loop log (the logged fin drives the model)
     """
     from auvid.output import check_target
     from auvid.pipeline import fit as run_fit

@@ -32,6 +32,7 @@ from auvid.models import (
 from auvid.sampling import (
     commands_in_flight,
     delay_in_samples,
+    law_states,
     loop_batch_of,
     loop_state,
     ticks_per_sample,
@@ -242,6 +243,22 @@ class CostFunction(Cost):
         flight = np.array([float(self.log.delta[(d - 1 - j) // N]) for j in range(d)])
         return loop_state(plant, c, self.h, law_x=law_x, commands=flight)
 
+    def law_direction(self, order: int) -> Array | None:
+        """How the loop's initial state moves with the law's initial command (per rad of fin):
+        the law's state (its integrator, where it has one) is a nuisance fitted with the
+        others, as the command at the start is known only as well as a local fit of the first
+        samples gives it (noise, or a step in theta_r where a span starts, would otherwise
+        stay in the integrator for the whole log). None for a law without states."""
+        c = self.ctl
+        if not c.closed_loop or not law_states(c, self.h):
+            return None
+        w0 = np.array([float(self.u[0]), self.theta0, self.q0])
+        unit = 1.0 / c.fin_per_command_rad
+        step = c.initial_state(w0, unit, self.h) - c.initial_state(w0, 0.0, self.h)
+        if not np.any(step):
+            return None
+        return loop_state(np.zeros(order), c, self.h, law_x=step)
+
     def _linear(self, order: int, p: Array, coef: Array | None = None) -> _Linear | None:
         """:meth:`_linear_many` of one candidate; the last one is remembered (a fit's report
         asks for the residuals, trims and initial states at its optimum in turn)."""
@@ -306,6 +323,10 @@ class CostFunction(Cost):
             e1[:, 0] = 1.0
             X0.append(e1)
             lv.append(np.zeros((b, loops.p)))
+        law_dir = self.law_direction(order)
+        if law_dir is not None:  # the law's initial command (see law_direction)
+            X0.append(np.repeat(law_dir[None], b, axis=0))
+            lv.append(np.zeros((b, loops.p)))
         if self.estimate_trim:  # a unit fin offset: C x_inf minus the free response from x_inf
             x_inf = loops.step_state()
             X0.append(-x_inf)
@@ -335,6 +356,8 @@ class CostFunction(Cost):
                 x = x0s[j].copy()
                 if order == 3:
                     x[0] += cj[0]
+                if law_dir is not None:
+                    x += cj[int(order == 3)] * law_dir
                 out[i] = _Linear(measured[j], d[j], sse[j], cj, x)
         return out
 

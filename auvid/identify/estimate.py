@@ -188,12 +188,13 @@ def _model_fit(
     # closed form: what the report says is what simulating the model gives
     r = cost.residuals(order, x)
     assert r is not None  # x has a finite cost
-    rms = np.sqrt(np.mean(r**2, axis=1)) * DEG
+    rms = np.sqrt(np.mean(r**2, axis=1)) * cost.scales
     J = cost_of(r, cost.weights)
     cov = jacobian_covariance(cost, order, x, r, diffs)
     nfev = cost.nfev - nfev_before
     stderr = None if cov is None else tuple(math.sqrt(max(v, 0.0)) for v in np.diag(cov))
     trims = cost.trims(order, x)
+    fin_scale = float(cost.scales[-1]) if len(cost.scales) == 3 else DEG
     x0s = cost.initial_states(order, x) or []
     return ModelFit(
         order=order,
@@ -205,7 +206,8 @@ def _model_fit(
         start_costs=start_costs,
         stderr=stderr,
         covariance=None if cov is None else tuple(tuple(map(float, row)) for row in cov),
-        trim_deg=None if trims is None else tuple(math.degrees(t) for t in trims),
+        # the fin's offset in deg, or in the autopilot's command where delta is one
+        trim_deg=None if trims is None else tuple(t * fin_scale for t in trims),
         initial_states=tuple(tuple(map(float, x0)) for x0 in x0s),
     )
 

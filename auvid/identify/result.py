@@ -26,7 +26,7 @@ import numpy as np
 
 from auvid.analysis.decomposition import ErrorModel, Realization
 from auvid.analysis.l2 import BandL2, L2Distance
-from auvid.identify.cost import DEG, Cost
+from auvid.identify.cost import Cost
 from auvid.identify.uncertainty import JACOBIAN_METHOD
 from auvid.models import SecondOrderModel, ThirdOrderModel
 from auvid.numeric import median
@@ -181,14 +181,15 @@ class FitResult:
 
 
 def noise_floor(cost: Cost) -> dict[str, float]:
-    """Per signal, the measurement noise's standard deviation (deg, q in deg/s), from the
+    """Per signal, the measurement noise's standard deviation (deg, q in deg/s, delta in the
+    autopilot's command where it is one), from the
     sample-to-sample differences: for white noise on a signal that changes slowly between
     samples, std(diff) = sqrt(2) sd. The median absolute deviation leaves out the steps."""
     out = {}
     for i, row in enumerate(cost.measured):
         d = np.diff(row)
         mad = median(np.abs(d - median(d))) if d.size else 0.0
-        out[SIGNAL_NAMES[i]] = mad / 0.6745 / math.sqrt(2.0) * DEG
+        out[SIGNAL_NAMES[i]] = mad / 0.6745 / math.sqrt(2.0) * float(cost.scales[i])
     return out
 
 
@@ -197,7 +198,7 @@ def explained(cost: Cost, fit: ModelFit) -> dict[str, float]:
     motion the model reproduces (1 is perfect, 0 no better than a constant)."""
     out = {}
     for i, err in enumerate(fit.rms):
-        sig = float(np.std(cost.measured[i])) * DEG
+        sig = float(np.std(cost.measured[i])) * float(cost.scales[i])
         out[SIGNAL_NAMES[i]] = float(1.0 - err / sig) if sig > 0 else 0.0
     return out
 

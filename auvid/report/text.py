@@ -118,12 +118,10 @@ def fit_summary(r: dict[str, Any]) -> Group:
     tab.add_column("")
     tab.add_column("second order", justify="right")
     tab.add_column("third order", justify="right")
-    for key, label in (
-        ("theta", "theta_rms [deg]"),
-        ("q", "q_rms [deg/s]"),
-        ("delta", "delta_rms [deg]"),
-    ):
+    units = (r.get("units") or {}).get("rms") or {}
+    for key in ("theta", "q", "delta"):  # delta in the autopilot's command where it is one
         if key in s["rms"]:
+            label = f"{key}_rms [{units.get(key, 'deg/s' if key == 'q' else 'deg')}]"
             tab.add_row(escape(label), f"{s['rms'][key]:.4f}", f"{t['rms'][key]:.4f}")
     tab.add_row(escape("J [deg]"), f"{s['J']:.4f}", f"{t['J']:.4f}")
     se = (s.get("uncertainty") or {}).get("stderr") or {}
@@ -136,13 +134,15 @@ def fit_summary(r: dict[str, Any]) -> Group:
     parts: list[Any] = [head, *_flying_lines(r), tab, models]
     if s.get("trim_deg") is not None:
 
-        def deg(v: Any) -> str:
-            return ", ".join(f"{x:.3f}" for x in (v if isinstance(v, list) else [v]))
+        def deg(v: Any) -> str:  # a command's offset is a few thousandths: 3 digits of it
+            fmt = ".3g" if unit == "command" else ".3f"
+            return ", ".join(f"{x:{fmt}}" for x in (v if isinstance(v, list) else [v]))
 
+        unit = ((r.get("units") or {}).get("rms") or {}).get("delta", "deg")
         parts.append(
             Text(
-                f"fin trim offset: {deg(s['trim_deg'])} deg (second order), "
-                f"{deg(t['trim_deg'])} deg (third order)"
+                f"fin trim offset: {deg(s['trim_deg'])} {unit} (second order), "
+                f"{deg(t['trim_deg'])} {unit} (third order)"
             )
         )
     em = r.get("error_model")
