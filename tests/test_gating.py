@@ -428,3 +428,34 @@ def test_the_readme_shows_the_ardusub_fit_as_auvid_prints_it(tmp_path, monkeypat
         return [ln for ln in text.splitlines() if not ln.startswith("time: ")]
 
     assert steady(r.stdout) == steady(shown)
+
+
+def test_a_span_that_starts_on_a_step_of_the_command_fits_to_the_truth(tmp_path):
+    """Modes change where the pilot acts, often on a step of theta_r: the command at the
+    span's first sample is then known poorly from a local fit of the first samples, and the
+    law's integrator is set from it. auvid fits the law's initial command with the other
+    nuisances, so the span's fit is as good as one that starts a second later. Measured: J3
+    0.08 % below the truth's on both; the truth's J 1 % apart (the windows differ). With the
+    integrator set from the local fit alone, the truth's J was 30 % higher at the step and
+    the fit 1.5 % below it, far from the truth. Tolerances: J3 within 0.5 % of the truth's
+    (a fit explains the noise slightly better than the truth), the truth's J within 5 %
+    across the two windows."""
+    f = simulate_flight(
+        "ardupilot",
+        ARDUSUB,
+        duration_s=120.0,
+        rate_hz=25.0,
+        seed=7,
+        modes=((0.0, 0),),
+        firmware="ArduSub V4.5.1 (sim)",
+    )
+    log = write_dataflash(tmp_path / "steps.bin", f)
+    i = int(np.searchsorted(f.t_s, 70.0))
+    assert abs(f.theta_r[i] - f.theta_r[i - 1]) > math.radians(4)  # a step at 70 s
+    truth = {}
+    for start in (70.0, 71.0):
+        cfg = ConfigTable({"conditioning": {"start_s": start, "end_s": 130.0}}, "window")
+        run = auvid.fit(log, cfg)
+        truth[start] = _true_j(run, TRUE_P_COMMAND)
+        assert run.third.J == pytest.approx(truth[start], rel=0.005)
+    assert truth[70.0] == pytest.approx(truth[71.0], rel=0.05)
