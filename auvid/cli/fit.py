@@ -17,14 +17,38 @@ from auvid.cli.options import (
     PlotsOpt,
     QuietOpt,
     SalvageOpt,
+    force_option,
     out_option,
 )
 from auvid.cli.parse import log_config
 
 __all__ = ["fit"]
 
+ForceOpt = Annotated[
+    bool,
+    force_option(
+        "Fit flying time without pitch excitation anyway: flagged not_excited, never a model "
+        "to design on."
+    ),
+]
 
-@command(short_help="Identify second- and third-order pitch models from a log.")
+
+LAW_HELP = """\
+\b
+The law that flew, the config's [controller] (README: "The law that flew"):
+  type = "pid": kp, kd, ki (rad/rad, s, 1/s); sampled = true, delay_samples = N for a
+    digital autopilot (rate_hz: its own loop rate, a whole multiple of the log's)
+  preset = "ardupilot" | "px4-mc" | "px4-uuv": params = "vehicle.param" (the autopilot's
+    parameter file, relative to the config), fin_per_command_deg (SIGNED: the fin in the
+    log's delta sign at command +1; none: delta is the command), delay_samples (ticks),
+    rate_hz (overrides SCHED_LOOP_RATE or IMU_GYRO_RATEMAX)
+  type = "statespace": rate_hz, delay_samples, A (n x n), B (n x 3), C (1 x n), D (1 x 3)
+    on w = [theta_r, theta, q] (rad, rad/s), output the fin in rad
+  type = "none": an open-loop log (the logged fin drives the model)
+"""
+
+
+@command(short_help="Identify second- and third-order pitch models from a log.", epilog=LAW_HELP)
 def fit(
     log: LogArg,
     config: ConfigOpt = None,
@@ -39,6 +63,7 @@ def fit(
         ),
     ] = None,
     salvage: SalvageOpt = False,
+    force: ForceOpt = False,
     as_json: JsonOpt = False,
     quiet: QuietOpt = False,
 ) -> None:
@@ -46,21 +71,16 @@ def fit(
     Table 1 in the terminal, the JSON report to --out. A fit that takes more than a second
     shows its progress on stderr when that is a terminal.
 
+    An autopilot's log (PX4 ULog, ArduPilot DataFlash) needs no --config: its messages and
+    parameters give the signals and the law, and a --config over it may be partial (merged
+    key by key). Only its flying time is fitted (armed, in a mode that closes the attitude
+    loop); a log that never flies the loop, or flies it without pitch excitation, exits 2
+    saying why.
+
     \b
     Example: auvid fit sample_logs/vt475-nominal.mcap --plots reports/plots
     Example: auvid fit flight.csv --config configs/vt475-nominal.toml --validate 0.3
-
-    \b
-    The law that flew, the config's [controller] (README: "The law that flew"):
-      type = "pid": kp, kd, ki (rad/rad, s, 1/s); sampled = true, delay_samples = N for a
-        digital autopilot (rate_hz: its own loop rate, a whole multiple of the log's)
-      preset = "ardupilot" | "px4-mc" | "px4-uuv": params = "vehicle.param" (the autopilot's
-        parameter file, relative to the config), fin_per_command_deg (SIGNED: the fin in the
-        log's delta sign at command +1; none: delta is the command), delay_samples (ticks),
-        rate_hz (overrides SCHED_LOOP_RATE or IMU_GYRO_RATEMAX)
-      type = "statespace": rate_hz, delay_samples, A (n x n), B (n x 3), C (1 x n), D (1 x 3)
-        on w = [theta_r, theta, q] (rad, rad/s), output the fin in rad
-      type = "none": an open-loop log (the logged fin drives the model)
+    Example: auvid fit sample_logs/vt475-ardusub.bin
     """
     from auvid.output import check_target
     from auvid.pipeline import fit as run_fit
@@ -72,7 +92,12 @@ def fit(
     check_figures(plots, f"{log.stem}.fit")
     with ProgressLine(quiet) as progress:
         run = run_fit(
-            log, log_config(config), salvage=salvage, validate=validate, progress=progress
+            log,
+            log_config(config),
+            salvage=salvage,
+            force=force,
+            validate=validate,
+            progress=progress,
         )
     report = run.to_dict()
     files: list[Path] = []

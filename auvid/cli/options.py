@@ -40,6 +40,7 @@ __all__ = [
     "fin_limit_deg_option",
     "LogRateHzOpt",
     "min_phase_margin_deg_option",
+    "force_option",
     "names",
 ]
 
@@ -81,7 +82,11 @@ def out_option(help: str, metavar: str = "FILE") -> Any:
 # --- what a command reads -------------------------------------------------------------------
 LogArg = Annotated[
     Path,
-    typer.Argument(metavar="LOG", help="Flight log: MCAP (ROS 2, JSON, protobuf) or CSV."),
+    typer.Argument(
+        metavar="LOG",
+        help="Flight log: MCAP (ROS 2, JSON, protobuf), CSV, PX4 ULog, ArduPilot DataFlash, "
+        "MAVLink telemetry, or a ROS 1 or ROS 2 bag.",
+    ),
 ]
 VehicleArg = Annotated[
     Path,
@@ -90,11 +95,14 @@ VehicleArg = Annotated[
 ConfigOpt = Annotated[
     Path | None,
     typer.Option(
-        "--config", metavar="FILE", help="Log config TOML. Default: the one embedded in the MCAP."
+        "--config",
+        metavar="FILE",
+        help="Log config TOML; over an autopilot's log it may be partial (merged key by key). "
+        "Default: the one the log gives (embedded in the MCAP, or an autopilot's own).",
     ),
 ]
 SalvageOpt = Annotated[
-    bool, typer.Option("--salvage", help="Use the intact part of a damaged MCAP.")
+    bool, typer.Option("--salvage", help="Use the intact part of a damaged log.")
 ]
 
 # --- what it prints and writes --------------------------------------------------------------
@@ -173,3 +181,10 @@ def min_phase_margin_deg_option(help: str) -> Any:
     threshold for recommending a set and batch's gate on the set flown: one setting that
     each command applies in its own way, so each gives its own help."""
     return typer.Option(*names("--min-phase-margin-deg"), metavar="DEG", help=help)
+
+
+def force_option(help: str) -> Any:
+    """``--force``: go on past a refusal that a flag can stand for instead. What it goes
+    past differs by command (design: a fit flagged untrustworthy; fit: flying time without
+    pitch excitation), so each gives its own help."""
+    return typer.Option("--force", help=help)

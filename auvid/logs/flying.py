@@ -61,15 +61,19 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from auvid.logs.autopilot import AutopilotIdentity, ModeChange, Timeline
 from auvid.logs.rawlog import RawLog
+
+if TYPE_CHECKING:
+    from auvid.control import Law
 
 __all__ = [
     "FlyingSpan",
     "Flying",
     "flying_spans",
+    "law_parameter_names",
     "mode_table",
     "ARDUSUB_MODES",
     "ARDUCOPTER_MODES",
@@ -226,11 +230,17 @@ class FlyingSpan:
 class Flying:
     """The flying spans of a log, and, when there is none, ``why`` in one phrase naming the
     message it was told from (``never armed (vehicle_status.arming_state)``). ``splits``
-    are the parameter changes (name, t_s from the first sample) that split a span."""
+    are the parameter changes (name, t_s from the first sample) that split a span.
+    ``origin_s``: the time the spans count from (the log's first sample) on the log's own
+    time base, that of its parameters and timeline. ``told``: whether the log tells when the
+    loop flies at all (False: no mode record, or an autopilot without a mode table, so no
+    span is known rather than none flown)."""
 
     spans: tuple[FlyingSpan, ...]
     why: str | None = None
     splits: tuple[tuple[str, float], ...] = ()
+    origin_s: float = 0.0
+    told: bool = True
 
     @property
     def total_s(self) -> float:
@@ -245,6 +255,13 @@ class Flying:
         return out
 
 
+def law_parameter_names(law: Law) -> tuple[str, ...]:
+    """The autopilot parameters ``law`` flies by (a preset's: ``ATC_RAT_PIT_P``, ...), at
+    whose in-flight changes the flying time splits; none for a PID or a state space."""
+    params = getattr(law, "parameters", None)
+    return tuple(params()) if callable(params) else ()
+
+
 def _first_sample(raw: RawLog, timeline: Timeline) -> float:
     firsts = [float(s.t[0]) for s in raw.signals.values() if s.t.size]
     return min(firsts) if firsts else timeline.start_s
@@ -256,11 +273,13 @@ def flying_spans(raw: RawLog, law_parameters: Iterable[str] = ()) -> Flying:
     ``ATC_RAT_PIT_P``). Spans shorter than :data:`MIN_SPAN_S` are left out."""
     tl = raw.timeline
     if tl is None:
-        return Flying((), f"the {raw.format} log holds no arming or mode record")
+        return Flying((), f"the {raw.format} log holds no arming or mode record", told=False)
     table = mode_table(raw.autopilot)
     if table is None:
         who = raw.autopilot.autopilot if raw.autopilot else "this autopilot"
-        return Flying((), f"auvid has no table of the modes where {who} closes its pitch loop")
+        return Flying(
+            (), f"auvid has no table of the modes where {who} closes its pitch loop", told=False
+        )
     if not tl.ever_armed:
         return Flying((), f"never armed ({tl.arming_source})")
     t0 = _first_sample(raw, tl)
@@ -314,12 +333,13 @@ def flying_spans(raw: RawLog, law_parameters: Iterable[str] = ()) -> Flying:
     if closed():
         close_at(tl.end_s)
     if spans:
-        return Flying(tuple(spans), None, tuple(splits))
+        return Flying(tuple(spans), None, tuple(splits), t0)
     if mode is None and not tl.modes:
-        return Flying((), f"no mode record in the log ({tl.mode_source or 'none'})")
+        return Flying((), f"no mode record in the log ({tl.mode_source or 'none'})", told=False)
     armed_modes = ", ".join(seen_modes) if seen_modes else "none logged"
     return Flying(
         (),
         f"armed only in modes where the pitch loop is open ({armed_modes}; {tl.mode_source})",
         tuple(splits),
+        t0,
     )
