@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -78,6 +78,50 @@ class PID(Law):
         if self.fin_limit_rad is not None:
             check("fin_limit_deg", math.degrees(self.fin_limit_rad), error=ConfigError)
         self._check_timing()
+
+    @classmethod
+    def gain_set(cls, kp: float, kd: float, ki: float = 0.0) -> PID:
+        """A designed or assessed gain set, the continuous PID (kp, kd, ki), without the
+        bounds table's check of a config's gains: a design reports the gains it comes to,
+        however large (the checks of the loop say what they mean)."""
+        obj = cls.__new__(cls)
+        for f in fields(cls):
+            object.__setattr__(obj, f.name, f.default)
+        for name, v in (("kp", kp), ("kd", kd), ("ki", ki)):
+            object.__setattr__(obj, name, float(v))
+        return obj
+
+    def digital(
+        self,
+        integrate: str,
+        rate_hz: float | None = None,
+        delay_samples: float = 0,
+        fin_limit_rad: float | None = None,
+        anti_windup: bool = False,
+    ) -> PID:
+        """This gain set as a digital autopilot at ``rate_hz`` (None: the log's) with its
+        integrator updated ``integrate`` the output, ``delay_samples`` ticks of delay, the
+        fin limit and anti-windup given; unchecked, as :meth:`gain_set` is."""
+        obj = PID.gain_set(self.kp, self.kd, self.ki)
+        for name, v in (
+            ("sampled", True),
+            ("integrate", integrate),
+            ("rate_hz", rate_hz),
+            ("delay_samples", delay_samples),
+            ("fin_limit_rad", fin_limit_rad),
+            ("anti_windup", anti_windup),
+        ):
+            object.__setattr__(obj, name, v)
+        return obj
+
+    def __repr__(self) -> str:
+        """The fields that differ from a continuous PD's defaults: ``PID(kp=-1.0, kd=-0.5)``."""
+        parts = [
+            f"{f.name}={getattr(self, f.name)!r}"
+            for f in fields(self)
+            if f.name in ("kp", "kd") or getattr(self, f.name) != f.default
+        ]
+        return f"PID({', '.join(parts)})"
 
     def _check_timing(self) -> None:
         from auvid.errors import ConfigError
@@ -172,11 +216,11 @@ class PID(Law):
     def demand(self, m: LawMatrices, x: Array, w: Array, limit: float) -> tuple[float, Array]:
         """One tick: the command, and the integrator held while the demand is beyond
         ``limit`` when ``anti_windup`` (conditional integration)."""
+        e, q = float(w[1]) - float(w[0]), float(w[2])
         if not self.has_integral:
-            return float(m.D[0] @ w), x
+            return -(self.kp * e + self.kd * q), x
         h = m.period_s
         assert h is not None
-        e, q = float(w[1]) - float(w[0]), float(w[2])
         xi = float(x[0])
         if self.integrate == "before":
             xi_new = xi + h * e
@@ -188,6 +232,31 @@ class PID(Law):
         u = -(self.kp * e + self.kd * q + self.ki * xi)
         held = abs(u) > limit and self.anti_windup
         return u, np.array([xi if held else xi + h * e])
+
+    def pd_equivalent(self) -> tuple[float, float]:
+        return self.kp, self.kd
+
+    def with_pd(self, kp: float, kd: float) -> PID:
+        """The PD (kp, kd) in this law's loop: the designs are PD, so ki is 0."""
+        return self.unchecked(kp=kp, kd=kd, ki=0.0)
+
+    def unchecked(self, **changes: Any) -> PID:
+        """This law with ``changes``, not checked against a config's bounds (a design's
+        gains are what they come to)."""
+        import copy
+
+        obj = copy.copy(self)
+        for name, v in changes.items():
+            object.__setattr__(obj, name, v)
+        return obj
+
+    def gains_dict(self) -> dict[str, float]:
+        """Kp and Kd, and Ki when there is an integral term, as the design report writes a
+        gain set."""
+        out = {"Kp": self.kp, "Kd": self.kd}
+        if self.ki != 0.0:
+            out["Ki"] = self.ki
+        return out
 
     def to_dict(self) -> dict[str, Any]:
         """The ``[controller]`` table (fin limit in degrees, as in the file)."""
@@ -203,6 +272,8 @@ class PID(Law):
         }
         if self.rate_hz is not None:
             out["rate_hz"] = self.rate_hz
+        if self.sampled and self.integrate != "after":
+            out["integrate"] = self.integrate
         return out
 
 

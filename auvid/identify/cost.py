@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from auvid.config.settings import COMMAND_WEIGHT
 from auvid.control.law import Law
 from auvid.identify.lawrun import reaches_limits
 from auvid.logs.flightlog import FlightLog
@@ -31,6 +32,7 @@ from auvid.models import (
 from auvid.sampling import (
     commands_in_flight,
     delay_in_samples,
+    law_states,
     loop_batch_of,
     loop_state,
     ticks_per_sample,
@@ -84,6 +86,7 @@ class Cost:
     n: int
     measured: Array
     weights: Array
+    scales: Array
     nfev: int
 
     def outputs(self, order: int, p: Array) -> Array | None:
@@ -123,9 +126,10 @@ class Cost:
         return np.einsum("ij,ij->i", d, d)
 
     def rms(self, order: int, p: Array) -> Array | None:
-        """RMS errors of theta (deg), q (deg/s) and delta (deg) on the fitted samples."""
+        """RMS errors of theta (deg), q (deg/s) and delta (deg, or a command's own unit when
+        delta is the autopilot's command) on the fitted samples."""
         e = self.sse(order, p)
-        return None if e is None else np.sqrt(np.maximum(e, 0.0) / self.n) * DEG
+        return None if e is None else np.sqrt(np.maximum(e, 0.0) / self.n) * self.scales
 
     def J_of_sse(self, e: Array | None) -> float:
         """J (32) from the per-channel sums of squared errors; inf when unusable."""
@@ -194,6 +198,8 @@ class CostFunction(Cost):
         tau_s: float = 1.0,
         n_fit: int | None = None,
         estimate_trim: bool = False,
+        *,
+        command_weight: float = COMMAND_WEIGHT,
     ) -> None:
         self.log = log
         self.estimate_trim = estimate_trim
@@ -205,7 +211,12 @@ class CostFunction(Cost):
         self.u = loop_input(log, controller)[:n].copy()
         rows = [log.theta[:n], log.q[:n]] + ([log.delta[:n]] if controller.closed_loop else [])
         self.measured = np.array(rows)
-        self.weights = np.array([1.0, tau_s, 1.0][: len(rows)]) * DEG
+        # the channels' units as reported (deg, deg/s, and deg or a command's own), and their
+        # weights in J: a command counts as command_weight deg of fin per unit
+        cmd = controller.closed_loop and controller.command_units
+        self.scales = np.array([DEG, DEG, 1.0 if cmd else DEG][: len(rows)])
+        self.weights = np.array([1.0, tau_s, command_weight if cmd else 1.0][: len(rows)])
+        self.weights = self.weights * np.array([DEG, DEG, 1.0 if cmd else DEG][: len(rows)])
         self.w2 = (self.weights / DEG) ** 2  # weights of the least-squares coefficients
         self.theta0 = _local_fit(log.t, log.theta, 0.3)
         self.q0 = _local_fit(log.t, log.q, 0.3)
@@ -231,6 +242,22 @@ class CostFunction(Cost):
         d, N = commands_in_flight(c), ticks_per_sample(c, self.h)
         flight = np.array([float(self.log.delta[(d - 1 - j) // N]) for j in range(d)])
         return loop_state(plant, c, self.h, law_x=law_x, commands=flight)
+
+    def law_direction(self, order: int) -> Array | None:
+        """How the loop's initial state moves with the law's initial command (per rad of fin):
+        the law's state (its integrator, where it has one) is a nuisance fitted with the
+        others, as the command at the start is known only as well as a local fit of the first
+        samples gives it (noise, or a step in theta_r where a span starts, would otherwise
+        stay in the integrator for the whole log). None for a law without states."""
+        c = self.ctl
+        if not c.closed_loop or not law_states(c, self.h):
+            return None
+        w0 = np.array([float(self.u[0]), self.theta0, self.q0])
+        unit = 1.0 / c.fin_per_command_rad
+        step = c.initial_state(w0, unit, self.h) - c.initial_state(w0, 0.0, self.h)
+        if not np.any(step):
+            return None
+        return loop_state(np.zeros(order), c, self.h, law_x=step)
 
     def _linear(self, order: int, p: Array, coef: Array | None = None) -> _Linear | None:
         """:meth:`_linear_many` of one candidate; the last one is remembered (a fit's report
@@ -296,6 +323,10 @@ class CostFunction(Cost):
             e1[:, 0] = 1.0
             X0.append(e1)
             lv.append(np.zeros((b, loops.p)))
+        law_dir = self.law_direction(order)
+        if law_dir is not None:  # the law's initial command (see law_direction)
+            X0.append(np.repeat(law_dir[None], b, axis=0))
+            lv.append(np.zeros((b, loops.p)))
         if self.estimate_trim:  # a unit fin offset: C x_inf minus the free response from x_inf
             x_inf = loops.step_state()
             X0.append(-x_inf)
@@ -325,6 +356,8 @@ class CostFunction(Cost):
                 x = x0s[j].copy()
                 if order == 3:
                     x[0] += cj[0]
+                if law_dir is not None:
+                    x += cj[int(order == 3)] * law_dir
                 out[i] = _Linear(measured[j], d[j], sse[j], cj, x)
         return out
 
@@ -463,6 +496,7 @@ class JointCost(Cost):
         self.n = sum(c.n for c in costs)
         self.measured = np.hstack([c.measured for c in costs])
         self.weights = costs[0].weights
+        self.scales = costs[0].scales
         self.nfev = 0
 
     def trims(self, order: int, p: Array) -> list[float] | None:

@@ -24,9 +24,15 @@ import numpy as np
 
 from auvid.bounds import check
 from auvid.config import DesignSettings
+from auvid.control.pid import PID
 from auvid.errors import DesignError
-from auvid.gains import Gains
-from auvid.gains.export import ExportOptions, check_exportable, check_format, export_format
+from auvid.gains.export import (
+    ExportOptions,
+    check_exportable,
+    check_fin_sign,
+    check_format,
+    export_format,
+)
 from auvid.models import ThirdOrderModel
 from auvid.output import check_target, is_one_of
 from auvid.pipeline.designsource import Context
@@ -74,7 +80,7 @@ class Request:
     assess, the export asked (None: none)."""
 
     over: dict[str, Any]
-    given: Gains | None
+    given: PID | None
     export: ExportRequest | None
 
 
@@ -112,7 +118,10 @@ def exporting(
     if not isinstance(params_out, str | Path):
         raise DesignError.bad_value("params_out", params_out, "give the file's path")
     fmt = export_format(params_out, export)
-    opts: dict[str, Any] = {"fin_per_command_deg": fin_per_command_deg}
+    opts: dict[str, Any] = {
+        "fin_per_command_deg": fin_per_command_deg,
+        "layout": "qgc" if Path(params_out).suffix.lower() == ".params" else "mission-planner",
+    }
     if ros2_node is not None:
         opts["ros2_node"] = ros2_node
     if names is not None:
@@ -128,9 +137,10 @@ def exporting(
 def _check_types(third: Any, given: Any, settings: Any, force: Any, progress: Any) -> None:
     if third is not None and not isinstance(third, ThirdOrderModel):
         raise DesignError(f"design: third must be a ThirdOrderModel, not {type(third).__name__}")
-    if given is not None and not isinstance(given, Gains):
+    if given is not None and not isinstance(given, PID):
         raise DesignError(
-            f"design: given must be auvid.Gains(Kp, Kd[, Ki]), not {type(given).__name__}"
+            "design: given must be auvid.Controller(kp=..., kd=...[, ki=...]), not "
+            + type(given).__name__
         )
     if settings is not None and not isinstance(settings, DesignSettings):
         raise DesignError(
@@ -143,12 +153,12 @@ def _check_types(third: Any, given: Any, settings: Any, force: Any, progress: An
         raise DesignError("design: progress must be a function of one ProgressEvent")
 
 
-def _check_given(given: Gains | None) -> None:
+def _check_given(given: PID | None) -> None:
     """Gains to assess: finite, and within what a pitch loop's gains can be."""
     if given is None:
         return
     for name in ("Kp", "Kd", "Ki"):
-        v = getattr(given, name)
+        v = getattr(given, name.lower())
         if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
             raise DesignError.bad_value("given", given, f"{name} = {v!r} must be a finite number")
         check("gain", float(v), param=f"given {name}", error=DesignError)
@@ -202,16 +212,27 @@ def check_against_source(req: Request, ctx: Context) -> None:
             "is a file this design reads (its model, fit report, log or config); writing it "
             "would destroy it: choose another file",
         )
+    check_exportable(e.fmt, e.options, None, ctx.controller)
+    if e.fmt == "px4" and e.options.fin_per_command_deg is not None:
+        law = ctx.controller
+        if law is not None and law.type in ("px4-mc", "px4-uuv"):
+            raise DesignError.bad_value(
+                "fin_per_command_deg",
+                e.options.fin_per_command_deg,
+                f"the {law.type} law that flew gives the fin per command "
+                f"({getattr(law, 'fin_per_command_deg', None)} deg); drop it",
+            )
+        check_fin_sign(e.options.fin_per_command_deg, ctx.models.second_order.B31)
     if e.gains == "given":
         given = req.given or ctx.flown_gains()
         if given is None:
             raise DesignError.bad_value(
                 "export_gains",
                 e.gains,
-                "this design has no given gains: give them (given=Gains(Kp, Kd), --gains), "
-                "or design from a fit whose log's [controller] flew",
+                "this design has no given gains: give them (given=auvid.Controller(kp=..., "
+                "kd=...), --gains), or design from a fit whose log's [controller] flew",
             )
-        check_exportable(e.fmt, e.options, given)
+        check_exportable(e.fmt, e.options, given, ctx.controller)
     g3 = ctx.models.third_order
     if e.gains == "robust" and (g3 is None or g3.b1 == 0):
         raise DesignError.bad_value(

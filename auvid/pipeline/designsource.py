@@ -20,7 +20,6 @@ from numpy.typing import NDArray
 from auvid.config import DesignSettings
 from auvid.control import PID, Law
 from auvid.errors import AuvidError, DesignError, ModelError
-from auvid.gains import Gains
 from auvid.identify.result import Flag
 from auvid.models import ModelPair, SecondOrderModel, ThirdOrderModel
 from auvid.pipeline.designresult import FitTrust
@@ -61,12 +60,19 @@ class Context:
     inputs: tuple[str, ...] = ()
     report_log: ReportLog | None = None
 
-    def flown_gains(self) -> Gains | None:
-        """The gains of the PID that flew the fit's log (None: no PID, or all its gains 0)."""
+    def flown_gains(self) -> PID | None:
+        """The gains of the law that flew the fit's log, as a continuous gain set: a PID's
+        own, an autopilot law's low-frequency PD equivalent (None: no law that has them, or
+        all its gains 0)."""
         c = self.controller
-        if not isinstance(c, PID) or not (c.kp or c.kd or c.ki):
+        if c is None or not c.closed_loop:
             return None
-        return Gains(c.kp, c.kd, c.ki)
+        if isinstance(c, PID):
+            return PID.gain_set(c.kp, c.kd, c.ki) if (c.kp or c.kd or c.ki) else None
+        try:
+            return PID.gain_set(*c.pd_equivalent())
+        except DesignError:  # a state-space law: no PD equivalent auvid knows
+            return None
 
 
 def _run_context(run: FitRun) -> Context:

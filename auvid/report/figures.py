@@ -124,17 +124,23 @@ def fit_traces(
 
 
 def report_traces(report: dict[str, Any]) -> Traces:
-    """The traces of a fit report: its log re-read with the report's config."""
+    """The traces of a fit report: its log re-read with the report's config (of an
+    autopilot's log, its first flying span, as the fit drew them)."""
     from auvid.config import parse_log_config
+    from auvid.identify.gating import gate
     from auvid.logs import read_log
 
     cfg = parse_log_config(report["config"], report["log"]["config_source"])
     log = read_log(report["log"]["file_resolved"], cfg)
+    law = cfg.controller
+    pieces = gate(log, law, cfg.fit).pieces  # an autopilot's log: its first flying span
+    if pieces:
+        log, law = pieces[0].log, pieces[0].law
     so, to = report["second_order"], report["third_order"]
     v = report.get("validation") or {}
     return fit_traces(
         log,
-        cfg.controller,
+        law,
         parse_models(report, report["log"]["file"]),
         (so["J"], to["J"]),
         report.get("tau_s", 1.0),
@@ -188,16 +194,16 @@ def loop_frequency_response(design: dict[str, Any]) -> dict[str, Any]:
 
 
 def _gain_sets(design: dict[str, Any]) -> dict[str, Any]:
-    """The gain sets of a design report as :class:`auvid.gains.Gains`."""
-    from auvid.gains import Gains
+    """The gain sets of a design report as continuous :class:`auvid.control.pid.PID`."""
+    from auvid.control.pid import PID
 
-    sets = {"nominal": Gains(design["nominal"]["Kp"], design["nominal"]["Kd"])}
+    sets = {"nominal": PID.gain_set(design["nominal"]["Kp"], design["nominal"]["Kd"])}
     rb = design.get("robust")
     if rb and rb.get("Kp") is not None:
-        sets["robust"] = Gains(rb["Kp"], rb["Kd"])
+        sets["robust"] = PID.gain_set(rb["Kp"], rb["Kd"])
     g = design.get("given")
     if g:
-        sets["given"] = Gains(g["Kp"], g["Kd"], g.get("Ki", 0.0))
+        sets["given"] = PID.gain_set(g["Kp"], g["Kd"], g.get("Ki", 0.0))
     return sets
 
 

@@ -16,7 +16,7 @@ from rich.text import Text
 
 from auvid.report.console import console, escape, is_terminal, print_renderable, printable
 from auvid.report.designtext import design_summary
-from auvid.report.fmt import controller_text, num, poles_text
+from auvid.report.fmt import controller_text, fitted_lines, num, poles_text, spans_text
 
 # The design's summary and the terminal's helpers are named here too: every summary a
 # command prints comes from this module.
@@ -118,12 +118,10 @@ def fit_summary(r: dict[str, Any]) -> Group:
     tab.add_column("")
     tab.add_column("second order", justify="right")
     tab.add_column("third order", justify="right")
-    for key, label in (
-        ("theta", "theta_rms [deg]"),
-        ("q", "q_rms [deg/s]"),
-        ("delta", "delta_rms [deg]"),
-    ):
+    units = (r.get("units") or {}).get("rms") or {}
+    for key in ("theta", "q", "delta"):  # delta in the autopilot's command where it is one
         if key in s["rms"]:
+            label = f"{key}_rms [{units.get(key, 'deg/s' if key == 'q' else 'deg')}]"
             tab.add_row(escape(label), f"{s['rms'][key]:.4f}", f"{t['rms'][key]:.4f}")
     tab.add_row(escape("J [deg]"), f"{s['J']:.4f}", f"{t['J']:.4f}")
     se = (s.get("uncertainty") or {}).get("stderr") or {}
@@ -133,16 +131,18 @@ def fit_summary(r: dict[str, Any]) -> Group:
         f"B31 = {s['B31']:.4f} (+-{se.get('B31', float('nan')):.2g})\n"
         f"G3: {g3_text(t['num'], t['den'])}"
     )
-    parts: list[Any] = [head, tab, models]
+    parts: list[Any] = [head, *_flying_lines(r), tab, models]
     if s.get("trim_deg") is not None:
 
-        def deg(v: Any) -> str:
-            return ", ".join(f"{x:.3f}" for x in (v if isinstance(v, list) else [v]))
+        def deg(v: Any) -> str:  # a command's offset is a few thousandths: 3 digits of it
+            fmt = ".3g" if unit == "command" else ".3f"
+            return ", ".join(f"{x:{fmt}}" for x in (v if isinstance(v, list) else [v]))
 
+        unit = ((r.get("units") or {}).get("rms") or {}).get("delta", "deg")
         parts.append(
             Text(
-                f"fin trim offset: {deg(s['trim_deg'])} deg (second order), "
-                f"{deg(t['trim_deg'])} deg (third order)"
+                f"fin trim offset: {deg(s['trim_deg'])} {unit} (second order), "
+                f"{deg(t['trim_deg'])} {unit} (third order)"
             )
         )
     em = r.get("error_model")
@@ -190,6 +190,14 @@ def fit_summary(r: dict[str, Any]) -> Group:
     return Group(*parts)
 
 
+def _flying_lines(r: dict[str, Any]) -> list[Text]:
+    """What of an autopilot's log was fitted, and in which units, in a line each."""
+    out: list[Text] = []
+    for line, warn in fitted_lines(r):
+        out.append(Text(printable(line), style="yellow" if warn else ""))
+    return out
+
+
 def inspect_summary(r: dict[str, Any]) -> Group:
     lg = r["log"]
     if r.get("excitation") is None:
@@ -203,8 +211,12 @@ def inspect_summary(r: dict[str, Any]) -> Group:
     if fields is not None:
         parts.append(fields)
     sig = Table(title=f"signals on the grid: {lg.get('grid', '')}", title_justify="left")
-    for c in ("signal", "unit", "min", "max", "mean", "samples read", "rate found [Hz]", "notes"):
-        sig.add_column(escape(c), justify="left" if c in ("signal", "unit", "notes") else "right")
+    logged = any("logged_unit" in v for v in r["signals"].values())
+    cols = ["signal", "unit", "min", "max", "mean", "samples read", "rate found [Hz]"]
+    cols += ["source", "logged unit"] if logged else []
+    for c in (*cols, "notes"):
+        left = c in ("signal", "unit", "notes", "source", "logged unit")
+        sig.add_column(escape(c), justify="left" if left else "right")
     cond = lg["conditioning"]["signals"]
     for name, v in r["signals"].items():
         c = cond.get(name, {})
@@ -213,7 +225,7 @@ def inspect_summary(r: dict[str, Any]) -> Group:
             notes.append(f"{c['filled_nan']} NaN bridged")
         if c.get("gaps_filled"):
             notes.append(f"{c['gaps_filled']} gaps filled")
-        sig.add_row(
+        cells = [
             name,
             v["unit"],
             f"{v['min']:.2f}",
@@ -221,8 +233,10 @@ def inspect_summary(r: dict[str, Any]) -> Group:
             f"{v['mean']:.2f}",
             str(v.get("samples", "")),
             _f(c.get("rate_hz"), ".2f", "-"),
-            ", ".join(notes),
-        )
+        ]
+        if logged:
+            cells += [escape(str(v.get("source", ""))), escape(str(v.get("logged_unit", "")))]
+        sig.add_row(*cells, ", ".join(notes))
     ex = r["excitation"]
     band = ex.get("band_hz")
     parts += [
@@ -233,6 +247,7 @@ def inspect_summary(r: dict[str, Any]) -> Group:
             + (f", 90 % of its power in {band[0]:.3f}-{band[1]:.3f} Hz" if band else "")
         ),
     ]
+    parts += _autopilot_lines(r)
     for n in lg["conditioning"].get("notes", []):
         parts.append(Text(printable(f"note: {n}")))
     for w in r["warnings"]:
@@ -241,9 +256,80 @@ def inspect_summary(r: dict[str, Any]) -> Group:
     return Group(*parts)
 
 
+def _autopilot_lines(r: dict[str, Any]) -> list[Text]:
+    """Who wrote an autopilot's log, the law chosen from it and where from, its flying
+    spans, what is missing and what its slowest signal's rate allows: a line each."""
+    out: list[Text] = []
+    lg = r["log"]
+    ident = (lg.get("autopilot") or {}).get("identity")
+    if ident:
+        words = [ident["autopilot"], ident.get("firmware"), ident.get("vehicle_type")]
+        src = ", ".join(f"{k} from {v}" for k, v in (ident.get("sources") or {}).items())
+        out.append(Text(printable(f"autopilot: {', '.join(w for w in words if w)} ({src})")))
+    law = r.get("law")
+    choices = r.get("config_choices") or {}
+    if law:
+        params = ", ".join(f"{k} = {v:g}" for k, v in (law.get("parameters") or {}).items())
+        # "PARM: ATC_ANG_PIT_P, ... (in force at 10.0 s)": the records and when, not the names
+        where = str(law.get("parameters_from") or "")
+        records, _, rest = where.partition(": ")
+        when = rest[rest.rfind("(") + 1 : -1] if rest.endswith(")") else ""
+        origin = ", ".join(x for x in (records, when) if x)
+        out.append(
+            Text(
+                printable(
+                    f"law: preset {law['preset']} ({law.get('chosen_because')}): {params} "
+                    f"({origin}); loop rate: {law.get('rate_from')}"
+                )
+            )
+        )
+    elif "law" in r:
+        out.append(Text("law: none chosen (see below)", style="yellow"))
+    for key in ("theta", "q", "delta", "theta_r"):
+        if f"signals.{key}" in choices and key not in r.get("signals", {}):
+            out.append(Text(printable(f"signal {key}: {choices[f'signals.{key}']}")))
+    if "flying" in lg:
+        spans = lg["flying"]
+        if spans:
+            total = sum(sp["end_s"] - sp["start_s"] for sp in spans)
+            out.append(
+                Text(
+                    printable(
+                        f"flying (armed, pitch loop closed): {spans_text(spans)} "
+                        f"({total:.1f} s; s from the log's first sample)"
+                    )
+                )
+            )
+        else:
+            out.append(Text(printable(f"flying: none: {lg.get('not_flying')}"), style="yellow"))
+    g = r.get("gating")
+    if g:
+        for why in g.get("left_out") or []:
+            out.append(Text(printable(f"left out: {why}"), style="yellow"))
+        exc = g.get("excitation")
+        if exc:
+            out.append(
+                Text(
+                    f"pitch excitation of the flying time: {exc['signal']} moves "
+                    f"{exc['range_deg']:.2g} deg peak to peak within a span (a fit needs "
+                    f"{exc['needed_deg']:g} deg)",
+                    style="" if exc["excited"] else "yellow",
+                )
+            )
+    for k, why in (r.get("missing") or {}).items():
+        if k not in r.get("signals", {}) and r.get("excitation") is not None:
+            out.append(Text(printable(f"missing {k}: {why}"), style="yellow"))
+    rates = r.get("rates") or {}
+    if rates.get("note"):
+        out.append(Text(printable(f"rate: {rates['note']}")))
+    return out
+
+
 def _readiness(r: dict[str, Any]) -> Text:
     if not r["ready_to_fit"]:
-        return Text("NOT ready to fit (exit code 1)", style="bold red")
+        why = r.get("why_not_ready")
+        tail = f": {printable(why)}" if why else ""
+        return Text(f"NOT ready to fit (exit code 1){tail}", style="bold red")
     if r["warnings"]:
         return Text("ready to fit, with the warnings above", style="bold yellow")
     return Text("ready to fit", style="bold green")
@@ -329,6 +415,7 @@ def _partial_inspect_summary(r: dict[str, Any]) -> Group:
                 _f(v["mean"], ".3f", "-"),
             )
         parts.append(sig)
+    parts += _autopilot_lines(r)
     for n in lg.get("notes", []):
         parts.append(Text(printable(f"note: {n}")))
     for k, why in r["missing"].items():
