@@ -148,34 +148,19 @@ def test_every_file_the_package_reads_is_package_data():
     assert [p for p in data if not any(fnmatch(p, g) for g in globs)] == []
 
 
-# The parts restructured so far; the rest of auvid/ joins as it is reworked.
-SIZED = (
-    "pipeline",
-    "report",
-    "batch",
-    "config",
-    "schemas",
-    "bounds.py",
-    "output.py",
-    "cli",
-    "simlog.py",
-)
-
-
 def test_modules_and_functions_stay_a_readable_size():
+    """No module in auvid/ over 600 lines, no function (with its decorators) over 100."""
     too_long = []
-    for part in SIZED:
-        paths = [PACKAGE / part] if part.endswith(".py") else (PACKAGE / part).rglob("*.py")
-        for p in paths:
-            text = p.read_text()
-            if text.count("\n") > 600:
-                too_long.append(f"{p.relative_to(ROOT)}: {text.count(chr(10))} lines")
-            for node in ast.walk(ast.parse(text)):
-                if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
-                    first = min([node.lineno, *(d.lineno for d in node.decorator_list)])
-                    n = (node.end_lineno or node.lineno) - first + 1
-                    if n > 100:
-                        too_long.append(f"{p.relative_to(ROOT)}: {node.name} is {n} lines")
+    for p in sorted(PACKAGE.rglob("*.py")):
+        text = p.read_text()
+        if text.count("\n") > 600:
+            too_long.append(f"{p.relative_to(ROOT)}: {text.count(chr(10))} lines")
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                first = min([node.lineno, *(d.lineno for d in node.decorator_list)])
+                n = (node.end_lineno or node.lineno) - first + 1
+                if n > 100:
+                    too_long.append(f"{p.relative_to(ROOT)}: {node.name} is {n} lines")
     assert not too_long
 
 

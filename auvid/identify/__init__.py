@@ -1,7 +1,9 @@
 """Identification by closed-loop simulation: second- and third-order pitch models from logs.
 
 * :mod:`~auvid.identify.cost`: the cost J (32)/(33) of a candidate, simulated exactly;
-* :mod:`~auvid.identify.search`: multi-start Nelder-Mead;
+* :mod:`~auvid.identify.search`: Levenberg-Marquardt in lockstep over many starts, and the
+  paper's multi-start Nelder-Mead;
+* :mod:`~auvid.identify.differences`: their finite-difference Jacobians;
 * :mod:`~auvid.identify.starts`: starting estimates (equation error, an extra mode);
 * :mod:`~auvid.identify.uncertainty`: standard errors of the coefficients;
 * :mod:`~auvid.identify.result`: the fits, verdict, flags and hold-out validation;

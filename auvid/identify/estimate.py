@@ -375,20 +375,7 @@ def fit_logs(
     log = logs[0]
     t0 = time.perf_counter()
     n_fit = log.n if st.validate <= 0 else int(round(log.n * (1.0 - st.validate)))
-    cost: Cost
-    if len(logs) == 1:
-        cost = cost_type(
-            log, ctls[0], st.tau_s, n_fit, st.estimate_trim, command_weight=st.command_weight
-        )
-    else:
-        cost = JointCost(
-            [
-                cost_type(
-                    lg, law, st.tau_s, None, st.estimate_trim, command_weight=st.command_weight
-                )
-                for lg, law in zip(logs, ctls, strict=True)
-            ]
-        )
+    cost = _cost_of(logs, ctls, st, n_fit, cost_type)
     with np.errstate(all="ignore"):  # overflowing candidates are rejected, not reported
         second = fit_second_order(cost, st, progress)
         third = fit_third_order(cost, second, st, progress)
@@ -400,13 +387,7 @@ def fit_logs(
     fit_s = time.perf_counter() - t0
     g0, g3 = second.model, third.model
     assert isinstance(g0, SecondOrderModel) and isinstance(g3, ThirdOrderModel)
-    em: ErrorModel | None
-    real: Realization | None
-    try:
-        em = error_model(g3, g0)
-        real = realization(em, 1.0)
-    except ModelError:  # b1 = 0: G3 has no finite zero
-        em, real = None, None
+    em, real = _error_model_of(g0, g3)
     quality = explained(cost, third)
     noise = noise_floor(cost)
     l2 = l2_report(g0, g3)
@@ -437,6 +418,38 @@ def fit_logs(
         band_l2=band,
         noise_floor=noise,
     )
+
+
+def _cost_of(
+    logs: list[FlightLog],
+    laws: list[Law],
+    st: FitSettings,
+    n_fit: int,
+    cost_type: type[CostFunction],
+) -> Cost:
+    """J on one log (its first ``n_fit`` samples), or jointly on several, each flown by its
+    own law."""
+    if len(logs) == 1:
+        return cost_type(
+            logs[0], laws[0], st.tau_s, n_fit, st.estimate_trim, command_weight=st.command_weight
+        )
+    return JointCost(
+        [
+            cost_type(lg, law, st.tau_s, None, st.estimate_trim, command_weight=st.command_weight)
+            for lg, law in zip(logs, laws, strict=True)
+        ]
+    )
+
+
+def _error_model_of(
+    g0: SecondOrderModel, g3: ThirdOrderModel
+) -> tuple[ErrorModel | None, Realization | None]:
+    """The error model (7) and its realization; none when G3 has no finite zero (b1 = 0)."""
+    try:
+        em = error_model(g3, g0)
+        return em, realization(em, 1.0)
+    except ModelError:
+        return None, None
 
 
 def _law_flags(logs: list[FlightLog], laws: list[Law]) -> list[Flag]:

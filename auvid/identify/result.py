@@ -333,6 +333,22 @@ def model_flags(
     for name, model in (("G0", g0), ("G3", g3)):
         flags += _resolution_flags(name, model, span)
     assert isinstance(g0, SecondOrderModel) and isinstance(g3, ThirdOrderModel)
+    flags += _shape_flags(g0, g3)
+    flags += _search_flags(second, third)
+    if not l2.finite:
+        flags.append(
+            Flag(
+                "l2_undefined",
+                f"{l2.note}: the verdict compares the models over the excited band instead",
+            )
+        )
+    flags += _explained_flags(third, quality, span, noise)
+    return flags
+
+
+def _shape_flags(g0: SecondOrderModel, g3: ThirdOrderModel) -> list[Flag]:
+    """What G3's shape says: no direct fin effect, or a third mode that cancels."""
+    flags = []
     if abs(g3.b1) < NO_FIN_EFFECT * abs(g0.B31):
         flags.append(
             Flag(
@@ -355,6 +371,14 @@ def model_flags(
                     "nothing new",
                 )
             )
+    return flags
+
+
+def _search_flags(second: ModelFit, third: ModelFit) -> list[Flag]:
+    """What the searches' optima say: degenerate or out of range, the third order worse than
+    the second, an iteration limit, unstable models, no standard errors."""
+    flags = []
+    g0, g3 = second.model, third.model
     out_of_range = _out_of_range(second, third)
     if out_of_range:
         flags.append(
@@ -401,16 +425,16 @@ def model_flags(
                     "each other in this log; a richer manoeuvre would tell them apart",
                 )
             )
-    if not l2.finite:
-        flags.append(
-            Flag(
-                "l2_undefined",
-                f"{l2.note}: the verdict compares the models over the excited band instead",
-            )
-        )
-    # A signal the model explains little of is a fault only when the model misses more than
-    # the noise: a noise-dominated q (small manoeuvres, a noisy gyro) is explained as well as
-    # any model can
+    return flags
+
+
+def _explained_flags(
+    third: ModelFit, quality: dict[str, float], span: LogSpan, noise: dict[str, float] | None
+) -> list[Flag]:
+    """A signal the third-order model explains little of, beyond its noise."""
+    flags = []
+    # a fault only when the model misses more than the noise: a noise-dominated q (small
+    # manoeuvres, a noisy gyro) is explained as well as any model can
     rms = third.rms_dict()
     poor = [
         k

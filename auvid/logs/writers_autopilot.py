@@ -422,51 +422,8 @@ def write_dataflash(
     def us(s: Any) -> NDArray[np.int64]:
         return start_us + np.round(np.asarray(s, dtype=np.float64) * 1e6).astype(np.int64)
 
-    head: list[bytes] = []
-    fmt = types["FMT"]
-    for ty in types.values():
-        head.append(
-            fmt.rows(
-                1,
-                Type=ty.type,
-                Length=ty.dtype().itemsize,
-                Name=ty.name.encode(),
-                Format=ty.format.encode(),
-                Columns=",".join(ty.columns).encode(),
-            ).tobytes()
-        )
+    head = _df_head(types, f, start_us)
     t_head = np.zeros(0, dtype=np.int64)
-    for uid, label in _DF_UNITS.items():
-        head.append(
-            types["UNIT"].rows(1, TimeUS=start_us, Id=ord(uid), Label=label.encode()).tobytes()
-        )
-    for mid, mult in _DF_MULTS.items():
-        head.append(types["MULT"].rows(1, TimeUS=start_us, Id=ord(mid), Mult=mult).tobytes())
-    for ty in types.values():
-        if ty.name != "FMT":
-            head.append(
-                types["FMTU"]
-                .rows(
-                    1,
-                    TimeUS=start_us,
-                    FmtType=ty.type,
-                    UnitIds=ty.units.encode(),
-                    MultIds=ty.mults.encode(),
-                )
-                .tobytes()
-            )
-    head.append(types["MSG"].rows(1, TimeUS=start_us, Message=f.firmware.encode()).tobytes())
-    names = list(f.parameters)
-    head.append(
-        types["PARM"]
-        .rows(
-            len(names),
-            TimeUS=start_us,
-            Name=np.array([n.encode() for n in names], dtype="S16"),
-            Value=np.array([f.parameters[n] for n in names]),
-        )
-        .tobytes()
-    )
     streams: list[_Stream] = [_Stream(t_head, np.zeros((0, 1), np.uint8))]
     t = us(f.t_s)
     deg = np.degrees
@@ -504,6 +461,56 @@ def write_dataflash(
         streams.append(_Stream(tf, types["XKF1"].rows(tf.size, TimeUS=tf, C=0)))
     body = b"".join(head) + _interleave(streams)
     return write_bytes(path, body, "DataFlash")
+
+
+def _df_head(types: dict[str, _DFType], f: AutopilotFlight, start_us: int) -> list[bytes]:
+    """A DataFlash log's head: FMT of every type, UNIT, MULT and FMTU, the firmware's MSG and
+    the parameters (PARM) as the log starts."""
+    head: list[bytes] = []
+    fmt = types["FMT"]
+    for ty in types.values():
+        head.append(
+            fmt.rows(
+                1,
+                Type=ty.type,
+                Length=ty.dtype().itemsize,
+                Name=ty.name.encode(),
+                Format=ty.format.encode(),
+                Columns=",".join(ty.columns).encode(),
+            ).tobytes()
+        )
+    for uid, label in _DF_UNITS.items():
+        head.append(
+            types["UNIT"].rows(1, TimeUS=start_us, Id=ord(uid), Label=label.encode()).tobytes()
+        )
+    for mid, mult in _DF_MULTS.items():
+        head.append(types["MULT"].rows(1, TimeUS=start_us, Id=ord(mid), Mult=mult).tobytes())
+    for ty in types.values():
+        if ty.name != "FMT":
+            head.append(
+                types["FMTU"]
+                .rows(
+                    1,
+                    TimeUS=start_us,
+                    FmtType=ty.type,
+                    UnitIds=ty.units.encode(),
+                    MultIds=ty.mults.encode(),
+                )
+                .tobytes()
+            )
+    head.append(types["MSG"].rows(1, TimeUS=start_us, Message=f.firmware.encode()).tobytes())
+    names = list(f.parameters)
+    head.append(
+        types["PARM"]
+        .rows(
+            len(names),
+            TimeUS=start_us,
+            Name=np.array([n.encode() for n in names], dtype="S16"),
+            Value=np.array([f.parameters[n] for n in names]),
+        )
+        .tobytes()
+    )
+    return head
 
 
 def quaternion_pitch_check(theta: float) -> float:

@@ -172,13 +172,9 @@ class _Earliest:
             raise Unhandled(*self.what)
 
 
-def scan_ulog(path: Path, topics: Collection[str] | None = None) -> ULogScan:
-    """The ULog at ``path`` (module docstring): only the subscriptions named in ``topics``
-    (all when None), as pyulog's message filter keeps them.
-
-    Raises :class:`Unhandled` for what it leaves to pyulog, and a LogError naming the file
-    for what pyulog refuses too (no ULog header, an unknown incompatible flag, formats that
-    nest without bound or outgrow a message)."""
+def _mapped(path: Path) -> tuple[mmap.mmap, int, int, int]:
+    """The file mapped, its size, ULog version and start (us), refused as pyulog refuses a
+    file without a ULog header."""
     with path.open("rb") as f:
         n = os.fstat(f.fileno()).st_size
         if n < HEADER_BYTES:
@@ -195,25 +191,23 @@ def scan_ulog(path: Path, topics: Collection[str] | None = None) -> ULogScan:
         )
     version = head[7]
     (start_us,) = struct.unpack("<Q", head[8:16])
-    buf = np.frombuffer(mm, dtype=np.uint8)
-    offs, end = _walk(mm, HEADER_BYTES, n)
-    kept_bytes = end if end < n else None
-    types = buf[offs + 2]
-    sizes = _u16(buf, offs)
-    starts = np.flatnonzero(np.isin(types, DATA_START))
-    first = int(starts[0]) if starts.size else int(offs.size)
-    if first == offs.size and kept_bytes is not None:
-        raise Unhandled("the log ends inside its definitions", end, n - end < 3)
+    return mm, n, version, start_us
 
-    state = DefinitionState()
-    read_definitions(path, mm, offs[:first].tolist(), state)
-    check_formats(path, state.formats)
-    # data appended: pyulog reads up to the first appended offset, then from there
-    appended_at = state.appended[0] if state.incompat[0] & 1 and state.appended else None
 
-    # the data section: the few messages parsed in order, the bulk checked with numpy
-    earliest = _Earliest()
-    wanted = None if topics is None else set(topics)
+def _section(
+    mm: mmap.mmap,
+    types: NDArray[Any],
+    sizes: NDArray[np.int64],
+    offs: NDArray[np.int64],
+    first: int,
+    state: DefinitionState,
+    earliest: _Earliest,
+    wanted: set[str] | None,
+) -> tuple[dict[int, tuple[int, Subscription | None]], list[tuple[int, str, Any]]]:
+    """The data section's few messages other than the bulk, parsed in order: INFO,
+    INFO_MULTIPLE, PARAMETER changes, defaults and subscriptions (msg_id -> (message index,
+    the subscription if kept)); what pyulog reads its own way, or as damage, noted in
+    ``earliest``."""
     subscribed: dict[int, tuple[int, Subscription | None]] = {}  # msg_id -> (index, kept)
     named: set[tuple[str, int]] = set()
     layouts: dict[str, Layout] = {}
@@ -259,17 +253,27 @@ def scan_ulog(path: Path, topics: Collection[str] | None = None) -> ULogScan:
             earliest.add(i, f"a {chr(kind)!r} message too short for its type", at, False)
             break
 
-    # LOGGING, tagged LOGGING and DROPOUT: sized as their types need
-    idx_l = np.flatnonzero(types[first:] == TYPE_L) + first
-    idx_c = np.flatnonzero(types[first:] == TYPE_C) + first
-    idx_o = np.flatnonzero(types[first:] == TYPE_O) + first
-    # (pyulog stops reading the log at one too short for its type)
-    earliest.first_of(sizes[idx_l] < 9, idx_l, offs, "a LOGGING message too short", False)
-    earliest.first_of(sizes[idx_c] < 11, idx_c, offs, "a tagged LOGGING message too short", False)
-    earliest.first_of(sizes[idx_o] != 2, idx_o, offs, "a DROPOUT message of another size", False)
-    idx_s = np.flatnonzero(types[first:] == TYPE_S)
+    return subscribed, changes
 
-    # DATA: indexed by msg_id
+
+def _data_index(
+    buf: NDArray[np.uint8],
+    offs: NDArray[np.int64],
+    sizes: NDArray[np.int64],
+    types: NDArray[Any],
+    first: int,
+    subscribed: dict[int, tuple[int, Subscription | None]],
+    earliest: _Earliest,
+) -> tuple[
+    NDArray[np.int64],
+    NDArray[np.int64],
+    NDArray[np.bool_],
+    dict[int, Subscription],
+    NDArray[np.int64],
+]:
+    """The DATA messages (their indices, msg_ids and whether each is of a kept
+    subscription), the kept subscriptions by msg_id and each msg_id's stamp offset; DATA
+    of no subscription, of the wrong size or without a stamp noted in ``earliest``."""
     idx_d = np.flatnonzero(types[first:] == TYPE_D) + first
     dsize = sizes[idx_d]
     earliest.first_of(dsize < 2, idx_d, offs, "a DATA message without its msg_id", False)
@@ -301,6 +305,77 @@ def scan_ulog(path: Path, topics: Collection[str] | None = None) -> ULogScan:
                 f"subscription {sub.name!r} without a uint64_t timestamp",
                 False,
             )
+    return idx_d, ids, mine, subs, stamp_off
+
+
+def _datasets(
+    buf: NDArray[np.uint8],
+    kid: NDArray[np.int64],
+    body: NDArray[np.int64],
+    stamps: NDArray[Any],
+    subs: dict[int, Subscription],
+) -> list[Dataset]:
+    """Each kept subscription's DATA as a Dataset, its columns decoded when asked for,
+    in pyulog's order (by name, then instance)."""
+    data_list = []
+    order = np.argsort(kid.astype(np.uint16), kind="stable")  # a radix sort
+    bounds = np.flatnonzero(np.diff(kid[order])) + 1
+    for group in np.split(order, bounds) if order.size else []:
+        msg_id = int(kid[group[0]])
+        sub = subs[msg_id]
+        layout = {name: (int(f[1]), f[0]) for name, f in (sub.dtype.fields or {}).items()}
+        cached = {"timestamp": stamps[group]} if "timestamp" in layout else None
+        cols = Columns(buf, body[group], layout, cached)
+        data_list.append(
+            Dataset(sub.name, sub.multi_id, msg_id, sub.field_data, sub.timestamp_idx, cols)
+        )
+    data_list.sort(key=lambda d: (d.name, d.multi_id))
+    return data_list
+
+
+def scan_ulog(path: Path, topics: Collection[str] | None = None) -> ULogScan:
+    """The ULog at ``path`` (module docstring): only the subscriptions named in ``topics``
+    (all when None), as pyulog's message filter keeps them.
+
+    Raises :class:`Unhandled` for what it leaves to pyulog, and a LogError naming the file
+    for what pyulog refuses too (no ULog header, an unknown incompatible flag, formats that
+    nest without bound or outgrow a message)."""
+    mm, n, version, start_us = _mapped(path)
+    buf = np.frombuffer(mm, dtype=np.uint8)
+    offs, end = _walk(mm, HEADER_BYTES, n)
+    kept_bytes = end if end < n else None
+    types = buf[offs + 2]
+    sizes = _u16(buf, offs)
+    starts = np.flatnonzero(np.isin(types, DATA_START))
+    first = int(starts[0]) if starts.size else int(offs.size)
+    if first == offs.size and kept_bytes is not None:
+        raise Unhandled("the log ends inside its definitions", end, n - end < 3)
+
+    state = DefinitionState()
+    read_definitions(path, mm, offs[:first].tolist(), state)
+    check_formats(path, state.formats)
+    # data appended: pyulog reads up to the first appended offset, then from there
+    appended_at = state.appended[0] if state.incompat[0] & 1 and state.appended else None
+
+    # the data section: the few messages parsed in order, the bulk checked with numpy
+    earliest = _Earliest()
+    wanted = None if topics is None else set(topics)
+    subscribed, changes = _section(mm, types, sizes, offs, first, state, earliest, wanted)
+
+    # LOGGING, tagged LOGGING and DROPOUT: sized as their types need
+    idx_l = np.flatnonzero(types[first:] == TYPE_L) + first
+    idx_c = np.flatnonzero(types[first:] == TYPE_C) + first
+    idx_o = np.flatnonzero(types[first:] == TYPE_O) + first
+    # (pyulog stops reading the log at one too short for its type)
+    earliest.first_of(sizes[idx_l] < 9, idx_l, offs, "a LOGGING message too short", False)
+    earliest.first_of(sizes[idx_c] < 11, idx_c, offs, "a tagged LOGGING message too short", False)
+    earliest.first_of(sizes[idx_o] != 2, idx_o, offs, "a DROPOUT message of another size", False)
+    idx_s = np.flatnonzero(types[first:] == TYPE_S)
+
+    # DATA: indexed by msg_id
+    idx_d, ids, mine, subs, stamp_off = _data_index(
+        buf, offs, sizes, types, first, subscribed, earliest
+    )
     if appended_at is not None:
         what = earliest.what
         i = earliest.index
@@ -327,19 +402,7 @@ def scan_ulog(path: Path, topics: Collection[str] | None = None) -> ULogScan:
     last_us = max(int(latest[-1]), start_us) if latest.size else start_us
     at_change = latest_before(np.asarray([c[0] for c in changes], dtype=np.int64))
     changed = [(t, key, value) for t, (_, key, value) in zip(at_change, changes, strict=True)]
-    data_list = []
-    order = np.argsort(kid.astype(np.uint16), kind="stable")  # a radix sort
-    bounds = np.flatnonzero(np.diff(kid[order])) + 1
-    for group in np.split(order, bounds) if order.size else []:
-        msg_id = int(kid[group[0]])
-        sub = subs[msg_id]
-        layout = {name: (int(f[1]), f[0]) for name, f in (sub.dtype.fields or {}).items()}
-        cached = {"timestamp": stamps[group]} if "timestamp" in layout else None
-        cols = Columns(buf, body[group], layout, cached)
-        data_list.append(
-            Dataset(sub.name, sub.multi_id, msg_id, sub.field_data, sub.timestamp_idx, cols)
-        )
-    data_list.sort(key=lambda d: (d.name, d.multi_id))
+    data_list = _datasets(buf, kid, body, stamps, subs)
     return ULogScan(
         file_version=version,
         start_timestamp=start_us,
