@@ -102,3 +102,29 @@ def test_a_log_of_the_autopilots_command_fits_in_command_units():
     d = auvid.design(run, f0_hz=0.2, fin_limit_deg=25, robustness_samples=0)
     assert d.loop.fin_limit_rad is None
     assert any("cannot be checked" in w for w in d.warnings)
+
+
+def test_a_design_in_command_units_checks_the_command_clamp_and_says_so():
+    """An autopilot's log without a fin per command: the flights are judged against the
+    command's own clamp of +-1 (flown), reported as checked (never null, never a fin limit in
+    degrees), the notes and the table in command units. The ArduSub sample's logged theta_r
+    asks the given law for a command of 1.24 at its largest step (measured), so it is
+    clamped; a 10 deg step asks 0.65, within the clamp."""
+    from rich.console import Console
+
+    from auvid.report.designtext import design_summary
+    from tests.conftest import ROOT
+
+    run = auvid.fit(ROOT / "sample_logs" / "vt475-ardusub.bin")
+    d = auvid.design(run, f0_hz=0.5).to_dict()
+    given = d["responses"]["given"]
+    assert given["step"]["saturated"] is False and given["step"]["time_saturated_s"] == 0.0
+    assert given["logged"]["saturated"] is True and given["logged"]["time_saturated_s"] > 0.1
+    assert math.radians(given["logged"]["peak_fin_deg"]) == pytest.approx(1.24, abs=0.02)
+    notes = " ".join(d["warnings"])
+    assert "drives the command into its clamp (+-1)" in notes and "deg of fin" not in notes
+    assert "--f0-hz" in notes
+    console = Console(record=True, width=200)
+    console.print(design_summary(d))
+    text = console.export_text()
+    assert "log: command" in text and "1.24 SAT" in text and "fin deg" not in text

@@ -293,5 +293,5 @@ def check_range(law: str, name: str, value: float, ranges: dict[str, tuple[float
         raise DesignError(
             f"{law}: the design's gains need {name} = {value:.6g}, outside its range ({span} in "
             "the autopilot's parameter metadata): no set of this law's gains gives them; "
-            "lower f0 (--f0) or fly another law"
+            "lower f0 (--f0-hz) or fly another law"
         )

@@ -25,6 +25,7 @@ checks say.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -188,6 +189,19 @@ def assess(a: Assessment, th: Thresholds) -> Candidate:
     st = a.step
     if st is None:
         checks.append(Check("fin", None, None, None, "no step flown"))
+    elif st.fin.fin_limit_deg is None and st.fin.checked:  # delta is the autopilot's command
+        cmd_peak = math.radians(st.fin.peak_fin_deg)
+        checks.append(
+            Check(
+                "fin",
+                not st.fin.saturated and not st.fin.diverged,
+                cmd_peak,
+                1.0,
+                f"peak command {cmd_peak:.2f} on a {st.step_deg:g} deg step, "
+                f"{'beyond' if st.fin.saturated else 'within'} the command's clamp (+-1); the "
+                "fin limit in degrees is not checked (no fin per command)",
+            )
+        )
     elif st.fin.fin_limit_deg is None:
         checks.append(
             Check(

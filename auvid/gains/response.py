@@ -59,7 +59,8 @@ class Flight:
 
     ``demand``: what the controller asked, before the fin limit; ``command``: what reached
     the servo (saturated, delayed); ``fin``: the fin the plant saw (the servo's output).
-    ``saturated``: per controller sample, whether the demand exceeded the limit.
+    ``saturated``: per controller sample, whether the demand exceeded the limit;
+    ``clamped``: whether a limit was flown at all (the fin's, or the command's own clamp).
     """
 
     t: Array
@@ -72,6 +73,7 @@ class Flight:
     saturated: Array
     period_s: float
     diverged: bool
+    clamped: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         """The traces in degrees, for plots and notebooks."""
@@ -235,7 +237,7 @@ def fly(
                 Phi, g = steps[si]
                 s = Phi @ s + g * c
     r_out = np.repeat(np.asarray(theta_r, dtype=float), k)
-    return Flight(t, th, qq, r_out, dem_o, cmd_o, fin_o, sat, h, diverged)
+    return Flight(t, th, qq, r_out, dem_o, cmd_o, fin_o, sat, h, diverged, math.isfinite(bound))
 
 
 def step_duration(plant: StateSpaceMatrices, gains: Law, loop: ControlLoop) -> float:
@@ -287,8 +289,9 @@ class FlightMetrics:
     """What a flight asks of the fin and how well it tracks, degrees and seconds.
 
     ``peak_fin_deg``: the largest demand (before the limit); ``time_saturated_s``: time the
-    demand spent beyond the limit; ``saturated``: it did at all (False when the limit is
-    unknown, with ``fin_limit_deg`` None: not checked).
+    demand spent beyond the limit; ``saturated``: it did at all; ``checked``: a limit was
+    flown (the fin's, ``fin_limit_deg``, or the command's own clamp where delta is the
+    autopilot's command); unchecked, both are null in the report, never a checked zero.
     """
 
     duration_s: float
@@ -299,15 +302,16 @@ class FlightMetrics:
     rms_error_deg: float | None
     max_error_deg: float | None
     diverged: bool
+    checked: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         return {
             "duration_s": self.duration_s,
             "peak_fin_deg": self.peak_fin_deg,
             "fin_limit_deg": self.fin_limit_deg,
-            # with the limit unknown, saturation was not checked: null, never a checked zero
-            "time_saturated_s": None if self.fin_limit_deg is None else self.time_saturated_s,
-            "saturated": None if self.fin_limit_deg is None else self.saturated,
+            # with no limit flown, saturation was not checked: null, never a checked zero
+            "time_saturated_s": self.time_saturated_s if self.checked else None,
+            "saturated": self.saturated if self.checked else None,
             "rms_error_deg": self.rms_error_deg,
             "max_error_deg": self.max_error_deg,
             "diverged": self.diverged,
@@ -329,6 +333,7 @@ def flight_metrics(fl: Flight, loop: ControlLoop) -> FlightMetrics:
         rms_error_deg=float(np.sqrt(np.mean(err**2))) if ok else None,
         max_error_deg=float(np.max(np.abs(err))) if ok else None,
         diverged=fl.diverged,
+        checked=fl.clamped or loop.fin_limit_deg is not None,
     )
 
 

@@ -132,22 +132,39 @@ def laws_of(gs: GainSets, flown: Law | None, given_flew: bool = False) -> GainSe
 
 
 def _saturation_notes(
-    name: str, st: DesignSettings, step: StepMetrics, logged: FlightMetrics | None
+    name: str,
+    st: DesignSettings,
+    step: StepMetrics,
+    logged: FlightMetrics | None,
+    command: bool = False,
 ) -> list[str]:
+    """What the step and the logged theta_r ask beyond the limit flown: the fin's, or with
+    ``command`` (delta the autopilot's command) the command's own clamp of +-1."""
     notes = []
     if step.fin.saturated:
-        limit = (
-            f"the {step.fin.fin_limit_deg:g} deg limit"
-            if step.fin.fin_limit_deg is not None
-            else "the command's clamp"
-        )
-        notes.append(
-            f"{name} gains: a {st.step_deg:g} deg step asks {step.fin.peak_fin_deg:.1f} "
-            f"deg of fin, beyond {limit} for {step.fin.time_saturated_s:.2f} s"
-        )
+        fin = step.fin
+        if command:
+            notes.append(
+                f"{name} gains: a {st.step_deg:g} deg step asks a command of "
+                f"{math.radians(fin.peak_fin_deg):.2f}, beyond the command's clamp (+-1) for "
+                f"{fin.time_saturated_s:.2f} s"
+            )
+        else:
+            limit = (
+                f"the {fin.fin_limit_deg:g} deg limit"
+                if fin.fin_limit_deg is not None
+                else "the command's clamp"
+            )
+            notes.append(
+                f"{name} gains: a {st.step_deg:g} deg step asks {fin.peak_fin_deg:.1f} "
+                f"deg of fin, beyond {limit} for {fin.time_saturated_s:.2f} s"
+            )
     if logged is not None and logged.saturated:
         notes.append(
-            f"{name} gains: the logged theta_r saturates the fin for "
+            f"{name} gains: the logged theta_r drives the command into its clamp (+-1) for "
+            f"{logged.time_saturated_s:.2f} s (peak demand {math.radians(logged.peak_fin_deg):.2f})"
+            if command
+            else f"{name} gains: the logged theta_r saturates the fin for "
             f"{logged.time_saturated_s:.2f} s (peak demand {logged.peak_fin_deg:.1f} deg)"
         )
     return notes
@@ -170,6 +187,8 @@ def fly_sets(
     responses: dict[str, Responses] = {}
     assessments: dict[str, Assessment] = {}
     notes: list[str] = [why] if why else []
+    ctl = ctx.controller
+    command_units = bool(ctl is not None and ctl.closed_loop and ctl.command_units)
     for name, k in gs.sets().items():
         if name in gs.unflyable:
             notes.append(f"{name} gains cannot be flown by the law that flew: {gs.unflyable[name]}")
@@ -201,9 +220,8 @@ def fly_sets(
         responses[name] = Responses(jname, step, logged)
         if not (s3 or s0).stable:
             notes.append(f"{name} gains do not stabilise the sampled loop")
-        notes += _saturation_notes(name, st, step, logged)
-    ctl = ctx.controller
-    if ctl is not None and ctl.closed_loop and ctl.command_units:
+        notes += _saturation_notes(name, st, step, logged, command_units)
+    if ctl is not None and command_units:
         notes.append(
             f"delta is the autopilot's normalised command (the {ctl.type} law has no "
             "fin_per_command_deg): a fin limit in degrees cannot be checked; the command's own "

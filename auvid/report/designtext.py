@@ -4,6 +4,7 @@ every number comes from the report."""
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from rich.console import Group
@@ -64,7 +65,8 @@ def _sampled_table(d: dict[str, Any]) -> Table | None:
         title_justify="left",
     )
     t.add_column("gains")
-    models = [m for m in ("second_order", "third_order") if m in sm.get("nominal", {})]
+    first = next(iter(sm.values()))  # (a set the law cannot fly has none)
+    models = [m for m in ("second_order", "third_order") if m in first]
     for m in models:
         t.add_column(m.replace("_", "-") + " model", justify="right")
     for name, per in sm.items():
@@ -94,31 +96,35 @@ def _response_table(d: dict[str, Any]) -> Table | None:
         " (and the logged theta_r)",
         title_justify="left",
     )
-    for c in (
-        "gains",
-        "overshoot %",
-        "rise s",
-        "settle s",
-        "fin deg",
-        "sat. s",
-        "log: fin deg",
-        "sat. s",
-    ):
+    fin = (
+        "command"
+        if "command" in str((d.get("units") or {}).get("peak_fin_deg, fin_*", ""))
+        else "fin deg"
+    )
+    for c in ("gains", "overshoot %", "rise s", "settle s", fin, "sat. s", f"log: {fin}", "sat. s"):
         t.add_column(escape(c), justify="left" if c == "gains" else "right")
+    # delta the autopilot's command: its peak as a command, against its clamp of +-1
+    command = "command" in str((d.get("units") or {}).get("peak_fin_deg, fin_*", ""))
+
+    def peak(m: dict[str, Any]) -> str:
+        v = f"{math.radians(m['peak_fin_deg']):.2f}" if command else f"{m['peak_fin_deg']:.1f}"
+        return v + (" SAT" if m["saturated"] else "")
+
+    def sat_s(m: dict[str, Any]) -> str:
+        return _f(m["time_saturated_s"], ".2f") if m["time_saturated_s"] is not None else "?"
+
     for name, r in rs.items():
         st, lg = r["step"], r.get("logged")
-        sat = _f(st["time_saturated_s"], ".2f") if st["fin_limit_deg"] is not None else "?"
         row = [
             GAIN_SETS.get(name, name),
             _f(st["overshoot_pct"], ".1f", "-"),
             _f(st["rise_time_s"], ".2f", "-"),
             _f(st["settling_time_s"], ".2f", "-"),
-            f"{st['peak_fin_deg']:.1f}" + (" SAT" if st["saturated"] else ""),
-            sat,
+            peak(st),
+            sat_s(st),
         ]
         if lg is not None:
-            lsat = _f(lg["time_saturated_s"], ".2f") if lg["fin_limit_deg"] is not None else "?"
-            row += [f"{lg['peak_fin_deg']:.1f}" + (" SAT" if lg["saturated"] else ""), lsat]
+            row += [peak(lg), sat_s(lg)]
         else:
             row += ["-", "-"]
         t.add_row(*row)
