@@ -156,7 +156,19 @@ def _noise(text: str) -> tuple[float, float, float]:
 
 def _table(controller: dict[str, Any]) -> str:
     """A ``[controller]`` table on one line, as a config writes it."""
-    return ", ".join(
-        f"{k} = {str(v).lower() if isinstance(v, bool) else f'{v:g}'}"
-        for k, v in controller.items()
-    )
+
+    def value(v: Any) -> str:
+        if isinstance(v, bool):
+            return str(v).lower()
+        if isinstance(v, int | float):
+            return f"{v:g}"
+        return f'"{v}"' if isinstance(v, str) else str(v)
+
+    if "parameters" in controller:  # a preset: its name and parameter file, as a config has
+        c = controller
+        keys = {"preset": c["type"], "params": c.get("params_file") or "<the parameter file>"}
+        for k in ("fin_per_command_deg", "delay_samples", "rate_hz"):
+            if c.get(k) is not None:
+                keys[k] = c[k]
+        controller = keys
+    return ", ".join(f"{k} = {value(v)}" for k, v in controller.items() if v is not None)

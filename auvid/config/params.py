@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from auvid.errors import ConfigError
+from auvid.output import add_input
 
 __all__ = ["ParamFile", "read_params", "parse_params", "write_params", "MAX_PARAM_BYTES"]
 
@@ -112,6 +113,7 @@ def read_params(path: str | Path) -> ParamFile:
         raise ConfigError(f"{p}: is a folder; give the parameter file") from None
     except OSError as e:
         raise ConfigError(f"{p}: cannot be read ({e.strerror})") from None
+    add_input(p)  # a command's outputs never replace it
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError:

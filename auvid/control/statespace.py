@@ -24,7 +24,7 @@ __all__ = ["StateSpaceLaw"]
 Array = NDArray[np.float64]
 
 
-def _matrix(name: str, value: Any, rows: int | None, cols: int) -> Array:
+def _matrix(name: str, value: Any, rows: int | None, cols: int | None) -> Array:
     from auvid.errors import ConfigError
 
     try:
@@ -34,11 +34,16 @@ def _matrix(name: str, value: Any, rows: int | None, cols: int) -> Array:
             name, value, "give a matrix as a list of rows of numbers"
         ) from None
     if M.size == 0:
-        M = M.reshape(rows if rows is not None else 0, cols)
+        M = M.reshape(rows if rows is not None else 0, cols if cols is not None else 0)
     want_rows = rows if rows is not None else M.shape[0]
-    if M.ndim != 2 or M.shape != (want_rows, cols):
+    want_cols = cols if cols is not None else (M.shape[1] if M.ndim == 2 else -1)
+    if cols is None and M.ndim == 2 and M.shape[0] != M.shape[1]:
+        raise ConfigError.bad_value(name, value, "must be square (n x n)")
+    if M.ndim != 2 or M.shape != (want_rows, want_cols):
         raise ConfigError.bad_value(
-            name, value, f"must be {want_rows} x {cols} (w = [theta_r, theta, q] has 3 columns)"
+            name,
+            value,
+            f"must be {want_rows} x {want_cols} (w = [theta_r, theta, q] has 3 columns)",
         )
     if not np.all(np.isfinite(M)):
         raise ConfigError.bad_value(name, value, "every entry must be a finite number")
@@ -63,8 +68,9 @@ class StateSpaceLaw(Law):
     def __post_init__(self) -> None:
         from auvid.errors import ConfigError
 
-        n = np.array(self.A, dtype=float, ndmin=2).shape[0] if np.size(self.A) else 0
-        A = _matrix("A", self.A, n, n)
+        A = _matrix("A", self.A, None, None)  # square: its rows give n
+        n = A.shape[0]
+        A = _matrix("A", A, n, n)
         object.__setattr__(self, "A", A)
         object.__setattr__(self, "B", _matrix("B", self.B, n, 3))
         object.__setattr__(self, "C", _matrix("C", self.C, 1, n))

@@ -30,6 +30,7 @@ import numpy as np
 
 from auvid.config import FitSettings
 from auvid.control.law import Law
+from auvid.errors import ConfigError
 from auvid.identify.cost import loop_input
 from auvid.identify.readiness import MIN_DURATION_S, MIN_LOG_S, fit_problems
 from auvid.logs.flightlog import FlightLog
@@ -195,7 +196,12 @@ def law_in_force(law: Law, log: FlightLog, span: FlyingSpan, first: FlyingSpan) 
         "params_file": getattr(law, "params_file", None),
         "params_sha256": getattr(law, "params_sha256", None),
     }
-    return preset_law(law.type, values, need, **timing)
+    try:
+        return preset_law(law.type, values, need, **timing)
+    except ConfigError as e:
+        raise ConfigError(
+            f"{log.path}: the parameters in force from {span.start_s:.1f} s (set in flight): {e}"
+        ) from None
 
 
 def excitation_of(pieces: tuple[Piece, ...]) -> Excitation:

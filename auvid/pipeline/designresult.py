@@ -221,6 +221,14 @@ class Design:
                     + ("" if rec.fly is None else f" (it recommends the {rec.fly} gains)")
                 )
         law = self.laws.get(name)
+        if law is None and any(k.type != "pid" for k in self.laws.values()):
+            flyable = " or ".join(self.laws)
+            raise DesignError.bad_value(
+                "export_gains",
+                name,
+                f"the law that flew cannot fly the {name} gains (the design's warnings say "
+                f"why): export the {flyable} gains, or design at a lower f0",
+            )
         if law is not None and self.loop is not None:
             law = self.loop.law_in(law)
         e = Exported(

@@ -139,7 +139,11 @@ def _report_context(data: dict[str, Any], path: Path, models: ModelPair) -> Cont
         Flag(str(f["code"]), str(f["message"]), bool(f.get("untrustworthy", False)))
         for f in data.get("flag_details", []) or []
     )
-    read = (lg.get("file_resolved"), lg.get("config_source"))
+    # the files the fit read: the log, its config (a partial one merged over an autopilot's
+    # log is named first in the source, "X over the config chosen from LOG")
+    source = lg.get("config_source")
+    given = source.split(" over the config chosen from ")[0] if isinstance(source, str) else None
+    read = (lg.get("file_resolved"), source, given)
     return Context(
         models=models,
         settings=settings,

@@ -136,7 +136,11 @@ def fit_summary(r: dict[str, Any]) -> Group:
 
         def deg(v: Any) -> str:  # a command's offset is a few thousandths: 3 digits of it
             fmt = ".3g" if unit == "command" else ".3f"
-            return ", ".join(f"{x:{fmt}}" for x in (v if isinstance(v, list) else [v]))
+            if v is None:
+                return "not estimated"
+            return ", ".join(
+                "-" if x is None else f"{x:{fmt}}" for x in (v if isinstance(v, list) else [v])
+            )
 
         unit = ((r.get("units") or {}).get("rms") or {}).get("delta", "deg")
         parts.append(

@@ -270,7 +270,7 @@ def _timeline(ulog: Any, sets: dict[str, Any]) -> Timeline | None:
     start = 0.0
     end = (float(ulog.last_timestamp) - float(ulog.start_timestamp)) * 1e-6
     vs = sets.get("vehicle_status")
-    if vs is None or "arming_state" not in vs.data or "nav_state" not in vs.data:
+    if vs is None or any(k not in vs.data for k in ("timestamp", "arming_state", "nav_state")):
         return None
     t = _seconds(ulog, vs.data["timestamp"])
     arm = np.asarray(vs.data["arming_state"]) == ARMED
@@ -299,7 +299,7 @@ def _timeline(ulog: Any, sets: dict[str, Any]) -> Timeline | None:
 def _attitude_flag(ulog: Any, vcm: Any) -> Any:
     """vehicle_control_mode.flag_control_attitude_enabled at a time (None where not logged)."""
     key = "flag_control_attitude_enabled"
-    if vcm is None or key not in vcm.data:
+    if vcm is None or key not in vcm.data or "timestamp" not in vcm.data:
         return lambda t: None
     tv = _seconds(ulog, vcm.data["timestamp"])
     flags = np.asarray(vcm.data[key]).astype(bool)

@@ -1,0 +1,170 @@
+"""An autopilot law's parameters and a state-space law's matrices as a user (or a damaged
+log) gives them: each refused in one line naming the parameter and what it must be; the
+files a law reads are inputs, never outputs; an export of a set the flown law cannot fly is
+refused naming the set. Found by attacking the autopilot paths with broken inputs."""
+
+from __future__ import annotations
+
+import shutil
+
+import pytest
+from typer.testing import CliRunner
+
+import auvid
+from auvid.cli import app
+from auvid.control.presets import preset_law
+from auvid.errors import ConfigError
+
+from .conftest import ROOT
+
+runner = CliRunner()
+S = ROOT / "sample_logs"
+ARDUSUB = {
+    "ATC_ANG_PIT_P": 4.5,
+    "ATC_RAT_PIT_P": 0.8,
+    "ATC_RAT_PIT_I": 0.2,
+    "ATC_RAT_PIT_D": 0.01,
+    "ATC_RAT_PIT_IMAX": 0.5,
+    "ATC_RAT_PIT_FLTT": 10.0,
+    "ATC_RAT_PIT_FLTD": 10.0,
+    "SCHED_LOOP_RATE": 100.0,
+}
+
+
+def _law(**changed: float) -> auvid.Law:
+    values = {**ARDUSUB, **changed}
+    return preset_law("ardupilot", values, lambda name, why: values[name])
+
+
+@pytest.mark.parametrize(
+    "name, value, why",
+    [
+        ("SCHED_LOOP_RATE", 1e30, r"SCHED_LOOP_RATE = 1e\+30 Hz: not a loop rate .*1 to 2000 Hz"),
+        ("SCHED_LOOP_RATE", 0.0, r"SCHED_LOOP_RATE = 0 Hz: not a loop rate"),
+        ("SCHED_LOOP_RATE", float("nan"), r"SCHED_LOOP_RATE = nan: not a value .* finite"),
+        ("ATC_RAT_PIT_P", 0.0, r"ATC_RAT_PIT_P = 0: the ardupilot law's pitch loop is open"),
+        ("ATC_ANG_PIT_P", -4.5, r"ATC_ANG_PIT_P = -4.5: not a value .* >= 0"),
+        ("ATC_RAT_PIT_I", float("inf"), r"ATC_RAT_PIT_I = inf: not a value"),
+    ],
+)
+def test_a_preset_refuses_a_parameter_it_cannot_fly(name, value, why):
+    """A loop rate of 1e30 Hz made the fit tick forever, 0 divided by zero, a rate P of 0
+    left the loop open (a LinAlgError in the fit): now each is a ConfigError naming it."""
+    with pytest.raises(ConfigError, match=why):
+        _law(**{name: value})
+
+
+def test_a_gain_set_to_zero_in_flight_is_refused_naming_when(tmp_path):
+    from auvid.logs.writers_autopilot import write_dataflash
+    from auvid.synth import simulate_flight
+
+    f = simulate_flight(
+        "ardupilot",
+        {**ARDUSUB, "FRAME_CONFIG": 1.0},
+        duration_s=40.0,
+        seed=3,
+        modes=((0.0, 0),),
+        changes=((30.0, "ATC_ANG_PIT_P", 0.0),),
+        firmware="ArduSub V4.5.1 (sim)",
+    )
+    log = write_dataflash(tmp_path / "zero.bin", f)
+    r = runner.invoke(app, ["fit", str(log), "--out", str(tmp_path / "z.fit.json")])
+    assert r.exit_code == 2 and "Traceback" not in r.output
+    assert "the parameters in force from 30.0 s (set in flight)" in r.stderr
+    assert "ATC_ANG_PIT_P = 0: the ardupilot law's pitch loop is open" in r.stderr
+    assert not (tmp_path / "z.fit.json").exists()
+
+
+@pytest.mark.parametrize(
+    "A, why",
+    [
+        ("[[0.7], [0.1, 0.2]]", "give a matrix as a list of rows of numbers"),
+        ('[["a"]]', "give a matrix as a list of rows of numbers"),
+        ("[[0.7, 0.1]]", "must be square"),
+    ],
+)
+def test_a_statespace_law_with_a_malformed_matrix_is_refused_naming_it(tmp_path, A, why):
+    cfg = tmp_path / "ss.toml"
+    cfg.write_text(
+        f'[controller]\ntype = "statespace"\nrate_hz = 25.0\nA = {A}\n'
+        "B = [[-1.0, 1.0, 0.0]]\nC = [[0.5]]\nD = [[-2.0, 2.0, 0.5]]\n"
+    )
+    out = tmp_path / "x.csv"
+    args = ["simulate", str(S / "vt475-nominal.model.json"), "--out", str(out)]
+    r = runner.invoke(app, [*args, "--law", str(cfg), "--duration-s", "30"])
+    assert r.exit_code == 2 and "internal error" not in r.stderr
+    assert r.stderr.startswith(f"auvid: error: {cfg} [controller]: A = ") and why in r.stderr
+    assert not out.exists()
+
+
+@pytest.fixture
+def ardusub_config(tmp_path):
+    """The ArduSub sample with a config naming its parameter file."""
+    shutil.copy(S / "vt475-ardusub.bin", tmp_path)
+    lines = [f"{k},{v:g}" for k, v in ARDUSUB.items()]
+    (tmp_path / "vehicle.param").write_text("\n".join(lines) + "\n")
+    (tmp_path / "sub.toml").write_text(
+        '[controller]\npreset = "ardupilot"\nparams = "vehicle.param"\nfin_per_command_deg = -20\n'
+    )
+    return tmp_path
+
+
+def test_simulate_flies_a_preset_law_and_says_how_to_fit_it(ardusub_config, tmp_path):
+    """simulate --law with a preset wrote its log, then failed formatting the params file's
+    name: the documented command ended in an internal error with its output left behind."""
+    out = tmp_path / "sim.csv"
+    model = S / "vt475-nominal.model.json"
+    r = runner.invoke(
+        app,
+        ["simulate", str(model), "--out", str(out), "--law", str(ardusub_config / "sub.toml")],
+    )
+    assert r.exit_code == 0, r.output
+    assert out.exists()
+    hint = r.stderr.split("[controller] has ", 1)[1]
+    assert hint.startswith('preset = "ardupilot", params = "') and "vehicle.param" in hint
+    assert "fin_per_command_deg = -20" in hint and "parameters" not in hint
+
+
+def test_inspect_never_writes_its_config_over_the_parameter_file_it_read(ardusub_config):
+    d = ardusub_config
+    before = (d / "vehicle.param").read_bytes()
+    r = runner.invoke(
+        app,
+        [
+            "inspect",
+            str(d / "vt475-ardusub.bin"),
+            "--config",
+            str(d / "sub.toml"),
+            "--write-config",
+            str(d / "vehicle.param"),
+        ],
+    )
+    assert r.exit_code == 2
+    assert "is an input of this command; writing it would destroy it" in r.stderr
+    assert (d / "vehicle.param").read_bytes() == before
+
+
+def test_design_never_exports_over_the_config_its_fit_read_nor_a_set_the_law_cannot_fly(
+    ardusub_config, monkeypatch
+):
+    d = ardusub_config
+    monkeypatch.chdir(d)
+    r = runner.invoke(
+        app, ["fit", "vt475-ardusub.bin", "--config", "sub.toml", "--out", "sub.fit.json"]
+    )
+    assert r.exit_code == 0, r.output
+    before = (d / "sub.toml").read_bytes()
+    args = ["design", "sub.fit.json", "--f0-hz", "0.5"]
+    r = runner.invoke(
+        app, [*args, "--export", "toml", "--export-gains", "given", "--params-out", "sub.toml"]
+    )
+    assert r.exit_code == 2 and "is a file this design reads" in r.stderr
+    assert (d / "sub.toml").read_bytes() == before
+    # at 0.5 Hz the nominal set needs ATC_RAT_PIT_P above ArduSub's range: not flyable
+    r = runner.invoke(
+        app,
+        [*args, "--export", "ardupilot", "--export-gains", "nominal", "--params-out", "n.param"],
+    )
+    assert r.exit_code == 2 and "flew the pid law" not in r.stderr
+    assert "the law that flew cannot fly the nominal gains" in r.stderr
+    assert not (d / "n.param").exists()
