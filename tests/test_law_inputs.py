@@ -168,3 +168,26 @@ def test_design_never_exports_over_the_config_its_fit_read_nor_a_set_the_law_can
     assert r.exit_code == 2 and "flew the pid law" not in r.stderr
     assert "the law that flew cannot fly the nominal gains" in r.stderr
     assert not (d / "n.param").exists()
+
+
+def test_inspect_shows_a_logged_command_as_a_command():
+    """The sample's delta is the autopilot's normalised command (about -1 to 1): inspect
+    showed it times 57.3 as degrees."""
+    r = runner.invoke(app, ["inspect", str(S / "vt475-px4-uuv.ulg"), "--json"])
+    import json
+
+    delta = json.loads(r.stdout)["signals"]["delta"]
+    assert r.exit_code == 0 and delta["unit"] == "command"
+    assert -1.1 < delta["min"] < -0.9 and 0.9 < delta["max"] < 1.1  # measured -1.04, 1.02
+
+
+def test_a_fin_per_command_without_a_law_says_where_it_belongs(tmp_path):
+    cfg = tmp_path / "partial.toml"
+    cfg.write_text("[controller]\nfin_per_command_deg = -20\n")
+    out = tmp_path / "p.fit.json"
+    r = runner.invoke(
+        app, ["fit", str(S / "vt475-nominal.mcap"), "--config", str(cfg), "--out", str(out)]
+    )
+    assert r.exit_code == 2 and "did you mean" not in r.stderr
+    assert "fin_per_command_deg belongs to an autopilot's law" in r.stderr
+    assert not out.exists()

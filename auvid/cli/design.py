@@ -111,7 +111,7 @@ ExportOpt = Annotated[
     str | None,
     typer.Option(
         "--export",
-        metavar="ros2|px4|toml|json",
+        metavar="ros2|px4|ardupilot|toml|json",
         help="Write the recommended gains for the autopilot (with --params-out).",
     ),
 ]
@@ -185,7 +185,7 @@ def design(
     \b
     Example: auvid design reports/vt475-nominal.fit.json --fin-limit-deg 25 --f0-hz auto
     Example: auvid design --f0-hz auto --fin-limit-deg 25 --params-out reports/pitch.params \\
-               --fin-per-command-deg 25
+               --fin-per-command-deg=-25
     """
     from auvid.pipeline import design as run_design
     from auvid.report.progressline import ProgressLine

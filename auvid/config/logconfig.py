@@ -336,6 +336,13 @@ def parse_controller(where: str, ctl: dict[str, Any], base_dir: Path | None = No
     lim_rad = None if lim is None else math.radians(lim)
     if ctype == "statespace":
         return _parse_statespace(where, ctl, lim_rad)
+    law_keys = [k for k in ("fin_per_command_deg", "params") if k in ctl]
+    if ctype == "pid" and law_keys:  # an autopilot law's keys, with no law to go with them
+        raise ConfigError(
+            f"{where}: {law_keys[0]} belongs to an autopilot's law: give preset = "
+            '"ardupilot", "px4-mc" or "px4-uuv" with its params, or use this config over an '
+            "autopilot's log (ULog, DataFlash, telemetry), whose own law it completes"
+        )
     check_keys(where, ctl, CONTROLLER_KEYS)
     if ctype == "pid" and not any(k in ctl for k in ("kp", "kd", "ki")):
         raise ConfigError(

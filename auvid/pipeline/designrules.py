@@ -219,8 +219,13 @@ def check_against_source(req: Request, ctx: Context) -> None:
             raise DesignError.bad_value(
                 "fin_per_command_deg",
                 e.options.fin_per_command_deg,
-                f"the {law.type} law that flew gives the fin per command "
-                f"({getattr(law, 'fin_per_command_deg', None)} deg); drop it",
+                (
+                    f"the {law.type} law that flew gives the fin per command "
+                    f"({getattr(law, 'fin_per_command_deg', None)} deg); drop it"
+                    if getattr(law, "fin_per_command_deg", None) is not None
+                    else f"the {law.type} law's parameters are exported as they flew, in its "
+                    "own command units (the fit has no fin per command); drop it"
+                ),
             )
         check_fin_sign(e.options.fin_per_command_deg, ctx.models.second_order.B31)
     if e.gains == "given":

@@ -69,8 +69,17 @@ UNITS = {
 }
 
 
-def signal_unit(name: str) -> str:
+def signal_unit(name: str, command: bool = False) -> str:
+    """A signal's unit as inspect shows it; ``command``: delta is the autopilot's
+    normalised command (a law without a fin per command), shown as it is."""
+    if name == "delta" and command:
+        return "command"
     return "deg/s" if name == "q" else "deg"
+
+
+def _command_units(config: LogConfig | None) -> bool:
+    ctl = None if config is None else config.controller
+    return bool(ctl is not None and ctl.closed_loop and ctl.command_units)
 
 
 def rates(signals: dict[str, tuple[str, float | None]], telemetry: bool) -> dict[str, Any] | None:
@@ -165,13 +174,15 @@ def inspect_report(log: FlightLog, config: LogConfig, raw: RawLog | None = None)
     each signal's source and logged unit)."""
     sig: dict[str, dict[str, Any]] = {}
     cond = log.conditioning.signals if log.conditioning else {}
+    command = _command_units(config)
     for name in ("theta", "q", "delta", "theta_r"):
         if getattr(log, name) is None:
             continue
-        v = np.degrees(getattr(log, name))
+        as_is = command and name == "delta"
+        v = getattr(log, name) if as_is else np.degrees(getattr(log, name))
         c = cond.get(name)
         sig[name] = {
-            "unit": signal_unit(name),
+            "unit": signal_unit(name, command),
             "min": float(v.min()),
             "max": float(v.max()),
             "mean": float(v.mean()),
@@ -256,11 +267,13 @@ def partial_inspect_report(
     whose signals cannot be conditioned (``problem`` says why)."""
     scale = 180.0 / math.pi if config is None or config.signals.unit == "rad" else 1.0
     sig: dict[str, Any] = {}
+    command = _command_units(config)
     for name, s in raw.signals.items():
-        v = s.values[np.isfinite(s.values)] * scale  # q in deg/s
+        as_is = command and name == "delta"
+        v = s.values[np.isfinite(s.values)] * (1.0 if as_is else scale)  # q in deg/s
         dur = float(s.t[-1] - s.t[0]) if s.t.size > 1 else 0.0
         sig[name] = {
-            "unit": signal_unit(name),
+            "unit": signal_unit(name, command),
             "source": s.source,
             "samples": int(s.t.size),
             "rate_hz": (s.t.size - 1) / dur if dur > 0 else None,
