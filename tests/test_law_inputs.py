@@ -191,3 +191,29 @@ def test_a_fin_per_command_without_a_law_says_where_it_belongs(tmp_path):
     assert r.exit_code == 2 and "did you mean" not in r.stderr
     assert "fin_per_command_deg belongs to an autopilot's law" in r.stderr
     assert not out.exists()
+
+
+def test_a_damaged_dataflash_log_is_refused_in_one_line_on_the_terminal(tmp_path):
+    """DFReader's compiled indexer prints each bad header it skips straight to the file
+    descriptor ("bad header 0x4101 at ..."): the refusal came after a screen of them. Run as
+    a user runs it (a child process, so that the descriptors are real)."""
+    import random
+    import subprocess
+    import sys
+
+    data = bytearray((S / "vt475-ardusub.bin").read_bytes())
+    rng = random.Random(0)
+    for _ in range(3):  # three blocks of 64 random bytes
+        i = rng.randrange(len(data) - 64)
+        data[i : i + 64] = bytes(rng.randrange(256) for _ in range(64))
+    bad = tmp_path / "blocks.bin"
+    bad.write_bytes(bytes(data))
+    r = subprocess.run(
+        [sys.executable, "-m", "auvid", "inspect", str(bad)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert r.returncode == 2 and "bad header" not in r.stderr + r.stdout
+    assert r.stderr.count("\n") == 1 and r.stderr.startswith(f"auvid: error: {bad}: ")

@@ -49,8 +49,26 @@ _CHILD = "from auvid.logs.readers.common import _child_main; _child_main()"
 def quiet() -> Iterator[None]:
     """The libraries print what they find (pyulog's "File corruption detected", DFReader's
     "Failed to parse"): keep it off the user's terminal; the reader says it in one line."""
-    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
-        yield
+    # (compiled parts, such as DFReader's indexer, write to the file descriptors themselves)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    try:
+        saved = [os.dup(1), os.dup(2)]
+    except OSError:  # no descriptors to quieten (a closed stdout): Python's own streams only
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+            yield
+        return
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, 1)
+        os.dup2(null, 2)
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+            yield
+    finally:
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in (*saved, null):
+            os.close(fd)
 
 
 def limits_for(size_bytes: int) -> tuple[int, float]:

@@ -220,7 +220,8 @@ def open_index(path: Path) -> DataFlashIndex:
             f"{path}: not a readable DataFlash log ({type(e).__name__}: {e})"[:300]
         ) from None
     try:
-        return DataFlashIndex(path, reader)
+        with quiet():  # (DFReader prints what it skips while it reads)
+            return DataFlashIndex(path, reader)
     except LogError:
         raise
     except Exception as e:
