@@ -217,3 +217,26 @@ def test_a_damaged_dataflash_log_is_refused_in_one_line_on_the_terminal(tmp_path
     )
     assert r.returncode == 2 and "bad header" not in r.stderr + r.stdout
     assert r.stderr.count("\n") == 1 and r.stderr.startswith(f"auvid: error: {bad}: ")
+
+
+def test_a_loop_that_flies_only_in_short_stretches_is_refused_saying_so(tmp_path):
+    """Modes flipping every 0.5 s between STABILIZE (closed) and MANUAL (open): the refusal
+    said "armed only in modes where the pitch loop is open (STABILIZE, ...)", which is
+    false; the loop flew, never for long enough."""
+    from auvid.logs.writers_autopilot import write_dataflash
+    from auvid.synth import simulate_flight
+
+    flips = tuple((0.5 * k, 0 if k % 2 == 0 else 19) for k in range(80))
+    f = simulate_flight(
+        "ardupilot",
+        {**ARDUSUB, "FRAME_CONFIG": 1.0},
+        duration_s=40.0,
+        seed=2,
+        modes=flips,
+        firmware="ArduSub V4.5.1 (sim)",
+    )
+    log = write_dataflash(tmp_path / "flips.bin", f)
+    r = runner.invoke(app, ["fit", str(log), "--out", str(tmp_path / "f.json")])
+    assert r.exit_code == 2
+    assert "the pitch loop flies only in stretches shorter than 1 s" in r.stderr
+    assert "longest 0.50 s in STABILIZE" in r.stderr and "open (" not in r.stderr

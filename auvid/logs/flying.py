@@ -307,10 +307,15 @@ def flying_spans(raw: RawLog, law_parameters: Iterable[str] = ()) -> Flying:
         entry = table.get(mode.number)
         return entry is not None and entry[1]
 
+    short: list[tuple[float, str]] = []  # closed-loop stretches too short to be spans
+
     def close_at(t: float) -> None:
         nonlocal start
-        if start is not None and mode is not None and t - start >= MIN_SPAN_S:
-            spans.append(FlyingSpan(start - t0, t - t0, mode.mode))
+        if start is not None and mode is not None:
+            if t - start >= MIN_SPAN_S:
+                spans.append(FlyingSpan(start - t0, t - t0, mode.mode))
+            else:
+                short.append((t - start, mode.mode))
         start = None
 
     for t, kind, value in events:
@@ -336,6 +341,16 @@ def flying_spans(raw: RawLog, law_parameters: Iterable[str] = ()) -> Flying:
         return Flying(tuple(spans), None, tuple(splits), t0)
     if mode is None and not tl.modes:
         return Flying((), f"no mode record in the log ({tl.mode_source or 'none'})", told=False)
+    if short:  # the loop flew, but never long enough at a stretch
+        longest, in_mode = max(short)
+        return Flying(
+            (),
+            f"the pitch loop flies only in stretches shorter than {MIN_SPAN_S:g} s ({len(short)} "
+            f"of them, the longest {longest:.2f} s in {in_mode}; arming and modes from "
+            f"{tl.mode_source})",
+            tuple(splits),
+            t0,
+        )
     armed_modes = ", ".join(seen_modes) if seen_modes else "none logged"
     return Flying(
         (),
