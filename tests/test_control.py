@@ -123,7 +123,7 @@ def test_the_config_reads_a_state_space_law_and_refuses_a_wrong_one():
     law = parse_controller("x [controller]", good)
     assert isinstance(law, StateSpaceLaw) and law.to_dict()["rate_hz"] == 20.0
     for change, needle in (
-        ({"A": [[0.5, 0.1]]}, "A = .*must be 1 x 1"),
+        ({"A": [[0.5, 0.1]]}, "A = .*must be square"),
         ({"B": [[1, 0]]}, "B = .*must be 1 x 3"),
         ({"D": [[0, float("nan"), 0]]}, "finite"),
         ({"A": [[1.5]]}, "outside the unit circle"),

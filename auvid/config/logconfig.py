@@ -2,11 +2,9 @@
 conditioning, fit and design. TOML (or an MCAP ``auvid`` metadata record) -> frozen
 dataclasses, every key validated; all keys are documented in ``configs/README.md``.
 
-The settings dataclasses (:class:`ConditioningConfig` here; :class:`FitSettings` and
-:class:`DesignSettings` in :mod:`auvid.config.settings`) check their own values, so a bad value
-is refused the same way from a file, the command line or Python; their errors name the
-parameter as spelt here.
-"""
+The settings dataclasses (:class:`ConditioningConfig` here, the others in
+:mod:`auvid.config.settings`) check their own values, so a bad value is refused the same way
+from a file, the command line or Python, naming the parameter as spelt here."""
 
 from __future__ import annotations
 
@@ -336,13 +334,13 @@ def parse_controller(where: str, ctl: dict[str, Any], base_dir: Path | None = No
     lim_rad = None if lim is None else math.radians(lim)
     if ctype == "statespace":
         return _parse_statespace(where, ctl, lim_rad)
-    law_keys = [k for k in ("fin_per_command_deg", "params") if k in ctl]
-    if ctype == "pid" and law_keys:  # an autopilot law's keys, with no law to go with them
-        raise ConfigError(
-            f"{where}: {law_keys[0]} belongs to an autopilot's law: give preset = "
-            '"ardupilot", "px4-mc" or "px4-uuv" with its params, or use this config over an '
-            "autopilot's log (ULog, DataFlash, telemetry), whose own law it completes"
-        )
+    for k in ("fin_per_command_deg", "params") if ctype == "pid" else ():  # no law for them
+        if k in ctl:
+            raise ConfigError(
+                f'{where}: {k} belongs to an autopilot\'s law: give preset = "ardupilot", '
+                '"px4-mc" or "px4-uuv" with its params, or use this config over an autopilot\'s '
+                "log (ULog, DataFlash, telemetry), whose own law it completes"
+            )
     check_keys(where, ctl, CONTROLLER_KEYS)
     if ctype == "pid" and not any(k in ctl for k in ("kp", "kd", "ki")):
         raise ConfigError(

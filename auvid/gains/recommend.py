@@ -187,47 +187,7 @@ def assess(a: Assessment, th: Thresholds) -> Candidate:
         )
     )
     st = a.step
-    if st is None:
-        checks.append(Check("fin", None, None, None, "no step flown"))
-    elif st.fin.fin_limit_deg is None and st.fin.checked:  # delta is the autopilot's command
-        cmd_peak = math.radians(st.fin.peak_fin_deg)
-        checks.append(
-            Check(
-                "fin",
-                not st.fin.saturated and not st.fin.diverged,
-                cmd_peak,
-                1.0,
-                f"peak command {cmd_peak:.2f} on a {st.step_deg:g} deg step, "
-                f"{'beyond' if st.fin.saturated else 'within'} the command's clamp (+-1); the "
-                "fin limit in degrees is not checked (no fin per command)",
-            )
-        )
-    elif st.fin.fin_limit_deg is None:
-        checks.append(
-            Check(
-                "fin",
-                None,
-                st.fin.peak_fin_deg,
-                None,
-                f"peak fin {st.fin.peak_fin_deg:.1f} deg on a {st.step_deg:g} deg "
-                "step; fin limit unknown, saturation not checked",
-            )
-        )
-    else:
-        ok = not st.fin.saturated and not st.fin.diverged
-        peak = _vs(st.fin.peak_fin_deg, st.fin.fin_limit_deg)
-        checks.append(
-            Check(
-                "fin",
-                ok,
-                st.fin.peak_fin_deg,
-                st.fin.fin_limit_deg,
-                f"peak fin {peak} deg "
-                f"{'within' if ok else 'beyond'} {st.fin.fin_limit_deg:g} deg on a "
-                f"{st.step_deg:g} deg step"
-                + ("" if ok else f", saturated {st.fin.time_saturated_s:.2f} s"),
-            )
-        )
+    checks.append(_fin_check(st))
     if st is not None:
         checks.append(_tracking(st))
     if a.name == "robust":
@@ -244,6 +204,45 @@ def assess(a: Assessment, th: Thresholds) -> Candidate:
             )
         )
     return Candidate(a.name, a.gains, a.model, tuple(checks))
+
+
+def _fin_check(st: StepMetrics | None) -> Check:
+    """The step's fin demand against the limit flown: the fin's in degrees, or the command's
+    own clamp where delta is the autopilot's command; unchecked where no limit is known."""
+    if st is None:
+        return Check("fin", None, None, None, "no step flown")
+    fin = st.fin
+    if fin.fin_limit_deg is None and fin.checked:  # delta is the autopilot's command
+        cmd_peak = math.radians(fin.peak_fin_deg)
+        return Check(
+            "fin",
+            not fin.saturated and not fin.diverged,
+            cmd_peak,
+            1.0,
+            f"peak command {cmd_peak:.2f} on a {st.step_deg:g} deg step, "
+            f"{'beyond' if fin.saturated else 'within'} the command's clamp (+-1); the fin "
+            "limit in degrees is not checked (no fin per command)",
+        )
+    if fin.fin_limit_deg is None:
+        return Check(
+            "fin",
+            None,
+            fin.peak_fin_deg,
+            None,
+            f"peak fin {fin.peak_fin_deg:.1f} deg on a {st.step_deg:g} deg "
+            "step; fin limit unknown, saturation not checked",
+        )
+    ok = not fin.saturated and not fin.diverged
+    peak = _vs(fin.peak_fin_deg, fin.fin_limit_deg)
+    return Check(
+        "fin",
+        ok,
+        fin.peak_fin_deg,
+        fin.fin_limit_deg,
+        f"peak fin {peak} deg "
+        f"{'within' if ok else 'beyond'} {fin.fin_limit_deg:g} deg on a "
+        f"{st.step_deg:g} deg step" + ("" if ok else f", saturated {fin.time_saturated_s:.2f} s"),
+    )
 
 
 def _tracking(st: StepMetrics) -> Check:
