@@ -18,7 +18,7 @@ from auvid.analysis.stability import (
 from auvid.config import load_vehicle
 from auvid.models import PhysicalModel
 
-from .conftest import ROOT
+from ..conftest import ROOT
 
 
 @pytest.fixture

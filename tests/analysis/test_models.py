@@ -10,7 +10,7 @@ from auvid.config import load_vehicle
 from auvid.errors import ModelError
 from auvid.models import PhysicalModel, SecondOrderModel, ThirdOrderModel
 
-from .conftest import ROOT
+from ..conftest import ROOT
 
 
 def _theta_tf(ss):
