@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 from auvid.batch import load_manifest, run_batch
 from auvid.cli import app
 
-from .conftest import ROOT
+from ..conftest import ROOT
 
 runner = CliRunner()
 S = ROOT / "sample_logs"

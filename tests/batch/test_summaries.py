@@ -16,7 +16,7 @@ from typer.testing import CliRunner
 from auvid.cli import app
 from auvid.report.batchsummary import result_line, short_verdict
 
-from .conftest import ROOT
+from ..conftest import ROOT
 
 runner = CliRunner()
 S = ROOT / "sample_logs"
