@@ -16,7 +16,7 @@ from auvid.cli import app
 from auvid.cli.options import HIDDEN_ALIASES
 from auvid.errors import AuvidError
 
-from .conftest import ROOT
+from ..conftest import ROOT
 
 runner = CliRunner()
 MODEL = str(ROOT / "sample_logs" / "vt475-nominal.model.json")
