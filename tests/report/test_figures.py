@@ -12,7 +12,7 @@ import auvid
 from auvid.pipeline.fitrun import run_traces
 from auvid.report.plots import fit_figure
 
-from .conftest import ROOT
+from ..conftest import ROOT
 
 S = ROOT / "sample_logs"
 

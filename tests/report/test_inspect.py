@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 
 from auvid.cli import app
 
-from .conftest import ROOT
+from ..conftest import ROOT
 
 runner = CliRunner()
 S = ROOT / "sample_logs"

@@ -14,7 +14,7 @@ from auvid.cli import app
 from auvid.progress import ProgressEvent
 from auvid.report.progressline import ProgressLine
 
-from .conftest import ROOT
+from ..conftest import ROOT
 
 LOG = ROOT / "sample_logs" / "vt475-nominal.mcap"
 
