@@ -2,7 +2,7 @@
 (a continuous PID with ki != 0, a digital PID with a delay, a fin limit, a digital design).
 
 Captured before a restructuring (``python tests/golden/cases.py`` writes ``*.json`` beside
-this file); ``tests/test_golden.py`` holds the code to them within 1e-12, timings and paths
+this file); ``tests/pipeline/test_golden.py`` holds the code to them within 1e-12, timings and paths
 aside. Regenerate them only with a change whose numbers are meant to move, and say so in
 CHANGELOG.md.
 """

@@ -14,7 +14,7 @@ from typer.testing import CliRunner
 from auvid.cli import app
 from auvid.schemas import KINDS, schema, validate_report
 
-from .conftest import ROOT
+from ..conftest import ROOT
 from .schemadoc import undocumented
 
 runner = CliRunner()

@@ -18,7 +18,7 @@ import auvid
 from auvid.cli import app
 from auvid.errors import ConfigError, DesignError, FitError, LogError
 
-from .conftest import ROOT
+from ..conftest import ROOT
 
 runner = CliRunner()
 S = ROOT / "sample_logs"
@@ -228,7 +228,7 @@ def test_a_hand_built_log_with_a_non_finite_sample_is_refused_by_name(name, valu
 
     from auvid.logs import read_log
 
-    log = read_log(Path(__file__).parents[1] / "sample_logs" / "vt475-nominal.mcap")
+    log = read_log(Path(__file__).parents[2] / "sample_logs" / "vt475-nominal.mcap")
     v = getattr(log, name).copy()
     v[100] = value
     with pytest.raises(

@@ -1,6 +1,6 @@
 """The rules auvid.design applies, the command line's own: each refusal is an AuvidError that
-names the keyword (the CLI's names the flag, tests/test_design_export.py and
-tests/test_hostile.py), and each is made before any work: before the source is read when
+names the keyword (the CLI's names the flag, tests/gains/test_design_export.py and
+tests/hostile/), and each is made before any work: before the source is read when
 the source does not matter, before anything is computed when it does."""
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from auvid.errors import AuvidError
 from auvid.models import ModelPair, SecondOrderModel
 from auvid.output import write_json
 
-from .conftest import ROOT
+from ..conftest import ROOT
 
 MODEL = ROOT / "sample_logs" / "vt475-nominal.model.json"
 runner = CliRunner()
