@@ -6,7 +6,7 @@ attitude and rate, fin trim, PD, PID and open loop, white and coloured noise, a 
 Each case is a plant in state space with outputs [q, theta] (some of fourth order, so no
 fitted model is exact), a controller and a manoeuvre; :func:`make_log` simulates it
 deterministically. ``make_reference.py`` fits each with a dense multistart (the reference
-J); ``tests/test_battery.py`` checks that the default fit reaches it.
+J); ``tests/identify/test_battery.py`` checks that the default fit reaches it.
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ starts (python tests/battery/make_reference.py; about three minutes).
 Each search runs Gauss-Newton to convergence from the default starts and from 60 random
 ones spread over decades of pole frequency, damping and gain, then polishes the best with
 Nelder-Mead. The result, with a fingerprint of each simulated log, is written to
-reference.json; tests/test_battery.py checks the default fit against it.
+reference.json; tests/identify/test_battery.py checks the default fit against it.
 """
 
 from __future__ import annotations

@@ -20,9 +20,9 @@ from auvid.models import ThirdOrderModel
 from auvid.pipeline import fit
 from auvid.synth import synthesize
 
-from .battery.cases import CASES, make_log
-from .battery.make_reference import fingerprint
-from .conftest import ROOT
+from ..battery.cases import CASES, make_log
+from ..battery.make_reference import fingerprint
+from ..conftest import ROOT
 
 REFERENCE = json.loads((ROOT / "tests" / "battery" / "reference.json").read_text())
 

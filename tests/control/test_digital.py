@@ -104,7 +104,7 @@ def test_simulate_flies_a_digital_autopilot_and_the_log_carries_it(tmp_path):
 
     from auvid.cli import app
 
-    from .conftest import ROOT
+    from ..conftest import ROOT
 
     out = tmp_path / "d.mcap"
     model = ROOT / "sample_logs" / "vt475-nominal.model.json"

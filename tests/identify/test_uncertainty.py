@@ -10,7 +10,7 @@ from auvid.control import Controller
 from auvid.identify.estimate import bootstrap_covariance
 from auvid.pipeline import fit
 
-from .battery.cases import Case, make_log
+from ..battery.cases import Case, make_log
 
 TRUTH = np.array([-1.35, -2.77, 2.30, 1.74, 0.35])
 

@@ -16,7 +16,7 @@ from auvid.logs import read_log
 from auvid.models import ThirdOrderModel
 from auvid.pipeline import fit
 
-from .conftest import ROOT
+from ..conftest import ROOT
 
 S = ROOT / "sample_logs"
 TRUE_G3 = ThirdOrderModel.from_tf([-1.35, -2.77], [1.0, 2.30, 1.74, 0.35])

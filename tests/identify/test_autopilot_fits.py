@@ -15,8 +15,8 @@ import pytest
 
 import auvid
 from auvid.identify.cost import CostFunction
+from tests.control.test_autopilot_laws import FPC_DEG, G3, _ardupilot, _px4_mc, _px4_uuv
 from tests.laws.firmware import Lead, fly
-from tests.test_autopilot_laws import FPC_DEG, G3, _ardupilot, _px4_mc, _px4_uuv
 
 H_LOG = 1 / 25
 TRUE_P = np.array([-1.35, -2.77, 2.30, 1.74, 0.35])

@@ -17,7 +17,7 @@ from auvid.errors import DesignError
 from auvid.gains.autof0 import REL_TOL
 from auvid.gains.recommend import Thresholds, preference_order
 
-from .conftest import ROOT
+from ..conftest import ROOT
 
 runner = CliRunner()
 S = ROOT / "sample_logs"

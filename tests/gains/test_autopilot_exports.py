@@ -15,8 +15,8 @@ from scipy.linalg import expm
 
 import auvid
 from auvid.config.params import read_params
+from tests.identify.test_autopilot_fits import _ardupilot, _flown, _px4_mc, _px4_uuv
 from tests.laws.firmware import PX4UUV, ArduPilot, PX4Multicopter
-from tests.test_autopilot_fits import _ardupilot, _flown, _px4_mc, _px4_uuv
 
 AMPLITUDE = 1e-4  # rad: small enough that no clamp is reached
 

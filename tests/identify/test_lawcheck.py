@@ -13,7 +13,7 @@ import auvid
 from auvid.control import Controller
 from auvid.identify.lawcheck import LAW_HOLDS, law_check, law_flags
 
-from .conftest import ROOT
+from ..conftest import ROOT
 
 CTL = Controller(kp=-1.0, kd=-0.5)  # configs/vt475-nominal.toml
 

@@ -14,7 +14,7 @@ from auvid.control.pid import PID
 from auvid.gains.robustness import assess_robustness, gaussian_models
 from auvid.gains.sampled import ControlLoop, sampled_margins
 
-from .conftest import ROOT
+from ..conftest import ROOT
 
 LOOP = ControlLoop(50, 0.02)
 ROBUST = PID.gain_set(-6.40, -4.28)

@@ -18,7 +18,7 @@ from auvid.control.pid import PID
 from auvid.errors import DesignError
 from auvid.gains.export import px4_parameters
 
-from .conftest import ROOT
+from ..conftest import ROOT
 
 runner = CliRunner()
 MODEL = str(ROOT / "sample_logs" / "vt475-nominal.model.json")

@@ -27,7 +27,7 @@ from auvid.models import SecondOrderModel, ThirdOrderModel
 from auvid.sampling import loop_batch, loop_of
 from auvid.synth import synthesize
 
-SAMPLE = Path(__file__).resolve().parents[1] / "sample_logs" / "vt475-nominal.mcap"
+SAMPLE = Path(__file__).resolve().parents[2] / "sample_logs" / "vt475-nominal.mcap"
 G3 = ThirdOrderModel.from_tf([-1.35, -2.77], [1.0, 2.30, 1.74, 0.35])
 P3 = np.array([-1.35, -2.77, 2.30, 1.74, 0.35])
 CONTROLLERS = {
