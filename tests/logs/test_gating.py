@@ -36,7 +36,7 @@ from auvid.identify.gating import MIN_EXCITATION_DEG, gate
 from auvid.logs.writers_autopilot import write_dataflash, write_ulog
 from auvid.synth import simulate_flight
 
-from .conftest import ROOT
+from ..conftest import ROOT
 
 runner = CliRunner()
 S = ROOT / "sample_logs"

@@ -25,7 +25,7 @@ from auvid.logs.readers import choose, probe
 from auvid.logs.writers_autopilot import write_dataflash, write_ulog
 from auvid.synth import simulate_flight
 
-from .conftest import ROOT
+from ..conftest import ROOT
 from .ulog_reference import _msg, assert_same_as_pyulog, crafted_ulog
 
 AUTOPILOT = ROOT.parent / "shared" / "data" / "real" / "autopilot"

@@ -25,7 +25,7 @@ from auvid.logs import detect_format, read_log, read_raw
 from auvid.logs.readers import Claim, Probe, Reader, ReadResult, choose, formats, readers
 from auvid.logs.readers.csv import READER as CSV
 
-from .conftest import REAL_DATA, ROOT
+from ..conftest import REAL_DATA, ROOT
 
 runner = CliRunner()
 S = ROOT / "sample_logs"

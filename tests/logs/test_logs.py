@@ -12,7 +12,7 @@ from auvid.config import load_log_config, parse_log_config
 from auvid.errors import ConfigError, LogError
 from auvid.logs import read_log
 
-from .conftest import REAL_DATA, ROOT
+from ..conftest import REAL_DATA, ROOT
 
 S = ROOT / "sample_logs"
 NOMINAL_CFG = ROOT / "configs" / "vt475-nominal.toml"
