@@ -20,7 +20,7 @@ from auvid.models import SecondOrderModel, ThirdOrderModel  # noqa: E402
 
 # The property tests run on a fixed set of examples, so that `make test` passes or fails
 # the same way on every machine; AUVID_EXPLORE=1 lets hypothesis explore anew (how the
-# fuzzing finds new cases: add each one it finds to tests/test_hostile.py).
+# fuzzing finds new cases: add each one it finds to tests/hostile/, by its class).
 settings.register_profile("fixed", derandomize=True, print_blob=True)
 if not os.environ.get("AUVID_EXPLORE"):
     settings.load_profile("fixed")

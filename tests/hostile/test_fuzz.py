@@ -28,9 +28,9 @@ from typer.testing import CliRunner
 from auvid.cli import app
 from auvid.models import VehicleParameters
 
+from ..conftest import REAL_DATA
 from . import hostile_files as hf
-from .conftest import REAL_DATA
-from .test_hostile import finite_numbers, snapshot
+from .support import finite_numbers, snapshot
 
 runner = CliRunner()
 # A dozen examples per property in a suite run; AUVID_FUZZ_EXAMPLES=500 for a long hunt.
@@ -604,7 +604,7 @@ def autopilot_seeds(tmp_path_factory: pytest.TempPathFactory) -> Files:
     from auvid.logs.writers_autopilot import write_dataflash, write_ulog
     from auvid.synth import simulate_flight
 
-    from .logs.test_readers_autopilot import ARDUSUB, TLOG, UUV, _bags
+    from ..logs.test_readers_autopilot import ARDUSUB, TLOG, UUV, _bags
 
     d = tmp_path_factory.mktemp("autopilot-seeds")
     modes = ((0.0, 0), (5.0, 3))
@@ -644,7 +644,7 @@ def test_damaged_autopilot_logs_and_bags(autopilot_seeds, name, ops):
         name = "log.ulg"
     files = {name: mutate(autopilot_seeds[name], ops)}
     if name == "log.bag":
-        from .logs.test_readers_autopilot import BAG_CONFIG
+        from ..logs.test_readers_autopilot import BAG_CONFIG
 
         files["bag.toml"] = BAG_CONFIG.encode()
     with folder(files) as root:
@@ -672,7 +672,7 @@ def test_damaged_ulogs_read_as_pyulog_reads_them_or_are_left_to_it(
     from auvid.logs.readers.ulog.read import parse_pyulog
     from auvid.logs.readers.ulog.scan import Unhandled, scan_ulog
 
-    from .logs.ulog_reference import assert_same_as_pyulog, crafted_ulog
+    from ..logs.ulog_reference import assert_same_as_pyulog, crafted_ulog
 
     if name == "crafted.ulg":
         with tempfile.TemporaryDirectory() as d:

@@ -1,7 +1,7 @@
 """Hostile files for the robustness tests: broken CSVs, crafted MCAPs, absurd configs.
 
-Each builder writes one file and returns its path; the tests (tests/test_hostile.py and
-tests/test_fuzz.py) feed them to the commands as a user would.
+Each builder writes one file and returns its path; the tests (tests/hostile/, with
+tests/hostile/test_fuzz.py) feed them to the commands as a user would.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import struct
 from pathlib import Path
 from typing import Any
 
-from .conftest import ROOT
+from ..conftest import ROOT
 
 S = ROOT / "sample_logs"
 CONFIGS = ROOT / "configs"
