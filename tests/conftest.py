@@ -3,8 +3,14 @@
 from __future__ import annotations
 
 import functools
+import json
 import os
+import pickle
+import shutil
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 # One BLAS thread, as the command line uses, set before numpy loads: a test suite on a busy
 # 2-core machine was 3x slower with a thread per core fighting over the 4x4 matrices.
@@ -14,6 +20,7 @@ limit_threads_before_import()
 
 import pytest  # noqa: E402
 import typer.testing  # noqa: E402
+from filelock import FileLock  # noqa: E402
 from hypothesis import settings  # noqa: E402
 
 from auvid.models import SecondOrderModel, ThirdOrderModel  # noqa: E402
@@ -42,6 +49,53 @@ def _outside_the_project(tmp_path_factory: pytest.TempPathFactory):
     os.chdir(tmp_path_factory.mktemp("cwd"))
     yield
     os.chdir(here)
+
+
+@dataclass(frozen=True)
+class SampleFit:
+    """A sample log fitted with default settings, as `auvid fit sample_logs/NAME` fits it:
+    the copy of the log it was fitted from (the report names it, so a design from the report
+    finds it), the fit report as the command writes it, and the run. Shared by every test of
+    the run: a test that changes one copies it first."""
+
+    log: Path
+    report: Path
+
+    def run(self) -> Any:
+        """The :class:`auvid.FitRun`, unpickled anew on each call."""
+        return pickle.loads((self.report.parent / "run.pickle").read_bytes())
+
+    def report_dict(self) -> dict[str, Any]:
+        return json.loads(self.report.read_text())
+
+
+@pytest.fixture(scope="session")
+def sample_fit(tmp_path_factory: pytest.TempPathFactory) -> Callable[[str], SampleFit]:
+    """``sample_fit("vt475-nominal.mcap")``: that sample log fitted once per test run, by
+    whichever worker asks first; the others wait on its lock, then read its files. xdist's
+    workers of one run share the folder above their own base temp folders (a run without
+    xdist uses its own)."""
+    base = tmp_path_factory.getbasetemp()
+    shared = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
+    cache = shared / "sample-fits"
+    cache.mkdir(exist_ok=True)
+
+    def fitted(name: str) -> SampleFit:
+        import auvid
+        from auvid.output import write_json
+
+        folder = cache / name
+        done = SampleFit(folder / name, folder / f"{Path(name).stem}.fit.json")
+        with FileLock(cache / f"{name}.lock"):
+            if not done.report.exists():  # written last: a fit that failed is fitted again
+                folder.mkdir(exist_ok=True)
+                shutil.copy(ROOT / "sample_logs" / name, done.log)
+                run = auvid.fit(done.log)
+                (folder / "run.pickle").write_bytes(pickle.dumps(run))
+                write_json(done.report, run.to_dict())
+        return done
+
+    return fitted
 
 
 @pytest.fixture

@@ -8,6 +8,7 @@ import base64
 import csv
 import json
 import re
+import shutil
 import xml.etree.ElementTree as ET
 
 import pytest
@@ -161,12 +162,9 @@ def test_batch_page_has_a_banner_a_verdict_and_a_result_per_configuration(batch,
     assert len(imgs) == 2 * 7 and set(imgs) <= written
 
 
-def test_a_page_draws_what_the_run_did_not_write(tmp_path):
+def test_a_page_draws_what_the_run_did_not_write(tmp_path, sample_fit):
     fit = tmp_path / "f.fit.json"
-    assert (
-        runner.invoke(app, ["fit", str(S / "vt475-tsa.json.mcap"), "--out", str(fit)]).exit_code
-        == 0
-    )
+    shutil.copy(sample_fit("vt475-tsa.json.mcap").report, fit)
     r = runner.invoke(app, ["report", str(fit)])
     assert r.exit_code == 0
     assert (tmp_path / "f.fit.html").read_text().count("data:image/png;base64,") == 2

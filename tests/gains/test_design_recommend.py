@@ -25,12 +25,10 @@ MODEL = str(S / "vt475-nominal.model.json")
 
 
 @pytest.fixture(scope="module")
-def nominal_fit(tmp_path_factory):
-    """`auvid fit sample_logs/vt475-nominal.mcap`, as the README's session runs it."""
-    out = tmp_path_factory.mktemp("fit") / "vt475-nominal.fit.json"
-    r = runner.invoke(app, ["fit", str(S / "vt475-nominal.mcap"), "--out", str(out)])
-    assert r.exit_code == 0, r.output
-    return out
+def nominal_fit(sample_fit):
+    """`auvid fit sample_logs/vt475-nominal.mcap`, as the README's session runs it (fitted
+    once per run)."""
+    return sample_fit("vt475-nominal.mcap").report
 
 
 def _design_json(*args):

@@ -14,8 +14,6 @@ from auvid.control.pid import PID
 from auvid.gains.robustness import assess_robustness, gaussian_models
 from auvid.gains.sampled import ControlLoop, sampled_margins
 
-from ..conftest import ROOT
-
 LOOP = ControlLoop(50, 0.02)
 ROBUST = PID.gain_set(-6.40, -4.28)
 
@@ -78,8 +76,8 @@ def test_a_wide_uncertainty_counts_unstable_draws_and_withholds_the_percentile(g
     assert r.phase_margin_p5_deg is None
 
 
-def test_the_design_reports_robustness_for_the_recommended_gains_reproducibly():
-    run = auvid.fit(auvid.read_log(ROOT / "sample_logs" / "vt475-tsa.json.mcap"))
+def test_the_design_reports_robustness_for_the_recommended_gains_reproducibly(sample_fit):
+    run = sample_fit("vt475-tsa.json.mcap").run()
     a = auvid.design(run, robustness_samples=60, seed=5)
     b = auvid.design(run, robustness_samples=60, seed=5)
     assert a.robustness == b.robustness
@@ -94,12 +92,9 @@ def test_the_design_reports_robustness_for_the_recommended_gains_reproducibly():
 
 
 @pytest.fixture(scope="module")
-def sample_report(tmp_path_factory):
+def sample_report(tmp_path_factory, sample_fit):
     d = tmp_path_factory.mktemp("rob")
-    path = d / "base.fit.json"
-    run = auvid.fit(auvid.read_log(ROOT / "sample_logs" / "vt475-nominal.mcap"))
-    path.write_text(json.dumps(run.to_dict()))
-    return d, json.loads(path.read_text())
+    return d, sample_fit("vt475-nominal.mcap").report_dict()
 
 
 def _with_covariance(sample_report, name, cov):

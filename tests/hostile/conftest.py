@@ -7,10 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from auvid.cli import app
-
 from . import hostile_files as hf
-from .support import Env, runner
+from .support import Env
 
 
 @pytest.fixture
@@ -30,11 +28,7 @@ def env(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Env:
 
 
 @pytest.fixture(scope="module")
-def nominal_fit(tmp_path_factory: pytest.TempPathFactory) -> bytes:
-    """The fit report of the nominal sample, fitted once for the tests that only need some
-    report to design from (its log stays where the report says)."""
-    d = tmp_path_factory.mktemp("nominal-fit")
-    shutil.copy(hf.S / "vt475-nominal.mcap", d / "nominal.mcap")
-    r = runner.invoke(app, ["fit", str(d / "nominal.mcap"), "--out", str(d / "f.json")])
-    assert r.exit_code == 0, r.output
-    return (d / "f.json").read_bytes()
+def nominal_fit(sample_fit) -> bytes:
+    """The fit report of the nominal sample (fitted once per run), for the tests that only
+    need some report to design from (its log stays where the report says)."""
+    return sample_fit("vt475-nominal.mcap").report.read_bytes()

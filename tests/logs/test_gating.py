@@ -164,7 +164,7 @@ def test_telemetry_says_what_its_rate_allows_and_that_it_never_flew_the_loop():
 @pytest.mark.parametrize(
     "name, mode", [("vt475-ardusub.bin", "STABILIZE"), ("vt475-px4-uuv.ulg", "AUTO_MISSION")]
 )
-def test_a_sample_autopilot_log_fits_to_its_truth_with_no_config(tmp_path, name, mode):
+def test_a_sample_autopilot_log_fits_to_its_truth_with_no_config(tmp_path, name, mode, sample_fit):
     out = tmp_path / "fit.json"
     r = runner.invoke(app, ["fit", str(S / name), "--out", str(out)])
     assert r.exit_code == 0, r.output
@@ -180,7 +180,7 @@ def test_a_sample_autopilot_log_fits_to_its_truth_with_no_config(tmp_path, name,
     assert choices["controller.fin_per_command_deg"].startswith("not in the log")
     assert "controller.preset" in choices and "signals.theta" in choices
     assert not [f for f in d["flag_details"] if f["code"].startswith("controller")]
-    run = auvid.fit(S / name)  # the library gives the same
+    run = sample_fit(name).run()  # the library gives the same
     assert run.third.J == pytest.approx(d["third_order"]["J"], rel=1e-12)
     assert run.third.J == pytest.approx(_true_j(run, TRUE_P_COMMAND), rel=REL_J)
 
@@ -398,13 +398,12 @@ def test_a_config_written_as_toml_reads_back_as_it_was():
     assert "# rate_hz: PARM" in text and "# ATT:Pitch (deg)" in text
 
 
-def test_a_fit_report_of_an_autopilot_log_renders_and_rereads_its_log(tmp_path):
+def test_a_fit_report_of_an_autopilot_log_renders_and_rereads_its_log(tmp_path, sample_fit):
     """The report's config (the law with its parameters inline) merged over the log's own
     replaces the log's parameters: the log is re-read for the figures of its first span."""
+    ardusub = sample_fit("vt475-ardusub.bin")
     fit = tmp_path / "sub.fit.json"
-    assert (
-        runner.invoke(app, ["fit", str(S / "vt475-ardusub.bin"), "--out", str(fit)]).exit_code == 0
-    )
+    shutil.copy(ardusub.report, fit)
     page = tmp_path / "sub.html"
     r = runner.invoke(app, ["report", str(fit), "--html", str(page)])
     assert r.exit_code == 0, r.output
@@ -412,7 +411,7 @@ def test_a_fit_report_of_an_autopilot_log_renders_and_rereads_its_log(tmp_path):
     assert "fitted: the flying time, 180.0 of 190.0 s" in html and "command units" in html
     d = json.loads(fit.read_text())
     log = auvid.read_log(S / "vt475-ardusub.bin", ConfigTable(d["config"], "the report"))
-    assert log.config.controller == auvid.fit(S / "vt475-ardusub.bin").controller
+    assert log.config.controller == ardusub.run().controller
 
 
 def test_the_readme_shows_the_ardusub_fit_as_auvid_prints_it(tmp_path, monkeypatch):

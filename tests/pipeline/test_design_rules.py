@@ -17,7 +17,6 @@ from auvid.cli import app
 from auvid.control.pid import PID
 from auvid.errors import AuvidError
 from auvid.models import ModelPair, SecondOrderModel
-from auvid.output import write_json
 
 from ..conftest import ROOT
 
@@ -51,14 +50,11 @@ def no_work(monkeypatch):
 
 
 @pytest.fixture(scope="module")
-def fitted(tmp_path_factory):
-    """The nominal sample fitted from a copy of its log, and its fit report beside it."""
-    d = tmp_path_factory.mktemp("rules")
-    log = d / "nominal.mcap"
-    shutil.copy(ROOT / "sample_logs" / "vt475-nominal.mcap", log)
-    run = auvid.fit(log)
-    report = write_json(d / "nominal.fit.json", run.to_dict())
-    return run, log, report
+def fitted(sample_fit):
+    """The nominal sample fitted from a copy of its log (once per run), and its fit report
+    beside it."""
+    nominal = sample_fit("vt475-nominal.mcap")
+    return nominal.run(), nominal.log, nominal.report
 
 
 def _refused(match: str, **kwargs):
