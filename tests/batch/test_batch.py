@@ -139,7 +139,9 @@ def test_log_configs_listing_their_logs_work_without_a_manifest(tmp_path):
 
 
 def test_dask_local_cluster_gives_the_same_summary(two):
-    pytest.importorskip("dask.distributed")
+    pytest.importorskip(
+        "dask.distributed", reason="the Dask executor needs the dask extra (auvid[dask])"
+    )
     m = load_manifest(two)
     local = run_batch(m, jobs=2, executor="process")
     dask = run_batch(m, jobs=2, executor="dask")

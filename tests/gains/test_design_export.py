@@ -131,7 +131,9 @@ def test_the_px4_params_file_is_a_ground_station_parameter_file(exported):
 
 
 def test_ros2_toml_and_json_read_back_to_the_gains(exported):
-    yaml = pytest.importorskip("yaml")
+    yaml = pytest.importorskip(
+        "yaml", reason="PyYAML reads the ROS 2 parameter file back; it is not a dependency"
+    )
     files, ref = exported
     k = ref.robust.gains
     ros = yaml.safe_load(files["ros2"].read_text())
@@ -147,7 +149,9 @@ def test_ros2_toml_and_json_read_back_to_the_gains(exported):
 
 
 def test_ros2_node_and_names_are_configurable(tmp_path):
-    yaml = pytest.importorskip("yaml")
+    yaml = pytest.importorskip(
+        "yaml", reason="PyYAML reads the ROS 2 parameter file back; it is not a dependency"
+    )
     out = tmp_path / "p.yaml"
     r = runner.invoke(
         app,

@@ -21,7 +21,9 @@ from auvid.gains.sampled import (
     sampled_margins,
 )
 
-control = pytest.importorskip("control")
+control = pytest.importorskip(
+    "control", reason="python-control gives the reference margins (a dependency of auvid)"
+)
 
 NOMINAL, ROBUST, GIVEN_PID = (
     PID.gain_set(-5.22, -1.91),

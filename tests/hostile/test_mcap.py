@@ -81,7 +81,9 @@ def test_header_stamps_that_are_not_times(env, sec):
 
 
 def test_corrupt_protobuf_schema_is_one_line(env):
-    pytest.importorskip("mcap_protobuf")
+    pytest.importorskip(
+        "mcap_protobuf", reason="protobuf MCAPs need the protobuf extra (auvid[protobuf])"
+    )
     p = hf.mcap_protobuf_corrupt(env.p("pb.mcap"))
     cfg = hf.write(
         env.p("c.toml"),

@@ -258,7 +258,9 @@ def test_time_gaps_and_window_trimming_are_reported(tmp_path):
 
 
 def test_protobuf_mcap_is_read_through_mcap_protobuf_support(tmp_path):
-    pytest.importorskip("mcap_protobuf")
+    pytest.importorskip(
+        "mcap_protobuf", reason="protobuf MCAPs need the protobuf extra (auvid[protobuf])"
+    )
     from google.protobuf.wrappers_pb2 import DoubleValue
     from mcap_protobuf.writer import Writer
 
