@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 AUVID  := $(VENV)/bin/auvid
 STAMP  := $(VENV)/.installed
 
-.PHONY: venv test demo bench lint sample-logs clean
+.PHONY: venv test test-quick demo bench lint sample-logs clean
 
 venv: $(STAMP)
 
@@ -17,6 +17,10 @@ $(STAMP): pyproject.toml
 
 test: $(STAMP)
 	$(PY) -m pytest -n auto --dist loadfile
+
+# The quick loop while working: every test but those marked slow.
+test-quick: $(STAMP)
+	$(PY) -m pytest -n auto --dist loadfile -m "not slow"
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -52,6 +52,7 @@ def _strip(summary):
     return out
 
 
+@pytest.mark.slow
 def test_batch_writes_every_output_and_exits_0(two, tmp_path):
     out = tmp_path / "out"
     r = runner.invoke(
@@ -84,6 +85,7 @@ def test_batch_writes_every_output_and_exits_0(two, tmp_path):
     assert suite.get("tests") == "8" and suite.get("failures") == "0"  # run + 3 gates each
 
 
+@pytest.mark.slow
 def test_results_do_not_depend_on_jobs(two, tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
     for d, jobs in ((a, "1"), (b, "2")):
@@ -138,6 +140,7 @@ def test_log_configs_listing_their_logs_work_without_a_manifest(tmp_path):
     )
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_gives_the_same_summary(two):
     pytest.importorskip(
         "dask.distributed", reason="the Dask executor needs the dask extra (auvid[dask])"

@@ -110,6 +110,7 @@ def _margins(kind, params, fpc_rad, model, h, delay):
     return pm, gm
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("make", "fmt", "name"),
     [

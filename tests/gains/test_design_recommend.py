@@ -73,6 +73,7 @@ def test_f0_auto_on_the_nominal_sample_is_where_the_fin_binds(nominal_fit):
     assert any("nominal: peak fin" in b for b in fs["binding"])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("fin_limit", "binds"), [(25.0, "fin"), (90.0, "PM")])
 def test_f0_auto_matches_a_brute_force_grid(fin_limit, binds, g0_paper, g3_paper):
     """Every f0 of a 61-point grid over the search range designed in full: the highest that
@@ -103,6 +104,7 @@ def test_f0_auto_needs_the_loop_and_the_fin_limit():
     assert r.exit_code == 2 and "--fin-limit-deg" in r.stderr and "Traceback" not in r.output
 
 
+@pytest.mark.slow
 def test_f0_auto_that_nothing_meets_says_what_fails(g0_paper, g3_paper):
     with pytest.raises(DesignError, match="no f0 from 0.02 to 2 Hz meets every threshold"):
         auvid.design(
@@ -296,6 +298,7 @@ def test_thresholds_are_options_with_documented_defaults():
     assert "| 45, 6 |" in doc and "one sample period" in doc
 
 
+@pytest.mark.slow
 def test_a_manifest_may_ask_for_f0_auto(tmp_path):
     """`f0_hz = "auto"` in a manifest's [design]: each configuration gets its own fastest f0,
     and the batch's report and page show it."""

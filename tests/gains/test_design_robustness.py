@@ -76,6 +76,7 @@ def test_a_wide_uncertainty_counts_unstable_draws_and_withholds_the_percentile(g
     assert r.phase_margin_p5_deg is None
 
 
+@pytest.mark.slow
 def test_the_design_reports_robustness_for_the_recommended_gains_reproducibly(sample_fit):
     run = sample_fit("vt475-tsa.json.mcap").run()
     a = auvid.design(run, robustness_samples=60, seed=5)

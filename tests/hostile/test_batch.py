@@ -81,6 +81,7 @@ def test_batch_options_are_checked_before_any_work(env, args, needle):
     check_run(env.root, ["batch", m, "--out", "out", *args], needle=needle)
 
 
+@pytest.mark.slow
 def test_batch_out_that_cannot_hold_the_reports_fails_before_the_work(env):
     m = _manifest(env, [("good", "log.csv")])
     check_run(env.root, ["batch", m, "--out", "log.csv"], needle="--out")

@@ -309,6 +309,7 @@ def configs(draw: Any) -> str:
     return "\n".join(lines) + "\n"
 
 
+@pytest.mark.slow
 @FUZZ
 @given(cfg=configs())
 def test_random_log_configs(seeds, cfg):
@@ -468,6 +469,7 @@ def reports(seeds, tmp_path_factory) -> Files:
     return out
 
 
+@pytest.mark.slow
 @FUZZ
 @given(kind=st.sampled_from(["fit.json", "design.json", "stability.json"]), edits=report_edits())
 def test_random_reports(reports, kind, edits):
@@ -580,6 +582,7 @@ def command_lines(draw: Any) -> tuple[list[str], tuple[str, ...]]:
     return args, tuple(outputs)
 
 
+@pytest.mark.slow
 @FUZZ
 @given(line=command_lines())
 def test_random_command_lines(seeds, line):

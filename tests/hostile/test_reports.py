@@ -82,6 +82,7 @@ def test_a_batch_summary_cannot_point_outside_its_folder(env):
         check_run(env.root, ["report", p, "--html", "x.html"])
 
 
+@pytest.mark.slow
 def test_every_report_kind_validates_against_its_shipped_schema(env):
     from auvid.schemas import KINDS, load_report
 

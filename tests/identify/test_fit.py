@@ -246,6 +246,7 @@ def test_wrong_controller_signs_are_flagged(nominal):
     }
 
 
+@pytest.mark.slow
 def test_six_short_manoeuvres_of_one_configuration_fit_jointly(tmp_path):
     """Six 7 s doublets (42 s together) through a manifest: each alone is too short to fit,
     together they identify the model (J3 within 1 % of the true model's J; Delta to the truth

@@ -5,6 +5,7 @@ residuals, far less)."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from auvid.control import Controller
 from auvid.identify.estimate import bootstrap_covariance
@@ -15,6 +16,7 @@ from ..battery.cases import Case, make_log
 TRUTH = np.array([-1.35, -2.77, 2.30, 1.74, 0.35])
 
 
+@pytest.mark.slow
 def test_block_bootstrap_intervals_cover_the_truth_with_coloured_residuals():
     """50 seeds of a third-order plant with AR(1) measurement noise (coefficient 0.8), 120 s at
     20 Hz: the share of the 250 coefficient estimates within one bootstrap standard error of

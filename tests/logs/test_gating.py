@@ -308,6 +308,7 @@ def test_a_window_crops_first_and_the_spans_are_found_inside_it(lead_in_and_manu
     assert code == 2 and "no flying span to fit" in err
 
 
+@pytest.mark.slow
 def test_each_span_flies_the_law_in_force_then(tmp_path):
     """ATC_RAT_PIT_P changed from 0.8 to 1.6 at 60 s: the flight after it is flown by the new
     law, and the fit flies each span by the law of its own parameters."""

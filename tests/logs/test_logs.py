@@ -215,6 +215,7 @@ def test_corrupt_mcap_is_reported_not_a_traceback(tmp_path):
     assert str(bad) in str(e.value)
 
 
+@pytest.mark.slow
 def test_sample_logs_are_deterministic_and_match_the_committed_ones(tmp_path):
     """`make sample-logs` twice gives the same bytes; and the committed logs hold what the
     script makes now, to the CSV's printed precision (1e-6 deg; code changes may move the

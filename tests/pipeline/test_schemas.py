@@ -123,6 +123,7 @@ def reports(tmp_path_factory) -> dict[str, list[dict]]:
     }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", KINDS)
 def test_every_field_of_every_report_is_described(reports, kind):
     for rep in reports[kind]:

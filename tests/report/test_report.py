@@ -83,6 +83,7 @@ def test_report_of_a_non_report_is_a_clear_error(tmp_path):
     assert r.exit_code == 2 and "not an auvid report" in r.stderr
 
 
+@pytest.mark.slow
 def test_batch_page_shows_every_configuration(tmp_path):
     m = tmp_path / "m.toml"
     m.write_text(f'[[configuration]]\nname = "tsa"\nlogs = ["{S / "vt475-tsa.json.mcap"}"]\n')
