@@ -29,7 +29,7 @@ To add a format:
    structure. Keep the module that defines ``READER`` light (the reader class, its
    claim): the registry imports it to ask, and the work can live in modules beside it
    that ``read`` imports, as ``mcap/`` does.
-3. Test it beside the others in ``tests/test_readers.py`` (claimed by content whatever its
+3. Test it beside the others in ``tests/logs/test_readers.py`` (claimed by content whatever its
    suffix; damage refused in one line) and add it to the hostile and fuzz inputs.
 """
 

@@ -15,7 +15,7 @@ from auvid.cli import app
 from auvid.control.presets import preset_law
 from auvid.errors import ConfigError
 
-from .conftest import ROOT
+from ..conftest import ROOT
 
 runner = CliRunner()
 S = ROOT / "sample_logs"
