@@ -28,6 +28,7 @@ delta is scaled by it (the fin, rad), unless the config maps delta itself.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -44,6 +45,7 @@ __all__ = [
     "ZeroConfig",
     "zero_config",
     "resolve_config",
+    "read_mapped",
     "NO_FIN_SCALE",
 ]
 
@@ -267,3 +269,29 @@ def resolve_config(
     cfg = parse_log_config(merged, given.source, given.base_dir)
     used = f"{given.source} over the config chosen from {path.name}"
     return replace(cfg, source=used), used, choices
+
+
+def read_mapped(
+    path: Path,
+    cfg: LogConfig,
+    missing: dict[str, str],
+    partial: bool,
+    read: Callable[[str, Any], Any],
+) -> tuple[dict[str, Any], dict[str, str]]:
+    """Each signal ``cfg`` maps, read by ``read(name, spec)`` (a LogError where it cannot
+    be), and what is missing (name -> why). A signal the log lacks and no config maps is
+    missing for ``missing[name]``. Without ``partial`` (a fit) the first one missing is
+    refused, naming the file; with it (inspect) each is noted and the rest read."""
+    signals: dict[str, Any] = {}
+    missing_out: dict[str, str] = {}
+    for s, spec in cfg.signals.mapped().items():
+        try:
+            if ":" not in spec.source and s in missing:  # not in the log, and not mapped
+                raise LogError(f"{path}: {s}: {missing[s]}")
+            signals[s] = read(s, spec)
+        except LogError as e:
+            if not partial:
+                msg = str(e)
+                raise LogError(msg if msg.startswith(str(path)) else f"{path}: {msg}") from None
+            missing_out[s] = missing[s] if ":" not in spec.source and s in missing else str(e)
+    return signals, missing_out

@@ -37,7 +37,12 @@ from auvid.logs.readers.common import (
     truncation_note,
 )
 from auvid.logs.readers.dataflash.records import DataFlashIndex, Records, open_index
-from auvid.logs.readers.zeroconfig import SignalChoice, resolve_config, zero_config
+from auvid.logs.readers.zeroconfig import (
+    SignalChoice,
+    read_mapped,
+    resolve_config,
+    zero_config,
+)
 
 __all__ = ["read_dataflash", "VEHICLES", "EV_ARMED", "EV_DISARMED"]
 
@@ -280,18 +285,13 @@ def _read(
     if cfg is None:
         missing_out = {s: zero.problem or "no config" for s in ("theta", "q", "delta", "theta_r")}
     else:
-        for s, spec in cfg.signals.mapped().items():
-            if ":" not in spec.source and s in missing:  # not in the log, and not mapped
-                if not partial:
-                    raise LogError(f"{path}: {s}: {missing[s]}")
-                missing_out[s] = missing[s]
-                continue
-            try:
-                signals[s] = _signal(path, index, s, spec, t0, found, missing)
-            except LogError as e:
-                if not partial:
-                    raise
-                missing_out[s] = str(e)
+        signals, missing_out = read_mapped(
+            path,
+            cfg,
+            missing,
+            partial,
+            lambda s, spec: _signal(path, index, s, spec, t0, found, missing),
+        )
     raw = RawLog(
         str(path),
         "dataflash",

@@ -37,7 +37,12 @@ from auvid.logs.readers.common import (
     signal_from_arrays,
     truncation_note,
 )
-from auvid.logs.readers.zeroconfig import SignalChoice, resolve_config, zero_config
+from auvid.logs.readers.zeroconfig import (
+    SignalChoice,
+    read_mapped,
+    resolve_config,
+    zero_config,
+)
 
 __all__ = ["read_tlog", "WANTED"]
 
@@ -246,18 +251,13 @@ def read_tlog(
             for s in ("theta", "q", "delta", "theta_r")
         }
     else:
-        for s, spec in cfg.signals.mapped().items():
-            if ":" not in spec.source and s in missing:  # not in the log, and not mapped
-                if not partial:
-                    raise LogError(f"{path}: {s}: {missing[s]}")
-                missing_out[s] = missing[s]
-                continue
-            try:
-                signals[s] = _signal(path, by_type, counts, s, spec, t0, found, missing)
-            except LogError as e:
-                if not partial:
-                    raise
-                missing_out[s] = str(e)
+        signals, missing_out = read_mapped(
+            path,
+            cfg,
+            missing,
+            partial,
+            lambda s, spec: _signal(path, by_type, counts, s, spec, t0, found, missing),
+        )
     sources = []
     for kind, n in sorted(counts.items()):
         msgs = by_type.get(kind)

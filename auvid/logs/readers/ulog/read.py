@@ -49,7 +49,12 @@ from auvid.logs.readers.common import (
     signal_from_arrays,
     truncation_note,
 )
-from auvid.logs.readers.zeroconfig import SignalChoice, resolve_config, zero_config
+from auvid.logs.readers.zeroconfig import (
+    SignalChoice,
+    read_mapped,
+    resolve_config,
+    zero_config,
+)
 
 __all__ = ["read_ulog", "parse_pyulog", "DEFAULT_SIGNALS", "MAV_TYPES", "px4_version"]
 
@@ -404,36 +409,26 @@ def read_ulog(
     found, missing = _found(sets)
     zero = zero_config(path.name, identity, params, found, timeline, missing)
     cfg, used, choices = resolve_config(path, zero, config, partial)
+
+    def read_one(s: str, spec: Any) -> RawSignal:
+        where = f"{path}: [signals] {s} = {spec.source!r}"
+        d = sets.get(spec.topic)
+        if d is None:
+            raise LogError(
+                missing[s]
+                if s in missing and spec.topic in _default_topics(s)
+                else f"{where}: the log has no message {spec.topic!r}"
+            )
+        v = _field(d, spec.field_path, spec.transform, where)
+        unit = found[s].unit if s in found and found[s].source == spec.source else ""
+        return signal_from_arrays(s, spec, _seconds(ulog, d.data["timestamp"]), v, unit)
+
     signals: dict[str, RawSignal] = {}
     missing_out: dict[str, str] = {}
     if cfg is None:
         missing_out = {s: zero.problem or "no config" for s in ("theta", "q", "delta", "theta_r")}
     else:
-        for s, spec in cfg.signals.mapped().items():
-            if ":" not in spec.source and s in missing:  # not in the log, and not mapped
-                if not partial:
-                    raise LogError(f"{path}: {s}: {missing[s]}")
-                missing_out[s] = missing[s]
-                continue
-            where = f"{path}: [signals] {s} = {spec.source!r}"
-            try:
-                d = sets.get(spec.topic)
-                if d is None:
-                    raise LogError(
-                        missing[s]
-                        if s in missing and spec.topic in _default_topics(s)
-                        else f"{where}: the log has no message {spec.topic!r}"
-                    )
-                v = _field(d, spec.field_path, spec.transform, where)
-                unit = found[s].unit if s in found and found[s].source == spec.source else ""
-                signals[s] = signal_from_arrays(
-                    s, spec, _seconds(ulog, d.data["timestamp"]), v, unit
-                )
-            except LogError as e:
-                if not partial:
-                    msg = str(e)
-                    raise LogError(msg if msg.startswith(str(path)) else f"{path}: {msg}") from None
-                missing_out[s] = str(e)
+        signals, missing_out = read_mapped(path, cfg, missing, partial, read_one)
     raw = RawLog(
         str(path),
         "ulog",
