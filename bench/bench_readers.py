@@ -6,8 +6,11 @@ mapped signals) in a fresh process each, for the time and peak memory. The real 
 ../shared/data/real/autopilot are timed too, where present.
 
 A ULog is read twice in each mode: by auvid's own reader (auvid.logs.readers.ulog.scan)
-and, for the comparison, by pyulog in-process as auvid read it before (``pyulog`` rows);
-the last lines give the speed-up.
+and, for the comparison, by pyulog in-process as auvid read it before (``pyulog`` rows).
+The real telemetry log, six times over (9 MB), is read by auvid's numpy decoder
+(auvid.logs.readers.tlog.packets) and parsed by pymavlink's ``mavmmaplog`` message by
+message as auvid read it before (the ``pymavlink`` row: the parse alone, no signals). The
+last lines give the speed-ups, each from the same run.
 
 Targets (issue: the logs users have): inspect <= 10 s, the fit's read well under 20 s, peak
 memory <= 1 GB for a one-hour log.
@@ -32,11 +35,21 @@ if sys.argv[3] == "pyulog":  # the reader auvid had before: pyulog, in-process
     from auvid.logs.readers.ulog import read
     read._parse = lambda path, topics, salvage: read.parse_pyulog(path, topics)
 t = time.perf_counter()
-raw, cfg, _ = read_raw(Path(sys.argv[1]), None, partial=sys.argv[2] == "inspect")
+if sys.argv[3] == "pymavlink":  # the parse auvid's telemetry reader had before
+    from pymavlink import mavutil
+    mavutil.set_dialect("ardupilotmega")
+    log = mavutil.mavmmaplog(sys.argv[1])
+    while log.recv_match() is not None:
+        pass
+else:
+    raw, cfg, _ = read_raw(Path(sys.argv[1]), None, partial=sys.argv[2] == "inspect")
 dt = time.perf_counter() - t
 hwm = [l for l in open("/proc/self/status") if l.startswith("VmHWM")][0].split()[1]
 print(json.dumps({"s": dt, "rss_mb": int(hwm) / 1024}))
 """
+
+# the readers each format is timed by: auvid's, and what auvid read it by before
+COMPARED = {".ulg": ("auvid", "pyulog"), ".tlog": ("auvid", "pymavlink")}
 
 
 def measure(path: Path, mode: str, reader: str = "auvid") -> dict:
@@ -87,12 +100,19 @@ def main() -> None:
             for p in sorted(REAL.iterdir()):
                 if p.suffix in (".ulg", ".bin", ".tlog"):
                     logs[f"real {p.name}"] = p
+            tlog = REAL / "ardusub-surface-small.tlog"
+            if tlog.exists():
+                logs["real .tlog x 6 (9 MB)"] = Path(tmp) / "long.tlog"
+                logs["real .tlog x 6 (9 MB)"].write_bytes(tlog.read_bytes() * 6)
         speedups = []
         for name, path in logs.items():
-            readers = ("auvid", "pyulog") if path.suffix == ".ulg" else ("auvid",)
             for mode in ("inspect", "fit"):
+                if mode == "fit" and path.name == "long.tlog":
+                    continue  # its fit is refused (no elevator servo): inspect reads it all
                 got = {}
-                for reader in readers:
+                for reader in COMPARED.get(path.suffix, ("auvid",)):
+                    if reader == "pymavlink" and path.name != "long.tlog":
+                        continue
                     r = got[reader] = measure(path, mode, reader)
                     label = f"{mode} ({reader})" if reader != "auvid" else mode
                     if "error" in r:
@@ -103,9 +123,11 @@ def main() -> None:
                         f"{r['mb_s']:6.1f} MB/s  peak {r['rss_mb']:6.0f} MB"
                     )
                 if len(got) == 2 and not any("error" in r for r in got.values()):
-                    speedups.append((name, mode, got["pyulog"]["s"] / got["auvid"]["s"]))
-        for name, mode, x in speedups:
-            print(f"{name:38s} {mode:8s} auvid's ULog reader {x:5.1f}x pyulog")
+                    other = next(k for k in got if k != "auvid")
+                    speedups.append((name, mode, other, got[other]["s"] / got["auvid"]["s"]))
+        for name, mode, other, x in speedups:
+            what = {"pyulog": "ULog reader", "pymavlink": "telemetry reader"}[other]
+            print(f"{name:38s} {mode:8s} auvid's {what} {x:5.1f}x {other}'s parse")
 
 
 if __name__ == "__main__":

@@ -21,7 +21,28 @@ __all__ = [
     "ArmingChange",
     "ModeChange",
     "Timeline",
+    "MAX_CHANGES",
+    "check_changes",
 ]
+
+# arming or mode changes one log may hold: a change a minute for a week. A log with more is
+# damaged or made up (a mode flipped in every HEARTBEAT), and listing its timeline would
+# take longer than reading it
+MAX_CHANGES = 10_000
+
+
+def check_changes(path: object, arming: int, modes: int, source: str) -> None:
+    """Refuse a log whose timeline (``source``) holds more than :data:`MAX_CHANGES` arming
+    or mode changes, counted before they are built (:class:`~auvid.errors.LogError`)."""
+    from auvid.errors import LogError
+
+    for what, n in (("arming", arming), ("mode", modes)):
+        if n > MAX_CHANGES:
+            raise LogError(
+                f"{path}: {n:,} {what} changes in its {source}, more than the {MAX_CHANGES:,} "
+                "a log of real flights holds: the log is damaged; give auvid the flight to "
+                "fit as a CSV or MCAP of theta, q, delta and theta_r instead"
+            )
 
 
 @dataclass(frozen=True)

@@ -354,3 +354,114 @@ def tlog_claims(path: Path, size: int = 10_000_000, seed: int = 0) -> Path:
         head = struct.pack(">Q", t0 + 20_000 * k) + bytes([0xFD, 255, 0, 0, k % 256, 1, 1])
         records.append(head + b"\x1e\x00\x00" + rng.randbytes(255 + 2))
     return write(path, b"".join(records))
+
+
+def x25(data: bytes) -> int:
+    """MAVLink's X.25 (MCRF4XX) checksum, byte by byte as the specification gives it."""
+    crc = 0xFFFF
+    for b in data:
+        tmp = (b ^ crc) & 0xFF
+        tmp = (tmp ^ (tmp << 4)) & 0xFF
+        crc = ((crc >> 8) ^ (tmp << 8) ^ (tmp << 3) ^ (tmp >> 4)) & 0xFFFF
+    return crc
+
+
+def mavlink1(
+    msgid: int, payload: bytes, crc_extra: int, seq: int = 0, src: bytes = b"\1\1"
+) -> bytes:
+    """A MAVLink 1 packet, its checksum right."""
+    head = bytes([len(payload), seq]) + src + bytes([msgid])
+    return b"\xfe" + head + payload + struct.pack("<H", x25(head + payload + bytes([crc_extra])))
+
+
+def tlog_tiny_wanted(path: Path, size: int = 10_000_000) -> Path:
+    """A telemetry log of ``size`` bytes of nearly the smallest valid records there are:
+    ATTITUDE packets of no payload (read as all zeros; a record of 8 + 8 bytes), every tenth
+    record an armed ArduSub's HEARTBEAT in STABILIZE instead: 590 000 records, every one
+    decoded, the most a 10 MB log holds but for 5 %."""
+    t0 = 1_700_000_000_000_000
+    armed = mavlink1(0, struct.pack("<IBBBBB", 0, 12, 3, 128 | 1, 4, 3), 50)  # crc_extra 50
+    attitude = mavlink1(30, b"", 39)
+    records = []
+    k = at = 0
+    while at < size - 8 - len(armed):
+        packet = armed if k % 10 == 0 else attitude
+        records.append(struct.pack(">Q", t0 + 20_000 * k) + packet)
+        at += 8 + len(packet)
+        k += 1
+    return write(path, b"".join(records))
+
+
+def tlog_dense_markers(path: Path, size: int = 10_000_000, seed: int = 0) -> Path:
+    """Three HEARTBEAT records (so that the file is claimed as telemetry by its content),
+    then random bytes to ``size``, one in eight a MAVLink marker (``\\xfe`` or ``\\xfd``):
+    every few bytes a packet to frame, of a random length and id, its checksum wrong."""
+    import random
+
+    rng = random.Random(seed)
+    beat = mavlink1(0, struct.pack("<IBBBBB", 19, 12, 3, 0, 0, 3), 50)  # ArduSub
+    head = b"".join(struct.pack(">Q", 1_700_000_000_000_000 + k) + beat for k in range(3))
+    body = bytearray(rng.randbytes(size - len(head)))
+    for i in range(0, len(body) - 8, 8):
+        body[i + rng.randrange(8)] = rng.choice((0xFD, 0xFE))
+    return write(path, head + bytes(body))
+
+
+def tlog_mode_flood(path: Path, size: int = 10_000_000) -> Path:
+    """A telemetry log of ``size`` bytes of an ArduSub's HEARTBEATs whose mode changes in
+    every one and whose arming in every third: 400 000 records, as many timeline changes."""
+    t0 = 1_700_000_000_000_000
+    records = []
+    k = at = 0
+    while at < size - 40:
+        base = (128 | 1) if (k // 3) % 2 else 1
+        beat = struct.pack("<IBBBBB", (0, 2, 19, 4)[k % 4], 12, 3, base, 4, 3)
+        packet = mavlink1(0, beat, 50, seq=k % 256)
+        records.append(struct.pack(">Q", t0 + 1000 * k) + packet)
+        at += 8 + len(packet)
+        k += 1
+    return write(path, b"".join(records))
+
+
+def dataflash_mode_flood(path: Path, size: int = 10_000_000) -> Path:
+    """The ArduSub sample's first format records, then ``size`` bytes of MODE records (its
+    own format, type 66: TimeUS, Mode, ModeNum, Rsn) that each change the mode: 590 000."""
+    head = (S / "vt475-ardusub.bin").read_bytes()[:20_000].split(b"\xa3\x95\x1e")[0]
+    assert b"MODE" in head, "the sample's MODE format is among its first records"
+    body = b"".join(
+        b"\xa3\x95\x42" + struct.pack("<QBBB", 1_000_000 + 1000 * k, k % 4, k % 4, 1)
+        for k in range(size // 14)
+    )
+    return write(path, head + body)
+
+
+def ulog_mode_flood(path: Path, n: int = 400_000) -> Path:
+    """A ULog of ``n`` vehicle_status messages whose nav_state changes in every one and
+    whose arming in every third (10 MB)."""
+    from ..logs.ulog_reference import _kv, _msg
+
+    out = bytearray(b"ULog\x01\x12\x35\x01" + struct.pack("<Q", 1_000_000))
+    out += _msg("B", bytes(8) + bytes(8) + bytes(24))
+    out += _msg("I", _kv("char[3] sys_name", b"PX4"))
+    out += _msg("F", b"vehicle_status:uint64_t timestamp;uint8_t arming_state;uint8_t nav_state;")
+    out += _msg("A", struct.pack("<BH", 0, 0) + b"vehicle_status")
+    for k in range(n):
+        body = struct.pack("<QBB", 1_000_000 + 1000 * k, 2 if (k // 3) % 2 else 1, k % 4)
+        out += _msg("D", struct.pack("<H", 0) + body)
+    return write(path, bytes(out))
+
+
+def tlog_parameter_flood(path: Path, size: int = 10_000_000) -> Path:
+    """A telemetry log of ``size`` bytes of PARAM_VALUE records: 120 000 distinct names, each
+    sent twice with different values (as many parameter changes as names), after an
+    ArduSub's HEARTBEAT."""
+    t0 = 1_700_000_000_000_000
+    n = size // (2 * (8 + 8 + 25)) - 1
+    beat = mavlink1(0, struct.pack("<IBBBBB", 19, 12, 3, 1, 4, 3), 50)
+    records = [struct.pack(">Q", t0 - 1000) + beat]
+    for k in range(2 * n):
+        name = f"P{k % n:07d}".encode()
+        value = struct.pack("<fHH16sB", float(k // n), n % 65536, k % n % 65536, name, 9)
+        packet = mavlink1(22, value, 220, seq=k % 256)
+        records.append(struct.pack(">Q", t0 + 1000 * k) + packet)
+    return write(path, b"".join(records))

@@ -8,6 +8,7 @@ Each builder is in :mod:`tests.hostile.hostile_files`."""
 
 from __future__ import annotations
 
+import json
 import os
 import resource
 import subprocess
@@ -102,8 +103,17 @@ CASES = {
     ),
     # ArduPilot DataFlash: its lengths are a byte each; the most records 10 MB can hold
     "dataflash: 3.3 million 3-byte records": (hf.dataflash_tiny_records, ".bin", None),
-    # MAVLink telemetry: every packet claiming the longest payload, its checksum wrong
+    # MAVLink telemetry: every packet claiming the longest payload, its checksum wrong; the
+    # most records 10 MB holds, each a wanted packet to decode; random bytes dense with
+    # markers, a packet to frame every few bytes
     "tlog: 35000 packets claiming 255-byte payloads": (hf.tlog_claims, ".tlog", None),
+    "tlog: 590 000 16-byte ATTITUDE and HEARTBEAT records": (hf.tlog_tiny_wanted, ".tlog", None),
+    "tlog: 10 MB of random bytes, one in eight a marker": (hf.tlog_dense_markers, ".tlog", None),
+    # every format's timeline: a mode (and arming) change in every record
+    "tlog: 400000 mode changes": (hf.tlog_mode_flood, ".tlog", None),
+    "tlog: 120000 parameters changed once each": (hf.tlog_parameter_flood, ".tlog", None),
+    "dataflash: 714000 mode changes": (hf.dataflash_mode_flood, ".bin", None),
+    "ulog: 400000 mode changes": (hf.ulog_mode_flood, ".ulg", None),
     # CSV: a 10 MB header name, a 10 MB cell
     "csv: a 10 MB column name": (
         lambda p: hf.write(p, b"t,theta,q,delta,theta_r," + b"x" * 10_000_000 + b"\n1,2,3,4,5,6\n"),
@@ -151,12 +161,9 @@ TLOG = hf.ROOT.parent / "shared" / "data" / "real" / "autopilot" / "ardusub-surf
 
 @pytest.mark.slow
 @pytest.mark.skipif(not TLOG.exists(), reason=f"no real telemetry log at {TLOG} (../shared/data)")
-@pytest.mark.xfail(
-    strict=True,
-    reason="pymavlink parses every packet in Python (about 0.6 MB/s of CPU): 9 MB of valid "
-    "telemetry takes more than 10 s; a numpy decoder of the wanted messages is still to come",
-)
 def test_nine_mb_of_valid_telemetry_is_read_within_10_s_of_cpu(tmp_path):
     log = hf.write(tmp_path / "long.tlog", TLOG.read_bytes() * 6)
     r = _inspect_limited(tmp_path, log, None)
     assert r.returncode in (0, 1), f"exit {r.returncode}: {r.stderr[-500:]}"
+    counts = {s["name"]: s["count"] for s in json.loads(r.stdout)["sources"]}
+    assert counts["ATTITUDE"] == 6 * 5245 and counts["BAD_DATA"] == 6 * 4  # all of it read

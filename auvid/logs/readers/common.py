@@ -34,7 +34,23 @@ __all__ = [
     "percent",
     "corrupt_refusal",
     "rate_hz",
+    "STRUCT_NUMPY",
 ]
+
+# struct's format letters as little-endian numpy dtypes (the numbers both autopilot formats pack)
+STRUCT_NUMPY = {
+    "b": "i1",
+    "B": "u1",
+    "h": "<i2",
+    "H": "<u2",
+    "i": "<i4",
+    "I": "<u4",
+    "q": "<i8",
+    "Q": "<u8",
+    "f": "<f4",
+    "d": "<f8",
+    "e": "<f2",
+}
 
 Array = NDArray[np.float64]
 T = TypeVar("T")

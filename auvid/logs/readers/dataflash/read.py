@@ -26,6 +26,7 @@ from auvid.logs.autopilot import (
     ModeChange,
     ParameterChange,
     Timeline,
+    check_changes,
 )
 from auvid.logs.listing import FieldInfo
 from auvid.logs.rawlog import RawLog, RawSignal, SourceInfo
@@ -128,7 +129,9 @@ def _parameters(index: DataFlashIndex, t0: float) -> LogParameters:
     return LogParameters(initial, tuple(changes), "PARM", tuple(nonfinite))
 
 
-def _timeline(index: DataFlashIndex, identity: AutopilotIdentity, t0: float) -> Timeline:
+def _timeline(
+    path: Path, index: DataFlashIndex, identity: AutopilotIdentity, t0: float
+) -> Timeline:
     from auvid.logs.flying import mode_table
 
     starts, ends = [], []
@@ -140,6 +143,14 @@ def _timeline(index: DataFlashIndex, identity: AutopilotIdentity, t0: float) -> 
     start, end = (min(starts), max(ends)) if starts else (0.0, 0.0)
     arming: list[ArmingChange] = [ArmingChange(start, False)]
     arm = index.records("ARM", ["TimeUS", "ArmState"])
+    mode = index.records("MODE", None)
+    ev_count = index.count("EV") if arm is None or not arm.count else 0
+    check_changes(
+        path,
+        arm.count if arm is not None and arm.count else ev_count,
+        mode.count if mode is not None else 0,
+        "ARM, EV and MODE records",
+    )
     source = "ARM.ArmState"
     if arm is not None and arm.count:
         for ti, state in zip(_times(arm) - t0, arm["ArmState"], strict=False):
@@ -153,7 +164,6 @@ def _timeline(index: DataFlashIndex, identity: AutopilotIdentity, t0: float) -> 
                     arming.append(ArmingChange(float(ti), int(i) == EV_ARMED))
     table = mode_table(identity) or {}
     modes = []
-    mode = index.records("MODE", None)
     if mode is not None:
         numbers = mode.columns.get("ModeNum")
         if numbers is None:
@@ -310,7 +320,7 @@ def _read(
     t0 = _t0(index)
     params = _parameters(index, t0)
     identity = _identity(index, params.initial)
-    timeline = _timeline(index, identity, t0)
+    timeline = _timeline(path, index, identity, t0)
     found, missing = _found(index, identity, params.initial)
     zero = zero_config(path.name, identity, params, found, timeline, missing)
     cfg, used, choices = resolve_config(path, zero, config, partial)

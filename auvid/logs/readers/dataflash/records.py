@@ -20,25 +20,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auvid.errors import LogError
-from auvid.logs.readers.common import quiet
+from auvid.logs.readers.common import STRUCT_NUMPY, quiet
 
 __all__ = ["DataFlashIndex", "Records", "open_index"]
 
 Array = NDArray[np.float64]
 
-_NUMPY = {
-    "b": "i1",
-    "B": "u1",
-    "h": "<i2",
-    "H": "<u2",
-    "i": "<i4",
-    "I": "<u4",
-    "q": "<i8",
-    "Q": "<u8",
-    "f": "<f4",
-    "d": "<f8",
-    "e": "<f2",
-}
 FMT_LENGTH = 89  # an FMT record's own length: type, length, name, format, columns
 MAX_OFFSETS = 50_000_000  # records; a one-hour log holds a few million
 
@@ -173,7 +160,7 @@ class DataFlashIndex:
             distinct, inverse = np.unique(buf.view(f"S{width}").reshape(n), return_inverse=True)
             text = [bytes(b).split(b"\0", 1)[0].decode("latin-1") for b in distinct.tolist()]
             return np.asarray(text, dtype=object)[inverse.reshape(n)].tolist() if n else []
-        return buf.reshape(-1).view(np.dtype(_NUMPY[code])).astype(np.float64)
+        return buf.reshape(-1).view(np.dtype(STRUCT_NUMPY[code])).astype(np.float64)
 
     def _scaled(self, v: Any, fmt: Any, i: int, unit_ids: str, mult_ids: str) -> tuple[Any, str]:
         unit = self.units.get(unit_ids[i], "") if i < len(unit_ids) else ""
@@ -203,7 +190,7 @@ def _codes(msg_struct: str) -> list[str] | None:
         c = msg_struct[j]
         if c == "s":
             out.append(msg_struct[i : j + 1])
-        elif c in _NUMPY and j == i:
+        elif c in STRUCT_NUMPY and j == i:
             out.append(c)
         else:
             return None

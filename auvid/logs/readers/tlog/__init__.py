@@ -2,8 +2,10 @@
 reader, claimed by the structure of the file's first records (an 8-byte big-endian time in
 microseconds since 1970, then a MAVLink 1 or 2 packet, ``\\xfe`` or ``\\xfd``).
 
-This module is what the registry imports to ask for a claim; the reading (pymavlink's
-``mavutil``) is :mod:`~auvid.logs.readers.tlog.read`.
+This module is what the registry imports to ask for a claim; the reading is
+:mod:`~auvid.logs.readers.tlog.read`, over the packets framed and decoded with numpy by
+:mod:`~auvid.logs.readers.tlog.packets` (pymavlink's ardupilotmega dialect gives the message
+layouts; its parser is not used).
 
 theta and q from ATTITUDE (pitch, pitchspeed), theta_r from NAV_CONTROLLER_OUTPUT.nav_pitch
 or ATTITUDE_TARGET.q, the command from SERVO_OUTPUT_RAW (the servo whose SERVOn_FUNCTION is
@@ -53,7 +55,7 @@ def looks_like_tlog(head: bytes, records: int = 3) -> bool:
 
 
 class TlogReader(Reader):
-    """MAVLink telemetry logs, read by pymavlink."""
+    """MAVLink telemetry logs, decoded with numpy by the layouts of pymavlink's dialect."""
 
     name = "tlog"
     title = "MAVLink telemetry"

@@ -1,10 +1,17 @@
-"""A MAVLink telemetry log read by pymavlink's ``mavutil``: the messages auvid needs, the
-vehicle's HEARTBEATs (not the ground station's), PARAM_VALUE, and who wrote it.
+"""A MAVLink telemetry log read: the messages auvid needs, the vehicle's HEARTBEATs (not the
+ground station's), PARAM_VALUE, and who wrote it.
+
+The packets are framed and decoded by :mod:`~auvid.logs.readers.tlog.packets` (numpy, the
+layouts of pymavlink's ardupilotmega dialect) into columns, one :class:`Messages` a type
+(record times, sources, a column a field); the signals are read from the columns, and the
+few HEARTBEAT, PARAM_VALUE and STATUSTEXT rows are walked for the identity, parameters and
+timeline. Each type keeps its first ``MAX_VALUES`` messages.
 
 Times are the log's own record times (when the ground station received each packet), in
-seconds from the first record. Packets that fail their checksum (damaged on the radio link,
-``BAD_DATA``) are skipped and counted in a note; a log cut off mid-record is read to its last
-whole record with a note of what was lost.
+seconds from the earliest record of the types read. Packets that fail their checksum
+(damaged on the radio link, ``BAD_DATA``) are skipped and counted in a note, as are bytes
+between records that belong to no packet; a log cut off mid-record is read to its last whole
+record with a note of what was lost.
 """
 
 from __future__ import annotations
@@ -15,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from auvid.config import LogConfig
 from auvid.config.logconfig import ConfigTable
@@ -26,17 +34,18 @@ from auvid.logs.autopilot import (
     ModeChange,
     ParameterChange,
     Timeline,
+    check_changes,
 )
 from auvid.logs.listing import FieldInfo
 from auvid.logs.rawlog import RawLog, RawSignal, SourceInfo
 from auvid.logs.readers.base import ReadResult
 from auvid.logs.readers.common import (
     pitch_wxyz,
-    quiet,
     rate_hz,
     signal_from_arrays,
     truncation_note,
 )
+from auvid.logs.readers.tlog.packets import Messages, Scan, scan_tlog
 from auvid.logs.readers.zeroconfig import (
     SignalChoice,
     read_mapped,
@@ -62,68 +71,48 @@ GCS_TYPES = {6, 18, 26, 27, 30}  # GCS, onboard controller, gimbal, ADSB, camera
 _FIRMWARE = re.compile(r"^(ArduSub|ArduCopter|ArduPlane|ArduRover)\s+(V\S+.*)$")
 _ARDU_BY_TYPE = {12: "ArduSub", 1: "ArduPlane", 10: "ArduRover", 11: "ArduRover"}
 MAX_VALUES = 5_000_000  # values kept per message field (a day of telemetry at 50 Hz)
+Array = NDArray[np.float64]
 
 
-def _scan(path: Path) -> tuple[dict[str, list[Any]], dict[str, int], int, int]:
-    """The wanted messages by type (each as a dict with its time), every type's count, the
-    bytes read and the packets that failed their checksum."""
-    from pymavlink import mavutil
-
-    by_type: dict[str, list[Any]] = {k: [] for k in WANTED}
-    counts: dict[str, int] = {}
-    bad = 0
+def _scan(path: Path) -> Scan:
+    """The wanted messages by type, every type's count, where the last whole record ends,
+    the packets that failed their checksum and the bytes in no record."""
     try:
-        with quiet():
-            # the log file's reader itself: mavlink_connection chooses by the name (a .bin
-            # is read as DataFlash, a path with ":" is a UDP address, one with "/bin/" is
-            # executed), where auvid has claimed the file by its content
-            mavutil.set_dialect("ardupilotmega")
-            conn = mavutil.mavmmaplog(str(path))
-            while True:
-                m = conn.recv_match()
-                if m is None:
-                    break
-                kind = m.get_type()
-                counts[kind] = counts.get(kind, 0) + 1
-                if kind == "BAD_DATA":
-                    bad += 1
-                    continue
-                if kind in by_type and len(by_type[kind]) < MAX_VALUES:
-                    d = m.to_dict()
-                    d["_t"] = float(m._timestamp)
-                    d["_src"] = (m.get_srcSystem(), m.get_srcComponent())
-                    by_type[kind].append(d)
-            pos = conn.f.tell()
-            conn.close()
+        return scan_tlog(path, WANTED, MAX_VALUES)
     except MemoryError:
         raise LogError(
             f"{path}: not a usable telemetry log (it claims more memory than a log can)"
         ) from None
-    except Exception as e:  # pymavlink's own
+    except OSError as e:
         raise LogError(
             f"{path}: not a readable telemetry log ({type(e).__name__}: {e})"[:300]
         ) from None
-    return by_type, counts, pos, bad
 
 
-def _vehicle(hbs: list[dict[str, Any]]) -> tuple[int, int] | None:
+def _seconds(msgs: Messages, t0_us: int) -> Array:
+    """The record times of ``msgs`` in seconds from ``t0_us`` (at or before each)."""
+    return (msgs.t_us - np.uint64(t0_us)).astype(np.float64) * 1e-6
+
+
+def _vehicle(hbs: Messages) -> tuple[int, int] | None:
     """The vehicle's (system, component): the first HEARTBEAT that is not a ground station's
     or a peripheral's."""
-    for h in hbs:
-        if h.get("autopilot") != 8 and h.get("type") not in GCS_TYPES:
-            return h["_src"]
-    return None
+    if not hbs:
+        return None
+    f = hbs.fields
+    ok = np.flatnonzero((f["autopilot"] != 8) & ~np.isin(f["type"], sorted(GCS_TYPES)))
+    return hbs.source(int(ok[0])) if ok.size else None
 
 
-def _identity(by_type: dict[str, list[Any]], hbs: list[dict[str, Any]]) -> AutopilotIdentity:
+def _identity(by_type: dict[str, Messages], hbs: Messages) -> AutopilotIdentity:
     from auvid.logs.readers.ulog.read import MAV_TYPES
 
-    ap = hbs[0].get("autopilot") if hbs else None
-    mav = hbs[0].get("type") if hbs else None
+    ap = int(hbs.fields["autopilot"][0]) if hbs else None
+    mav = int(hbs.fields["type"][0]) if hbs else None
     firmware = None
     who = None
-    for st in by_type["STATUSTEXT"]:
-        m = _FIRMWARE.match(str(st.get("text", "")).strip())
+    for text in by_type["STATUSTEXT"].fields["text"]:
+        m = _FIRMWARE.match(str(text).strip())
         if m:
             who, firmware = m.group(1), m.group(2)
             break
@@ -136,64 +125,75 @@ def _identity(by_type: dict[str, list[Any]], hbs: list[dict[str, Any]]) -> Autop
         who = who or _ARDU_BY_TYPE.get(int(mav or 0), "ArduCopter")
     elif who is None:
         who = "unknown autopilot"
-    vtype = MAV_TYPES.get(int(mav), f"MAV_TYPE {mav}") if mav is not None else None
-    return AutopilotIdentity(who, firmware, vtype, None if mav is None else int(mav), sources)
+    vtype = MAV_TYPES.get(mav, f"MAV_TYPE {mav}") if mav is not None else None
+    return AutopilotIdentity(who, firmware, vtype, mav, sources)
 
 
-def _parameters(by_type: dict[str, list[Any]], t0: float) -> LogParameters:
+def _parameters(pv: Messages, t0_us: int) -> LogParameters:
+    """The initial parameters and their changes from PARAM_VALUE, each float32 value as its
+    shortest decimal (``float(str(np.float32(v)))``: 0.01, not 0.009999999776)."""
     initial: dict[str, float] = {}
     changes: list[ParameterChange] = []
     nonfinite: list[ParameterChange] = []
-    for p in by_type["PARAM_VALUE"]:
-        name = str(p.get("param_id", "")).strip("\0")
-        v = p.get("param_value")
-        if not name or not isinstance(v, int | float):
+    raw = pv.fields["param_value"]
+    finite = np.isfinite(raw)
+    decimal = np.zeros(raw.size)
+    if finite.any():  # each distinct value converted once
+        bits = np.ascontiguousarray(raw[finite], dtype=np.float32).view(np.uint32)
+        distinct, where = np.unique(bits, return_inverse=True)  # by bits: -0.0 is not 0.0
+        as_text = [float(str(v)) for v in distinct.view(np.float32)]
+        decimal[finite] = np.array(as_text)[where.reshape(-1)]
+    t = _seconds(pv, t0_us).tolist()
+    names = pv.fields["param_id"].tolist()
+    last: dict[str, float] = {}  # each name's latest value
+    for i, (name, ok) in enumerate(zip(names, finite.tolist(), strict=True)):
+        if not name:
             continue
-        if not math.isfinite(v):  # kept aside: a law that flies it is refused naming it
-            nonfinite.append(ParameterChange(name, float(v), p["_t"] - t0))
+        if not ok:  # kept aside: a law that flies it is refused naming it
+            nonfinite.append(ParameterChange(name, float(raw[i]), t[i]))
             continue
-        v = float(str(np.float32(v)))
+        v = float(decimal[i])
         if name not in initial:
-            initial[name] = v
-        elif v != (changes[-1].value if changes and changes[-1].name == name else None):
-            last = next((c.value for c in reversed(changes) if c.name == name), initial[name])
-            if v != last:  # a re-send of the same value (the ground station's list) is none
-                changes.append(ParameterChange(name, v, p["_t"] - t0))
+            initial[name] = last[name] = v
+        elif v != last[name]:  # a re-send of the same value (the ground station's list) is none
+            changes.append(ParameterChange(name, v, t[i]))
+            last[name] = v
     return LogParameters(initial, tuple(changes), "PARAM_VALUE", tuple(nonfinite))
 
 
+def _changes(values: NDArray[np.int64]) -> list[int]:
+    """The indices where ``values`` changes, the first included."""
+    if not values.size:
+        return []
+    return np.flatnonzero(np.r_[True, values[1:] != values[:-1]]).tolist()
+
+
 def _timeline(
-    hbs: list[dict[str, Any]], identity: AutopilotIdentity, t0: float, end: float
+    path: Path, hbs: Messages, identity: AutopilotIdentity, t0_us: int, end: float
 ) -> Timeline | None:
     from auvid.logs.flying import mode_table
 
     if not hbs:
         return None
     table = mode_table(identity) if identity.is_ardupilot else None
-    arming: list[ArmingChange] = []
-    modes: list[ModeChange] = []
-    for h in hbs:
-        t = h["_t"] - t0
-        armed = bool(int(h.get("base_mode", 0)) & MAV_MODE_FLAG_SAFETY_ARMED)
-        if not arming or arming[-1].armed != armed:
-            arming.append(ArmingChange(t, armed))
-        n = int(h.get("custom_mode", 0))
-        if not modes or modes[-1].number != n:
-            name = (table or {}).get(n, (f"custom_mode {n}", False))[0]
-            modes.append(ModeChange(t, name, n))
+    t = _seconds(hbs, t0_us)
+    armed = (hbs.fields["base_mode"].astype(np.int64) & MAV_MODE_FLAG_SAFETY_ARMED) != 0
+    custom = hbs.fields["custom_mode"].astype(np.int64)
+    arm_at, mode_at = _changes(armed), _changes(custom)
+    check_changes(path, len(arm_at), len(mode_at), "HEARTBEATs")
+    arming = [ArmingChange(float(t[i]), bool(armed[i])) for i in arm_at]
+    modes = []
+    for i in mode_at:
+        n = int(custom[i])
+        name = (table or {}).get(n, (f"custom_mode {n}", False))[0]
+        modes.append(ModeChange(float(t[i]), name, n))
     return Timeline(
         tuple(arming), tuple(modes), 0.0, end, "HEARTBEAT.base_mode", "HEARTBEAT.custom_mode"
     )
 
 
-def _series(msgs: list[dict[str, Any]], field: str, t0: float) -> tuple[Any, Any]:
-    t = np.array([m["_t"] for m in msgs], dtype=np.float64) - t0
-    v = np.array([m.get(field, math.nan) for m in msgs], dtype=np.float64)
-    return t, v
-
-
 def _found(
-    by_type: dict[str, list[Any]], params: dict[str, float]
+    by_type: dict[str, Messages], params: dict[str, float]
 ) -> tuple[dict[str, SignalChoice], dict[str, str]]:
     found: dict[str, SignalChoice] = {}
     missing: dict[str, str] = {}
@@ -221,31 +221,64 @@ def _found(
     return found, missing
 
 
+def _notes(path: Path, scan: Scan) -> list[str]:
+    notes: list[str] = []
+    if scan.bad:
+        notes.append(
+            f"{scan.bad} packets failed their checksum (damaged on the link) and were skipped"
+        )
+    if scan.skipped:
+        notes.append(
+            f"{scan.skipped} bytes between records belong to no MAVLink packet (damaged on "
+            "the link or in the file) and were skipped"
+        )
+    size = path.stat().st_size
+    if scan.end < size:
+        notes.append(truncation_note("telemetry", scan.end, size))
+    return notes
+
+
+def _sources(
+    by_type: dict[str, Messages], counts: dict[str, int], t0_us: int, partial: bool
+) -> tuple[SourceInfo, ...]:
+    """Each type's count and rate (the vehicle's messages for the four signal types), and
+    with ``partial`` the first message's numbers."""
+    sources = []
+    for kind, n in sorted(counts.items()):
+        msgs = by_type.get(kind)
+        rate = rate_hz(_seconds(msgs, t0_us)) if msgs else None
+        fields = None
+        if partial and msgs:
+            fields = tuple(
+                FieldInfo(f"{kind}:{k}", type(v).__name__, v)
+                for k, v in msgs.row(0).items()
+                if isinstance(v, int | float) and not isinstance(v, bool)
+            )
+        sources.append(SourceInfo(kind, "MAVLink message", n, rate, fields))
+    return tuple(sources)
+
+
 def read_tlog(
     path: Path, config: LogConfig | ConfigTable | None, salvage: bool, partial: bool
 ) -> ReadResult:
     """Read a telemetry log (module docstring); ``config`` None: the log's own config."""
-    by_type, counts, pos, bad = _scan(path)
-    size = path.stat().st_size
-    total = sum(counts.values()) - bad
-    if total == 0:
+    scan = _scan(path)
+    by_type, counts = dict(scan.messages), scan.counts
+    if sum(counts.values()) - scan.bad == 0:
         raise LogError(f"{path}: not a readable telemetry log (no MAVLink packet in it)")
-    notes: list[str] = []
-    if bad:
-        notes.append(f"{bad} packets failed their checksum (damaged on the link) and were skipped")
-    if pos < size:
-        notes.append(truncation_note("telemetry", pos, size))
-    all_t = [m["_t"] for msgs in by_type.values() for m in msgs]
-    t0 = min(all_t) if all_t else 0.0
-    end = (max(all_t) - t0) if all_t else 0.0
+    notes = _notes(path, scan)
+    kept = [m for m in by_type.values() if m]
+    t0_us = min(int(m.t_us.min()) for m in kept) if kept else 0
+    end = max(float(_seconds(m, t0_us).max()) for m in kept) if kept else 0.0
     src = _vehicle(by_type["HEARTBEAT"])
-    hbs = [h for h in by_type["HEARTBEAT"] if src is not None and h["_src"] == src]
+    hb = by_type["HEARTBEAT"]
+    hbs = hb.from_source(src) if src is not None else hb.take(np.zeros(0, np.int64))
     identity = _identity(by_type, hbs)
-    params = _parameters(by_type, t0)
-    timeline = _timeline(hbs, identity, t0, end)
+    params = _parameters(by_type["PARAM_VALUE"], t0_us)
+    timeline = _timeline(path, hbs, identity, t0_us, end)
     for k in ("ATTITUDE", "NAV_CONTROLLER_OUTPUT", "ATTITUDE_TARGET", "SERVO_OUTPUT_RAW"):
         if src is not None:
-            by_type[k] = [m for m in by_type[k] if m["_src"] == src]
+            by_type[k] = by_type[k].from_source(src)
     found, missing = _found(by_type, params.initial)
     zero = zero_config(path.name, identity, params, found, timeline, missing)
     cfg, used, choices = resolve_config(path, zero, config, partial)
@@ -262,25 +295,13 @@ def read_tlog(
             cfg,
             missing,
             partial,
-            lambda s, spec: _signal(path, by_type, counts, s, spec, t0, found, missing),
+            lambda s, spec: _signal(path, by_type, s, spec, t0_us, found, missing),
         )
-    sources = []
-    for kind, n in sorted(counts.items()):
-        msgs = by_type.get(kind)
-        rate = rate_hz(np.array([m["_t"] for m in msgs])) if msgs else None
-        fields = None
-        if partial and msgs:
-            fields = tuple(
-                FieldInfo(f"{kind}:{k}", type(v).__name__, v)
-                for k, v in msgs[0].items()
-                if not k.startswith("_") and isinstance(v, int | float) and not isinstance(v, bool)
-            )
-        sources.append(SourceInfo(kind, "MAVLink message", n, rate, fields))
     raw = RawLog(
         str(path),
         "tlog",
         signals,
-        tuple(sources),
+        _sources(by_type, counts, t0_us, partial),
         tuple(notes),
         zero.table,  # the config the log gives itself, before a user's is merged
         missing_out,
@@ -296,11 +317,10 @@ def read_tlog(
 
 def _signal(
     path: Path,
-    by_type: dict[str, list[Any]],
-    counts: dict[str, int],
+    by_type: dict[str, Messages],
     s: str,
     spec: Any,
-    t0: float,
+    t0_us: int,
     found: dict[str, SignalChoice],
     missing: dict[str, str],
 ) -> RawSignal:
@@ -313,14 +333,20 @@ def _signal(
                 f"{where}: auvid reads {', '.join(WANTED[:4])} from telemetry; {kind} is not one"
             )
         raise LogError(f"{path}: {missing.get(s, f'the log has no {kind} message')}")
+    column = msgs.fields.get(field)
+    if column is None:
+        names = ", ".join(msgs.fieldnames)
+        raise LogError(f"{where}: {kind} has no field {field!r}; it has: {names}")
+    t = _seconds(msgs, t0_us)
     if spec.transform == "pitch_from_quaternion":
-        t = np.array([m["_t"] for m in msgs]) - t0
-        qs = np.array([list(m.get(field, [math.nan] * 4)) for m in msgs], dtype=np.float64)
+        if column.ndim != 2 or column.shape[1] != 4 or column.dtype.kind != "f":
+            raise LogError(f"{where}: {kind}:{field} is not a quaternion (4 numbers)")
+        qs = column.astype(np.float64)
         v = pitch_wxyz(qs[:, 0], qs[:, 1], qs[:, 2], qs[:, 3])  # MAVLink's q is w, x, y, z
     else:
-        if field not in msgs[0]:
-            names = [k for k in msgs[0] if not k.startswith("_")]
-            raise LogError(f"{where}: {kind} has no field {field!r}; it has: {', '.join(names)}")
-        t, v = _series(msgs, field, t0)
+        if column.ndim != 1 or column.dtype.kind not in "iuf":
+            what = "text" if column.dtype.kind == "O" else f"an array of {column.shape[1]}"
+            raise LogError(f"{where}: {kind}:{field} is {what}, not a number")
+        v = column.astype(np.float64)
     unit = found[s].unit if s in found and found[s].source == spec.source else ""
     return signal_from_arrays(s, spec, t, v, unit)

@@ -36,6 +36,7 @@ from auvid.logs.autopilot import (
     ModeChange,
     ParameterChange,
     Timeline,
+    check_changes,
 )
 from auvid.logs.listing import MAX_FIELDS, FieldInfo
 from auvid.logs.rawlog import RawLog, RawSignal, SourceInfo
@@ -279,7 +280,7 @@ def _parameters(ulog: Any) -> LogParameters:
     return LogParameters(initial, tuple(changes), "ULog parameters", tuple(nonfinite))
 
 
-def _timeline(ulog: Any, sets: dict[str, Any]) -> Timeline | None:
+def _timeline(path: Path, ulog: Any, sets: dict[str, Any]) -> Timeline | None:
     from auvid.logs.flying import px4_mode_name
 
     start = 0.0
@@ -290,12 +291,14 @@ def _timeline(ulog: Any, sets: dict[str, Any]) -> Timeline | None:
     t = _seconds(ulog, vs.data["timestamp"])
     arm = np.asarray(vs.data["arming_state"]) == ARMED
     nav = np.asarray(vs.data["nav_state"]).astype(int)
+    arm_at = np.flatnonzero(arm[1:] != arm[:-1]) + 1
+    edges = np.flatnonzero(nav[1:] != nav[:-1]) + 1
+    check_changes(path, arm_at.size, edges.size, "vehicle_status")
     arming = [ArmingChange(float(t[0]), bool(arm[0]))] if t.size else []
-    for i in np.flatnonzero(arm[1:] != arm[:-1]) + 1:
+    for i in arm_at:
         arming.append(ArmingChange(float(t[i]), bool(arm[i])))
     att = _attitude_flag(ulog, sets.get("vehicle_control_mode"))
     modes = []
-    edges = np.flatnonzero(nav[1:] != nav[:-1]) + 1
     change: list[int] = [0, *(int(i) for i in edges)] if t.size else []
     for j in change:
         n = int(nav[j])
@@ -415,7 +418,7 @@ def read_ulog(
     sets = _datasets(ulog)
     identity = _identity(ulog)
     params = _parameters(ulog)
-    timeline = _timeline(ulog, sets)
+    timeline = _timeline(path, ulog, sets)
     found, missing = _found(sets)
     zero = zero_config(path.name, identity, params, found, timeline, missing)
     cfg, used, choices = resolve_config(path, zero, config, partial)
