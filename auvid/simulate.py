@@ -12,12 +12,13 @@ each simulated exactly as a linear loop.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
 
 from auvid.control.law import Law, LawMatrices
-from auvid.control.loop import close_regime, discrete_plants
+from auvid.control.loop import Actuator, close_regime, discrete_plants
 from auvid.control.pid import PID
 from auvid.loopbatch import LoopBatch, SampledLoop
 from auvid.models import StateSpaceMatrices
@@ -30,7 +31,7 @@ from auvid.sampling import (
     ticks_per_sample,
 )
 
-__all__ = ["simulate_saturated", "simulate_clamped", "simulate"]
+__all__ = ["Regimes", "run_regimes", "simulate_saturated", "simulate_clamped", "simulate"]
 
 # A clamped flight that switches regime more often than this per tick chatters: unusable.
 MAX_SWITCHES_PER_TICK = 0.5
@@ -129,17 +130,32 @@ def simulate_saturated(
     return out
 
 
-class _Regimes:
-    """The linear regimes of a discrete law's loop around one plant, each built once."""
+class Regimes:
+    """The linear regimes of a discrete law's loop around one plant, each built once.
 
-    def __init__(self, plant: StateSpaceMatrices, law: Law, h: float, trim: float) -> None:
+    Each regime's outputs at the ticks are [theta, q, fin, asked, watched...]
+    (:func:`~auvid.control.loop.close_regime`), and with a servo of finite bandwidth the
+    servo's own fin last."""
+
+    def __init__(
+        self,
+        plant: StateSpaceMatrices,
+        law: Law,
+        h: float,
+        trim: float,
+        actuator: Actuator | None = None,
+    ) -> None:
         self.law, self.trim = law, trim
         self.m = law.matrices(h)
         assert self.m.period_s is not None
-        self.dp = discrete_plants(plant.A, plant.B, plant.C, self.m.period_s, law.delay_samples)
+        self.dp = discrete_plants(
+            plant.A, plant.B, plant.C, self.m.period_s, law.delay_samples, actuator
+        )
         self.clamps = law.state_clamps
         self.watch = [(self.m.A[i], self.m.B[i]) for i in self.clamps]
         self.bound = law.command_bound
+        servo = actuator is not None and actuator.bandwidth_hz is not None
+        self.servo = plant.A.shape[0] if servo else None  # the servo's state, after the plant's
         self._built: dict[tuple[int, tuple[int, ...]], SampledLoop] = {}
 
     def loop(self, cmd: int, held: tuple[int, ...]) -> SampledLoop:
@@ -157,19 +173,30 @@ class _Regimes:
             Ad, Bd, C, D = close_regime(
                 self.dp, mr, a0, u0, command, self.law.fin_per_command_rad, self.trim, self.watch
             )
-            with np.errstate(all="ignore"):
-                rho = np.array([np.max(np.abs(np.linalg.eigvals(Ad)))])
+            if self.servo is not None:
+                row = np.zeros((1, C.shape[1]))
+                row[0, self.servo] = 1.0
+                C, D = np.vstack([C, row]), np.vstack([D, np.zeros((1, D.shape[1]))])
+            with np.errstate(all="ignore"):  # a trial model past any number: never stable
+                finite = bool(np.all(np.isfinite(Ad)))
+                rho = np.array([np.max(np.abs(np.linalg.eigvals(Ad))) if finite else np.inf])
             self._built[key] = SampledLoop.of(LoopBatch(Ad[None], Bd[None], C[None], D[None], rho))
         return self._built[key]
 
 
 def _switch(
-    Y: Array, cmd: int, held: tuple[int, ...], bound: float | None, clamps: list[float]
+    Y: Array,
+    cmd: int,
+    held: tuple[int, ...],
+    bound: float | None,
+    clamps: list[float],
+    entered: bool = True,
 ) -> tuple[int, int, tuple[int, ...]]:
     """The first tick j of outputs ``Y`` (rows theta, q, fin, asked, watched...) where the
     regime must change, and the regime from there (``len(Y[0])`` when none): a free command
-    or state enters its clamp from tick 0 on, a clamped one leaves from tick 1 on (the tick
-    a clamp is entered is the clamp's)."""
+    or state enters its clamp from tick 0 on, a clamped one leaves from tick 1 on when
+    ``Y`` starts at the tick the regime was ``entered`` (that tick is the clamp's), from
+    tick 0 on when it goes on from an earlier run."""
     T = Y.shape[1]
     # each test: (signal, its bound, its clamp now); hit where the regime must change
     tests = [] if bound is None else [(Y[3], bound, cmd)]
@@ -177,7 +204,7 @@ def _switch(
     hits = []
     for sig, b, s in tests:
         hit = np.abs(sig) > b if not s else s * sig <= b
-        if s:
+        if s and entered:
             hit[:1] = False
         hits.append(hit)
     firsts = [int(np.argmax(h)) if h.any() else T for h in hits]
@@ -196,6 +223,72 @@ def _switch(
     return first, new[0], tuple(new[1:])
 
 
+def run_regimes(
+    reg: Regimes,
+    r: Array,
+    z0: Array,
+    first_bad: Callable[[Array, Array], int | None],
+    max_switches: float,
+    window: int | None = None,
+    rows: int | None = None,
+) -> tuple[Array, int, str, Array]:
+    """The loop of ``reg`` driven by ``r`` (one theta_r a tick) from the whole loop's state
+    ``z0``, regime by regime: each is a linear loop, run until the first tick where a clamp
+    is entered or left, where the next regime starts from the state there, exactly. The
+    command is clamped at its bound the tick it asks beyond it, and released the first tick
+    after that it asks within it; a clamped state (an integrator) is held at its bound from
+    the tick its update would pass it until the tick its update would move it back inside.
+
+    Returns the outputs at the ticks (the regimes' rows, NaN where not flown), the tick it
+    stopped at, why, and the loop's state there: "done", "bad" (``first_bad`` of a regime's
+    outputs and the state they start from found a tick, the first not recorded) or
+    "chatter" (more than ``max_switches`` switches). ``window``: the ticks of each regime's
+    first run, doubled while it holds (None: all of them for the first regime, 64 after a
+    switch). ``rows``: the outputs kept, the first ones (None: all)."""
+    T = r.size
+    drive_all = np.column_stack([r, np.ones(T)])
+    clamps = list(reg.clamps.values())
+    cmd, held = 0, tuple(0 for _ in clamps)
+    p = reg.loop(cmd, held).batch.p if rows is None else rows
+    out = np.full((p, T), np.nan)
+    z = np.array(z0, dtype=float)
+    k, switches, entered = 0, 0, True
+    after = 64 if window is None else max(1, window)  # a switched regime's first run
+    window = T if window is None else after
+    while k < T:
+        loop = reg.loop(cmd, held)
+        end = min(T, k + window)
+        drive = drive_all[k:end]
+        with np.errstate(all="ignore"):
+            Y, S = loop.run(drive, z)
+        j, new_cmd, new_held = _switch(Y, cmd, held, reg.bound, clamps, entered)
+        bad = first_bad(Y[:, :j], z)  # only the ticks this regime flies are the loop's
+        if bad is not None:
+            out[:, k : k + bad] = Y[:p, :bad]
+            return out, k + bad, "bad", loop.state_at(drive, S, bad) if bad else z
+        out[:, k : k + j] = Y[:p, :j]
+        if j == Y.shape[1]:  # no change within the window: on, and look further next time
+            z = loop.state_at(drive, S, end - k)
+            k, window, entered = end, window * 2, False
+            continue
+        z = loop.state_at(drive, S, j) if j else z
+        k += j
+        cmd, held, entered = new_cmd, new_held, True
+        switches += 1
+        if switches > max_switches:
+            return out, k, "chatter", z
+        window = after
+    return out, T, "done", z
+
+
+def _unusable(Y: Array, z: Array) -> int | None:
+    """The first tick a fit's flight has diverged or gone non-finite at (None: none)."""
+    if np.all(np.isfinite(Y[:3])) and not np.abs(Y[:2]).max(initial=0.0) > DIVERGED:
+        return None  # the usual answer, found without a tick-by-tick pass
+    bad = ~np.all(np.isfinite(Y[:3]), axis=0) | np.any(np.abs(Y[:2]) > DIVERGED, axis=0)
+    return int(np.argmax(bad)) if bad.any() else None
+
+
 def simulate_clamped(
     plant: StateSpaceMatrices,
     law: Law,
@@ -207,46 +300,15 @@ def simulate_clamped(
     """A discrete law's loop through its clamps; outputs [theta, q, delta] at the log's
     samples (3 x N), or None when it diverges or chatters.
 
-    At the law's ticks (N per log sample, theta_r held), regime by regime: each is a linear
-    loop (:class:`_Regimes`), run until the first tick where a clamp is entered or left,
-    where the next regime starts from the state there, exactly. The command is clamped at
-    its bound the tick it asks beyond it, and released the first tick after that it asks
-    within it; a clamped state (an integrator) is held at its bound from the tick its update
-    would pass it until the tick its update would move it back inside. ``x0``: the whole
-    loop's state (:func:`~auvid.sampling.loop_state`)."""
-    reg = _Regimes(plant, law, h, trim)
+    At the law's ticks (N per log sample, theta_r held), regime by regime
+    (:func:`run_regimes`). ``x0``: the whole loop's state
+    (:func:`~auvid.sampling.loop_state`)."""
+    reg = Regimes(plant, law, h, trim)
     N = ticks_per_sample(law, h)
     r = np.repeat(np.asarray(u, dtype=float), N)
     T = r.size
-    drive_all = np.column_stack([r, np.ones(T)])
-    clamps = list(reg.clamps.values())
-    cmd, held = 0, tuple(0 for _ in clamps)
-    out = np.empty((3, T))
-    z = np.array(x0, dtype=float)
-    k, window, switches = 0, T, 0
-    while k < T:
-        loop = reg.loop(cmd, held)
-        end = min(T, k + window)
-        drive = drive_all[k:end]
-        with np.errstate(all="ignore"):
-            Y, S = loop.run(drive, z)
-        if not np.all(np.isfinite(Y[:3])) or np.abs(Y[:2]).max() > DIVERGED:
-            return None
-        j, new_cmd, new_held = _switch(Y, cmd, held, reg.bound, clamps)
-        if j == Y.shape[1]:  # no change within the window: on, and look further next time
-            out[:, k:end] = Y[:3]
-            z = loop.state_at(drive, S, end - k)
-            k, window = end, window * 2
-            continue
-        out[:, k : k + j] = Y[:3, :j]
-        z = loop.state_at(drive, S, j) if j else z
-        k += j
-        cmd, held = new_cmd, new_held
-        switches += 1
-        if switches > MAX_SWITCHES_PER_TICK * T + 8:
-            return None
-        window = 64
-    return out[:, ::N]
+    out, _, status, _ = run_regimes(reg, r, x0, _unusable, MAX_SWITCHES_PER_TICK * T + 8, rows=3)
+    return out[:, ::N] if status == "done" else None
 
 
 def simulate(

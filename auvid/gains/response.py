@@ -1,14 +1,15 @@
 """Fin demand and response: a pitch model flown by the sampled controller through a pitch step
 or a logged theta_r, with the computation delay, the fin servo and the fin limit.
 
-The simulation is exact, event by event. The controller samples theta and q every h; its
-demand -(Kp e + Kd q + Ki xi) saturates at the fin limit (the command), reaches the servo
-after the delay and is held. Between events the plant (and servo) evolve under a constant
-input, so each stretch is one matrix exponential: the servo's rate limit splits a stretch
-into a slew at the limit rate (the fin a ramp) and a first-order approach, at the instant the
-approach's rate falls below the limit, which is known in closed form. Nothing is integrated
-numerically; a test checks the result against a reference that integrates the same loop with
-40 Runge-Kutta steps per sample.
+The simulation is exact. :func:`fly_events` flies the loop event by event, a period at a
+time (:mod:`~auvid.gains.events`): nothing is integrated numerically, and a test checks it
+against a reference that integrates the same loop with 40 Runge-Kutta steps per sample.
+:func:`fly` flies the same flight as a sequence of linear loops wherever it can (the command
+free or at its limit, each clamped state free or at its bound, the servo's rate limit not
+acting), each many periods at once by matrix products, and leaves the periods in which the
+rate limit may act to the events; a test holds it to the events for every law, delay, servo
+and limit. Within a design the periods flown one at a time are bounded
+(:func:`event_budget`), so that a design ends in bounded time whatever its loop options.
 
 Angles are radians inside; the metrics are reported in degrees.
 """
@@ -16,30 +17,33 @@ Angles are radians inside; the metrics are reported in degrees.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from auvid.control.law import Law
-from auvid.control.loop import discretise as zoh
-from auvid.errors import checked_init, checked_keywords
-from auvid.gains.sampled import (
-    ControlLoop,
-    closed_loop_matrix,
-    discrete_plant,
-    split_delay,
-    with_actuator,
-)
+from auvid.errors import DesignError, checked_init, checked_keywords
+from auvid.gains.events import DIVERGED_RAD, Events
+from auvid.gains.sampled import ControlLoop, closed_loop_matrix, discrete_plant
 from auvid.models import StateSpaceMatrices
+
+if TYPE_CHECKING:
+    from auvid.simulate import Regimes
 
 __all__ = [
     "SETTLING_BAND",
     "Flight",
     "StepMetrics",
     "FlightMetrics",
+    "EVENT_BUDGET",
+    "event_budget",
     "fly",
+    "fly_events",
     "step_duration",
     "first_demand_saturates",
     "fly_step",
@@ -51,8 +55,10 @@ __all__ = [
 
 Array = NDArray[np.float64]
 
+EVENT_BUDGET = 400_000  # periods flown event by event in one design: 8-15 s of CPU
+BUDGET_STRIDE = 4096  # periods flown between looks at the budget
+
 SETTLING_BAND = 0.02  # settled: within 2 % of the final value from then on
-DIVERGED_RAD = 10.0  # |theta| beyond this (573 deg): the flight has left any linear model
 
 
 @checked_init
@@ -93,87 +99,6 @@ class Flight:
         }
 
 
-class _Stepper:
-    """Advances the continuous state [plant, servo] over a stretch with a constant command."""
-
-    def __init__(self, plant: StateSpaceMatrices, loop: ControlLoop) -> None:
-        A, B, C = with_actuator(plant.A, plant.B, plant.C, loop.actuator)
-        self.rate_limit = loop.actuator_rate_limit_rad_s
-        self.wa = (
-            None
-            if loop.actuator_bandwidth_hz is None
-            else 2.0 * math.pi * loop.actuator_bandwidth_hz
-        )
-        n = plant.A.shape[0]
-        self.n = n
-        if self.rate_limit is not None and self.wa is None:
-            # a servo that only slews: its state is the fin, held once it arrives
-            A = np.zeros((n + 1, n + 1))
-            A[:n, :n], A[:n, n:] = plant.A, plant.B
-            B = np.zeros((n + 1, 1))
-            C = np.hstack([C, np.zeros((2, 1))])
-        self.A, self.B, self.C = A, B, C
-        self.has_servo = A.shape[0] > n
-        ns = A.shape[0]
-        # slewing: the fin state moves at a constant rate, which is the input
-        self.A_slew = np.zeros((ns, ns))
-        self.A_slew[:n, :n], self.A_slew[:n, n:] = plant.A, plant.B
-        self.B_slew = np.zeros((ns, 1))
-        if self.has_servo:
-            self.B_slew[n, 0] = 1.0
-        self._cache: dict[tuple[str, float], tuple[Array, Array]] = {}
-
-    def _mats(self, kind: str, T: float, keep: bool = True) -> tuple[Array, Array]:
-        """Phi, Gamma of a stretch; stretches of the recurring lengths (the output grid, the
-        delay's fraction) are kept, the one-off lengths of slews are not."""
-        key = (kind, T)
-        m = self._cache.get(key)
-        if m is None:
-            A, B = (self.A, self.B) if kind == "linear" else (self.A_slew, self.B_slew)
-            m = zoh(A, B, T)
-            if keep:
-                self._cache[key] = m
-        return m
-
-    def linear(self, T: float) -> tuple[Array, Array]:
-        """Phi and the input column of a stretch of length T with the command held (no
-        rate limit), as :meth:`advance` takes it."""
-        Phi, G = self._mats("linear", T)
-        return Phi, np.ascontiguousarray(G[:, 0])
-
-    def fin(self, s: Array, command: float) -> float:
-        return float(s[self.n]) if self.has_servo else command
-
-    def advance(self, s: Array, c: float, T: float) -> Array:
-        if T <= 0:
-            return s
-        R = self.rate_limit
-        if R is not None:
-            gap = c - float(s[self.n])
-            reach = R / self.wa if self.wa is not None else 0.0  # |c - d| below which no slew
-            if abs(gap) > reach:
-                t_slew = (abs(gap) - reach) / R
-                rate = math.copysign(R, gap)
-                if t_slew >= T:
-                    Phi, G = self._mats("slew", T)
-                    return Phi @ s + G[:, 0] * rate
-                Phi, G = self._mats("slew", t_slew, keep=False)
-                s = Phi @ s + G[:, 0] * rate
-                if self.wa is None:
-                    s[self.n] = c  # arrived exactly (rounding aside)
-                T -= t_slew
-                keep = False
-            else:
-                keep = True
-            if self.wa is None:
-                Phi, G = self._mats("slew", T, keep)
-                return Phi @ s  # fin held at c
-            Phi, G = self._mats("linear", T, keep)
-            return Phi @ s + G[:, 0] * c
-        Phi, G = self._mats("linear", T)
-        return Phi @ s + G[:, 0] * c
-
-
 @checked_keywords
 def fly(
     plant: StateSpaceMatrices,
@@ -188,76 +113,231 @@ def fly(
 
     ``oversample``: output points per controller period (the samples themselves are among
     them). ``anti_windup``: the integrator holds while the demand exceeds the fin limit.
+
+    The flight :func:`fly_events` flies, at one point a period flown as a sequence of linear
+    loops wherever the servo's rate limit does not act (:func:`_fly_regimes`).
     """
-    h = loop.period_s
-    m_d, f = split_delay(loop.delay_samples)
-    st = _Stepper(plant, loop)
-    N = int(theta_r.size)
     k = max(int(oversample), 1)
-    # split points in one period: the output grid and the instant the next command lands
-    grid = [i / k for i in range(k)]
-    cuts = sorted(set(grid + ([f] if f > 0 else [])))
-    bounds = [*cuts, 1.0]
-    s = np.zeros(st.A.shape[0])
-    cmd = np.zeros(N)  # commands, by the sample that computed them
-    demand = np.zeros(N)
-    sat = np.zeros(N, dtype=bool)
-    out_n = N * k
-    t: Array = np.arange(out_n, dtype=np.float64) * (h / k)
-    th, qq, fin_o, cmd_o, dem_o = (np.zeros(out_n) for _ in range(5))
     law = loop.law_in(gains, anti_windup)
-    m = law.matrices(h)
-    sf = law.fin_per_command_rad
-    bound = law.command_bound if law.command_bound is not None else math.inf
-    x = np.zeros(m.states)
-    diverged = False
-    Ct, Cq = st.C[0], st.C[1]
-    segments = list(zip(bounds[:-1], bounds[1:], strict=True))
-    at_grid = [grid.index(a) if a in grid else -1 for a, _ in segments]
-    # without a rate limit every stretch of a period is one linear step: its matrices are
-    # looked up once, not per sample
-    steps = None if st.rate_limit is not None else [st.linear((b - a) * h) for a, b in segments]
-    for j in range(N):
-        theta_j, q_j = float(Ct @ s), float(Cq @ s)
-        if not (abs(theta_j) < DIVERGED_RAD):
-            diverged = True
-            th[j * k :] = np.nan
-            qq[j * k :] = np.nan
-            break
-        u, x = law.demand(m, x, np.array([float(theta_r[j]), theta_j, q_j]), bound)
-        demand[j], sat[j] = sf * u, abs(u) > bound  # the fin asked, and whether it saturates
-        cmd[j] = sf * max(-bound, min(bound, u))
-        early = cmd[j - m_d - 1] if j - m_d - 1 >= 0 else 0.0  # lands at f h into this period
-        late = cmd[j - m_d] if j - m_d >= 0 else 0.0
-        for si, (a, b) in enumerate(segments):
-            c = early if (f > 0 and a < f) else late
-            if at_grid[si] >= 0:
-                i = j * k + at_grid[si]
-                if si == 0:  # the state is the sample's own
-                    th[i], qq[i] = theta_j, q_j
-                else:
-                    th[i], qq[i] = float(Ct @ s), float(Cq @ s)
-                fin_o[i], cmd_o[i], dem_o[i] = st.fin(s, c), c, demand[j]
-            if steps is None:
-                s = st.advance(s, c, (b - a) * h)
-            else:
-                Phi, g = steps[si]
-                s = Phi @ s + g * c
-    r_out = np.repeat(np.asarray(theta_r, dtype=float), k)
-    return Flight(
-        t,
-        th,
-        qq,
-        r_out,
-        dem_o,
-        cmd_o,
-        fin_o,
-        sat,
-        h,
-        diverged,
-        math.isfinite(bound),
-        bound * abs(sf),
+    r = np.asarray(theta_r, dtype=float)
+    ev = Events(plant, law, loop, int(r.size), k)
+    # a PID with anti-windup asks again with its integrator held, and flies that ask
+    # within the limit: not one of the regimes
+    if k > 1 or law.holds_when_saturated:
+        _charge(ev, ev.N)  # all of it one at a time: refused before it is flown
+        diverged = _fly_events(ev, r, 0, charged=True)
+    else:
+        diverged = _fly_regimes(ev, plant, law, loop, r)
+    return _flight(ev, r, diverged)
+
+
+@checked_keywords
+def fly_events(
+    plant: StateSpaceMatrices,
+    gains: Law,
+    loop: ControlLoop,
+    theta_r: Array,
+    *,
+    oversample: int = 1,
+    anti_windup: bool = False,
+) -> Flight:
+    """:func:`fly` event by event (:class:`~auvid.gains.events.Events`), every period: the
+    reference the regimes are held to."""
+    r = np.asarray(theta_r, dtype=float)
+    ev = Events(plant, loop.law_in(gains, anti_windup), loop, int(r.size), max(int(oversample), 1))
+    return _flight(ev, r, _fly_events(ev, r, 0))
+
+
+def _fly_events(
+    ev: Events, r: Array, j: int, periods: int | None = None, charged: bool = False
+) -> bool:
+    """Fly ``periods`` periods (None: the rest) from sample j event by event, within the
+    budget in force (:func:`event_budget`; ``charged``: already taken from it); whether
+    the flight diverged."""
+    end = r.size if periods is None else min(r.size, j + periods)
+    for start in range(j, end, BUDGET_STRIDE):
+        if not charged:
+            _charge(ev, min(end, start + BUDGET_STRIDE) - start)
+        for i in range(start, min(end, start + BUDGET_STRIDE)):
+            if not ev.period(i, float(r[i])):
+                return True
+    return False
+
+
+class _Budget:
+    """What is left of an :func:`event_budget`, in periods."""
+
+    def __init__(self, periods: float) -> None:
+        self.periods = self.left = periods
+
+
+_BUDGET: ContextVar[_Budget | None] = ContextVar("auvid_event_budget", default=None)
+
+
+@contextmanager
+def event_budget(periods: float | None = None) -> Iterator[_Budget]:
+    """Within it, the flights :func:`fly` flies event by event may take ``periods``
+    periods between them (a servo that only slews counts five, for its slews' matrix
+    exponentials), and a flight that would take more is refused (:class:`DesignError`)
+    naming the loop options that make it so: a design then ends in bounded time whatever
+    its options (a rate-limited servo at 2 kHz through two-minute steps is millions).
+    ``periods`` None: :data:`EVENT_BUDGET`. Gives the budget, whose ``left`` says what is
+    left of it."""
+    budget = _Budget(EVENT_BUDGET if periods is None else periods)
+    token = _BUDGET.set(budget)
+    try:
+        yield budget
+    finally:
+        _BUDGET.reset(token)
+
+
+def _charge(ev: Events, periods: int) -> None:
+    """Take ``periods`` flown one at a time from the budget in force, refusing the design
+    when it runs out (:func:`event_budget`)."""
+    budget = _BUDGET.get()
+    if budget is None:
+        return
+    slews = ev.st.rate_limit is not None and ev.st.wa is None
+    budget.left -= periods * (5 if slews else 1)
+    if budget.left >= 0:
+        return
+    why, fix = [], ["lower --rate-hz"]
+    if ev.st.rate_limit is not None:
+        rl = f"the servo's rate limit ({math.degrees(ev.st.rate_limit):g} deg/s, "
+        if slews:
+            why.append(rl + "--actuator-rate-limit-deg-s) without a bandwidth")
+            fix.append("give the servo's bandwidth (--actuator-bandwidth-hz)")
+        else:
+            assert ev.st.wa is not None
+            why.append(
+                rl + "--actuator-rate-limit-deg-s), which acts in most periods against its "
+                f"{ev.st.wa / (2.0 * math.pi):g} Hz bandwidth (--actuator-bandwidth-hz)"
+            )
+        fix.append("raise or drop --actuator-rate-limit-deg-s")
+    if ev.law.holds_when_saturated:
+        why.append("the given PID's anti-windup")
+    if ev.k > 1:
+        why.append(f"{ev.k} output points a period")
+    raise DesignError(
+        f"this design's flights at {1.0 / ev.h:g} Hz (--rate-hz) would take more than "
+        f"{budget.periods:,.0f} periods flown one at a time, for "
+        f"{' and '.join(why) or 'its loop'} (the flight it was flying: {ev.N:,} periods, "
+        f"{ev.N * ev.h:g} s); {', or '.join(fix)}"
     )
+
+
+def _flight(ev: Events, r: Array, diverged: bool) -> Flight:
+    return Flight(
+        np.arange(ev.N * ev.k, dtype=np.float64) * (ev.h / ev.k),
+        ev.theta,
+        ev.q,
+        np.repeat(r, ev.k),
+        ev.demand_out,
+        ev.command,
+        ev.fin,
+        ev.saturated,
+        ev.h,
+        diverged,
+        math.isfinite(ev.bound),
+        ev.bound * abs(ev.sf),
+    )
+
+
+def _fly_regimes(
+    ev: Events, plant: StateSpaceMatrices, law: Law, loop: ControlLoop, r: Array
+) -> bool:
+    """Fly ``ev`` at one point a period as :func:`fly_events` would, stretch by stretch as a
+    sequence of linear loops (:func:`auvid.simulate.run_regimes`: the command free or at
+    its bound, each clamped state free or at its bound), each run in chunks by matrix
+    products rather than a period at a time: a few regime switches a step, so a two-minute
+    flight at 2 kHz takes milliseconds, not seconds. Where the servo's rate limit may act in
+    a period (:class:`_ServoCheck`), that period is flown by the events, and the regimes
+    take over again from the state it leaves; so too where theta leaves any model. A
+    stretch that chatters (more than one switch in eight periods) is left to the events.
+    Whether the flight diverged."""
+    from auvid.simulate import Regimes, run_regimes
+
+    servo = loop.actuator_bandwidth_hz is not None
+    reg = Regimes(plant, law, ev.h, 0.0, loop.actuator if servo else None)
+    ns = plant.A.shape[0] + (1 if servo else 0)  # the plant's states the regimes hold
+    check = _ServoCheck(ev, loop, ns)
+    N, j, backoff = r.size, 0, 16
+    while j < N:
+        fin = check.fin0 = float(ev.st.fin(ev.s, 0.0))
+        # more than one regime switch in eight periods chatters: the events fly it
+        Y, n, status, z = run_regimes(reg, r[j:], ev.loop_state(j, ns), check, N / 8 + 8, 4096)
+        _record(ev, reg, j, Y[:, :n])
+        j += n
+        if status == "done":
+            return False
+        ev.take_loop_state(j, z, ns, float(Y[2, n - 1]) if n else fin)
+        periods = N if status == "chatter" else (1 if n >= 16 else backoff)
+        backoff = 16 if n >= 16 else min(2 * backoff, 4096)
+        if _fly_events(ev, r, j, periods):
+            return True
+        j += periods
+    return False
+
+
+def _commands(ev: Events, Y: Array) -> Array:
+    """The fin command each tick of the regimes' outputs ``Y`` computed: its ask, clamped."""
+    return ev.sf * np.clip(Y[3], -ev.bound, ev.bound)
+
+
+def _record(ev: Events, reg: Regimes, j: int, Y: Array) -> None:
+    """Write the regimes' outputs ``Y`` (ticks j on) into the flight ``ev``."""
+    n = Y.shape[1]
+    if not n:
+        return
+    sl = slice(j, j + n)
+    ev.theta[sl], ev.q[sl], ev.command[sl] = Y[0], Y[1], Y[2]
+    ev.demand[sl] = ev.demand_out[sl] = ev.sf * Y[3]
+    ev.saturated[sl] = np.abs(Y[3]) > ev.bound
+    ev.fin[sl] = Y[-1] if reg.servo is not None else Y[2]
+    ev.cmd[sl] = _commands(ev, Y)
+
+
+class _ServoCheck:
+    """The first period of a regimes' stretch (outputs ``Y`` from the loop state ``z``) in
+    which the flight is not the regimes' linear loop: where theta has left any model, or
+    where the servo's rate limit may act. With a bandwidth, the rate limit acts only while
+    the fin is more than R / wa from its command; within a period the gap shrinks between
+    the instants a command lands, so a period is linear when the fin at the sample is within
+    R / wa of both commands of the period and they of each other (a bound, so that a period
+    it leaves to the events may yet have been linear). A servo that only slews is linear
+    only while it holds: both commands of the period equal the fin it arrived at."""
+
+    def __init__(self, ev: Events, loop: ControlLoop, ns: int) -> None:
+        self.ev, self.ns = ev, ns
+        self.rate_limit = loop.actuator_rate_limit_rad_s
+        bw = loop.actuator_bandwidth_hz
+        self.reach = (
+            None
+            if bw is None or self.rate_limit is None
+            else (self.rate_limit / (2.0 * math.pi * bw))
+        )
+        self.fin0 = 0.0  # a slewing servo's fin at the stretch's start
+
+    def __call__(self, Y: Array, z: Array) -> int | None:
+        bad = ~(np.abs(Y[0]) < DIVERGED_RAD)
+        T = Y.shape[1]
+        if self.rate_limit is not None and T:
+            ev = self.ev
+            nb, m_d = ev.in_flight, ev.m_d
+            past = z[self.ns + ev.m.states :][::-1]  # c[-nb] .. c[-1] of this stretch
+            cmds = np.concatenate([past, _commands(ev, Y)])
+            t = np.arange(T) + nb
+            late = cmds[t - m_d]
+            early = cmds[t - m_d - 1] if ev.f > 0 else late
+            if self.reach is not None:
+                d0 = Y[-1]
+                gap = np.maximum(np.abs(early - d0), np.abs(late - d0))
+                bad |= np.maximum(gap, np.abs(late - early)) > self.reach
+            else:
+                held = np.concatenate([[self.fin0], late[:-1]])
+                bad |= (early != held) | (late != held)
+                self.fin0 = float(late[-1])
+        return int(np.argmax(bad)) if bad.any() else None
 
 
 def step_duration(plant: StateSpaceMatrices, gains: Law, loop: ControlLoop) -> float:

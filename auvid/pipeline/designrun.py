@@ -25,6 +25,7 @@ from typing import Any
 from auvid.config import DesignSettings
 from auvid.control.pid import PID
 from auvid.errors import takes_keywords
+from auvid.gains.response import event_budget
 from auvid.models import ThirdOrderModel
 from auvid.output import add_input, write_text
 from auvid.pipeline.designresult import Design, FitTrust, Responses
@@ -36,8 +37,9 @@ from auvid.pipeline.designrules import (
     exporting,
     settings_for,
 )
-from auvid.pipeline.designsource import DesignSource, context, with_logged_flight
+from auvid.pipeline.designsource import Context, DesignSource, context, with_logged_flight
 from auvid.pipeline.designsteps import (
+    LoopAsRun,
     assemble,
     continuous_checks,
     f0_for,
@@ -113,6 +115,20 @@ def design(
     trust = trusted(ctx, force)
     ctx = with_logged_flight(ctx)
     lp = loop_for(st, ctx)
+    with event_budget():
+        return _designed(req, st, ctx, trust, lp, progress, given)
+
+
+def _designed(
+    req: Request,
+    st: DesignSettings,
+    ctx: Context,
+    trust: FitTrust | None,
+    lp: LoopAsRun,
+    progress: Progress | None,
+    given: PID | None,
+) -> Design:
+    """:func:`design` from its loop on: the search, the sets, their flights and checks."""
     md = model_distance(ctx.models)
     st, search = f0_for(st, ctx.models, md, lp.loop, progress, ctx.controller)
     gs = gain_sets(st, ctx, md, given)

@@ -166,3 +166,39 @@ def test_saturation_follows_a_demand_that_jumps_from_one_limit_past_the_other(ki
     assert flips > 0  # the case this is about: limit to limit in one sample
     assert y is not None
     assert_allclose(y, ref, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("window", [1, 7, 64])
+def test_a_clamp_is_released_on_its_tick_whatever_the_stretches(window):
+    """The regimes run in stretches (a first window, doubled while nothing switches); a
+    command that comes back within its limit on a stretch's first tick is released on that
+    tick. Windows of 1, 7 and 64 ticks give the flight one run gives (it used to hold the
+    clamp one tick longer there: 0.7 deg of fin)."""
+    from auvid.control.pid import PID
+    from auvid.simulate import Regimes, run_regimes
+
+    law = PID.gain_set(-6.40, -4.28).digital("before", 50.0, 1.0, math.radians(25.0))
+    reg = Regimes(G3.state_space(), law, 1 / 50.0, 0.0)
+    r = _steps(2000) * 2.0  # steps that drive the fin onto its limit and off again
+    z0 = np.zeros(reg.loop(0, ()).batch.n)
+
+    def never(Y, z):
+        return None
+
+    whole, _, status, _ = run_regimes(reg, r, z0, never, 1e9)
+    assert status == "done" and np.any(np.abs(whole[2]) >= math.radians(25.0) - 1e-12)
+    stretched, _, _, _ = run_regimes(reg, r, z0, never, 1e9, window=window)
+    assert_allclose(stretched[:3], whole[:3], rtol=0, atol=1e-12)
+
+
+def test_a_trial_model_past_any_number_flies_as_unusable_not_an_error():
+    """A search's trial model whose loop matrices overflow (a pole at +5e4 /s: e^1000 over
+    one period): the clamped loop is unusable (None), as a diverging one is, not a
+    linear-algebra error."""
+    from auvid.control.pid import PID
+
+    law = PID.gain_set(-6.40, -4.28).digital("before", 50.0, 1.0, math.radians(25.0))
+    huge = ThirdOrderModel.from_tf([-1.35, -2.77], [1.0, -5e4, 1.74, 0.35])
+    with np.errstate(all="ignore"):  # as a fit's search flies its trial models
+        y = simulate(huge.state_space(), law, _steps(500), np.zeros(3), 1 / 50.0)
+    assert y is None
