@@ -71,6 +71,7 @@ class Traces:
     fin_limit_deg: float | None = None
     holdout_s: float | None = None
     tau_s: float = 1.0
+    delta_unit: str = "deg"  # "command": the autopilot's normalised command, as logged
 
 
 @dataclass(frozen=True)
@@ -126,6 +127,8 @@ def fit_traces(
     full = CostFunction(log, controller, tau_s, None, estimate_trim)
     fitted = full if n_fit == log.n else CostFunction(log, controller, tau_s, n_fit, estimate_trim)
     g0, g3 = models.second_order, models.third_order
+    command = controller.closed_loop and controller.command_units
+    dscale = 1.0 if command else DEG  # a command in its own units, a fin in degrees
     sim = {}
     cands: list[tuple[str, int, list[float], float]] = [
         ("G0", 2, [g0.A33, g0.A34, g0.B31], costs[0])
@@ -138,11 +141,11 @@ def fit_traces(
         y = full.outputs(order, x, coef)
         if y is None:
             continue
-        d = np.degrees(y[2]) if y.shape[0] > 2 else None
+        d = dscale * y[2] if y.shape[0] > 2 else None
         rms = {
-            name: float(np.sqrt(np.mean((np.degrees(y[i]) - np.degrees(logged)) ** 2)))
-            for i, (name, logged) in enumerate(
-                (("theta", log.theta), ("q", log.q), ("delta", log.delta))
+            name: float(np.sqrt(np.mean((scale * (y[i] - logged)) ** 2)))
+            for i, (name, logged, scale) in enumerate(
+                (("theta", log.theta, DEG), ("q", log.q, DEG), ("delta", log.delta, dscale))
             )
             if i < y.shape[0]
         }
@@ -152,12 +155,13 @@ def fit_traces(
         t=log.t,
         theta=np.degrees(log.theta),
         q=np.degrees(log.q),
-        delta=np.degrees(log.delta),
+        delta=dscale * log.delta,
         theta_r=None if log.theta_r is None else np.degrees(log.theta_r),
         sim=sim,
         closed_loop=controller.closed_loop,
         fin_limit_deg=controller.fin_limit_deg,
         holdout_s=float(log.t[n_fit]) if n_fit < log.n else None,
+        delta_unit="command" if command else "deg",
         tau_s=tau_s,
     )
 

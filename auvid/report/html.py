@@ -59,10 +59,11 @@ def fit_section(r: dict[str, Any]) -> str:
     s, t = r["second_order"], r["third_order"]
     lg = r["log"]
     rows = []
+    unit = ((r.get("units") or {}).get("rms") or {}).get("delta", "deg")  # or "command"
     for key, label in (
         ("theta", "theta_rms [deg]"),
         ("q", "q_rms [deg/s]"),
-        ("delta", "delta_rms [deg]"),
+        ("delta", f"delta_rms [{unit}]"),
     ):
         if key in s["rms"]:
             rows.append([label, f"{s['rms'][key]:.4f}", f"{t['rms'][key]:.4f}"])
@@ -109,8 +110,8 @@ def fit_section(r: dict[str, Any]) -> str:
             )
 
         parts.append(
-            f"<p>Fin trim offset: {deg(s['trim_deg'])} deg (second order), "
-            f"{deg(t['trim_deg'])} deg (third order).</p>"
+            f"<p>Fin trim offset: {deg(s['trim_deg'])} {unit} (second order), "
+            f"{deg(t['trim_deg'])} {unit} (third order).</p>"
         )
     v = r.get("validation")
     if v:

@@ -139,7 +139,7 @@ def fit_figure(tr: Traces) -> Any:
         which = "G3" if "G3" in tr.sim else "G0"
         res = [("theta", tr.theta - g3.theta, "deg"), ("q", tr.q - g3.q, "deg/s")]
         if g3.delta is not None:
-            res.append(("delta", tr.delta - g3.delta, "deg"))
+            res.append(("delta", tr.delta - g3.delta, tr.delta_unit))
         for sig, r, unit in reversed(res):  # theta, the smallest, drawn last: on top
             rms = g3.rms[sig]
             ax[3].plot(
@@ -149,8 +149,8 @@ def fit_figure(tr: Traces) -> Any:
         ax[3].set_title(f"residuals of {which}, logged - simulated", loc="left")
     ax[0].set_ylabel("theta [deg]")
     ax[1].set_ylabel("q [deg/s]")
-    ax[2].set_ylabel("delta [deg]")
-    ax[3].set_ylabel("residual [deg, deg/s]")
+    ax[2].set_ylabel(f"delta [{tr.delta_unit}]")
+    ax[3].set_ylabel(f"residual [deg, deg/s{', command' if tr.delta_unit == 'command' else ''}]")
     ax[-1].set_xlabel("time [s]")
     for a in ax:
         lo, hi = a.get_ylim()
