@@ -229,13 +229,20 @@ def _search(
         gs = laws_of(GainSets(nominal_gains(g0, f0, st.damping), rb, None, None, False), flown)
         sets = {n: k for n, k in gs.sets().items() if n not in gs.unflyable}
         order, why = _order(st, md, list(sets))
+        kept = sets
         if not full:  # a set whose first command saturates fails: not flown (module doc)
             rad = math.radians(st.step_deg)
-            sets = {
+            kept = {
                 n: k
                 for n, k in sets.items()
                 if not first_demand_saturates(gs.laws.get(n, k), loop, rad)
             }
+        if not kept:  # nothing to fly: say why, not "no gain set to check"
+            why_not = [f"{n} gains cannot be flown: {r}" for n, r in gs.unflyable.items()]
+            first = f"the {st.step_deg:g} deg step's first command saturates"
+            why_not += [f"{n}: {first}" for n in sets]
+            return recommend_gains({}, order, why, thresholds, tuple(why_not))
+        sets = kept
         found = {
             name: assessment(
                 name,
@@ -272,7 +279,15 @@ def f0_for(
             'f0_hz = "auto" needs the loop as it will run: give control_rate_hz '
             "(--rate-hz), or design from a fit report"
         )
-    if loop.fin_limit_rad is None:
+    clamped = flown is not None and flown.closed_loop and flown.command_units
+    if clamped and flown is not None and flown.output_limit is None:
+        raise DesignError(
+            f'f0_hz = "auto" needs a limit on the fin: the fit is in the autopilot\'s command '
+            f"units (its log holds no fin per command) and the {flown.type} law has no output "
+            "clamp, so a fin limit in degrees cannot be kept; give f0_hz (--f0-hz), or refit "
+            "with [controller] fin_per_command_deg"
+        )
+    if loop.fin_limit_rad is None and not clamped:  # in command units: the command's clamp
         raise DesignError(
             'f0_hz = "auto" needs the fin limit, or the fastest f0 would be bounded by the '
             "margins alone, with any fin demand: give fin_limit_deg (--fin-limit-deg) or "

@@ -4,7 +4,6 @@ every number comes from the report."""
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 from rich.console import Group
@@ -12,7 +11,7 @@ from rich.table import Table
 from rich.text import Text
 
 from auvid.report.console import escape, printable
-from auvid.report.fmt import num, poles_text
+from auvid.report.fmt import fin_in_commands, loop_parts, num, peak_fin_text, poles_text
 
 __all__ = ["design_summary", "recommendation_text", "GAIN_SETS"]
 
@@ -30,29 +29,9 @@ def _given_label(d: dict[str, Any]) -> str:
 
 def _loop_text(d: dict[str, Any]) -> str:
     lp = d.get("loop") or {}
-    src = lp.get("sources", {})
     if lp.get("rate_hz") is None:
         return "loop as it will run: unknown (no sample rate; give --rate-hz)"
-
-    def said(key: str) -> str:
-        where = src.get(key, "")
-        return "as given" if where == "settings" else where
-
-    parts = [
-        f"{lp['rate_hz']:g} Hz ({said('rate_hz')})",
-        f"delay {1e3 * lp['delay_s']:.1f} ms ({said('delay_s')})",
-    ]
-    if lp.get("actuator_bandwidth_hz") is not None:
-        parts.append(f"servo {lp['actuator_bandwidth_hz']:g} Hz")
-    if lp.get("actuator_rate_limit_deg_s") is not None:
-        parts.append(f"rate limit {lp['actuator_rate_limit_deg_s']:g} deg/s")
-    lim = lp.get("fin_limit_deg")
-    parts.append(
-        f"fin limit {lim:g} deg ({said('fin_limit_deg')})"
-        if lim is not None
-        else "fin limit unknown"
-    )
-    return "loop as it will run: " + ", ".join(parts)
+    return "loop as it will run: " + ", ".join(loop_parts(lp, sources=True))
 
 
 def _sampled_table(d: dict[str, Any]) -> Table | None:
@@ -96,19 +75,13 @@ def _response_table(d: dict[str, Any]) -> Table | None:
         " (and the logged theta_r)",
         title_justify="left",
     )
-    fin = (
-        "command"
-        if "command" in str((d.get("units") or {}).get("peak_fin_deg, fin_*", ""))
-        else "fin deg"
-    )
+    command = fin_in_commands(d)  # its peak as a command, against its clamp of +-1
+    fin = "command" if command else "fin deg"
     for c in ("gains", "overshoot %", "rise s", "settle s", fin, "sat. s", f"log: {fin}", "sat. s"):
         t.add_column(escape(c), justify="left" if c == "gains" else "right")
-    # delta the autopilot's command: its peak as a command, against its clamp of +-1
-    command = "command" in str((d.get("units") or {}).get("peak_fin_deg, fin_*", ""))
 
     def peak(m: dict[str, Any]) -> str:
-        v = f"{math.radians(m['peak_fin_deg']):.2f}" if command else f"{m['peak_fin_deg']:.1f}"
-        return v + (" SAT" if m["saturated"] else "")
+        return peak_fin_text(m, command, " SAT")
 
     def sat_s(m: dict[str, Any]) -> str:
         return _f(m["time_saturated_s"], ".2f") if m["time_saturated_s"] is not None else "?"

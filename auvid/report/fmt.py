@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 __all__ = [
@@ -12,6 +13,9 @@ __all__ = [
     "fitted_lines",
     "window_lines",
     "windowed",
+    "fin_in_commands",
+    "peak_fin_text",
+    "loop_parts",
 ]
 
 
@@ -52,6 +56,45 @@ def controller_text(c: dict[str, Any] | None) -> str:
     return f"controller: {gains or 'no gains'} ({how}" + (
         f"; fin limit {lim:g} deg)" if lim is not None else ")"
     )
+
+
+def fin_in_commands(design: dict[str, Any]) -> bool:
+    """Whether a design report's fin demands are the autopilot's command (delta logged as
+    the command, no fin per command): its peaks are shown as a command against the clamp of
+    +-1, never as degrees."""
+    return "command" in str((design.get("units") or {}).get("peak_fin_deg, fin_*", ""))
+
+
+def peak_fin_text(flight: dict[str, Any], command: bool, saturated: str) -> str:
+    """A flight's peak fin demand (deg, or as a command), ``saturated`` after it if so."""
+    p = flight["peak_fin_deg"]
+    v = f"{math.radians(p):.2f}" if command else f"{p:.1f}"
+    return v + (saturated if flight["saturated"] else "")
+
+
+def loop_parts(loop: dict[str, Any], sources: bool) -> list[str]:
+    """A design report's loop as it will run (it has a rate), part by part: rate, delay,
+    servo, rate limit and fin limit, each with where it came from if ``sources``."""
+    src = loop.get("sources") or {}
+
+    def said(key: str) -> str:
+        where = "as given" if src.get(key) == "settings" else src.get(key, "")
+        return f" ({where})" if sources and where else ""
+
+    parts = [
+        f"{loop['rate_hz']:g} Hz{said('rate_hz')}",
+        f"delay {1e3 * loop['delay_s']:.1f} ms{said('delay_s')}",
+    ]
+    if loop.get("actuator_bandwidth_hz") is not None:
+        parts.append(f"servo {loop['actuator_bandwidth_hz']:g} Hz")
+    if loop.get("actuator_rate_limit_deg_s") is not None:
+        parts.append(f"rate limit {loop['actuator_rate_limit_deg_s']:g} deg/s")
+    lim, where = loop.get("fin_limit_deg"), str(src.get("fin_limit_deg", ""))
+    if lim is not None:
+        parts.append(f"fin limit {lim:g} deg{said('fin_limit_deg')}")
+    else:  # in command units: why it cannot be checked
+        parts.append(f"fin limit {where if where.startswith('not checkable') else 'unknown'}")
+    return parts
 
 
 def spans_text(spans: list[dict[str, Any]]) -> str:

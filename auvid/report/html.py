@@ -14,7 +14,14 @@ from typing import Any
 
 from auvid.errors import AuvidError
 from auvid.report.figureset import report_figures
-from auvid.report.fmt import controller_text, fitted_lines, num
+from auvid.report.fmt import (
+    controller_text,
+    fin_in_commands,
+    fitted_lines,
+    loop_parts,
+    num,
+    peak_fin_text,
+)
 from auvid.report.text import g3_text
 from auvid.schemas import load_report, report_kind
 
@@ -214,18 +221,9 @@ def _sampled_html(d: dict[str, Any]) -> list[str]:
             '<p class="note">No sample rate known: the loop as it will run is not analysed '
             "(give --rate-hz).</p>"
         ]
-    lim = lp.get("fin_limit_deg")
     parts = [
         "<h3>The loop as it will run</h3>",
-        f"<p>{lp['rate_hz']:g} Hz, delay {1e3 * lp['delay_s']:.1f} ms, "
-        + (f"servo {lp['actuator_bandwidth_hz']:g} Hz, " if lp.get("actuator_bandwidth_hz") else "")
-        + (
-            f"rate limit {lp['actuator_rate_limit_deg_s']:g} deg/s, "
-            if lp.get("actuator_rate_limit_deg_s")
-            else ""
-        )
-        + (f"fin limit {lim:g} deg." if lim is not None else "fin limit unknown.")
-        + "</p>",
+        "<p>" + escape(", ".join(loop_parts(lp, sources=False))) + ".</p>",
     ]
     parts.append(_sampled_margins_html(d))
     parts += _responses_html(d)
@@ -287,6 +285,11 @@ def _responses_html(d: dict[str, Any]) -> list[str]:
     """Each set flown: the pitch step, and the logged theta_r."""
     parts: list[str] = []
     rrows = []
+    command = fin_in_commands(d)  # its peak as a command, against its clamp of +-1
+
+    def peak(m: dict[str, Any]) -> str:
+        return peak_fin_text(m, command, ' <span class="bad">saturates</span>')
+
     for gname, r in d.get("responses", {}).items():
         st, lg = r["step"], r.get("logged")
         rrows.append(
@@ -295,13 +298,9 @@ def _responses_html(d: dict[str, Any]) -> list[str]:
                 _f(st["overshoot_pct"], ".1f", "-"),
                 _f(st["rise_time_s"], ".2f", "-"),
                 _f(st["settling_time_s"], ".2f", "-"),
-                f"{st['peak_fin_deg']:.1f}"
-                + (' <span class="bad">saturates</span>' if st["saturated"] else ""),
+                peak(st),
                 _f(st["time_saturated_s"], ".2f", "not checked"),
-                "-"
-                if lg is None
-                else f"{lg['peak_fin_deg']:.1f}"
-                + (' <span class="bad">saturates</span>' if lg["saturated"] else ""),
+                "-" if lg is None else peak(lg),
                 "-" if lg is None else _f(lg["time_saturated_s"], ".2f", "not checked"),
             ]
         )
@@ -315,9 +314,9 @@ def _responses_html(d: dict[str, Any]) -> list[str]:
                     "overshoot [%]",
                     "rise [s]",
                     "settling [s]",
-                    "peak fin [deg]",
+                    "peak command" if command else "peak fin [deg]",
                     "saturated [s]",
-                    "logged: peak fin [deg]",
+                    "logged: peak command" if command else "logged: peak fin [deg]",
                     "logged: saturated [s]",
                 ],
                 rrows,

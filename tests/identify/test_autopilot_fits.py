@@ -128,3 +128,32 @@ def test_a_design_in_command_units_checks_the_command_clamp_and_says_so():
     console.print(design_summary(d))
     text = console.export_text()
     assert "log: command" in text and "1.24 SAT" in text and "fin deg" not in text
+
+
+def test_f0_auto_in_command_units_searches_against_the_command_clamp():
+    """The ArduSub sample fits in command units: a fin limit in degrees cannot be kept, but
+    the command's clamp (+-1) is flown, so f0 auto searches against it instead of asking for
+    the --fin-limit-deg it was given. Above the f0 found, every set needs an ATC_RAT_PIT_P
+    beyond the autopilot's range (0.5, measured 0.50079 just above 0.1164 Hz): the binding
+    names that, never "no gain set to check". The text and HTML say the fin limit cannot
+    be checked, and the page gives the peak as a command, not as degrees."""
+    from rich.console import Console
+
+    from auvid.report.designtext import design_summary
+    from auvid.report.html import design_section
+    from tests.conftest import ROOT
+
+    run = auvid.fit(ROOT / "sample_logs" / "vt475-ardusub.bin")
+    d = auvid.design(run, f0_hz="auto", fin_limit_deg=25, robustness_samples=0)
+    assert d.f0_search is not None and 0.05 < d.settings.f0_hz < 0.5
+    binding = " ".join(d.f0_search.binding)
+    assert "ATC_RAT_PIT_P" in binding and "no gain set to check" not in binding
+    doc = d.to_dict()
+    console = Console(record=True, width=300)
+    console.print(design_summary(doc))
+    assert "fin limit not checkable: delta is the autopilot's command" in console.export_text()
+    page = design_section(doc)
+    assert "peak command" in page and "peak fin [deg]" not in page
+    assert "fin limit not checkable" in page
+    peak = doc["responses"]["nominal"]["step"]["peak_fin_deg"]
+    assert f">{math.radians(peak):.2f}<" in page
