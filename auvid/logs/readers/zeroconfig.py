@@ -116,8 +116,11 @@ class ZeroConfig:
     missing: dict[str, str] = field(default_factory=dict)
 
 
-def _preset(identity: AutopilotIdentity, values: dict[str, float]) -> tuple[str | None, str]:
-    """The preset for this autopilot and parameters, and why (or why none)."""
+def _preset(
+    identity: AutopilotIdentity, values: dict[str, float], source: str
+) -> tuple[str | None, str]:
+    """The preset for this autopilot and parameters (from the log's ``source`` records),
+    and why (or why none)."""
     who = identity.autopilot
     if identity.is_px4:
         if identity.mav_type == 12 and "UUV_PITCH_P" in values:
@@ -137,7 +140,7 @@ def _preset(identity: AutopilotIdentity, values: dict[str, float]) -> tuple[str 
         if "ATC_ANG_PIT_P" in values and "ATC_RAT_PIT_P" in values:
             return "ardupilot", f"{who} with ATC_ANG_PIT_P and ATC_RAT_PIT_P"
         return None, (
-            f"a {who} log without ATC_ANG_PIT_P and ATC_RAT_PIT_P (its PARM messages): give "
+            f"an {who} log without ATC_ANG_PIT_P and ATC_RAT_PIT_P (in its {source}): give "
             "the law that flew in --config [controller]"
         )
     return None, f"auvid has no law preset for {who}; give [controller] in --config"
@@ -167,7 +170,7 @@ def zero_config(
     # chosen by the names the log sets, numbers or not: a law parameter logged as NaN is
     # named as such below, not taken for a log without the law
     named = {**{c.name: c.value for c in parameters.nonfinite}, **parameters.initial}
-    preset, why = _preset(identity, named)
+    preset, why = _preset(identity, named, parameters.source or "parameters")
     choices["autopilot"] = identity.autopilot
     if preset is None:
         return ZeroConfig(table, choices, (), why, dict(missing))

@@ -8,7 +8,9 @@ few HEARTBEAT, PARAM_VALUE and STATUSTEXT rows are walked for the identity, para
 timeline. Each type keeps its first ``MAX_VALUES`` messages.
 
 Times are the log's own record times (when the ground station received each packet), in
-seconds from the earliest record of the types read. Packets that fail their checksum
+seconds from the earliest record of the types read; ATTITUDE, ATTITUDE_TARGET and
+SERVO_OUTPUT_RAW are timed by the autopilot's clock since boot, put on the record clock
+(:mod:`~auvid.logs.readers.tlog.clock`). Packets that fail their checksum
 (damaged on the radio link, ``BAD_DATA``) are skipped and counted in a note, as are bytes
 between records that belong to no packet; a log cut off mid-record is read to its last whole
 record with a note of what was lost.
@@ -18,6 +20,7 @@ from __future__ import annotations
 
 import math
 import re
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +48,7 @@ from auvid.logs.readers.common import (
     signal_from_arrays,
     truncation_note,
 )
+from auvid.logs.readers.tlog.clock import BOOT_CLOCK, BootTimes, boot_times
 from auvid.logs.readers.tlog.packets import Messages, Scan, scan_tlog
 from auvid.logs.readers.zeroconfig import (
     SignalChoice,
@@ -221,6 +225,37 @@ def _found(
     return found, missing
 
 
+def _timed(by_type: dict[str, Messages], t0_us: int) -> tuple[int, dict[str, BootTimes]]:
+    """The records' origin and the messages timed by the autopilot's clock
+    (:mod:`~auvid.logs.readers.tlog.clock`): the origin moved back to the earliest of them,
+    so that no time is negative."""
+    kinds = {k: m for k in BOOT_CLOCK if (m := by_type.get(k))}
+    timed = boot_times(kinds, {k: _seconds(m, t0_us) for k, m in kinds.items()})
+    first = min((float(bt.t[0]) for bt in timed.values() if bt.t.size), default=0.0)
+    lead_us = min(math.ceil(max(0.0, -first) * 1e6), t0_us)
+    lead = lead_us * 1e-6
+    return t0_us - lead_us, {k: replace(bt, t=bt.t + lead) for k, bt in timed.items()}
+
+
+def _clock_notes(timed: dict[str, BootTimes]) -> list[str]:
+    notes = []
+    for kind, bt in timed.items():
+        if bt.unused:
+            notes.append(bt.unused)
+        elif bt.repeated:
+            notes.append(
+                f"{bt.repeated} {kind} messages were received twice (the same time since "
+                "boot) and are kept once"
+            )
+    boots = max((bt.boots for bt in timed.values()), default=1)
+    if boots > 1:
+        notes.append(
+            f"the autopilot's time since boot starts again {boots - 1} times (it rebooted): "
+            "each boot is put on the record clock by its own least-delayed packet"
+        )
+    return notes
+
+
 def _notes(path: Path, scan: Scan) -> list[str]:
     notes: list[str] = []
     if scan.bad:
@@ -268,17 +303,18 @@ def read_tlog(
         raise LogError(f"{path}: not a readable telemetry log (no MAVLink packet in it)")
     notes = _notes(path, scan)
     kept = [m for m in by_type.values() if m]
-    t0_us = min(int(m.t_us.min()) for m in kept) if kept else 0
-    end = max(float(_seconds(m, t0_us).max()) for m in kept) if kept else 0.0
     src = _vehicle(by_type["HEARTBEAT"])
     hb = by_type["HEARTBEAT"]
     hbs = hb.from_source(src) if src is not None else hb.take(np.zeros(0, np.int64))
+    for k in WANTED[:4]:
+        if src is not None:
+            by_type[k] = by_type[k].from_source(src)
+    t0_us, timed = _timed(by_type, min(int(m.t_us.min()) for m in kept) if kept else 0)
+    notes += _clock_notes(timed)
+    end = max(float(_seconds(m, t0_us).max()) for m in kept) if kept else 0.0
     identity = _identity(by_type, hbs)
     params = _parameters(by_type["PARAM_VALUE"], t0_us)
     timeline = _timeline(path, hbs, identity, t0_us, end)
-    for k in ("ATTITUDE", "NAV_CONTROLLER_OUTPUT", "ATTITUDE_TARGET", "SERVO_OUTPUT_RAW"):
-        if src is not None:
-            by_type[k] = by_type[k].from_source(src)
     found, missing = _found(by_type, params.initial)
     zero = zero_config(path.name, identity, params, found, timeline, missing)
     cfg, used, choices = resolve_config(path, zero, config, partial)
@@ -295,7 +331,7 @@ def read_tlog(
             cfg,
             missing,
             partial,
-            lambda s, spec: _signal(path, by_type, s, spec, t0_us, found, missing),
+            lambda s, spec: _signal(path, by_type, s, spec, (t0_us, timed), found, missing),
         )
     raw = RawLog(
         str(path),
@@ -320,10 +356,11 @@ def _signal(
     by_type: dict[str, Messages],
     s: str,
     spec: Any,
-    t0_us: int,
+    clock: tuple[int, dict[str, BootTimes]],
     found: dict[str, SignalChoice],
     missing: dict[str, str],
 ) -> RawSignal:
+    t0_us, timed = clock
     where = f"{path}: [signals] {s} = {spec.source!r}"
     kind, field = spec.topic, spec.field_path
     msgs = by_type.get(kind)
@@ -338,6 +375,8 @@ def _signal(
         names = ", ".join(msgs.fieldnames)
         raise LogError(f"{where}: {kind} has no field {field!r}; it has: {names}")
     t = _seconds(msgs, t0_us)
+    if kind in timed:  # on the autopilot's clock, in time order
+        t, column = timed[kind].t, column[timed[kind].order]
     if spec.transform == "pitch_from_quaternion":
         if column.ndim != 2 or column.shape[1] != 4 or column.dtype.kind != "f":
             raise LogError(f"{where}: {kind}:{field} is not a quaternion (4 numbers)")

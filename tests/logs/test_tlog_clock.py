@@ -1,0 +1,172 @@
+"""Telemetry timed by the autopilot's own clock (auvid.logs.readers.tlog.clock): logs whose
+packets the link batches and delays by varying amounts read with theta, q and the fin at
+the times the autopilot sent them (the sending period exactly, to float rounding of
+microseconds: 1e-9 s), put on the record clock by the least-delayed packet (its delay
+taken out to the microsecond); a packet received twice kept once; a reboot and a wrapped
+microsecond counter continue the clock; a clock that does not keep time leaves the record
+times, with a note; the real ArduSub telemetry (which stamps up to three ATTITUDEs alike)
+reads with its fin mapped."""
+
+from __future__ import annotations
+
+import struct
+from pathlib import Path
+
+import numpy as np
+
+from auvid.config.logconfig import ConfigTable
+from auvid.logs import read_raw
+from auvid.logs.readers.tlog.clock import BOOT_CLOCK
+
+from .test_readers_autopilot import TLOG, real
+from .test_tlog_packets import T0, _mavlink
+
+SERVO = "SERVO_OUTPUT_RAW:servo3_raw"
+
+
+def _write(path: Path, sent: list[tuple[float, bytes]], delays: np.ndarray) -> Path:
+    """Packets sent at ``sent`` times (s), received after ``delays`` (s) and stamped in
+    batches: a packet waits for the next one arriving within 60 ms, all stamped at the
+    last one's arrival (a link's radio frame)."""
+    arrive = np.array([t for t, _ in sent]) + delays
+    arrive = np.maximum.accumulate(arrive)  # the link keeps the order
+    stamps = arrive.copy()
+    for i in range(len(stamps) - 2, -1, -1):
+        if stamps[i + 1] - arrive[i] < 0.06:
+            stamps[i] = stamps[i + 1]
+    out = b"".join(
+        struct.pack(">Q", T0 + round(1e6 * s)) + p for s, (_, p) in zip(stamps, sent, strict=True)
+    )
+    path.write_bytes(out)
+    return path
+
+
+def _flight(n: int = 200, boot_ms: int = 5000, usec: int | None = None) -> list:
+    """An ArduSub's telemetry, by send time: ATTITUDE at 10 Hz (its pitch the sample index
+    times 1e-3 rad, to tell the samples apart), SERVO_OUTPUT_RAW at 5 Hz (servo 3, the
+    elevator), HEARTBEAT and NAV_CONTROLLER_OUTPUT (no time of its own) at 1 Hz (armed,
+    STABILIZE), SERVO3_FUNCTION 19 once."""
+    mav = _mavlink()
+    sent = [(0.0, mav.param_value_encode(b"SERVO3_FUNCTION", 19, 9, 1, 0).pack(mav))]
+    us0 = boot_ms * 1000 if usec is None else usec
+    for k in range(n):
+        t = 0.1 * k
+        sent.append((t, mav.attitude_encode(boot_ms + 100 * k, 0, k * 1e-3, 0, 0, 0, 0).pack(mav)))
+        if k % 2 == 0:
+            tu = (us0 + 100_000 * k) % 2**32
+            pwm = [1500 + k % 400] + [1500] * 15
+            sent.append(
+                (t, mav.servo_output_raw_encode(tu, 0, *pwm[:2], 1500 + k, *pwm[3:]).pack(mav))
+            )
+        if k % 10 == 0:
+            sent.append((t, mav.heartbeat_encode(12, 3, 128 | 1, 0, 4, 3).pack(mav)))
+            nav = mav.nav_controller_output_encode(0, 0.1 * k, 0, 0, 0, 0, 0, 0)
+            sent.append((t, nav.pack(mav)))
+    return sent
+
+
+def _delays(n: int, seed: int = 0) -> np.ndarray:
+    """Link delays: 20 ms at least, most within 80 ms, one in fifty a stall of up to 0.6 s."""
+    rng = np.random.default_rng(seed)
+    d = 0.02 + rng.exponential(0.02, n)
+    d[rng.random(n) < 0.02] += rng.uniform(0.1, 0.6)
+    d[0] = 0.02  # the least-delayed packet: the first
+    return d
+
+
+def _read(path: Path):
+    mine = {"signals": {"delta": SERVO}, "controller": {"type": "none"}}
+    raw, _, _ = read_raw(path, ConfigTable(mine, "mine"), partial=True)
+    return raw
+
+
+def test_batched_and_delayed_packets_read_at_the_autopilots_send_times(tmp_path):
+    sent = _flight()
+    path = _write(tmp_path / "link.tlog", sent, _delays(len(sent)))
+    raw = _read(path)
+    theta, delta = raw.signals["theta"], raw.signals["delta"]
+    np.testing.assert_allclose(np.diff(theta.t), 0.1, atol=1e-9)
+    np.testing.assert_allclose(np.diff(delta.t), 0.2, atol=1e-9)
+    np.testing.assert_allclose(theta.values, np.arange(200) * 1e-3, rtol=1e-6)
+    # theta and the fin sent together are read together: the clock is one
+    np.testing.assert_allclose(delta.t, theta.t[::2], atol=1e-9)
+    assert theta.t[0] >= 0
+    assert not [n for n in raw.notes if "time" in n], raw.notes
+
+
+def test_the_records_alone_would_repeat_times(tmp_path):
+    """What the clock corrects: the same log's record times stamp ATTITUDEs alike (13 of
+    200 share the one before's, measured with these delays)."""
+    from auvid.logs.readers.tlog.read import _scan
+
+    sent = _flight()
+    path = _write(tmp_path / "link.tlog", sent, _delays(len(sent)))
+    att = _scan(path).messages["ATTITUDE"]
+    assert np.count_nonzero(np.diff(att.t_us.astype(np.int64)) == 0) >= 10
+
+
+def test_a_packet_received_twice_is_kept_once(tmp_path):
+    sent = _flight()
+    att = [i for i, (_, p) in enumerate(sent) if p[7] == 30]  # ATTITUDE's id (MAVLink 2)
+    dup = att[50]
+    sent.insert(dup + 3, (sent[dup][0] + 0.05, sent[dup][1]))  # re-sent, later
+    raw = _read(_write(tmp_path / "twice.tlog", sent, _delays(len(sent))))
+    assert raw.signals["theta"].t.size == 200
+    assert any(n.startswith("1 ATTITUDE messages were received twice") for n in raw.notes)
+
+
+def test_a_reboot_starts_the_clock_again_and_the_times_go_on(tmp_path):
+    first, second = _flight(100), _flight(100, boot_ms=800)
+    sent = first + [(t + 30.0, p) for t, p in second]  # rebooted 20 s after the last packet
+    raw = _read(_write(tmp_path / "reboot.tlog", sent, _delays(len(sent))))
+    t = raw.signals["theta"].t
+    assert t.size == 200 and np.all(np.diff(t) > 0)
+    np.testing.assert_allclose(np.diff(t[:100]), 0.1, atol=1e-9)
+    np.testing.assert_allclose(np.diff(t[100:]), 0.1, atol=1e-9)
+    assert 20.0 < t[100] - t[99] < 20.2  # the gap as the records saw it, within the delays
+    assert any("starts again 1 times" in n for n in raw.notes), raw.notes
+
+
+def test_a_wrapped_microsecond_counter_keeps_counting(tmp_path):
+    """SERVO_OUTPUT_RAW.time_usec is 32 bits: it wraps 4294.97 s after boot."""
+    sent = _flight(usec=2**32 - 5_000_000)  # wraps 5 s into the log
+    raw = _read(_write(tmp_path / "wrap.tlog", sent, _delays(len(sent))))
+    np.testing.assert_allclose(np.diff(raw.signals["delta"].t), 0.2, atol=1e-9)
+    assert not [n for n in raw.notes if "starts again" in n], raw.notes
+
+
+def test_a_clock_that_does_not_keep_time_leaves_the_record_times(tmp_path):
+    mav = _mavlink()
+    sent = [(t, p) for t, p in _flight() if p[7] != 30]
+    sent += [
+        (0.1 * k, mav.attitude_encode(0, 0, k * 1e-3, 0, 0, 0, 0).pack(mav)) for k in range(200)
+    ]
+    sent.sort(key=lambda x: x[0])
+    path = _write(tmp_path / "zero.tlog", sent, np.full(len(sent), 0.02))
+    raw = _read(path)
+    assert any(
+        "ATTITUDE.time_boot_ms spans 0 s" in n and "record times are used" in n for n in raw.notes
+    )
+    assert raw.signals["theta"].t.size == 200
+
+
+def test_every_timed_type_has_its_clock_field():
+    from auvid.logs.readers.tlog.packets import dialect
+
+    dia = dialect()
+    names = {k.name: k for k in dia.types.values()}
+    for kind, (field, _, _) in BOOT_CLOCK.items():
+        assert field in names[kind].fieldnames, kind
+
+
+@real
+def test_the_real_telemetry_reads_its_fin_on_the_autopilots_clock():
+    """ArduSub telemetry over a tether: 12 ATTITUDEs share a record time with the one
+    before (measured); on the autopilot's clock all 5245 are 43-...ms apart, never 0, and
+    each is read at most 0.7 s (the log's longest stall, 667 ms measured) before its
+    record."""
+    raw = _read(TLOG)
+    t = raw.signals["theta"].t
+    assert t.size == 5245 and np.all(np.diff(t) > 0.04)
+    assert raw.signals["delta"].t.size == 528
+    assert not [n for n in raw.notes if "keep time" in n or "twice" in n], raw.notes
