@@ -290,11 +290,20 @@ def _phase(t: Array, rate: float) -> float:
     return float(t[0] + median(k - np.round(k)) / rate)
 
 
-def _plausibility(name: str, v: Array, unit: str, where: str) -> None:
+def _plausibility(name: str, v: Array, unit: str, where: str, own: str | None = None) -> None:
+    """Refuse a signal no pitch axis can give; ``own``: the signal's source where its config
+    is the log's own (an autopilot's, in rad, each signal scaled: a unit for them all would
+    rescale the others)."""
     if unit == "rad" and name != "q" and np.nanmax(np.abs(v)) > 2 * math.pi:
+        alone = f"{{ source = {json.dumps(own)}, scale = 0.0174533 }}"
+        fix = (
+            'set [signals] unit = "deg"'
+            if own is None
+            else f"scale it alone: [signals] {name} = {alone}"
+        )
         raise LogError(
             f"{where}: {name} reaches {np.nanmax(np.abs(v)):.1f} rad, more than a full turn; "
-            'the log is probably in degrees: set [signals] unit = "deg"'
+            f"the log is probably in degrees: {fix}"
         )
     # What a pitch axis can reach at all: a value beyond is not a measurement (wrong column,
     # scale or unit), and would only surface later as a fit that blames the controller.
@@ -386,7 +395,8 @@ def _cleaned(
         t, v, info = _clean(raw.signals[s], where, cc.max_gap_s, sc.time if own_unit else None)
         if t.size < 2:
             raise LogError(f"{where}: {s} has {t.size} usable sample(s); a fit needs a flight")
-        _plausibility(s, v, sc.unit, where)
+        own = getattr(sc, s).source if raw.autopilot is not None else None
+        _plausibility(s, v, sc.unit, where, own)
         cleaned[s] = (t, v)
         infos[s] = info
         if info.get("filled_nan"):

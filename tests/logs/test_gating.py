@@ -460,3 +460,20 @@ def test_a_span_that_starts_on_a_step_of_the_command_fits_to_the_truth(tmp_path)
         truth[start] = _true_j(run, TRUE_P_COMMAND)
         assert run.third.J == pytest.approx(truth[start], rel=0.005)
     assert truth[70.0] == pytest.approx(truth[71.0], rel=0.05)
+
+
+def test_a_signal_mapped_in_degrees_over_the_logs_config_is_told_to_scale_alone(tmp_path):
+    """The log's own config is in rad, each signal scaled: a theta_r mapped to ATT.Pitch
+    (degrees) reads 16.4 rad (measured) and is refused with the fix for that signal alone
+    (a [signals] unit would rescale every other); the config it gives fits."""
+    mapped = tmp_path / "mine.toml"
+    mapped.write_text('[signals]\ntheta_r = "ATT:Pitch"\n')
+    log = str(ROOT / "sample_logs" / "vt475-ardusub.bin")
+    r = CliRunner().invoke(app, ["fit", log, "--config", str(mapped), "--out", str(tmp_path / "a")])
+    assert r.exit_code == 2 and 'unit = "deg"' not in r.output
+    fix = r.output.split("scale it alone: ")[1].strip()
+    assert fix == '[signals] theta_r = { source = "ATT:Pitch", scale = 0.0174533 }'
+    mapped.write_text(fix.replace("] ", "]\n"))
+    out = tmp_path / "b.fit.json"
+    r = CliRunner().invoke(app, ["fit", log, "--config", str(mapped), "--out", str(out)])
+    assert r.exit_code == 0, r.output
