@@ -146,6 +146,8 @@ class ArduPilotPitch(Law):
 
     #: ranges of the gains the design sets, from ArduSub's parameter metadata (@Range{Sub})
     RANGES = {"ATC_ANG_PIT_P": (0.0, 12.0), "ATC_RAT_PIT_P": (0.01, 0.5)}
+    #: SCHED_LOOP_RATE's @Range in AP_Scheduler's metadata
+    RATE_PARAMETER = ("SCHED_LOOP_RATE", 50.0, 400.0)
 
     def pd_equivalent(self) -> tuple[float, float]:
         """With E = T - q at low frequency: u = (KP + FF) P (theta_r - theta) - (KP + KD P) q,

@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -126,6 +126,9 @@ class Law(ABC):
     closed_loop: bool
     #: a discrete law's loop rate, Hz (None: the rate of the log it flew in)
     rate_hz: float | None
+    #: the autopilot parameter an export writes the loop rate to, and the rates it takes
+    #: (Hz, its parameter metadata; integers); None: an export holds no loop rate
+    RATE_PARAMETER: ClassVar[tuple[str, float, float] | None] = None
 
     @property
     @abstractmethod

@@ -116,6 +116,8 @@ class PX4MulticopterPitch(_Normalised):
 
     #: ranges of the gains the design sets, from PX4's parameter metadata (@min, @max)
     RANGES = {"MC_PITCH_P": (0.0, 12.0), "MC_PITCHRATE_P": (0.01, 0.6)}
+    #: IMU_GYRO_RATEMAX's @min and @max in PX4's metadata
+    RATE_PARAMETER = ("IMU_GYRO_RATEMAX", 100.0, 2000.0)
 
     def pd_equivalent(self) -> tuple[float, float]:
         """At low frequency u = (K P + FF) P_att (theta_r - theta) - K P q (D acts on dq/dt),

@@ -162,6 +162,8 @@ class Exported:
     summary: dict[str, Any] = field(default_factory=dict)
     #: the law the set flies in the loop (an autopilot's exports its parameters)
     law: Law | None = None
+    #: the loop rate the law flew at (Hz), where the design's differs
+    flown_rate_hz: float | None = None
 
 
 def check_format(fmt: object) -> str:
@@ -299,6 +301,9 @@ def parameter_file(
 
 def _law_notes(e: Exported, law: Law) -> tuple[str, ...]:
     changed = ", ".join(f"{k} = {v:.6g}" for k, v in law.outer_gains.items())
+    rate = law.RATE_PARAMETER
+    if rate is not None and e.flown_rate_hz is not None and e.flown_rate_hz != law.rate_hz:
+        changed += f", {rate[0]} = {law.rate_hz:g} as designed (it flew at {e.flown_rate_hz:g})"
     return (
         *e.header,
         f"The {law.type} law as the fit flew it, its outer gains set to the {e.name} gains "

@@ -233,9 +233,11 @@ class Design:
                 f"the law that flew cannot fly the {name} gains (the design's warnings say "
                 f"why): export the {flyable} gains, or design at a lower f0",
             )
+        flown_rate = None if law is None else law.rate_hz
         if law is not None and self.loop is not None:
             law = self.loop.law_in(law)
         e = Exported(
+            flown_rate_hz=flown_rate,
             name=name,
             gains=sets[name],
             B31=self.second_order.B31,

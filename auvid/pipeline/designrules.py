@@ -32,6 +32,7 @@ from auvid.gains.export import (
     check_format,
     export_format,
 )
+from auvid.gains.sampled import ControlLoop
 from auvid.models import ThirdOrderModel
 from auvid.output import check_target, is_one_of
 from auvid.pipeline.designsource import Context
@@ -194,6 +195,29 @@ def check_request(
     if export is not None and export.gains == "given" and given is not None:
         check_exportable(export.fmt, export.options, given)
     return Request(over, given, export)
+
+
+def check_export_rate(req: Request, ctx: Context, loop: ControlLoop | None) -> None:
+    """An autopilot's export writes the loop rate designed at into the law's rate parameter
+    (SCHED_LOOP_RATE, IMU_GYRO_RATEMAX): a rate other than the one the law flew must be one
+    that parameter takes (its metadata's range, an integer), checked before any work."""
+    e, law = req.export, ctx.controller
+    if e is None or e.fmt not in ("ardupilot", "px4") or loop is None or law is None:
+        return
+    spec = law.RATE_PARAMETER if law.closed_loop else None
+    if spec is None or (law.rate_hz is not None and loop.rate_hz == law.rate_hz):
+        return
+    name, lo, hi = spec
+    rate = loop.rate_hz
+    if not (lo <= rate <= hi and rate == round(rate)):
+        own = f"at the law's own {law.rate_hz:g} Hz" if law.rate_hz is not None else "at its own"
+        raise DesignError.bad_value(
+            "control_rate_hz",
+            rate,
+            f"the {e.fmt} export writes the loop rate designed at as {name}, which takes "
+            f"whole numbers from {lo:g} to {hi:g} Hz (the autopilot's parameter metadata): "
+            f"design at a rate it runs, or leave control_rate_hz (--rate-hz) out to design {own}",
+        )
 
 
 def check_against_source(req: Request, ctx: Context) -> None:

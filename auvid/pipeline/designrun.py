@@ -33,6 +33,7 @@ from auvid.pipeline.designrules import (
     SETTINGS,
     Request,
     check_against_source,
+    check_export_rate,
     check_request,
     exporting,
     settings_for,
@@ -115,6 +116,7 @@ def design(
     trust = trusted(ctx, force)
     ctx = with_logged_flight(ctx)
     lp = loop_for(st, ctx)
+    check_export_rate(req, ctx, lp.loop)
     with event_budget():
         return _designed(req, st, ctx, trust, lp, progress, given)
 

@@ -243,3 +243,49 @@ def test_the_command_line_refuses_the_same_naming_the_flag(
     assert r.exit_code == 2, r.output
     assert flag in r.stderr and needle in r.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["model.json"]
+
+
+@pytest.mark.parametrize(
+    ("rate", "fmt", "out"),
+    [
+        (1000.0, "ardupilot", "g.param"),
+        (150.5, "ardupilot", "g.param"),
+        (20.0, "ardupilot", "g.param"),
+    ],
+)
+def test_an_autopilot_export_at_a_rate_its_parameter_cannot_take_is_refused_before_the_design(
+    sample_fit, tmp_path, monkeypatch, rate, fmt, out
+):
+    """The ArduSub sample's law flew at SCHED_LOOP_RATE 100; a design at another rate
+    exports that rate as SCHED_LOOP_RATE, whose metadata range is 50 to 400 (whole Hz):
+    outside it, refused once the loop is known and before anything is designed."""
+
+    def begin(*args, **kwargs):
+        raise WorkBegan("the design began before its export's loop rate was checked")
+
+    monkeypatch.setattr(designrun, "_designed", begin)
+    run = sample_fit("vt475-ardusub.bin").run()
+    message = _refused(
+        "SCHED_LOOP_RATE, which takes whole numbers from 50 to 400 Hz",
+        source=run,
+        f0_hz=0.1,
+        control_rate_hz=rate,
+        export=fmt,
+        params_out=tmp_path / out,
+    )
+    assert f"control_rate_hz = {rate:g}" in message and "own 100 Hz" in message
+    assert not any(tmp_path.iterdir())
+
+
+def test_an_autopilot_export_at_another_rate_says_so_in_its_file(sample_fit, tmp_path):
+    """At 200 Hz (within the range): SCHED_LOOP_RATE is the rate designed at, and the
+    file's comment says the law flew at 100."""
+    run = sample_fit("vt475-ardusub.bin").run()
+    out = tmp_path / "g.param"
+    auvid.design(run, f0_hz=0.1, control_rate_hz=200, robustness_samples=0, params_out=out)
+    text = out.read_text()
+    assert "SCHED_LOOP_RATE,200\n" in text
+    assert "SCHED_LOOP_RATE = 200 as designed (it flew at 100)" in text
+    auvid.design(run, f0_hz=0.1, robustness_samples=0, params_out=out)
+    text = out.read_text()
+    assert "SCHED_LOOP_RATE,100\n" in text and "as designed" not in text
