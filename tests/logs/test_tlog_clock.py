@@ -13,6 +13,7 @@ import struct
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from auvid.config.logconfig import ConfigTable
 from auvid.logs import read_raw
@@ -170,3 +171,51 @@ def test_the_real_telemetry_reads_its_fin_on_the_autopilots_clock():
     assert t.size == 5245 and np.all(np.diff(t) > 0.04)
     assert raw.signals["delta"].t.size == 528
     assert not [n for n in raw.notes if "keep time" in n or "twice" in n], raw.notes
+
+
+@pytest.mark.parametrize("stamp", [0, 2**64 - 1])
+def test_a_record_stamped_far_from_the_rest_is_skipped_not_taken_as_the_logs_span(tmp_path, stamp):
+    """One HEARTBEAT's record time damaged to 0 or 2^64 - 1 us: it would stretch the
+    flying time to 1.7e9 s before the log or 1.8e13 s after it; it is skipped, with a
+    note, and the log's time is its 20 s."""
+    sent = _flight()
+    path = _write(tmp_path / "ok.tlog", sent, _delays(len(sent)))
+    buf = bytearray(path.read_bytes())
+    starts, i = [], 0
+    while i < len(buf):  # MAVLink 2 records: stamp, then 12 bytes and the payload
+        starts.append(i)
+        i += 8 + buf[i + 9] + 12
+    beats = [s for s in starts if buf[s + 15] == 0]  # HEARTBEAT: message id 0
+    at = beats[len(beats) // 2]
+    buf[at : at + 8] = struct.pack(">Q", stamp)
+    path.write_bytes(bytes(buf))
+    raw = _read(path)
+    assert any(n.startswith("1 records stamped more than 7 days") for n in raw.notes)
+    assert raw.timeline.start_s == 0.0 and raw.timeline.end_s < 25.0
+    assert all(0.0 <= c.t_s < 25.0 for c in (*raw.timeline.arming, *raw.timeline.modes))
+    assert 0.0 <= raw.signals["theta"].t[0] and raw.signals["theta"].t[-1] < 25.0
+
+
+def test_two_vehicles_are_told_apart_and_the_choice_said(tmp_path):
+    """A second vehicle (MAVLink system 2) on the link, its HEARTBEATs and ATTITUDEs (pitch
+    -1 rad) among the first's: the first to send a HEARTBEAT is read, with a note naming
+    both; without any vehicle HEARTBEAT, the source of the most ATTITUDEs, said so."""
+    other = _mavlink((2, 1))
+    sent = _flight()
+    extra = [
+        (0.05 + 0.5 * k, other.attitude_encode(7 + 500 * k, 0, -1, 0, 0, 0, 0).pack(other))
+        for k in range(40)
+    ]
+    extra += [
+        (0.06 + k, other.heartbeat_encode(12, 3, 128 | 1, 0, 4, 3).pack(other)) for k in range(20)
+    ]
+    both = sorted(sent + extra, key=lambda x: x[0])
+    raw = _read(_write(tmp_path / "two.tlog", both, _delays(len(both))))
+    assert raw.signals["theta"].t.size == 200 and raw.signals["theta"].values.min() >= 0
+    assert any("HEARTBEATs from 2 vehicles" in n and "(1, 1), is read" in n for n in raw.notes)
+    quiet = [x for x in both if x[1][7] != 0]  # no HEARTBEAT at all
+    path = _write(tmp_path / "none.tlog", quiet, _delays(len(quiet)))
+    mine = {"signals": {"delta": SERVO}, "controller": {"type": "none"}}
+    raw, _, _ = read_raw(path, ConfigTable(mine, "mine"), partial=True)
+    assert raw.signals["theta"].t.size == 200
+    assert any("ATTITUDE from 2 sources" in n and "system 1, component 1" in n for n in raw.notes)

@@ -75,6 +75,7 @@ GCS_TYPES = {6, 18, 26, 27, 30}  # GCS, onboard controller, gimbal, ADSB, camera
 _FIRMWARE = re.compile(r"^(ArduSub|ArduCopter|ArduPlane|ArduRover)\s+(V\S+.*)$")
 _ARDU_BY_TYPE = {12: "ArduSub", 1: "ArduPlane", 10: "ArduRover", 11: "ArduRover"}
 MAX_VALUES = 5_000_000  # values kept per message field (a day of telemetry at 50 Hz)
+FAR_S = 7 * 86400  # a record stamped this far from the log's median time is damaged
 Array = NDArray[np.float64]
 
 
@@ -98,14 +99,39 @@ def _seconds(msgs: Messages, t0_us: int) -> Array:
     return (msgs.t_us - np.uint64(t0_us)).astype(np.float64) * 1e-6
 
 
-def _vehicle(hbs: Messages) -> tuple[int, int] | None:
-    """The vehicle's (system, component): the first HEARTBEAT that is not a ground station's
-    or a peripheral's."""
-    if not hbs:
-        return None
-    f = hbs.fields
-    ok = np.flatnonzero((f["autopilot"] != 8) & ~np.isin(f["type"], sorted(GCS_TYPES)))
-    return hbs.source(int(ok[0])) if ok.size else None
+def _source(by_type: dict[str, Messages]) -> tuple[tuple[int, int] | None, list[str]]:
+    """The source whose messages are read, and a note where there was a choice: the first
+    vehicle to send a HEARTBEAT; without one, the source of the most ATTITUDEs."""
+    hb = by_type["HEARTBEAT"]
+    # a vehicle's HEARTBEAT: not a ground station's or a peripheral's
+    ok = (
+        np.zeros(0, np.int64)
+        if not hb
+        else np.flatnonzero(
+            (hb.fields["autopilot"] != 8) & ~np.isin(hb.fields["type"], sorted(GCS_TYPES))
+        )
+    )
+    if ok.size:
+        src = hb.source(int(ok[0]))
+        ids = np.unique(hb.system[ok].astype(np.int64) * 256 + hb.component[ok])
+        if ids.size < 2:
+            return src, []
+        return src, [
+            f"HEARTBEATs from {ids.size} vehicles (MAVLink system, component: "
+            f"{', '.join(f'({i // 256}, {i % 256})' for i in ids[:5].tolist())}): the first "
+            f"to send one, ({src[0]}, {src[1]}), is read"
+        ]
+    att = by_type["ATTITUDE"]
+    if not att:
+        return None, []
+    ids, n = np.unique(att.system.astype(np.int64) * 256 + att.component, return_counts=True)
+    if ids.size < 2:
+        return None, []
+    best = int(ids[np.argmax(n)])
+    return (best // 256, best % 256), [
+        f"ATTITUDE from {ids.size} sources and no vehicle's HEARTBEAT: the source that sent "
+        f"the most, MAVLink system {best // 256}, component {best % 256}, is read"
+    ]
 
 
 def _identity(by_type: dict[str, Messages], hbs: Messages) -> AutopilotIdentity:
@@ -225,6 +251,24 @@ def _found(
     return found, missing
 
 
+def _plausibly_stamped(by_type: dict[str, Messages]) -> tuple[dict[str, Messages], int]:
+    """The messages whose record times lie within :data:`FAR_S` of the median record time
+    (a stamp of 0 or of 2^64 - 1 us would stretch the log's time to millennia), and how many
+    were not."""
+    stamps = [m.t_us for m in by_type.values() if m]
+    if not stamps:
+        return by_type, 0
+    mid = np.uint64(np.median(np.concatenate(stamps)))
+    far = 0
+    out = {}
+    for kind, m in by_type.items():
+        t = m.t_us
+        near = np.where(t >= mid, t - mid, mid - t) <= np.uint64(FAR_S * 1_000_000)
+        far += int(t.size - np.count_nonzero(near))
+        out[kind] = m if near.all() else m.take(near)
+    return out, far
+
+
 def _timed(by_type: dict[str, Messages], t0_us: int) -> tuple[int, dict[str, BootTimes]]:
     """The records' origin and the messages timed by the autopilot's clock
     (:mod:`~auvid.logs.readers.tlog.clock`): the origin moved back to the earliest of them,
@@ -302,10 +346,17 @@ def read_tlog(
     if sum(counts.values()) - scan.bad == 0:
         raise LogError(f"{path}: not a readable telemetry log (no MAVLink packet in it)")
     notes = _notes(path, scan)
+    by_type, far = _plausibly_stamped(by_type)
+    if far:
+        notes.append(
+            f"{far} records stamped more than {FAR_S // 86400} days from the log's median time "
+            "(damaged stamps) were skipped"
+        )
     kept = [m for m in by_type.values() if m]
-    src = _vehicle(by_type["HEARTBEAT"])
     hb = by_type["HEARTBEAT"]
-    hbs = hb.from_source(src) if src is not None else hb.take(np.zeros(0, np.int64))
+    src, who = _source(by_type)
+    notes += who
+    hbs = hb.from_source(src) if src is not None and hb else hb.take(np.zeros(0, np.int64))
     for k in WANTED[:4]:
         if src is not None:
             by_type[k] = by_type[k].from_source(src)
