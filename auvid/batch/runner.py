@@ -187,14 +187,34 @@ def run_batch(
     return [results[i] for i in range(len(every))]
 
 
-def _child(job: Job, conn: Any, plots: bool = False) -> None:
+def _die_with(parent: int) -> None:
+    """End this worker when the batch process ``parent`` dies, however it dies (SIGKILL
+    included): Linux kills it then (``PR_SET_PDEATHSIG``); a parent already gone ends it now.
+    Elsewhere a worker finishes its one configuration and finds no one to send it to."""
+    import ctypes
+    import os
+    import sys
+
+    if sys.platform.startswith("linux"):
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent:
+        os._exit(1)
+
+
+def _child(job: Job, conn: Any, plots: bool = False, parent: int | None = None) -> None:
     """A worker process: run one configuration, send its result back. Ctrl-C goes to the
-    parent, which stops the workers; SIGTERM ends a worker at once. It leaves by os._exit:
-    forked beside the progress bar's thread, it must not touch the inherited stdio locks
-    that a normal exit would flush through."""
+    parent, which stops the workers; SIGTERM ends a worker at once, and the parent's death
+    (``parent``, its pid) too. It leaves by os._exit: forked beside the progress bar's
+    thread, it must not touch the inherited stdio locks that a normal exit would flush
+    through."""
     import os
     import signal
 
+    if parent is not None:
+        _die_with(parent)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     for sig in (signal.SIGTERM, getattr(signal, "SIGHUP", None)):
         if sig is not None:
@@ -252,7 +272,9 @@ def _run_processes(
                 if on_start:
                     on_start(j.name)
                 recv, send = ctx.Pipe(duplex=False)
-                proc = ctx.Process(target=_child, args=(j, send, plots), daemon=True)  # type: ignore[attr-defined]
+                proc = ctx.Process(  # type: ignore[attr-defined]
+                    target=_child, args=(j, send, plots, os.getpid()), daemon=True
+                )
                 sys.stdout.flush()
                 sys.stderr.flush()  # a fork must not write buffered text twice
                 proc.start()

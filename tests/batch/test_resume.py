@@ -4,6 +4,7 @@ partial, corrupt or of changed inputs is redone, never trusted."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -130,3 +131,43 @@ def test_the_key_of_a_result_changes_with_everything_that_decides_it(batch_dir, 
     assert job_key(job, plots=False) == key
     monkeypatch.setattr(auvid, "__version__", "0.0.0-other")
     assert job_key(job, plots=False) != key
+
+
+def _alive(pid: int) -> bool:
+    """Whether ``pid`` still runs (a zombie, dead but not yet reaped, does not)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_a_killed_batch_leaves_no_worker_running(batch_dir):
+    """The batch process alone SIGKILLed (not its process group) while a worker fits: the
+    worker ends with it rather than fitting on for no one."""
+    p = subprocess.Popen(
+        [sys.executable, "-m", "auvid", "batch", "m.toml", "--out", "out", "--jobs", "1"]
+        + ["--no-plots"],
+        cwd=batch_dir,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    children: list[int] = []
+    try:
+        deadline = time.monotonic() + 120  # bounds for a hung run, not timed assertions
+        while not children:
+            assert p.poll() is None and time.monotonic() < deadline, "no worker started"
+            with open(f"/proc/{p.pid}/task/{p.pid}/children") as f:
+                children = [int(c) for c in f.read().split()]
+            time.sleep(0.02)
+        os.kill(p.pid, signal.SIGKILL)
+        p.wait()
+        deadline = time.monotonic() + 30
+        while any(_alive(c) for c in children) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not [c for c in children if _alive(c)], "a worker outlived its batch"
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(p.pid, signal.SIGKILL)
