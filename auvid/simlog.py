@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from auvid.bounds import check
+from auvid.bounds import BOUNDS, check, within
 from auvid.control import PID, Law
 from auvid.errors import AuvidError, checked_init, checked_keywords
 from auvid.logs.flightlog import FlightLog
@@ -30,7 +30,7 @@ from auvid.models import ModelPair, SecondOrderModel, ThirdOrderModel
 from auvid.numeric import plain
 from auvid.synth import PROFILES, check_samples, no_response, synthesize
 
-__all__ = ["SimulatedLog", "simulate_log", "check_simulation"]
+__all__ = ["SimulatedLog", "simulate_log", "check_simulation", "read_theta_r"]
 
 ORDERS = (2, 3)
 
@@ -92,14 +92,103 @@ def check_simulation(
     check_samples(duration_s, log_rate_hz, period_s, rate_key="log_rate_hz")
 
 
+MAX_THETA_R_BYTES = 200_000_000  # a day of theta_r at 100 Hz is 150 MB of CSV
+
+
+def read_theta_r(path: str | Path, log_rate_hz: float) -> np.ndarray:
+    """A theta_r sequence to fly (rad, one value a sample at ``log_rate_hz``): a CSV of
+    ``t`` (s) and ``theta_r`` (deg), as ``auvid plan`` writes it, sampled uniformly at that
+    rate. Anything else is refused naming the file and what to change."""
+    import pandas as pd
+
+    from auvid.output import add_input
+
+    p = Path(path)
+    where = f"--theta-r {p}"  # the file is the flag's value: the messages name both
+    if p.suffix.lower() != ".csv":
+        raise AuvidError(
+            f"{where}: give theta_r as a CSV of t (s) and theta_r (deg), as auvid plan writes "
+            "it (auvid plan --format csv)"
+        )
+    if not p.is_file():
+        raise AuvidError(f"{where}: no such file")
+    if p.stat().st_size > MAX_THETA_R_BYTES:
+        raise AuvidError(f"{where}: {p.stat().st_size:,} bytes, more than a plan can hold")
+    add_input(p)
+    try:
+        table = pd.read_csv(p, skipinitialspace=True)
+    except (ValueError, OSError, UnicodeDecodeError) as e:
+        raise AuvidError(f"{where}: not a readable CSV ({type(e).__name__}: {e})"[:300]) from None
+    missing = [c for c in ("t", "theta_r") if c not in table.columns]
+    if missing:
+        have = ", ".join(map(str, table.columns[:8]))
+        raise AuvidError(f"{where}: no column {missing[0]!r} (it has {have}); give t and theta_r")
+    cols = {}
+    for c in ("t", "theta_r"):
+        v = pd.to_numeric(table[c], errors="coerce").to_numpy(dtype=float)
+        bad = np.flatnonzero(~np.isfinite(v))
+        if bad.size:
+            raise AuvidError(f"{where}: {c} in row {bad[0] + 2} is not a finite number")
+        cols[c] = v
+    t, r = cols["t"], cols["theta_r"]
+    if t.size < 2:
+        raise AuvidError(f"{where}: {t.size} row(s); a flight needs theta_r over time")
+    dt = np.diff(t)
+    step = float(np.median(dt))
+    if step <= 0 or np.max(np.abs(dt - step)) > 1e-6 + 1e-4 * step:
+        k = int(np.argmax(np.abs(dt - step)))
+        raise AuvidError(
+            f"{where}: t is not sampled uniformly (row {k + 3} follows the one before by "
+            f"{dt[k]:.6g} s where most rows step by {step:.6g} s); give theta_r at one rate"
+        )
+    rate = 1.0 / step
+    if abs(rate - log_rate_hz) > 1e-4 * log_rate_hz:
+        raise AuvidError.bad_value(
+            "log_rate_hz",
+            log_rate_hz,
+            f"{p} holds theta_r at {rate:.6g} Hz; write the log at its rate (--log-rate-hz "
+            f"{rate:.6g})",
+        )
+    peak = float(np.max(np.abs(r)))
+    if peak == 0:
+        raise AuvidError(f"{where}: theta_r is 0 throughout; give a sequence that moves")
+    for key, value, what in (
+        ("duration_s", (t.size - 1) * step, "lasts"),
+        ("pitch_limit_deg", peak, "reaches"),  # a command beyond 90 deg is not a pitch
+    ):
+        if not within(key, value):
+            b = BOUNDS[key]
+            raise AuvidError(
+                f"{where}: theta_r {what} {value:.6g} {b.unit}, beyond {b.what} ({b.lo:g} to "
+                f"{b.hi:g} {b.unit}); check the file's units (theta_r in deg, t in s)"
+            )
+    return np.radians(r)
+
+
+def _config(path: Path) -> Any:
+    """The config of ``path``: a config file, or the config a fit report records (the law
+    the fit flew)."""
+    from auvid.config.logconfig import ConfigTable, load_log_config
+    from auvid.output import read_input_json
+
+    if path.suffix.lower() != ".json":
+        return load_log_config(path)
+    doc = read_input_json(path, 50_000_000, AuvidError, "give a fit report or a config file")
+    table = doc.get("config") if isinstance(doc, dict) else None
+    if not isinstance(table, dict):
+        raise AuvidError.bad_value(
+            "law", str(path), "a JSON law is a fit report's config, and this has none"
+        )
+    return ConfigTable(table, f"{path} (its config)", path.parent).parse()
+
+
 def _law(law: Law | str | Path, fin_limit_rad: float | None, log_rate_hz: float) -> Law:
     """The law to fly: given, or the ``[controller]`` of a config file; with the fin limit
     given, and a loop rate the log's rate divides."""
-    from auvid.config.logconfig import load_log_config
     from auvid.sampling import rate_problem
 
     if not isinstance(law, Law):
-        law = load_log_config(law).controller
+        law = _config(Path(law)).controller
     if not law.closed_loop:
         raise AuvidError.bad_value(
             "law", law.type, 'a simulated flight needs a law that closes the loop, not "none"'
@@ -133,6 +222,7 @@ def simulate_log(
     encoding: str = "ros2",
     seed: int = 0,
     law: Law | str | Path | None = None,
+    theta_r: str | Path | None = None,
 ) -> SimulatedLog:
     """Fly ``model`` (a model file, a fit report or a :class:`ModelPair`; its ``order`` 2 or
     3 model) under a PID controller through a commanded-pitch ``profile`` and write the log
@@ -147,7 +237,10 @@ def simulate_log(
     everything random drawn from ``seed``. ``law``: any law to fly instead of the PID
     (:mod:`auvid.control`), or a config file whose ``[controller]`` names it (a digital law
     runs at its own loop rate, a whole multiple of ``log_rate_hz``, the log written at
-    ``log_rate_hz``); ``fin_limit_deg``, when given, is then its fin limit.
+    ``log_rate_hz``); ``fin_limit_deg``, when given, is then its fin limit. ``theta_r``: a
+    CSV of ``t`` (s) and ``theta_r`` (deg) to fly instead of the profile, from rest at
+    trim (a plan, :func:`auvid.plan`; :func:`read_theta_r`), at ``log_rate_hz``: it sets
+    the duration.
     """
     # numpy's numbers as Python's, so that the log's config and its JSON hold Python's
     order, kp, kd, ki, fin_limit_deg, delay_samples, seed = map(
@@ -174,6 +267,7 @@ def simulate_log(
         trim_deg=trim_deg,
         seed=seed,
     )
+    reference = None if theta_r is None else read_theta_r(theta_r, log_rate_hz)
     out = Path(out)
     check_log_target(out, encoding)
     pair = model if isinstance(model, ModelPair) else load_model_file(model)
@@ -188,6 +282,8 @@ def simulate_log(
         if law is None
         else _law(law, fin_limit_rad, log_rate_hz)
     )
+    # a plan starts from rest at trim, as it was planned
+    planned: dict[str, Any] = {} if reference is None else {"theta_r": reference, "theta0_rad": 0.0}
     log = synthesize(
         plant,
         ctl,
@@ -199,6 +295,7 @@ def simulate_log(
         noise_rad=(math.radians(sd_theta), math.radians(sd_q), math.radians(sd_delta)),
         trim_rad=math.radians(trim_deg),
         seed=seed,
+        **planned,
     )
     # the table as given (25 deg stays 25, not 25.000000000000004)
     controller: dict[str, Any] = {"kp": kp, "kd": kd, "ki": ki, **digital}

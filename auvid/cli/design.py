@@ -126,7 +126,8 @@ ParamsOutOpt = Annotated[
     typer.Option(
         "--params-out",
         metavar="FILE",
-        help="File for --export; its suffix (.yaml, .params, .toml, .json) may say which.",
+        help="File for --export; its suffix may say which: .yaml (ros2), .params (px4), "
+        ".param (ardupilot), .toml, .json.",
     ),
 ]
 ExportGainsOpt = Annotated[

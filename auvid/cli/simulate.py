@@ -86,6 +86,15 @@ DigitalOpt = Annotated[
     ),
 ]
 SeedOpt = Annotated[int, typer.Option("--seed", metavar="N", help="Random seed (deterministic).")]
+ThetaROpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--theta-r",
+        metavar="CSV",
+        help="Fly this theta_r (t s, theta_r deg; auvid plan's CSV) from rest instead of "
+        "--profile, at its own rate (give it as --log-rate-hz).",
+    ),
+]
 
 
 @command(short_help="Make a flight log from a model and a controller.")
@@ -108,6 +117,7 @@ def simulate(
     delay_samples: DigitalOpt = None,
     seed: SeedOpt = 0,
     law: LawOpt = None,
+    theta_r: ThetaROpt = None,
 ) -> None:
     """Make a flight log from a model, a PD/PID controller and a commanded-pitch profile.
 
@@ -116,6 +126,7 @@ def simulate(
 
     \b
     Any law: --law vehicle.toml flies its [controller] (e.g. preset = "ardupilot").
+    A plan: --theta-r plan.csv flies the theta_r auvid plan wrote, from rest.
     """
     from auvid.output import commit
     from auvid.simlog import simulate_log
@@ -139,9 +150,15 @@ def simulate(
         encoding=encoding,
         seed=seed,
         law=law,
+        theta_r=theta_r,
     )
     commit()
-    typer.echo(f"wrote {s.path} ({s.log.t.size} samples at {log_rate_hz:g} Hz, profile {profile})")
+    _wrote(s, f"profile {profile}" if theta_r is None else f"theta_r from {theta_r}")
+
+
+def _wrote(s: Any, what: str) -> None:
+    """What was written, and for a CSV the config that fits it."""
+    typer.echo(f"wrote {s.path} ({s.log.t.size} samples at {s.log.rate_hz:g} Hz, {what})")
     if s.path.suffix.lower() == ".csv":  # an MCAP carries its config; a CSV does not
         typer.echo(
             f'to fit it, give a config (unit = "deg") whose [controller] has '

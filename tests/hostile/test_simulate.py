@@ -83,3 +83,40 @@ def test_simulate_refuses_a_model_without_third_order_for_order_3(env):
 def test_simulate_json_encoding_into_a_csv_is_refused(env):
     args = ["simulate", env.model, "--out", "s.csv", "--encoding", "json"]
     check_run(env.root, args, needle="--encoding json")
+
+
+# --- a theta_r to fly (a plan's CSV) ------------------------------------------------------
+
+
+def _rows(n: int, step: float = 0.02, value: str = "1") -> str:
+    return "t,theta_r\n" + "".join(f"{k * step:.6f},{value}\n" for k in range(n))
+
+
+@pytest.mark.parametrize(
+    ("name", "text", "needle"),
+    [
+        ("nan.csv", _rows(100, value="nan"), "row 2 is not a finite number"),
+        ("cols.csv", "time,pitch\n0,1\n0.02,1\n", "no column 't'"),
+        ("uneven.csv", "t,theta_r\n0,1\n0.02,1\n0.04,1\n0.07,1\n0.09,1\n", "not sampled"),
+        ("backwards.csv", "t,theta_r\n0,1\n0.02,1\n0.01,1\n", "not sampled"),
+        ("slow.csv", _rows(100, step=0.04), "--log-rate-hz 25"),
+        ("short.csv", _rows(10), "lasts 0.18 s"),
+        ("huge.csv", _rows(100, value="200"), "reaches 200 deg"),
+        ("zero.csv", _rows(100, value="0"), "0 throughout"),
+        ("one.csv", "t,theta_r\n0,1\n", "1 row(s)"),
+        ("empty.csv", "", "not a readable CSV"),
+        ("binary.csv", b"\x00\x01\xff\xfe", "not a readable CSV"),
+        ("plan.mcap", "", "as a CSV"),
+    ],
+)
+def test_simulate_refuses_a_theta_r_it_cannot_fly(env, name, text, needle):
+    path = hf.write(env.p(name), text)
+    check_run(
+        env.root, ["simulate", env.model, "--theta-r", path, "--out", "s.mcap"], needle=needle
+    )
+
+
+def test_simulate_never_writes_its_log_over_the_theta_r_it_flies(env):
+    path = hf.write(env.p("mine.csv"), _rows(100))
+    args = ["simulate", env.model, "--theta-r", path, "--out", path]
+    check_run(env.root, args, needle="is an input of this command")

@@ -1,0 +1,55 @@
+"""A plan rehearsed from the command line before it is flown: `auvid simulate FIT --law FIT
+--theta-r plan.csv` flies the plan on the fitted model under the fit's law, from rest, and
+the refit of that log gives the standard errors the plan predicted. Tolerance 10 %: one 120 s
+log's standard errors scatter by a few per cent with its noise (measured on this seed: within
+1.5 % of the prediction for every coefficient)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from typer.testing import CliRunner
+
+import auvid
+from auvid.cli import app
+
+runner = CliRunner()
+
+
+def test_a_plan_flown_on_the_fit_gives_the_standard_errors_it_predicted(sample_fit, tmp_path):
+    fit = sample_fit("vt475-nominal.mcap").report
+    plan = tmp_path / "plan.csv"
+    r = runner.invoke(
+        app,
+        ["plan", str(fit), "--fin-limit-deg", "20", "--pitch-limit-deg", "15"]
+        + ["--duration-s", "120", "--out", str(plan), "--quiet"],
+    )
+    assert r.exit_code == 0, r.output
+    log = tmp_path / "rehearsal.mcap"
+    r = runner.invoke(
+        app,
+        ["simulate", str(fit), "--law", str(fit), "--theta-r", str(plan), "--out", str(log)],
+    )
+    assert r.exit_code == 0, r.output
+    assert "6001 samples at 50 Hz, theta_r from" in r.output
+    predicted = json.loads(plan.with_suffix(".json").read_text())["stderr"]["planned"]
+    refit = auvid.fit(log).third.stderr_dict()
+    for k, v in predicted.items():
+        assert refit[k] == pytest.approx(v, rel=0.10), k
+
+
+def test_a_fit_report_as_the_law_flies_the_law_the_fit_flew(sample_fit, tmp_path):
+    """--law FIT.json: the fit's config's [controller] (the nominal sample's PD), as a
+    config file giving it would."""
+    fit = sample_fit("vt475-nominal.mcap")
+    controller = json.loads(fit.report.read_text())["config"]["controller"]
+    cfg = tmp_path / "law.toml"
+    cfg.write_text(
+        "[controller]\n"
+        + "".join(f"{k} = {json.dumps(v)}\n" for k, v in controller.items() if v is not None)
+    )
+    a = auvid.simulate_log(fit.report, tmp_path / "a.csv", law=fit.report, duration_s=30)
+    b = auvid.simulate_log(fit.report, tmp_path / "b.csv", law=cfg, duration_s=30)
+    assert a.controller == b.controller
+    assert (tmp_path / "a.csv").read_text() == (tmp_path / "b.csv").read_text()
