@@ -238,17 +238,12 @@ def simulate_log(
     (:mod:`auvid.control`), or a config file whose ``[controller]`` names it (a digital law
     runs at its own loop rate, a whole multiple of ``log_rate_hz``, the log written at
     ``log_rate_hz``); ``fin_limit_deg``, when given, is then its fin limit. ``theta_r``: a
-    CSV of ``t`` (s) and ``theta_r`` (deg) to fly instead of the profile, from rest at
-    trim (a plan, :func:`auvid.plan`; :func:`read_theta_r`), at ``log_rate_hz``: it sets
-    the duration.
-    """
+    plan's CSV to fly from rest instead of the profile (:func:`read_theta_r`)."""
     # numpy's numbers as Python's, so that the log's config and its JSON hold Python's
-    order, kp, kd, ki, fin_limit_deg, delay_samples, seed = map(
-        plain, (order, kp, kd, ki, fin_limit_deg, delay_samples, seed)
+    order, kp, kd, ki, fin_limit_deg, delay_samples, seed, amplitude_deg, period_s = map(
+        plain, (order, kp, kd, ki, fin_limit_deg, delay_samples, seed, amplitude_deg, period_s)
     )
-    amplitude_deg, period_s, duration_s, log_rate_hz, trim_deg = map(
-        plain, (amplitude_deg, period_s, duration_s, log_rate_hz, trim_deg)
-    )
+    duration_s, log_rate_hz, trim_deg = map(plain, (duration_s, log_rate_hz, trim_deg))
     if isinstance(noise_deg, list | tuple | np.ndarray):
         noise_deg = tuple(plain(v) for v in noise_deg)
     check_simulation(
@@ -275,13 +270,13 @@ def simulate_log(
     digital: dict[str, Any] = (
         {} if delay_samples is None else {"sampled": True, "delay_samples": delay_samples}
     )
-    sd_theta, sd_q, sd_delta = noise_deg
     fin_limit_rad = None if fin_limit_deg is None else math.radians(fin_limit_deg)
     ctl = (
         PID(kp=kp, kd=kd, ki=ki, fin_limit_rad=fin_limit_rad, **digital)
         if law is None
         else _law(law, fin_limit_rad, log_rate_hz)
     )
+    sd_theta, sd_q, sd_delta = (math.radians(sd) for sd in noise_deg)
     # a plan starts from rest at trim, as it was planned
     planned: dict[str, Any] = {} if reference is None else {"theta_r": reference, "theta0_rad": 0.0}
     log = synthesize(
@@ -292,17 +287,17 @@ def simulate_log(
         period_s=period_s,
         duration_s=duration_s,
         rate_hz=log_rate_hz,
-        noise_rad=(math.radians(sd_theta), math.radians(sd_q), math.radians(sd_delta)),
+        noise_rad=(sd_theta, sd_q, sd_delta),
         trim_rad=math.radians(trim_deg),
         seed=seed,
         **planned,
     )
-    # the table as given (25 deg stays 25, not 25.000000000000004)
-    controller: dict[str, Any] = {"kp": kp, "kd": kd, "ki": ki, **digital}
-    if law is not None:  # the law as a config writes it
-        controller = {k: v for k, v in ctl.to_dict().items() if v is not None}
-    if fin_limit_deg is not None:
-        controller["fin_limit_deg"] = fin_limit_deg
+    # the table as given (25 deg stays 25, not 25.000000000000004); a law as a config has it
+    controller: dict[str, Any] = (
+        {"kp": kp, "kd": kd, "ki": ki, **digital}
+        if law is None
+        else {k: v for k, v in ctl.to_dict().items() if v is not None}
+    ) | ({} if fin_limit_deg is None else {"fin_limit_deg": fin_limit_deg})
     path = write_log(out, log, out.stem, controller, encoding, seed)
     return SimulatedLog(path=path, log=log, controller=controller)
 

@@ -278,6 +278,34 @@ def _gain_sets(design: dict[str, Any]) -> dict[str, Any]:
     return sets
 
 
+def _flown_sets(design: dict[str, Any]) -> dict[str, Any]:
+    """The gain sets as the design flew them: under an autopilot's law, that law with each
+    set's gains (the report's ``laws``; a set the law cannot fly is left out, as the
+    report's tables leave it out); else the PD/PID sets (:func:`_gain_sets`)."""
+    from auvid.config.logconfig import parse_controller
+
+    sets = _gain_sets(design)
+    laws = {
+        name: {k: v for k, v in law.items() if v is not None}
+        for name, law in (design.get("laws") or {}).items()
+        if isinstance(law, dict) and law.get("type") not in (None, "pid", "none")
+    }
+    if not laws:
+        return sets
+    return {
+        name: parse_controller(f"design report laws.{name}", laws[name])
+        for name in sets
+        if name in laws
+    }
+
+
+def _in_commands(design: dict[str, Any]) -> bool:
+    """Whether the design's fin is the autopilot's command (no fin per command)."""
+    from auvid.report.fmt import fin_in_commands
+
+    return fin_in_commands(design)
+
+
 def report_loop(design: dict[str, Any]) -> Any:
     """The :class:`auvid.gains.sampled.ControlLoop` of a design report (None: no rate)."""
     from auvid.gains.sampled import ControlLoop
@@ -297,26 +325,30 @@ def report_loop(design: dict[str, Any]) -> Any:
 
 def step_traces(design: dict[str, Any]) -> dict[str, Any]:
     """Each gain set flown through the report's pitch step on the judged model (G3 when
-    known), in the loop as it will run: theta, the fin demand and the fin, degrees."""
+    known), in the loop as it will run and under the law the design flew it by
+    (:func:`_flown_sets`): theta, the fin demand and the fin, in degrees (``fin_unit``
+    "command": the autopilot's command, against its clamp of +-1)."""
     from auvid.gains.response import fly_step
 
     pair = parse_models(design, "design report")
     plant = (pair.third_order or pair.second_order).state_space()
     loop = report_loop(design)
     step = math.radians(design["settings"]["step_deg"])
+    fin = 1.0 if _in_commands(design) else DEG
     out = {}
-    for name, k in _gain_sets(design).items():
+    for name, k in _flown_sets(design).items():
         aw = bool(design.get("given_anti_windup")) and name == "given"
         fl = fly_step(plant, k, loop, step, anti_windup=aw)
         out[name] = {
             "t": fl.t,
             "theta_deg": np.degrees(fl.theta),
-            "demand_deg": np.degrees(fl.demand),
-            "fin_deg": np.degrees(fl.fin),
+            "demand_deg": fin * fl.demand,
+            "fin_deg": fin * fl.fin,
         }
     return {
         "step_deg": design["settings"]["step_deg"],
         "fin_limit_deg": loop.fin_limit_deg,
+        "fin_unit": "command" if fin == 1.0 else "deg",
         "model": "G3" if pair.third_order is not None else "G0",
         "traces": out,
     }
@@ -332,7 +364,7 @@ def sampled_frequency_response(design: dict[str, Any]) -> dict[str, Any]:
     f_hz = np.geomspace(1e-3, loop.rate_hz / 2 * (1 - 1e-6), 800)
     w = 2 * math.pi * f_hz
     curves = {}
-    for gname, k in _gain_sets(design).items():
+    for gname, k in _flown_sets(design).items():
         for mname, key, g in (
             ("G0", "second_order", pair.second_order),
             ("G3", "third_order", pair.third_order),

@@ -278,8 +278,16 @@ def step_png(st: dict[str, Any]) -> bytes:
             va="top",
             fontsize=8,
         )
+    if st.get("fin_unit") == "command":  # the autopilot's command: its clamp
+        for v in (1.0, -1.0):
+            ax[1].axhline(v, **STYLE["limit"])
+        ax[1].plot([], [], label="the command's clamp +-1", **STYLE["limit"])
+        ax[1].legend(fontsize=8, loc="lower right")
     ax[0].set_ylabel("theta [deg]")
-    ax[1].set_ylabel("fin [deg] (demand dashed)")
+    unit = st.get("fin_unit", "deg")
+    ax[1].set_ylabel(
+        "command (demand dashed)" if unit == "command" else "fin [deg] (demand dashed)"
+    )
     ax[1].set_xlabel("time [s]")
     ax[0].legend(fontsize=8, loc="lower right")
     for a in ax:

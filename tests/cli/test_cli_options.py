@@ -306,8 +306,17 @@ def test_shell_completion_installs_and_completes_commands_and_flags(tmp_path):
             check=False,
         )
 
-    r = auvid("--install-completion", "bash")
-    assert r.returncode == 0, r.stderr
+    # as a user runs it, from their shell: typer finds the shell among the command's
+    # parents (a run from a detached job, with no shell above it, could not tell which)
+    r = subprocess.run(
+        ["bash", "-c", '"$0" -m auvid --install-completion; exit $?', sys.executable],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+        check=False,
+    )
+    assert r.returncode == 0, r.stdout + r.stderr
     script = (tmp_path / ".bash_completions" / "auvid.sh").read_text()
     assert "_AUVID_COMPLETE=complete_bash" in script
     assert "auvid.sh" in (tmp_path / ".bashrc").read_text()

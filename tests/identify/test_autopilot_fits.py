@@ -157,3 +157,33 @@ def test_f0_auto_in_command_units_searches_against_the_command_clamp():
     assert "fin limit not checkable" in page
     peak = doc["responses"]["nominal"]["step"]["peak_fin_deg"]
     assert f">{math.radians(peak):.2f}<" in page
+
+
+def test_the_design_figures_fly_the_law_the_tables_describe():
+    """The step and sampled-loop figures of a design under ArduSub's law fly that law (its
+    I term, its filters), as the tables do: the step's overshoot and peak command in the
+    figure are the report's (to 0.05 %: one flight, resampled for the page), the robust set
+    the law cannot fly is not drawn, the fin is shown as the command, and the sampled loop's
+    gain crosses 0 dB at the crossover the report gives (0.2 %: interpolated between the
+    figure's frequencies, 1.4 % apart)."""
+    from auvid.report.figures import sampled_frequency_response, step_traces
+    from tests.conftest import ROOT
+
+    run = auvid.fit(ROOT / "sample_logs" / "vt475-ardusub.bin")
+    d = auvid.design(run, f0_hz="auto", robustness_samples=0).to_dict()
+    assert "robust" not in d["laws"]
+    st = step_traces(d)
+    assert st["fin_unit"] == "command" and set(st["traces"]) == set(d["laws"])
+    for name, tr in st["traces"].items():
+        step = d["responses"][name]["step"]
+        overshoot = 100 * (tr["theta_deg"].max() / st["step_deg"] - 1)
+        assert overshoot == pytest.approx(step["overshoot_pct"], abs=0.05), name
+        peak = np.abs(tr["demand_deg"]).max()
+        assert peak == pytest.approx(math.radians(step["peak_fin_deg"]), rel=5e-4), name
+    sf = sampled_frequency_response(d)
+    c = sf["curves"][("nominal", "G3")]
+    fc = c["margins"]["crossover_hz"]
+    i = int(np.flatnonzero(np.diff(np.sign(c["mag_db"])))[0])
+    m, lf = c["mag_db"][i : i + 2], np.log(sf["f_hz"][i : i + 2])
+    crossing = math.exp(lf[0] - m[0] * (lf[1] - lf[0]) / (m[1] - m[0]))
+    assert crossing == pytest.approx(fc, rel=2e-3)
