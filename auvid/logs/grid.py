@@ -290,20 +290,27 @@ def _phase(t: Array, rate: float) -> float:
     return float(t[0] + median(k - np.round(k)) / rate)
 
 
-def _plausibility(name: str, v: Array, unit: str, where: str, own: str | None = None) -> None:
+def _plausibility(
+    name: str, v: Array, unit: str, where: str, own: str | None = None, logged: str = ""
+) -> None:
     """Refuse a signal no pitch axis can give; ``own``: the signal's source where its config
     is the log's own (an autopilot's, in rad, each signal scaled: a unit for them all would
-    rescale the others)."""
+    rescale the others); ``logged``: the unit the log gave it (a servo's "PWM us")."""
     if unit == "rad" and name != "q" and np.nanmax(np.abs(v)) > 2 * math.pi:
-        alone = f"{{ source = {json.dumps(own)}, scale = 0.0174533 }}"
-        fix = (
-            'set [signals] unit = "deg"'
-            if own is None
-            else f"scale it alone: [signals] {name} = {alone}"
-        )
+        src = json.dumps(own)
+        if "PWM" in logged:
+            fix = (
+                f"it is a servo's PWM (us), not an angle: map it as the command, [signals] "
+                f"{name} = {{ source = {src}, scale = 0.0025, offset = -3.75 }} (1100 to 1900 "
+                "us about 1500 as -1 to 1; the servo's own MIN, MAX and TRIM if they differ)"
+            )
+        elif own is None:
+            fix = 'the log is probably in degrees: set [signals] unit = "deg"'
+        else:
+            fix = f"the log is probably in degrees: scale it alone: [signals] {name} = "
+            fix += f"{{ source = {src}, scale = 0.0174533 }}"
         raise LogError(
-            f"{where}: {name} reaches {np.nanmax(np.abs(v)):.1f} rad, more than a full turn; "
-            f"the log is probably in degrees: {fix}"
+            f"{where}: {name} reaches {np.nanmax(np.abs(v)):.1f} rad, more than a full turn; " + fix
         )
     # What a pitch axis can reach at all: a value beyond is not a measurement (wrong column,
     # scale or unit), and would only surface later as a fit that blames the controller.
@@ -396,7 +403,7 @@ def _cleaned(
         if t.size < 2:
             raise LogError(f"{where}: {s} has {t.size} usable sample(s); a fit needs a flight")
         own = getattr(sc, s).source if raw.autopilot is not None else None
-        _plausibility(s, v, sc.unit, where, own)
+        _plausibility(s, v, sc.unit, where, own, raw.signals[s].unit)
         cleaned[s] = (t, v)
         infos[s] = info
         if info.get("filled_nan"):

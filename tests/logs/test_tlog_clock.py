@@ -42,7 +42,9 @@ def _write(path: Path, sent: list[tuple[float, bytes]], delays: np.ndarray) -> P
     return path
 
 
-def _flight(n: int = 200, boot_ms: int = 5000, usec: int | None = None) -> list:
+def _flight(
+    n: int = 200, boot_ms: int = 5000, usec: int | None = None, nav_every: int = 10
+) -> list:
     """An ArduSub's telemetry, by send time: ATTITUDE at 10 Hz (its pitch the sample index
     times 1e-3 rad, to tell the samples apart), SERVO_OUTPUT_RAW at 5 Hz (servo 3, the
     elevator), HEARTBEAT and NAV_CONTROLLER_OUTPUT (no time of its own) at 1 Hz (armed,
@@ -52,17 +54,19 @@ def _flight(n: int = 200, boot_ms: int = 5000, usec: int | None = None) -> list:
     us0 = boot_ms * 1000 if usec is None else usec
     for k in range(n):
         t = 0.1 * k
-        sent.append((t, mav.attitude_encode(boot_ms + 100 * k, 0, k * 1e-3, 0, 0, 0, 0).pack(mav)))
+        ms = (boot_ms + 100 * k) % 2**32
+        sent.append((t, mav.attitude_encode(ms, 0, k * 1e-3, 0, 0, 0, 0).pack(mav)))
         if k % 2 == 0:
             tu = (us0 + 100_000 * k) % 2**32
             pwm = [1500 + k % 400] + [1500] * 15
             sent.append(
                 (t, mav.servo_output_raw_encode(tu, 0, *pwm[:2], 1500 + k, *pwm[3:]).pack(mav))
             )
-        if k % 10 == 0:
-            sent.append((t, mav.heartbeat_encode(12, 3, 128 | 1, 0, 4, 3).pack(mav)))
+        if k % nav_every == 0:
             nav = mav.nav_controller_output_encode(0, 0.1 * k, 0, 0, 0, 0, 0, 0)
             sent.append((t, nav.pack(mav)))
+        if k % 10 == 0:
+            sent.append((t, mav.heartbeat_encode(12, 3, 128 | 1, 0, 4, 3).pack(mav)))
     return sent
 
 
@@ -219,3 +223,99 @@ def test_two_vehicles_are_told_apart_and_the_choice_said(tmp_path):
     raw, _, _ = read_raw(path, ConfigTable(mine, "mine"), partial=True)
     assert raw.signals["theta"].t.size == 200
     assert any("ATTITUDE from 2 sources" in n and "system 1, component 1" in n for n in raw.notes)
+
+
+def test_an_autopilot_up_for_80_minutes_keeps_its_fin_beside_its_attitude(tmp_path):
+    """80 minutes after boot, SERVO_OUTPUT_RAW's 32-bit microseconds have wrapped once
+    (4295 s) and ATTITUDE's milliseconds have not: the two clocks are 4295 s apart, so each
+    type is put on the record clock by its own packets, never by the other's."""
+    sent = _flight(boot_ms=80 * 60_000)
+    raw = _read(_write(tmp_path / "up.tlog", sent, _delays(len(sent))))
+    theta, delta = raw.signals["theta"], raw.signals["delta"]
+    np.testing.assert_allclose(delta.t, theta.t[::2], atol=0.03)  # each by its least delay
+    assert not [n for n in raw.notes if "time" in n], raw.notes
+
+
+def test_a_second_vehicles_parameters_are_not_the_first_ones(tmp_path):
+    """System 2 on the link sends its own PARAM_VALUEs (SERVO3_FUNCTION 0, ATC_ANG_PIT_P 9):
+    the vehicle read is system 1, and its parameters are system 1's alone."""
+    other = _mavlink((2, 1))
+    extra = [
+        (0.06 + k, other.heartbeat_encode(12, 3, 128 | 1, 0, 4, 3).pack(other)) for k in range(20)
+    ]
+    extra += [
+        (3.0, other.param_value_encode(b"SERVO3_FUNCTION", 0, 9, 2, 0).pack(other)),
+        (3.1, other.param_value_encode(b"ATC_ANG_PIT_P", 9, 9, 2, 1).pack(other)),
+    ]
+    both = sorted(_flight() + extra, key=lambda x: x[0])
+    raw = _read(_write(tmp_path / "two.tlog", both, _delays(len(both))))
+    assert raw.parameters.initial == {"SERVO3_FUNCTION": 19.0}
+    assert not raw.parameters.changes
+
+
+def test_theta_r_without_a_clock_of_its_own_is_timed_by_its_neighbours(tmp_path):
+    """NAV_CONTROLLER_OUTPUT (theta_r) carries no time: at 10 Hz, sent between the
+    ATTITUDEs, its records repeat the batches' stamps and stall with them. The link keeps
+    the order, so each was sent between the ATTITUDEs around it in the file: read, never
+    refused for a repeated time, none further from when it was sent than the ATTITUDEs
+    around it (0.05 s either side), where the record times put 5 % more than 0.1 s late
+    (measured: up to 0.6 s)."""
+    from auvid.logs.readers.tlog.read import _scan
+
+    mav = _mavlink()
+    sent = [x for x in _flight() if x[1][7] != 62]  # NAV_CONTROLLER_OUTPUT's id (MAVLink 2)
+    for k in range(200):
+        nav = mav.nav_controller_output_encode(0, 0.1 * k + 0.05, 0, 0, 0, 0, 0, 0)
+        sent.append((0.1 * k + 0.05, nav.pack(mav)))
+    sent.sort(key=lambda x: x[0])
+    path = _write(tmp_path / "nav.tlog", sent, _delays(len(sent), seed=3))
+    raw = _read(path)
+    tr = raw.signals["theta_r"]
+    assert tr.t.size == 200 and np.all(np.diff(tr.t) > 0)
+    origin = raw.signals["theta"].t[0]  # the first ATTITUDE, sent at 0
+    err = np.abs(tr.t - origin - np.degrees(tr.values))  # theta_r = t deg, sent at t s
+    rec = _scan(path).messages["NAV_CONTROLLER_OUTPUT"].t_us.astype(np.int64) * 1e-6
+    late = rec - 0.1 * np.arange(rec.size)
+    late -= late.min()  # each record's lateness beyond the least-delayed one's
+    assert np.max(err) <= 0.05 + 1e-5  # the records' whole microseconds
+    assert np.percentile(late, 95) > 0.1 and np.max(late) > 0.3
+
+
+def test_a_damaged_stamp_on_the_first_record_leaves_the_file_telemetry(tmp_path):
+    sent = _flight()
+    path = _write(tmp_path / "first.tlog", sent, _delays(len(sent)))
+    buf = bytearray(path.read_bytes())
+    buf[0:8] = struct.pack(">Q", 0)
+    path.write_bytes(bytes(buf))
+    raw = _read(path)
+    assert raw.format == "tlog" and raw.signals["theta"].t.size == 200
+    assert any(n.startswith("1 records stamped more than 7 days") for n in raw.notes)
+
+
+@pytest.mark.parametrize("reversed_", [0, 1])
+def test_the_elevator_servo_reads_as_the_autopilots_command(tmp_path, reversed_):
+    """With SERVO3_FUNCTION 19 the zero config maps servo 3's PWM to the command: (PWM -
+    SERVO3_TRIM) over half of SERVO3_MAX - SERVO3_MIN (1500, 1900, 1100 by default),
+    negated when SERVO3_REVERSED."""
+    mav = _mavlink()
+    sent = _flight()
+    sent.insert(1, (0.0, mav.param_value_encode(b"SERVO3_REVERSED", reversed_, 9, 3, 1).pack(mav)))
+    path = _write(tmp_path / "elevator.tlog", sent, _delays(len(sent)))
+    raw, _, _ = read_raw(path, ConfigTable({"controller": {"type": "none"}}, "mine"), partial=True)
+    delta = raw.signals["delta"]
+    k = np.arange(0, 200, 2)
+    np.testing.assert_allclose(delta.values, (-1) ** reversed_ * k / 400.0, atol=1e-12)
+    assert delta.unit == "command"
+
+
+def test_the_millisecond_clock_wraps_without_a_reboot_and_a_step_back_is_a_reboot(tmp_path):
+    wrap = _flight(boot_ms=2**32 - 5_000)  # 49.7 days up: wraps 5 s into the log
+    raw = _read(_write(tmp_path / "wrap.tlog", wrap, _delays(len(wrap))))
+    np.testing.assert_allclose(np.diff(raw.signals["theta"].t), 0.1, atol=1e-9)
+    assert not [n for n in raw.notes if "starts again" in n], raw.notes
+    first, again = _flight(100), _flight(100, boot_ms=5000 + 9_500)  # back 0.5 s at 10 s
+    sent = first + [(t + 10.0, p) for t, p in again]
+    raw = _read(_write(tmp_path / "back.tlog", sent, _delays(len(sent))))
+    t = raw.signals["theta"].t
+    assert t.size == 200 and np.all(np.diff(t[:100]) > 0.09) and np.all(np.diff(t[100:]) > 0.09)
+    assert any("starts again 1 times" in n for n in raw.notes), raw.notes

@@ -91,15 +91,18 @@ class SignalChoice:
     unit: str
     transform: str | None = None
     scale: float = 1.0
+    offset: float = 0.0
 
     def table(self) -> str | dict[str, Any]:
-        if self.transform is None and self.scale == 1.0:
+        if self.transform is None and self.scale == 1.0 and self.offset == 0.0:
             return self.source
         out: dict[str, Any] = {"source": self.source}
         if self.transform is not None:
             out["transform"] = self.transform
         if self.scale != 1.0:
             out["scale"] = self.scale
+        if self.offset != 0.0:
+            out["offset"] = self.offset
         return out
 
 

@@ -31,13 +31,15 @@ _EPOCH_US = (946_684_800 * 10**6, int((time.time() + 20 * 365 * 86400) * 1e6))  
 
 
 def looks_like_tlog(head: bytes, records: int = 3) -> bool:
-    """Whether ``head`` starts with ``records`` telemetry records: a plausible time, then a
-    MAVLink packet whose length leads to the next record."""
+    """Whether ``head`` starts with ``records`` telemetry records: a time, then a MAVLink
+    packet whose length leads to the next record; every time plausible but one (a damaged
+    stamp, which the reader skips), and never the only one."""
     at = 0
-    seen = 0
+    seen = implausible = 0
     while seen < records and at + 10 <= len(head):
         (t_us,) = struct.unpack(">Q", head[at : at + 8])
-        if not _EPOCH_US[0] <= t_us <= _EPOCH_US[1]:
+        implausible += not _EPOCH_US[0] <= t_us <= _EPOCH_US[1]
+        if implausible > 1:
             return False
         magic, length = head[at + 8], head[at + 9]
         if magic == 0xFE:
@@ -51,7 +53,7 @@ def looks_like_tlog(head: bytes, records: int = 3) -> bool:
             return False
         at += size
         seen += 1
-    return seen >= 1 and (seen >= records or at >= len(head) - 10)
+    return seen > implausible and (seen >= records or at >= len(head) - 10)
 
 
 class TlogReader(Reader):

@@ -27,15 +27,16 @@ __all__ = ["BOOT_CLOCK", "BootTimes", "boot_times"]
 
 Array = NDArray[np.float64]
 
-# each type's time since boot: its field, the field's unit in seconds, where it wraps (None:
-# a 32-bit millisecond count wraps after 49 days, longer than any log)
-BOOT_CLOCK: dict[str, tuple[str, float, int | None]] = {
-    "ATTITUDE": ("time_boot_ms", 1e-3, None),
-    "ATTITUDE_TARGET": ("time_boot_ms", 1e-3, None),
+# each type's time since boot: its field, the field's unit in seconds, where it wraps (32
+# bits: microseconds after 71.6 minutes, milliseconds after 49.7 days)
+BOOT_CLOCK: dict[str, tuple[str, float, int]] = {
+    "ATTITUDE": ("time_boot_ms", 1e-3, 2**32),
+    "ATTITUDE_TARGET": ("time_boot_ms", 1e-3, 2**32),
     "SERVO_OUTPUT_RAW": ("time_usec", 1e-6, 2**32),
 }
-REBOOT_S = 1.0  # a step back in boot time larger than this is a reboot (else a reordering)
+REBOOT_S = 0.2  # a step back in boot time larger than this is a reboot (else a reordering)
 OFF_SHARE, OFF_S = 0.1, 1.0  # a boot clock this far off the records' span is not used
+SHARED_S = 1.0  # types whose boots sit this close on the record clock share one offset
 
 
 @dataclass(frozen=True)
@@ -52,10 +53,10 @@ class BootTimes:
     unused: str | None = None
 
 
-def _unwrapped(ticks: NDArray[np.int64], wrap: int | None, unit: float) -> NDArray[np.int64]:
-    """``ticks`` with each wrap of the counter undone: a step back from within a minute of
-    ``wrap`` to within a minute of 0 (a reboot steps back from anywhere)."""
-    if wrap is None or ticks.size < 2:
+def _unwrapped(ticks: NDArray[np.int64], wrap: int, unit: float) -> NDArray[np.int64]:
+    """``ticks`` with each wrap of the counter undone: a step back by all but two minutes
+    of ``wrap`` (a reboot steps back from anywhere)."""
+    if ticks.size < 2:
         return ticks
     back = np.diff(ticks) < -(wrap - int(120 / unit))
     return ticks + wrap * np.concatenate([[0], np.cumsum(back)])
@@ -110,12 +111,17 @@ def _boots(msgs: Messages, record_s: Array) -> _Boots | str | None:
 def boot_times(types: dict[str, Messages], record_s: dict[str, Array]) -> dict[str, BootTimes]:
     """Each of ``types`` that has a clock since boot timed by it (module docstring), given
     the messages' record times ``record_s``. The types share one clock: each boot is put on
-    the record clock by the least-delayed packet of them all (the types' boots counted
-    alike; else each type by its own)."""
+    the record clock by the least-delayed packet of them all, where the types' boots count
+    alike and sit within :data:`SHARED_S` of each other on the record clock (else each type
+    by its own: a microsecond count that wrapped before the log began is offset by 4295 s
+    from the millisecond one)."""
     found = {k: _boots(m, record_s[k]) for k, m in types.items()}
     clocks = {k: b for k, b in found.items() if isinstance(b, _Boots)}
-    sizes = {b.offsets.size for b in clocks.values()}
-    common = np.min([b.offsets for b in clocks.values()], axis=0) if len(sizes) == 1 else None
+    common = None
+    if len({b.offsets.size for b in clocks.values()}) == 1:
+        offsets = np.array([b.offsets for b in clocks.values()])
+        if np.all(np.ptp(offsets, axis=0) <= SHARED_S):
+            common = offsets.min(axis=0)
     out: dict[str, BootTimes] = {}
     for k, b in found.items():
         if isinstance(b, str):
@@ -123,3 +129,30 @@ def boot_times(types: dict[str, Messages], record_s: dict[str, Array]) -> dict[s
         elif b is not None:
             out[k] = b.timed(common if common is not None else b.offsets)
     return out
+
+
+def by_neighbours(
+    record_s: Array, at: NDArray[np.int64], near: tuple[Array, Array, NDArray[np.int64]]
+) -> tuple[Array, NDArray[np.int64], int]:
+    """Messages without a clock of their own (NAV_CONTROLLER_OUTPUT), received at
+    ``record_s`` from file offsets ``at``, put on the autopilot's clock by the timed
+    packets around them (``near``: their record times, send times and file offsets): the
+    link keeps the order, so each was sent between the timed packets before and after it in
+    the file; within that, at its record time less the timed packets' median delay. The
+    error is at most one period of the timed packets (however the link stalled), where the
+    record time is late by the whole stall. Returns the times (increasing), which messages
+    they are, and how many repeat an earlier time (dropped). Without timed packets, the
+    record times."""
+    near_rec, near_t, near_at = near
+    if near_t.size:
+        by_at = np.argsort(near_at, kind="stable")
+        sent, where = near_t[by_at], near_at[by_at]
+        i = np.searchsorted(where, at)
+        after = np.where(i > 0, sent[np.maximum(i - 1, 0)], -np.inf)
+        before = np.where(i < sent.size, sent[np.minimum(i, sent.size - 1)], np.inf)
+        guess = record_s - float(np.median(near_rec - near_t))
+        record_s = np.minimum(np.maximum(guess, after), np.maximum(before, after))
+    order = np.argsort(record_s, kind="stable")
+    t = record_s[order]
+    fresh = np.concatenate([[True], np.diff(t) > 0])
+    return t[fresh], order[fresh], int(np.count_nonzero(~fresh))

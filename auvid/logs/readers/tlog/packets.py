@@ -27,7 +27,7 @@ from __future__ import annotations
 import re
 from array import array
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
 from typing import Any
@@ -126,7 +126,8 @@ def dialect() -> Dialect:
 class Messages:
     """The decoded packets of one type, in file order: each record's time (us since 1970),
     each packet's source (system, component), and each field's column (a number's in its
-    wire type, an array's 2-D, text as str objects)."""
+    wire type, an array's 2-D, text as str objects); ``at``: where each record starts in
+    the file (the order the link delivered them in, across types)."""
 
     name: str
     t_us: NDArray[np.uint64]
@@ -134,6 +135,7 @@ class Messages:
     component: NDArray[np.uint8]
     fields: dict[str, NDArray[Any]]
     fieldnames: tuple[str, ...] = ()
+    at: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
 
     def __len__(self) -> int:
         return int(self.t_us.size)
@@ -147,6 +149,7 @@ class Messages:
             self.component[keep],
             {k: v[keep] for k, v in self.fields.items()},
             self.fieldnames,
+            self.at[keep] if self.at.size == self.t_us.size else self.at,
         )
 
     def from_source(self, src: tuple[int, int]) -> Messages:
@@ -278,7 +281,7 @@ def _decode(
     for name in kind.fieldnames:
         col = rows[name]
         fields[name] = _text(col) if name in kind.text else np.ascontiguousarray(col)
-    return Messages(kind.name, t_us, system, component, fields, kind.fieldnames)
+    return Messages(kind.name, t_us, system, component, fields, kind.fieldnames, start)
 
 
 def _msgids(

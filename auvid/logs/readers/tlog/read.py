@@ -48,7 +48,7 @@ from auvid.logs.readers.common import (
     signal_from_arrays,
     truncation_note,
 )
-from auvid.logs.readers.tlog.clock import BOOT_CLOCK, BootTimes, boot_times
+from auvid.logs.readers.tlog.clock import BOOT_CLOCK, BootTimes, boot_times, by_neighbours
 from auvid.logs.readers.tlog.packets import Messages, Scan, scan_tlog
 from auvid.logs.readers.zeroconfig import (
     SignalChoice,
@@ -242,7 +242,7 @@ def _found(
         missing["theta_r"] = "the log has no NAV_CONTROLLER_OUTPUT or ATTITUDE_TARGET"
     servo = next((n for n in range(1, 17) if params.get(f"SERVO{n}_FUNCTION") == 19), None)
     if servo is not None and by_type["SERVO_OUTPUT_RAW"]:
-        found["delta"] = SignalChoice(f"SERVO_OUTPUT_RAW:servo{servo}_raw", "PWM us")
+        found["delta"] = _elevator(servo, params)
     else:
         missing["delta"] = (
             "no SERVO_OUTPUT_RAW servo has SERVOn_FUNCTION 19 (elevator) in the log's "
@@ -281,6 +281,18 @@ def _timed(by_type: dict[str, Messages], t0_us: int) -> tuple[int, dict[str, Boo
     return t0_us - lead_us, {k: replace(bt, t=bt.t + lead) for k, bt in timed.items()}
 
 
+def _neighbours(
+    by_type: dict[str, Messages], timed: dict[str, BootTimes], t0_us: int
+) -> tuple[Array, Array, NDArray[np.int64]]:
+    """ATTITUDE's record times, send times (the autopilot's clock) and file offsets, in time
+    order: the timed packets that put the others on the clock; none where it has no clock."""
+    ref = timed.get("ATTITUDE")
+    att = by_type["ATTITUDE"]
+    if ref is None or ref.unused is not None or att.at.size != len(att):
+        return np.zeros(0), np.zeros(0), np.zeros(0, np.int64)
+    return _seconds(att, t0_us)[ref.order], ref.t, att.at[ref.order]
+
+
 def _clock_notes(timed: dict[str, BootTimes]) -> list[str]:
     notes = []
     for kind, bt in timed.items():
@@ -298,6 +310,18 @@ def _clock_notes(timed: dict[str, BootTimes]) -> list[str]:
             "each boot is put on the record clock by its own least-delayed packet"
         )
     return notes
+
+
+def _elevator(n: int, params: dict[str, float]) -> SignalChoice:
+    """The elevator's servo ``n`` as the autopilot's command: its PWM (us) about
+    SERVOn_TRIM over half of SERVOn_MAX - SERVOn_MIN (ArduPilot's defaults 1500, 1900, 1100),
+    negated when SERVOn_REVERSED; the mapping is linear, exact where the trim is centred."""
+    lo, hi = params.get(f"SERVO{n}_MIN", 1100.0), params.get(f"SERVO{n}_MAX", 1900.0)
+    trim = params.get(f"SERVO{n}_TRIM", 1500.0)
+    if not (math.isfinite(lo) and math.isfinite(hi) and math.isfinite(trim) and hi > lo):
+        lo, hi, trim = 1100.0, 1900.0, 1500.0
+    scale = (-1.0 if params.get(f"SERVO{n}_REVERSED", 0.0) else 1.0) * 2.0 / (hi - lo)
+    return SignalChoice(f"SERVO_OUTPUT_RAW:servo{n}_raw", "command", None, scale, -scale * trim)
 
 
 def _notes(path: Path, scan: Scan) -> list[str]:
@@ -357,8 +381,8 @@ def read_tlog(
     src, who = _source(by_type)
     notes += who
     hbs = hb.from_source(src) if src is not None and hb else hb.take(np.zeros(0, np.int64))
-    for k in WANTED[:4]:
-        if src is not None:
+    for k in WANTED:  # the vehicle's: its signals, parameters and words
+        if src is not None and k != "HEARTBEAT":
             by_type[k] = by_type[k].from_source(src)
     t0_us, timed = _timed(by_type, min(int(m.t_us.min()) for m in kept) if kept else 0)
     notes += _clock_notes(timed)
@@ -382,7 +406,7 @@ def read_tlog(
             cfg,
             missing,
             partial,
-            lambda s, spec: _signal(path, by_type, s, spec, (t0_us, timed), found, missing),
+            lambda s, spec: _signal(path, by_type, s, spec, (t0_us, timed, notes), found, missing),
         )
     raw = RawLog(
         str(path),
@@ -407,11 +431,11 @@ def _signal(
     by_type: dict[str, Messages],
     s: str,
     spec: Any,
-    clock: tuple[int, dict[str, BootTimes]],
+    clock: tuple[int, dict[str, BootTimes], list[str]],
     found: dict[str, SignalChoice],
     missing: dict[str, str],
 ) -> RawSignal:
-    t0_us, timed = clock
+    t0_us, timed, notes = clock
     where = f"{path}: [signals] {s} = {spec.source!r}"
     kind, field = spec.topic, spec.field_path
     msgs = by_type.get(kind)
@@ -426,8 +450,14 @@ def _signal(
         names = ", ".join(msgs.fieldnames)
         raise LogError(f"{where}: {kind} has no field {field!r}; it has: {names}")
     t = _seconds(msgs, t0_us)
-    if kind in timed:  # on the autopilot's clock, in time order
+    if kind in timed and timed[kind].unused is None:  # on the autopilot's clock, in order
         t, column = timed[kind].t, column[timed[kind].order]
+    else:  # by the delays of the timed packets received beside them
+        t, order, repeated = by_neighbours(t, msgs.at, _neighbours(by_type, timed, t0_us))
+        column = column[order]
+        note = f"{repeated} {kind} messages repeat an earlier time and are dropped"
+        if repeated and note not in notes:
+            notes.append(note)
     if spec.transform == "pitch_from_quaternion":
         if column.ndim != 2 or column.shape[1] != 4 or column.dtype.kind != "f":
             raise LogError(f"{where}: {kind}:{field} is not a quaternion (4 numbers)")
@@ -439,4 +469,6 @@ def _signal(
             raise LogError(f"{where}: {kind}:{field} is {what}, not a number")
         v = column.astype(np.float64)
     unit = found[s].unit if s in found and found[s].source == spec.source else ""
+    if kind == "SERVO_OUTPUT_RAW" and not unit and (spec.scale, spec.offset) == (1.0, 0.0):
+        unit = "PWM us"  # as the servo was driven: not yet a command
     return signal_from_arrays(s, spec, t, v, unit)
