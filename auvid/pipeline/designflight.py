@@ -222,8 +222,10 @@ def fly_sets(
             notes.append(f"{name} gains do not stabilise the sampled loop")
         notes += _saturation_notes(name, st, step, logged, command_units)
     if ctl is not None and command_units:
+        given = st.fin_limit_deg
         notes.append(
-            f"delta is the autopilot's normalised command (the {ctl.type} law has no "
+            ("" if given is None else f"the fin limit given ({given:g} deg) is not used: ")
+            + f"delta is the autopilot's normalised command (the {ctl.type} law has no "
             "fin_per_command_deg): a fin limit in degrees cannot be checked; the command's own "
             "clamp (+-1) is flown; give [controller] fin_per_command_deg to check the fin"
         )

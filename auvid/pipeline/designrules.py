@@ -24,7 +24,7 @@ import numpy as np
 from auvid.bounds import check
 from auvid.config import DesignSettings
 from auvid.control.pid import PID
-from auvid.errors import DesignError, unknown_keyword
+from auvid.errors import AuvidError, DesignError, unknown_keyword
 from auvid.gains.export import (
     ExportOptions,
     check_exportable,
@@ -108,6 +108,8 @@ def exporting(
     checks them)."""
     names = None if ros2_names is None else _ros2_names(ros2_names)
     if export is None and params_out is None:
+        if fin_per_command_deg is not None:
+            raise _fin_per_command_unused(fin_per_command_deg)
         return None
     if export is not None:
         check_format(export)
@@ -118,6 +120,8 @@ def exporting(
     if not isinstance(params_out, str | Path):
         raise DesignError.bad_value("params_out", params_out, "give the file's path")
     fmt = export_format(params_out, export)
+    if fin_per_command_deg is not None and fmt != "px4":
+        raise _fin_per_command_unused(fin_per_command_deg)
     opts: dict[str, Any] = {
         "fin_per_command_deg": fin_per_command_deg,
         "layout": "qgc" if Path(params_out).suffix.lower() == ".params" else "mission-planner",
@@ -132,6 +136,16 @@ def exporting(
     check_exportable(fmt, options)
     path = check_target(params_out, "params_out")
     return ExportRequest(fmt, path, export_gains, options)
+
+
+def _fin_per_command_unused(value: float) -> AuvidError:
+    return DesignError.bad_value(
+        "fin_per_command_deg",
+        value,
+        "it is the fin at PX4's pitch_u = +1 for a px4 export (export px4, --export px4) of "
+        "auvid's PID, and is used nowhere else; a fit's law takes its fin per command in its "
+        "config's [controller] fin_per_command_deg (then refit)",
+    )
 
 
 def _check_types(third: Any, given: Any, settings: Any, force: Any, progress: Any) -> None:

@@ -144,6 +144,15 @@ def loop_for(st: DesignSettings, ctx: Context) -> LoopAsRun:
     elif ctx.rate_hz is not None:
         rate, src["rate_hz"] = float(ctx.rate_hz), "the log's rate"
     lim_deg = st.fin_limit_deg
+    rl = st.actuator_rate_limit_deg_s
+    if ctl is not None and ctl.closed_loop and ctl.command_units and rl is not None:
+        raise DesignError.bad_value(
+            "actuator_rate_limit_deg_s",
+            rl,
+            "the fit is in the autopilot's command units (its log holds no fin per command), "
+            "so a fin rate in deg/s cannot be applied to the command; refit with [controller] "
+            "fin_per_command_deg, or design without the rate limit",
+        )
     if ctl is not None and ctl.closed_loop and ctl.command_units:
         lim_deg = None  # delta is a command: a limit in degrees says nothing of it
         src["fin_limit_deg"] = "not checkable: delta is the autopilot's command"
@@ -165,7 +174,6 @@ def loop_for(st: DesignSettings, ctx: Context) -> LoopAsRun:
         src["delay_s"] = f"the log's [controller] delay_samples = {ctl.delay_samples}"
     else:
         src["delay_s"] = "one sample period, the default"
-    rl = st.actuator_rate_limit_deg_s
     try:
         loop = ControlLoop(
             rate_hz=rate,

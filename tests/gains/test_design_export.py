@@ -103,7 +103,7 @@ def exported(tmp_path_factory):
             str(out),
             "--export-gains",
             "robust",
-            "--fin-per-command-deg=-25",
+            *(["--fin-per-command-deg=-25"] if fmt == "px4" else []),  # PX4's alone
             "--samples",
             "0",
         ]

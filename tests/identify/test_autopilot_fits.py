@@ -101,7 +101,13 @@ def test_a_log_of_the_autopilots_command_fits_in_command_units():
     assert doc["units"]["rms"]["delta"] == "command"
     d = auvid.design(run, f0_hz=0.2, fin_limit_deg=25, robustness_samples=0)
     assert d.loop.fin_limit_rad is None
-    assert any("cannot be checked" in w for w in d.warnings)
+    assert any(
+        w.startswith("the fin limit given (25 deg) is not used") and "cannot be checked" in w
+        for w in d.warnings
+    )
+    # a servo's rate in deg/s cannot act on a command: refused naming it, not applied
+    with pytest.raises(auvid.AuvidError, match="actuator_rate_limit_deg_s = 5: the fit is in"):
+        auvid.design(run, f0_hz=0.2, actuator_rate_limit_deg_s=5, robustness_samples=0)
 
 
 def test_a_design_in_command_units_checks_the_command_clamp_and_says_so():

@@ -89,6 +89,12 @@ def _refused(match: str, **kwargs):
         ({"damping": -1.0}, "damping", "must be"),
         ({"control_rate_hz": 200.0, "delay_s": 0.45}, "delay_s", "samples"),
         ({"progress": "yes"}, "progress", "function"),
+        ({"fin_per_command_deg": -25.0}, "fin_per_command_deg", "used nowhere else"),
+        (
+            {"params_out": "g.toml", "fin_per_command_deg": -25.0},
+            "fin_per_command_deg",
+            "used nowhere else",
+        ),
     ],
 )
 def test_arguments_are_refused_naming_the_keyword_before_the_source_is_read(
