@@ -223,7 +223,8 @@ def check_export_rate(req: Request, ctx: Context, loop: ControlLoop | None) -> N
         return
     name, lo, hi = spec
     rate = loop.rate_hz
-    if not (lo <= rate <= hi and rate == round(rate)):
+    whole = abs(rate - round(rate)) <= 1e-9 * rate  # 100.00000000000001 is 100 as written
+    if not (lo <= round(rate) <= hi and whole):
         own = f"at the law's own {law.rate_hz:g} Hz" if law.rate_hz is not None else "at its own"
         raise DesignError.bad_value(
             "control_rate_hz",

@@ -171,3 +171,32 @@ def test_a_killed_batch_leaves_no_worker_running(batch_dir):
     finally:
         with contextlib.suppress(ProcessLookupError):
             os.killpg(p.pid, signal.SIGKILL)
+
+
+def test_what_a_killed_run_left_half_written_is_swept_by_the_next_write(tmp_path):
+    """A SIGKILL leaves the temporary files of a run's staged outputs (no handler sees it):
+    the next command writing in that folder removes those whose process is gone and that
+    have not changed for a minute, and leaves a live process's alone."""
+    from auvid.output import STALE_S, command, commit, write_text
+
+    dead = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    gone = int(dead.stdout)
+    old = time.time() - 2 * STALE_S
+    left = tmp_path / f".x.fit.json.{gone}.tmpab_12.auvid-tmp"
+    fresh = tmp_path / f".y.fit.json.{gone}.tmpcd_34.auvid-tmp"
+    mine = tmp_path / f".z.fit.json.{os.getppid()}.tmpef_56.auvid-tmp"
+    for p in (left, fresh, mine):
+        p.write_text("half")
+    for p in (left, mine):
+        os.utime(p, (old, old))
+    with command():
+        write_text(tmp_path / "a.json", "{}")
+        commit()
+    assert not left.exists() and fresh.exists() and mine.exists()
+    assert (tmp_path / "a.json").read_text() == "{}"
+    assert sorted(p.name for p in tmp_path.glob(".*auvid-tmp")) == sorted([fresh.name, mine.name])
