@@ -35,7 +35,11 @@ if TYPE_CHECKING:
 __all__ = ["design"]
 
 FinLimitDegOpt = Annotated[
-    float | None, fin_limit_deg_option("fin_limit_deg of the log's [controller]")
+    float | None,
+    fin_limit_deg_option(
+        "fin_limit_deg of the log's [controller]; not used for a fit in the autopilot's "
+        "command units (no fin per command)"
+    ),
 ]
 ModelArg = Annotated[
     Path | None,
@@ -48,8 +52,9 @@ GainsOpt = Annotated[
     typer.Option(
         "--gains",
         metavar="KP,KD[,KI]",
-        help="Also assess these gains (rad/rad, s, 1/s); write negative ones as "
-        "--gains=-5.22,-1.91. Default: the controller that flew the log.",
+        help="Also assess these gains (rad/rad, s, 1/s; per unit command for a fit in the "
+        "autopilot's command units); write negative ones as --gains=-5.22,-1.91. Default: "
+        "the controller that flew the log.",
     ),
 ]
 ActuatorBandwidthHzOpt = Annotated[
@@ -142,7 +147,8 @@ FinPerCommandDegOpt = Annotated[
         "--fin-per-command-deg",
         metavar="DEG",
         parser=flag_number,
-        help="PX4: the fin deflection at pitch_u = 1, deg.",
+        help="For --export px4 of auvid's PID: the fin at PX4's pitch_u = +1, deg, signed in "
+        "the logged fin's sign (e.g. -25 when full nose-up command is full fin and B31 < 0).",
     ),
 ]
 Ros2NodeOpt = Annotated[

@@ -45,7 +45,7 @@ __all__ = [
     "force_option",
     "names",
     "DurationSOpt",
-    "LawOpt",
+    "law_option",
 ]
 
 # Old spelling -> the name --help shows. Each old spelling is declared on its option after
@@ -159,7 +159,8 @@ RateHzOpt = Annotated[
         "--rate-hz",
         metavar="HZ",
         parser=flag_number,
-        help="The controller's loop rate, Hz. Default: the rate of the fit's log.",
+        help="The controller's loop rate, Hz. Default: the loop rate of the fit's law (an "
+        "autopilot's own), else the rate of the fit's log.",
     ),
 ]
 DelaySOpt = Annotated[
@@ -168,7 +169,8 @@ DelaySOpt = Annotated[
         "--delay-s",
         metavar="S",
         parser=flag_number,
-        help="Delay from the sample to the fin command, s. Default: one period of --rate-hz.",
+        help="Delay from the sample to the fin command, s. Default: the fit's digital law's "
+        "own (its delay_samples), else one period of --rate-hz.",
     ),
 ]
 
@@ -217,13 +219,14 @@ DurationSOpt = Annotated[
     float,
     typer.Option(*names("--duration-s"), metavar="S", parser=flag_number, help="Log length, s."),
 ]
-LawOpt = Annotated[
-    Path | None,
-    typer.Option(
+
+
+def law_option(instead: str, fit_report: bool = False) -> Any:
+    """``--law CONFIG``: the law to fly; without it, the command flies ``instead``."""
+    also = " CONFIG may also be a fit report (the law its fit flew)." if fit_report else ""
+    return typer.Option(
         "--law",
         metavar="CONFIG",
         help="Fly the law of this config's [controller] (any type: pid, statespace, a preset "
-        "with its params file), at its own loop rate, instead of the command's own "
-        "(simulate: --kp/--kd/--ki/--digital; plan: the fit's).",
-    ),
-]
+        f"with its params file), at its own loop rate. Default: {instead}.{also}",
+    )

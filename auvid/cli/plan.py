@@ -13,9 +13,9 @@ from auvid.cli.app import command
 from auvid.cli.options import (
     DurationSOpt,
     JsonOpt,
-    LawOpt,
     QuietOpt,
     fin_limit_deg_option,
+    law_option,
     out_option,
 )
 from auvid.cli.parse import flag_number
@@ -28,6 +28,7 @@ FitArg = Annotated[
         metavar="FIT", help="Fit report (closed loop). Default: the newest reports/*.fit.json."
     ),
 ]
+LawOpt = Annotated[Path | None, law_option("the fit's law")]
 FinLimitDegOpt = Annotated[float | None, fin_limit_deg_option("the law's own fin_limit_deg")]
 PitchLimitDegOpt = Annotated[
     float | None,

@@ -11,9 +11,9 @@ import typer
 from auvid.cli.app import command
 from auvid.cli.options import (
     DurationSOpt,
-    LawOpt,
     LogRateHzOpt,
     fin_limit_deg_option,
+    law_option,
     names,
     out_option,
 )
@@ -22,6 +22,7 @@ from auvid.errors import AuvidError
 
 __all__ = ["simulate"]
 
+LawOpt = Annotated[Path | None, law_option("the PID of --kp/--kd/--ki/--digital", fit_report=True)]
 FinLimitDegOpt = Annotated[float | None, fin_limit_deg_option("none")]
 ModelArg = Annotated[Path, typer.Argument(metavar="MODEL", help="Model JSON or fit report to fly.")]
 OutOpt = Annotated[Path, out_option("Log to write: .mcap or .csv.")]

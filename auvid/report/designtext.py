@@ -11,7 +11,14 @@ from rich.table import Table
 from rich.text import Text
 
 from auvid.report.console import escape, printable
-from auvid.report.fmt import fin_in_commands, loop_parts, num, peak_fin_text, poles_text
+from auvid.report.fmt import (
+    fin_in_commands,
+    gain_columns,
+    loop_parts,
+    num,
+    peak_fin_text,
+    poles_text,
+)
 
 __all__ = ["design_summary", "recommendation_text", "GAIN_SETS"]
 
@@ -129,7 +136,7 @@ def _head(d: dict[str, Any]) -> Text:
 
 def _gains_table(d: dict[str, Any]) -> Table:
     gains = Table(title="PD gains, delta = -(Kp (theta - theta_r) + Kd q)", title_justify="left")
-    for c in ("gain set", "Kp [rad/rad]", "Kd [s]", "gamma_p", "gamma_d"):
+    for c in gain_columns(d):
         gains.add_column(escape(c), justify="right" if c != "gain set" else "left")
     gains.add_row("nominal (19)", _f(d["nominal"]["Kp"]), _f(d["nominal"]["Kd"]), "", "")
     rb = d.get("robust")

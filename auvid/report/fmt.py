@@ -16,6 +16,7 @@ __all__ = [
     "fin_in_commands",
     "peak_fin_text",
     "loop_parts",
+    "gain_columns",
 ]
 
 
@@ -63,6 +64,13 @@ def fin_in_commands(design: dict[str, Any]) -> bool:
     the command, no fin per command): its peaks are shown as a command against the clamp of
     +-1, never as degrees."""
     return "command" in str((design.get("units") or {}).get("peak_fin_deg, fin_*", ""))
+
+
+def gain_columns(design: dict[str, Any]) -> list[str]:
+    """The gains table's columns, in the units of the report's gains: rad/rad and s, or
+    command per rad and per rad/s where delta is the autopilot's command."""
+    kp, kd = ("command/rad", "command s/rad") if fin_in_commands(design) else ("rad/rad", "s")
+    return ["gain set", f"Kp [{kp}]", f"Kd [{kd}]", "gamma_p", "gamma_d"]
 
 
 def peak_fin_text(flight: dict[str, Any], command: bool, saturated: str) -> str:

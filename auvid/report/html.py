@@ -18,6 +18,7 @@ from auvid.report.fmt import (
     controller_text,
     fin_in_commands,
     fitted_lines,
+    gain_columns,
     loop_parts,
     num,
     peak_fin_text,
@@ -172,7 +173,7 @@ def design_section(d: dict[str, Any]) -> str:
     parts = [_recommendation_html(d)]
     parts += [
         f"<p>f0 = {s['f0_hz']:g} Hz, D = {s['damping']:.4f}, safety = {s['safety']:g}.</p>",
-        _table(["gain set", "Kp [rad/rad]", "Kd [s]", "gamma_p", "gamma_d"], rows),
+        _table(gain_columns(d), rows),
         "<h3>Continuous loop (Table 2)</h3>",
         _table(
             ["gains", "model", "PM [deg]", "fa [Hz]", "GM [dB]", "peak |S|", "closed loop"], mrows

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from auvid.report.fmt import num
+from auvid.report.fmt import gain_columns, num
 
 __all__ = ["fit_markdown", "fit_html", "design_markdown", "design_html"]
 
@@ -82,7 +82,7 @@ def design_markdown(d: dict[str, Any]) -> str:
     s = d["settings"]
     out = (
         f"**auvid design** f0 = {s['f0_hz']:g} Hz, D = {s['damping']:.4f}\n\n"
-        + _md_table(["gain set", "Kp [rad/rad]", "Kd [s]", "gamma_p", "gamma_d"], rows)
+        + _md_table(gain_columns(d), rows)
         + "\n\nTable 2: PM / fa of the open loop Gc G\n\n"
         + _md_table(["gains", *(m.replace("_", "-") + " model" for m in models)], mrows)
         + "\n"
