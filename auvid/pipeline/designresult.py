@@ -182,15 +182,18 @@ class Design:
         ``fmt`` "ros2", "px4", "toml" or "json" (:mod:`auvid.gains.export`)."""
         rec = self.recommendation
         name = gains
+        sets = self.gain_sets()
+        autopilot = any(k.type != "pid" for k in self.laws.values())
+        can = [n for n in sets if n in self.laws or not autopilot]
         if name is None:
             if rec is None or rec.fly is None:
                 why = rec.reason if rec is not None else "no recommendation"
                 raise DesignError(
                     f"auvid recommends not flying ({why}): nothing exported; name the gain "
-                    "set to export anyway (export_gains nominal|robust|given)"
+                    f"set to export anyway, export_gains (--export-gains) {' or '.join(can)}"
+                    + ("" if self.f0_search else '; or design at f0_hz = "auto" (--f0-hz auto)')
                 )
             name = rec.fly
-        sets = self.gain_sets()
         if name not in sets:
             raise DesignError.bad_value(
                 "export_gains", name, f"this design has {', '.join(sets)} gains"
@@ -225,13 +228,15 @@ class Design:
                     + ("" if rec.fly is None else f" (it recommends the {rec.fly} gains)")
                 )
         law = self.laws.get(name)
-        if law is None and any(k.type != "pid" for k in self.laws.values()):
-            flyable = " or ".join(self.laws)
+        if law is None and autopilot:
+            said = f"{name} gains cannot be flown by the law that flew: "
+            why = next((w[len(said) :] for w in self.warnings if w.startswith(said)), "")
             raise DesignError.bad_value(
                 "export_gains",
                 name,
-                f"the law that flew cannot fly the {name} gains (the design's warnings say "
-                f"why): export the {flyable} gains, or design at a lower f0",
+                f"the law that flew cannot fly the {name} gains"
+                + (f" ({why.split(': ', 1)[-1]})" if why else "")
+                + f": export the {' or '.join(can)} gains, or design at a lower f0",
             )
         flown_rate = None if law is None else law.rate_hz
         if law is not None and self.loop is not None:

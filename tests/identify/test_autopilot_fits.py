@@ -193,3 +193,26 @@ def test_the_design_figures_fly_the_law_the_tables_describe():
     m, lf = c["mag_db"][i : i + 2], np.log(sf["f_hz"][i : i + 2])
     crossing = math.exp(lf[0] - m[0] * (lf[1] - lf[0]) / (m[1] - m[0]))
     assert crossing == pytest.approx(fc, rel=2e-3)
+
+
+def test_an_export_the_recommendation_forbids_says_what_can_be_exported_and_why_not(tmp_path):
+    """The ArduSub sample at f0 0.5 Hz: ArduSub's law cannot fly the nominal or robust gains
+    (ATC_RAT_PIT_P past its range) and the given set fails its margin. The refusal names the
+    one set that can be exported, with its flag, and f0 auto; exporting the robust set says
+    why the law cannot fly it, not "the design's warnings say why" with no warning shown."""
+    from typer.testing import CliRunner
+
+    from auvid.cli import app
+    from tests.conftest import sample_copy
+
+    fit = tmp_path / "sub.fit.json"
+    r = CliRunner().invoke(app, ["fit", str(sample_copy("vt475-ardusub.bin")), "--out", str(fit)])
+    assert r.exit_code == 0, r.output
+    base = ["design", str(fit), "--f0-hz", "0.5", "--samples", "0", "--export", "ardupilot"]
+    r = CliRunner().invoke(app, [*base, "--params-out", str(tmp_path / "g.param")])
+    assert r.exit_code == 2 and not (tmp_path / "g.param").exists()
+    assert "export_gains (--export-gains) given; or design at" in r.output
+    assert "--f0-hz auto" in r.output
+    args = [*base, "--params-out", str(tmp_path / "g.param"), "--export-gains", "robust"]
+    r = CliRunner().invoke(app, args)
+    assert r.exit_code == 2 and "ATC_RAT_PIT_P = " in r.output and "warnings say" not in r.output
