@@ -96,7 +96,8 @@ def assessment(
     flies = law if law is not None else gains
     m = margins_on if margins_on is not None else sampled_margins(plant, flies, loop)
     step = None
-    if fly_step_always or loop.fin_limit_rad is not None:
+    # a step checks the fin against a limit: the fin's, or the command's own clamp
+    if fly_step_always or loop.law_in(flies).command_bound is not None:
         rad = math.radians(step_deg)
         fl = fly_step(plant, flies, loop, rad, anti_windup=anti_windup)
         step = step_metrics(fl, plant, flies, loop, rad)

@@ -216,3 +216,19 @@ def test_an_export_the_recommendation_forbids_says_what_can_be_exported_and_why_
     args = [*base, "--params-out", str(tmp_path / "g.param"), "--export-gains", "robust"]
     r = CliRunner().invoke(app, args)
     assert r.exit_code == 2 and "ATC_RAT_PIT_P = " in r.output and "warnings say" not in r.output
+
+
+def test_f0_auto_under_a_clamped_law_is_bound_by_what_fails_just_above_it():
+    """The PX4 UUV sample (command units): just above the f0 found, the nominal set's step
+    asks more than the command's clamp. The search flies the step against the clamp (it
+    skipped it where the fin limit was unknown, and then named only the robust set's (22),
+    which a higher f0 eases), so the binding names the nominal set's command."""
+    from tests.conftest import ROOT
+
+    run = auvid.fit(ROOT / "sample_logs" / "vt475-px4-uuv.ulg")
+    d = auvid.design(run, f0_hz="auto", robustness_samples=0)
+    binding = d.f0_search.binding
+    assert any(b.startswith("nominal: peak command") and "clamp" in b for b in binding), binding
+    above = auvid.design(run, f0_hz=d.f0_search.f0_above_hz, robustness_samples=0)
+    nominal = next(c for c in above.recommendation.candidates if c.name == "nominal")
+    assert not nominal.passed
