@@ -34,7 +34,7 @@ from auvid.errors import ConfigError
 from auvid.identify.cost import loop_input
 from auvid.identify.readiness import MIN_DURATION_S, MIN_LOG_S, fit_problems
 from auvid.logs.flightlog import FlightLog
-from auvid.logs.flying import Flying, FlyingSpan, law_parameter_names
+from auvid.logs.flying import NEEDS, Flying, FlyingSpan, law_parameter_names
 
 __all__ = [
     "MIN_EXCITATION_DEG",
@@ -55,7 +55,6 @@ __all__ = [
 #: autopilot's attitude estimate, and a fifth of the paper's +-5 deg steps. Below it the
 #: response is mostly noise and trim, and a fit comes out confident and wrong.
 MIN_EXCITATION_DEG = 2.0
-NEEDS = "auvid needs a flight with the pitch loop closed"
 LOOP_OFF = "loop off or law mismatch"
 NOT_FLYING = "not armed, or in a mode that does not close the pitch loop"
 

@@ -74,6 +74,7 @@ __all__ = [
     "Flying",
     "flying_spans",
     "law_parameter_names",
+    "NEEDS",
     "mode_table",
     "ARDUSUB_MODES",
     "ARDUCOPTER_MODES",
@@ -207,6 +208,9 @@ def _px4_closed(nav_state: int, submarine: bool, multicopter: bool) -> bool:
     if nav_state in _PX4_MANUAL_STABILISED:
         return True
     return nav_state == 0 and multicopter
+
+
+NEEDS = "auvid needs a flight with the pitch loop closed"  # what a refusal asks for
 
 
 @dataclass(frozen=True)

@@ -171,7 +171,7 @@ def loop_for(st: DesignSettings, ctx: Context) -> LoopAsRun:
     elif ctl is not None and ctl.closed_loop and ctl.discrete and (own or ctx.rate_hz):
         # the digital autopilot the fit identified under: its own delay, in seconds
         delay = ctl.delay_samples / float(own or ctx.rate_hz or 1.0)
-        src["delay_s"] = f"the log's [controller] delay_samples = {ctl.delay_samples}"
+        src["delay_s"] = f"the fit's {ctl.type} law: delay_samples = {ctl.delay_samples:g}"
     else:
         src["delay_s"] = "one sample period, the default"
     try:

@@ -142,7 +142,8 @@ def test_telemetry_says_what_its_rate_allows_and_that_it_never_flew_the_loop():
     r = runner.invoke(app, ["inspect", str(SURFACE)])
     assert "rate: theta_r (NAV_CONTROLLER_OUTPUT:nav_pitch) at 2 Hz" in r.stdout
     code, _, err = _fit(str(SURFACE))
-    assert code == 2 and err.count("\n") == 1 and "delta: no SERVO_OUTPUT_RAW servo" in err
+    # the fit refuses as inspect said: for the flight, before the fin it could be given
+    assert code == 2 and err.count("\n") == 1 and "armed only in modes where the pitch" in err
 
 
 # --- the samples, with no config ------------------------------------------------------------

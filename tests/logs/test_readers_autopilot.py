@@ -170,7 +170,8 @@ def test_real_ardusub_tlog_reads_its_telemetry():
     assert "delta" in raw.missing and "elevator" in raw.missing["delta"]
     why = flying_spans(raw).why
     assert why == "armed only in modes where the pitch loop is open (MANUAL; HEARTBEAT.custom_mode)"
-    with pytest.raises(LogError, match="delta: no SERVO_OUTPUT_RAW servo"):
+    # a fit's read refuses for the flight first: no signal mapped would make it fly
+    with pytest.raises(LogError, match="armed only in modes where the pitch loop is open"):
         read_raw(TLOG, None)
 
 

@@ -290,17 +290,42 @@ def resolve_config(
     return replace(cfg, source=used), used, choices
 
 
+def not_flown(
+    path: Path,
+    cfg: LogConfig,
+    identity: AutopilotIdentity | None,
+    parameters: LogParameters | None,
+    timeline: Timeline | None,
+) -> str | None:
+    """The refusal a fit of this log ends in for want of a flight (never armed, never in a
+    mode that closes the pitch loop), to give before a signal it lacks: no signal would
+    make it fit. None where the loop flies, the log does not tell when, or the config fits
+    the whole log (``[fit] gating = false``)."""
+    if timeline is None or not cfg.fit.gating:
+        return None
+    from auvid.logs.flying import NEEDS, flying_spans, law_parameter_names
+    from auvid.logs.rawlog import RawLog
+
+    probe = RawLog("", "", {}, (), parameters=parameters, autopilot=identity, timeline=timeline)
+    flying = flying_spans(probe, law_parameter_names(cfg.controller))
+    if flying.spans or not flying.told or flying.why is None:
+        return None
+    return f"{path}: {flying.why}; {NEEDS}"
+
+
 def read_mapped(
     path: Path,
     cfg: LogConfig,
     missing: dict[str, str],
     partial: bool,
     read: Callable[[str, Any], Any],
+    first: Callable[[], str | None] = lambda: None,
 ) -> tuple[dict[str, Any], dict[str, str]]:
     """Each signal ``cfg`` maps, read by ``read(name, spec)`` (a LogError where it cannot
     be), and what is missing (name -> why). A signal the log lacks and no config maps is
     missing for ``missing[name]``. Without ``partial`` (a fit) the first one missing is
-    refused, naming the file; with it (inspect) each is noted and the rest read."""
+    refused, naming the file, unless ``first()`` gives a refusal that no signal would
+    lift (:func:`not_flown`); with it (inspect) each is noted and the rest read."""
     signals: dict[str, Any] = {}
     missing_out: dict[str, str] = {}
     for s, spec in cfg.signals.mapped().items():
@@ -310,6 +335,9 @@ def read_mapped(
             signals[s] = read(s, spec)
         except LogError as e:
             if not partial:
+                before = first()
+                if before is not None:
+                    raise LogError(before) from None
                 msg = str(e)
                 raise LogError(msg if msg.startswith(str(path)) else f"{path}: {msg}") from None
             missing_out[s] = missing[s] if ":" not in spec.source and s in missing else str(e)

@@ -41,6 +41,7 @@ from auvid.logs.readers.common import (
 from auvid.logs.readers.dataflash.records import DataFlashIndex, Records, open_index
 from auvid.logs.readers.zeroconfig import (
     SignalChoice,
+    not_flown,
     read_mapped,
     resolve_config,
     zero_config,
@@ -335,6 +336,7 @@ def _read(
             missing,
             partial,
             lambda s, spec: _signal(path, index, s, spec, t0, found, missing),
+            lambda: not_flown(path, cfg, identity, params, timeline),
         )
     raw = RawLog(
         str(path),

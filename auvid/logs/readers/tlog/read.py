@@ -52,6 +52,7 @@ from auvid.logs.readers.tlog.clock import BOOT_CLOCK, BootTimes, boot_times, by_
 from auvid.logs.readers.tlog.packets import Messages, Scan, scan_tlog
 from auvid.logs.readers.zeroconfig import (
     SignalChoice,
+    not_flown,
     read_mapped,
     resolve_config,
     zero_config,
@@ -407,6 +408,7 @@ def read_tlog(
             missing,
             partial,
             lambda s, spec: _signal(path, by_type, s, spec, (t0_us, timed, notes), found, missing),
+            lambda: not_flown(path, cfg, identity, params, timeline),
         )
     raw = RawLog(
         str(path),

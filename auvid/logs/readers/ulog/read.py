@@ -52,6 +52,7 @@ from auvid.logs.readers.common import (
 )
 from auvid.logs.readers.zeroconfig import (
     SignalChoice,
+    not_flown,
     read_mapped,
     resolve_config,
     zero_config,
@@ -441,7 +442,14 @@ def read_ulog(
     if cfg is None:
         missing_out = {s: zero.problem or "no config" for s in ("theta", "q", "delta", "theta_r")}
     else:
-        signals, missing_out = read_mapped(path, cfg, missing, partial, read_one)
+        signals, missing_out = read_mapped(
+            path,
+            cfg,
+            missing,
+            partial,
+            read_one,
+            lambda: not_flown(path, cfg, identity, params, timeline),
+        )
     raw = RawLog(
         str(path),
         "ulog",
