@@ -452,7 +452,7 @@ def inspect_section(r: dict[str, Any]) -> str:
         f"{escape(str(lg['config_source']))}.</p>",
     ]
     src = [
-        [escape(s["name"]), escape(s["type"]), str(s["count"]), _f(s["rate_hz"], ".2f", "-")]
+        [escape(s["name"]), escape(s["type"]), str(s["count"]), _f(s["rate_hz"], ".3g", "-")]
         for s in r["sources"]
     ]
     parts.append(_table(["topic / column", "type", "count", "rate [Hz]"], src))

@@ -414,7 +414,7 @@ def _sources_table(r: dict[str, Any]) -> Table:
         src.add_column(escape(c), justify="right" if c in ("count", "rate [Hz]") else "left")
     for s in r["sources"]:
         src.add_row(
-            escape(s["name"]), escape(s["type"]), str(s["count"]), _f(s["rate_hz"], ".2f", "-")
+            escape(s["name"]), escape(s["type"]), str(s["count"]), _f(s["rate_hz"], ".3g", "-")
         )
     return src
 
@@ -432,7 +432,12 @@ def _partial_inspect_summary(r: dict[str, Any]) -> Group:
     if fields is not None:
         parts.append(fields)
     if r["signals"]:
-        sig = Table(title="signals found (not all four: no common grid)", title_justify="left")
+        title = (
+            "signals found (not all four: no common grid)"
+            if len(r["signals"]) < 4
+            else "signals found (no common grid: the warnings below say why)"
+        )
+        sig = Table(title=title, title_justify="left")
         for c in ("signal", "unit", "source", "samples", "rate [Hz]", "min", "max", "mean"):
             sig.add_column(escape(c))
         for name, v in r["signals"].items():

@@ -564,3 +564,18 @@ def test_help_and_csv_or_mcap_reads_import_no_autopilot_library():
         out = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True)
         assert out.returncode == 0, out.stderr
         assert out.stderr.strip().splitlines()[-1:] in ([], [""]), (args, out.stderr)
+
+
+@real
+def test_source_rates_are_rates_or_none():
+    """The bench .bin's format records all come at its start (152 FMT within a
+    millisecond): no rate, where it read 393 939 Hz; the SITL ULog's rtl_time_estimate
+    stamps its first messages 0 (not yet set): its rate is its messages' inside the log,
+    0.64 Hz measured, where it read 1.3e-8 Hz."""
+    raw, _, _ = read_raw(BIN, None, partial=True)
+    rates = {s.name: s.rate_hz for s in raw.sources}
+    assert rates["FMT"] is None and rates["MULT"] is None and rates["EV"] is None
+    assert rates["ATT"] == pytest.approx(10, rel=0.02)
+    raw, _, _ = read_raw(ULG, None, partial=True)
+    rates = {s.name: s.rate_hz for s in raw.sources}
+    assert rates["rtl_time_estimate"] == pytest.approx(0.64, rel=0.05)

@@ -196,12 +196,13 @@ def signal_from_arrays(name: str, spec: SignalSpec, t_s: Array, raw: Array, unit
 
 
 def rate_hz(t_s: Array) -> float | None:
-    """The mean rate of stamps (s), None with fewer than two distinct ones."""
+    """The mean rate of stamps (s); None with fewer than two, or all within a second (a
+    burst, as a log's format records come at its start: a rate would read 400 000 Hz)."""
     n = int(t_s.size)
     if n < 2:
         return None
     span = float(t_s[-1] - t_s[0])
-    return (n - 1) / span if span > 0 and math.isfinite(span) else None
+    return (n - 1) / span if span >= 1.0 and math.isfinite(span) else None
 
 
 def truncation_note(kind: str, kept_bytes: int, size: int) -> str:

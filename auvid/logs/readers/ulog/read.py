@@ -372,8 +372,10 @@ def _found(sets: dict[str, Any]) -> tuple[dict[str, SignalChoice], dict[str, str
 
 def _sources(ulog: Any, sets: dict[str, Any], with_fields: bool) -> tuple[SourceInfo, ...]:
     out = []
+    span = (float(ulog.last_timestamp) - float(ulog.start_timestamp)) * 1e-6
     for name, d in sorted(sets.items()):
         t = _seconds(ulog, d.data["timestamp"]) if "timestamp" in d.data else np.zeros(0)
+        rate = rate_hz(t[(t >= 0) & (t <= span)])  # stamps of 0 (not yet set) say no rate
         fields = None
         cut = False
         if with_fields:
@@ -387,7 +389,7 @@ def _sources(ulog: Any, sets: dict[str, Any], with_fields: bool) -> tuple[Source
                 fl.append(FieldInfo(f"{name}:{f.field_name}", f.type_str, sample))
             cut = len(fl) > MAX_FIELDS
             fields = tuple(fl[:MAX_FIELDS])
-        out.append(SourceInfo(name, "ULog message", int(t.size), rate_hz(t), fields, cut))
+        out.append(SourceInfo(name, "ULog message", int(t.size), rate, fields, cut))
     return tuple(out)
 
 
