@@ -17,6 +17,7 @@ __all__ = [
     "peak_fin_text",
     "loop_parts",
     "gain_columns",
+    "trim_text",
 ]
 
 
@@ -64,6 +65,31 @@ def fin_in_commands(design: dict[str, Any]) -> bool:
     the command, no fin per command): its peaks are shown as a command against the clamp of
     +-1, never as degrees."""
     return "command" in str((design.get("units") or {}).get("peak_fin_deg, fin_*", ""))
+
+
+def trim_text(report: dict[str, Any]) -> str | None:
+    """A fit report's fin trim offsets, both models, in the fin's unit (a command's offset is
+    a few thousandths: three significant digits of it); None where none was estimated. A
+    trim written as null while estimated lay beyond +-45 deg (flag degenerate_fit)."""
+    s, t = report["second_order"], report["third_order"]
+    estimated = bool(((report.get("config") or {}).get("fit") or {}).get("estimate_trim"))
+    if s.get("trim_deg") is None and t.get("trim_deg") is None and not estimated:
+        return None
+    unit = ((report.get("units") or {}).get("rms") or {}).get("delta", "deg")
+    fmt = ".3g" if unit == "command" else ".3f"
+    odd = "degenerate, beyond +-45" if estimated else "-"
+
+    def deg(v: Any) -> str:
+        if v is None:
+            return odd if estimated else "not estimated"
+        return ", ".join(
+            odd if x is None else f"{x:{fmt}}" for x in (v if isinstance(v, list) else [v])
+        )
+
+    return (
+        f"fin trim offset: {deg(s['trim_deg'])} {unit} (second order), "
+        f"{deg(t['trim_deg'])} {unit} (third order)"
+    )
 
 
 def gain_columns(design: dict[str, Any]) -> list[str]:

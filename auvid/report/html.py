@@ -22,6 +22,7 @@ from auvid.report.fmt import (
     loop_parts,
     num,
     peak_fin_text,
+    trim_text,
 )
 from auvid.report.text import g3_text
 from auvid.schemas import load_report, report_kind
@@ -107,20 +108,9 @@ def fit_section(r: dict[str, Any]) -> str:
     if r.get("explained"):
         share = ", ".join(f"{k} {100 * v:.0f} %" for k, v in r["explained"].items())
         parts.append(f"<p>Motion explained by the third-order model: {share}.</p>")
-    # a trim written as null while estimated lay beyond +-45 deg (flag degenerate_fit)
-    estimated = bool(((r.get("config") or {}).get("fit") or {}).get("estimate_trim"))
-    if s.get("trim_deg") is not None or t.get("trim_deg") is not None or estimated:
-        odd = "degenerate, beyond +-45" if estimated else "not estimated"
-
-        def deg(v: Any) -> str:
-            return ", ".join(
-                odd if x is None else f"{x:.3f}" for x in (v if isinstance(v, list) else [v])
-            )
-
-        parts.append(
-            f"<p>Fin trim offset: {deg(s['trim_deg'])} {unit} (second order), "
-            f"{deg(t['trim_deg'])} {unit} (third order).</p>"
-        )
+    trim = trim_text(r)
+    if trim is not None:
+        parts.append(f"<p>{escape(trim[0].upper() + trim[1:])}.</p>")
     v = r.get("validation")
     if v:
         j2 = _f((v.get("second_order") or {}).get("J"), ".4f", "not finite")

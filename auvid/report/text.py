@@ -22,6 +22,7 @@ from auvid.report.fmt import (
     num,
     poles_text,
     spans_text,
+    trim_text,
     window_lines,
 )
 
@@ -148,26 +149,9 @@ def fit_summary(r: dict[str, Any]) -> Group:
     later = [m for m in r["flags"] if m not in law_first]
     flagged = [Text(printable(f"flag: {m}"), style="bold yellow") for m in law_first]
     parts: list[Any] = [head, *_flying_lines(r), *flagged, tab, models]
-    # a trim written as null while estimated lay beyond +-45 deg (flag degenerate_fit)
-    estimated = bool(((r.get("config") or {}).get("fit") or {}).get("estimate_trim"))
-    if s.get("trim_deg") is not None or t.get("trim_deg") is not None or estimated:
-        odd = "degenerate, beyond +-45" if estimated else "-"
-
-        def deg(v: Any) -> str:  # a command's offset is a few thousandths: 3 digits of it
-            fmt = ".3g" if unit == "command" else ".3f"
-            if v is None:
-                return odd if estimated else "not estimated"
-            return ", ".join(
-                odd if x is None else f"{x:{fmt}}" for x in (v if isinstance(v, list) else [v])
-            )
-
-        unit = ((r.get("units") or {}).get("rms") or {}).get("delta", "deg")
-        parts.append(
-            Text(
-                f"fin trim offset: {deg(s['trim_deg'])} {unit} (second order), "
-                f"{deg(t['trim_deg'])} {unit} (third order)"
-            )
-        )
+    trim = trim_text(r)
+    if trim is not None:
+        parts.append(Text(trim))
     em = r.get("error_model")
     if em:
         parts.append(
