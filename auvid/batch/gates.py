@@ -148,7 +148,8 @@ def evaluate_gates(design: Design, gates: Gates) -> tuple[str, list[GateResult]]
     if gates.min_phase_margin_deg is not None:
         pm, stable, on = flown_margin(design, flown)
         ok = pm is not None and pm >= gates.min_phase_margin_deg
-        note = "" if rec.fly is not None else f"; auvid recommends not flying: {rec.reason}"
+        # context, not this gate's verdict: the recommendation may refuse for other checks
+        note = "" if rec.fly is not None else f" (the recommendation is not to fly: {rec.reason})"
         timed(
             GateResult(
                 "min_phase_margin_deg",
