@@ -239,6 +239,14 @@ def _clean(
         ]
         if np.sum(d[long]) > 0.5 * (t[-1] - t[0]):
             g = info["long_gaps"][0]
+            step = float(np.median(d))
+            if step >= 0.5 * max_gap_s:  # the signal's own spacing: no window has fewer gaps
+                raise LogError(
+                    f"{where}: {sig.name} ({sig.source}) is sampled every {step:.3g} s "
+                    f"({1 / step:.3g} Hz), and with its jitter most steps are longer than "
+                    f"max_gap_s = {max_gap_s} s; set [conditioning] max_gap_s to "
+                    f"{max(2 * step, 2 * max_gap_s):.3g} s or more, or log it faster"
+                )
             raise LogError(
                 f"{where}: {g[2]}, and gaps fill most of its time; set [conditioning] "
                 "start_s/end_s to leave them out"

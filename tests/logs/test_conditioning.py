@@ -87,3 +87,22 @@ def test_a_signal_sampled_faster_than_the_grid_is_interpolated_not_snapped(fligh
     assert got.rate_hz == 50.0 and got.n == (sim.n - 1) // 2 + 1
     # on the grid points themselves, to rounding of the stamps' arithmetic (t * rate)
     np.testing.assert_allclose(got.theta, sim.theta[::2], rtol=0, atol=1e-13)
+
+
+def test_a_signal_sampled_about_as_slowly_as_the_longest_gap_is_told_the_gap_to_allow(flights):
+    """theta_r logged at 2 Hz, its steps 0.49 and 0.51 s in turn: half its steps are past
+    max_gap_s = 0.5 s and fill most of its time. No window has fewer: the refusal says the
+    signal's spacing and the max_gap_s that takes it (twice its spacing), not to cut the
+    log."""
+    from auvid.errors import LogError
+
+    sim, _ = flights[50.0]
+    stamps = _exact(sim)
+    slow = np.arange(0.0, sim.t[-1], 0.5) + 0.01 * (np.arange(0.0, sim.t[-1], 0.5) * 2 % 2)
+    stamps["theta_r"] = slow
+    raw = _raw(sim, stamps)
+    raw.signals["theta_r"] = RawSignal(
+        "theta_r", "theta_r", slow, np.interp(slow, sim.t, np.degrees(sim.theta_r))
+    )
+    with pytest.raises(LogError, match=r"sampled every 0\.5\d* s .*max_gap_s to 1(\.\d+)? s or"):
+        condition(raw, CFG, "slow")
