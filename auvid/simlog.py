@@ -98,7 +98,8 @@ MAX_THETA_R_BYTES = 200_000_000  # a day of theta_r at 100 Hz is 150 MB of CSV
 def read_theta_r(path: str | Path, log_rate_hz: float) -> np.ndarray:
     """A theta_r sequence to fly (rad, one value a sample at ``log_rate_hz``): a CSV of
     ``t`` (s) and ``theta_r`` (deg), as ``auvid plan`` writes it, sampled uniformly at that
-    rate. Anything else is refused naming the file and what to change."""
+    rate or a whole multiple of it (a plan for a law faster than its log, taken at the
+    log's samples). Anything else is refused naming the file and what to change."""
     import pandas as pd
 
     from auvid.output import add_input
@@ -142,13 +143,15 @@ def read_theta_r(path: str | Path, log_rate_hz: float) -> np.ndarray:
             f"{dt[k]:.6g} s where most rows step by {step:.6g} s); give theta_r at one rate"
         )
     rate = 1.0 / step
-    if abs(rate - log_rate_hz) > 1e-4 * log_rate_hz:
+    every = round(rate / log_rate_hz)  # a plan for a law faster than its log: its log's rate
+    if every < 1 or abs(rate - every * log_rate_hz) > 1e-4 * rate:
         raise AuvidError.bad_value(
             "log_rate_hz",
             log_rate_hz,
-            f"{p} holds theta_r at {rate:.6g} Hz; write the log at its rate (--log-rate-hz "
-            f"{rate:.6g})",
+            f"{p} holds theta_r at {rate:.6g} Hz; write the log at that rate or a whole "
+            f"fraction of it (--log-rate-hz {rate:.6g}, or the plan's log_rate_hz)",
         )
+    t, r = t[::every], r[::every]
     peak = float(np.max(np.abs(r)))
     if peak == 0:
         raise AuvidError(f"{where}: theta_r is 0 throughout; give a sequence that moves")

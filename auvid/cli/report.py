@@ -16,8 +16,8 @@ ReportArg = Annotated[
     list[Path],
     typer.Argument(
         metavar="REPORT [DESIGN]",
-        help="A fit, design, batch (summary.json), inspect, stability or identifiability "
-        "report (JSON); or a fit report and the design report made from it, for one page.",
+        help="A fit, design, batch (summary.json), inspect, stability, identifiability or "
+        "plan report (JSON); or a fit report and the design report made from it, for one page.",
     ),
 ]
 HtmlOpt = Annotated[

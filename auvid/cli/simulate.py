@@ -93,7 +93,8 @@ ThetaROpt = Annotated[
         "--theta-r",
         metavar="CSV",
         help="Fly this theta_r (t s, theta_r deg; auvid plan's CSV) from rest instead of "
-        "--profile, at its own rate (give it as --log-rate-hz).",
+        "--profile; --log-rate-hz is its rate or a whole fraction of it (a plan's "
+        "log_rate_hz).",
     ),
 ]
 

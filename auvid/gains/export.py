@@ -302,13 +302,23 @@ def parameter_file(
 def _law_notes(e: Exported, law: Law) -> tuple[str, ...]:
     changed = ", ".join(f"{k} = {v:.6g}" for k, v in law.outer_gains.items())
     rate = law.RATE_PARAMETER
-    if rate is not None and e.flown_rate_hz is not None and e.flown_rate_hz != law.rate_hz:
+    moved = e.flown_rate_hz is not None and e.flown_rate_hz != law.rate_hz
+    if rate is not None and moved:
         changed += f", {rate[0]} = {law.rate_hz:g} as designed (it flew at {e.flown_rate_hz:g})"
+    unset = (
+        (
+            f"Note: designed for a loop at {law.rate_hz:g} Hz, which no parameter here sets "
+            f"(the law flew at {e.flown_rate_hz:g} Hz): fly it at {law.rate_hz:g} Hz.",
+        )
+        if rate is None and moved and law.rate_hz is not None and e.flown_rate_hz is not None
+        else ()
+    )
     return (
         *e.header,
         f"The {law.type} law as the fit flew it, its outer gains set to the {e.name} gains "
         f"(Kp = {e.gains.kp:.6g}, Kd = {e.gains.kd:.6g}): {changed}; every other parameter "
         "as it flew.",
+        *unset,
     )
 
 

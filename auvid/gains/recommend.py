@@ -220,7 +220,7 @@ def _fin_check(st: StepMetrics | None) -> Check:
             not fin.saturated and not fin.diverged,
             cmd_peak,
             1.0,
-            f"peak command {cmd_peak:.2f} on a {st.step_deg:g} deg step, "
+            f"peak command {cmd_peak:.3f} on a {st.step_deg:g} deg step, "
             f"{'beyond' if fin.saturated else 'within'} the command's clamp (+-1); the fin "
             "limit in degrees is not checked (no fin per command)",
         )

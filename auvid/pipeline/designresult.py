@@ -189,9 +189,9 @@ class Design:
             if rec is None or rec.fly is None:
                 why = rec.reason if rec is not None else "no recommendation"
                 raise DesignError(
-                    f"auvid recommends not flying ({why}): nothing exported; name the gain "
-                    f"set to export anyway, export_gains (--export-gains) {' or '.join(can)}"
-                    + ("" if self.f0_search else '; or design at f0_hz = "auto" (--f0-hz auto)')
+                    f"auvid recommends not flying ({why}): nothing exported. To export anyway, "
+                    f"name the set: --export-gains {' or '.join(can)} (export_gains in Python)"
+                    + ("" if self.f0_search else '; or design with --f0-hz auto (f0_hz="auto")')
                 )
             name = rec.fly
         if name not in sets:

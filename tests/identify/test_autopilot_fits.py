@@ -211,7 +211,7 @@ def test_an_export_the_recommendation_forbids_says_what_can_be_exported_and_why_
     base = ["design", str(fit), "--f0-hz", "0.5", "--samples", "0", "--export", "ardupilot"]
     r = CliRunner().invoke(app, [*base, "--params-out", str(tmp_path / "g.param")])
     assert r.exit_code == 2 and not (tmp_path / "g.param").exists()
-    assert "export_gains (--export-gains) given; or design at" in r.output
+    assert "--export-gains given (export_gains in Python); or design with" in r.output
     assert "--f0-hz auto" in r.output
     args = [*base, "--params-out", str(tmp_path / "g.param"), "--export-gains", "robust"]
     r = CliRunner().invoke(app, args)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -53,3 +54,20 @@ def test_a_fit_report_as_the_law_flies_the_law_the_fit_flew(sample_fit, tmp_path
     b = auvid.simulate_log(fit.report, tmp_path / "b.csv", law=cfg, duration_s=30)
     assert a.controller == b.controller
     assert (tmp_path / "a.csv").read_text() == (tmp_path / "b.csv").read_text()
+
+
+def test_a_plan_at_a_multiple_of_the_log_rate_is_flown_at_the_logs_samples(tmp_path):
+    """A plan for a law at 100 Hz logged at 50 Hz (plan.json's log_rate_hz) is written at
+    100 Hz: simulated at 50 Hz, theta_r is the plan's every second value; at 30 Hz, no whole
+    fraction of 100, it is refused naming the rates."""
+    from tests.conftest import ROOT
+
+    k = np.arange(1001)
+    plan = tmp_path / "plan.csv"
+    plan.write_text("t,theta_r\n" + "".join(f"{i / 100:.6f},{5 * np.sin(i / 40):.9g}\n" for i in k))
+    model = ROOT / "sample_logs" / "vt475-nominal.model.json"
+    s = auvid.simulate_log(model, tmp_path / "a.mcap", theta_r=plan, log_rate_hz=50)
+    assert s.log.t.size == 501
+    np.testing.assert_allclose(np.degrees(s.log.theta_r), 5 * np.sin(k[::2] / 40), atol=1e-9)
+    with pytest.raises(auvid.AuvidError, match="at 100 Hz; write the log at that rate or a whole"):
+        auvid.simulate_log(model, tmp_path / "b.mcap", theta_r=plan, log_rate_hz=30)
