@@ -91,7 +91,8 @@ def fit(
     its messages and parameters give the signals and the law, and a --config over it may be
     partial (merged key by key). Only its flying time is fitted (armed, in a mode that
     closes the attitude loop); a log that never flies the loop, or flies it without pitch
-    excitation, exits 2 saying why. A long log is cut to its windows worth fitting (README: "Mission logs").
+    excitation, exits 2 saying why. A long log is cut to its windows worth fitting
+    (README: "Mission logs").
 
     \b
     Example: auvid fit sample_logs/vt475-nominal.mcap --plots reports/plots
