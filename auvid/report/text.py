@@ -114,6 +114,14 @@ def g3_text(num: list[float], den: list[float], html: bool = False) -> str:
     )
 
 
+def _g3_stderr(t: dict[str, Any]) -> str:
+    """G3's standard errors on a line of their own (what a plan predicts), or nothing."""
+    se = (t.get("uncertainty") or {}).get("stderr") or {}
+    if not se:
+        return ""
+    return "\n    standard errors: " + ", ".join(f"{k} {v:.2g}" for k, v in se.items())
+
+
 def fit_summary(r: dict[str, Any]) -> Group:
     """The paper's Table 1 layout for both models, the error model and the verdict."""
     lg = r["log"]
@@ -140,7 +148,7 @@ def fit_summary(r: dict[str, Any]) -> Group:
         f"G0: A33 = {s['A33']:.4f} (+-{se.get('A33', float('nan')):.2g}), "
         f"A34 = {s['A34']:.4f} (+-{se.get('A34', float('nan')):.2g}), "
         f"B31 = {s['B31']:.4f} (+-{se.get('B31', float('nan')):.2g})\n"
-        f"G3: {g3_text(t['num'], t['den'])}"
+        f"G3: {g3_text(t['num'], t['den'])}" + _g3_stderr(t)
     )
     # the law check's flags first: a law that did not fly the log (a sign the config got
     # wrong) makes every number below wrong, however confident it looks
