@@ -27,7 +27,6 @@ import math
 import os
 import signal
 import tempfile
-import time
 from collections.abc import Callable, Iterable, Iterator
 from contextvars import ContextVar
 from dataclasses import dataclass, field
@@ -60,43 +59,6 @@ TEMP_SUFFIX = ".auvid-tmp"
 # Temporary files being written or staged, in any command of this process: what a signal
 # handler removes before the process goes.
 _LIVE: set[str] = set()
-# A temporary file is named .<target>.<pid>.<random>.auvid-tmp: one whose process is gone
-# (killed by SIGKILL, which no handler sees) and that has not changed for this long is left
-# over, and the next write in its folder removes it.
-STALE_S = 60.0
-_SWEPT: set[str] = set()
-
-
-def _sweep(folder: Path) -> None:
-    """Remove the temporary files a killed auvid left in ``folder`` (once a process)."""
-    key = os.path.realpath(folder)
-    if key in _SWEPT:
-        return
-    _SWEPT.add(key)
-    try:
-        names = [n for n in os.listdir(folder) if n.startswith(".") and n.endswith(TEMP_SUFFIX)]
-    except OSError:
-        return
-    now = time.time()
-    for name in names:
-        parts = name[: -len(TEMP_SUFFIX)].rsplit(".", 2)
-        pid = int(parts[1]) if len(parts) == 3 and parts[1].isdigit() else None
-        if pid is None or pid == os.getpid() or _alive(pid):
-            continue
-        path = Path(folder) / name
-        with contextlib.suppress(OSError):
-            if now - path.stat().st_mtime > STALE_S:
-                path.unlink()
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except (PermissionError, OverflowError, OSError):
-        return True  # another user's process, or not a pid: not ours to judge
-    return True
 
 
 @dataclass
@@ -333,8 +295,7 @@ def write_atomic(
     tmp: Path | None = None
     try:
         _mkdirs(p.parent, cmd)
-        _sweep(p.parent)
-        prefix = f".{p.name[:100]}.{os.getpid()}."
+        prefix = f".{p.name[:100]}.{os.getpid()}."  # whose it is, for whoever cleans up
         fd, name = tempfile.mkstemp(prefix=prefix, suffix=TEMP_SUFFIX, dir=p.parent)
         tmp = Path(name)
         _LIVE.add(name)

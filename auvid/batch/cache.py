@@ -5,17 +5,22 @@ redoes only the configurations that had not finished.
 An entry is keyed by everything that decides its result (:func:`job_key`): the SHA-256 of
 each log and of the config (and of the parameter file a preset law reads), the design
 settings and gates with the command line's overrides, whether figures are drawn, and the
-auvid version. It is written beside its place and renamed into it, and holds the SHA-256 of
-its own payload: an entry that is partial, corrupt, of another key or of another version is
-redone, never trusted. The folder is ``--out``'s ``.auvid-cache``.
+auvid version. It is written beside its place and renamed into it, and holds its key and an
+HMAC-SHA-256 of key and payload under a secret of this user's (``~/.cache/auvid/cache-key``,
+made on first use, readable by the user alone): an entry that is partial, corrupt, of
+another key or version, or written by anyone without that secret (a folder restored from
+elsewhere, a file planted in ``--out``), is redone, never unpickled. The folder is
+``--out``'s ``.auvid-cache``.
 """
 
 from __future__ import annotations
 
 import hashlib
+import hmac
 import json
 import os
 import pickle
+import secrets
 from dataclasses import asdict, is_dataclass
 from pathlib import Path
 from typing import Any
@@ -26,7 +31,37 @@ from auvid.config.manifest import Job
 __all__ = ["CACHE_DIR", "job_key", "load_entry", "store_entry"]
 
 CACHE_DIR = ".auvid-cache"
-_MAGIC = b"auvid-batch-cache/1\n"
+_MAGIC = b"auvid-batch-cache/2\n"
+
+
+def _secret() -> bytes | None:
+    """This user's key for the cache's HMACs, made on first use (None where it cannot be
+    kept: then nothing is cached, and a resume redoes every configuration)."""
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "auvid"
+    path = base / "cache-key"
+    try:
+        data = path.read_bytes() if path.is_file() else b""
+        if len(data) == 32:
+            return data
+        base.mkdir(parents=True, exist_ok=True)
+        tmp = base / f".cache-key.{os.getpid()}"
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+        with os.fdopen(fd, "wb") as f:
+            f.write(secrets.token_bytes(32))
+        try:
+            os.link(tmp, path)  # the first writer's key stands; a race reads it
+        except FileExistsError:
+            pass
+        finally:
+            tmp.unlink()
+        data = path.read_bytes()
+        return data if len(data) == 32 else None
+    except (OSError, RuntimeError):  # no home, a read-only one
+        return None
+
+
+def _mac(secret: bytes, key: str, payload: bytes) -> bytes:
+    return hmac.new(secret, key.encode() + b"\n" + payload, hashlib.sha256).hexdigest().encode()
 
 
 def _file_sha256(path: str | Path) -> str:
@@ -94,13 +129,16 @@ def _entry(folder: Path, job: Job) -> Path:
 def store_entry(folder: Path, job: Job, key: str, result: JobResult) -> None:
     """Keep ``result`` (a configuration that ran) under ``key``; a failure to keep it only
     means it is redone on resume."""
+    secret = _secret()
+    if secret is None:
+        return
     try:
         payload = pickle.dumps((key, result), protocol=pickle.HIGHEST_PROTOCOL)
         folder.mkdir(parents=True, exist_ok=True)
         path = _entry(folder, job)
         tmp = path.with_name(path.name + ".auvid-tmp")
         with open(tmp, "wb") as f:
-            f.write(_MAGIC + hashlib.sha256(payload).hexdigest().encode() + b"\n" + payload)
+            f.write(_MAGIC + key.encode() + b"\n" + _mac(secret, key, payload) + b"\n" + payload)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
@@ -112,15 +150,17 @@ def load_entry(folder: Path, job: Job, key: str) -> JobResult | None:
     """The kept result of ``job`` under ``key``; None when there is none, or it is partial,
     corrupt, or was kept under another key (then the configuration runs again)."""
     path = _entry(folder, job)
+    secret = _secret()
     try:
-        data = path.read_bytes()
+        data = path.read_bytes() if secret is not None else b""
     except OSError:
         return None
-    if not data.startswith(_MAGIC):
+    if secret is None or not data.startswith(_MAGIC):
         return None
-    digest, _, payload = data[len(_MAGIC) :].partition(b"\n")
-    if hashlib.sha256(payload).hexdigest().encode() != digest:
-        return None
+    kept, _, rest = data[len(_MAGIC) :].partition(b"\n")
+    digest, _, payload = rest.partition(b"\n")
+    if kept != key.encode() or not hmac.compare_digest(digest, _mac(secret, key, payload)):
+        return None  # another key, or not written by this user's auvid: never unpickled
     try:
         kept_key, result = pickle.loads(payload)
     except Exception:  # written by another auvid, or damaged past the checksum's notice

@@ -11,6 +11,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -173,30 +174,29 @@ def test_a_killed_batch_leaves_no_worker_running(batch_dir):
             os.killpg(p.pid, signal.SIGKILL)
 
 
-def test_what_a_killed_run_left_half_written_is_swept_by_the_next_write(tmp_path):
-    """A SIGKILL leaves the temporary files of a run's staged outputs (no handler sees it):
-    the next command writing in that folder removes those whose process is gone and that
-    have not changed for a minute, and leaves a live process's alone."""
-    from auvid.output import STALE_S, command, commit, write_text
+def test_a_planted_cache_entry_is_never_unpickled(batch_dir, tmp_path):
+    """An entry in --out/.auvid-cache with the right key and a checksum of its own, but
+    written without this user's secret, is redone: its pickle never runs."""
+    import pickle
 
-    dead = subprocess.run(
-        [sys.executable, "-c", "import os; print(os.getpid())"],
-        capture_output=True,
-        text=True,
-        check=True,
-    )
-    gone = int(dead.stdout)
-    old = time.time() - 2 * STALE_S
-    left = tmp_path / f".x.fit.json.{gone}.tmpab_12.auvid-tmp"
-    fresh = tmp_path / f".y.fit.json.{gone}.tmpcd_34.auvid-tmp"
-    mine = tmp_path / f".z.fit.json.{os.getppid()}.tmpef_56.auvid-tmp"
-    for p in (left, fresh, mine):
-        p.write_text("half")
-    for p in (left, mine):
-        os.utime(p, (old, old))
-    with command():
-        write_text(tmp_path / "a.json", "{}")
-        commit()
-    assert not left.exists() and fresh.exists() and mine.exists()
-    assert (tmp_path / "a.json").read_text() == "{}"
-    assert sorted(p.name for p in tmp_path.glob(".*auvid-tmp")) == sorted([fresh.name, mine.name])
+    import auvid
+    from auvid.batch.cache import _MAGIC, _entry, job_key, load_entry
+
+    marker = tmp_path / "ran.txt"
+
+    class Planted:
+        def __reduce__(self):
+            return (Path.touch, (marker,))
+
+    manifest = auvid.load_manifest(batch_dir / "m.toml")
+    job = manifest.jobs[0]
+    key = job_key(job, plots=False)
+    folder = batch_dir / "out" / ".auvid-cache"
+    folder.mkdir(parents=True)
+    payload = pickle.dumps((key, Planted()))
+    import hashlib
+
+    forged = hashlib.sha256(payload).hexdigest().encode()
+    _entry(folder, job).write_bytes(_MAGIC + key.encode() + b"\n" + forged + b"\n" + payload)
+    assert load_entry(folder, job, key) is None
+    assert not marker.exists()
