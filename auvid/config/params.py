@@ -108,6 +108,8 @@ def read_params(path: str | Path) -> ParamFile:
     """Read a parameter file (either format, by content)."""
     p = Path(path)
     try:
+        if p.exists() and not p.is_dir() and not p.is_file():  # a device or a pipe: no end
+            raise ConfigError(f"{p}: is not a file (a device or a pipe); give the parameter file")
         size = p.stat().st_size
         if size > MAX_PARAM_BYTES:
             raise ConfigError(

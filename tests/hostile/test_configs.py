@@ -164,3 +164,20 @@ def test_controllers_from_scripts_are_checked():
 def test_the_library_refuses_wrong_types_with_its_own_error(call):
     with pytest.raises(auvid.AuvidError):
         call()
+
+
+@pytest.mark.parametrize("kind", ["device", "pipe"])
+def test_a_parameter_file_that_is_a_device_or_a_pipe_is_refused(env, kind, tmp_path_factory):
+    """A preset's params a link to /dev/zero read until memory ran out (23.6 GB, killed);
+    a pipe waited for ever: both are refused in one line, as every other input is. (The
+    file lives outside the folder the contract snapshots: reading it there would not end.)"""
+    import os
+
+    params = tmp_path_factory.mktemp("special") / "z.params"
+    if kind == "device":
+        params.symlink_to("/dev/zero")
+    else:
+        os.mkfifo(params)
+    text = f'[controller]\npreset = "ardupilot"\nparams = "{params}"\n'
+    cfg = hf.write(env.p("zp.toml"), text)
+    check_run(env.root, ["fit", env.csv, "--config", cfg], needle="a device or a pipe")
