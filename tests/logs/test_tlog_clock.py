@@ -10,6 +10,7 @@ reads with its fin mapped."""
 from __future__ import annotations
 
 import struct
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -216,7 +217,9 @@ def test_two_vehicles_are_told_apart_and_the_choice_said(tmp_path):
     both = sorted(sent + extra, key=lambda x: x[0])
     raw = _read(_write(tmp_path / "two.tlog", both, _delays(len(both))))
     assert raw.signals["theta"].t.size == 200 and raw.signals["theta"].values.min() >= 0
-    assert any("HEARTBEATs from 2 vehicles" in n and "(1, 1), is read" in n for n in raw.notes)
+    assert any(
+        "HEARTBEATs from 2 vehicles" in n and "(1, 1), the one that sent" in n for n in raw.notes
+    )
     quiet = [x for x in both if x[1][7] != 0]  # no HEARTBEAT at all
     path = _write(tmp_path / "none.tlog", quiet, _delays(len(quiet)))
     mine = {"signals": {"delta": SERVO}, "controller": {"type": "none"}}
@@ -258,8 +261,9 @@ def test_theta_r_without_a_clock_of_its_own_is_timed_by_its_neighbours(tmp_path)
     ATTITUDEs, its records repeat the batches' stamps and stall with them. The link keeps
     the order, so each was sent between the ATTITUDEs around it in the file: read, never
     refused for a repeated time, none further from when it was sent than the ATTITUDEs
-    around it (0.05 s either side), where the record times put 5 % more than 0.1 s late
-    (measured: up to 0.6 s)."""
+    around it (0.05 s either side), and those between two ATTITUDEs (all but the last) at
+    the time they were sent (midway, 1e-5 s), where the record times put 5 % more than
+    0.1 s late (measured: up to 0.6 s)."""
     from auvid.logs.readers.tlog.read import _scan
 
     mav = _mavlink()
@@ -278,6 +282,7 @@ def test_theta_r_without_a_clock_of_its_own_is_timed_by_its_neighbours(tmp_path)
     late = rec - 0.1 * np.arange(rec.size)
     late -= late.min()  # each record's lateness beyond the least-delayed one's
     assert np.max(err) <= 0.05 + 1e-5  # the records' whole microseconds
+    assert np.percentile(err, 99) < 1e-5  # sent midway, read midway: regular, no false gaps
     assert np.percentile(late, 95) > 0.1 and np.max(late) > 0.3
 
 
@@ -319,3 +324,65 @@ def test_the_millisecond_clock_wraps_without_a_reboot_and_a_step_back_is_a_reboo
     t = raw.signals["theta"].t
     assert t.size == 200 and np.all(np.diff(t[:100]) > 0.09) and np.all(np.diff(t[100:]) > 0.09)
     assert any("starts again 1 times" in n for n in raw.notes), raw.notes
+
+
+def _restamp(path: Path, which: Callable[[bytes], bool], stamp: Callable[[int], int]) -> None:
+    """Each MAVLink 2 record whose packet ``which`` picks gets ``stamp(old)`` as its time."""
+    buf = bytearray(path.read_bytes())
+    i = 0
+    while i < len(buf):
+        size = 8 + buf[i + 9] + 12
+        if which(bytes(buf[i + 8 : i + size])):
+            (old,) = struct.unpack(">Q", buf[i : i + 8])
+            buf[i : i + 8] = struct.pack(">Q", stamp(old))
+        i += size
+    path.write_bytes(bytes(buf))
+
+
+def test_telemetry_from_a_ground_station_whose_clock_was_never_set_reads(tmp_path):
+    """Stamps 30 s after 1970 (a ground station without a clock): telemetry all the same."""
+    sent = _flight()
+    path = _write(tmp_path / "1970.tlog", sent, _delays(len(sent)))
+    _restamp(path, lambda p: True, lambda t: t - T0 + 30_000_000)
+    raw = _read(path)
+    assert raw.format == "tlog" and raw.signals["theta"].t.size == 200
+    np.testing.assert_allclose(np.diff(raw.signals["theta"].t), 0.1, atol=1e-9)
+
+
+def test_one_stamp_damaged_early_moves_no_clock(tmp_path):
+    """One ATTITUDE's record time 2 s early (a flipped bit): each boot's offset is its
+    delays' 2nd percentile, not the single least, so theta and the fin stay together."""
+    sent = _flight()
+    path = _write(tmp_path / "early.tlog", sent, _delays(len(sent)))
+    seen = [0]
+
+    def attitude_100(p: bytes) -> bool:
+        if p[7] != 30:
+            return False
+        seen[0] += 1
+        return seen[0] == 100
+
+    _restamp(path, attitude_100, lambda t: t - 2_097_152)
+    raw = _read(path)
+    np.testing.assert_allclose(raw.signals["delta"].t, raw.signals["theta"].t[::2], atol=0.03)
+
+
+def test_a_parameter_with_a_damaged_stamp_is_kept(tmp_path):
+    """SERVO3_FUNCTION's record stamped 2^64 - 1: skipped, it would leave the elevator
+    unknown (a law parameter, its default): it is kept, at the time of the one before."""
+    sent = _flight()
+    path = _write(tmp_path / "param.tlog", sent, _delays(len(sent)))
+    _restamp(path, lambda p: p[7] == 22, lambda t: 2**64 - 1)  # PARAM_VALUE's id
+    raw = _read(path)
+    assert raw.parameters.initial == {"SERVO3_FUNCTION": 19.0}
+    assert "delta" in raw.signals
+
+
+def test_the_vehicle_is_the_one_whose_attitude_the_log_holds(tmp_path):
+    """A companion (1, 2) sends the first HEARTBEAT; the autopilot (1, 1) sends every
+    ATTITUDE: the autopilot is read, the note says why."""
+    comp = _mavlink((1, 2))
+    sent = [(0.0, comp.heartbeat_encode(12, 3, 128 | 1, 0, 4, 3).pack(comp))] + _flight()
+    raw = _read(_write(tmp_path / "companion.tlog", sent, _delays(len(sent))))
+    assert raw.signals["theta"].t.size == 200
+    assert any("(1, 1), the one that sent the most ATTITUDEs" in n for n in raw.notes)

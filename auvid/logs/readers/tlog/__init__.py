@@ -27,7 +27,8 @@ if TYPE_CHECKING:
 
 __all__ = ["READER", "TlogReader", "looks_like_tlog"]
 
-_EPOCH_US = (946_684_800 * 10**6, int((time.time() + 20 * 365 * 86400) * 1e6))  # 2000..now+20y
+# 1970 (a ground station whose clock was never set) up to 20 years from now
+_EPOCH_US = (0, int((time.time() + 20 * 365 * 86400) * 1e6))
 
 
 def looks_like_tlog(head: bytes, records: int = 3) -> bool:

@@ -79,6 +79,22 @@ class _Boots:
         return BootTimes(t[fresh], order[fresh], int(np.count_nonzero(~fresh)), offsets.size)
 
 
+LOW_Q = 0.02  # each boot's offset: this quantile of its delays (one damaged early stamp is none)
+
+
+def _low_quantile(delay: Array, boot_no: NDArray[np.int64], n: int) -> Array:
+    """Each of the ``n`` boots' :data:`LOW_Q` quantile of ``delay`` (its least delays, but
+    for a stamp damaged early that the least alone would take)."""
+    order = np.lexsort((delay, boot_no))
+    counts = np.bincount(boot_no, minlength=n)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    pick = starts + np.floor(LOW_Q * np.maximum(counts - 1, 0)).astype(np.int64)
+    out = np.full(n, np.inf)
+    has = counts > 0
+    out[has] = delay[order][pick[has]]
+    return out
+
+
 def _boots(msgs: Messages, record_s: Array) -> _Boots | str | None:
     """``msgs``' clock since boot; why it is not used (it does not keep time); None for a
     type without one."""
@@ -95,7 +111,7 @@ def _boots(msgs: Messages, record_s: Array) -> _Boots | str | None:
         at.at(out, boot_no, x)
         return out
 
-    offsets = per_boot(record_s - boot, np.minimum, np.inf)
+    offsets = _low_quantile(record_s - boot, boot_no, n)
     span_boot = per_boot(boot, np.maximum, -np.inf) - per_boot(boot, np.minimum, np.inf)
     span_rec = per_boot(record_s, np.maximum, -np.inf) - per_boot(record_s, np.minimum, np.inf)
     off = np.abs(span_boot - span_rec) > np.maximum(OFF_S, OFF_SHARE * span_rec)
@@ -138,20 +154,30 @@ def by_neighbours(
     ``record_s`` from file offsets ``at``, put on the autopilot's clock by the timed
     packets around them (``near``: their record times, send times and file offsets): the
     link keeps the order, so each was sent between the timed packets before and after it in
-    the file; within that, at its record time less the timed packets' median delay. The
-    error is at most one period of the timed packets (however the link stalled), where the
-    record time is late by the whole stall. Returns the times (increasing), which messages
-    they are, and how many repeat an earlier time (dropped). Without timed packets, the
-    record times."""
+    the file; the ones between the same two are spread evenly between them (one: midway).
+    The error is at most one period of the timed packets (however the link stalled), where
+    the record time is late by the whole stall. Before the first timed packet or after the
+    last: the record time less the timed packets' median delay. Returns the times
+    (increasing), which messages they are, and how many repeat an earlier time (dropped).
+    Without timed packets, the record times."""
     near_rec, near_t, near_at = near
     if near_t.size:
         by_at = np.argsort(near_at, kind="stable")
         sent, where = near_t[by_at], near_at[by_at]
-        i = np.searchsorted(where, at)
-        after = np.where(i > 0, sent[np.maximum(i - 1, 0)], -np.inf)
-        before = np.where(i < sent.size, sent[np.minimum(i, sent.size - 1)], np.inf)
-        guess = record_s - float(np.median(near_rec - near_t))
-        record_s = np.minimum(np.maximum(guess, after), np.maximum(before, after))
+        n = sent.size
+        by_file = np.argsort(at, kind="stable")
+        i = np.searchsorted(where, at[by_file])  # the timed packets before each
+        guess = record_s[by_file] - float(np.median(near_rec - near_t))
+        first = np.concatenate([[True], i[1:] != i[:-1]])
+        start = np.maximum.accumulate(np.where(first, np.arange(i.size), 0))
+        j = np.arange(i.size) - start  # its place among those between the same two
+        m = np.bincount(i, minlength=n + 1)[i]
+        inside = (i > 0) & (i < n)
+        lo, hi = sent[np.maximum(i - 1, 0)], sent[np.minimum(i, n - 1)]
+        spread = lo + (j + 1) / (m + 1) * (hi - lo)
+        t = np.where(inside, spread, np.where(i == 0, np.minimum(guess, hi), np.maximum(guess, lo)))
+        record_s = np.empty_like(record_s)
+        record_s[by_file] = t
     order = np.argsort(record_s, kind="stable")
     t = record_s[order]
     fresh = np.concatenate([[True], np.diff(t) > 0])

@@ -113,14 +113,21 @@ def _source(by_type: dict[str, Messages]) -> tuple[tuple[int, int] | None, list[
         )
     )
     if ok.size:
-        src = hb.source(int(ok[0]))
         ids = np.unique(hb.system[ok].astype(np.int64) * 256 + hb.component[ok])
+        src = hb.source(int(ok[0]))
         if ids.size < 2:
             return src, []
+        att = by_type["ATTITUDE"]
+        if att:  # the vehicle whose attitude the log holds, first to beat among equals
+            sent = att.system.astype(np.int64) * 256 + att.component
+            most = max(ids.tolist(), key=lambda i: int(np.count_nonzero(sent == i)))
+            if np.count_nonzero(sent == most) > np.count_nonzero(sent == src[0] * 256 + src[1]):
+                src = (most // 256, most % 256)
         return src, [
             f"HEARTBEATs from {ids.size} vehicles (MAVLink system, component: "
-            f"{', '.join(f'({i // 256}, {i % 256})' for i in ids[:5].tolist())}): the first "
-            f"to send one, ({src[0]}, {src[1]}), is read"
+            f"{', '.join(f'({i // 256}, {i % 256})' for i in ids[:5].tolist())}): "
+            f"({src[0]}, {src[1]}), the one that sent the most ATTITUDEs (the first to beat "
+            "among equals), is read"
         ]
     att = by_type["ATTITUDE"]
     if not att:
@@ -252,6 +259,11 @@ def _found(
     return found, missing
 
 
+def _near(t: NDArray[np.uint64], mid: np.uint64) -> NDArray[np.bool_]:
+    """Which stamps lie within :data:`FAR_S` of ``mid`` (us)."""
+    return np.where(t >= mid, t - mid, mid - t) <= np.uint64(FAR_S * 1_000_000)
+
+
 def _plausibly_stamped(by_type: dict[str, Messages]) -> tuple[dict[str, Messages], int]:
     """The messages whose record times lie within :data:`FAR_S` of the median record time
     (a stamp of 0 or of 2^64 - 1 us would stretch the log's time to millennia), and how many
@@ -264,9 +276,19 @@ def _plausibly_stamped(by_type: dict[str, Messages]) -> tuple[dict[str, Messages
     out = {}
     for kind, m in by_type.items():
         t = m.t_us
-        near = np.where(t >= mid, t - mid, mid - t) <= np.uint64(FAR_S * 1_000_000)
+        near = _near(t, mid)
         far += int(t.size - np.count_nonzero(near))
-        out[kind] = m if near.all() else m.take(near)
+        if near.all():
+            out[kind] = m
+        elif kind == "PARAM_VALUE":
+            # a parameter is kept whatever its stamp (dropping it would fly its default):
+            # it takes the stamp of the parameter sent before it (none: the log's start)
+            prev = np.maximum.accumulate(np.where(near, np.arange(t.size), -1))
+            start = min(int(x[_near(x, mid)].min()) for x in stamps if _near(x, mid).any())
+            fixed = np.where(prev >= 0, t[np.maximum(prev, 0)], np.uint64(start))
+            out[kind] = replace(m, t_us=fixed.astype(np.uint64))
+        else:
+            out[kind] = m.take(near)
     return out, far
 
 
@@ -375,7 +397,8 @@ def read_tlog(
     if far:
         notes.append(
             f"{far} records stamped more than {FAR_S // 86400} days from the log's median time "
-            "(damaged stamps) were skipped"
+            "(damaged stamps) were skipped (a parameter among them is kept, at the time of the "
+            "one before it)"
         )
     kept = [m for m in by_type.values() if m]
     hb = by_type["HEARTBEAT"]
