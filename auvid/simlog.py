@@ -144,6 +144,11 @@ def read_theta_r(path: str | Path, log_rate_hz: float) -> np.ndarray:
         )
     rate = 1.0 / step
     every = round(rate / log_rate_hz)  # a plan for a law faster than its log: its log's rate
+    if rate < 1.0 and 1.0 <= 1000 * rate:  # 50 "Hz" of milliseconds reads as 0.05 Hz
+        raise AuvidError(
+            f"{where}: t steps by {step:.6g}, {rate:.6g} Hz if it is in seconds: is t in "
+            f"milliseconds? give t in seconds (divide it by 1000: {1000 * rate:.6g} Hz)"
+        )
     if every < 1 or abs(rate - every * log_rate_hz) > 1e-4 * rate:
         raise AuvidError.bad_value(
             "log_rate_hz",

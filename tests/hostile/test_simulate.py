@@ -120,3 +120,9 @@ def test_simulate_never_writes_its_log_over_the_theta_r_it_flies(env):
     path = hf.write(env.p("mine.csv"), _rows(100))
     args = ["simulate", env.model, "--theta-r", path, "--out", path]
     check_run(env.root, args, needle="is an input of this command")
+
+
+def test_simulate_asks_whether_theta_r_time_is_in_milliseconds(env):
+    path = hf.write(env.p("ms.csv"), _rows(100, step=20.0))
+    args = ["simulate", env.model, "--theta-r", path, "--out", "s.mcap"]
+    check_run(env.root, args, needle="is t in milliseconds")

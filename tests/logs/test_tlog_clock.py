@@ -386,3 +386,20 @@ def test_the_vehicle_is_the_one_whose_attitude_the_log_holds(tmp_path):
     raw = _read(_write(tmp_path / "companion.tlog", sent, _delays(len(sent))))
     assert raw.signals["theta"].t.size == 200
     assert any("(1, 1), the one that sent the most ATTITUDEs" in n for n in raw.notes)
+
+
+@pytest.mark.parametrize(
+    ("name", "value"), [("SERVO3_TRIM", 0.0), ("SERVO3_TRIM", 1000.0), ("SERVO3_MAX", 1e30)]
+)
+def test_an_elevator_range_that_is_no_servos_is_named(tmp_path, name, value):
+    """SERVO3_TRIM 0 or below MIN, SERVO3_MAX 1e30: no PWM-to-command mapping is read from
+    them (it gave "fin on its limit 100 %" or a scale of 2e-30); delta is missing, and the
+    reason names the parameters and the mapping to give instead."""
+    mav = _mavlink()
+    sent = _flight()
+    sent.insert(1, (0.0, mav.param_value_encode(name.encode(), value, 9, 3, 1).pack(mav)))
+    path = _write(tmp_path / "servo.tlog", sent, _delays(len(sent)))
+    raw, _, _ = read_raw(path, ConfigTable({"controller": {"type": "none"}}, "mine"), partial=True)
+    assert "delta" not in raw.signals
+    why = raw.missing["delta"]
+    assert "SERVO3_MIN, SERVO3_TRIM, SERVO3_MAX" in why and "offset = -3.75" in why

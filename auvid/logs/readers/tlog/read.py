@@ -249,8 +249,11 @@ def _found(
     else:
         missing["theta_r"] = "the log has no NAV_CONTROLLER_OUTPUT or ATTITUDE_TARGET"
     servo = next((n for n in range(1, 17) if params.get(f"SERVO{n}_FUNCTION") == 19), None)
-    if servo is not None and by_type["SERVO_OUTPUT_RAW"]:
-        found["delta"] = _elevator(servo, params)
+    elevator = _elevator(servo, params) if servo is not None else None
+    if isinstance(elevator, SignalChoice) and by_type["SERVO_OUTPUT_RAW"]:
+        found["delta"] = elevator
+    elif isinstance(elevator, str):
+        missing["delta"] = elevator
     else:
         missing["delta"] = (
             "no SERVO_OUTPUT_RAW servo has SERVOn_FUNCTION 19 (elevator) in the log's "
@@ -335,14 +338,20 @@ def _clock_notes(timed: dict[str, BootTimes]) -> list[str]:
     return notes
 
 
-def _elevator(n: int, params: dict[str, float]) -> SignalChoice:
+def _elevator(n: int, params: dict[str, float]) -> SignalChoice | str:
     """The elevator's servo ``n`` as the autopilot's command: its PWM (us) about
     SERVOn_TRIM over half of SERVOn_MAX - SERVOn_MIN (ArduPilot's defaults 1500, 1900, 1100),
-    negated when SERVOn_REVERSED; the mapping is linear, exact where the trim is centred."""
+    negated when SERVOn_REVERSED; the mapping is linear, exact where the trim is centred.
+    Where they are no servo's range, why (delta is then missing for it)."""
     lo, hi = params.get(f"SERVO{n}_MIN", 1100.0), params.get(f"SERVO{n}_MAX", 1900.0)
     trim = params.get(f"SERVO{n}_TRIM", 1500.0)
-    if not (math.isfinite(lo) and math.isfinite(hi) and math.isfinite(trim) and hi > lo):
-        lo, hi, trim = 1100.0, 1900.0, 1500.0
+    if not (500.0 <= lo < trim < hi <= 2500.0 and hi - lo >= 100.0):
+        return (
+            f"SERVO{n}_MIN, SERVO{n}_TRIM, SERVO{n}_MAX = {lo:g}, {trim:g}, {hi:g} in the log's "
+            "PARAM_VALUE are not a servo's range (MIN < TRIM < MAX, within 500 to 2500 us, "
+            f"at least 100 us wide): map [signals] delta as the command yourself, e.g. "
+            f'{{ source = "SERVO_OUTPUT_RAW:servo{n}_raw", scale = 0.0025, offset = -3.75 }}'
+        )
     scale = (-1.0 if params.get(f"SERVO{n}_REVERSED", 0.0) else 1.0) * 2.0 / (hi - lo)
     return SignalChoice(f"SERVO_OUTPUT_RAW:servo{n}_raw", "command", None, scale, -scale * trim)
 
