@@ -60,6 +60,12 @@ class LawCheck:
         return r0 <= LAW_HOLDS * self.fin_rms_deg or r0 <= NOISE_TIMES * self.noise_deg
 
 
+def _fin(v_deg: float, command: bool) -> str:
+    """A fin motion in deg as a message gives it: in the command's own units where delta is
+    the autopilot's command (deg there are the command times 57.3)."""
+    return f"{math.radians(v_deg):.3g} command units" if command else f"{v_deg:.3g} deg"
+
+
 def law_settings(law: Law) -> str:
     """The settings of ``law`` a user would check, as their file names them: a PID's
     ``[controller] kp, kd, ki``, an autopilot preset's own parameters (``ATC_RAT_PIT_P``,
@@ -118,6 +124,8 @@ def law_flags(logs: list[FlightLog], ctl: Law) -> list[Flag]:
             continue
         r0, lag = c.mismatch_deg[c.stated], c.best_lag
         name = f"{log.path}: " if len(logs) > 1 else ""
+        command = ctl.closed_loop and ctl.command_units  # delta the command, not a fin
+
         if not c.holds:
             hint = sign_hint(log, ctl)
             if hint is not None:  # a sign the config got wrong explains it: say that first
@@ -151,8 +159,9 @@ def law_flags(logs: list[FlightLog], ctl: Law) -> list[Flag]:
                     "controller_delay",
                     f"{name}the logged fin follows [controller]'s law {lag} sample(s) "
                     f"({ms:.0f} ms) after its sample, the config says {c.stated}: RMS mismatch "
-                    f"{r0:.3g} deg as configured, {c.mismatch_deg[lag]:.3g} deg at {lag}, of "
-                    f"{c.fin_rms_deg:.3g} deg of fin motion. The fit flies the law as "
+                    f"{_fin(r0, command)} as configured, "
+                    f"{_fin(c.mismatch_deg[lag], command)} at {lag}, of "
+                    f"{_fin(c.fin_rms_deg, command)} of fin motion. The fit flies the law as "
                     "configured, so both models carry the difference as dynamics and are "
                     f"biased; {advice}",
                     lag > MAX_DELAY_SAMPLES,
@@ -165,7 +174,8 @@ def law_flags(logs: list[FlightLog], ctl: Law) -> list[Flag]:
             Flag(
                 "controller_mismatch",
                 f"{name}the logged fin does not follow [controller]'s law: RMS mismatch "
-                f"{r0:.3g} deg of {c.fin_rms_deg:.3g} deg of fin motion ({100 * share:.0f} %). "
+                f"{_fin(r0, command)} of {_fin(c.fin_rms_deg, command)} of fin motion "
+                f"({100 * share:.0f} %). "
                 f"The fit flies that law, so the models are biased: check {law_settings(ctl)}"
                 ", their signs and units, fin_limit_deg, and that delta is the commanded fin "
                 "(slow sensor noise on theta or q that the autopilot did not see also does "

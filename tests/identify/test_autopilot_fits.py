@@ -232,3 +232,16 @@ def test_f0_auto_under_a_clamped_law_is_bound_by_what_fails_just_above_it():
     above = auvid.design(run, f0_hz=d.f0_search.f0_above_hz, robustness_samples=0)
     nominal = next(c for c in above.recommendation.candidates if c.name == "nominal")
     assert not nominal.passed
+
+
+def test_the_law_check_speaks_of_the_command_in_command_units(tmp_path):
+    """The ArduSub sample fitted whole ([fit] gating = false: its disarmed lead-in too) is
+    flagged: the law misses the command where it was not flying. The mismatch is in the
+    command's units (0.0633 of 0.115, measured), not 57.3 times that as degrees of fin."""
+    from auvid.config.logconfig import ConfigTable
+    from tests.conftest import ROOT
+
+    whole = ConfigTable({"fit": {"gating": False, "windows": "all"}}, "whole")
+    run = auvid.fit(ROOT / "sample_logs" / "vt475-ardusub.bin", config=whole)
+    (flag,) = [f for f in run.flags if f.code == "controller_mismatch"]
+    assert "command units of" in flag.message and " deg" not in flag.message.split("(")[0]
