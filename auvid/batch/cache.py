@@ -7,7 +7,8 @@ each log and of the config (and of the parameter file a preset law reads), the d
 settings and gates with the command line's overrides, whether figures are drawn, and the
 auvid version. It is written beside its place and renamed into it, and holds its key and an
 HMAC-SHA-256 of key and payload under a secret of this user's (``~/.cache/auvid/cache-key``,
-made on first use, readable by the user alone): an entry that is partial, corrupt, of
+or under the temporary folder where the home cannot be written; made on first use, readable
+by the user alone): an entry that is partial, corrupt, of
 another key or version, or written by anyone without that secret (a folder restored from
 elsewhere, a file planted in ``--out``), is redone, never unpickled. The folder is
 ``--out``'s ``.auvid-cache``.
@@ -35,15 +36,34 @@ _MAGIC = b"auvid-batch-cache/2\n"
 
 
 def _secret() -> bytes | None:
-    """This user's key for the cache's HMACs, made on first use (None where it cannot be
-    kept: then nothing is cached, and a resume redoes every configuration)."""
-    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "auvid"
+    """This user's key for the cache's HMACs, made on first use: in ``~/.cache/auvid`` (or
+    ``$XDG_CACHE_HOME``), else, where the home cannot be written (a CI runner's), in a
+    folder of the user's own under the system's temporary folder. None where neither can
+    keep it: then nothing is cached, and a resume redoes every configuration."""
+    import tempfile
+
+    homes = [Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "auvid"]
+    uid = os.getuid() if hasattr(os, "getuid") else 0
+    homes.append(Path(tempfile.gettempdir()) / f"auvid-{uid}")
+    for base in homes:
+        key = _kept_key(base, uid)
+        if key is not None:
+            return key
+    return None
+
+
+def _kept_key(base: Path, uid: int) -> bytes | None:
+    """The 32-byte key in ``base/cache-key``, made there if it is missing; None where the
+    folder cannot hold it or is not the user's alone."""
     path = base / "cache-key"
     try:
+        base.mkdir(mode=0o700, parents=True, exist_ok=True)
+        st = base.stat()
+        if hasattr(os, "getuid") and (st.st_uid != uid or st.st_mode & 0o022):
+            return None  # another's, or one others may write in: not a secret's place
         data = path.read_bytes() if path.is_file() else b""
         if len(data) == 32:
             return data
-        base.mkdir(parents=True, exist_ok=True)
         tmp = base / f".cache-key.{os.getpid()}"
         fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
         with os.fdopen(fd, "wb") as f:
