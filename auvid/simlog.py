@@ -143,12 +143,12 @@ def read_theta_r(path: str | Path, log_rate_hz: float) -> np.ndarray:
             f"{dt[k]:.6g} s where most rows step by {step:.6g} s); give theta_r at one rate"
         )
     rate = 1.0 / step
-    every = round(rate / log_rate_hz)  # a plan for a law faster than its log: its log's rate
     if rate < 1.0 and 1.0 <= 1000 * rate:  # 50 "Hz" of milliseconds reads as 0.05 Hz
         raise AuvidError(
             f"{where}: t steps by {step:.6g}, {rate:.6g} Hz if it is in seconds: is t in "
             f"milliseconds? give t in seconds (divide it by 1000: {1000 * rate:.6g} Hz)"
         )
+    every = round(rate / log_rate_hz)  # a plan for a law faster than its log: its log's rate
     if every < 1 or abs(rate - every * log_rate_hz) > 1e-4 * rate:
         raise AuvidError.bad_value(
             "log_rate_hz",
@@ -161,7 +161,7 @@ def read_theta_r(path: str | Path, log_rate_hz: float) -> np.ndarray:
     if peak == 0:
         raise AuvidError(f"{where}: theta_r is 0 throughout; give a sequence that moves")
     for key, value, what in (
-        ("duration_s", (t.size - 1) * step, "lasts"),
+        ("duration_s", float(t[-1] - t[0]), "lasts"),
         ("pitch_limit_deg", peak, "reaches"),  # a command beyond 90 deg is not a pitch
     ):
         if not within(key, value):
@@ -177,17 +177,18 @@ def _config(path: Path) -> Any:
     """The config of ``path``: a config file, or the config a fit report records (the law
     the fit flew)."""
     from auvid.config.logconfig import ConfigTable, load_log_config
-    from auvid.output import read_input_json
+    from auvid.schemas import load_report, report_kind
 
     if path.suffix.lower() != ".json":
         return load_log_config(path)
-    doc = read_input_json(path, 50_000_000, AuvidError, "give a fit report or a config file")
-    table = doc.get("config") if isinstance(doc, dict) else None
-    if not isinstance(table, dict):
+    doc = load_report(path)  # checked against its schema, as every report read back
+    if report_kind(doc) != "fit":
         raise AuvidError.bad_value(
-            "law", str(path), "a JSON law is a fit report's config, and this has none"
+            "law",
+            str(path),
+            f"a JSON law is a fit report's config; this is a {report_kind(doc)} report",
         )
-    return ConfigTable(table, f"{path} (its config)", path.parent).parse()
+    return ConfigTable(doc["config"], f"{path} (its config)", path.parent).parse()
 
 
 def _law(law: Law | str | Path, fin_limit_rad: float | None, log_rate_hz: float) -> Law:

@@ -301,18 +301,16 @@ def parameter_file(
 
 def _law_notes(e: Exported, law: Law) -> tuple[str, ...]:
     changed = ", ".join(f"{k} = {v:.6g}" for k, v in law.outer_gains.items())
-    rate = law.RATE_PARAMETER
-    moved = e.flown_rate_hz is not None and e.flown_rate_hz != law.rate_hz
-    if rate is not None and moved:
-        changed += f", {rate[0]} = {law.rate_hz:g} as designed (it flew at {e.flown_rate_hz:g})"
-    unset = (
-        (
-            f"Note: designed for a loop at {law.rate_hz:g} Hz, which no parameter here sets "
-            f"(the law flew at {e.flown_rate_hz:g} Hz): fly it at {law.rate_hz:g} Hz.",
-        )
-        if rate is None and moved and law.rate_hz is not None and e.flown_rate_hz is not None
-        else ()
-    )
+    rate, flew = law.RATE_PARAMETER, e.flown_rate_hz
+    unset: tuple[str, ...] = ()
+    if flew is not None and law.rate_hz is not None and flew != law.rate_hz:
+        if rate is not None:
+            changed += f", {rate[0]} = {law.rate_hz:g} as designed (it flew at {flew:g})"
+        else:
+            unset = (
+                f"Note: designed for a loop at {law.rate_hz:g} Hz, which no parameter here "
+                f"sets (the law flew at {flew:g} Hz): fly it at {law.rate_hz:g} Hz.",
+            )
     return (
         *e.header,
         f"The {law.type} law as the fit flew it, its outer gains set to the {e.name} gains "

@@ -116,6 +116,8 @@ class Design:
     given_anti_windup: bool = False
     #: the law each set flies in the loop (a set the law that flew cannot fly is absent)
     laws: dict[str, Law] = field(default_factory=dict)
+    #: why the law that flew cannot fly a set, by set
+    unflyable: dict[str, str] = field(default_factory=dict)
     #: the export written with this design (format, file, gain set, the file's text);
     #: None: none asked
     exported: dict[str, str] | None = None
@@ -229,8 +231,7 @@ class Design:
                 )
         law = self.laws.get(name)
         if law is None and autopilot:
-            said = f"{name} gains cannot be flown by the law that flew: "
-            why = next((w[len(said) :] for w in self.warnings if w.startswith(said)), "")
+            why = self.unflyable.get(name, "")
             raise DesignError.bad_value(
                 "export_gains",
                 name,

@@ -145,7 +145,8 @@ def loop_for(st: DesignSettings, ctx: Context) -> LoopAsRun:
         rate, src["rate_hz"] = float(ctx.rate_hz), "the log's rate"
     lim_deg = st.fin_limit_deg
     rl = st.actuator_rate_limit_deg_s
-    if ctl is not None and ctl.closed_loop and ctl.command_units and rl is not None:
+    command = ctl is not None and ctl.closed_loop and ctl.command_units
+    if command and rl is not None:
         raise DesignError.bad_value(
             "actuator_rate_limit_deg_s",
             rl,
@@ -153,7 +154,7 @@ def loop_for(st: DesignSettings, ctx: Context) -> LoopAsRun:
             "so a fin rate in deg/s cannot be applied to the command; refit with [controller] "
             "fin_per_command_deg, or design without the rate limit",
         )
-    if ctl is not None and ctl.closed_loop and ctl.command_units:
+    if command:
         lim_deg = None  # delta is a command: a limit in degrees says nothing of it
         src["fin_limit_deg"] = "not checkable: delta is the autopilot's command"
     elif lim_deg is not None:
@@ -487,4 +488,5 @@ def assemble(
         assessments=flown.assessments,
         given_anti_windup=gs.anti_windup,
         laws=gs.laws,
+        unflyable=gs.unflyable,
     )

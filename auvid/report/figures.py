@@ -299,13 +299,6 @@ def _flown_sets(design: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def _in_commands(design: dict[str, Any]) -> bool:
-    """Whether the design's fin is the autopilot's command (no fin per command)."""
-    from auvid.report.fmt import fin_in_commands
-
-    return fin_in_commands(design)
-
-
 def report_loop(design: dict[str, Any]) -> Any:
     """The :class:`auvid.gains.sampled.ControlLoop` of a design report (None: no rate)."""
     from auvid.gains.sampled import ControlLoop
@@ -329,12 +322,14 @@ def step_traces(design: dict[str, Any]) -> dict[str, Any]:
     (:func:`_flown_sets`): theta, the fin demand and the fin, in degrees (``fin_unit``
     "command": the autopilot's command, against its clamp of +-1)."""
     from auvid.gains.response import fly_step
+    from auvid.report.fmt import fin_in_commands
 
     pair = parse_models(design, "design report")
     plant = (pair.third_order or pair.second_order).state_space()
     loop = report_loop(design)
     step = math.radians(design["settings"]["step_deg"])
-    fin = 1.0 if _in_commands(design) else DEG
+    command = fin_in_commands(design)
+    fin = 1.0 if command else DEG
     out = {}
     for name, k in _flown_sets(design).items():
         aw = bool(design.get("given_anti_windup")) and name == "given"
@@ -348,7 +343,7 @@ def step_traces(design: dict[str, Any]) -> dict[str, Any]:
     return {
         "step_deg": design["settings"]["step_deg"],
         "fin_limit_deg": loop.fin_limit_deg,
-        "fin_unit": "command" if fin == 1.0 else "deg",
+        "fin_unit": "command" if command else "deg",
         "model": "G3" if pair.third_order is not None else "G0",
         "traces": out,
     }

@@ -168,9 +168,8 @@ def test_every_timed_type_has_its_clock_field():
 @real
 def test_the_real_telemetry_reads_its_fin_on_the_autopilots_clock():
     """ArduSub telemetry over a tether: 12 ATTITUDEs share a record time with the one
-    before (measured); on the autopilot's clock all 5245 are 43-...ms apart, never 0, and
-    each is read at most 0.7 s (the log's longest stall, 667 ms measured) before its
-    record."""
+    before (measured); on the autopilot's clock all 5245 are at least 43 ms apart (measured;
+    40 asserted), never 0, and the 528 servo outputs read beside them without a note."""
     raw = _read(TLOG)
     t = raw.signals["theta"].t
     assert t.size == 5245 and np.all(np.diff(t) > 0.04)

@@ -1,8 +1,8 @@
 """A plan rehearsed from the command line before it is flown: `auvid simulate FIT --law FIT
 --theta-r plan.csv` flies the plan on the fitted model under the fit's law, from rest, and
-the refit of that log gives the standard errors the plan predicted. Tolerance 10 %: one 120 s
-log's standard errors scatter by a few per cent with its noise (measured on this seed: within
-1.5 % of the prediction for every coefficient)."""
+the refit of that log gives the standard errors the plan predicted. Tolerance 5 %: measured
+1.3 to 1.6 % below the prediction on this seed (one 120 s log's noise; the run is seeded, so
+the margin is for other platforms' rounding of the fits, not for chance)."""
 
 from __future__ import annotations
 
@@ -37,7 +37,7 @@ def test_a_plan_flown_on_the_fit_gives_the_standard_errors_it_predicted(sample_f
     predicted = json.loads(plan.with_suffix(".json").read_text())["stderr"]["planned"]
     refit = auvid.fit(log).third.stderr_dict()
     for k, v in predicted.items():
-        assert refit[k] == pytest.approx(v, rel=0.10), k
+        assert refit[k] == pytest.approx(v, rel=0.05), k
 
 
 def test_a_fit_report_as_the_law_flies_the_law_the_fit_flew(sample_fit, tmp_path):

@@ -31,13 +31,16 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from auvid.config import SIGNALS, LogConfig
 from auvid.config.logconfig import ConfigTable, parse_log_config
 from auvid.config.merge import merge_config
 from auvid.errors import LogError
 from auvid.logs.autopilot import AutopilotIdentity, LogParameters, Timeline
+
+if TYPE_CHECKING:
+    from auvid.logs.flying import Flying
 
 __all__ = [
     "PRESET_PARAMETERS",
@@ -213,12 +216,22 @@ def _first_flying(
     """When the loop first flies (s on the log's time base), or None."""
     if timeline is None:
         return None
+    spans = _flying(identity, parameters, timeline, names).spans
+    return spans[0].start_s + timeline.start_s if spans else None
+
+
+def _flying(
+    identity: AutopilotIdentity | None,
+    parameters: LogParameters | None,
+    timeline: Timeline,
+    names: tuple[str, ...],
+) -> Flying:
+    """The flying spans the timeline and parameters alone give (before any signal is read)."""
     from auvid.logs.flying import flying_spans
     from auvid.logs.rawlog import RawLog
 
     probe = RawLog("", "", {}, (), parameters=parameters, autopilot=identity, timeline=timeline)
-    spans = flying_spans(probe, names).spans
-    return spans[0].start_s + timeline.start_s if spans else None
+    return flying_spans(probe, names)
 
 
 def _fin_from_command(
@@ -303,11 +316,9 @@ def not_flown(
     the whole log (``[fit] gating = false``)."""
     if timeline is None or not cfg.fit.gating:
         return None
-    from auvid.logs.flying import NEEDS, flying_spans, law_parameter_names
-    from auvid.logs.rawlog import RawLog
+    from auvid.logs.flying import NEEDS, law_parameter_names
 
-    probe = RawLog("", "", {}, (), parameters=parameters, autopilot=identity, timeline=timeline)
-    flying = flying_spans(probe, law_parameter_names(cfg.controller))
+    flying = _flying(identity, parameters, timeline, law_parameter_names(cfg.controller))
     if flying.spans or not flying.told or flying.why is None:
         return None
     return f"{path}: {flying.why}; {NEEDS}"

@@ -5,9 +5,10 @@ packets, so messages the autopilot sent 100 ms apart are stamped alike, and dela
 tens of milliseconds that vary. ATTITUDE and ATTITUDE_TARGET carry the autopilot's time
 since boot (``time_boot_ms``), SERVO_OUTPUT_RAW its microseconds since boot (``time_usec``,
 32 bits: they wrap every 71.6 minutes). Those messages are timed by that clock, moved onto
-the record clock by the smallest delay seen in each boot of the autopilot (the
-least-delayed packet's): the times between theta, q and the fin are the autopilot's, and
-the HEARTBEATs' arming and modes stay on the record clock they share.
+the record clock by the least delays seen in each boot of the autopilot (their
+:data:`LOW_Q` quantile: one stamp damaged early moves nothing): the times between theta, q
+and the fin are the autopilot's, and the HEARTBEATs' arming and modes stay on the record
+clock they share.
 
 A boot clock that does not keep time with the records (its span within a boot more than a
 tenth, and a second, off the records' span: a message that does not fill it in) is not
@@ -64,8 +65,8 @@ def _unwrapped(ticks: NDArray[np.int64], wrap: int, unit: float) -> NDArray[np.i
 
 @dataclass(frozen=True)
 class _Boots:
-    """A type's times since boot (s), which boot each message is in, and each boot's least
-    record delay (s)."""
+    """A type's times since boot (s), which boot each message is in, and each boot's offset
+    onto the record clock (s: its least delays, :func:`_low_quantile`)."""
 
     boot: Array
     boot_no: NDArray[np.int64]
@@ -127,7 +128,7 @@ def _boots(msgs: Messages, record_s: Array) -> _Boots | str | None:
 def boot_times(types: dict[str, Messages], record_s: dict[str, Array]) -> dict[str, BootTimes]:
     """Each of ``types`` that has a clock since boot timed by it (module docstring), given
     the messages' record times ``record_s``. The types share one clock: each boot is put on
-    the record clock by the least-delayed packet of them all, where the types' boots count
+    the record clock by the least of the types' offsets, where the types' boots count
     alike and sit within :data:`SHARED_S` of each other on the record clock (else each type
     by its own: a microsecond count that wrapped before the log began is offset by 4295 s
     from the millisecond one)."""

@@ -100,6 +100,11 @@ def _seconds(msgs: Messages, t0_us: int) -> Array:
     return (msgs.t_us - np.uint64(t0_us)).astype(np.float64) * 1e-6
 
 
+def _ids(msgs: Messages) -> NDArray[np.int64]:
+    """Each message's source as one number, system * 256 + component."""
+    return msgs.system.astype(np.int64) * 256 + msgs.component
+
+
 def _source(by_type: dict[str, Messages]) -> tuple[tuple[int, int] | None, list[str]]:
     """The source whose messages are read, and a note where there was a choice: the first
     vehicle to send a HEARTBEAT; without one, the source of the most ATTITUDEs."""
@@ -113,16 +118,16 @@ def _source(by_type: dict[str, Messages]) -> tuple[tuple[int, int] | None, list[
         )
     )
     if ok.size:
-        ids = np.unique(hb.system[ok].astype(np.int64) * 256 + hb.component[ok])
+        ids = np.unique(_ids(hb)[ok])
         src = hb.source(int(ok[0]))
         if ids.size < 2:
             return src, []
-        att = by_type["ATTITUDE"]
-        if att:  # the vehicle whose attitude the log holds, first to beat among equals
-            sent = att.system.astype(np.int64) * 256 + att.component
-            most = max(ids.tolist(), key=lambda i: int(np.count_nonzero(sent == i)))
-            if np.count_nonzero(sent == most) > np.count_nonzero(sent == src[0] * 256 + src[1]):
-                src = (most // 256, most % 256)
+        # the vehicle whose attitude the log holds; the first to beat among equals
+        sent = _ids(by_type["ATTITUDE"])
+        sent_by = {int(i): int(np.count_nonzero(sent == i)) for i in ids}
+        most = max(sent_by, key=sent_by.__getitem__)
+        if sent_by[most] > sent_by[src[0] * 256 + src[1]]:
+            src = (most // 256, most % 256)
         return src, [
             f"HEARTBEATs from {ids.size} vehicles (MAVLink system, component: "
             f"{', '.join(f'({i // 256}, {i % 256})' for i in ids[:5].tolist())}): "
@@ -132,7 +137,7 @@ def _source(by_type: dict[str, Messages]) -> tuple[tuple[int, int] | None, list[
     att = by_type["ATTITUDE"]
     if not att:
         return None, []
-    ids, n = np.unique(att.system.astype(np.int64) * 256 + att.component, return_counts=True)
+    ids, n = np.unique(_ids(att), return_counts=True)
     if ids.size < 2:
         return None, []
     best = int(ids[np.argmax(n)])
@@ -275,6 +280,7 @@ def _plausibly_stamped(by_type: dict[str, Messages]) -> tuple[dict[str, Messages
     if not stamps:
         return by_type, 0
     mid = np.uint64(np.median(np.concatenate(stamps)))
+    start = min(int(x[_near(x, mid)].min()) for x in stamps if _near(x, mid).any())
     far = 0
     out = {}
     for kind, m in by_type.items():
@@ -287,7 +293,6 @@ def _plausibly_stamped(by_type: dict[str, Messages]) -> tuple[dict[str, Messages
             # a parameter is kept whatever its stamp (dropping it would fly its default):
             # it takes the stamp of the parameter sent before it (none: the log's start)
             prev = np.maximum.accumulate(np.where(near, np.arange(t.size), -1))
-            start = min(int(x[_near(x, mid)].min()) for x in stamps if _near(x, mid).any())
             fixed = np.where(prev >= 0, t[np.maximum(prev, 0)], np.uint64(start))
             out[kind] = replace(m, t_us=fixed.astype(np.uint64))
         else:
@@ -333,7 +338,7 @@ def _clock_notes(timed: dict[str, BootTimes]) -> list[str]:
     if boots > 1:
         notes.append(
             f"the autopilot's time since boot starts again {boots - 1} times (it rebooted): "
-            "each boot is put on the record clock by its own least-delayed packet"
+            "each boot is put on the record clock by its own least delays"
         )
     return notes
 
